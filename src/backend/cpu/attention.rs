@@ -1,0 +1,80 @@
+//! Causal grouped-query attention with a key padding mask, blocked over queries so that each
+//! block's scores and weighted values are two GEMMs (not one query row at a time).
+
+use rayon::prelude::*;
+
+use super::matmul::{matmul, Mat};
+
+/// Sizes of one attention call over a batch of sequences.
+#[derive(Clone, Copy, Debug)]
+pub struct AttentionDims {
+    pub batch: usize,
+    pub seq: usize,
+    pub heads: usize,
+    pub kv_heads: usize,
+    pub head_dim: usize,
+}
+
+/// Queries per block: scores of one block are `QUERY_BLOCK x seq` floats.
+const QUERY_BLOCK: usize = 64;
+
+/// `out[b, t, h] = softmax(scale * q[b, t, h] · k[b, s, h']ᵀ) v[b, s, h']` over keys `s <= t`
+/// with `key_valid[b, s]`, where `h' = h / (heads / kv_heads)`. Layouts are token-major:
+/// `q, out: [B*T, heads, D]`, `k, v: [B*T, kv_heads, D]`. A query with no valid key gets zeros.
+pub fn causal_attention(q: &[f32], k: &[f32], v: &[f32], key_valid: Option<&[bool]>, dims: AttentionDims, scale: f32, out: &mut [f32]) {
+    let AttentionDims { batch, seq, heads, kv_heads, head_dim: d } = dims;
+    let group = heads / kv_heads;
+    let blocks = seq.div_ceil(QUERY_BLOCK);
+    let (q_rs, kv_rs) = (heads * d, kv_heads * d);
+    let tasks: Vec<(usize, usize, usize)> = (0..batch)
+        .flat_map(|b| (0..heads).flat_map(move |h| (0..blocks).map(move |blk| (b, h, blk))))
+        .collect();
+    let results: Vec<Vec<f32>> = tasks
+        .par_iter()
+        .map(|&(b, h, blk)| {
+            let t0 = blk * QUERY_BLOCK;
+            let rows = QUERY_BLOCK.min(seq - t0);
+            let keys = t0 + rows; // causal: no query of the block sees past its last row
+            let qoff = (b * seq + t0) * q_rs + h * d;
+            let kvoff = b * seq * kv_rs + (h / group) * d;
+            let mut scores = vec![0.0f32; rows * keys];
+            let kt = Mat { data: &k[kvoff..], rs: 1, cs: kv_rs };
+            matmul(rows, keys, d, Mat { data: &q[qoff..], rs: q_rs, cs: 1 }, kt, &mut scores, keys, false, false);
+            let valid = key_valid.map(|m| &m[b * seq..(b + 1) * seq]);
+            for (i, row) in scores.chunks_exact_mut(keys).enumerate() {
+                let t = t0 + i;
+                let mut max = f32::NEG_INFINITY;
+                for (s, x) in row.iter_mut().enumerate() {
+                    if s > t || valid.is_some_and(|m| !m[s]) {
+                        *x = f32::NEG_INFINITY;
+                    } else {
+                        *x *= scale;
+                        max = max.max(*x);
+                    }
+                }
+                if max == f32::NEG_INFINITY {
+                    row.fill(0.0);
+                    continue;
+                }
+                let mut sum = 0.0f32;
+                for x in row.iter_mut() {
+                    *x = (*x - max).exp();
+                    sum += *x;
+                }
+                let inv = 1.0 / sum;
+                row.iter_mut().for_each(|x| *x *= inv);
+            }
+            let mut o = vec![0.0f32; rows * d];
+            let vm = Mat { data: &v[kvoff..], rs: kv_rs, cs: 1 };
+            matmul(rows, d, keys, Mat::rows(&scores, keys), vm, &mut o, d, false, false);
+            o
+        })
+        .collect();
+    for (&(b, h, blk), o) in tasks.iter().zip(results) {
+        let t0 = blk * QUERY_BLOCK;
+        for (i, row) in o.chunks_exact(d).enumerate() {
+            let off = (b * seq + t0 + i) * q_rs + h * d;
+            out[off..off + d].copy_from_slice(row);
+        }
+    }
+}

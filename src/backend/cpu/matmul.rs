@@ -1,0 +1,110 @@
+//! Matrix products on the `gemm` crate: the linear layers over checkpoint weights (widened from
+//! bf16/f16 one block of output rows at a time, so weights stay half-size in memory) and the
+//! small strided products inside attention and the delta rule.
+
+use gemm::Parallelism;
+
+use crate::tensor::Weight;
+
+/// A strided view of a row-major (or transposed) matrix.
+#[derive(Clone, Copy)]
+pub struct Mat<'a> {
+    pub data: &'a [f32],
+    /// Distance between consecutive rows and columns, in elements.
+    pub rs: usize,
+    pub cs: usize,
+}
+
+impl<'a> Mat<'a> {
+    /// A row-major matrix with `cols` columns.
+    pub fn rows(data: &'a [f32], cols: usize) -> Self {
+        Self { data, rs: cols, cs: 1 }
+    }
+
+    /// The transpose of a row-major matrix with `cols` columns.
+    pub fn transposed(data: &'a [f32], cols: usize) -> Self {
+        Self { data, rs: 1, cs: cols }
+    }
+}
+
+/// Output rows of a half-precision weight widened per block: 2 MiB of f32 at width 1024.
+const WIDEN_ROWS: usize = 512;
+/// Below this many multiply-adds a product runs on the calling thread.
+const PARALLEL_MIN_MACS: usize = 1 << 18;
+
+/// `c[m, n] = a[m, k] · b[k, n]`, or `c += a · b` when `accumulate`. `c` is row-major with row
+/// stride `c_rs`. Runs multi-threaded when `parallel` and the product is large.
+#[allow(clippy::too_many_arguments)]
+pub fn matmul(m: usize, n: usize, k: usize, a: Mat, b: Mat, c: &mut [f32], c_rs: usize, accumulate: bool, parallel: bool) {
+    if m == 0 || n == 0 {
+        return;
+    }
+    let extent = |rows: usize, cols: usize, rs: usize, cs: usize| (rows - 1) * rs + (cols - 1) * cs + 1;
+    // The views are built by this crate from shapes it checked; a wrong extent is a bug here.
+    assert!(k == 0 || a.data.len() >= extent(m, k, a.rs, a.cs), "matmul: lhs view out of bounds");
+    assert!(k == 0 || b.data.len() >= extent(k, n, b.rs, b.cs), "matmul: rhs view out of bounds");
+    assert!(c.len() >= extent(m, n, c_rs, 1), "matmul: dst view out of bounds");
+    if k == 0 {
+        if !accumulate {
+            for i in 0..m {
+                c[i * c_rs..i * c_rs + n].fill(0.0);
+            }
+        }
+        return;
+    }
+    let par = if parallel && m * n * k >= PARALLEL_MIN_MACS {
+        Parallelism::Rayon(0)
+    } else {
+        Parallelism::None
+    };
+    // SAFETY: the three views were bounds-checked above against their strides and sizes.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            c.as_mut_ptr(),
+            1,
+            c_rs as isize,
+            accumulate,
+            a.data.as_ptr(),
+            a.cs as isize,
+            a.rs as isize,
+            b.data.as_ptr(),
+            b.cs as isize,
+            b.rs as isize,
+            1.0,
+            1.0,
+            false,
+            false,
+            false,
+            par,
+        );
+    }
+}
+
+/// `y[m, n] = x[m, k] · wᵀ (+ bias)`, with `w` a `[n, k]` checkpoint weight of any dtype.
+pub fn linear(x: &[f32], m: usize, w: &Weight, bias: Option<&[f32]>, y: &mut [f32]) {
+    let (n, k) = (w.shape[0], w.shape[1]);
+    debug_assert_eq!(x.len(), m * k);
+    debug_assert_eq!(y.len(), m * n);
+    let lhs = Mat::rows(x, k);
+    if let Some(wf) = w.as_f32() {
+        matmul(m, n, k, lhs, Mat::transposed(wf, k), y, n, false, true);
+    } else {
+        let mut block = vec![0.0f32; WIDEN_ROWS.min(n) * k];
+        for r0 in (0..n).step_by(WIDEN_ROWS) {
+            let rows = WIDEN_ROWS.min(n - r0);
+            let block = &mut block[..rows * k];
+            w.read_f32(r0 * k, block);
+            matmul(m, rows, k, lhs, Mat::transposed(block, k), &mut y[r0..], n, false, true);
+        }
+    }
+    if let Some(b) = bias {
+        for row in y.chunks_exact_mut(n) {
+            for (v, bb) in row.iter_mut().zip(b) {
+                *v += bb;
+            }
+        }
+    }
+}

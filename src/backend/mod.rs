@@ -1,0 +1,3 @@
+//! Compute backends. `cpu` is the reference path every other backend is checked against.
+
+pub mod cpu;

@@ -1,0 +1,3 @@
+fn main() -> std::process::ExitCode {
+    glam::cli::main()
+}

@@ -1,0 +1,198 @@
+//! The decoder stack both families share: embeddings, `L` pre-norm residual layers (each a token
+//! mixer and a SwiGLU MLP), the final norm, and the (possibly tied) LM head.
+//!
+//! | family | mixer per layer | norms | attention |
+//! |---|---|---|---|
+//! | `qwen3` | full attention | `w * x_hat` | q/k norm, full RoPE |
+//! | `qwen3_5` | `layer_types`: Gated DeltaNet or full attention | `(1 + w) * x_hat` | q/k norm, output gate, partial multi-section RoPE |
+
+use std::path::Path;
+
+use crate::backend::cpu::embedding::embedding;
+use crate::backend::cpu::matmul::linear;
+use crate::backend::cpu::rope::{frequency_rows, inv_freq, rope_tables};
+use crate::tensor::{Checkpoint, Tensor, Weight};
+
+use super::attention::Attention;
+use super::config::config_path;
+use super::gated_deltanet::GatedDeltaNet;
+use super::input::Batch;
+use super::mlp::Mlp;
+use super::norm::RmsNorm;
+use super::{BackboneConfig, BackboneInput, LayerKind, ModelError, Tokens, Weights};
+
+/// Per-call state every layer reads: sizes, key validity and the RoPE tables.
+pub(crate) struct Context {
+    pub batch: usize,
+    pub seq: usize,
+    pub valid: Option<Vec<bool>>,
+    pub rope_half: usize,
+    pub cos: Vec<f32>,
+    pub sin: Vec<f32>,
+}
+
+enum Mixer {
+    Attention(Attention),
+    GatedDeltaNet(GatedDeltaNet),
+}
+
+struct DecoderLayer {
+    input_layernorm: RmsNorm,
+    mixer: Mixer,
+    post_attention_layernorm: RmsNorm,
+    mlp: Mlp,
+}
+
+impl DecoderLayer {
+    fn new(cfg: &BackboneConfig, kind: LayerKind, w: &Weights) -> Result<Self, ModelError> {
+        let mixer = match (kind, &cfg.linear) {
+            (LayerKind::FullAttention, _) => Mixer::Attention(Attention::new(cfg, &w.pp("self_attn"))?),
+            (LayerKind::LinearAttention, Some(lin)) => Mixer::GatedDeltaNet(GatedDeltaNet::new(cfg, lin, &w.pp("linear_attn"))?),
+            (LayerKind::LinearAttention, None) => unreachable!("the config parser requires linear_* fields for linear layers"),
+        };
+        let (h, eps, off) = (cfg.hidden_size, cfg.rms_norm_eps, cfg.norm_offset());
+        Ok(Self {
+            input_layernorm: RmsNorm::new(&w.pp("input_layernorm"), h, eps, off)?,
+            mixer,
+            post_attention_layernorm: RmsNorm::new(&w.pp("post_attention_layernorm"), h, eps, off)?,
+            mlp: Mlp::new(cfg, &w.pp("mlp"))?,
+        })
+    }
+
+    /// `h = h + mixer(norm(h)); h = h + mlp(norm(h))`, in place on `[B*T, hidden]`.
+    fn forward(&self, h: &mut [f32], ctx: &Context) {
+        let rows = ctx.batch * ctx.seq;
+        let mut x = h.to_vec();
+        self.input_layernorm.forward(&mut x);
+        let y = match &self.mixer {
+            Mixer::Attention(a) => a.forward(&x, ctx),
+            Mixer::GatedDeltaNet(d) => d.forward(&x, ctx),
+        };
+        h.iter_mut().zip(&y).for_each(|(a, b)| *a += b);
+        x.copy_from_slice(h);
+        self.post_attention_layernorm.forward(&mut x);
+        let y = self.mlp.forward(&x, rows);
+        h.iter_mut().zip(&y).for_each(|(a, b)| *a += b);
+    }
+}
+
+/// What a backbone call returns.
+#[derive(Debug)]
+pub struct BackboneOutput {
+    /// `[B, T, hidden]`, after the final norm.
+    pub last_hidden_state: Tensor,
+    /// With `all_layers`: `hidden_states[0]` the embeddings, `[k]` the output of layer `k`, and
+    /// `[L]` the normed final state, as `transformers` numbers them.
+    pub hidden_states: Vec<Tensor>,
+    /// With `logits`: `[B, T, vocab]`.
+    pub logits: Option<Tensor>,
+}
+
+/// A Qwen3 or Qwen3.5 text backbone on the CPU.
+pub struct Backbone {
+    pub config: BackboneConfig,
+    embed_tokens: Weight,
+    layers: Vec<DecoderLayer>,
+    norm: RmsNorm,
+    lm_head: Weight,
+    inv_freq: Vec<f32>,
+    freq_rows: Vec<usize>,
+    weight_bytes: usize,
+}
+
+impl Backbone {
+    /// Loads `dir/config.json` and the checkpoint beside it.
+    pub fn load(dir: &Path) -> Result<Self, ModelError> {
+        let config = BackboneConfig::from_file(&config_path(dir))?;
+        let ckpt = Checkpoint::open(dir)?;
+        Self::new(config, &ckpt)
+    }
+
+    /// Builds the backbone from a parsed config and a checkpoint. Text weights are found under
+    /// `model.language_model.` (multimodal Qwen3.5 files) or `model.`; vision and MTP tensors
+    /// are ignored; without `lm_head.weight` the head is tied to the embeddings.
+    pub fn new(config: BackboneConfig, ckpt: &Checkpoint) -> Result<Self, ModelError> {
+        let root = Weights::new(ckpt);
+        let text = if ckpt.contains("model.language_model.embed_tokens.weight") {
+            root.pp("model").pp("language_model")
+        } else {
+            root.pp("model")
+        };
+        let (v, h) = (config.vocab_size, config.hidden_size);
+        let embed_tokens = text.pp("embed_tokens").get("weight", &[v, h])?;
+        let layers = config
+            .layer_types
+            .iter()
+            .enumerate()
+            .map(|(i, &kind)| DecoderLayer::new(&config, kind, &text.pp("layers").pp(i)))
+            .collect::<Result<Vec<_>, _>>()?;
+        let norm = RmsNorm::new(&text.pp("norm"), h, config.rms_norm_eps, config.norm_offset())?;
+        let lm_head = if root.contains("lm_head.weight") {
+            root.pp("lm_head").get("weight", &[v, h])?
+        } else {
+            embed_tokens.clone()
+        };
+        let rot = config.rotary_dim();
+        Ok(Self {
+            inv_freq: inv_freq(config.rope_theta, rot),
+            freq_rows: frequency_rows(rot / 2, config.mrope_section),
+            config,
+            embed_tokens,
+            layers,
+            norm,
+            lm_head,
+            weight_bytes: root.used_bytes(),
+        })
+    }
+
+    /// Bytes of checkpoint tensors the backbone reads, in their stored dtypes (half-precision
+    /// tensors stay half-size in memory).
+    pub fn weight_bytes(&self) -> usize {
+        self.weight_bytes
+    }
+
+    /// Runs the backbone. With `all_layers`, also returns every layer's hidden state; with
+    /// `logits`, the LM head's output.
+    pub fn forward(&self, input: &BackboneInput, all_layers: bool, logits: bool) -> Result<BackboneOutput, ModelError> {
+        let Batch { batch, seq, valid, positions } = input.validate(&self.config)?;
+        let h = self.config.hidden_size;
+        let rows = batch * seq;
+        // 1. Embeddings [B*T, hidden].
+        let mut hidden = match &input.tokens {
+            Tokens::Ids(ids) => {
+                let ids: Vec<usize> = ids.data.iter().map(|&i| i as usize).collect();
+                let mut e = vec![0.0f32; rows * h];
+                embedding(&self.embed_tokens, &ids, &mut e);
+                e
+            }
+            Tokens::Embeds(e) => e.data.clone(),
+        };
+        // 2. RoPE tables for every token, shared by all attention layers.
+        let (cos, sin) = rope_tables([&positions[0], &positions[1], &positions[2]], &self.inv_freq, &self.freq_rows);
+        let ctx = Context { batch, seq, valid, rope_half: self.inv_freq.len(), cos, sin };
+        let shape = [batch, seq, h];
+        let mut hidden_states = Vec::new();
+        if all_layers {
+            hidden_states.push(Tensor::new(&shape, hidden.clone()));
+        }
+        // 3. The layers, then the final norm.
+        for (i, layer) in self.layers.iter().enumerate() {
+            layer.forward(&mut hidden, &ctx);
+            if all_layers && i + 1 < self.layers.len() {
+                hidden_states.push(Tensor::new(&shape, hidden.clone()));
+            }
+        }
+        self.norm.forward(&mut hidden);
+        if all_layers {
+            hidden_states.push(Tensor::new(&shape, hidden.clone()));
+        }
+        // 4. The LM head, when asked.
+        let logits = logits.then(|| {
+            let v = self.config.vocab_size;
+            let mut out = vec![0.0f32; rows * v];
+            linear(&hidden, rows, &self.lm_head, None, &mut out);
+            Tensor::new(&[batch, seq, v], out)
+        });
+        Ok(BackboneOutput { last_hidden_state: Tensor::new(&shape, hidden), hidden_states, logits })
+    }
+}
