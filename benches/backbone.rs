@@ -1,1 +1,122 @@
-fn main() {}
+//! Backbone forward at real Qwen3.5-0.8B / Qwen3-0.6B shapes with random weights, next to this
+//! machine's f32 GEMM ceiling measured in the same run.
+//!
+//! `cargo bench --bench backbone` (defaults: Qwen3.5-0.8B, T = 1024, f32 weights, 5 runs).
+//! Environment: `GLAM_BENCH_CONFIG` (a config.json), `GLAM_BENCH_T`, `GLAM_BENCH_RUNS`,
+//! `GLAM_BENCH_DTYPE` (`f32` or `bf16`), `GLAM_BENCH_JSON` (write the results there).
+//! Compare with `python scripts/bench_transformers.py` on the same config, T and threads.
+
+use std::time::Instant;
+
+use glam::backend::cpu::matmul::{matmul, Mat};
+use glam::model::{Backbone, BackboneConfig, BackboneInput, Tokens, Weights};
+use glam::tensor::random::uniform;
+use glam::tensor::{Tensor, WeightDtype};
+
+fn env(name: &str, default: &str) -> String {
+    std::env::var(name).unwrap_or_else(|_| default.to_string())
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// The f32 GEMM ceiling: `[m, k] x [k, n]` at the MLP's shape, median GFLOP/s of `runs`.
+/// Checks a few entries against a plain dot product so the figure is of a correct product.
+fn gemm_ceiling(m: usize, n: usize, k: usize, runs: usize) -> f64 {
+    let a = uniform(1, "a", m * k, 1.0);
+    let b = uniform(2, "b", k * n, 1.0);
+    let mut c = vec![0.0f32; m * n];
+    let mut times = Vec::new();
+    for _ in 0..runs + 1 {
+        let t = Instant::now();
+        matmul(
+            m,
+            n,
+            k,
+            Mat::rows(&a, k),
+            Mat::rows(&b, n),
+            &mut c,
+            n,
+            false,
+            true,
+        );
+        times.push(t.elapsed().as_secs_f64());
+    }
+    for &(i, j) in &[(0, 0), (m - 1, n - 1), (m / 2, n / 3)] {
+        let want: f64 = (0..k)
+            .map(|x| f64::from(a[i * k + x]) * f64::from(b[x * n + j]))
+            .sum();
+        assert!(
+            (f64::from(c[i * n + j]) - want).abs() < 1e-3 * (k as f64).sqrt(),
+            "GEMM check failed at ({i}, {j})"
+        );
+    }
+    2.0 * (m * n * k) as f64 / median(times[1..].to_vec()) / 1e9
+}
+
+fn main() {
+    let config_path = env("GLAM_BENCH_CONFIG", "models/qwen3_5-0.8b/config.json");
+    let seq: usize = env("GLAM_BENCH_T", "1024").parse().expect("GLAM_BENCH_T");
+    let runs: usize = env("GLAM_BENCH_RUNS", "5")
+        .parse()
+        .expect("GLAM_BENCH_RUNS");
+    let dtype = match env("GLAM_BENCH_DTYPE", "f32").as_str() {
+        "bf16" => WeightDtype::BF16,
+        _ => WeightDtype::F32,
+    };
+    let cfg = BackboneConfig::from_file(config_path.as_ref()).expect("config");
+    let threads = rayon::current_num_threads();
+    eprintln!("building {} with random {dtype:?} weights ...", config_path);
+    let model = Backbone::new(cfg.clone(), &Weights::random(7, dtype)).expect("model");
+    let embeds = Tensor::new(
+        &[1, seq, cfg.hidden_size],
+        uniform(3, "inputs_embeds", seq * cfg.hidden_size, 1.0),
+    );
+    let input = BackboneInput {
+        tokens: Tokens::Embeds(embeds),
+        attention_mask: None,
+        position_ids: None,
+    };
+
+    let mut times = Vec::new();
+    for r in 0..runs + 1 {
+        let t = Instant::now();
+        let out = model.forward(&input, false, false).expect("forward");
+        let s = t.elapsed().as_secs_f64();
+        assert!(
+            out.last_hidden_state.data.iter().all(|v| v.is_finite()),
+            "non-finite output"
+        );
+        eprintln!(
+            "  run {r}{}: {s:.3} s",
+            if r == 0 { " (warm-up)" } else { "" }
+        );
+        if r > 0 {
+            times.push(s);
+        }
+    }
+    let fwd = median(times);
+    let flops = cfg.forward_flops(1, seq);
+    let gflops = flops / fwd / 1e9;
+    let ceiling = gemm_ceiling(seq, cfg.intermediate_size, cfg.hidden_size, runs);
+    let json = serde_json::json!({
+        "config": config_path, "model_type": cfg.model_type, "seq": seq, "threads": threads,
+        "weights": format!("{dtype:?}"), "weight_bytes": model.weight_bytes(), "runs": runs,
+        "forward_s_median": fwd, "tokens_per_s": seq as f64 / fwd, "forward_gflop": flops / 1e9,
+        "forward_gflops": gflops, "gemm_ceiling_gflops": ceiling, "fraction_of_ceiling": gflops / ceiling,
+    });
+    println!("| backbone | T | threads | weights | forward (median) | tokens/s | GFLOP/s | GEMM ceiling GFLOP/s | of ceiling |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    println!(
+        "| {} | {seq} | {threads} | {dtype:?} | {fwd:.2} s | {:.1} | {gflops:.1} | {ceiling:.1} | {:.0}% |",
+        cfg.model_type,
+        seq as f64 / fwd,
+        100.0 * gflops / ceiling
+    );
+    println!("{json}");
+    if let Ok(path) = std::env::var("GLAM_BENCH_JSON") {
+        std::fs::write(&path, format!("{json:#}\n")).expect("write GLAM_BENCH_JSON");
+    }
+}

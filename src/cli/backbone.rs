@@ -38,19 +38,41 @@ pub struct Args {
     logits: bool,
 }
 
-const INPUT_NAMES: [&str; 4] = ["input_ids", "inputs_embeds", "attention_mask", "position_ids"];
+const INPUT_NAMES: [&str; 4] = [
+    "input_ids",
+    "inputs_embeds",
+    "attention_mask",
+    "position_ids",
+];
 
 /// Reads a `glam backbone` input file.
 pub fn read_input(path: &Path) -> Result<BackboneInput, Box<dyn Error>> {
     let mut tensors = read_tensors(path)?;
     if let Some(name) = tensors.keys().find(|n| !INPUT_NAMES.contains(&n.as_str())) {
-        return Err(format!("{}: unexpected tensor '{name}' (expected {})", path.display(), INPUT_NAMES.join(", ")).into());
+        return Err(format!(
+            "{}: unexpected tensor '{name}' (expected {})",
+            path.display(),
+            INPUT_NAMES.join(", ")
+        )
+        .into());
     }
     let tokens = match (tensors.remove("input_ids"), tensors.remove("inputs_embeds")) {
         (Some(ids), None) => Tokens::Ids(ids.to_i64()?),
         (None, Some(e)) => Tokens::Embeds(e.to_f32()?),
-        (Some(_), Some(_)) => return Err(format!("{}: give input_ids or inputs_embeds, not both", path.display()).into()),
-        (None, None) => return Err(format!("{}: neither input_ids nor inputs_embeds is present", path.display()).into()),
+        (Some(_), Some(_)) => {
+            return Err(format!(
+                "{}: give input_ids or inputs_embeds, not both",
+                path.display()
+            )
+            .into())
+        }
+        (None, None) => {
+            return Err(format!(
+                "{}: neither input_ids nor inputs_embeds is present",
+                path.display()
+            )
+            .into())
+        }
     };
     let int = |t: Option<crate::tensor::FileTensor>| t.map(|t| t.to_i64()).transpose();
     Ok(BackboneInput {
@@ -65,7 +87,9 @@ fn builtin_input(vocab: usize) -> BackboneInput {
     let mut s: u64 = 0x5eed;
     let ids = (0..64)
         .map(|_| {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((s >> 33) % vocab as u64) as i64
         })
         .collect();
@@ -82,27 +106,68 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
         None => builtin_input(model.config.vocab_size),
     };
     let t = Instant::now();
-    let out = model.forward(&input, args.all_layers, args.logits).map_err(|e| match (&args.input, e) {
-        (Some(p), ModelError::Input { name, reason }) => format!("{}: {name}: {reason}", p.display()).into(),
-        (_, e) => Box::<dyn Error>::from(e),
-    })?;
+    let out = model
+        .forward(&input, args.all_layers, args.logits)
+        .map_err(|e| match (&args.input, e) {
+            (Some(p), ModelError::Input { name, reason }) => {
+                format!("{}: {name}: {reason}", p.display()).into()
+            }
+            (_, e) => Box::<dyn Error>::from(e),
+        })?;
     let run_s = t.elapsed().as_secs_f64();
-    let mut named: Vec<(String, &Tensor)> = vec![("last_hidden_state".into(), &out.last_hidden_state)];
-    named.extend(out.hidden_states.iter().enumerate().map(|(k, h)| (format!("hidden_states.{k}"), h)));
+    let mut named: Vec<(String, &Tensor)> =
+        vec![("last_hidden_state".into(), &out.last_hidden_state)];
+    named.extend(
+        out.hidden_states
+            .iter()
+            .enumerate()
+            .map(|(k, h)| (format!("hidden_states.{k}"), h)),
+    );
     if let Some(l) = &out.logits {
         named.push(("logits".into(), l));
     }
     write_tensors(&args.output, &named)?;
 
-    let [b, t_len, _] = out.last_hidden_state.shape[..] else { unreachable!() };
+    let [b, t_len, _] = out.last_hidden_state.shape[..] else {
+        unreachable!()
+    };
     let c = &model.config;
     println!("| field | value |\n|---|---|");
-    println!("| model | {} ({}, {} layers, hidden {}) |", args.model.display(), c.model_type, c.num_hidden_layers, c.hidden_size);
-    println!("| weights in memory | {:.1} MB |", model.weight_bytes() as f64 / 1e6);
-    println!("| input | {} |", args.input.as_ref().map_or("built-in prompt [1, 64]".into(), |p| p.display().to_string()));
+    println!(
+        "| model | {} ({}, {} layers, hidden {}) |",
+        args.model.display(),
+        c.model_type,
+        c.num_hidden_layers,
+        c.hidden_size
+    );
+    println!(
+        "| weights in memory | {:.1} MB |",
+        model.weight_bytes() as f64 / 1e6
+    );
+    println!(
+        "| input | {} |",
+        args.input
+            .as_ref()
+            .map_or("built-in prompt [1, 64]".into(), |p| p
+                .display()
+                .to_string())
+    );
     println!("| tokens | {} x {} |", b, t_len);
     println!("| load | {:.3} s |", load_s);
-    println!("| forward | {:.3} s ({:.1} tokens/s, {} threads) |", run_s, (b * t_len) as f64 / run_s, rayon::current_num_threads());
-    println!("| output | {} ({}) |", args.output.display(), named.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>().join(", "));
+    println!(
+        "| forward | {:.3} s ({:.1} tokens/s, {} threads) |",
+        run_s,
+        (b * t_len) as f64 / run_s,
+        rayon::current_num_threads()
+    );
+    println!(
+        "| output | {} ({}) |",
+        args.output.display(),
+        named
+            .iter()
+            .map(|(n, _)| n.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
     Ok(())
 }

@@ -1,7 +1,7 @@
 //! Full causal self-attention: q/k RMSNorm per head, (partial) RoPE, GQA, and for Qwen3.5 the
 //! output gate, whose logits are interleaved with the queries per head in `q_proj`.
 
-use crate::backend::cpu::activation::sigmoid;
+use crate::backend::cpu::activation::sigmoid_gate;
 use crate::backend::cpu::attention::{causal_attention, AttentionDims};
 use crate::backend::cpu::rope::apply_rope;
 
@@ -69,12 +69,26 @@ impl Attention {
         apply_rope(&mut q, heads, d, ctx.rope_half, &ctx.cos, &ctx.sin);
         apply_rope(&mut k, self.kv_heads, d, ctx.rope_half, &ctx.cos, &ctx.sin);
         // 3. Causal attention over valid keys.
-        let dims = AttentionDims { batch: ctx.batch, seq: ctx.seq, heads, kv_heads: self.kv_heads, head_dim: d };
+        let dims = AttentionDims {
+            batch: ctx.batch,
+            seq: ctx.seq,
+            heads,
+            kv_heads: self.kv_heads,
+            head_dim: d,
+        };
         let mut out = vec![0.0f32; rows * heads * d];
-        causal_attention(&q, &k, &v, ctx.valid.as_deref(), dims, (d as f64).powf(-0.5) as f32, &mut out);
+        causal_attention(
+            &q,
+            &k,
+            &v,
+            ctx.valid.as_deref(),
+            dims,
+            (d as f64).powf(-0.5) as f32,
+            &mut out,
+        );
         // 4. Output gate (Qwen3.5), then the output projection.
         if let Some(gate) = gate {
-            out.iter_mut().zip(&gate).for_each(|(o, g)| *o *= sigmoid(*g));
+            sigmoid_gate(&mut out, &gate);
         }
         self.o_proj.forward(&out, rows)
     }

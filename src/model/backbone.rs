@@ -46,9 +46,15 @@ struct DecoderLayer {
 impl DecoderLayer {
     fn new(cfg: &BackboneConfig, kind: LayerKind, w: &Weights) -> Result<Self, ModelError> {
         let mixer = match (kind, &cfg.linear) {
-            (LayerKind::FullAttention, _) => Mixer::Attention(Attention::new(cfg, &w.pp("self_attn"))?),
-            (LayerKind::LinearAttention, Some(lin)) => Mixer::GatedDeltaNet(GatedDeltaNet::new(cfg, lin, &w.pp("linear_attn"))?),
-            (LayerKind::LinearAttention, None) => unreachable!("the config parser requires linear_* fields for linear layers"),
+            (LayerKind::FullAttention, _) => {
+                Mixer::Attention(Attention::new(cfg, &w.pp("self_attn"))?)
+            }
+            (LayerKind::LinearAttention, Some(lin)) => {
+                Mixer::GatedDeltaNet(GatedDeltaNet::new(cfg, lin, &w.pp("linear_attn"))?)
+            }
+            (LayerKind::LinearAttention, None) => {
+                unreachable!("the config parser requires linear_* fields for linear layers")
+            }
         };
         let (h, eps, off) = (cfg.hidden_size, cfg.rms_norm_eps, cfg.norm_offset());
         Ok(Self {
@@ -105,15 +111,14 @@ impl Backbone {
     pub fn load(dir: &Path) -> Result<Self, ModelError> {
         let config = BackboneConfig::from_file(&config_path(dir))?;
         let ckpt = Checkpoint::open(dir)?;
-        Self::new(config, &ckpt)
+        Self::new(config, &Weights::new(&ckpt))
     }
 
-    /// Builds the backbone from a parsed config and a checkpoint. Text weights are found under
+    /// Builds the backbone from a parsed config and checkpoint weights. Text weights are found under
     /// `model.language_model.` (multimodal Qwen3.5 files) or `model.`; vision and MTP tensors
     /// are ignored; without `lm_head.weight` the head is tied to the embeddings.
-    pub fn new(config: BackboneConfig, ckpt: &Checkpoint) -> Result<Self, ModelError> {
-        let root = Weights::new(ckpt);
-        let text = if ckpt.contains("model.language_model.embed_tokens.weight") {
+    pub fn new(config: BackboneConfig, root: &Weights) -> Result<Self, ModelError> {
+        let text = if root.contains("model.language_model.embed_tokens.weight") {
             root.pp("model").pp("language_model")
         } else {
             root.pp("model")
@@ -126,7 +131,12 @@ impl Backbone {
             .enumerate()
             .map(|(i, &kind)| DecoderLayer::new(&config, kind, &text.pp("layers").pp(i)))
             .collect::<Result<Vec<_>, _>>()?;
-        let norm = RmsNorm::new(&text.pp("norm"), h, config.rms_norm_eps, config.norm_offset())?;
+        let norm = RmsNorm::new(
+            &text.pp("norm"),
+            h,
+            config.rms_norm_eps,
+            config.norm_offset(),
+        )?;
         let lm_head = if root.contains("lm_head.weight") {
             root.pp("lm_head").get("weight", &[v, h])?
         } else {
@@ -153,8 +163,18 @@ impl Backbone {
 
     /// Runs the backbone. With `all_layers`, also returns every layer's hidden state; with
     /// `logits`, the LM head's output.
-    pub fn forward(&self, input: &BackboneInput, all_layers: bool, logits: bool) -> Result<BackboneOutput, ModelError> {
-        let Batch { batch, seq, valid, positions } = input.validate(&self.config)?;
+    pub fn forward(
+        &self,
+        input: &BackboneInput,
+        all_layers: bool,
+        logits: bool,
+    ) -> Result<BackboneOutput, ModelError> {
+        let Batch {
+            batch,
+            seq,
+            valid,
+            positions,
+        } = input.validate(&self.config)?;
         let h = self.config.hidden_size;
         let rows = batch * seq;
         // 1. Embeddings [B*T, hidden].
@@ -168,8 +188,19 @@ impl Backbone {
             Tokens::Embeds(e) => e.data.clone(),
         };
         // 2. RoPE tables for every token, shared by all attention layers.
-        let (cos, sin) = rope_tables([&positions[0], &positions[1], &positions[2]], &self.inv_freq, &self.freq_rows);
-        let ctx = Context { batch, seq, valid, rope_half: self.inv_freq.len(), cos, sin };
+        let (cos, sin) = rope_tables(
+            [&positions[0], &positions[1], &positions[2]],
+            &self.inv_freq,
+            &self.freq_rows,
+        );
+        let ctx = Context {
+            batch,
+            seq,
+            valid,
+            rope_half: self.inv_freq.len(),
+            cos,
+            sin,
+        };
         let shape = [batch, seq, h];
         let mut hidden_states = Vec::new();
         if all_layers {
@@ -193,6 +224,10 @@ impl Backbone {
             linear(&hidden, rows, &self.lm_head, None, &mut out);
             Tensor::new(&[batch, seq, v], out)
         });
-        Ok(BackboneOutput { last_hidden_state: Tensor::new(&shape, hidden), hidden_states, logits })
+        Ok(BackboneOutput {
+            last_hidden_state: Tensor::new(&shape, hidden),
+            hidden_states,
+            logits,
+        })
     }
 }

@@ -121,20 +121,26 @@ impl Fields<'_> {
 impl BackboneConfig {
     /// Reads `config.json` from a file.
     pub fn from_file(path: &Path) -> Result<Self, ModelError> {
-        let text = std::fs::read_to_string(path).map_err(|source| crate::tensor::TensorError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let json: Value = serde_json::from_str(&text).map_err(|e| crate::tensor::TensorError::Json {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
-        })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|source| crate::tensor::TensorError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
+        let json: Value =
+            serde_json::from_str(&text).map_err(|e| crate::tensor::TensorError::Json {
+                path: path.to_path_buf(),
+                reason: e.to_string(),
+            })?;
         Self::from_json(&json, path)
     }
 
     /// Parses a `config.json` document; `path` is used in error messages.
     pub fn from_json(json: &Value, path: &Path) -> Result<Self, ModelError> {
-        let top = Fields { path, prefix: "", obj: json };
+        let top = Fields {
+            path,
+            prefix: "",
+            obj: json,
+        };
         let model_type = top.str_or("model_type", "")?.to_string();
         let (family, fields) = match model_type.as_str() {
             "qwen3" => (Family::Qwen3, top),
@@ -144,7 +150,14 @@ impl BackboneConfig {
                     .get("text_config")
                     .filter(|v| v.is_object())
                     .ok_or_else(|| top.err("text_config", "missing (expected an object)"))?;
-                (Family::Qwen3_5, Fields { path, prefix: "text_config.", obj: text })
+                (
+                    Family::Qwen3_5,
+                    Fields {
+                        path,
+                        prefix: "text_config.",
+                        obj: text,
+                    },
+                )
             }
             other => {
                 return Err(ModelError::UnknownModelType {
@@ -156,10 +169,16 @@ impl BackboneConfig {
         let f = &fields;
         let act = f.str_or("hidden_act", "silu")?;
         if act != "silu" {
-            return Err(f.err("hidden_act", format!("'{act}' is not supported (expected silu)")));
+            return Err(f.err(
+                "hidden_act",
+                format!("'{act}' is not supported (expected silu)"),
+            ));
         }
         if f.bool_or("use_sliding_window", false)? {
-            return Err(f.err("use_sliding_window", "sliding-window attention is not supported"));
+            return Err(f.err(
+                "use_sliding_window",
+                "sliding-window attention is not supported",
+            ));
         }
         let hidden_size = f.usize("hidden_size")?;
         let num_attention_heads = f.usize("num_attention_heads")?;
@@ -179,14 +198,21 @@ impl BackboneConfig {
         // RoPE settings live in `rope_parameters` (transformers 5) or at the top (older files).
         let rope_obj = f.get("rope_parameters").or_else(|| f.get("rope_scaling"));
         let rope_prefix = format!("{}rope_parameters.", f.prefix);
-        let rope = rope_obj.map(|obj| Fields { path, prefix: &rope_prefix, obj });
+        let rope = rope_obj.map(|obj| Fields {
+            path,
+            prefix: &rope_prefix,
+            obj,
+        });
         let from_rope = |field: &str| rope.as_ref().and_then(|r| r.get(field).map(|_| r));
         let rope_type = match from_rope("rope_type") {
             Some(r) => r.str_or("rope_type", "default")?.to_string(),
             None => "default".to_string(),
         };
         if rope_type != "default" {
-            return Err(f.err("rope_parameters.rope_type", format!("'{rope_type}' is not supported (expected default)")));
+            return Err(f.err(
+                "rope_parameters.rope_type",
+                format!("'{rope_type}' is not supported (expected default)"),
+            ));
         }
         let rope_theta = match from_rope("rope_theta") {
             Some(r) => r.f64_or("rope_theta", None)?,
@@ -198,7 +224,10 @@ impl BackboneConfig {
             None => f.f64_or("partial_rotary_factor", Some(default_partial))?,
         };
         let rot_dim = (head_dim as f64 * partial_rotary_factor) as usize;
-        if !(partial_rotary_factor > 0.0 && partial_rotary_factor <= 1.0) || rot_dim % 2 != 0 || rot_dim == 0 {
+        if !(partial_rotary_factor > 0.0 && partial_rotary_factor <= 1.0)
+            || !rot_dim.is_multiple_of(2)
+            || rot_dim == 0
+        {
             return Err(f.err(
                 "partial_rotary_factor",
                 format!("{partial_rotary_factor} x head_dim {head_dim} must give an even rotary width in 2..={head_dim}"),
@@ -221,10 +250,13 @@ impl BackboneConfig {
                 num_key_heads: f.usize("linear_num_key_heads")?,
                 num_value_heads: f.usize("linear_num_value_heads")?,
             };
-            if lin.num_value_heads % lin.num_key_heads != 0 {
+            if !lin.num_value_heads.is_multiple_of(lin.num_key_heads) {
                 return Err(f.err(
                     "linear_num_value_heads",
-                    format!("{} is not a multiple of linear_num_key_heads = {}", lin.num_value_heads, lin.num_key_heads),
+                    format!(
+                        "{} is not a multiple of linear_num_key_heads = {}",
+                        lin.num_value_heads, lin.num_key_heads
+                    ),
                 ));
             }
             Some(lin)
@@ -270,16 +302,27 @@ impl BackboneConfig {
 
 fn parse_sections(r: &Fields, field: &str) -> Result<[usize; 3], ModelError> {
     let v = r.get(field).ok_or_else(|| r.err(field, "missing"))?;
-    let arr: Option<Vec<usize>> = v
-        .as_array()
-        .map(|a| a.iter().filter_map(|x| x.as_u64().map(|n| n as usize)).collect());
+    let arr: Option<Vec<usize>> = v.as_array().map(|a| {
+        a.iter()
+            .filter_map(|x| x.as_u64().map(|n| n as usize))
+            .collect()
+    });
     match arr {
-        Some(a) if a.len() == 3 && v.as_array().is_some_and(|x| x.len() == 3) => Ok([a[0], a[1], a[2]]),
-        _ => Err(r.err(field, format!("expected three non-negative integers, found {v}"))),
+        Some(a) if a.len() == 3 && v.as_array().is_some_and(|x| x.len() == 3) => {
+            Ok([a[0], a[1], a[2]])
+        }
+        _ => Err(r.err(
+            field,
+            format!("expected three non-negative integers, found {v}"),
+        )),
     }
 }
 
-fn parse_layer_types(f: &Fields, family: Family, layers: usize) -> Result<Vec<LayerKind>, ModelError> {
+fn parse_layer_types(
+    f: &Fields,
+    family: Family,
+    layers: usize,
+) -> Result<Vec<LayerKind>, ModelError> {
     let Some(v) = f.get("layer_types") else {
         return Ok(match family {
             Family::Qwen3 => vec![LayerKind::FullAttention; layers],
@@ -289,7 +332,13 @@ fn parse_layer_types(f: &Fields, family: Family, layers: usize) -> Result<Vec<La
                     Some(_) => f.usize("full_attention_interval")?,
                 };
                 (0..layers)
-                    .map(|i| if (i + 1) % interval == 0 { LayerKind::FullAttention } else { LayerKind::LinearAttention })
+                    .map(|i| {
+                        if (i + 1) % interval == 0 {
+                            LayerKind::FullAttention
+                        } else {
+                            LayerKind::LinearAttention
+                        }
+                    })
                     .collect()
             }
         });
@@ -300,7 +349,10 @@ fn parse_layer_types(f: &Fields, family: Family, layers: usize) -> Result<Vec<La
     if arr.len() != layers {
         return Err(f.err(
             "layer_types",
-            format!("has {} entries, expected num_hidden_layers = {layers}", arr.len()),
+            format!(
+                "has {} entries, expected num_hidden_layers = {layers}",
+                arr.len()
+            ),
         ));
     }
     arr.iter()
@@ -310,7 +362,14 @@ fn parse_layer_types(f: &Fields, family: Family, layers: usize) -> Result<Vec<La
             (Some("linear_attention"), Family::Qwen3_5) => Ok(LayerKind::LinearAttention),
             _ => Err(f.err(
                 &format!("layer_types[{i}]"),
-                format!("{t} is not supported (expected full_attention{})", if family == Family::Qwen3_5 { " or linear_attention" } else { "" }),
+                format!(
+                    "{t} is not supported (expected full_attention{})",
+                    if family == Family::Qwen3_5 {
+                        " or linear_attention"
+                    } else {
+                        ""
+                    }
+                ),
             )),
         })
         .collect()

@@ -33,7 +33,11 @@ pub struct GatedDeltaNet {
 }
 
 impl GatedDeltaNet {
-    pub fn new(cfg: &BackboneConfig, lin: &LinearAttentionConfig, w: &Weights) -> Result<Self, ModelError> {
+    pub fn new(
+        cfg: &BackboneConfig,
+        lin: &LinearAttentionConfig,
+        w: &Weights,
+    ) -> Result<Self, ModelError> {
         let h = cfg.hidden_size;
         let key_dim = lin.num_key_heads * lin.key_head_dim;
         let value_dim = lin.num_value_heads * lin.value_head_dim;
@@ -45,8 +49,14 @@ impl GatedDeltaNet {
             in_proj_b: Linear::new(&w.pp("in_proj_b"), nv, h, false)?,
             in_proj_a: Linear::new(&w.pp("in_proj_a"), nv, h, false)?,
             out_proj: Linear::new(&w.pp("out_proj"), h, value_dim, false)?,
-            conv_weight: w.pp("conv1d").get_f32("weight", &[conv_dim, 1, lin.conv_kernel])?,
-            neg_a: w.get_f32("A_log", &[nv])?.iter().map(|a| -a.exp()).collect(),
+            conv_weight: w
+                .pp("conv1d")
+                .get_f32("weight", &[conv_dim, 1, lin.conv_kernel])?,
+            neg_a: w
+                .get_f32("A_log", &[nv])?
+                .iter()
+                .map(|a| -a.exp())
+                .collect(),
             dt_bias: w.get_f32("dt_bias", &[nv])?,
             norm_weight: w.pp("norm").get_f32("weight", &[lin.value_head_dim])?,
             eps: cfg.rms_norm_eps as f32,
@@ -56,7 +66,13 @@ impl GatedDeltaNet {
 
     /// `x: [B*T, hidden] -> [B*T, hidden]`.
     pub fn forward(&self, x: &[f32], ctx: &Context) -> Vec<f32> {
-        let LinearAttentionConfig { conv_kernel, key_head_dim: dk, value_head_dim: dv, num_key_heads: nk, num_value_heads: nv } = self.dims;
+        let LinearAttentionConfig {
+            conv_kernel,
+            key_head_dim: dk,
+            value_head_dim: dv,
+            num_key_heads: nk,
+            num_value_heads: nv,
+        } = self.dims;
         let (batch, seq) = (ctx.batch, ctx.seq);
         let rows = batch * seq;
         let hidden = x.len() / rows;
@@ -82,13 +98,13 @@ impl GatedDeltaNet {
         let z = self.in_proj_z.forward(x, rows);
         let b = self.in_proj_b.forward(x, rows);
         let a = self.in_proj_a.forward(x, rows);
-        let mixed: Vec<f32> = (0..batch)
-            .into_par_iter()
-            .flat_map_iter(|bi| {
-                let seq_in = &qkv[bi * seq * conv_dim..(bi + 1) * seq * conv_dim];
-                causal_conv1d_silu(seq_in, seq, conv_dim, &self.conv_weight, conv_kernel)
-            })
-            .collect();
+        let mut mixed = vec![0.0f32; rows * conv_dim];
+        for (seq_in, seq_out) in qkv
+            .chunks_exact(seq * conv_dim)
+            .zip(mixed.chunks_exact_mut(seq * conv_dim))
+        {
+            causal_conv1d_silu(seq_in, conv_dim, &self.conv_weight, conv_kernel, seq_out);
+        }
         // 3. Split into q, k [B*T, nk, dk] (L2-normed, q scaled by dk^-1/2) and v [B*T, nv, dv].
         let mut q = Vec::with_capacity(rows * key_dim);
         let mut k = Vec::with_capacity(rows * key_dim);
@@ -103,7 +119,12 @@ impl GatedDeltaNet {
         let beta: Vec<f32> = b.iter().map(|&x| sigmoid(x)).collect();
         let g: Vec<f32> = a
             .chunks_exact(nv)
-            .flat_map(|row| row.iter().zip(&self.dt_bias).zip(&self.neg_a).map(|((&a, &dt), &na)| na * softplus(a + dt)))
+            .flat_map(|row| {
+                row.iter()
+                    .zip(&self.dt_bias)
+                    .zip(&self.neg_a)
+                    .map(|((&a, &dt), &na)| na * softplus(a + dt))
+            })
             .collect();
         // 4. The delta rule per (sequence, value head); each key head serves nv / nk value heads.
         let group = nv / nk;
@@ -120,10 +141,22 @@ impl GatedDeltaNet {
                         })
                         .collect()
                 };
-                let per_token = |src: &[f32]| -> Vec<f32> { (0..seq).map(|t| src[(bi * seq + t) * nv + h]).collect() };
-                let (qh, kh_, vh) = (gather(&q, dk, nk, kh), gather(&k, dk, nk, kh), gather(&v, dv, nv, h));
+                let per_token = |src: &[f32]| -> Vec<f32> {
+                    (0..seq).map(|t| src[(bi * seq + t) * nv + h]).collect()
+                };
+                let (qh, kh_, vh) = (
+                    gather(&q, dk, nk, kh),
+                    gather(&k, dk, nk, kh),
+                    gather(&v, dv, nv, h),
+                );
                 let (gh, bh) = (per_token(&g), per_token(&beta));
-                let inputs = HeadInputs { q: &qh, k: &kh_, v: &vh, g: &gh, beta: &bh };
+                let inputs = HeadInputs {
+                    q: &qh,
+                    k: &kh_,
+                    v: &vh,
+                    g: &gh,
+                    beta: &bh,
+                };
                 let mut state = vec![0.0f32; dk * dv];
                 let mut out = vec![0.0f32; seq * dv];
                 chunked(&inputs, HeadDims { seq, dk, dv }, &mut state, &mut out);

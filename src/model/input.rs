@@ -43,40 +43,77 @@ impl BackboneInput {
         let (batch, seq) = match &self.tokens {
             Tokens::Ids(ids) => {
                 let [b, t] = ids.shape[..] else {
-                    return Err(ModelError::input("input_ids", format!("expected shape [B, T], found {:?}", ids.shape)));
-                };
-                if let Some((i, &id)) = ids.data.iter().enumerate().find(|(_, &id)| id < 0 || id as usize >= cfg.vocab_size) {
                     return Err(ModelError::input(
                         "input_ids",
-                        format!("id {id} at [{}, {}] is outside the vocabulary 0..{}", i / t, i % t, cfg.vocab_size),
+                        format!("expected shape [B, T], found {:?}", ids.shape),
+                    ));
+                };
+                if let Some((i, &id)) = ids
+                    .data
+                    .iter()
+                    .enumerate()
+                    .find(|(_, &id)| id < 0 || id as usize >= cfg.vocab_size)
+                {
+                    return Err(ModelError::input(
+                        "input_ids",
+                        format!(
+                            "id {id} at [{}, {}] is outside the vocabulary 0..{}",
+                            i / t,
+                            i % t,
+                            cfg.vocab_size
+                        ),
                     ));
                 }
                 (b, t)
             }
             Tokens::Embeds(e) => {
                 let [b, t, h] = e.shape[..] else {
-                    return Err(ModelError::input("inputs_embeds", format!("expected shape [B, T, {}], found {:?}", cfg.hidden_size, e.shape)));
+                    return Err(ModelError::input(
+                        "inputs_embeds",
+                        format!(
+                            "expected shape [B, T, {}], found {:?}",
+                            cfg.hidden_size, e.shape
+                        ),
+                    ));
                 };
                 if h != cfg.hidden_size {
-                    return Err(ModelError::input("inputs_embeds", format!("expected shape [B, T, {}], found {:?}", cfg.hidden_size, e.shape)));
+                    return Err(ModelError::input(
+                        "inputs_embeds",
+                        format!(
+                            "expected shape [B, T, {}], found {:?}",
+                            cfg.hidden_size, e.shape
+                        ),
+                    ));
                 }
                 if let Some(i) = e.data.iter().position(|v| !v.is_finite()) {
-                    return Err(ModelError::input("inputs_embeds", format!("non-finite value {} at flat index {i}", e.data[i])));
+                    return Err(ModelError::input(
+                        "inputs_embeds",
+                        format!("non-finite value {} at flat index {i}", e.data[i]),
+                    ));
                 }
                 (b, t)
             }
         };
         if batch == 0 || seq == 0 {
-            return Err(ModelError::input("tokens", format!("empty batch [B, T] = [{batch}, {seq}]")));
+            return Err(ModelError::input(
+                "tokens",
+                format!("empty batch [B, T] = [{batch}, {seq}]"),
+            ));
         }
         let valid = match &self.attention_mask {
             None => None,
             Some(m) => {
                 if m.shape != [batch, seq] {
-                    return Err(ModelError::input("attention_mask", format!("expected shape [{batch}, {seq}], found {:?}", m.shape)));
+                    return Err(ModelError::input(
+                        "attention_mask",
+                        format!("expected shape [{batch}, {seq}], found {:?}", m.shape),
+                    ));
                 }
                 if let Some(v) = m.data.iter().find(|&&v| v != 0 && v != 1) {
-                    return Err(ModelError::input("attention_mask", format!("values must be 0 or 1, found {v}")));
+                    return Err(ModelError::input(
+                        "attention_mask",
+                        format!("values must be 0 or 1, found {v}"),
+                    ));
                 }
                 let valid: Vec<bool> = m.data.iter().map(|&v| v == 1).collect();
                 (!valid.iter().all(|&v| v)).then_some(valid)
@@ -90,7 +127,11 @@ impl BackboneInput {
             }
             Some(p) if p.shape == [batch, seq] => [p.data.clone(), p.data.clone(), p.data.clone()],
             Some(p) if p.shape == [3, batch, seq] => {
-                let rows = [p.data[..n].to_vec(), p.data[n..2 * n].to_vec(), p.data[2 * n..].to_vec()];
+                let rows = [
+                    p.data[..n].to_vec(),
+                    p.data[n..2 * n].to_vec(),
+                    p.data[2 * n..].to_vec(),
+                ];
                 if cfg.mrope_section.is_none() && (rows[0] != rows[1] || rows[0] != rows[2]) {
                     return Err(ModelError::input(
                         "position_ids",
@@ -100,9 +141,20 @@ impl BackboneInput {
                 rows
             }
             Some(p) => {
-                return Err(ModelError::input("position_ids", format!("expected shape [{batch}, {seq}] or [3, {batch}, {seq}], found {:?}", p.shape)));
+                return Err(ModelError::input(
+                    "position_ids",
+                    format!(
+                        "expected shape [{batch}, {seq}] or [3, {batch}, {seq}], found {:?}",
+                        p.shape
+                    ),
+                ));
             }
         };
-        Ok(Batch { batch, seq, valid, positions })
+        Ok(Batch {
+            batch,
+            seq,
+            valid,
+            positions,
+        })
     }
 }

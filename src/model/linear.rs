@@ -15,7 +15,11 @@ impl Linear {
     pub fn new(w: &Weights, out_dim: usize, in_dim: usize, bias: bool) -> Result<Self, ModelError> {
         Ok(Self {
             weight: w.get("weight", &[out_dim, in_dim])?,
-            bias: if bias { Some(w.get_f32("bias", &[out_dim])?) } else { None },
+            bias: if bias {
+                Some(w.get_f32("bias", &[out_dim])?)
+            } else {
+                None
+            },
         })
     }
 

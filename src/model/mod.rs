@@ -3,6 +3,7 @@
 mod attention;
 mod backbone;
 mod config;
+mod cost;
 mod error;
 mod gated_deltanet;
 mod input;

@@ -4,14 +4,25 @@ use std::cell::RefCell;
 use std::collections::BTreeMap;
 use std::rc::Rc;
 
-use crate::tensor::{Checkpoint, Weight};
+use crate::tensor::random::random_weight;
+use crate::tensor::{Checkpoint, Weight, WeightDtype};
 
 use super::ModelError;
 
-/// A view of a checkpoint under a dotted name prefix.
+#[derive(Clone, Copy)]
+enum Source<'a> {
+    Checkpoint(&'a Checkpoint),
+    /// Every tensor drawn at random on request, at the shape asked for.
+    Random {
+        seed: u64,
+        dtype: WeightDtype,
+    },
+}
+
+/// A view of a checkpoint (or of random weights) under a dotted name prefix.
 #[derive(Clone)]
 pub struct Weights<'a> {
-    ckpt: &'a Checkpoint,
+    source: Source<'a>,
     prefix: String,
     /// Every tensor read through this view or its descendants, with its size in bytes.
     used: Rc<RefCell<BTreeMap<String, usize>>>,
@@ -20,7 +31,17 @@ pub struct Weights<'a> {
 impl<'a> Weights<'a> {
     pub fn new(ckpt: &'a Checkpoint) -> Self {
         Self {
-            ckpt,
+            source: Source::Checkpoint(ckpt),
+            prefix: String::new(),
+            used: Rc::default(),
+        }
+    }
+
+    /// Random weights of `dtype`: benchmarks at real sizes with no checkpoint. Optional tensors
+    /// (`contains`) are absent, so heads are tied.
+    pub fn random(seed: u64, dtype: WeightDtype) -> Self {
+        Self {
+            source: Source::Random { seed, dtype },
             prefix: String::new(),
             used: Rc::default(),
         }
@@ -34,7 +55,7 @@ impl<'a> Weights<'a> {
             format!("{}.{part}", self.prefix)
         };
         Self {
-            ckpt: self.ckpt,
+            source: self.source,
             prefix,
             used: self.used.clone(),
         }
@@ -49,14 +70,25 @@ impl<'a> Weights<'a> {
     }
 
     pub fn contains(&self, name: &str) -> bool {
-        self.ckpt.contains(&self.full(name))
+        match self.source {
+            Source::Checkpoint(c) => c.contains(&self.full(name)),
+            Source::Random { .. } => false,
+        }
     }
 
     /// The tensor `name`, which must have `shape`.
     pub fn get(&self, name: &str, shape: &[usize]) -> Result<Weight, ModelError> {
         let full = self.full(name);
-        let w = self.ckpt.get(&full).ok_or_else(|| ModelError::MissingTensor {
-            path: self.ckpt.source.clone(),
+        let ckpt = match self.source {
+            Source::Checkpoint(c) => c,
+            Source::Random { seed, dtype } => {
+                let w = random_weight(seed, &full, shape, dtype);
+                self.used.borrow_mut().insert(full, w.nbytes());
+                return Ok(w);
+            }
+        };
+        let w = ckpt.get(&full).ok_or_else(|| ModelError::MissingTensor {
+            path: ckpt.source.clone(),
             name: full.clone(),
         })?;
         if w.shape != shape {

@@ -74,6 +74,11 @@ impl Weight {
         Self::owned(name, WeightDtype::BF16, shape, bytemuck::cast_slice(data))
     }
 
+    /// An f16 weight held in memory.
+    pub fn from_f16(name: &str, shape: &[usize], data: &[f16]) -> Self {
+        Self::owned(name, WeightDtype::F16, shape, bytemuck::cast_slice(data))
+    }
+
     fn owned(name: &str, dtype: WeightDtype, shape: &[usize], bytes: &[u8]) -> Self {
         let mut words = vec![0u64; bytes.len().div_ceil(8)];
         bytemuck::cast_slice_mut::<u64, u8>(&mut words)[..bytes.len()].copy_from_slice(bytes);
@@ -252,7 +257,7 @@ fn load_file(path: &Path, tensors: &mut HashMap<String, Weight>) -> Result<(), T
             offset,
             len: view.data().len(),
         };
-        if offset % dtype.size() != 0 {
+        if !offset.is_multiple_of(dtype.size()) {
             copies.push((name, w));
         } else {
             tensors.insert(name, w);

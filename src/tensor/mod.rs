@@ -4,6 +4,7 @@ mod checkpoint;
 mod error;
 mod host;
 mod io;
+pub mod random;
 
 pub use checkpoint::{Checkpoint, Weight, WeightDtype};
 pub use error::TensorError;

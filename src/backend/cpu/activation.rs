@@ -1,8 +1,41 @@
-//! Pointwise activations, written as PyTorch evaluates them in f32.
+//! Pointwise activations. `exp` is a branch-free polynomial that the compiler vectorises (the
+//! libm call does not), accurate to about one ulp; the rest build on it.
+
+use rayon::prelude::*;
+
+/// Elements per parallel task of a pointwise op.
+const PAR_CHUNK: usize = 1 << 14;
+
+/// `e^x` in f32: `x = n ln2 + r`, `|r| <= ln2 / 2`, a degree-6 polynomial for `e^r` (Cephes
+/// `expf`) and `2^n` from the exponent bits. Below -87.3 the result is 0, above 88.7 it is
+/// `e^88.7`; the relative error elsewhere is under 2e-7.
+#[inline]
+pub fn exp(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    // Adding 1.5 * 2^23 rounds to the nearest integer without a libm call.
+    const ROUND: f32 = 12_582_912.0;
+    let xc = x.clamp(-87.3, 88.7);
+    let n = (xc * LOG2E + ROUND) - ROUND;
+    let r = xc - n * LN2_HI - n * LN2_LO;
+    let r2 = r * r;
+    let p = ((((1.987_569_1e-4 * r + 1.398_199_9e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2) * r
+        + 1.666_666_5e-1)
+        * r
+        + 0.5;
+    let e = p * r2 + r + 1.0;
+    let scale = f32::from_bits(((n as i32 + 127) << 23) as u32);
+    if x < -87.3 {
+        0.0
+    } else {
+        e * scale
+    }
+}
 
 #[inline]
 pub fn sigmoid(x: f32) -> f32 {
-    1.0 / (1.0 + (-x).exp())
+    1.0 / (1.0 + exp(-x))
 }
 
 #[inline]
@@ -22,7 +55,22 @@ pub fn softplus(x: f32) -> f32 {
 
 /// `gate = silu(gate) * up`, the SwiGLU of the MLP.
 pub fn swiglu(gate: &mut [f32], up: &[f32]) {
-    for (g, u) in gate.iter_mut().zip(up) {
-        *g = silu(*g) * u;
-    }
+    gate.par_chunks_mut(PAR_CHUNK)
+        .zip(up.par_chunks(PAR_CHUNK))
+        .for_each(|(g, u)| {
+            for (g, u) in g.iter_mut().zip(u) {
+                *g = silu(*g) * u;
+            }
+        });
+}
+
+/// `x = x * sigmoid(gate)`, the output gate of Qwen3.5 attention.
+pub fn sigmoid_gate(x: &mut [f32], gate: &[f32]) {
+    x.par_chunks_mut(PAR_CHUNK)
+        .zip(gate.par_chunks(PAR_CHUNK))
+        .for_each(|(x, g)| {
+            for (x, g) in x.iter_mut().zip(g) {
+                *x *= sigmoid(*g);
+            }
+        });
 }

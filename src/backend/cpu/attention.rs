@@ -3,6 +3,7 @@
 
 use rayon::prelude::*;
 
+use super::activation::exp;
 use super::matmul::{matmul, Mat};
 
 /// Sizes of one attention call over a batch of sequences.
@@ -21,8 +22,22 @@ const QUERY_BLOCK: usize = 64;
 /// `out[b, t, h] = softmax(scale * q[b, t, h] · k[b, s, h']ᵀ) v[b, s, h']` over keys `s <= t`
 /// with `key_valid[b, s]`, where `h' = h / (heads / kv_heads)`. Layouts are token-major:
 /// `q, out: [B*T, heads, D]`, `k, v: [B*T, kv_heads, D]`. A query with no valid key gets zeros.
-pub fn causal_attention(q: &[f32], k: &[f32], v: &[f32], key_valid: Option<&[bool]>, dims: AttentionDims, scale: f32, out: &mut [f32]) {
-    let AttentionDims { batch, seq, heads, kv_heads, head_dim: d } = dims;
+pub fn causal_attention(
+    q: &[f32],
+    k: &[f32],
+    v: &[f32],
+    key_valid: Option<&[bool]>,
+    dims: AttentionDims,
+    scale: f32,
+    out: &mut [f32],
+) {
+    let AttentionDims {
+        batch,
+        seq,
+        heads,
+        kv_heads,
+        head_dim: d,
+    } = dims;
     let group = heads / kv_heads;
     let blocks = seq.div_ceil(QUERY_BLOCK);
     let (q_rs, kv_rs) = (heads * d, kv_heads * d);
@@ -38,8 +53,26 @@ pub fn causal_attention(q: &[f32], k: &[f32], v: &[f32], key_valid: Option<&[boo
             let qoff = (b * seq + t0) * q_rs + h * d;
             let kvoff = b * seq * kv_rs + (h / group) * d;
             let mut scores = vec![0.0f32; rows * keys];
-            let kt = Mat { data: &k[kvoff..], rs: 1, cs: kv_rs };
-            matmul(rows, keys, d, Mat { data: &q[qoff..], rs: q_rs, cs: 1 }, kt, &mut scores, keys, false, false);
+            let kt = Mat {
+                data: &k[kvoff..],
+                rs: 1,
+                cs: kv_rs,
+            };
+            matmul(
+                rows,
+                keys,
+                d,
+                Mat {
+                    data: &q[qoff..],
+                    rs: q_rs,
+                    cs: 1,
+                },
+                kt,
+                &mut scores,
+                keys,
+                false,
+                false,
+            );
             let valid = key_valid.map(|m| &m[b * seq..(b + 1) * seq]);
             for (i, row) in scores.chunks_exact_mut(keys).enumerate() {
                 let t = t0 + i;
@@ -58,15 +91,29 @@ pub fn causal_attention(q: &[f32], k: &[f32], v: &[f32], key_valid: Option<&[boo
                 }
                 let mut sum = 0.0f32;
                 for x in row.iter_mut() {
-                    *x = (*x - max).exp();
+                    *x = exp(*x - max);
                     sum += *x;
                 }
                 let inv = 1.0 / sum;
                 row.iter_mut().for_each(|x| *x *= inv);
             }
             let mut o = vec![0.0f32; rows * d];
-            let vm = Mat { data: &v[kvoff..], rs: kv_rs, cs: 1 };
-            matmul(rows, d, keys, Mat::rows(&scores, keys), vm, &mut o, d, false, false);
+            let vm = Mat {
+                data: &v[kvoff..],
+                rs: kv_rs,
+                cs: 1,
+            };
+            matmul(
+                rows,
+                d,
+                keys,
+                Mat::rows(&scores, keys),
+                vm,
+                &mut o,
+                d,
+                false,
+                false,
+            );
             o
         })
         .collect();

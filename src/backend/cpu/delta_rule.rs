@@ -5,6 +5,7 @@
 //! `S <- S + k deltaᵀ`, `o = Sᵀ q`. Queries and keys come in L2-normalised and the
 //! queries already scaled by `dk^-1/2`.
 
+use super::activation::exp;
 use super::matmul::{matmul, Mat};
 
 /// Tokens per chunk of the chunked form (the value `transformers` uses).
@@ -47,7 +48,7 @@ pub fn recurrent(x: &HeadInputs, dims: HeadDims, state: &mut [f32], out: &mut [f
 /// One recurrent step: updates `state [dk, dv]` in place and writes `o [dv]`.
 pub fn step(q: &[f32], k: &[f32], v: &[f32], g: f32, beta: f32, state: &mut [f32], o: &mut [f32]) {
     let dv = v.len();
-    let decay = g.exp();
+    let decay = exp(g);
     state.iter_mut().for_each(|s| *s *= decay);
     let mut delta = v.to_vec();
     for (row, &ki) in state.chunks_exact(dv).zip(k) {
@@ -89,14 +90,38 @@ pub fn chunked(x: &HeadInputs, dims: HeadDims, state: &mut [f32], out: &mut [f32
             cum[i] = acc;
         }
         // 1. Pairwise products inside the chunk: k_i·k_j and q_i·k_j.
-        matmul(c, c, dk, Mat::rows(kc, dk), Mat::transposed(kc, dk), &mut kk, c, false, false);
-        matmul(c, c, dk, Mat::rows(qc, dk), Mat::transposed(kc, dk), &mut qk, c, false, false);
+        matmul(
+            c,
+            c,
+            dk,
+            Mat::rows(kc, dk),
+            Mat::transposed(kc, dk),
+            &mut kk,
+            c,
+            false,
+            false,
+        );
+        matmul(
+            c,
+            c,
+            dk,
+            Mat::rows(qc, dk),
+            Mat::transposed(kc, dk),
+            &mut qk,
+            c,
+            false,
+            false,
+        );
         // 2. Decay them: A_ij = beta_i k_i·k_j e^(cum_i - cum_j) for j < i; intra_ij likewise
         //    with q_i·k_j for j <= i.
         for i in 0..c {
             for j in 0..c {
-                let decay = if j <= i { (cum[i] - cum[j]).exp() } else { 0.0 };
-                kk[i * c + j] = if j < i { bc[i] * kk[i * c + j] * decay } else { 0.0 };
+                let decay = if j <= i { exp(cum[i] - cum[j]) } else { 0.0 };
+                kk[i * c + j] = if j < i {
+                    bc[i] * kk[i * c + j] * decay
+                } else {
+                    0.0
+                };
                 qk[i * c + j] *= decay;
             }
         }
@@ -109,36 +134,80 @@ pub fn chunked(x: &HeadInputs, dims: HeadDims, state: &mut [f32], out: &mut [f32
             }
             let (wdone, wrow) = w.split_at_mut(i * dk);
             let wrow = &mut wrow[..dk];
-            let scale = bc[i] * cum[i].exp();
+            let scale = bc[i] * exp(cum[i]);
             for (r, &kv) in wrow.iter_mut().zip(&kc[i * dk..(i + 1) * dk]) {
                 *r = kv * scale;
             }
             for j in 0..i {
                 let a = kk[i * c + j];
                 if a != 0.0 {
-                    row.iter_mut().zip(&done[j * dv..(j + 1) * dv]).for_each(|(r, p)| *r -= a * p);
-                    wrow.iter_mut().zip(&wdone[j * dk..(j + 1) * dk]).for_each(|(r, p)| *r -= a * p);
+                    row.iter_mut()
+                        .zip(&done[j * dv..(j + 1) * dv])
+                        .for_each(|(r, p)| *r -= a * p);
+                    wrow.iter_mut()
+                        .zip(&wdone[j * dk..(j + 1) * dk])
+                        .for_each(|(r, p)| *r -= a * p);
                 }
             }
         }
         // 4. New values against the carried state: v_new = U - W S.
-        matmul(c, dv, dk, Mat::rows(&w, dk), Mat::rows(state, dv), &mut ws, dv, false, false);
+        matmul(
+            c,
+            dv,
+            dk,
+            Mat::rows(&w, dk),
+            Mat::rows(state, dv),
+            &mut ws,
+            dv,
+            false,
+            false,
+        );
         u[..c * dv].iter_mut().zip(&ws).for_each(|(a, b)| *a -= b);
         // 5. Outputs: (q e^cum) S + intra v_new.
         for i in 0..c {
-            let e = cum[i].exp();
-            let last = (cum[c - 1] - cum[i]).exp();
+            let e = exp(cum[i]);
+            let last = exp(cum[c - 1] - cum[i]);
             for j in 0..dk {
                 qd[i * dk + j] = qc[i * dk + j] * e;
                 kd[i * dk + j] = kc[i * dk + j] * last;
             }
         }
         let oc = &mut out[t0 * dv..(t0 + c) * dv];
-        matmul(c, dv, dk, Mat::rows(&qd, dk), Mat::rows(state, dv), oc, dv, false, false);
-        matmul(c, dv, c, Mat::rows(&qk, c), Mat::rows(&u, dv), oc, dv, true, false);
+        matmul(
+            c,
+            dv,
+            dk,
+            Mat::rows(&qd, dk),
+            Mat::rows(state, dv),
+            oc,
+            dv,
+            false,
+            false,
+        );
+        matmul(
+            c,
+            dv,
+            c,
+            Mat::rows(&qk, c),
+            Mat::rows(&u, dv),
+            oc,
+            dv,
+            true,
+            false,
+        );
         // 6. Carry the state: S = e^cum_last S + (k e^(cum_last - cum))ᵀ v_new.
-        let chunk_decay = cum[c - 1].exp();
+        let chunk_decay = exp(cum[c - 1]);
         state.iter_mut().for_each(|s| *s *= chunk_decay);
-        matmul(dk, dv, c, Mat::transposed(&kd, dk), Mat::rows(&u, dv), state, dv, true, false);
+        matmul(
+            dk,
+            dv,
+            c,
+            Mat::transposed(&kd, dk),
+            Mat::rows(&u, dv),
+            state,
+            dv,
+            true,
+            false,
+        );
     }
 }

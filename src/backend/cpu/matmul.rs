@@ -18,12 +18,20 @@ pub struct Mat<'a> {
 impl<'a> Mat<'a> {
     /// A row-major matrix with `cols` columns.
     pub fn rows(data: &'a [f32], cols: usize) -> Self {
-        Self { data, rs: cols, cs: 1 }
+        Self {
+            data,
+            rs: cols,
+            cs: 1,
+        }
     }
 
     /// The transpose of a row-major matrix with `cols` columns.
     pub fn transposed(data: &'a [f32], cols: usize) -> Self {
-        Self { data, rs: 1, cs: cols }
+        Self {
+            data,
+            rs: 1,
+            cs: cols,
+        }
     }
 }
 
@@ -35,15 +43,35 @@ const PARALLEL_MIN_MACS: usize = 1 << 18;
 /// `c[m, n] = a[m, k] · b[k, n]`, or `c += a · b` when `accumulate`. `c` is row-major with row
 /// stride `c_rs`. Runs multi-threaded when `parallel` and the product is large.
 #[allow(clippy::too_many_arguments)]
-pub fn matmul(m: usize, n: usize, k: usize, a: Mat, b: Mat, c: &mut [f32], c_rs: usize, accumulate: bool, parallel: bool) {
+pub fn matmul(
+    m: usize,
+    n: usize,
+    k: usize,
+    a: Mat,
+    b: Mat,
+    c: &mut [f32],
+    c_rs: usize,
+    accumulate: bool,
+    parallel: bool,
+) {
     if m == 0 || n == 0 {
         return;
     }
-    let extent = |rows: usize, cols: usize, rs: usize, cs: usize| (rows - 1) * rs + (cols - 1) * cs + 1;
+    let extent =
+        |rows: usize, cols: usize, rs: usize, cs: usize| (rows - 1) * rs + (cols - 1) * cs + 1;
     // The views are built by this crate from shapes it checked; a wrong extent is a bug here.
-    assert!(k == 0 || a.data.len() >= extent(m, k, a.rs, a.cs), "matmul: lhs view out of bounds");
-    assert!(k == 0 || b.data.len() >= extent(k, n, b.rs, b.cs), "matmul: rhs view out of bounds");
-    assert!(c.len() >= extent(m, n, c_rs, 1), "matmul: dst view out of bounds");
+    assert!(
+        k == 0 || a.data.len() >= extent(m, k, a.rs, a.cs),
+        "matmul: lhs view out of bounds"
+    );
+    assert!(
+        k == 0 || b.data.len() >= extent(k, n, b.rs, b.cs),
+        "matmul: rhs view out of bounds"
+    );
+    assert!(
+        c.len() >= extent(m, n, c_rs, 1),
+        "matmul: dst view out of bounds"
+    );
     if k == 0 {
         if !accumulate {
             for i in 0..m {
@@ -97,7 +125,17 @@ pub fn linear(x: &[f32], m: usize, w: &Weight, bias: Option<&[f32]>, y: &mut [f3
             let rows = WIDEN_ROWS.min(n - r0);
             let block = &mut block[..rows * k];
             w.read_f32(r0 * k, block);
-            matmul(m, rows, k, lhs, Mat::transposed(block, k), &mut y[r0..], n, false, true);
+            matmul(
+                m,
+                rows,
+                k,
+                lhs,
+                Mat::transposed(block, k),
+                &mut y[r0..],
+                n,
+                false,
+                true,
+            );
         }
     }
     if let Some(b) = bias {

@@ -32,12 +32,14 @@ pub fn rms_norm(x: &mut [f32], weight: &[f32], eps: f32, offset: f32) {
 /// In place over rows of `weight.len()`: `x = w * x_hat * silu(z)`.
 pub fn gated_rms_norm(x: &mut [f32], z: &[f32], weight: &[f32], eps: f32) {
     let dim = weight.len();
-    x.par_chunks_mut(dim).zip(z.par_chunks(dim)).for_each(|(row, zr)| {
-        let r = inv_rms(row, eps);
-        for ((v, w), g) in row.iter_mut().zip(weight).zip(zr) {
-            *v = w * (*v * r) * silu(*g);
-        }
-    });
+    x.par_chunks_mut(dim)
+        .zip(z.par_chunks(dim))
+        .for_each(|(row, zr)| {
+            let r = inv_rms(row, eps);
+            for ((v, w), g) in row.iter_mut().zip(weight).zip(zr) {
+                *v = w * (*v * r) * silu(*g);
+            }
+        });
 }
 
 /// In place over rows of `dim`: `x = x / sqrt(sum(x^2) + eps) * scale`.

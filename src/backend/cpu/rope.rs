@@ -22,7 +22,11 @@ pub fn frequency_rows(half: usize, sections: Option<[usize; 3]>) -> Vec<usize> {
 }
 
 /// Cos and sin tables `[tokens, half]` for `positions`, three rows of `tokens` values each.
-pub fn rope_tables(positions: [&[i64]; 3], inv_freq: &[f32], rows: &[usize]) -> (Vec<f32>, Vec<f32>) {
+pub fn rope_tables(
+    positions: [&[i64]; 3],
+    inv_freq: &[f32],
+    rows: &[usize],
+) -> (Vec<f32>, Vec<f32>) {
     let tokens = positions[0].len();
     let half = inv_freq.len();
     let mut cos = vec![0.0f32; tokens * half];
@@ -40,9 +44,19 @@ pub fn rope_tables(positions: [&[i64]; 3], inv_freq: &[f32], rows: &[usize]) -> 
 /// Rotates `x[tokens, heads, head_dim]` in place: for `i < half`,
 /// `(x_i, x_{i+half}) <- (x_i cos - x_{i+half} sin, x_{i+half} cos + x_i sin)`; features past
 /// `2 * half` pass through.
-pub fn apply_rope(x: &mut [f32], heads: usize, head_dim: usize, half: usize, cos: &[f32], sin: &[f32]) {
+pub fn apply_rope(
+    x: &mut [f32],
+    heads: usize,
+    head_dim: usize,
+    half: usize,
+    cos: &[f32],
+    sin: &[f32],
+) {
     for (t, tok) in x.chunks_exact_mut(heads * head_dim).enumerate() {
-        let (c, s) = (&cos[t * half..(t + 1) * half], &sin[t * half..(t + 1) * half]);
+        let (c, s) = (
+            &cos[t * half..(t + 1) * half],
+            &sin[t * half..(t + 1) * half],
+        );
         for head in tok.chunks_exact_mut(head_dim) {
             let (lo, hi) = head[..2 * half].split_at_mut(half);
             for i in 0..half {
