@@ -1,15 +1,13 @@
 //! `glam backbone`: a Qwen3 / Qwen3.5 backbone over a batch of tokens from a safetensors file.
 
 use std::error::Error;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use clap::ValueEnum;
 
-use glam_model::{Backbone, BackboneInput, ModelError, Tokens};
-
-use crate::model as glam_model;
-use crate::tensor::{read_tensors, write_tensors, IntTensor, Tensor};
+use crate::model::{Backbone, BackboneInput, ModelError};
+use crate::tensor::{write_tensors, IntTensor, Tensor};
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum BackendChoice {
@@ -38,50 +36,6 @@ pub struct Args {
     logits: bool,
 }
 
-const INPUT_NAMES: [&str; 4] = [
-    "input_ids",
-    "inputs_embeds",
-    "attention_mask",
-    "position_ids",
-];
-
-/// Reads a `glam backbone` input file.
-pub fn read_input(path: &Path) -> Result<BackboneInput, Box<dyn Error>> {
-    let mut tensors = read_tensors(path)?;
-    if let Some(name) = tensors.keys().find(|n| !INPUT_NAMES.contains(&n.as_str())) {
-        return Err(format!(
-            "{}: unexpected tensor '{name}' (expected {})",
-            path.display(),
-            INPUT_NAMES.join(", ")
-        )
-        .into());
-    }
-    let tokens = match (tensors.remove("input_ids"), tensors.remove("inputs_embeds")) {
-        (Some(ids), None) => Tokens::Ids(ids.to_i64()?),
-        (None, Some(e)) => Tokens::Embeds(e.to_f32()?),
-        (Some(_), Some(_)) => {
-            return Err(format!(
-                "{}: give input_ids or inputs_embeds, not both",
-                path.display()
-            )
-            .into())
-        }
-        (None, None) => {
-            return Err(format!(
-                "{}: neither input_ids nor inputs_embeds is present",
-                path.display()
-            )
-            .into())
-        }
-    };
-    let int = |t: Option<crate::tensor::FileTensor>| t.map(|t| t.to_i64()).transpose();
-    Ok(BackboneInput {
-        tokens,
-        attention_mask: int(tensors.remove("attention_mask"))?,
-        position_ids: int(tensors.remove("position_ids"))?,
-    })
-}
-
 /// A fixed prompt of 64 ids for the default run, drawn by a small LCG so it is the same everywhere.
 fn builtin_input(vocab: usize) -> BackboneInput {
     let mut s: u64 = 0x5eed;
@@ -102,7 +56,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
     let model = Backbone::load(&args.model)?;
     let load_s = t.elapsed().as_secs_f64();
     let input = match &args.input {
-        Some(p) => read_input(p)?,
+        Some(p) => BackboneInput::from_file(p)?,
         None => builtin_input(model.config.vocab_size),
     };
     let t = Instant::now();

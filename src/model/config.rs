@@ -224,10 +224,11 @@ impl BackboneConfig {
             None => f.f64_or("partial_rotary_factor", Some(default_partial))?,
         };
         let rot_dim = (head_dim as f64 * partial_rotary_factor) as usize;
-        if !(partial_rotary_factor > 0.0 && partial_rotary_factor <= 1.0)
-            || !rot_dim.is_multiple_of(2)
-            || rot_dim == 0
-        {
+        let valid_rotary = partial_rotary_factor > 0.0
+            && partial_rotary_factor <= 1.0
+            && rot_dim.is_multiple_of(2)
+            && rot_dim > 0;
+        if !valid_rotary {
             return Err(f.err(
                 "partial_rotary_factor",
                 format!("{partial_rotary_factor} x head_dim {head_dim} must give an even rotary width in 2..={head_dim}"),

@@ -25,6 +25,12 @@ pub enum ModelError {
         expected: Vec<usize>,
         found: Vec<usize>,
     },
+    #[error("{path}: tensor '{name}': {reason}")]
+    InputFile {
+        path: PathBuf,
+        name: String,
+        reason: String,
+    },
     #[error("input '{name}': {reason}")]
     Input { name: String, reason: String },
 }

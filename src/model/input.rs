@@ -1,6 +1,8 @@
 //! What one backbone call takes, checked against the model before anything runs.
 
-use crate::tensor::{IntTensor, Tensor};
+use std::path::Path;
+
+use crate::tensor::{read_tensors, FileTensor, IntTensor, Tensor};
 
 use super::{BackboneConfig, ModelError};
 
@@ -29,7 +31,54 @@ pub(crate) struct Batch {
     pub positions: [Vec<i64>; 3],
 }
 
+/// The tensor names a backbone input file may hold.
+const INPUT_NAMES: [&str; 4] = [
+    "input_ids",
+    "inputs_embeds",
+    "attention_mask",
+    "position_ids",
+];
+
 impl BackboneInput {
+    /// Reads an input file: `input_ids` (integer `[B, T]`) or `inputs_embeds` (f32
+    /// `[B, T, hidden]`), and optionally `attention_mask` and `position_ids` (integers).
+    pub fn from_file(path: &Path) -> Result<Self, ModelError> {
+        let file_err = |name: &str, reason: String| ModelError::InputFile {
+            path: path.to_path_buf(),
+            name: name.into(),
+            reason,
+        };
+        let mut tensors = read_tensors(path)?;
+        if let Some(name) = tensors.keys().find(|n| !INPUT_NAMES.contains(&n.as_str())) {
+            return Err(file_err(
+                name,
+                format!("unexpected tensor (expected {})", INPUT_NAMES.join(", ")),
+            ));
+        }
+        let tokens = match (tensors.remove("input_ids"), tensors.remove("inputs_embeds")) {
+            (Some(ids), None) => Tokens::Ids(ids.to_i64()?),
+            (None, Some(e)) => Tokens::Embeds(e.to_f32()?),
+            (Some(_), Some(_)) => {
+                return Err(file_err(
+                    "input_ids",
+                    "give input_ids or inputs_embeds, not both".into(),
+                ))
+            }
+            (None, None) => {
+                return Err(file_err(
+                    "input_ids",
+                    "missing (give input_ids or inputs_embeds)".into(),
+                ))
+            }
+        };
+        let int = |t: Option<FileTensor>| t.map(|t| t.to_i64()).transpose();
+        Ok(Self {
+            tokens,
+            attention_mask: int(tensors.remove("attention_mask"))?,
+            position_ids: int(tensors.remove("position_ids"))?,
+        })
+    }
+
     /// Ids with default positions and no padding.
     pub fn ids(ids: IntTensor) -> Self {
         Self {

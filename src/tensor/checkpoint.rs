@@ -142,7 +142,7 @@ impl Weight {
 
 /// The tensors of a model directory, by name.
 pub struct Checkpoint {
-    /// Where the tensors came from, for error messages.
+    /// Where the tensors came from, for error messages: the single file or the shard index.
     pub source: PathBuf,
     tensors: HashMap<String, Weight>,
 }
@@ -192,7 +192,7 @@ impl Checkpoint {
             load_file(&single, &mut tensors)?;
         }
         Ok(Self {
-            source: dir.to_path_buf(),
+            source: if index.exists() { index } else { single },
             tensors,
         })
     }

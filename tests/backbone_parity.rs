@@ -1,0 +1,85 @@
+//! The CPU backbone against `transformers` (fixtures of scripts/make_fixtures.py): every layer's
+//! hidden state, the final state and the logits, over valid (unpadded) positions. A mismatch
+//! names the first layer that differs.
+
+mod common;
+
+use common::{case, model_dir, rel_err};
+use glam::model::{Backbone, BackboneInput};
+use glam::tensor::read_tensors;
+
+/// The bound of the issue for f32 checkpoints.
+const F32_TOL: f64 = 1e-5;
+/// The bound for the bf16 checkpoint, against transformers on the same weights upcast to f32.
+const BF16_TOL: f64 = 1e-4;
+
+fn check(model: &str, name: &str, tol: f64) {
+    let backbone = Backbone::load(&model_dir(model)).unwrap_or_else(|e| panic!("{model}: {e}"));
+    let input = BackboneInput::from_file(&case(model, name, "in")).unwrap();
+    let out = backbone.forward(&input, true, true).unwrap();
+    let reference = read_tensors(&case(model, name, "ref")).unwrap();
+    let keep: Option<Vec<bool>> = input
+        .attention_mask
+        .as_ref()
+        .map(|m| m.data.iter().map(|&v| v == 1).collect());
+    let h = backbone.config.hidden_size;
+
+    let mut report = Vec::new();
+    let mut first_bad = None;
+    let layers = out.hidden_states.len();
+    assert_eq!(
+        layers,
+        backbone.config.num_hidden_layers + 1,
+        "one hidden state per layer plus the embeddings"
+    );
+    let mut compared = vec![];
+    for (k, hs) in out.hidden_states.iter().enumerate() {
+        compared.push((format!("hidden_states.{k}"), &hs.data, h));
+    }
+    compared.push(("last_hidden_state".into(), &out.last_hidden_state.data, h));
+    let logits = out.logits.as_ref().unwrap();
+    compared.push(("logits".into(), &logits.data, backbone.config.vocab_size));
+    for (tensor, data, row) in compared {
+        let r = reference[&tensor].to_f32().unwrap();
+        let err = rel_err(data, &r.data, row, keep.as_deref());
+        report.push(format!("  {tensor:<20} rel err {err:.2e}"));
+        if err > tol && first_bad.is_none() {
+            first_bad = Some(tensor);
+        }
+    }
+    let report = report.join("\n");
+    println!("{model}.{name}:\n{report}");
+    if let Some(t) = first_bad {
+        panic!("{model}.{name}: first tensor over {tol:e} is {t}\n{report}");
+    }
+}
+
+#[test]
+fn qwen3_ids() {
+    check("qwen3-tiny", "ids", F32_TOL);
+}
+
+#[test]
+fn qwen3_padded_batch_tied_head_sharded() {
+    check("qwen3-tiny", "padded", F32_TOL);
+}
+
+#[test]
+fn qwen3_5_embeds_three_position_rows() {
+    check("qwen3_5-tiny", "embeds_mrope", F32_TOL);
+}
+
+#[test]
+fn qwen3_5_padded_batch() {
+    check("qwen3_5-tiny", "padded", F32_TOL);
+}
+
+#[test]
+fn qwen3_5_one_position_row() {
+    check("qwen3_5-tiny", "positions_1d", F32_TOL);
+}
+
+#[test]
+fn qwen3_5_text_bf16_with_f32_tensors() {
+    check("qwen3_5-text-bf16", "ids", BF16_TOL);
+}

@@ -1,0 +1,108 @@
+//! Properties of the backbone that hold whatever the weights: padding is inert, batching and
+//! repetition change nothing.
+
+mod common;
+
+use common::model_dir;
+use glam::model::{Backbone, BackboneInput};
+use glam::tensor::IntTensor;
+
+fn ids(seed: u64, n: usize, vocab: usize) -> Vec<i64> {
+    glam::tensor::random::uniform(seed, "ids", n, 1.0)
+        .iter()
+        .map(|u| ((u + 1.0) * 0.5 * vocab as f32) as i64 % vocab as i64)
+        .collect()
+}
+
+fn hidden(model: &Backbone, input: &BackboneInput) -> Vec<f32> {
+    model
+        .forward(input, false, false)
+        .unwrap()
+        .last_hidden_state
+        .data
+}
+
+#[test]
+fn padded_tokens_never_change_valid_ones() {
+    for name in ["qwen3-tiny", "qwen3_5-tiny"] {
+        let model = Backbone::load(&model_dir(name)).unwrap();
+        let (v, h) = (model.config.vocab_size, model.config.hidden_size);
+        let seq = 90;
+        // Row 0 left-padded by 11, row 1 right-padded by 17.
+        let mask: Vec<i64> = (0..2 * seq)
+            .map(|i| i64::from(!((i < 11) || (i >= 2 * seq - 17))))
+            .collect();
+        let base = ids(1, 2 * seq, v);
+        let mut other = base.clone();
+        for (i, id) in other.iter_mut().enumerate() {
+            if mask[i] == 0 {
+                *id = (*id + 37) % v as i64;
+            }
+        }
+        let run = |ids: Vec<i64>| {
+            let mut input = BackboneInput::ids(IntTensor::new(&[2, seq], ids));
+            input.attention_mask = Some(IntTensor::new(&[2, seq], mask.clone()));
+            hidden(&model, &input)
+        };
+        let (a, b) = (run(base), run(other));
+        for (t, (ra, rb)) in a.chunks(h).zip(b.chunks(h)).enumerate() {
+            if mask[t] == 1 {
+                assert_eq!(
+                    ra, rb,
+                    "{name}: valid token {t} changed when only padded tokens changed"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn right_padding_equals_the_unpadded_sequence() {
+    for name in ["qwen3-tiny", "qwen3_5-tiny"] {
+        let model = Backbone::load(&model_dir(name)).unwrap();
+        let (v, h) = (model.config.vocab_size, model.config.hidden_size);
+        let (seq, valid) = (100, 70);
+        let row = ids(2, seq, v);
+        let mut padded = BackboneInput::ids(IntTensor::new(&[1, seq], row.clone()));
+        padded.attention_mask = Some(IntTensor::new(
+            &[1, seq],
+            (0..seq).map(|t| i64::from(t < valid)).collect(),
+        ));
+        let alone = BackboneInput::ids(IntTensor::new(&[1, valid], row[..valid].to_vec()));
+        let (a, b) = (hidden(&model, &padded), hidden(&model, &alone));
+        let err = common::rel_err(&a[..valid * h], &b, h, None);
+        assert!(
+            err < 1e-6,
+            "{name}: right-padded rows differ from the sequence alone by {err:.2e}"
+        );
+    }
+}
+
+#[test]
+fn a_batch_equals_its_rows_one_by_one_and_repeats_bit_identically() {
+    for name in ["qwen3-tiny", "qwen3_5-tiny", "qwen3_5-text-bf16"] {
+        let model = Backbone::load(&model_dir(name)).unwrap();
+        let (v, h) = (model.config.vocab_size, model.config.hidden_size);
+        let (batch, seq) = (3, 77);
+        let all = ids(3, batch * seq, v);
+        let input = BackboneInput::ids(IntTensor::new(&[batch, seq], all.clone()));
+        let together = hidden(&model, &input);
+        assert_eq!(
+            together,
+            hidden(&model, &input),
+            "{name}: two runs of the same input differ"
+        );
+        for b in 0..batch {
+            let one = BackboneInput::ids(IntTensor::new(
+                &[1, seq],
+                all[b * seq..(b + 1) * seq].to_vec(),
+            ));
+            let alone = hidden(&model, &one);
+            let err = common::rel_err(&together[b * seq * h..(b + 1) * seq * h], &alone, h, None);
+            assert!(
+                err < 1e-6,
+                "{name}: row {b} of the batch differs from it alone by {err:.2e}"
+            );
+        }
+    }
+}

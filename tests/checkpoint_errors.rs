@@ -1,0 +1,181 @@
+//! Bad checkpoints, configs and inputs give errors that name the file, tensor or field and the
+//! expected and found values, never a panic.
+
+mod common;
+
+use std::fs;
+
+use common::{case, model_dir, scratch_copy};
+use glam::model::{Backbone, BackboneInput, ModelError};
+use glam::tensor::IntTensor;
+
+fn load_err(dir: &std::path::Path) -> String {
+    match Backbone::load(dir) {
+        Ok(_) => panic!("{} loaded, expected an error", dir.display()),
+        Err(e) => e.to_string(),
+    }
+}
+
+fn edit_config(dir: &std::path::Path, edit: impl FnOnce(&mut serde_json::Value)) {
+    let path = dir.join("config.json");
+    let mut json: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(&path).unwrap()).unwrap();
+    edit(&mut json);
+    fs::write(&path, serde_json::to_string_pretty(&json).unwrap()).unwrap();
+}
+
+#[test]
+fn truncated_file_is_an_error_naming_it() {
+    let dir = scratch_copy("qwen3_5-text-bf16", "truncated");
+    let file = dir.join("model.safetensors");
+    let bytes = fs::read(&file).unwrap();
+    fs::write(&file, &bytes[..bytes.len() - 100]).unwrap();
+    let msg = load_err(&dir);
+    assert!(
+        msg.contains("model.safetensors") && msg.contains("truncated or corrupt"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn garbage_header_is_an_error() {
+    let dir = scratch_copy("qwen3_5-text-bf16", "garbage");
+    fs::write(
+        dir.join("model.safetensors"),
+        b"\xff\xff\xff\xff\xff\xff\xff\x7fnot a header",
+    )
+    .unwrap();
+    let msg = load_err(&dir);
+    assert!(
+        msg.contains("model.safetensors") && msg.contains("not a valid safetensors file"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn wrong_shape_names_tensor_expected_and_found() {
+    let dir = scratch_copy("qwen3_5-text-bf16", "shape");
+    // One more intermediate unit in the config than the checkpoint has.
+    edit_config(&dir, |j| j["intermediate_size"] = 81.into());
+    let msg = load_err(&dir);
+    assert!(msg.contains("model.layers.0.mlp.gate_proj.weight"), "{msg}");
+    assert!(
+        msg.contains("[80, 64]") && msg.contains("[81, 64]"),
+        "{msg}"
+    );
+    assert!(msg.contains("model.safetensors"), "{msg}");
+}
+
+#[test]
+fn missing_tensor_names_it() {
+    let dir = scratch_copy("qwen3_5-text-bf16", "missing");
+    edit_config(&dir, |j| {
+        j["num_hidden_layers"] = 5.into();
+        j["layer_types"]
+            .as_array_mut()
+            .unwrap()
+            .push("linear_attention".into());
+    });
+    let msg = load_err(&dir);
+    assert!(
+        msg.contains("model.layers.4.") && msg.contains("is missing"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn missing_shard_is_an_error() {
+    let dir = scratch_copy("qwen3-tiny", "shard");
+    fs::remove_file(dir.join("model-00002-of-00003.safetensors")).unwrap();
+    let msg = load_err(&dir);
+    assert!(msg.contains("model-00002-of-00003.safetensors"), "{msg}");
+}
+
+#[test]
+fn unknown_model_type_names_it() {
+    let dir = scratch_copy("qwen3-tiny", "type");
+    edit_config(&dir, |j| j["model_type"] = "llama".into());
+    let msg = load_err(&dir);
+    assert!(
+        msg.contains("config.json") && msg.contains("unknown model_type 'llama'"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn missing_config_field_names_it() {
+    let dir = scratch_copy("qwen3_5-tiny", "field");
+    edit_config(&dir, |j| {
+        j["text_config"]
+            .as_object_mut()
+            .unwrap()
+            .remove("linear_key_head_dim");
+    });
+    let msg = load_err(&dir);
+    assert!(
+        msg.contains("config.json")
+            && msg.contains("text_config.linear_key_head_dim")
+            && msg.contains("missing"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn unsupported_setting_fails_at_load() {
+    let dir = scratch_copy("qwen3-tiny", "act");
+    edit_config(&dir, |j| j["hidden_act"] = "gelu".into());
+    let msg = load_err(&dir);
+    assert!(msg.contains("hidden_act") && msg.contains("gelu"), "{msg}");
+}
+
+#[test]
+fn bad_inputs_name_the_input() {
+    let model = Backbone::load(&model_dir("qwen3-tiny")).unwrap();
+    let vocab = model.config.vocab_size as i64;
+    let err = |input: BackboneInput| match model.forward(&input, false, false) {
+        Err(ModelError::Input { name, reason }) => format!("{name}: {reason}"),
+        other => panic!("expected an input error, got {other:?}"),
+    };
+    let ids = IntTensor::new(&[1, 3], vec![1, vocab, 2]);
+    assert!(err(BackboneInput::ids(ids)).starts_with("input_ids: id 160 at [0, 1]"));
+
+    let mut input = BackboneInput::ids(IntTensor::new(&[1, 3], vec![1, 2, 3]));
+    input.attention_mask = Some(IntTensor::new(&[1, 2], vec![1, 1]));
+    assert!(err(input.clone()).contains("attention_mask: expected shape [1, 3], found [1, 2]"));
+    input.attention_mask = Some(IntTensor::new(&[1, 3], vec![1, 2, 1]));
+    assert!(err(input.clone()).contains("values must be 0 or 1"));
+
+    input.attention_mask = None;
+    input.position_ids = Some(IntTensor::new(&[3, 1, 3], vec![0, 1, 2, 0, 0, 0, 0, 1, 2]));
+    assert!(err(input).contains("position_ids: three different rows"));
+
+    let empty = BackboneInput::ids(IntTensor::new(&[1, 0], vec![]));
+    assert!(err(empty).contains("empty batch"));
+}
+
+#[test]
+fn input_file_with_unknown_tensor_is_an_error() {
+    let path = std::env::temp_dir().join(format!(
+        "glam-test-{}-extra.safetensors",
+        std::process::id()
+    ));
+    let ids = glam::tensor::Tensor::new(&[1, 2], vec![1.0, 2.0]);
+    glam::tensor::write_tensors(
+        &path,
+        &[("input_ids".into(), &ids), ("labels".into(), &ids)],
+    )
+    .unwrap();
+    let msg = BackboneInput::from_file(&path).unwrap_err().to_string();
+    assert!(
+        msg.contains("labels") && msg.contains("unexpected tensor"),
+        "{msg}"
+    );
+    // f32 ids are refused by dtype, naming the tensor.
+    glam::tensor::write_tensors(&path, &[("input_ids".into(), &ids)]).unwrap();
+    let msg = BackboneInput::from_file(&path).unwrap_err().to_string();
+    assert!(
+        msg.contains("input_ids") && msg.contains("dtype F32"),
+        "{msg}"
+    );
+    assert!(BackboneInput::from_file(&case("qwen3-tiny", "ids", "in")).is_ok());
+}

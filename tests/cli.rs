@@ -1,0 +1,94 @@
+//! The `glam` binary end to end: the README's default run, a fixture through the CLI, and a bad
+//! model directory.
+
+mod common;
+
+use std::process::Command;
+
+use common::{case, model_dir, rel_err};
+use glam::tensor::read_tensors;
+
+fn glam() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_glam"));
+    c.current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+#[test]
+fn default_run_uses_the_shipped_model() {
+    let out_file = std::env::temp_dir().join(format!(
+        "glam-cli-{}-default.safetensors",
+        std::process::id()
+    ));
+    let out = glam()
+        .args(["backbone", "--output"])
+        .arg(&out_file)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("models/qwen3_5-tiny") && stdout.contains("tokens/s"),
+        "{stdout}"
+    );
+    let t = read_tensors(&out_file).unwrap();
+    assert_eq!(t["last_hidden_state"].shape, vec![1, 64, 128]);
+}
+
+#[test]
+fn fixture_through_the_cli_matches_transformers() {
+    let out_file = std::env::temp_dir().join(format!(
+        "glam-cli-{}-fixture.safetensors",
+        std::process::id()
+    ));
+    let out = glam()
+        .args([
+            "--threads",
+            "2",
+            "backbone",
+            "--backend",
+            "cpu",
+            "--all-layers",
+            "--model",
+        ])
+        .arg(model_dir("qwen3_5-tiny"))
+        .arg("--input")
+        .arg(case("qwen3_5-tiny", "embeds_mrope", "in"))
+        .arg("--output")
+        .arg(&out_file)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let got = read_tensors(&out_file).unwrap();
+    let want = read_tensors(&case("qwen3_5-tiny", "embeds_mrope", "ref")).unwrap();
+    for k in 0..=4 {
+        let name = format!("hidden_states.{k}");
+        let err = rel_err(
+            &got[&name].to_f32().unwrap().data,
+            &want[&name].to_f32().unwrap().data,
+            64,
+            None,
+        );
+        assert!(err < 1e-5, "{name}: rel err {err:.2e}");
+    }
+    assert!(!got.contains_key("logits"), "logits were not asked for");
+}
+
+#[test]
+fn bad_model_dir_fails_with_a_message() {
+    let out = glam()
+        .args(["backbone", "--model", "no/such/model"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("no/such/model/config.json"), "{stderr}");
+}

@@ -1,0 +1,51 @@
+//! Helpers shared by the integration tests: fixture paths and error measures.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+
+pub fn fixtures() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")
+}
+
+pub fn model_dir(name: &str) -> PathBuf {
+    fixtures().join(name)
+}
+
+pub fn case(model: &str, case: &str, kind: &str) -> PathBuf {
+    fixtures()
+        .join("cases")
+        .join(format!("{model}.{case}.{kind}.safetensors"))
+}
+
+/// `||out - ref|| / ||ref||` in f64, over the rows (of `row` values) where `keep` is true.
+pub fn rel_err(out: &[f32], reference: &[f32], row: usize, keep: Option<&[bool]>) -> f64 {
+    assert_eq!(
+        out.len(),
+        reference.len(),
+        "compared tensors differ in size"
+    );
+    let (mut num, mut den) = (0.0f64, 0.0f64);
+    for (r, (a, b)) in out.chunks(row).zip(reference.chunks(row)).enumerate() {
+        if keep.is_some_and(|k| !k[r]) {
+            continue;
+        }
+        for (&x, &y) in a.iter().zip(b) {
+            assert!(x.is_finite(), "non-finite output value {x} in row {r}");
+            num += (f64::from(x) - f64::from(y)).powi(2);
+            den += f64::from(y).powi(2);
+        }
+    }
+    (num / den.max(f64::MIN_POSITIVE)).sqrt()
+}
+
+/// A copy of a fixture model directory in a fresh temporary folder, to corrupt in a test.
+pub fn scratch_copy(model: &str, tag: &str) -> PathBuf {
+    let dst = std::env::temp_dir().join(format!("glam-test-{}-{model}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dst);
+    std::fs::create_dir_all(&dst).unwrap();
+    for entry in std::fs::read_dir(model_dir(model)).unwrap() {
+        let p = entry.unwrap().path();
+        std::fs::copy(&p, dst.join(p.file_name().unwrap())).unwrap();
+    }
+    dst
+}
