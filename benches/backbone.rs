@@ -8,6 +8,10 @@
 
 use std::time::Instant;
 
+// The allocator the `glam` binary uses, so the forward and the ceiling run as they do there.
+#[global_allocator]
+static ALLOC: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use glam::backend::cpu::matmul::{matmul, Mat};
 use glam::model::{Backbone, BackboneConfig, BackboneInput, Tokens, Weights};
 use glam::tensor::random::uniform;
@@ -22,38 +26,58 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// The f32 GEMM ceiling: `[m, k] x [k, n]` at the MLP's shape, median GFLOP/s of `runs`.
+/// The f32 GEMM ceiling: `[m, k] x [k, n]` at the MLP's shape, median GFLOP/s of `reps`.
 /// Checks a few entries against a plain dot product so the figure is of a correct product.
-fn gemm_ceiling(m: usize, n: usize, k: usize, runs: usize) -> f64 {
-    let a = uniform(1, "a", m * k, 1.0);
-    let b = uniform(2, "b", k * n, 1.0);
-    let mut c = vec![0.0f32; m * n];
-    let mut times = Vec::new();
-    for _ in 0..runs + 1 {
-        let t = Instant::now();
-        matmul(
+struct Ceiling {
+    m: usize,
+    n: usize,
+    k: usize,
+    a: Vec<f32>,
+    b: Vec<f32>,
+    c: Vec<f32>,
+}
+
+impl Ceiling {
+    fn new(m: usize, n: usize, k: usize) -> Self {
+        Self {
             m,
             n,
             k,
-            Mat::rows(&a, k),
-            Mat::rows(&b, n),
-            &mut c,
-            n,
-            false,
-            true,
-        );
-        times.push(t.elapsed().as_secs_f64());
+            a: uniform(1, "a", m * k, 1.0),
+            b: uniform(2, "b", k * n, 1.0),
+            c: vec![0.0; m * n],
+        }
     }
-    for &(i, j) in &[(0, 0), (m - 1, n - 1), (m / 2, n / 3)] {
-        let want: f64 = (0..k)
-            .map(|x| f64::from(a[i * k + x]) * f64::from(b[x * n + j]))
-            .sum();
-        assert!(
-            (f64::from(c[i * n + j]) - want).abs() < 1e-3 * (k as f64).sqrt(),
-            "GEMM check failed at ({i}, {j})"
-        );
+
+    fn measure(&mut self, reps: usize) -> f64 {
+        let (m, n, k) = (self.m, self.n, self.k);
+        let mut times = Vec::new();
+        for _ in 0..reps {
+            let t = Instant::now();
+            matmul(
+                m,
+                n,
+                k,
+                Mat::rows(&self.a, k),
+                Mat::rows(&self.b, n),
+                &mut self.c,
+                n,
+                false,
+                true,
+            );
+            times.push(t.elapsed().as_secs_f64());
+        }
+        for &(i, j) in &[(0, 0), (m - 1, n - 1), (m / 2, n / 3)] {
+            let want: f64 = (0..k)
+                .map(|x| f64::from(self.a[i * k + x]) * f64::from(self.b[x * n + j]))
+                .sum();
+            assert!(
+                (f64::from(self.c[i * n + j]) - want).abs() < 1e-3 * (k as f64).sqrt(),
+                "GEMM check failed at ({i}, {j})"
+            );
+        }
+        2.0 * (m * n * k) as f64 / median(times) / 1e9
     }
-    2.0 * (m * n * k) as f64 / median(times[1..].to_vec()) / 1e9
 }
 
 fn main() {
@@ -80,7 +104,11 @@ fn main() {
         position_ids: None,
     };
 
-    let mut times = Vec::new();
+    // Each timed forward is followed by a ceiling measurement, so that both see the same machine
+    // state; the fraction is taken per run and its median reported.
+    let flops = cfg.forward_flops(1, seq);
+    let mut ceiling = Ceiling::new(seq, cfg.intermediate_size, cfg.hidden_size);
+    let (mut times, mut ceilings, mut fractions) = (Vec::new(), Vec::new(), Vec::new());
     for r in 0..runs + 1 {
         let t = Instant::now();
         let out = model.forward(&input, false, false).expect("forward");
@@ -89,23 +117,26 @@ fn main() {
             out.last_hidden_state.data.iter().all(|v| v.is_finite()),
             "non-finite output"
         );
+        let c = ceiling.measure(5);
         eprintln!(
-            "  run {r}{}: {s:.3} s",
+            "  run {r}{}: forward {s:.3} s, GEMM ceiling {c:.1} GFLOP/s",
             if r == 0 { " (warm-up)" } else { "" }
         );
         if r > 0 {
             times.push(s);
+            ceilings.push(c);
+            fractions.push(flops / s / 1e9 / c);
         }
     }
     let fwd = median(times);
-    let flops = cfg.forward_flops(1, seq);
     let gflops = flops / fwd / 1e9;
-    let ceiling = gemm_ceiling(seq, cfg.intermediate_size, cfg.hidden_size, runs);
+    let ceiling = median(ceilings);
+    let fraction = median(fractions);
     let json = serde_json::json!({
         "config": config_path, "model_type": cfg.model_type, "seq": seq, "threads": threads,
         "weights": format!("{dtype:?}"), "weight_bytes": model.weight_bytes(), "runs": runs,
         "forward_s_median": fwd, "tokens_per_s": seq as f64 / fwd, "forward_gflop": flops / 1e9,
-        "forward_gflops": gflops, "gemm_ceiling_gflops": ceiling, "fraction_of_ceiling": gflops / ceiling,
+        "forward_gflops": gflops, "gemm_ceiling_gflops": ceiling, "fraction_of_ceiling": fraction,
     });
     println!("| backbone | T | threads | weights | forward (median) | tokens/s | GFLOP/s | GEMM ceiling GFLOP/s | of ceiling |");
     println!("|---|---|---|---|---|---|---|---|---|");
@@ -113,7 +144,7 @@ fn main() {
         "| {} | {seq} | {threads} | {dtype:?} | {fwd:.2} s | {:.1} | {gflops:.1} | {ceiling:.1} | {:.0}% |",
         cfg.model_type,
         seq as f64 / fwd,
-        100.0 * gflops / ceiling
+        100.0 * fraction
     );
     println!("{json}");
     if let Ok(path) = std::env::var("GLAM_BENCH_JSON") {

@@ -177,6 +177,7 @@ fn norms_match_closed_form() {
 }
 
 #[test]
+#[allow(clippy::needless_range_loop)] // the reference indexes as the formula reads
 fn rope_matches_rotation_formula() {
     let (tokens, heads, d, rot) = (23, 3, 20, 12);
     let half = rot / 2;
@@ -252,7 +253,9 @@ fn attention_matches_naive_softmax() {
         let valid: Vec<bool> = (0..batch * seq)
             .map(|i| {
                 let (b, t) = (i / seq, i % seq);
-                !(b == 0 && t < seq / 5) && !(b == batch - 1 && batch > 1 && t + 3 >= seq)
+                let left_pad = b == 0 && t < seq / 5;
+                let right_pad = b == batch - 1 && batch > 1 && t + 3 >= seq;
+                !(left_pad || right_pad)
             })
             .collect();
         let dims = AttentionDims {
@@ -303,13 +306,11 @@ fn attention_matches_naive_softmax() {
     }
 }
 
+/// q, k, v, g, beta of one head.
+type Head = (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>);
+
 /// Normalised random head inputs as the Gated DeltaNet feeds them.
-fn head_inputs(
-    seed: u64,
-    seq: usize,
-    dk: usize,
-    dv: usize,
-) -> (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>) {
+fn head_inputs(seed: u64, seq: usize, dk: usize, dv: usize) -> Head {
     let mut q = uniform(seed, "q", seq * dk, 1.0);
     let mut k = uniform(seed, "k", seq * dk, 1.0);
     l2_norm(&mut q, dk, 1e-6, (dk as f32).powf(-0.5));
