@@ -105,17 +105,7 @@ impl GatedDeltaNet {
         {
             causal_conv1d_silu(seq_in, conv_dim, &self.conv_weight, conv_kernel, seq_out);
         }
-        // 3. Split into q, k [B*T, nk, dk] (L2-normed, q scaled by dk^-1/2) and v [B*T, nv, dv].
-        let mut q = Vec::with_capacity(rows * key_dim);
-        let mut k = Vec::with_capacity(rows * key_dim);
-        let mut v = Vec::with_capacity(rows * value_dim);
-        for tok in mixed.chunks_exact(conv_dim) {
-            q.extend_from_slice(&tok[..key_dim]);
-            k.extend_from_slice(&tok[key_dim..2 * key_dim]);
-            v.extend_from_slice(&tok[2 * key_dim..]);
-        }
-        l2_norm(&mut q, dk, L2_EPS, (dk as f64).powf(-0.5) as f32);
-        l2_norm(&mut k, dk, L2_EPS, 1.0);
+        // 3. Gates per token and value head: beta = sigmoid(b), g = -exp(A_log) softplus(a + dt_bias).
         let beta: Vec<f32> = b.iter().map(|&x| sigmoid(x)).collect();
         let g: Vec<f32> = a
             .chunks_exact(nv)
@@ -126,33 +116,26 @@ impl GatedDeltaNet {
                     .map(|((&a, &dt), &na)| na * softplus(a + dt))
             })
             .collect();
-        // 4. The delta rule per (sequence, value head); each key head serves nv / nk value heads.
+        // 4. The delta rule per (sequence, value head) on that head's columns of the conv output:
+        //    q, k (L2-normed, q scaled by dk^-1/2) of key head h / (nv / nk), v of head h.
         let group = nv / nk;
+        let q_scale = (dk as f64).powf(-0.5) as f32;
         let heads: Vec<Vec<f32>> = (0..batch * nv)
             .into_par_iter()
             .map(|task| {
                 let (bi, h) = (task / nv, task % nv);
+                let seq_mixed = &mixed[bi * seq * conv_dim..(bi + 1) * seq * conv_dim];
                 let kh = h / group;
-                let gather = |src: &[f32], width: usize, heads: usize, head: usize| -> Vec<f32> {
-                    (0..seq)
-                        .flat_map(|t| {
-                            let off = ((bi * seq + t) * heads + head) * width;
-                            src[off..off + width].iter().copied()
-                        })
-                        .collect()
-                };
-                let per_token = |src: &[f32]| -> Vec<f32> {
-                    (0..seq).map(|t| src[(bi * seq + t) * nv + h]).collect()
-                };
-                let (qh, kh_, vh) = (
-                    gather(&q, dk, nk, kh),
-                    gather(&k, dk, nk, kh),
-                    gather(&v, dv, nv, h),
-                );
-                let (gh, bh) = (per_token(&g), per_token(&beta));
+                let mut qh = gather_columns(seq_mixed, conv_dim, kh * dk, dk);
+                let mut khd = gather_columns(seq_mixed, conv_dim, key_dim + kh * dk, dk);
+                let vh = gather_columns(seq_mixed, conv_dim, 2 * key_dim + h * dv, dv);
+                l2_norm(&mut qh, dk, L2_EPS, q_scale);
+                l2_norm(&mut khd, dk, L2_EPS, 1.0);
+                let gh = gather_columns(&g[bi * seq * nv..(bi + 1) * seq * nv], nv, h, 1);
+                let bh = gather_columns(&beta[bi * seq * nv..(bi + 1) * seq * nv], nv, h, 1);
                 let inputs = HeadInputs {
                     q: &qh,
-                    k: &kh_,
+                    k: &khd,
                     v: &vh,
                     g: &gh,
                     beta: &bh,
@@ -175,4 +158,13 @@ impl GatedDeltaNet {
         gated_rms_norm(&mut core, &z, &self.norm_weight, self.eps);
         self.out_proj.forward(&core, rows)
     }
+}
+
+/// Columns `offset .. offset + width` of every row of a row-major matrix with `cols` columns.
+fn gather_columns(src: &[f32], cols: usize, offset: usize, width: usize) -> Vec<f32> {
+    let mut out = Vec::with_capacity(src.len() / cols * width);
+    for row in src.chunks_exact(cols) {
+        out.extend_from_slice(&row[offset..offset + width]);
+    }
+    out
 }

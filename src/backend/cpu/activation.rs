@@ -1,6 +1,7 @@
 //! Pointwise activations. `exp` is a branch-free polynomial that the compiler vectorises (the
 //! libm call does not), accurate to about one ulp; the rest build on it.
 
+use multiversion::multiversion;
 use rayon::prelude::*;
 
 /// Elements per parallel task of a pointwise op.
@@ -57,20 +58,33 @@ pub fn softplus(x: f32) -> f32 {
 pub fn swiglu(gate: &mut [f32], up: &[f32]) {
     gate.par_chunks_mut(PAR_CHUNK)
         .zip(up.par_chunks(PAR_CHUNK))
-        .for_each(|(g, u)| {
-            for (g, u) in g.iter_mut().zip(u) {
-                *g = silu(*g) * u;
-            }
-        });
+        .for_each(|(g, u)| swiglu_block(g, u));
+}
+
+// Pointwise loops are compiled for the widest vector unit found at run time (multiversion).
+#[multiversion(targets = "simd")]
+fn swiglu_block(gate: &mut [f32], up: &[f32]) {
+    for (g, u) in gate.iter_mut().zip(up) {
+        *g = silu(*g) * u;
+    }
 }
 
 /// `x = x * sigmoid(gate)`, the output gate of Qwen3.5 attention.
 pub fn sigmoid_gate(x: &mut [f32], gate: &[f32]) {
     x.par_chunks_mut(PAR_CHUNK)
         .zip(gate.par_chunks(PAR_CHUNK))
-        .for_each(|(x, g)| {
-            for (x, g) in x.iter_mut().zip(g) {
-                *x *= sigmoid(*g);
-            }
-        });
+        .for_each(|(x, g)| sigmoid_gate_block(x, g));
+}
+
+#[multiversion(targets = "simd")]
+fn sigmoid_gate_block(x: &mut [f32], gate: &[f32]) {
+    for (x, g) in x.iter_mut().zip(gate) {
+        *x *= sigmoid(*g);
+    }
+}
+
+/// `x = silu(x)` in place.
+#[multiversion(targets = "simd")]
+pub fn silu_inplace(x: &mut [f32]) {
+    x.iter_mut().for_each(|v| *v = silu(*v));
 }

@@ -1,6 +1,7 @@
 //! Causal grouped-query attention with a key padding mask, blocked over queries so that each
 //! block's scores and weighted values are two GEMMs (not one query row at a time).
 
+use multiversion::multiversion;
 use rayon::prelude::*;
 
 use super::activation::exp;
@@ -75,27 +76,7 @@ pub fn causal_attention(
             );
             let valid = key_valid.map(|m| &m[b * seq..(b + 1) * seq]);
             for (i, row) in scores.chunks_exact_mut(keys).enumerate() {
-                let t = t0 + i;
-                let mut max = f32::NEG_INFINITY;
-                for (s, x) in row.iter_mut().enumerate() {
-                    if s > t || valid.is_some_and(|m| !m[s]) {
-                        *x = f32::NEG_INFINITY;
-                    } else {
-                        *x *= scale;
-                        max = max.max(*x);
-                    }
-                }
-                if max == f32::NEG_INFINITY {
-                    row.fill(0.0);
-                    continue;
-                }
-                let mut sum = 0.0f32;
-                for x in row.iter_mut() {
-                    *x = exp(*x - max);
-                    sum += *x;
-                }
-                let inv = 1.0 / sum;
-                row.iter_mut().for_each(|x| *x *= inv);
+                softmax_row(row, t0 + i, valid, scale);
             }
             let mut o = vec![0.0f32; rows * d];
             let vm = Mat {
@@ -124,4 +105,29 @@ pub fn causal_attention(
             out[off..off + d].copy_from_slice(row);
         }
     }
+}
+
+/// Softmax of `scale * row` over the keys query `t` may see (`s <= t`, valid); zeros when none.
+#[multiversion(targets = "simd")]
+fn softmax_row(row: &mut [f32], t: usize, valid: Option<&[bool]>, scale: f32) {
+    let mut max = f32::NEG_INFINITY;
+    for (s, x) in row.iter_mut().enumerate() {
+        if s > t || valid.is_some_and(|m| !m[s]) {
+            *x = f32::NEG_INFINITY;
+        } else {
+            *x *= scale;
+            max = max.max(*x);
+        }
+    }
+    if max == f32::NEG_INFINITY {
+        row.fill(0.0);
+        return;
+    }
+    let mut sum = 0.0f32;
+    for x in row.iter_mut() {
+        *x = exp(*x - max);
+        sum += *x;
+    }
+    let inv = 1.0 / sum;
+    row.iter_mut().for_each(|x| *x *= inv);
 }

@@ -1,8 +1,9 @@
 //! Causal depthwise conv1d followed by SiLU, over token-major `[T, C]` activations.
 
+use multiversion::multiversion;
 use rayon::prelude::*;
 
-use super::activation::silu;
+use super::activation::silu_inplace;
 
 /// Tokens per parallel task.
 const TOKENS_PER_TASK: usize = 16;
@@ -34,15 +35,17 @@ pub fn causal_conv1d_silu(
                         continue;
                     };
                     let src = &x[src_t * channels..(src_t + 1) * channels];
-                    for ((ov, &xv), &wv) in o
-                        .iter_mut()
-                        .zip(src)
-                        .zip(&taps[j * channels..(j + 1) * channels])
-                    {
-                        *ov += wv * xv;
-                    }
+                    multiply_add(o, src, &taps[j * channels..(j + 1) * channels]);
                 }
-                o.iter_mut().for_each(|v| *v = silu(*v));
+                silu_inplace(o);
             }
         });
+}
+
+/// `o += a * b`, elementwise.
+#[multiversion(targets = "simd")]
+fn multiply_add(o: &mut [f32], a: &[f32], b: &[f32]) {
+    for ((ov, &av), &bv) in o.iter_mut().zip(a).zip(b) {
+        *ov += av * bv;
+    }
 }

@@ -5,6 +5,8 @@
 //! `S <- S + k deltaᵀ`, `o = Sᵀ q`. Queries and keys come in L2-normalised and the
 //! queries already scaled by `dk^-1/2`.
 
+use multiversion::multiversion;
+
 use super::activation::exp;
 use super::matmul::{matmul, Mat};
 
@@ -46,6 +48,7 @@ pub fn recurrent(x: &HeadInputs, dims: HeadDims, state: &mut [f32], out: &mut [f
 }
 
 /// One recurrent step: updates `state [dk, dv]` in place and writes `o [dv]`.
+#[multiversion(targets = "simd")]
 pub fn step(q: &[f32], k: &[f32], v: &[f32], g: f32, beta: f32, state: &mut [f32], o: &mut [f32]) {
     let dv = v.len();
     let decay = exp(g);
@@ -69,6 +72,7 @@ pub fn step(q: &[f32], k: &[f32], v: &[f32], g: f32, beta: f32, state: &mut [f32
 /// The chunked form: the same outputs and final `state` as [`recurrent`], computed a chunk of
 /// [`CHUNK`] tokens at a time with a unit lower-triangular solve inside each chunk and GEMMs for
 /// everything that touches the state.
+#[multiversion(targets = "simd")]
 pub fn chunked(x: &HeadInputs, dims: HeadDims, state: &mut [f32], out: &mut [f32]) {
     let HeadDims { seq, dk, dv } = dims;
     let mut kk = vec![0.0f32; CHUNK * CHUNK];

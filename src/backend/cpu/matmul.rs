@@ -3,6 +3,7 @@
 //! small strided products inside attention and the delta rule.
 
 use gemm::Parallelism;
+use rayon::prelude::*;
 
 use crate::tensor::Weight;
 
@@ -37,6 +38,8 @@ impl<'a> Mat<'a> {
 
 /// Output rows of a half-precision weight widened per block: 2 MiB of f32 at width 1024.
 const WIDEN_ROWS: usize = 512;
+/// Elements widened per parallel task.
+const WIDEN_TASK: usize = 1 << 15;
 /// Below this many multiply-adds a product runs on the calling thread.
 const PARALLEL_MIN_MACS: usize = 1 << 18;
 
@@ -124,7 +127,10 @@ pub fn linear(x: &[f32], m: usize, w: &Weight, bias: Option<&[f32]>, y: &mut [f3
         for r0 in (0..n).step_by(WIDEN_ROWS) {
             let rows = WIDEN_ROWS.min(n - r0);
             let block = &mut block[..rows * k];
-            w.read_f32(r0 * k, block);
+            block
+                .par_chunks_mut(WIDEN_TASK)
+                .enumerate()
+                .for_each(|(i, part)| w.read_f32(r0 * k + i * WIDEN_TASK, part));
             matmul(
                 m,
                 rows,

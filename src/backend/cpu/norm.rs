@@ -1,12 +1,14 @@
 //! Normalisations over the last dimension: RMSNorm in its two forms, the gated RMSNorm of the
 //! Gated DeltaNet output, and L2 normalisation. Sums run in f64 so the reference is the careful one.
 
+use multiversion::multiversion;
 use rayon::prelude::*;
 
 use super::activation::silu;
 
 const PAR_ROWS: usize = 64;
 
+#[inline]
 fn inv_rms(row: &[f32], eps: f32) -> f32 {
     let ss: f64 = row.iter().map(|&v| f64::from(v) * f64::from(v)).sum();
     1.0 / ((ss / row.len() as f64) as f32 + eps).sqrt()
@@ -16,16 +18,19 @@ fn inv_rms(row: &[f32], eps: f32) -> f32 {
 /// Qwen3 uses `offset = 0` (`w * x_hat`), Qwen3.5 `offset = 1` (`(1 + w) * x_hat`).
 pub fn rms_norm(x: &mut [f32], weight: &[f32], eps: f32, offset: f32) {
     let dim = weight.len();
-    let body = |row: &mut [f32]| {
-        let r = inv_rms(row, eps);
-        for (v, w) in row.iter_mut().zip(weight) {
-            *v = *v * r * (offset + w);
-        }
-    };
+    let body = |row: &mut [f32]| rms_norm_row(row, weight, eps, offset);
     if x.len() >= PAR_ROWS * dim {
         x.par_chunks_mut(dim).for_each(body);
     } else {
         x.chunks_mut(dim).for_each(body);
+    }
+}
+
+#[multiversion(targets = "simd")]
+fn rms_norm_row(row: &mut [f32], weight: &[f32], eps: f32, offset: f32) {
+    let r = inv_rms(row, eps);
+    for (v, w) in row.iter_mut().zip(weight) {
+        *v = *v * r * (offset + w);
     }
 }
 
@@ -34,21 +39,26 @@ pub fn gated_rms_norm(x: &mut [f32], z: &[f32], weight: &[f32], eps: f32) {
     let dim = weight.len();
     x.par_chunks_mut(dim)
         .zip(z.par_chunks(dim))
-        .for_each(|(row, zr)| {
-            let r = inv_rms(row, eps);
-            for ((v, w), g) in row.iter_mut().zip(weight).zip(zr) {
-                *v = w * (*v * r) * silu(*g);
-            }
-        });
+        .for_each(|(row, zr)| gated_row(row, zr, weight, eps));
 }
 
-/// In place over rows of `dim`: `x = x / sqrt(sum(x^2) + eps) * scale`.
+#[multiversion(targets = "simd")]
+fn gated_row(row: &mut [f32], z: &[f32], weight: &[f32], eps: f32) {
+    let r = inv_rms(row, eps);
+    for ((v, w), g) in row.iter_mut().zip(weight).zip(z) {
+        *v = w * (*v * r) * silu(*g);
+    }
+}
+
+/// In place over rows of `dim`: `x = x / sqrt(sum(x^2) + eps) * scale`. Runs on the calling
+/// thread: it is applied per attention head, inside tasks that are already parallel.
+#[multiversion(targets = "simd")]
 pub fn l2_norm(x: &mut [f32], dim: usize, eps: f32, scale: f32) {
-    x.par_chunks_mut(dim).for_each(|row| {
+    for row in x.chunks_mut(dim) {
         let ss: f64 = row.iter().map(|&v| f64::from(v) * f64::from(v)).sum();
         let r = 1.0 / (ss as f32 + eps).sqrt();
         for v in row.iter_mut() {
             *v = *v * r * scale;
         }
-    });
+    }
 }
