@@ -106,3 +106,60 @@ fn a_batch_equals_its_rows_one_by_one_and_repeats_bit_identically() {
         }
     }
 }
+
+/// A query read equals running the context plus that one query as a single causal sequence and
+/// taking its last position; queries read together equal queries read one at a time.
+#[test]
+fn query_read_equals_the_query_appended_to_the_context() {
+    use glam::model::Tokens;
+    use glam::tensor::random::uniform;
+    use glam::tensor::Tensor;
+    for name in ["qwen3-tiny", "qwen3_5-tiny"] {
+        let mut model = Backbone::load(&model_dir(name)).unwrap();
+        if model.config.mrope_section.is_none() {
+            model.set_mrope_section([3, 3, 2]);
+        }
+        let h = model.config.hidden_size;
+        let (t, m) = (70, 5);
+        let ctx = uniform(11, "ctx", t * h, 1.0);
+        let queries = uniform(12, "queries", m * h, 1.0);
+        let row = |seed: u64, n: usize| -> Vec<i64> {
+            uniform(seed, "pos", n, 1.0)
+                .iter()
+                .map(|u| (u * 30.0) as i64)
+                .collect()
+        };
+        let ctx_pos = [row(1, t), row(2, t), row(3, t)];
+        let q_pos = [row(4, m), row(5, m), row(6, m)];
+        let (_, cache) = model.prefill(ctx.clone(), [&ctx_pos[0], &ctx_pos[1], &ctx_pos[2]]);
+        let together = model.read(&cache, queries.clone(), [&q_pos[0], &q_pos[1], &q_pos[2]]);
+        for i in 0..m {
+            let alone = model.read(
+                &cache,
+                queries[i * h..(i + 1) * h].to_vec(),
+                [&q_pos[0][i..=i], &q_pos[1][i..=i], &q_pos[2][i..=i]],
+            );
+            let err = common::rel_err(&together[i * h..(i + 1) * h], &alone, h, None);
+            assert!(
+                err < 1e-6,
+                "{name}: query {i} read with others differs from alone by {err:.2e}"
+            );
+            let mut seq = ctx.clone();
+            seq.extend_from_slice(&queries[i * h..(i + 1) * h]);
+            let pos: Vec<i64> = (0..3)
+                .flat_map(|r| ctx_pos[r].iter().copied().chain([q_pos[r][i]]))
+                .collect();
+            let input = BackboneInput {
+                tokens: Tokens::Embeds(Tensor::new(&[1, t + 1, h], seq)),
+                attention_mask: None,
+                position_ids: Some(IntTensor::new(&[3, 1, t + 1], pos)),
+            };
+            let full = hidden(&model, &input);
+            let err = common::rel_err(&together[i * h..(i + 1) * h], &full[t * h..], h, None);
+            assert!(
+                err < 1e-5,
+                "{name}: query {i} read differs from the appended sequence by {err:.2e}"
+            );
+        }
+    }
+}

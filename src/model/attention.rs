@@ -2,10 +2,10 @@
 //! output gate, whose logits are interleaved with the queries per head in `q_proj`.
 
 use crate::backend::cpu::activation::sigmoid_gate;
-use crate::backend::cpu::attention::{causal_attention, AttentionDims};
+use crate::backend::cpu::attention::{attention_read, causal_attention, AttentionDims, ReadDims};
 use crate::backend::cpu::rope::apply_rope;
 
-use super::backbone::Context;
+use super::backbone::{Context, LayerCache, Rope};
 use super::linear::Linear;
 use super::norm::RmsNorm;
 use super::{BackboneConfig, Family, ModelError, Weights};
@@ -44,11 +44,10 @@ impl Attention {
         })
     }
 
-    /// `x: [B*T, hidden] -> [B*T, hidden]`.
-    pub fn forward(&self, x: &[f32], ctx: &Context) -> Vec<f32> {
-        let rows = ctx.batch * ctx.seq;
+    /// Steps shared by a forward and a query read: q (and gate) `[rows, heads, d]`, k, v
+    /// `[rows, kv_heads, d]`, with per-head RMSNorm and RoPE applied to q and k.
+    fn project(&self, x: &[f32], rows: usize, rope: &Rope) -> Projected {
         let (heads, d) = (self.heads, self.head_dim);
-        // 1. Projections: q (and gate) [B*T, heads, d], k, v [B*T, kv_heads, d].
         let q_full = self.q_proj.forward(x, rows);
         let (mut q, gate) = if self.gated {
             let mut q = Vec::with_capacity(rows * heads * d);
@@ -63,12 +62,33 @@ impl Attention {
         };
         let mut k = self.k_proj.forward(x, rows);
         let v = self.v_proj.forward(x, rows);
-        // 2. Per-head RMSNorm, then RoPE on the first rotary features.
         self.q_norm.forward(&mut q);
         self.k_norm.forward(&mut k);
-        apply_rope(&mut q, heads, d, ctx.rope_half, &ctx.cos, &ctx.sin);
-        apply_rope(&mut k, self.kv_heads, d, ctx.rope_half, &ctx.cos, &ctx.sin);
-        // 3. Causal attention over valid keys.
+        apply_rope(&mut q, heads, d, rope.half, &rope.cos, &rope.sin);
+        apply_rope(&mut k, self.kv_heads, d, rope.half, &rope.cos, &rope.sin);
+        Projected { q, gate, k, v }
+    }
+
+    /// Output gate (Qwen3.5), then the output projection.
+    fn finish(&self, mut out: Vec<f32>, gate: Option<Vec<f32>>, rows: usize) -> Vec<f32> {
+        if let Some(gate) = gate {
+            sigmoid_gate(&mut out, &gate);
+        }
+        self.o_proj.forward(&out, rows)
+    }
+
+    fn scale(&self) -> f32 {
+        (self.head_dim as f64).powf(-0.5) as f32
+    }
+
+    /// `x: [B*T, hidden] -> [B*T, hidden]`; with `ctx.capture`, also the keys and values a
+    /// later query read attends to.
+    pub fn forward(&self, x: &[f32], ctx: &Context) -> (Vec<f32>, Option<LayerCache>) {
+        let rows = ctx.batch * ctx.seq;
+        let (heads, d) = (self.heads, self.head_dim);
+        // 1. Projections, norms and RoPE.
+        let Projected { q, gate, k, v } = self.project(x, rows, &ctx.rope);
+        // 2. Causal attention over valid keys.
         let dims = AttentionDims {
             batch: ctx.batch,
             seq: ctx.seq,
@@ -83,13 +103,43 @@ impl Attention {
             &v,
             ctx.valid.as_deref(),
             dims,
-            (d as f64).powf(-0.5) as f32,
+            self.scale(),
             &mut out,
         );
-        // 4. Output gate (Qwen3.5), then the output projection.
-        if let Some(gate) = gate {
-            sigmoid_gate(&mut out, &gate);
-        }
-        self.o_proj.forward(&out, rows)
+        // 3. Gate and output projection.
+        let cache = ctx.capture.then_some(LayerCache::Attention { k, v });
+        (self.finish(out, gate, rows), cache)
     }
+
+    /// Query read: each of the `rows` tokens of `x` attends to the cached context keys and to
+    /// itself, as the single next token after the context.
+    pub fn read(
+        &self,
+        x: &[f32],
+        rows: usize,
+        rope: &Rope,
+        ctx_k: &[f32],
+        ctx_v: &[f32],
+    ) -> Vec<f32> {
+        let (heads, d) = (self.heads, self.head_dim);
+        let Projected { q, gate, k, v } = self.project(x, rows, rope);
+        let context = ctx_k.len() / (self.kv_heads * d);
+        let dims = ReadDims {
+            queries: rows,
+            context,
+            heads,
+            kv_heads: self.kv_heads,
+            head_dim: d,
+        };
+        let mut out = vec![0.0f32; rows * heads * d];
+        attention_read(&q, &k, &v, ctx_k, ctx_v, dims, self.scale(), &mut out);
+        self.finish(out, gate, rows)
+    }
+}
+
+struct Projected {
+    q: Vec<f32>,
+    gate: Option<Vec<f32>>,
+    k: Vec<f32>,
+    v: Vec<f32>,
 }

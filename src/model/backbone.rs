@@ -21,14 +21,37 @@ use super::mlp::Mlp;
 use super::norm::RmsNorm;
 use super::{BackboneConfig, BackboneInput, LayerKind, ModelError, Tokens, Weights};
 
-/// Per-call state every layer reads: sizes, key validity and the RoPE tables.
+/// RoPE tables `[tokens, half]` for the tokens of one call.
+pub(crate) struct Rope {
+    pub half: usize,
+    pub cos: Vec<f32>,
+    pub sin: Vec<f32>,
+}
+
+/// Per-call state every layer reads: sizes, key validity, RoPE tables, and whether to keep
+/// what a later query read needs.
 pub(crate) struct Context {
     pub batch: usize,
     pub seq: usize,
     pub valid: Option<Vec<bool>>,
-    pub rope_half: usize,
-    pub cos: Vec<f32>,
-    pub sin: Vec<f32>,
+    pub rope: Rope,
+    pub capture: bool,
+}
+
+/// What one layer keeps of a context for query reading.
+pub(crate) enum LayerCache {
+    /// Keys (after norm and RoPE) and values, `[T, kv_heads, head_dim]`.
+    Attention { k: Vec<f32>, v: Vec<f32> },
+    /// The last `K - 1` conv inputs `[K - 1, conv_dim]` and the final state `[nv, dk, dv]`.
+    DeltaNet { window: Vec<f32>, state: Vec<f32> },
+}
+
+/// A processed context: every layer's cache. Queries read it without changing it, so any
+/// number of them can be answered, now or later, from one context forward.
+pub struct ContextCache {
+    layers: Vec<LayerCache>,
+    /// Tokens in the context.
+    pub len: usize,
 }
 
 enum Mixer {
@@ -66,14 +89,34 @@ impl DecoderLayer {
     }
 
     /// `h = h + mixer(norm(h)); h = h + mlp(norm(h))`, in place on `[B*T, hidden]`.
-    fn forward(&self, h: &mut [f32], ctx: &Context) {
-        let rows = ctx.batch * ctx.seq;
+    fn forward(&self, h: &mut [f32], ctx: &Context) -> Option<LayerCache> {
+        let mut cache = None;
+        self.residual(h, ctx.batch * ctx.seq, |x| {
+            let (y, c) = match &self.mixer {
+                Mixer::Attention(a) => a.forward(x, ctx),
+                Mixer::GatedDeltaNet(d) => d.forward(x, ctx),
+            };
+            cache = c;
+            y
+        });
+        cache
+    }
+
+    /// The same residual block for `rows` query tokens, each reading `cache` alone.
+    fn read(&self, h: &mut [f32], rows: usize, rope: &Rope, cache: &LayerCache) {
+        self.residual(h, rows, |x| match (&self.mixer, cache) {
+            (Mixer::Attention(a), LayerCache::Attention { k, v }) => a.read(x, rows, rope, k, v),
+            (Mixer::GatedDeltaNet(d), LayerCache::DeltaNet { window, state }) => {
+                d.read(x, rows, window, state)
+            }
+            _ => unreachable!("a cache is built by the same layer that reads it"),
+        });
+    }
+
+    fn residual(&self, h: &mut [f32], rows: usize, mixer: impl FnOnce(&[f32]) -> Vec<f32>) {
         let mut x = h.to_vec();
         self.input_layernorm.forward(&mut x);
-        let y = match &self.mixer {
-            Mixer::Attention(a) => a.forward(&x, ctx),
-            Mixer::GatedDeltaNet(d) => d.forward(&x, ctx),
-        };
+        let y = mixer(&x);
         h.iter_mut().zip(&y).for_each(|(a, b)| *a += b);
         x.copy_from_slice(h);
         self.post_attention_layernorm.forward(&mut x);
@@ -161,6 +204,64 @@ impl Backbone {
         self.weight_bytes
     }
 
+    /// Makes multi-section RoPE use `sections` (a `qwen3` backbone inside GLaM, whose
+    /// `glam.json` gives them).
+    pub fn set_mrope_section(&mut self, sections: [usize; 3]) {
+        self.freq_rows = frequency_rows(self.inv_freq.len(), Some(sections));
+        self.config.mrope_section = Some(sections);
+    }
+
+    fn rope(&self, positions: [&[i64]; 3]) -> Rope {
+        let (cos, sin) = rope_tables(positions, &self.inv_freq, &self.freq_rows);
+        Rope {
+            half: self.inv_freq.len(),
+            cos,
+            sin,
+        }
+    }
+
+    /// Embeddings of token ids, `[ids.len(), hidden]`. Ids must be inside the vocabulary.
+    pub fn embed(&self, ids: &[usize]) -> Vec<f32> {
+        let mut e = vec![0.0f32; ids.len() * self.config.hidden_size];
+        embedding(&self.embed_tokens, ids, &mut e);
+        e
+    }
+
+    /// Runs one context `[T, hidden]` (three position rows of T) causally and keeps what query
+    /// reading needs. Returns the final-normed hidden states and the cache.
+    pub fn prefill(&self, embeds: Vec<f32>, positions: [&[i64]; 3]) -> (Vec<f32>, ContextCache) {
+        let seq = positions[0].len();
+        let ctx = Context {
+            batch: 1,
+            seq,
+            valid: None,
+            rope: self.rope(positions),
+            capture: true,
+        };
+        let mut hidden = embeds;
+        let layers = self
+            .layers
+            .iter()
+            .filter_map(|l| l.forward(&mut hidden, &ctx))
+            .collect();
+        self.norm.forward(&mut hidden);
+        (hidden, ContextCache { layers, len: seq })
+    }
+
+    /// Reads `[M, hidden]` query tokens (three position rows of M), each as the single next
+    /// token after the cached context, alone: queries never see one another. Returns their
+    /// final-normed hidden states `[M, hidden]`.
+    pub fn read(&self, cache: &ContextCache, embeds: Vec<f32>, positions: [&[i64]; 3]) -> Vec<f32> {
+        let rows = positions[0].len();
+        let rope = self.rope(positions);
+        let mut hidden = embeds;
+        for (layer, c) in self.layers.iter().zip(&cache.layers) {
+            layer.read(&mut hidden, rows, &rope, c);
+        }
+        self.norm.forward(&mut hidden);
+        hidden
+    }
+
     /// Runs the backbone. With `all_layers`, also returns every layer's hidden state; with
     /// `logits`, the LM head's output.
     pub fn forward(
@@ -180,26 +281,18 @@ impl Backbone {
         // 1. Embeddings [B*T, hidden].
         let mut hidden = match &input.tokens {
             Tokens::Ids(ids) => {
-                let ids: Vec<usize> = ids.data.iter().map(|&i| i as usize).collect();
-                let mut e = vec![0.0f32; rows * h];
-                embedding(&self.embed_tokens, &ids, &mut e);
-                e
+                self.embed(&ids.data.iter().map(|&i| i as usize).collect::<Vec<_>>())
             }
             Tokens::Embeds(e) => e.data.clone(),
         };
         // 2. RoPE tables for every token, shared by all attention layers.
-        let (cos, sin) = rope_tables(
-            [&positions[0], &positions[1], &positions[2]],
-            &self.inv_freq,
-            &self.freq_rows,
-        );
+        let rope = self.rope([&positions[0], &positions[1], &positions[2]]);
         let ctx = Context {
             batch,
             seq,
             valid,
-            rope_half: self.inv_freq.len(),
-            cos,
-            sin,
+            rope,
+            capture: false,
         };
         let shape = [batch, seq, h];
         let mut hidden_states = Vec::new();

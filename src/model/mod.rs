@@ -12,7 +12,7 @@ mod mlp;
 mod norm;
 mod weights;
 
-pub use backbone::{Backbone, BackboneOutput};
+pub use backbone::{Backbone, BackboneOutput, ContextCache};
 pub use config::{BackboneConfig, Family, LayerKind, LinearAttentionConfig};
 pub use error::ModelError;
 pub use input::{BackboneInput, Tokens};

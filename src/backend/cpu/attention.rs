@@ -131,3 +131,131 @@ fn softmax_row(row: &mut [f32], t: usize, valid: Option<&[bool]>, scale: f32) {
     let inv = 1.0 / sum;
     row.iter_mut().for_each(|x| *x *= inv);
 }
+
+/// Sizes of a query read: `queries` tokens, each reading `context` cached keys alone.
+#[derive(Clone, Copy, Debug)]
+pub struct ReadDims {
+    pub queries: usize,
+    pub context: usize,
+    pub heads: usize,
+    pub kv_heads: usize,
+    pub head_dim: usize,
+}
+
+/// Each query attends to the `context` cached keys and to its own key, never to other queries:
+/// `out[i, h] = softmax(scale * [q_i · K_ctx, q_i · k_i]) [V_ctx; v_i]`. Layouts: `q, out:
+/// [M, heads, D]`, `k, v: [M, kv_heads, D]`, `ctx_k, ctx_v: [T, kv_heads, D]`.
+#[allow(clippy::too_many_arguments)]
+pub fn attention_read(
+    q: &[f32],
+    k: &[f32],
+    v: &[f32],
+    ctx_k: &[f32],
+    ctx_v: &[f32],
+    dims: ReadDims,
+    scale: f32,
+    out: &mut [f32],
+) {
+    let ReadDims {
+        queries,
+        context: t,
+        heads,
+        kv_heads,
+        head_dim: d,
+    } = dims;
+    let group = heads / kv_heads;
+    let (q_rs, kv_rs) = (heads * d, kv_heads * d);
+    let blocks = queries.div_ceil(QUERY_BLOCK);
+    let tasks: Vec<(usize, usize)> = (0..heads)
+        .flat_map(|h| (0..blocks).map(move |b| (h, b)))
+        .collect();
+    let results: Vec<Vec<f32>> = tasks
+        .par_iter()
+        .map(|&(h, blk)| {
+            let i0 = blk * QUERY_BLOCK;
+            let rows = QUERY_BLOCK.min(queries - i0);
+            let hk = (h / group) * d;
+            let qm = Mat {
+                data: &q[i0 * q_rs + h * d..],
+                rs: q_rs,
+                cs: 1,
+            };
+            let mut scores = vec![0.0f32; rows * t];
+            if t > 0 {
+                matmul(
+                    rows,
+                    t,
+                    d,
+                    qm,
+                    Mat {
+                        data: &ctx_k[hk..],
+                        rs: 1,
+                        cs: kv_rs,
+                    },
+                    &mut scores,
+                    t,
+                    false,
+                    false,
+                );
+            }
+            let mut o = vec![0.0f32; rows * d];
+            let mut own = vec![0.0f32; rows];
+            for i in 0..rows {
+                let row = &mut scores[i * t..(i + 1) * t];
+                let qi = &q[(i0 + i) * q_rs + h * d..][..d];
+                let ki = &k[(i0 + i) * kv_rs + hk..][..d];
+                let self_score = qi.iter().zip(ki).map(|(a, b)| a * b).sum::<f32>();
+                own[i] = softmax_with_own(row, self_score, scale);
+            }
+            if t > 0 {
+                let vm = Mat {
+                    data: &ctx_v[hk..],
+                    rs: kv_rs,
+                    cs: 1,
+                };
+                matmul(
+                    rows,
+                    d,
+                    t,
+                    Mat::rows(&scores, t),
+                    vm,
+                    &mut o,
+                    d,
+                    false,
+                    false,
+                );
+            }
+            for (i, orow) in o.chunks_exact_mut(d).enumerate() {
+                let vi = &v[(i0 + i) * kv_rs + hk..][..d];
+                orow.iter_mut().zip(vi).for_each(|(a, b)| *a += own[i] * b);
+            }
+            o
+        })
+        .collect();
+    for (&(h, blk), o) in tasks.iter().zip(results) {
+        for (i, row) in o.chunks_exact(d).enumerate() {
+            let off = (blk * QUERY_BLOCK + i) * q_rs + h * d;
+            out[off..off + d].copy_from_slice(row);
+        }
+    }
+}
+
+/// Softmax of `scale * [row, own]` in place over `row`; returns the weight of `own`.
+#[multiversion(targets = "simd")]
+fn softmax_with_own(row: &mut [f32], own: f32, scale: f32) -> f32 {
+    let own = own * scale;
+    let mut max = own;
+    for x in row.iter_mut() {
+        *x *= scale;
+        max = max.max(*x);
+    }
+    let own = exp(own - max);
+    let mut sum = own;
+    for x in row.iter_mut() {
+        *x = exp(*x - max);
+        sum += *x;
+    }
+    let inv = 1.0 / sum;
+    row.iter_mut().for_each(|x| *x *= inv);
+    own * inv
+}

@@ -49,3 +49,32 @@ fn multiply_add(o: &mut [f32], a: &[f32], b: &[f32]) {
         *ov += av * bv;
     }
 }
+
+/// The conv output of single tokens `x [M, C]`, each read alone after a context whose last
+/// `K - 1` inputs are `window [K - 1, C]` (oldest first, zeros before the context's start):
+/// `out[i, c] = silu(sum_{j < K-1} w[c, j] window[j, c] + w[c, K-1] x[i, c])`.
+pub fn causal_conv1d_silu_read(
+    window: &[f32],
+    x: &[f32],
+    channels: usize,
+    weight: &[f32],
+    kernel: usize,
+) -> Vec<f32> {
+    let mut base = vec![0.0f32; channels];
+    for (j, row) in window.chunks_exact(channels).enumerate() {
+        for (c, (b, &xv)) in base.iter_mut().zip(row).enumerate() {
+            *b += weight[c * kernel + j] * xv;
+        }
+    }
+    let last: Vec<f32> = (0..channels)
+        .map(|c| weight[c * kernel + kernel - 1])
+        .collect();
+    let mut out = x.to_vec();
+    out.par_chunks_mut(channels).for_each(|o| {
+        for ((v, b), w) in o.iter_mut().zip(&base).zip(&last) {
+            *v = *b + *w * *v;
+        }
+        silu_inplace(o);
+    });
+    out
+}

@@ -215,3 +215,53 @@ pub fn chunked(x: &HeadInputs, dims: HeadDims, state: &mut [f32], out: &mut [f32
         );
     }
 }
+
+/// The query read of DESIGN.md section 2: each of `M` tokens takes one step from the same state
+/// `S [dk, dv]`, alone, and the state is left unchanged:
+/// `o_i = e^g_i Sᵀ q_i + delta_i (k_i · q_i)`, `delta_i = beta_i (v_i - e^g_i Sᵀ k_i)`.
+/// `q, k: [M, dk]`, `v, out: [M, dv]`, `g, beta: [M]`. The two products with `S` are GEMMs
+/// shared by all tokens.
+pub fn read(x: &HeadInputs, dims: HeadDims, state: &[f32], out: &mut [f32]) {
+    let HeadDims { seq: m, dk, dv } = dims;
+    let mut sk = vec![0.0f32; m * dv];
+    matmul(
+        m,
+        dv,
+        dk,
+        Mat::rows(x.q, dk),
+        Mat::rows(state, dv),
+        out,
+        dv,
+        false,
+        false,
+    );
+    matmul(
+        m,
+        dv,
+        dk,
+        Mat::rows(x.k, dk),
+        Mat::rows(state, dv),
+        &mut sk,
+        dv,
+        false,
+        false,
+    );
+    read_combine(x, dk, dv, &sk, out);
+}
+
+#[multiversion(targets = "simd")]
+fn read_combine(x: &HeadInputs, dk: usize, dv: usize, sk: &[f32], out: &mut [f32]) {
+    for (i, (o, skr)) in out
+        .chunks_exact_mut(dv)
+        .zip(sk.chunks_exact(dv))
+        .enumerate()
+    {
+        let e = exp(x.g[i]);
+        let (q, k) = (&x.q[i * dk..(i + 1) * dk], &x.k[i * dk..(i + 1) * dk]);
+        let kq: f32 = k.iter().zip(q).map(|(a, b)| a * b).sum();
+        for ((ov, &skv), &vv) in o.iter_mut().zip(skr).zip(&x.v[i * dv..(i + 1) * dv]) {
+            let delta = x.beta[i] * (vv - e * skv);
+            *ov = e * *ov + delta * kq;
+        }
+    }
+}
