@@ -7,7 +7,7 @@ use std::fs;
 
 use common::{case, model_dir, scratch_copy};
 use glam::model::{Backbone, BackboneInput, ModelError};
-use glam::tensor::IntTensor;
+use glam::tensor::{IntTensor, OutTensor};
 
 fn load_err(dir: &std::path::Path) -> String {
     match Backbone::load(dir) {
@@ -162,7 +162,7 @@ fn input_file_with_unknown_tensor_is_an_error() {
     let ids = glam::tensor::Tensor::new(&[1, 2], vec![1.0, 2.0]);
     glam::tensor::write_tensors(
         &path,
-        &[("input_ids".into(), &ids), ("labels".into(), &ids)],
+        &[("input_ids".into(), OutTensor::F32(&ids)), ("labels".into(), OutTensor::F32(&ids))],
     )
     .unwrap();
     let msg = BackboneInput::from_file(&path).unwrap_err().to_string();
@@ -171,7 +171,7 @@ fn input_file_with_unknown_tensor_is_an_error() {
         "{msg}"
     );
     // f32 ids are refused by dtype, naming the tensor.
-    glam::tensor::write_tensors(&path, &[("input_ids".into(), &ids)]).unwrap();
+    glam::tensor::write_tensors(&path, &[("input_ids".into(), OutTensor::F32(&ids))]).unwrap();
     let msg = BackboneInput::from_file(&path).unwrap_err().to_string();
     assert!(
         msg.contains("input_ids") && msg.contains("dtype F32"),

@@ -4,15 +4,10 @@ use std::error::Error;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use clap::ValueEnum;
-
 use crate::model::{Backbone, BackboneInput, ModelError};
-use crate::tensor::{write_tensors, IntTensor, Tensor};
 
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum BackendChoice {
-    Cpu,
-}
+use super::BackendChoice;
+use crate::tensor::{write_tensors, IntTensor, OutTensor};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -51,7 +46,7 @@ fn builtin_input(vocab: usize) -> BackboneInput {
 }
 
 pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
-    let BackendChoice::Cpu = args.backend;
+    super::select_backend(args.backend)?;
     let t = Instant::now();
     let model = Backbone::load(&args.model)?;
     let load_s = t.elapsed().as_secs_f64();
@@ -69,16 +64,12 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
             (_, e) => Box::<dyn Error>::from(e),
         })?;
     let run_s = t.elapsed().as_secs_f64();
-    let mut named: Vec<(String, &Tensor)> =
-        vec![("last_hidden_state".into(), &out.last_hidden_state)];
-    named.extend(
-        out.hidden_states
-            .iter()
-            .enumerate()
-            .map(|(k, h)| (format!("hidden_states.{k}"), h)),
-    );
+    let mut named: Vec<(String, OutTensor)> = vec![("last_hidden_state".into(), OutTensor::F32(&out.last_hidden_state))];
+    for (k, h) in out.hidden_states.iter().enumerate() {
+        named.push((format!("hidden_states.{k}"), OutTensor::F32(h)));
+    }
     if let Some(l) = &out.logits {
-        named.push(("logits".into(), l));
+        named.push(("logits".into(), OutTensor::F32(l)));
     }
     write_tensors(&args.output, &named)?;
 

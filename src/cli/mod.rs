@@ -1,6 +1,7 @@
 //! The `glam` command: one file per subcommand, thin over the library.
 
 mod backbone;
+mod predict;
 
 use std::process::ExitCode;
 
@@ -24,6 +25,25 @@ struct Cli {
 enum Command {
     /// Run a Qwen3 / Qwen3.5 backbone on a batch of tokens.
     Backbone(backbone::Args),
+    /// Predict future map features and waypoints with GLaM for a batch of samples.
+    Predict(predict::Args),
+}
+
+/// Where a command computes.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum BackendChoice {
+    Cpu,
+    Gpu,
+    /// The GPU when one is usable, else the CPU.
+    Auto,
+}
+
+/// The backend a command runs on; only the CPU path exists in this build.
+fn select_backend(choice: BackendChoice) -> Result<(), Box<dyn std::error::Error>> {
+    match choice {
+        BackendChoice::Cpu | BackendChoice::Auto => Ok(()),
+        BackendChoice::Gpu => Err("--backend gpu: this build has no GPU backend yet; use --backend cpu or auto".into()),
+    }
 }
 
 pub fn main() -> ExitCode {
@@ -39,6 +59,7 @@ pub fn main() -> ExitCode {
     }
     let result = match cli.command {
         Command::Backbone(args) => backbone::run(args),
+        Command::Predict(args) => predict::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

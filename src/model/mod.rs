@@ -1,4 +1,4 @@
-//! Models: the Hugging Face configs, the Qwen3 / Qwen3.5 backbone, and (later) GLaM on top.
+//! Models: the Hugging Face configs, the Qwen3 / Qwen3.5 backbone, and GLaM on top.
 
 mod attention;
 mod backbone;
@@ -6,14 +6,25 @@ mod config;
 mod cost;
 mod error;
 mod gated_deltanet;
+mod glam;
+mod glam_config;
+mod glam_io;
 mod input;
 mod linear;
+mod loss;
 mod mlp;
 mod norm;
+mod tokenizer;
+mod waypoint;
 mod weights;
 
 pub use backbone::{Backbone, BackboneOutput, ContextCache};
 pub use config::{BackboneConfig, Family, LayerKind, LinearAttentionConfig};
 pub use error::ModelError;
+pub use glam::{select_tokens, Glam, GlamContext, Prediction, Sample};
+pub use glam_config::GlamConfig;
+pub use glam_io::{GlamBatch, GlamOutput};
+pub use loss::{masked_mse, Scores, Targets};
+pub use waypoint::WaypointCoder;
 pub use input::{BackboneInput, Tokens};
 pub use weights::Weights;

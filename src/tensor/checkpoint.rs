@@ -197,6 +197,16 @@ impl Checkpoint {
         })
     }
 
+    /// Opens one safetensors file.
+    pub fn open_file(path: &Path) -> Result<Self, TensorError> {
+        let mut tensors = HashMap::new();
+        load_file(path, &mut tensors)?;
+        Ok(Self {
+            source: path.to_path_buf(),
+            tensors,
+        })
+    }
+
     /// A checkpoint of tensors held in memory.
     pub fn from_weights(source: &str, weights: Vec<Weight>) -> Self {
         Self {

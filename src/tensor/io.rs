@@ -89,17 +89,26 @@ pub fn read_tensors(path: &Path) -> Result<BTreeMap<String, FileTensor>, TensorE
         .collect())
 }
 
-/// Writes f32 tensors to a safetensors file.
-pub fn write_tensors(path: &Path, tensors: &[(String, &Tensor)]) -> Result<(), TensorError> {
+/// A tensor to write: f32 values, or u8 flags.
+pub enum OutTensor<'a> {
+    F32(&'a Tensor),
+    U8(Vec<usize>, &'a [u8]),
+}
+
+/// Writes tensors to a safetensors file.
+pub fn write_tensors(path: &Path, tensors: &[(String, OutTensor)]) -> Result<(), TensorError> {
     let views = tensors
         .iter()
         .map(|(name, t)| {
-            let view = TensorView::new(Dtype::F32, t.shape.clone(), bytemuck::cast_slice(&t.data))
-                .map_err(|e| TensorError::Value {
-                    path: path.to_path_buf(),
-                    name: name.clone(),
-                    reason: e.to_string(),
-                })?;
+            let view = match t {
+                OutTensor::F32(t) => TensorView::new(Dtype::F32, t.shape.clone(), bytemuck::cast_slice(&t.data)),
+                OutTensor::U8(shape, data) => TensorView::new(Dtype::U8, shape.clone(), data),
+            }
+            .map_err(|e| TensorError::Value {
+                path: path.to_path_buf(),
+                name: name.clone(),
+                reason: e.to_string(),
+            })?;
             Ok((name.clone(), view))
         })
         .collect::<Result<Vec<_>, TensorError>>()?;

@@ -9,4 +9,4 @@ pub mod random;
 pub use checkpoint::{Checkpoint, Weight, WeightDtype};
 pub use error::TensorError;
 pub use host::{IntTensor, Tensor};
-pub use io::{read_tensors, write_tensors, FileTensor};
+pub use io::{read_tensors, write_tensors, FileTensor, OutTensor};

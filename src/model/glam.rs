@@ -1,0 +1,287 @@
+//! GLaM (paper eq. 1): goal, pose and map tokens form a context, run once through the backbone;
+//! visual and waypoint queries then read it, each alone, and two heads map them to future map
+//! features and waypoint latents. The exact token order, positions and reading rules are in
+//! docs/glam-model.md.
+
+use std::path::Path;
+
+use crate::tensor::Checkpoint;
+
+use super::linear::Linear;
+use super::loss::{masked_mse, waypoint_errors, Scores, Targets};
+use super::tokenizer::GoalTokenizer;
+use super::waypoint::WaypointCoder;
+use super::{Backbone, ContextCache, Family, GlamConfig, ModelError, Weights};
+
+/// One prediction sample (DESIGN.md section 2), as the library takes it.
+#[derive(Clone, Debug)]
+pub struct Sample {
+    /// `[H*N, D_f]`: slot `h*N + i` is token i of history step h (h = 0 the oldest).
+    pub map_features: Vec<f32>,
+    /// `[H*N]` voxel indices in the current robot frame.
+    pub map_coords: Vec<[i32; 3]>,
+    /// `[H*N]`, true = valid slot.
+    pub map_mask: Vec<bool>,
+    /// `[G]` goal token ids.
+    pub goal_ids: Vec<i64>,
+    /// `[G]`, true = valid goal token.
+    pub goal_mask: Vec<bool>,
+    /// x, y (metres), sin(yaw), cos(yaw).
+    pub pose: [f32; 4],
+}
+
+/// What GLaM predicts for one sample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Prediction {
+    /// Queries per horizon step.
+    pub queries: usize,
+    /// `[F, Q, D_f]`.
+    pub future_map: Vec<f32>,
+    /// `[F, D_w]`.
+    pub waypoint_latents: Vec<f32>,
+    /// `[F, 3]` decoded `(dx, dy, dθ)`.
+    pub waypoints: Vec<f32>,
+}
+
+/// A sample's processed context: queries read it without changing it.
+pub struct GlamContext {
+    cache: ContextCache,
+    /// The first text position after the pose token.
+    p0: i64,
+}
+
+impl GlamContext {
+    /// Tokens in the context (goal, pose and valid map tokens).
+    pub fn len(&self) -> usize {
+        self.cache.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.cache.len == 0
+    }
+}
+
+/// The map slots that become tokens, in token order (policy version 1): valid slots only,
+/// by squared distance from the robot `x^2 + y^2 + z^2`, ties by `(x, y, z)`, then by slot; the
+/// first `limit` kept. Used per history step by GLaM, and to cut memory to N tokens.
+pub fn select_tokens(coords: &[[i32; 3]], valid: &[bool], limit: Option<usize>) -> Vec<usize> {
+    let mut slots: Vec<usize> = (0..coords.len()).filter(|&i| valid[i]).collect();
+    let key = |i: usize| {
+        let [x, y, z] = coords[i].map(i64::from);
+        (x * x + y * y + z * z, coords[i], i)
+    };
+    slots.sort_by_key(|&i| key(i));
+    slots.truncate(limit.unwrap_or(usize::MAX));
+    slots
+}
+
+/// The GLaM predictor on a CPU backbone.
+pub struct Glam {
+    pub config: GlamConfig,
+    pub backbone: Backbone,
+    map_in: Linear,
+    pose_in: Linear,
+    /// `[H, hidden]`.
+    hist_embed: Vec<f32>,
+    /// `[F, hidden]`.
+    query_v: Vec<f32>,
+    /// `[F, hidden]`.
+    query_w: Vec<f32>,
+    map_head: Linear,
+    waypoint_head: Linear,
+    pub coder: WaypointCoder,
+    tokenizer: Option<GoalTokenizer>,
+}
+
+impl Glam {
+    /// Loads a model directory: `config.json` and the backbone checkpoint, `glam.json`,
+    /// `glam.safetensors`, and `tokenizer.json` when present.
+    pub fn load(dir: &Path) -> Result<Self, ModelError> {
+        let mut backbone = Backbone::load(dir)?;
+        let glam_json = dir.join("glam.json");
+        let config = GlamConfig::from_file(&glam_json)?;
+        match (config.mrope_section, backbone.config.family) {
+            (Some(s), _) => backbone.set_mrope_section(s),
+            (None, Family::Qwen3) => {
+                return Err(ModelError::Config {
+                    path: glam_json,
+                    field: "mrope_section".into(),
+                    reason: "missing: a qwen3 backbone needs the three RoPE sections of the voxel positions".into(),
+                })
+            }
+            (None, Family::Qwen3_5) => {}
+        }
+        let ckpt = Checkpoint::open_file(&dir.join("glam.safetensors"))?;
+        let w = Weights::new(&ckpt).pp("glam");
+        let (hidden, c) = (backbone.config.hidden_size, &config);
+        let tokenizer_path = dir.join("tokenizer.json");
+        let tokenizer = tokenizer_path.exists().then(|| GoalTokenizer::from_file(&tokenizer_path)).transpose()?;
+        Ok(Self {
+            map_in: Linear::new(&w.pp("map_in"), hidden, c.d_f, true)?,
+            pose_in: Linear::new(&w.pp("pose_in"), hidden, 4, true)?,
+            hist_embed: w.get_f32("hist_embed", &[c.h, hidden])?,
+            query_v: w.get_f32("query_v", &[c.f, hidden])?,
+            query_w: w.get_f32("query_w", &[c.f, hidden])?,
+            map_head: Linear::new(&w.pp("map_head"), c.d_f, hidden, true)?,
+            waypoint_head: Linear::new(&w.pp("waypoint_head"), c.d_w, hidden, true)?,
+            coder: WaypointCoder::new(c, &w)?,
+            tokenizer,
+            config,
+            backbone,
+        })
+    }
+
+    /// Goal text to token ids with the model's `tokenizer.json`.
+    pub fn tokenize(&self, text: &str) -> Result<Vec<i64>, ModelError> {
+        match &self.tokenizer {
+            Some(t) => t.encode(text),
+            None => Err(ModelError::input("goal", "this model directory has no tokenizer.json")),
+        }
+    }
+
+    fn check_coords(&self, name: &str, coords: &[[i32; 3]]) -> Result<(), ModelError> {
+        let max = self.config.max_abs_coord;
+        match coords.iter().position(|c| c.iter().any(|v| v.abs() > max)) {
+            Some(i) => Err(ModelError::input(name, format!("coordinate {:?} at index {i} is outside -{max}..={max} (max_abs_coord)", coords[i]))),
+            None => Ok(()),
+        }
+    }
+
+    fn validate(&self, s: &Sample) -> Result<(), ModelError> {
+        let c = &self.config;
+        let slots = c.h * c.n;
+        let shape = |name: &str, found: usize, want: usize, what: &str| {
+            if found == want {
+                Ok(())
+            } else {
+                Err(ModelError::input(name, format!("has {found} {what}, expected {want}")))
+            }
+        };
+        shape("map_features", s.map_features.len(), slots * c.d_f, "values (H*N*D_f)")?;
+        shape("map_coords", s.map_coords.len(), slots, "slots (H*N)")?;
+        shape("map_mask", s.map_mask.len(), slots, "slots (H*N)")?;
+        shape("goal_mask", s.goal_mask.len(), s.goal_ids.len(), "entries (one per goal id)")?;
+        if let Some(i) = s.map_features.iter().position(|v| !v.is_finite()) {
+            return Err(ModelError::input("map_features", format!("non-finite value {} in slot {}", s.map_features[i], i / c.d_f)));
+        }
+        if let Some(v) = s.pose.iter().find(|v| !v.is_finite()) {
+            return Err(ModelError::input("pose", format!("non-finite value {v}")));
+        }
+        let vocab = self.backbone.config.vocab_size as i64;
+        if let Some((i, id)) = s.goal_ids.iter().enumerate().find(|(i, &id)| s.goal_mask[*i] && !(0..vocab).contains(&id)) {
+            return Err(ModelError::input("goal_ids", format!("id {id} at index {i} is outside the vocabulary 0..{vocab}")));
+        }
+        let valid: Vec<usize> = (0..slots).filter(|&i| s.map_mask[i]).collect();
+        self.check_coords("map_coords", &valid.iter().map(|&i| s.map_coords[i]).collect::<Vec<_>>())?;
+        if valid.is_empty() && !s.goal_mask.iter().any(|&m| m) {
+            return Err(ModelError::input("map_mask", "empty context: no valid map token and no valid goal token"));
+        }
+        Ok(())
+    }
+
+    /// Runs a sample's context (goal, pose, valid map tokens) once through the backbone.
+    /// Cost: one backbone forward over the context.
+    pub fn context(&self, s: &Sample) -> Result<GlamContext, ModelError> {
+        self.validate(s)?;
+        let (c, hidden) = (&self.config, self.backbone.config.hidden_size);
+        // 1. Goal tokens at (p, p, p), padded ones dropped.
+        let goal: Vec<usize> = s.goal_ids.iter().zip(&s.goal_mask).filter(|(_, &m)| m).map(|(&id, _)| id as usize).collect();
+        let g = goal.len() as i64;
+        let p0 = g + 1;
+        let mut embeds = self.backbone.embed(&goal);
+        let mut pos: [Vec<i64>; 3] = std::array::from_fn(|_| (0..g).collect());
+        // 2. The pose token at (G, G, G).
+        embeds.extend(self.pose_in.forward(&s.pose, 1));
+        pos.iter_mut().for_each(|r| r.push(g));
+        // 3. Map tokens per history step, nearest first, at P0 + voxel index.
+        for h in 0..c.h {
+            let step = h * c.n..(h + 1) * c.n;
+            let order = select_tokens(&s.map_coords[step.clone()], &s.map_mask[step.clone()], None);
+            let feats: Vec<f32> = order.iter().flat_map(|&i| s.map_features[(h * c.n + i) * c.d_f..][..c.d_f].iter().copied()).collect();
+            let mut tokens = self.map_in.forward(&feats, order.len());
+            for tok in tokens.chunks_exact_mut(hidden) {
+                tok.iter_mut().zip(&self.hist_embed[h * hidden..(h + 1) * hidden]).for_each(|(a, b)| *a += b);
+            }
+            embeds.extend(tokens);
+            for &i in &order {
+                for (r, v) in pos.iter_mut().zip(s.map_coords[h * c.n + i]) {
+                    r.push(p0 + i64::from(v));
+                }
+            }
+        }
+        let (_, cache) = self.backbone.prefill(embeds, [&pos[0], &pos[1], &pos[2]]);
+        Ok(GlamContext { cache, p0 })
+    }
+
+    /// Reads a context with visual queries at `query_coords` (`[F, Q]` flattened, Q >= 1) and the
+    /// F waypoint queries. Any number of reads may follow one [`Glam::context`]; each query's
+    /// answer depends only on the context and that query. Cost: one backbone pass over
+    /// `F * (Q + 1)` single tokens against the cached context.
+    pub fn read(&self, ctx: &GlamContext, query_coords: &[[i32; 3]]) -> Result<Prediction, ModelError> {
+        let (c, hidden) = (&self.config, self.backbone.config.hidden_size);
+        if query_coords.is_empty() || query_coords.len() % c.f != 0 {
+            return Err(ModelError::input("query_coords", format!("has {} coords, expected F * Q with F = {} and Q >= 1", query_coords.len(), c.f)));
+        }
+        self.check_coords("query_coords", query_coords)?;
+        let q = query_coords.len() / c.f;
+        // 4. Visual queries query_v[f] at P0 + coord; 5. waypoint queries query_w[f] at P0 + f.
+        let mut embeds = Vec::with_capacity((c.f * (q + 1)) * hidden);
+        let mut pos: [Vec<i64>; 3] = Default::default();
+        for (i, coord) in query_coords.iter().enumerate() {
+            let f = i / q;
+            embeds.extend_from_slice(&self.query_v[f * hidden..(f + 1) * hidden]);
+            for (r, v) in pos.iter_mut().zip(coord) {
+                r.push(ctx.p0 + i64::from(*v));
+            }
+        }
+        embeds.extend_from_slice(&self.query_w);
+        for f in 0..c.f as i64 {
+            pos.iter_mut().for_each(|r| r.push(ctx.p0 + f));
+        }
+        let out = self.backbone.read(&ctx.cache, embeds, [&pos[0], &pos[1], &pos[2]]);
+        let (visual, waypoint) = out.split_at(c.f * q * hidden);
+        let future_map = self.map_head.forward(visual, c.f * q);
+        let waypoint_latents = self.waypoint_head.forward(waypoint, c.f);
+        let waypoints = self.coder.decode(&waypoint_latents, c.f);
+        Ok(Prediction { queries: q, future_map, waypoint_latents, waypoints })
+    }
+
+    /// Context then read, for one sample.
+    pub fn predict(&self, s: &Sample, query_coords: &[[i32; 3]]) -> Result<Prediction, ModelError> {
+        self.read(&self.context(s)?, query_coords)
+    }
+
+    /// Predictions for a batch; an error names the sample.
+    pub fn predict_batch(&self, samples: &[Sample], query_coords: &[Vec<[i32; 3]>]) -> Result<Vec<Prediction>, ModelError> {
+        samples
+            .iter()
+            .zip(query_coords)
+            .enumerate()
+            .map(|(b, (s, q))| {
+                self.predict(s, q).map_err(|e| match e {
+                    ModelError::Input { name, reason } => ModelError::Input { name, reason: format!("sample {b}: {reason}") },
+                    e => e,
+                })
+            })
+            .collect()
+    }
+
+    /// The masked losses of paper eq. 5-6 and the decoded waypoint errors of a prediction.
+    pub fn score(&self, p: &Prediction, t: &Targets) -> Scores {
+        let c = &self.config;
+        let loss_map = masked_mse(&p.future_map, &t.target_map, &t.target_mask, c.d_f);
+        let u: Vec<f32> = t.target_waypoints.iter().flat_map(|&w| self.coder.normalize(w)).collect();
+        let target_latents = self.coder.encode(&u);
+        let loss_waypoint = masked_mse(&p.waypoint_latents, &target_latents, &t.waypoint_mask, c.d_w);
+        let terms = [loss_map.map(|l| c.lambda_v * l), loss_waypoint.map(|l| c.lambda_w * l)];
+        let loss = terms.iter().flatten().copied().reduce(|a, b| a + b);
+        let errors = waypoint_errors(&p.waypoints, &t.target_waypoints, &t.waypoint_mask);
+        Scores {
+            loss_map,
+            loss_waypoint,
+            loss,
+            translation_error_m: errors.map(|e| e.0),
+            heading_error_deg: errors.map(|e| e.1),
+        }
+    }
+}

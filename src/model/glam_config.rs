@@ -1,0 +1,72 @@
+//! `glam.json`: the GLaM settings of a model directory (docs/glam-model.md).
+
+use std::path::Path;
+
+use serde::Deserialize;
+
+use super::ModelError;
+
+/// GLaM sizes, scales and policies, under the names of `glam.json`.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct GlamConfig {
+    /// Map feature width `D_f`.
+    pub d_f: usize,
+    /// Map tokens per history step `N`.
+    pub n: usize,
+    /// History steps `H`.
+    pub h: usize,
+    /// Horizon steps `F`.
+    pub f: usize,
+    /// Default number of visual queries per horizon step (inputs may ask any number).
+    pub q: usize,
+    /// Waypoint latent width `D_w`.
+    pub d_w: usize,
+    /// Hidden width of the waypoint encoder and decoder `d_a`.
+    pub d_a: usize,
+    /// Waypoint translation scales, metres.
+    pub s_x: f32,
+    pub s_y: f32,
+    pub lambda_v: f32,
+    pub lambda_w: f32,
+    /// Metres per voxel.
+    pub voxel_size: f32,
+    /// Largest accepted absolute voxel coordinate.
+    pub max_abs_coord: i32,
+    /// Multi-section RoPE split; required for a `qwen3` backbone.
+    #[serde(default)]
+    pub mrope_section: Option<[usize; 3]>,
+    pub token_order_version: u32,
+}
+
+impl GlamConfig {
+    pub fn from_file(path: &Path) -> Result<Self, ModelError> {
+        let text = std::fs::read_to_string(path).map_err(|source| crate::tensor::TensorError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let cfg: Self = serde_json::from_str(&text).map_err(|e| ModelError::Config {
+            path: path.to_path_buf(),
+            field: "glam.json".into(),
+            reason: e.to_string(),
+        })?;
+        let err = |field: &str, reason: String| ModelError::Config { path: path.to_path_buf(), field: field.into(), reason };
+        if cfg.token_order_version != 1 {
+            return Err(err("token_order_version", format!("{} is not supported (expected 1)", cfg.token_order_version)));
+        }
+        for (field, v) in [("d_f", cfg.d_f), ("n", cfg.n), ("h", cfg.h), ("f", cfg.f), ("d_w", cfg.d_w), ("d_a", cfg.d_a)] {
+            if v == 0 {
+                return Err(err(field, "must be positive".into()));
+            }
+        }
+        for (field, v) in [("s_x", cfg.s_x), ("s_y", cfg.s_y)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(err(field, format!("must be a positive number, found {v}")));
+            }
+        }
+        if cfg.max_abs_coord <= 0 {
+            return Err(err("max_abs_coord", format!("must be positive, found {}", cfg.max_abs_coord)));
+        }
+        Ok(cfg)
+    }
+}

@@ -1,0 +1,218 @@
+//! `glam predict` files: a batch of samples (with optional targets) in, predictions and scores
+//! out. The tensor names and shapes are listed in the README.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use crate::tensor::{read_tensors, FileTensor, OutTensor, Tensor};
+
+use super::{GlamConfig, ModelError, Prediction, Sample, Scores, Targets};
+
+const NAMES: [&str; 11] = [
+    "map_features", "map_coords", "map_mask", "goal_ids", "goal_mask", "pose", "query_coords",
+    "target_map", "target_mask", "target_waypoints", "waypoint_mask",
+];
+
+/// A batch read from an input file.
+pub struct GlamBatch {
+    pub samples: Vec<Sample>,
+    /// Per sample, `[F, Q]` flattened.
+    pub query_coords: Vec<Vec<[i32; 3]>>,
+    /// Per sample, when the file has targets.
+    pub targets: Option<Vec<Targets>>,
+    /// Visual queries per horizon step.
+    pub queries: usize,
+}
+
+struct Reader {
+    path: PathBuf,
+    tensors: BTreeMap<String, FileTensor>,
+}
+
+impl Reader {
+    fn err(&self, name: &str, reason: String) -> ModelError {
+        ModelError::InputFile { path: self.path.clone(), name: name.into(), reason }
+    }
+
+    fn take(&mut self, name: &str, shape: &[usize]) -> Result<Option<FileTensor>, ModelError> {
+        match self.tensors.remove(name) {
+            Some(t) if t.shape != shape => Err(self.err(name, format!("has shape {:?}, expected {shape:?}", t.shape))),
+            other => Ok(other),
+        }
+    }
+
+    fn need(&mut self, name: &str, shape: &[usize]) -> Result<FileTensor, ModelError> {
+        self.take(name, shape)?.ok_or_else(|| self.err(name, format!("missing (expected shape {shape:?})")))
+    }
+
+    fn mask(&mut self, name: &str, shape: &[usize]) -> Result<Option<Vec<bool>>, ModelError> {
+        let Some(t) = self.take(name, shape)? else { return Ok(None) };
+        let v = t.to_i64()?;
+        if let Some(x) = v.data.iter().find(|&&x| x != 0 && x != 1) {
+            return Err(self.err(name, format!("values must be 0 or 1, found {x}")));
+        }
+        Ok(Some(v.data.iter().map(|&x| x == 1).collect()))
+    }
+
+    fn coords(&mut self, name: &str, shape: &[usize]) -> Result<Vec<[i32; 3]>, ModelError> {
+        let t = self.need(name, shape)?.to_i64()?;
+        t.data
+            .chunks_exact(3)
+            .map(|c| {
+                let conv = |v: i64| i32::try_from(v).map_err(|_| self.err(name, format!("value {v} does not fit in i32")));
+                Ok([conv(c[0])?, conv(c[1])?, conv(c[2])?])
+            })
+            .collect()
+    }
+}
+
+impl GlamBatch {
+    /// Reads and checks an input file against the model's sizes. `goal` (ids from `--goal`
+    /// text) replaces `goal_ids` and `goal_mask` for every sample.
+    pub fn from_file(path: &Path, cfg: &GlamConfig, goal: Option<&[i64]>) -> Result<Self, ModelError> {
+        let mut r = Reader { path: path.to_path_buf(), tensors: read_tensors(path)? };
+        if let Some(name) = r.tensors.keys().find(|n| !NAMES.contains(&n.as_str())) {
+            return Err(r.err(name, format!("unexpected tensor (expected {})", NAMES.join(", "))));
+        }
+        let pose = r.tensors.get("pose").map(|t| t.shape.clone());
+        let b = match pose.as_deref() {
+            Some([b, 4]) if *b > 0 => *b,
+            Some(s) => return Err(r.err("pose", format!("has shape {s:?}, expected [B, 4] with B >= 1"))),
+            None => return Err(r.err("pose", "missing (expected shape [B, 4])".into())),
+        };
+        let q = match r.tensors.get("query_coords").map(|t| t.shape.clone()).as_deref() {
+            Some(&[qb, f, q, 3]) if qb == b && f == cfg.f && q > 0 => q,
+            Some(s) => return Err(r.err("query_coords", format!("has shape {s:?}, expected [{b}, {}, Q, 3] with Q >= 1", cfg.f))),
+            None => return Err(r.err("query_coords", format!("missing (expected shape [{b}, {}, Q, 3])", cfg.f))),
+        };
+        let (slots, f, d) = (cfg.h * cfg.n, cfg.f, cfg.d_f);
+        let features = r.need("map_features", &[b, slots, d])?.to_f32()?;
+        let coords = r.coords("map_coords", &[b, slots, 3])?;
+        let map_mask = r.mask("map_mask", &[b, slots])?.ok_or_else(|| r.err("map_mask", format!("missing (expected shape [{b}, {slots}])")))?;
+        let pose = r.need("pose", &[b, 4])?.to_f32()?;
+        let queries = r.coords("query_coords", &[b, f, q, 3])?;
+        let (goal_ids, goal_mask, g) = match goal {
+            Some(ids) => {
+                r.tensors.remove("goal_ids");
+                r.tensors.remove("goal_mask");
+                (ids.repeat(b), vec![true; ids.len() * b], ids.len())
+            }
+            None => {
+                let g = match r.tensors.get("goal_ids").map(|t| t.shape.clone()).as_deref() {
+                    Some(&[gb, g]) if gb == b => g,
+                    Some(s) => return Err(r.err("goal_ids", format!("has shape {s:?}, expected [{b}, G]"))),
+                    None => return Err(r.err("goal_ids", format!("missing (expected shape [{b}, G]); or give the goal as text with --goal"))),
+                };
+                let ids = r.need("goal_ids", &[b, g])?.to_i64()?.data;
+                let mask = r.mask("goal_mask", &[b, g])?.unwrap_or_else(|| vec![true; b * g]);
+                (ids, mask, g)
+            }
+        };
+        let target_map = r.take("target_map", &[b, f, q, d])?.map(|t| t.to_f32()).transpose()?;
+        let target_mask = r.mask("target_mask", &[b, f, q])?;
+        let target_wp = r.take("target_waypoints", &[b, f, 3])?.map(|t| t.to_f32()).transpose()?;
+        let waypoint_mask = r.mask("waypoint_mask", &[b, f])?;
+        if target_mask.is_some() && target_map.is_none() {
+            return Err(r.err("target_mask", "given without target_map".into()));
+        }
+        if waypoint_mask.is_some() && target_wp.is_none() {
+            return Err(r.err("waypoint_mask", "given without target_waypoints".into()));
+        }
+        let has_targets = target_map.is_some() || target_wp.is_some();
+        for (name, t) in [("map_features", Some(&features)), ("pose", Some(&pose)), ("target_map", target_map.as_ref()), ("target_waypoints", target_wp.as_ref())] {
+            if let Some(i) = t.and_then(|t| t.data.iter().position(|v| !v.is_finite())) {
+                return Err(r.err(name, format!("non-finite value at flat index {i}")));
+            }
+        }
+        let mut samples = Vec::with_capacity(b);
+        let mut query_coords = Vec::with_capacity(b);
+        let mut targets = Vec::with_capacity(b);
+        for s in 0..b {
+            let p = &pose.data[s * 4..(s + 1) * 4];
+            samples.push(Sample {
+                map_features: features.data[s * slots * d..(s + 1) * slots * d].to_vec(),
+                map_coords: coords[s * slots..(s + 1) * slots].to_vec(),
+                map_mask: map_mask[s * slots..(s + 1) * slots].to_vec(),
+                goal_ids: goal_ids[s * g..(s + 1) * g].to_vec(),
+                goal_mask: goal_mask[s * g..(s + 1) * g].to_vec(),
+                pose: [p[0], p[1], p[2], p[3]],
+            });
+            query_coords.push(queries[s * f * q..(s + 1) * f * q].to_vec());
+            targets.push(Targets {
+                target_map: target_map.as_ref().map_or_else(|| vec![0.0; f * q * d], |t| t.data[s * f * q * d..(s + 1) * f * q * d].to_vec()),
+                target_mask: match (&target_map, &target_mask) {
+                    (None, _) => vec![false; f * q],
+                    (Some(_), None) => vec![true; f * q],
+                    (Some(_), Some(m)) => m[s * f * q..(s + 1) * f * q].to_vec(),
+                },
+                target_waypoints: target_wp.as_ref().map_or_else(|| vec![[0.0; 3]; f], |t| t.data[s * f * 3..(s + 1) * f * 3].chunks_exact(3).map(|w| [w[0], w[1], w[2]]).collect()),
+                waypoint_mask: match (&target_wp, &waypoint_mask) {
+                    (None, _) => vec![false; f],
+                    (Some(_), None) => vec![true; f],
+                    (Some(_), Some(m)) => m[s * f..(s + 1) * f].to_vec(),
+                },
+            });
+        }
+        Ok(Self { samples, query_coords, targets: has_targets.then_some(targets), queries: q })
+    }
+}
+
+/// Predictions (and scores) of a batch, stacked for writing.
+pub struct GlamOutput {
+    pub future_map: Tensor,
+    pub waypoint_latents: Tensor,
+    pub waypoints: Tensor,
+    pub scores: Option<Vec<Scores>>,
+}
+
+impl GlamOutput {
+    pub fn new(cfg: &GlamConfig, predictions: &[Prediction], scores: Option<Vec<Scores>>) -> Self {
+        let b = predictions.len();
+        let q = predictions.first().map_or(0, |p| p.queries);
+        let stack = |shape: &[usize], f: &dyn Fn(&Prediction) -> &Vec<f32>| Tensor::new(shape, predictions.iter().flat_map(|p| f(p).iter().copied()).collect());
+        Self {
+            future_map: stack(&[b, cfg.f, q, cfg.d_f], &|p| &p.future_map),
+            waypoint_latents: stack(&[b, cfg.f, cfg.d_w], &|p| &p.waypoint_latents),
+            waypoints: stack(&[b, cfg.f, 3], &|p| &p.waypoints),
+            scores,
+        }
+    }
+
+    /// Writes `future_map`, `waypoint_latents`, `waypoints` and, with scores, `loss_map`,
+    /// `loss_waypoint`, `loss`, `translation_error_m`, `heading_error_deg` (NaN where undefined)
+    /// and the flags `has_map_target`, `has_waypoint_target`.
+    pub fn write(&self, path: &Path) -> Result<(), ModelError> {
+        let mut out: Vec<(String, OutTensor)> = vec![
+            ("future_map".into(), OutTensor::F32(&self.future_map)),
+            ("waypoint_latents".into(), OutTensor::F32(&self.waypoint_latents)),
+            ("waypoints".into(), OutTensor::F32(&self.waypoints)),
+        ];
+        let (columns, flags) = match &self.scores {
+            Some(s) => score_columns(s),
+            None => (vec![], vec![]),
+        };
+        let b = self.waypoints.shape[0];
+        out.extend(columns.iter().map(|(n, t)| (n.to_string(), OutTensor::F32(t))));
+        out.extend(flags.iter().map(|(n, v)| (n.to_string(), OutTensor::U8(vec![b], v))));
+        Ok(crate::tensor::write_tensors(path, &out)?)
+    }
+}
+
+type Columns = (Vec<(&'static str, Tensor)>, Vec<(&'static str, Vec<u8>)>);
+
+fn score_columns(scores: &[Scores]) -> Columns {
+    let b = scores.len();
+    let col = |f: fn(&Scores) -> Option<f32>| Tensor::new(&[b], scores.iter().map(|s| f(s).unwrap_or(f32::NAN)).collect());
+    let columns = vec![
+        ("loss_map", col(|s| s.loss_map)),
+        ("loss_waypoint", col(|s| s.loss_waypoint)),
+        ("loss", col(|s| s.loss)),
+        ("translation_error_m", col(|s| s.translation_error_m)),
+        ("heading_error_deg", col(|s| s.heading_error_deg)),
+    ];
+    let flags = vec![
+        ("has_map_target", scores.iter().map(|s| u8::from(s.loss_map.is_some())).collect()),
+        ("has_waypoint_target", scores.iter().map(|s| u8::from(s.loss_waypoint.is_some())).collect()),
+    ];
+    (columns, flags)
+}

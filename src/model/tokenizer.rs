@@ -1,0 +1,31 @@
+//! Goal text to token ids through the model directory's `tokenizer.json`.
+
+use std::path::{Path, PathBuf};
+
+use super::ModelError;
+
+pub struct GoalTokenizer {
+    path: PathBuf,
+    inner: tokenizers::Tokenizer,
+}
+
+impl GoalTokenizer {
+    pub fn from_file(path: &Path) -> Result<Self, ModelError> {
+        let inner = tokenizers::Tokenizer::from_file(path).map_err(|e| ModelError::Config {
+            path: path.to_path_buf(),
+            field: "tokenizer.json".into(),
+            reason: e.to_string(),
+        })?;
+        Ok(Self { path: path.to_path_buf(), inner })
+    }
+
+    /// The ids of `text`, without special tokens.
+    pub fn encode(&self, text: &str) -> Result<Vec<i64>, ModelError> {
+        let enc = self.inner.encode(text, false).map_err(|e| ModelError::Config {
+            path: self.path.clone(),
+            field: "tokenizer.json".into(),
+            reason: format!("cannot encode {text:?}: {e}"),
+        })?;
+        Ok(enc.get_ids().iter().map(|&i| i64::from(i)).collect())
+    }
+}

@@ -1,0 +1,63 @@
+//! The frozen waypoint coder of paper eq. 3-4: `u = [clip(dx/s_x), clip(dy/s_y), sin dθ, cos dθ]`,
+//! encoder `phi: Linear(4, d_a) -> SiLU -> Linear(d_a, D_w) -> LayerNorm`, decoder
+//! `rho: Linear(D_w, d_a) -> SiLU -> Linear(d_a, 4)`.
+
+use crate::backend::cpu::activation::silu_inplace;
+use crate::backend::cpu::norm::layer_norm;
+
+use super::linear::Linear;
+use super::{GlamConfig, ModelError, Weights};
+
+/// `nn.LayerNorm`'s default epsilon.
+const LAYER_NORM_EPS: f32 = 1e-5;
+
+pub struct WaypointCoder {
+    enc_in: Linear,
+    enc_out: Linear,
+    enc_norm_weight: Vec<f32>,
+    enc_norm_bias: Vec<f32>,
+    dec_in: Linear,
+    dec_out: Linear,
+    s_x: f32,
+    s_y: f32,
+}
+
+impl WaypointCoder {
+    /// Loads `waypoint_encoder.{0,2,3}` and `waypoint_decoder.{0,2}` (indices of `nn.Sequential`).
+    pub fn new(cfg: &GlamConfig, w: &Weights) -> Result<Self, ModelError> {
+        let (enc, dec) = (w.pp("waypoint_encoder"), w.pp("waypoint_decoder"));
+        Ok(Self {
+            enc_in: Linear::new(&enc.pp(0), cfg.d_a, 4, true)?,
+            enc_out: Linear::new(&enc.pp(2), cfg.d_w, cfg.d_a, true)?,
+            enc_norm_weight: enc.pp(3).get_f32("weight", &[cfg.d_w])?,
+            enc_norm_bias: enc.pp(3).get_f32("bias", &[cfg.d_w])?,
+            dec_in: Linear::new(&dec.pp(0), cfg.d_a, cfg.d_w, true)?,
+            dec_out: Linear::new(&dec.pp(2), 4, cfg.d_a, true)?,
+            s_x: cfg.s_x,
+            s_y: cfg.s_y,
+        })
+    }
+
+    /// `u` of a robot-centric waypoint `(dx, dy, dθ)`.
+    pub fn normalize(&self, wp: [f32; 3]) -> [f32; 4] {
+        [(wp[0] / self.s_x).clamp(-1.0, 1.0), (wp[1] / self.s_y).clamp(-1.0, 1.0), wp[2].sin(), wp[2].cos()]
+    }
+
+    /// `phi(u)` for rows of `u [n, 4]` -> `[n, D_w]`.
+    pub fn encode(&self, u: &[f32]) -> Vec<f32> {
+        let n = u.len() / 4;
+        let mut hdn = self.enc_in.forward(u, n);
+        silu_inplace(&mut hdn);
+        let mut e = self.enc_out.forward(&hdn, n);
+        layer_norm(&mut e, &self.enc_norm_weight, &self.enc_norm_bias, LAYER_NORM_EPS);
+        e
+    }
+
+    /// `rho(e)` for rows of latents `[n, D_w]`, decoded to waypoints `[n, 3]` = `(u0 s_x, u1 s_y, atan2(u2, u3))`.
+    pub fn decode(&self, latents: &[f32], n: usize) -> Vec<f32> {
+        let mut hdn = self.dec_in.forward(latents, n);
+        silu_inplace(&mut hdn);
+        let u = self.dec_out.forward(&hdn, n);
+        u.chunks_exact(4).flat_map(|u| [u[0] * self.s_x, u[1] * self.s_y, u[2].atan2(u[3])]).collect()
+    }
+}
