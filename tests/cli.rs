@@ -92,3 +92,36 @@ fn bad_model_dir_fails_with_a_message() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("no/such/model/config.json"), "{stderr}");
 }
+
+#[test]
+fn predict_default_run_and_goal_text() {
+    let out_file = std::env::temp_dir().join(format!(
+        "glam-cli-{}-predict.safetensors",
+        std::process::id()
+    ));
+    let out = glam()
+        .args(["predict", "--goal", "find a chair", "--output"])
+        .arg(&out_file)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("models/glam-tiny") && stdout.contains("loss_waypoint"),
+        "{stdout}"
+    );
+    let t = read_tensors(&out_file).unwrap();
+    assert_eq!(t["future_map"].shape, vec![2, 4, 16, 32]);
+    assert_eq!(t["waypoints"].shape, vec![2, 4, 3]);
+    assert_eq!(t["has_map_target"].shape, vec![2]);
+    let bad = glam()
+        .args(["predict", "--backend", "gpu"])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("no GPU backend"));
+}

@@ -64,7 +64,10 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
             (_, e) => Box::<dyn Error>::from(e),
         })?;
     let run_s = t.elapsed().as_secs_f64();
-    let mut named: Vec<(String, OutTensor)> = vec![("last_hidden_state".into(), OutTensor::F32(&out.last_hidden_state))];
+    let mut named: Vec<(String, OutTensor)> = vec![(
+        "last_hidden_state".into(),
+        OutTensor::F32(&out.last_hidden_state),
+    )];
     for (k, h) in out.hidden_states.iter().enumerate() {
         named.push((format!("hidden_states.{k}"), OutTensor::F32(h)));
     }

@@ -42,7 +42,9 @@ pub enum BackendChoice {
 fn select_backend(choice: BackendChoice) -> Result<(), Box<dyn std::error::Error>> {
     match choice {
         BackendChoice::Cpu | BackendChoice::Auto => Ok(()),
-        BackendChoice::Gpu => Err("--backend gpu: this build has no GPU backend yet; use --backend cpu or auto".into()),
+        BackendChoice::Gpu => Err(
+            "--backend gpu: this build has no GPU backend yet; use --backend cpu or auto".into(),
+        ),
     }
 }
 

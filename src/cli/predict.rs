@@ -36,31 +36,58 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
     let t = Instant::now();
     let model = Glam::load(&args.model)?;
     let load_s = t.elapsed().as_secs_f64();
-    let goal = args.goal.as_deref().map(|g| model.tokenize(g)).transpose()?;
-    let input = args.input.clone().unwrap_or_else(|| args.model.join("example.in.safetensors"));
+    let goal = args
+        .goal
+        .as_deref()
+        .map(|g| model.tokenize(g))
+        .transpose()?;
+    let input = args
+        .input
+        .clone()
+        .unwrap_or_else(|| args.model.join("example.in.safetensors"));
     let batch = GlamBatch::from_file(&input, &model.config, goal.as_deref())?;
     let t = Instant::now();
-    let predictions = model.predict_batch(&batch.samples, &batch.query_coords).map_err(|e| match e {
-        ModelError::Input { name, reason } => format!("{}: tensor '{name}': {reason}", input.display()).into(),
-        e => Box::<dyn Error>::from(e),
-    })?;
+    let predictions = model
+        .predict_batch(&batch.samples, &batch.query_coords)
+        .map_err(|e| match e {
+            ModelError::Input { name, reason } => {
+                format!("{}: tensor '{name}': {reason}", input.display()).into()
+            }
+            e => Box::<dyn Error>::from(e),
+        })?;
     let run_s = t.elapsed().as_secs_f64();
-    let scores = batch
-        .targets
-        .as_ref()
-        .map(|targets| predictions.iter().zip(targets).map(|(p, t)| model.score(p, t)).collect::<Vec<_>>());
+    let scores = batch.targets.as_ref().map(|targets| {
+        predictions
+            .iter()
+            .zip(targets)
+            .map(|(p, t)| model.score(p, t))
+            .collect::<Vec<_>>()
+    });
     let out = GlamOutput::new(&model.config, &predictions, scores.clone());
     out.write(&args.output)?;
 
     let b = predictions.len();
     println!("| field | value |\n|---|---|");
-    println!("| model | {} ({}, hidden {}) |", args.model.display(), model.backbone.config.model_type, model.backbone.config.hidden_size);
-    println!("| input | {} ({b} samples, F = {}, Q = {}) |", input.display(), model.config.f, batch.queries);
+    println!(
+        "| model | {} ({}, hidden {}) |",
+        args.model.display(),
+        model.backbone.config.model_type,
+        model.backbone.config.hidden_size
+    );
+    println!(
+        "| input | {} ({b} samples, F = {}, Q = {}) |",
+        input.display(),
+        model.config.f,
+        batch.queries
+    );
     if let Some(g) = &args.goal {
         println!("| goal | {g:?} -> ids {:?} |", goal.unwrap_or_default());
     }
     println!("| load | {load_s:.3} s |");
-    println!("| predict | {run_s:.3} s ({:.1} ms per sample) |", 1e3 * run_s / b as f64);
+    println!(
+        "| predict | {run_s:.3} s ({:.1} ms per sample) |",
+        1e3 * run_s / b as f64
+    );
     println!("| output | {} |", args.output.display());
     if let Some(scores) = scores {
         println!("\n| sample | loss | loss_map | loss_waypoint | translation error (m) | heading error (deg) |");

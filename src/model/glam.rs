@@ -102,20 +102,23 @@ impl Glam {
         let config = GlamConfig::from_file(&glam_json)?;
         match (config.mrope_section, backbone.config.family) {
             (Some(s), _) => backbone.set_mrope_section(s),
-            (None, Family::Qwen3) => {
-                return Err(ModelError::Config {
-                    path: glam_json,
-                    field: "mrope_section".into(),
-                    reason: "missing: a qwen3 backbone needs the three RoPE sections of the voxel positions".into(),
-                })
-            }
+            (None, Family::Qwen3) => return Err(ModelError::Config {
+                path: glam_json,
+                field: "mrope_section".into(),
+                reason:
+                    "missing: a qwen3 backbone needs the three RoPE sections of the voxel positions"
+                        .into(),
+            }),
             (None, Family::Qwen3_5) => {}
         }
         let ckpt = Checkpoint::open_file(&dir.join("glam.safetensors"))?;
         let w = Weights::new(&ckpt).pp("glam");
         let (hidden, c) = (backbone.config.hidden_size, &config);
         let tokenizer_path = dir.join("tokenizer.json");
-        let tokenizer = tokenizer_path.exists().then(|| GoalTokenizer::from_file(&tokenizer_path)).transpose()?;
+        let tokenizer = tokenizer_path
+            .exists()
+            .then(|| GoalTokenizer::from_file(&tokenizer_path))
+            .transpose()?;
         Ok(Self {
             map_in: Linear::new(&w.pp("map_in"), hidden, c.d_f, true)?,
             pose_in: Linear::new(&w.pp("pose_in"), hidden, 4, true)?,
@@ -135,14 +138,23 @@ impl Glam {
     pub fn tokenize(&self, text: &str) -> Result<Vec<i64>, ModelError> {
         match &self.tokenizer {
             Some(t) => t.encode(text),
-            None => Err(ModelError::input("goal", "this model directory has no tokenizer.json")),
+            None => Err(ModelError::input(
+                "goal",
+                "this model directory has no tokenizer.json",
+            )),
         }
     }
 
     fn check_coords(&self, name: &str, coords: &[[i32; 3]]) -> Result<(), ModelError> {
         let max = self.config.max_abs_coord;
         match coords.iter().position(|c| c.iter().any(|v| v.abs() > max)) {
-            Some(i) => Err(ModelError::input(name, format!("coordinate {:?} at index {i} is outside -{max}..={max} (max_abs_coord)", coords[i]))),
+            Some(i) => Err(ModelError::input(
+                name,
+                format!(
+                    "coordinate {:?} at index {i} is outside -{max}..={max} (max_abs_coord)",
+                    coords[i]
+                ),
+            )),
             None => Ok(()),
         }
     }
@@ -154,27 +166,61 @@ impl Glam {
             if found == want {
                 Ok(())
             } else {
-                Err(ModelError::input(name, format!("has {found} {what}, expected {want}")))
+                Err(ModelError::input(
+                    name,
+                    format!("has {found} {what}, expected {want}"),
+                ))
             }
         };
-        shape("map_features", s.map_features.len(), slots * c.d_f, "values (H*N*D_f)")?;
+        shape(
+            "map_features",
+            s.map_features.len(),
+            slots * c.d_f,
+            "values (H*N*D_f)",
+        )?;
         shape("map_coords", s.map_coords.len(), slots, "slots (H*N)")?;
         shape("map_mask", s.map_mask.len(), slots, "slots (H*N)")?;
-        shape("goal_mask", s.goal_mask.len(), s.goal_ids.len(), "entries (one per goal id)")?;
+        shape(
+            "goal_mask",
+            s.goal_mask.len(),
+            s.goal_ids.len(),
+            "entries (one per goal id)",
+        )?;
         if let Some(i) = s.map_features.iter().position(|v| !v.is_finite()) {
-            return Err(ModelError::input("map_features", format!("non-finite value {} in slot {}", s.map_features[i], i / c.d_f)));
+            return Err(ModelError::input(
+                "map_features",
+                format!(
+                    "non-finite value {} in slot {}",
+                    s.map_features[i],
+                    i / c.d_f
+                ),
+            ));
         }
         if let Some(v) = s.pose.iter().find(|v| !v.is_finite()) {
             return Err(ModelError::input("pose", format!("non-finite value {v}")));
         }
         let vocab = self.backbone.config.vocab_size as i64;
-        if let Some((i, id)) = s.goal_ids.iter().enumerate().find(|(i, &id)| s.goal_mask[*i] && !(0..vocab).contains(&id)) {
-            return Err(ModelError::input("goal_ids", format!("id {id} at index {i} is outside the vocabulary 0..{vocab}")));
+        if let Some((i, id)) = s
+            .goal_ids
+            .iter()
+            .enumerate()
+            .find(|(i, &id)| s.goal_mask[*i] && !(0..vocab).contains(&id))
+        {
+            return Err(ModelError::input(
+                "goal_ids",
+                format!("id {id} at index {i} is outside the vocabulary 0..{vocab}"),
+            ));
         }
         let valid: Vec<usize> = (0..slots).filter(|&i| s.map_mask[i]).collect();
-        self.check_coords("map_coords", &valid.iter().map(|&i| s.map_coords[i]).collect::<Vec<_>>())?;
+        self.check_coords(
+            "map_coords",
+            &valid.iter().map(|&i| s.map_coords[i]).collect::<Vec<_>>(),
+        )?;
         if valid.is_empty() && !s.goal_mask.iter().any(|&m| m) {
-            return Err(ModelError::input("map_mask", "empty context: no valid map token and no valid goal token"));
+            return Err(ModelError::input(
+                "map_mask",
+                "empty context: no valid map token and no valid goal token",
+            ));
         }
         Ok(())
     }
@@ -185,7 +231,13 @@ impl Glam {
         self.validate(s)?;
         let (c, hidden) = (&self.config, self.backbone.config.hidden_size);
         // 1. Goal tokens at (p, p, p), padded ones dropped.
-        let goal: Vec<usize> = s.goal_ids.iter().zip(&s.goal_mask).filter(|(_, &m)| m).map(|(&id, _)| id as usize).collect();
+        let goal: Vec<usize> = s
+            .goal_ids
+            .iter()
+            .zip(&s.goal_mask)
+            .filter(|(_, &m)| m)
+            .map(|(&id, _)| id as usize)
+            .collect();
         let g = goal.len() as i64;
         let p0 = g + 1;
         let mut embeds = self.backbone.embed(&goal);
@@ -197,10 +249,19 @@ impl Glam {
         for h in 0..c.h {
             let step = h * c.n..(h + 1) * c.n;
             let order = select_tokens(&s.map_coords[step.clone()], &s.map_mask[step.clone()], None);
-            let feats: Vec<f32> = order.iter().flat_map(|&i| s.map_features[(h * c.n + i) * c.d_f..][..c.d_f].iter().copied()).collect();
+            let feats: Vec<f32> = order
+                .iter()
+                .flat_map(|&i| {
+                    s.map_features[(h * c.n + i) * c.d_f..][..c.d_f]
+                        .iter()
+                        .copied()
+                })
+                .collect();
             let mut tokens = self.map_in.forward(&feats, order.len());
             for tok in tokens.chunks_exact_mut(hidden) {
-                tok.iter_mut().zip(&self.hist_embed[h * hidden..(h + 1) * hidden]).for_each(|(a, b)| *a += b);
+                tok.iter_mut()
+                    .zip(&self.hist_embed[h * hidden..(h + 1) * hidden])
+                    .for_each(|(a, b)| *a += b);
             }
             embeds.extend(tokens);
             for &i in &order {
@@ -217,10 +278,21 @@ impl Glam {
     /// F waypoint queries. Any number of reads may follow one [`Glam::context`]; each query's
     /// answer depends only on the context and that query. Cost: one backbone pass over
     /// `F * (Q + 1)` single tokens against the cached context.
-    pub fn read(&self, ctx: &GlamContext, query_coords: &[[i32; 3]]) -> Result<Prediction, ModelError> {
+    pub fn read(
+        &self,
+        ctx: &GlamContext,
+        query_coords: &[[i32; 3]],
+    ) -> Result<Prediction, ModelError> {
         let (c, hidden) = (&self.config, self.backbone.config.hidden_size);
-        if query_coords.is_empty() || query_coords.len() % c.f != 0 {
-            return Err(ModelError::input("query_coords", format!("has {} coords, expected F * Q with F = {} and Q >= 1", query_coords.len(), c.f)));
+        if query_coords.is_empty() || !query_coords.len().is_multiple_of(c.f) {
+            return Err(ModelError::input(
+                "query_coords",
+                format!(
+                    "has {} coords, expected F * Q with F = {} and Q >= 1",
+                    query_coords.len(),
+                    c.f
+                ),
+            ));
         }
         self.check_coords("query_coords", query_coords)?;
         let q = query_coords.len() / c.f;
@@ -238,12 +310,19 @@ impl Glam {
         for f in 0..c.f as i64 {
             pos.iter_mut().for_each(|r| r.push(ctx.p0 + f));
         }
-        let out = self.backbone.read(&ctx.cache, embeds, [&pos[0], &pos[1], &pos[2]]);
+        let out = self
+            .backbone
+            .read(&ctx.cache, embeds, [&pos[0], &pos[1], &pos[2]]);
         let (visual, waypoint) = out.split_at(c.f * q * hidden);
         let future_map = self.map_head.forward(visual, c.f * q);
         let waypoint_latents = self.waypoint_head.forward(waypoint, c.f);
         let waypoints = self.coder.decode(&waypoint_latents, c.f);
-        Ok(Prediction { queries: q, future_map, waypoint_latents, waypoints })
+        Ok(Prediction {
+            queries: q,
+            future_map,
+            waypoint_latents,
+            waypoints,
+        })
     }
 
     /// Context then read, for one sample.
@@ -252,14 +331,21 @@ impl Glam {
     }
 
     /// Predictions for a batch; an error names the sample.
-    pub fn predict_batch(&self, samples: &[Sample], query_coords: &[Vec<[i32; 3]>]) -> Result<Vec<Prediction>, ModelError> {
+    pub fn predict_batch(
+        &self,
+        samples: &[Sample],
+        query_coords: &[Vec<[i32; 3]>],
+    ) -> Result<Vec<Prediction>, ModelError> {
         samples
             .iter()
             .zip(query_coords)
             .enumerate()
             .map(|(b, (s, q))| {
                 self.predict(s, q).map_err(|e| match e {
-                    ModelError::Input { name, reason } => ModelError::Input { name, reason: format!("sample {b}: {reason}") },
+                    ModelError::Input { name, reason } => ModelError::Input {
+                        name,
+                        reason: format!("sample {b}: {reason}"),
+                    },
                     e => e,
                 })
             })
@@ -270,10 +356,22 @@ impl Glam {
     pub fn score(&self, p: &Prediction, t: &Targets) -> Scores {
         let c = &self.config;
         let loss_map = masked_mse(&p.future_map, &t.target_map, &t.target_mask, c.d_f);
-        let u: Vec<f32> = t.target_waypoints.iter().flat_map(|&w| self.coder.normalize(w)).collect();
+        let u: Vec<f32> = t
+            .target_waypoints
+            .iter()
+            .flat_map(|&w| self.coder.normalize(w))
+            .collect();
         let target_latents = self.coder.encode(&u);
-        let loss_waypoint = masked_mse(&p.waypoint_latents, &target_latents, &t.waypoint_mask, c.d_w);
-        let terms = [loss_map.map(|l| c.lambda_v * l), loss_waypoint.map(|l| c.lambda_w * l)];
+        let loss_waypoint = masked_mse(
+            &p.waypoint_latents,
+            &target_latents,
+            &t.waypoint_mask,
+            c.d_w,
+        );
+        let terms = [
+            loss_map.map(|l| c.lambda_v * l),
+            loss_waypoint.map(|l| c.lambda_w * l),
+        ];
         let loss = terms.iter().flatten().copied().reduce(|a, b| a + b);
         let errors = waypoint_errors(&p.waypoints, &t.target_waypoints, &t.waypoint_mask);
         Scores {

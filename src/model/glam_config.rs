@@ -41,20 +41,35 @@ pub struct GlamConfig {
 
 impl GlamConfig {
     pub fn from_file(path: &Path) -> Result<Self, ModelError> {
-        let text = std::fs::read_to_string(path).map_err(|source| crate::tensor::TensorError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|source| crate::tensor::TensorError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
         let cfg: Self = serde_json::from_str(&text).map_err(|e| ModelError::Config {
             path: path.to_path_buf(),
             field: "glam.json".into(),
             reason: e.to_string(),
         })?;
-        let err = |field: &str, reason: String| ModelError::Config { path: path.to_path_buf(), field: field.into(), reason };
+        let err = |field: &str, reason: String| ModelError::Config {
+            path: path.to_path_buf(),
+            field: field.into(),
+            reason,
+        };
         if cfg.token_order_version != 1 {
-            return Err(err("token_order_version", format!("{} is not supported (expected 1)", cfg.token_order_version)));
+            return Err(err(
+                "token_order_version",
+                format!("{} is not supported (expected 1)", cfg.token_order_version),
+            ));
         }
-        for (field, v) in [("d_f", cfg.d_f), ("n", cfg.n), ("h", cfg.h), ("f", cfg.f), ("d_w", cfg.d_w), ("d_a", cfg.d_a)] {
+        for (field, v) in [
+            ("d_f", cfg.d_f),
+            ("n", cfg.n),
+            ("h", cfg.h),
+            ("f", cfg.f),
+            ("d_w", cfg.d_w),
+            ("d_a", cfg.d_a),
+        ] {
             if v == 0 {
                 return Err(err(field, "must be positive".into()));
             }
@@ -65,7 +80,10 @@ impl GlamConfig {
             }
         }
         if cfg.max_abs_coord <= 0 {
-            return Err(err("max_abs_coord", format!("must be positive, found {}", cfg.max_abs_coord)));
+            return Err(err(
+                "max_abs_coord",
+                format!("must be positive, found {}", cfg.max_abs_coord),
+            ));
         }
         Ok(cfg)
     }

@@ -9,8 +9,17 @@ use crate::tensor::{read_tensors, FileTensor, OutTensor, Tensor};
 use super::{GlamConfig, ModelError, Prediction, Sample, Scores, Targets};
 
 const NAMES: [&str; 11] = [
-    "map_features", "map_coords", "map_mask", "goal_ids", "goal_mask", "pose", "query_coords",
-    "target_map", "target_mask", "target_waypoints", "waypoint_mask",
+    "map_features",
+    "map_coords",
+    "map_mask",
+    "goal_ids",
+    "goal_mask",
+    "pose",
+    "query_coords",
+    "target_map",
+    "target_mask",
+    "target_waypoints",
+    "waypoint_mask",
 ];
 
 /// A batch read from an input file.
@@ -31,22 +40,31 @@ struct Reader {
 
 impl Reader {
     fn err(&self, name: &str, reason: String) -> ModelError {
-        ModelError::InputFile { path: self.path.clone(), name: name.into(), reason }
+        ModelError::InputFile {
+            path: self.path.clone(),
+            name: name.into(),
+            reason,
+        }
     }
 
     fn take(&mut self, name: &str, shape: &[usize]) -> Result<Option<FileTensor>, ModelError> {
         match self.tensors.remove(name) {
-            Some(t) if t.shape != shape => Err(self.err(name, format!("has shape {:?}, expected {shape:?}", t.shape))),
+            Some(t) if t.shape != shape => {
+                Err(self.err(name, format!("has shape {:?}, expected {shape:?}", t.shape)))
+            }
             other => Ok(other),
         }
     }
 
     fn need(&mut self, name: &str, shape: &[usize]) -> Result<FileTensor, ModelError> {
-        self.take(name, shape)?.ok_or_else(|| self.err(name, format!("missing (expected shape {shape:?})")))
+        self.take(name, shape)?
+            .ok_or_else(|| self.err(name, format!("missing (expected shape {shape:?})")))
     }
 
     fn mask(&mut self, name: &str, shape: &[usize]) -> Result<Option<Vec<bool>>, ModelError> {
-        let Some(t) = self.take(name, shape)? else { return Ok(None) };
+        let Some(t) = self.take(name, shape)? else {
+            return Ok(None);
+        };
         let v = t.to_i64()?;
         if let Some(x) = v.data.iter().find(|&&x| x != 0 && x != 1) {
             return Err(self.err(name, format!("values must be 0 or 1, found {x}")));
@@ -59,7 +77,10 @@ impl Reader {
         t.data
             .chunks_exact(3)
             .map(|c| {
-                let conv = |v: i64| i32::try_from(v).map_err(|_| self.err(name, format!("value {v} does not fit in i32")));
+                let conv = |v: i64| {
+                    i32::try_from(v)
+                        .map_err(|_| self.err(name, format!("value {v} does not fit in i32")))
+                };
                 Ok([conv(c[0])?, conv(c[1])?, conv(c[2])?])
             })
             .collect()
@@ -69,26 +90,64 @@ impl Reader {
 impl GlamBatch {
     /// Reads and checks an input file against the model's sizes. `goal` (ids from `--goal`
     /// text) replaces `goal_ids` and `goal_mask` for every sample.
-    pub fn from_file(path: &Path, cfg: &GlamConfig, goal: Option<&[i64]>) -> Result<Self, ModelError> {
-        let mut r = Reader { path: path.to_path_buf(), tensors: read_tensors(path)? };
+    pub fn from_file(
+        path: &Path,
+        cfg: &GlamConfig,
+        goal: Option<&[i64]>,
+    ) -> Result<Self, ModelError> {
+        let mut r = Reader {
+            path: path.to_path_buf(),
+            tensors: read_tensors(path)?,
+        };
         if let Some(name) = r.tensors.keys().find(|n| !NAMES.contains(&n.as_str())) {
-            return Err(r.err(name, format!("unexpected tensor (expected {})", NAMES.join(", "))));
+            return Err(r.err(
+                name,
+                format!("unexpected tensor (expected {})", NAMES.join(", ")),
+            ));
         }
         let pose = r.tensors.get("pose").map(|t| t.shape.clone());
         let b = match pose.as_deref() {
             Some([b, 4]) if *b > 0 => *b,
-            Some(s) => return Err(r.err("pose", format!("has shape {s:?}, expected [B, 4] with B >= 1"))),
+            Some(s) => {
+                return Err(r.err(
+                    "pose",
+                    format!("has shape {s:?}, expected [B, 4] with B >= 1"),
+                ))
+            }
             None => return Err(r.err("pose", "missing (expected shape [B, 4])".into())),
         };
-        let q = match r.tensors.get("query_coords").map(|t| t.shape.clone()).as_deref() {
+        let q = match r
+            .tensors
+            .get("query_coords")
+            .map(|t| t.shape.clone())
+            .as_deref()
+        {
             Some(&[qb, f, q, 3]) if qb == b && f == cfg.f && q > 0 => q,
-            Some(s) => return Err(r.err("query_coords", format!("has shape {s:?}, expected [{b}, {}, Q, 3] with Q >= 1", cfg.f))),
-            None => return Err(r.err("query_coords", format!("missing (expected shape [{b}, {}, Q, 3])", cfg.f))),
+            Some(s) => {
+                return Err(r.err(
+                    "query_coords",
+                    format!(
+                        "has shape {s:?}, expected [{b}, {}, Q, 3] with Q >= 1",
+                        cfg.f
+                    ),
+                ))
+            }
+            None => {
+                return Err(r.err(
+                    "query_coords",
+                    format!("missing (expected shape [{b}, {}, Q, 3])", cfg.f),
+                ))
+            }
         };
         let (slots, f, d) = (cfg.h * cfg.n, cfg.f, cfg.d_f);
         let features = r.need("map_features", &[b, slots, d])?.to_f32()?;
         let coords = r.coords("map_coords", &[b, slots, 3])?;
-        let map_mask = r.mask("map_mask", &[b, slots])?.ok_or_else(|| r.err("map_mask", format!("missing (expected shape [{b}, {slots}])")))?;
+        let map_mask = r.mask("map_mask", &[b, slots])?.ok_or_else(|| {
+            r.err(
+                "map_mask",
+                format!("missing (expected shape [{b}, {slots}])"),
+            )
+        })?;
         let pose = r.need("pose", &[b, 4])?.to_f32()?;
         let queries = r.coords("query_coords", &[b, f, q, 3])?;
         let (goal_ids, goal_mask, g) = match goal {
@@ -104,13 +163,21 @@ impl GlamBatch {
                     None => return Err(r.err("goal_ids", format!("missing (expected shape [{b}, G]); or give the goal as text with --goal"))),
                 };
                 let ids = r.need("goal_ids", &[b, g])?.to_i64()?.data;
-                let mask = r.mask("goal_mask", &[b, g])?.unwrap_or_else(|| vec![true; b * g]);
+                let mask = r
+                    .mask("goal_mask", &[b, g])?
+                    .unwrap_or_else(|| vec![true; b * g]);
                 (ids, mask, g)
             }
         };
-        let target_map = r.take("target_map", &[b, f, q, d])?.map(|t| t.to_f32()).transpose()?;
+        let target_map = r
+            .take("target_map", &[b, f, q, d])?
+            .map(|t| t.to_f32())
+            .transpose()?;
         let target_mask = r.mask("target_mask", &[b, f, q])?;
-        let target_wp = r.take("target_waypoints", &[b, f, 3])?.map(|t| t.to_f32()).transpose()?;
+        let target_wp = r
+            .take("target_waypoints", &[b, f, 3])?
+            .map(|t| t.to_f32())
+            .transpose()?;
         let waypoint_mask = r.mask("waypoint_mask", &[b, f])?;
         if target_mask.is_some() && target_map.is_none() {
             return Err(r.err("target_mask", "given without target_map".into()));
@@ -119,7 +186,12 @@ impl GlamBatch {
             return Err(r.err("waypoint_mask", "given without target_waypoints".into()));
         }
         let has_targets = target_map.is_some() || target_wp.is_some();
-        for (name, t) in [("map_features", Some(&features)), ("pose", Some(&pose)), ("target_map", target_map.as_ref()), ("target_waypoints", target_wp.as_ref())] {
+        for (name, t) in [
+            ("map_features", Some(&features)),
+            ("pose", Some(&pose)),
+            ("target_map", target_map.as_ref()),
+            ("target_waypoints", target_wp.as_ref()),
+        ] {
             if let Some(i) = t.and_then(|t| t.data.iter().position(|v| !v.is_finite())) {
                 return Err(r.err(name, format!("non-finite value at flat index {i}")));
             }
@@ -139,13 +211,24 @@ impl GlamBatch {
             });
             query_coords.push(queries[s * f * q..(s + 1) * f * q].to_vec());
             targets.push(Targets {
-                target_map: target_map.as_ref().map_or_else(|| vec![0.0; f * q * d], |t| t.data[s * f * q * d..(s + 1) * f * q * d].to_vec()),
+                target_map: target_map.as_ref().map_or_else(
+                    || vec![0.0; f * q * d],
+                    |t| t.data[s * f * q * d..(s + 1) * f * q * d].to_vec(),
+                ),
                 target_mask: match (&target_map, &target_mask) {
                     (None, _) => vec![false; f * q],
                     (Some(_), None) => vec![true; f * q],
                     (Some(_), Some(m)) => m[s * f * q..(s + 1) * f * q].to_vec(),
                 },
-                target_waypoints: target_wp.as_ref().map_or_else(|| vec![[0.0; 3]; f], |t| t.data[s * f * 3..(s + 1) * f * 3].chunks_exact(3).map(|w| [w[0], w[1], w[2]]).collect()),
+                target_waypoints: target_wp.as_ref().map_or_else(
+                    || vec![[0.0; 3]; f],
+                    |t| {
+                        t.data[s * f * 3..(s + 1) * f * 3]
+                            .chunks_exact(3)
+                            .map(|w| [w[0], w[1], w[2]])
+                            .collect()
+                    },
+                ),
                 waypoint_mask: match (&target_wp, &waypoint_mask) {
                     (None, _) => vec![false; f],
                     (Some(_), None) => vec![true; f],
@@ -153,7 +236,12 @@ impl GlamBatch {
                 },
             });
         }
-        Ok(Self { samples, query_coords, targets: has_targets.then_some(targets), queries: q })
+        Ok(Self {
+            samples,
+            query_coords,
+            targets: has_targets.then_some(targets),
+            queries: q,
+        })
     }
 }
 
@@ -169,7 +257,15 @@ impl GlamOutput {
     pub fn new(cfg: &GlamConfig, predictions: &[Prediction], scores: Option<Vec<Scores>>) -> Self {
         let b = predictions.len();
         let q = predictions.first().map_or(0, |p| p.queries);
-        let stack = |shape: &[usize], f: &dyn Fn(&Prediction) -> &Vec<f32>| Tensor::new(shape, predictions.iter().flat_map(|p| f(p).iter().copied()).collect());
+        let stack = |shape: &[usize], f: &dyn Fn(&Prediction) -> &Vec<f32>| {
+            Tensor::new(
+                shape,
+                predictions
+                    .iter()
+                    .flat_map(|p| f(p).iter().copied())
+                    .collect(),
+            )
+        };
         Self {
             future_map: stack(&[b, cfg.f, q, cfg.d_f], &|p| &p.future_map),
             waypoint_latents: stack(&[b, cfg.f, cfg.d_w], &|p| &p.waypoint_latents),
@@ -184,7 +280,10 @@ impl GlamOutput {
     pub fn write(&self, path: &Path) -> Result<(), ModelError> {
         let mut out: Vec<(String, OutTensor)> = vec![
             ("future_map".into(), OutTensor::F32(&self.future_map)),
-            ("waypoint_latents".into(), OutTensor::F32(&self.waypoint_latents)),
+            (
+                "waypoint_latents".into(),
+                OutTensor::F32(&self.waypoint_latents),
+            ),
             ("waypoints".into(), OutTensor::F32(&self.waypoints)),
         ];
         let (columns, flags) = match &self.scores {
@@ -192,8 +291,16 @@ impl GlamOutput {
             None => (vec![], vec![]),
         };
         let b = self.waypoints.shape[0];
-        out.extend(columns.iter().map(|(n, t)| (n.to_string(), OutTensor::F32(t))));
-        out.extend(flags.iter().map(|(n, v)| (n.to_string(), OutTensor::U8(vec![b], v))));
+        out.extend(
+            columns
+                .iter()
+                .map(|(n, t)| (n.to_string(), OutTensor::F32(t))),
+        );
+        out.extend(
+            flags
+                .iter()
+                .map(|(n, v)| (n.to_string(), OutTensor::U8(vec![b], v))),
+        );
         Ok(crate::tensor::write_tensors(path, &out)?)
     }
 }
@@ -202,7 +309,12 @@ type Columns = (Vec<(&'static str, Tensor)>, Vec<(&'static str, Vec<u8>)>);
 
 fn score_columns(scores: &[Scores]) -> Columns {
     let b = scores.len();
-    let col = |f: fn(&Scores) -> Option<f32>| Tensor::new(&[b], scores.iter().map(|s| f(s).unwrap_or(f32::NAN)).collect());
+    let col = |f: fn(&Scores) -> Option<f32>| {
+        Tensor::new(
+            &[b],
+            scores.iter().map(|s| f(s).unwrap_or(f32::NAN)).collect(),
+        )
+    };
     let columns = vec![
         ("loss_map", col(|s| s.loss_map)),
         ("loss_waypoint", col(|s| s.loss_waypoint)),
@@ -211,8 +323,20 @@ fn score_columns(scores: &[Scores]) -> Columns {
         ("heading_error_deg", col(|s| s.heading_error_deg)),
     ];
     let flags = vec![
-        ("has_map_target", scores.iter().map(|s| u8::from(s.loss_map.is_some())).collect()),
-        ("has_waypoint_target", scores.iter().map(|s| u8::from(s.loss_waypoint.is_some())).collect()),
+        (
+            "has_map_target",
+            scores
+                .iter()
+                .map(|s| u8::from(s.loss_map.is_some()))
+                .collect(),
+        ),
+        (
+            "has_waypoint_target",
+            scores
+                .iter()
+                .map(|s| u8::from(s.loss_waypoint.is_some()))
+                .collect(),
+        ),
     ];
     (columns, flags)
 }

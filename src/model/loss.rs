@@ -32,7 +32,11 @@ pub fn masked_mse(pred: &[f32], target: &[f32], mask: &[bool], d: usize) -> Opti
     let mut count = 0usize;
     for ((p, t), &m) in pred.chunks_exact(d).zip(target.chunks_exact(d)).zip(mask) {
         if m {
-            sum += p.iter().zip(t).map(|(a, b)| (f64::from(*a) - f64::from(*b)).powi(2)).sum::<f64>();
+            sum += p
+                .iter()
+                .zip(t)
+                .map(|(a, b)| (f64::from(*a) - f64::from(*b)).powi(2))
+                .sum::<f64>();
             count += 1;
         }
     }
@@ -41,7 +45,11 @@ pub fn masked_mse(pred: &[f32], target: &[f32], mask: &[bool], d: usize) -> Opti
 
 /// Mean translation (metres) and heading (degrees) errors of decoded waypoints `[F, 3]` over
 /// the valid targets; `None` when none is valid.
-pub fn waypoint_errors(waypoints: &[f32], targets: &[[f32; 3]], mask: &[bool]) -> Option<(f32, f32)> {
+pub fn waypoint_errors(
+    waypoints: &[f32],
+    targets: &[[f32; 3]],
+    mask: &[bool],
+) -> Option<(f32, f32)> {
     let (mut trans, mut head, mut n) = (0.0f64, 0.0f64, 0usize);
     for ((w, t), &m) in waypoints.chunks_exact(3).zip(targets).zip(mask) {
         if m {

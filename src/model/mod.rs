@@ -24,7 +24,7 @@ pub use error::ModelError;
 pub use glam::{select_tokens, Glam, GlamContext, Prediction, Sample};
 pub use glam_config::GlamConfig;
 pub use glam_io::{GlamBatch, GlamOutput};
+pub use input::{BackboneInput, Tokens};
 pub use loss::{masked_mse, Scores, Targets};
 pub use waypoint::WaypointCoder;
-pub use input::{BackboneInput, Tokens};
 pub use weights::Weights;

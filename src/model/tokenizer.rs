@@ -16,16 +16,22 @@ impl GoalTokenizer {
             field: "tokenizer.json".into(),
             reason: e.to_string(),
         })?;
-        Ok(Self { path: path.to_path_buf(), inner })
+        Ok(Self {
+            path: path.to_path_buf(),
+            inner,
+        })
     }
 
     /// The ids of `text`, without special tokens.
     pub fn encode(&self, text: &str) -> Result<Vec<i64>, ModelError> {
-        let enc = self.inner.encode(text, false).map_err(|e| ModelError::Config {
-            path: self.path.clone(),
-            field: "tokenizer.json".into(),
-            reason: format!("cannot encode {text:?}: {e}"),
-        })?;
+        let enc = self
+            .inner
+            .encode(text, false)
+            .map_err(|e| ModelError::Config {
+                path: self.path.clone(),
+                field: "tokenizer.json".into(),
+                reason: format!("cannot encode {text:?}: {e}"),
+            })?;
         Ok(enc.get_ids().iter().map(|&i| i64::from(i)).collect())
     }
 }

@@ -40,7 +40,12 @@ impl WaypointCoder {
 
     /// `u` of a robot-centric waypoint `(dx, dy, dθ)`.
     pub fn normalize(&self, wp: [f32; 3]) -> [f32; 4] {
-        [(wp[0] / self.s_x).clamp(-1.0, 1.0), (wp[1] / self.s_y).clamp(-1.0, 1.0), wp[2].sin(), wp[2].cos()]
+        [
+            (wp[0] / self.s_x).clamp(-1.0, 1.0),
+            (wp[1] / self.s_y).clamp(-1.0, 1.0),
+            wp[2].sin(),
+            wp[2].cos(),
+        ]
     }
 
     /// `phi(u)` for rows of `u [n, 4]` -> `[n, D_w]`.
@@ -49,7 +54,12 @@ impl WaypointCoder {
         let mut hdn = self.enc_in.forward(u, n);
         silu_inplace(&mut hdn);
         let mut e = self.enc_out.forward(&hdn, n);
-        layer_norm(&mut e, &self.enc_norm_weight, &self.enc_norm_bias, LAYER_NORM_EPS);
+        layer_norm(
+            &mut e,
+            &self.enc_norm_weight,
+            &self.enc_norm_bias,
+            LAYER_NORM_EPS,
+        );
         e
     }
 
@@ -58,6 +68,8 @@ impl WaypointCoder {
         let mut hdn = self.dec_in.forward(latents, n);
         silu_inplace(&mut hdn);
         let u = self.dec_out.forward(&hdn, n);
-        u.chunks_exact(4).flat_map(|u| [u[0] * self.s_x, u[1] * self.s_y, u[2].atan2(u[3])]).collect()
+        u.chunks_exact(4)
+            .flat_map(|u| [u[0] * self.s_x, u[1] * self.s_y, u[2].atan2(u[3])])
+            .collect()
     }
 }

@@ -101,7 +101,9 @@ pub fn write_tensors(path: &Path, tensors: &[(String, OutTensor)]) -> Result<(),
         .iter()
         .map(|(name, t)| {
             let view = match t {
-                OutTensor::F32(t) => TensorView::new(Dtype::F32, t.shape.clone(), bytemuck::cast_slice(&t.data)),
+                OutTensor::F32(t) => {
+                    TensorView::new(Dtype::F32, t.shape.clone(), bytemuck::cast_slice(&t.data))
+                }
                 OutTensor::U8(shape, data) => TensorView::new(Dtype::U8, shape.clone(), data),
             }
             .map_err(|e| TensorError::Value {

@@ -69,7 +69,11 @@ pub fn layer_norm(x: &mut [f32], weight: &[f32], bias: &[f32], eps: f32) {
     for row in x.chunks_mut(weight.len()) {
         let n = row.len() as f64;
         let mean = row.iter().map(|&v| f64::from(v)).sum::<f64>() / n;
-        let var = row.iter().map(|&v| (f64::from(v) - mean).powi(2)).sum::<f64>() / n;
+        let var = row
+            .iter()
+            .map(|&v| (f64::from(v) - mean).powi(2))
+            .sum::<f64>()
+            / n;
         let inv = 1.0 / (var + f64::from(eps)).sqrt();
         for ((v, w), b) in row.iter_mut().zip(weight).zip(bias) {
             *v = ((f64::from(*v) - mean) * inv) as f32 * w + b;

@@ -1,0 +1,208 @@
+//! Properties of the GLaM predictor that hold whatever its weights, and its input errors.
+
+mod common;
+
+use std::path::PathBuf;
+
+use glam::model::{Glam, GlamBatch, ModelError, Sample, Targets};
+
+fn tiny() -> (Glam, GlamBatch) {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/glam-tiny");
+    let glam = Glam::load(&dir).unwrap();
+    let batch =
+        GlamBatch::from_file(&dir.join("example.in.safetensors"), &glam.config, None).unwrap();
+    (glam, batch)
+}
+
+/// The visual prediction `[D_f]` at query `i` of a prediction.
+fn at(p: &glam::model::Prediction, i: usize, d_f: usize) -> &[f32] {
+    &p.future_map[i * d_f..(i + 1) * d_f]
+}
+
+#[test]
+fn padded_map_slots_change_nothing() {
+    let (glam, batch) = tiny();
+    let mut s = batch.samples[0].clone();
+    let d = glam.config.d_f;
+    // Pad a few slots of every history step, then scribble over what they hold.
+    for i in (0..s.map_mask.len()).step_by(5) {
+        s.map_mask[i] = false;
+    }
+    let base = glam.predict(&s, &batch.query_coords[0]).unwrap();
+    let mut other = s.clone();
+    for i in 0..other.map_mask.len() {
+        if !other.map_mask[i] {
+            other.map_features[i * d..(i + 1) * d]
+                .iter_mut()
+                .for_each(|v| *v = 1e3 - *v);
+            other.map_coords[i] = [i as i32 % 7, -3, 100_000];
+        }
+    }
+    assert_eq!(glam.predict(&other, &batch.query_coords[0]).unwrap(), base);
+}
+
+#[test]
+fn a_query_does_not_depend_on_the_other_queries() {
+    let (glam, batch) = tiny();
+    let (s, coords) = (&batch.samples[1], &batch.query_coords[1]);
+    let (f, d) = (glam.config.f, glam.config.d_f);
+    let q = coords.len() / f;
+    let ctx = glam.context(s).unwrap();
+    let all = glam.read(&ctx, coords).unwrap();
+    // Reversed order inside every horizon step.
+    let reversed: Vec<[i32; 3]> = (0..f)
+        .flat_map(|fi| coords[fi * q..(fi + 1) * q].iter().rev().copied())
+        .collect();
+    let rev = glam.read(&ctx, &reversed).unwrap();
+    // Each query alone (Q = 1), read later from the same context.
+    for fi in 0..f {
+        for qi in 0..q {
+            let i = fi * q + qi;
+            let alone_coords: Vec<[i32; 3]> = (0..f).map(|g| coords[g * q + qi]).collect();
+            let alone = glam.read(&ctx, &alone_coords).unwrap();
+            let err = common::rel_err(at(&all, i, d), at(&alone, fi, d), d, None);
+            assert!(err < 1e-6, "query ({fi}, {qi}) alone differs by {err:.2e}");
+            let err = common::rel_err(at(&all, i, d), at(&rev, fi * q + (q - 1 - qi), d), d, None);
+            assert!(
+                err < 1e-6,
+                "query ({fi}, {qi}) in reversed order differs by {err:.2e}"
+            );
+        }
+    }
+    // The waypoint queries are the same whichever visual queries came along.
+    let err = common::rel_err(
+        &all.waypoint_latents,
+        &rev.waypoint_latents,
+        glam.config.d_w,
+        None,
+    );
+    assert!(
+        err < 1e-6,
+        "waypoint latents depend on the visual queries ({err:.2e})"
+    );
+}
+
+#[test]
+fn a_batch_equals_its_samples_and_repeats_bit_identically() {
+    let (glam, batch) = tiny();
+    let together = glam
+        .predict_batch(&batch.samples, &batch.query_coords)
+        .unwrap();
+    assert_eq!(
+        together,
+        glam.predict_batch(&batch.samples, &batch.query_coords)
+            .unwrap()
+    );
+    for (b, p) in together.iter().enumerate() {
+        assert_eq!(
+            p,
+            &glam
+                .predict(&batch.samples[b], &batch.query_coords[b])
+                .unwrap(),
+            "sample {b}"
+        );
+    }
+}
+
+#[test]
+fn samples_without_targets_are_reported_as_such() {
+    let (glam, batch) = tiny();
+    let p = glam
+        .predict(&batch.samples[0], &batch.query_coords[0])
+        .unwrap();
+    let f = glam.config.f;
+    let mut t: Targets = batch.targets.as_ref().unwrap()[0].clone();
+    t.target_mask.iter_mut().for_each(|m| *m = false);
+    let s = glam.score(&p, &t);
+    assert!(s.loss_map.is_none() && s.loss_waypoint.is_some());
+    assert_eq!(s.loss, s.loss_waypoint.map(|l| l * glam.config.lambda_w));
+    t.waypoint_mask = vec![false; f];
+    let s = glam.score(&p, &t);
+    assert!(s.loss.is_none() && s.translation_error_m.is_none() && s.heading_error_deg.is_none());
+}
+
+#[test]
+fn masked_mse_and_waypoint_errors_match_closed_form() {
+    use glam::model::masked_mse;
+    let pred = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+    let target = [1.0, 0.0, 0.0, 0.0, 5.0, 9.0];
+    // Rows 0 and 2 valid: (0 + 4 + 0 + 9) / (2 * 2).
+    assert_eq!(
+        masked_mse(&pred, &target, &[true, false, true], 2),
+        Some(13.0 / 4.0)
+    );
+    assert_eq!(masked_mse(&pred, &target, &[false; 3], 2), None);
+}
+
+fn input_err(glam: &Glam, s: &Sample, q: &[[i32; 3]]) -> String {
+    match glam.predict(s, q) {
+        Err(ModelError::Input { name, reason }) => format!("{name}: {reason}"),
+        other => panic!("expected an input error, got {other:?}"),
+    }
+}
+
+#[test]
+fn bad_samples_name_the_tensor() {
+    let (glam, batch) = tiny();
+    let (s, q) = (&batch.samples[0], &batch.query_coords[0]);
+    let mut bad = s.clone();
+    bad.map_features[7] = f32::NAN;
+    assert!(input_err(&glam, &bad, q).starts_with("map_features: non-finite value NaN"));
+    let mut bad = s.clone();
+    bad.map_coords[0] = [0, 500, 0];
+    assert!(input_err(&glam, &bad, q).starts_with("map_coords: coordinate [0, 500, 0]"));
+    let mut far = q.clone();
+    far[3] = [-129, 0, 0];
+    assert!(input_err(&glam, s, &far).starts_with("query_coords: coordinate [-129, 0, 0]"));
+    assert!(input_err(&glam, s, &q[..q.len() - 1]).starts_with("query_coords: has"));
+    let mut bad = s.clone();
+    bad.map_features.pop();
+    assert!(input_err(&glam, &bad, q).starts_with("map_features: has"));
+    let mut empty = s.clone();
+    empty.map_mask.iter_mut().for_each(|m| *m = false);
+    empty.goal_mask.iter_mut().for_each(|m| *m = false);
+    assert!(input_err(&glam, &empty, q).contains("empty context"));
+    let mut bad = s.clone();
+    bad.goal_ids[0] = 100_000;
+    assert!(input_err(&glam, &bad, q).starts_with("goal_ids: id 100000"));
+}
+
+#[test]
+fn bad_input_files_name_file_and_tensor() {
+    use glam::tensor::{read_tensors, write_tensors, OutTensor, Tensor};
+    let (glam, _) = tiny();
+    let src =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/glam-tiny/example.in.safetensors");
+    let tensors = read_tensors(&src).unwrap();
+    let path = std::env::temp_dir().join(format!("glam-bad-{}.safetensors", std::process::id()));
+    // Rewrite the example with map_features one slot short.
+    let mut f32s: Vec<(String, Tensor)> = vec![];
+    for (name, t) in &tensors {
+        let data: Vec<f32> = match t.to_f32() {
+            Ok(x) => x.data,
+            Err(_) => t.to_i64().unwrap().data.iter().map(|&v| v as f32).collect(),
+        };
+        let mut shape = t.shape.clone();
+        let mut data = data;
+        if name == "map_features" {
+            shape[1] -= 1;
+            data.truncate(shape.iter().product());
+        }
+        f32s.push((name.clone(), Tensor::new(&shape, data)));
+    }
+    let out: Vec<(String, OutTensor)> = f32s
+        .iter()
+        .map(|(n, t)| (n.clone(), OutTensor::F32(t)))
+        .collect();
+    write_tensors(&path, &out).unwrap();
+    let msg = GlamBatch::from_file(&path, &glam.config, None)
+        .err()
+        .expect("a short map_features is refused")
+        .to_string();
+    assert!(
+        msg.contains(&*path.to_string_lossy())
+            && msg.contains("map_features")
+            && msg.contains("expected [2, 256, 32]"),
+        "{msg}"
+    );
+}
