@@ -162,7 +162,10 @@ fn input_file_with_unknown_tensor_is_an_error() {
     let ids = glam::tensor::Tensor::new(&[1, 2], vec![1.0, 2.0]);
     glam::tensor::write_tensors(
         &path,
-        &[("input_ids".into(), OutTensor::F32(&ids)), ("labels".into(), OutTensor::F32(&ids))],
+        &[
+            ("input_ids".into(), OutTensor::F32(&ids)),
+            ("labels".into(), OutTensor::F32(&ids)),
+        ],
     )
     .unwrap();
     let msg = BackboneInput::from_file(&path).unwrap_err().to_string();

@@ -16,12 +16,26 @@ fn glam_case(name: &str) -> PathBuf {
 
 fn check(model: &str) {
     let glam = Glam::load(&common::model_dir(model)).unwrap_or_else(|e| panic!("{model}: {e}"));
-    let batch = GlamBatch::from_file(&glam_case(&format!("{model}.batch.in.safetensors")), &glam.config, None).unwrap();
-    let preds = glam.predict_batch(&batch.samples, &batch.query_coords).unwrap();
+    let batch = GlamBatch::from_file(
+        &glam_case(&format!("{model}.batch.in.safetensors")),
+        &glam.config,
+        None,
+    )
+    .unwrap();
+    let preds = glam
+        .predict_batch(&batch.samples, &batch.query_coords)
+        .unwrap();
     let targets = batch.targets.as_ref().expect("the case has targets");
-    let scores = preds.iter().zip(targets).map(|(p, t)| glam.score(p, t)).collect();
+    let scores = preds
+        .iter()
+        .zip(targets)
+        .map(|(p, t)| glam.score(p, t))
+        .collect();
     let out = GlamOutput::new(&glam.config, &preds, Some(scores));
-    let dir = std::env::temp_dir().join(format!("glam-parity-{}-{model}.safetensors", std::process::id()));
+    let dir = std::env::temp_dir().join(format!(
+        "glam-parity-{}-{model}.safetensors",
+        std::process::id()
+    ));
     out.write(&dir).unwrap();
     let got = read_tensors(&dir).unwrap();
     let want = read_tensors(&glam_case(&format!("{model}.batch.ref.safetensors"))).unwrap();
@@ -33,19 +47,39 @@ fn check(model: &str) {
         report.push(format!("{name} {err:.2e}"));
         assert!(err <= TOL, "{model}: {name} rel err {err:.2e} > {TOL:e}");
     }
-    for name in ["loss_map", "loss_waypoint", "loss", "translation_error_m", "heading_error_deg"] {
-        let (g, w) = (got[name].to_f32().unwrap().data, want[name].to_f32().unwrap().data);
+    for name in [
+        "loss_map",
+        "loss_waypoint",
+        "loss",
+        "translation_error_m",
+        "heading_error_deg",
+    ] {
+        let (g, w) = (
+            got[name].to_f32().unwrap().data,
+            want[name].to_f32().unwrap().data,
+        );
         for (b, (x, y)) in g.iter().zip(&w).enumerate() {
-            assert_eq!(x.is_nan(), y.is_nan(), "{model}: {name}[{b}] = {x}, reference {y}");
+            assert_eq!(
+                x.is_nan(),
+                y.is_nan(),
+                "{model}: {name}[{b}] = {x}, reference {y}"
+            );
             if !y.is_nan() {
                 let err = f64::from((x - y).abs()) / f64::from(y.abs()).max(1e-12);
-                assert!(err <= TOL, "{model}: {name}[{b}] = {x}, reference {y} (rel err {err:.2e})");
+                assert!(
+                    err <= TOL,
+                    "{model}: {name}[{b}] = {x}, reference {y} (rel err {err:.2e})"
+                );
             }
         }
         report.push(format!("{name} ok"));
     }
     for name in ["has_map_target", "has_waypoint_target"] {
-        assert_eq!(got[name].to_i64().unwrap().data, want[name].to_i64().unwrap().data, "{model}: {name}");
+        assert_eq!(
+            got[name].to_i64().unwrap().data,
+            want[name].to_i64().unwrap().data,
+            "{model}: {name}"
+        );
     }
     println!("{model}: {}", report.join(", "));
 }
@@ -63,11 +97,34 @@ fn glam_on_qwen3_matches_the_reference() {
 #[test]
 fn token_selection_matches_the_reference() {
     let t = read_tensors(&glam_case("select_tokens.safetensors")).unwrap();
-    let coords: Vec<[i32; 3]> = t["coords"].to_i64().unwrap().data.chunks(3).map(|c| [c[0] as i32, c[1] as i32, c[2] as i32]).collect();
-    let valid: Vec<bool> = t["valid"].to_i64().unwrap().data.iter().map(|&v| v == 1).collect();
-    let as_usize = |name: &str| t[name].to_i64().unwrap().data.iter().map(|&v| v as usize).collect::<Vec<_>>();
+    let coords: Vec<[i32; 3]> = t["coords"]
+        .to_i64()
+        .unwrap()
+        .data
+        .chunks(3)
+        .map(|c| [c[0] as i32, c[1] as i32, c[2] as i32])
+        .collect();
+    let valid: Vec<bool> = t["valid"]
+        .to_i64()
+        .unwrap()
+        .data
+        .iter()
+        .map(|&v| v == 1)
+        .collect();
+    let as_usize = |name: &str| {
+        t[name]
+            .to_i64()
+            .unwrap()
+            .data
+            .iter()
+            .map(|&v| v as usize)
+            .collect::<Vec<_>>()
+    };
     assert_eq!(select_tokens(&coords, &valid, None), as_usize("order"));
-    assert_eq!(select_tokens(&coords, &valid, Some(10)), as_usize("order_limit"));
+    assert_eq!(
+        select_tokens(&coords, &valid, Some(10)),
+        as_usize("order_limit")
+    );
 }
 
 #[test]
@@ -77,10 +134,14 @@ fn goal_text_tokenizes_as_the_reference() {
     let (_, meta) = safetensors::SafeTensors::read_metadata(&bytes).unwrap();
     let phrases = meta.metadata().clone().expect("phrases in the metadata");
     let t = read_tensors(&path).unwrap();
-    let glam = Glam::load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/glam-tiny")).unwrap();
+    let glam =
+        Glam::load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/glam-tiny")).unwrap();
     let mut n = 0;
     for (key, phrase) in phrases.iter().filter(|(k, _)| k.starts_with("phrase.")) {
-        let want = t[&format!("ids.{}", &key["phrase.".len()..])].to_i64().unwrap().data;
+        let want = t[&format!("ids.{}", &key["phrase.".len()..])]
+            .to_i64()
+            .unwrap()
+            .data;
         assert_eq!(glam.tokenize(phrase).unwrap(), want, "{phrase:?}");
         n += 1;
     }

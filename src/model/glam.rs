@@ -76,6 +76,24 @@ pub fn select_tokens(coords: &[[i32; 3]], valid: &[bool], limit: Option<usize>) 
 }
 
 /// The GLaM predictor on a CPU backbone.
+///
+/// Load a model directory once; then, per sample, process its context once and read as many
+/// queries from it as needed:
+///
+/// ```
+/// use glam::model::{Glam, GlamBatch};
+/// # fn main() -> Result<(), glam::model::ModelError> {
+/// let glam = Glam::load("models/glam-tiny".as_ref())?;
+/// let batch = GlamBatch::from_file("models/glam-tiny/example.in.safetensors".as_ref(), &glam.config, None)?;
+/// let sample = &batch.samples[0];
+/// let ctx = glam.context(sample)?;                       // one backbone pass
+/// let p = glam.read(&ctx, &batch.query_coords[0])?;        // F * Q visual queries + F waypoints
+/// let more = glam.read(&ctx, &[[1, 0, 0]; 4])?;            // later: one more coord per step
+/// assert_eq!((p.waypoints.len(), more.queries), (4 * 3, 1));
+/// let scores = glam.score(&p, &batch.targets.as_ref().unwrap()[0]);
+/// assert!(scores.loss.is_some());
+/// # Ok(()) }
+/// ```
 pub struct Glam {
     pub config: GlamConfig,
     pub backbone: Backbone,
@@ -186,14 +204,21 @@ impl Glam {
             s.goal_ids.len(),
             "entries (one per goal id)",
         )?;
-        if let Some(i) = s.map_features.iter().position(|v| !v.is_finite()) {
+        // Padded slots are inert: only valid slots are checked.
+        let valid: Vec<usize> = (0..slots).filter(|&i| s.map_mask[i]).collect();
+        if let Some(&i) = valid.iter().find(|&&i| {
+            s.map_features[i * c.d_f..(i + 1) * c.d_f]
+                .iter()
+                .any(|v| !v.is_finite())
+        }) {
+            let v = s.map_features[i * c.d_f..(i + 1) * c.d_f]
+                .iter()
+                .find(|v| !v.is_finite())
+                .copied()
+                .unwrap_or(f32::NAN);
             return Err(ModelError::input(
                 "map_features",
-                format!(
-                    "non-finite value {} in slot {}",
-                    s.map_features[i],
-                    i / c.d_f
-                ),
+                format!("non-finite value {v} in valid slot {i}"),
             ));
         }
         if let Some(v) = s.pose.iter().find(|v| !v.is_finite()) {
@@ -211,7 +236,6 @@ impl Glam {
                 format!("id {id} at index {i} is outside the vocabulary 0..{vocab}"),
             ));
         }
-        let valid: Vec<usize> = (0..slots).filter(|&i| s.map_mask[i]).collect();
         self.check_coords(
             "map_coords",
             &valid.iter().map(|&i| s.map_coords[i]).collect::<Vec<_>>(),

@@ -1,0 +1,81 @@
+"""glam.json: the GLaM settings of a model directory (docs/glam-model.md, "Model directory")."""
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass
+class GlamConfig:
+    d_f: int
+    n: int
+    h: int
+    f: int
+    q: int
+    d_w: int
+    d_a: int
+    s_x: float
+    s_y: float
+    lambda_v: float
+    lambda_w: float
+    voxel_size: float
+    max_abs_coord: int
+    mrope_section: list[int] | None = None
+    token_order_version: int = 1
+
+    def __post_init__(self):
+        for name in ("d_f", "n", "h", "f", "q", "d_w", "d_a", "max_abs_coord"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                raise ValueError(f"glam.json: {name} must be a positive integer, found {v!r}")
+        for name in ("s_x", "s_y", "voxel_size"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not v > 0:
+                raise ValueError(f"glam.json: {name} must be a positive number, found {v!r}")
+            setattr(self, name, float(v))
+        for name in ("lambda_v", "lambda_w"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or v < 0:
+                raise ValueError(f"glam.json: {name} must be a number >= 0, found {v!r}")
+            setattr(self, name, float(v))
+        if self.mrope_section is not None:
+            ms = list(self.mrope_section)
+            if len(ms) != 3 or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in ms):
+                raise ValueError(f"glam.json: mrope_section must be three integers >= 0, found {self.mrope_section!r}")
+            self.mrope_section = ms
+        if self.token_order_version != 1:
+            raise ValueError(f"glam.json: token_order_version {self.token_order_version!r} is not supported (only 1)")
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "GlamConfig":
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValueError(f"glam.json: unknown field(s) {unknown}")
+        required = {f.name for f in dataclasses.fields(cls)
+                    if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING}
+        missing = sorted(required - set(d))
+        if missing:
+            raise ValueError(f"glam.json: missing field(s) {missing}")
+        return cls(**d)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "GlamConfig":
+        path = Path(path)
+        if path.is_dir():
+            path = path / "glam.json"
+        with open(path) as fh:
+            return cls.from_dict(json.load(fh))
+
+    def save(self, path: str | Path) -> None:
+        path = Path(path)
+        if path.is_dir():
+            path = path / "glam.json"
+        with open(path, "w") as fh:
+            json.dump(self.to_dict(), fh, indent=2)
+            fh.write("\n")
