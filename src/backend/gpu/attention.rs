@@ -1,0 +1,68 @@
+//! Causal GQA attention with a key mask and an online softmax (shaders/attention.wgsl).
+
+use crate::backend::cpu::attention::AttentionDims;
+
+use super::device::{GpuBuffer, GpuError, Shader};
+use super::Gpu;
+
+const SHADER: Shader = Shader {
+    name: "attention",
+    source: include_str!("../../../shaders/attention.wgsl"),
+};
+/// Features per head the kernel holds: 4 per thread of 64.
+const MAX_HEAD_DIM: usize = 256;
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Params {
+    seq: u32,
+    heads: u32,
+    kv_heads: u32,
+    head_dim: u32,
+    scale: f32,
+    tokens: u32,
+    pad: [u32; 2],
+}
+
+/// As `cpu::attention::causal_attention`; `key_valid` holds one u32 per token (1 = valid).
+#[allow(clippy::too_many_arguments)]
+pub fn causal_attention(
+    gpu: &Gpu,
+    q: &GpuBuffer,
+    k: &GpuBuffer,
+    v: &GpuBuffer,
+    key_valid: &GpuBuffer,
+    dims: AttentionDims,
+    scale: f32,
+    out: &GpuBuffer,
+) -> Result<(), GpuError> {
+    if dims.head_dim > MAX_HEAD_DIM {
+        return Err(GpuError::Unsupported {
+            op: "attention",
+            reason: format!("head_dim {} > {MAX_HEAD_DIM}", dims.head_dim),
+        });
+    }
+    let tokens = dims.batch * dims.seq;
+    let params = Params {
+        seq: dims.seq as u32,
+        heads: dims.heads as u32,
+        kv_heads: dims.kv_heads as u32,
+        head_dim: dims.head_dim as u32,
+        scale,
+        tokens: tokens as u32,
+        pad: [0; 2],
+    };
+    let groups = [
+        tokens.min(65535) as u32,
+        dims.heads as u32,
+        tokens.div_ceil(65535) as u32,
+    ];
+    gpu.dispatch(
+        SHADER,
+        "main",
+        bytemuck::bytes_of(&params),
+        &[q, k, v, key_valid, out],
+        groups,
+    );
+    Ok(())
+}

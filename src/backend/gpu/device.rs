@@ -1,0 +1,299 @@
+//! Adapter choice, the device, buffers, the pipeline cache, and command recording: dispatches
+//! go into one pending encoder that is submitted when results are read back.
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+
+use wgpu::util::DeviceExt;
+
+/// Errors of the GPU path. A failed pipeline or a lost device is reported, never a hang.
+#[derive(Debug, thiserror::Error)]
+pub enum GpuError {
+    #[error("no GPU adapter{}", if *.software_allowed { "" } else { " other than a software one" })]
+    NoAdapter { software_allowed: bool },
+    #[error("GPU adapter '{adapter}': cannot open a device: {reason}")]
+    Device { adapter: String, reason: String },
+    #[error("GPU: {0}")]
+    Validation(String),
+    #[error("GPU: reading back a buffer failed: {0}")]
+    Readback(String),
+    #[error("GPU op {op}: {reason}")]
+    Unsupported { op: &'static str, reason: String },
+}
+
+/// One adapter as `glam devices` lists it.
+#[derive(Clone, Debug)]
+pub struct AdapterSummary {
+    pub name: String,
+    pub backend: String,
+    pub device_type: String,
+    pub driver: String,
+    pub shader_f16: bool,
+    pub timestamps: bool,
+    pub max_storage_binding: u64,
+    pub max_workgroup_storage: u32,
+}
+
+fn instance() -> wgpu::Instance {
+    wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
+}
+
+fn summary(a: &wgpu::Adapter) -> AdapterSummary {
+    let (info, f, l) = (a.get_info(), a.features(), a.limits());
+    AdapterSummary {
+        name: info.name,
+        backend: format!("{:?}", info.backend),
+        device_type: format!("{:?}", info.device_type),
+        driver: format!("{} {}", info.driver, info.driver_info)
+            .trim()
+            .to_string(),
+        shader_f16: f.contains(wgpu::Features::SHADER_F16),
+        timestamps: f.contains(wgpu::Features::TIMESTAMP_QUERY),
+        max_storage_binding: l.max_storage_buffer_binding_size,
+        max_workgroup_storage: l.max_compute_workgroup_storage_size,
+    }
+}
+
+/// Every adapter this machine offers.
+pub fn adapters() -> Vec<AdapterSummary> {
+    pollster::block_on(instance().enumerate_adapters(wgpu::Backends::all()))
+        .iter()
+        .map(summary)
+        .collect()
+}
+
+/// A device buffer of f32 (or u32) values.
+pub struct GpuBuffer {
+    pub(crate) buf: wgpu::Buffer,
+    pub len: usize,
+}
+
+/// A WGSL source and its name, for the pipeline cache and error messages.
+#[derive(Clone, Copy)]
+pub(crate) struct Shader {
+    pub name: &'static str,
+    pub source: &'static str,
+}
+
+/// An open GPU device.
+pub struct Gpu {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    pub adapter: AdapterSummary,
+    pipelines: Mutex<HashMap<(&'static str, &'static str), wgpu::ComputePipeline>>,
+    pending: Mutex<Option<wgpu::CommandEncoder>>,
+    error: Arc<Mutex<Option<String>>>,
+}
+
+impl Gpu {
+    /// Opens the best hardware adapter (discrete, then integrated, then virtual), or with
+    /// `allow_software` also a CPU implementation such as llvmpipe.
+    pub fn new(allow_software: bool) -> Result<Self, GpuError> {
+        let rank = |t: wgpu::DeviceType| match t {
+            wgpu::DeviceType::DiscreteGpu => 0,
+            wgpu::DeviceType::IntegratedGpu => 1,
+            wgpu::DeviceType::VirtualGpu => 2,
+            wgpu::DeviceType::Other => 3,
+            wgpu::DeviceType::Cpu => 4,
+        };
+        let mut all = pollster::block_on(instance().enumerate_adapters(wgpu::Backends::all()));
+        all.retain(|a| allow_software || a.get_info().device_type != wgpu::DeviceType::Cpu);
+        all.sort_by_key(|a| rank(a.get_info().device_type));
+        let adapter = all.into_iter().next().ok_or(GpuError::NoAdapter {
+            software_allowed: allow_software,
+        })?;
+        let summary = summary(&adapter);
+        let desc = wgpu::DeviceDescriptor {
+            label: Some("glam"),
+            required_limits: adapter.limits(),
+            memory_hints: wgpu::MemoryHints::Performance,
+            ..Default::default()
+        };
+        let (device, queue) =
+            pollster::block_on(adapter.request_device(&desc)).map_err(|e| GpuError::Device {
+                adapter: summary.name.clone(),
+                reason: e.to_string(),
+            })?;
+        let error: Arc<Mutex<Option<String>>> = Arc::default();
+        let sink = error.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            let mut slot = sink.lock().unwrap_or_else(|p| p.into_inner());
+            slot.get_or_insert_with(|| e.to_string());
+        }));
+        let lost = error.clone();
+        device.set_device_lost_callback(move |reason, msg| {
+            let mut slot = lost.lock().unwrap_or_else(|p| p.into_inner());
+            slot.get_or_insert_with(|| format!("device lost ({reason:?}): {msg}"));
+        });
+        Ok(Self {
+            device,
+            queue,
+            adapter: summary,
+            pipelines: Mutex::default(),
+            pending: Mutex::default(),
+            error,
+        })
+    }
+
+    fn check(&self) -> Result<(), GpuError> {
+        match self.error.lock().unwrap_or_else(|p| p.into_inner()).take() {
+            Some(e) => Err(GpuError::Validation(e)),
+            None => Ok(()),
+        }
+    }
+
+    fn storage(&self, bytes: &[u8]) -> wgpu::Buffer {
+        // Bindings may not be empty: a zero-length tensor still gets one word.
+        let contents: &[u8] = if bytes.is_empty() { &[0; 4] } else { bytes };
+        self.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: None,
+                contents,
+                usage: wgpu::BufferUsages::STORAGE
+                    | wgpu::BufferUsages::COPY_SRC
+                    | wgpu::BufferUsages::COPY_DST,
+            })
+    }
+
+    pub fn upload(&self, data: &[f32]) -> GpuBuffer {
+        GpuBuffer {
+            buf: self.storage(bytemuck::cast_slice(data)),
+            len: data.len(),
+        }
+    }
+
+    pub fn upload_u32(&self, data: &[u32]) -> GpuBuffer {
+        GpuBuffer {
+            buf: self.storage(bytemuck::cast_slice(data)),
+            len: data.len(),
+        }
+    }
+
+    /// `data` followed by `guard` sentinel words that no op may touch: parity tests read them back
+    /// with [`Gpu::download_all`] to catch out-of-bounds writes.
+    pub fn upload_guarded(&self, data: &[f32], guard: usize) -> GpuBuffer {
+        let mut all = data.to_vec();
+        all.extend(std::iter::repeat_n(GUARD_WORD, guard));
+        GpuBuffer {
+            buf: self.storage(bytemuck::cast_slice(&all)),
+            len: data.len(),
+        }
+    }
+
+    /// A buffer of `len` zeros.
+    pub fn zeros(&self, len: usize) -> GpuBuffer {
+        self.upload(&vec![0.0; len])
+    }
+
+    /// Records one dispatch: binding 0 is the op's uniform `params`, then `buffers` in order.
+    pub(crate) fn dispatch(
+        &self,
+        shader: Shader,
+        entry: &'static str,
+        params: &[u8],
+        buffers: &[&GpuBuffer],
+        groups: [u32; 3],
+    ) {
+        let mut cache = self.pipelines.lock().unwrap_or_else(|p| p.into_inner());
+        let pipeline = cache.entry((shader.name, entry)).or_insert_with(|| {
+            let module = self
+                .device
+                .create_shader_module(wgpu::ShaderModuleDescriptor {
+                    label: Some(shader.name),
+                    source: wgpu::ShaderSource::Wgsl(shader.source.into()),
+                });
+            self.device
+                .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                    label: Some(shader.name),
+                    layout: None,
+                    module: &module,
+                    entry_point: Some(entry),
+                    compilation_options: Default::default(),
+                    cache: None,
+                })
+        });
+        let uniform = self
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: None,
+                contents: params,
+                usage: wgpu::BufferUsages::UNIFORM,
+            });
+        let mut entries = vec![wgpu::BindGroupEntry {
+            binding: 0,
+            resource: uniform.as_entire_binding(),
+        }];
+        entries.extend(
+            buffers
+                .iter()
+                .enumerate()
+                .map(|(i, b)| wgpu::BindGroupEntry {
+                    binding: i as u32 + 1,
+                    resource: b.buf.as_entire_binding(),
+                }),
+        );
+        let bind = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &entries,
+        });
+        let mut pending = self.pending.lock().unwrap_or_else(|p| p.into_inner());
+        let encoder =
+            pending.get_or_insert_with(|| self.device.create_command_encoder(&Default::default()));
+        let mut pass = encoder.begin_compute_pass(&Default::default());
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(0, &bind, &[]);
+        pass.dispatch_workgroups(groups[0], groups[1], groups[2]);
+    }
+
+    /// Submits what was recorded and reads `buf` back.
+    pub fn download(&self, buf: &GpuBuffer) -> Result<Vec<f32>, GpuError> {
+        let mut all = self.download_all(buf)?;
+        all.truncate(buf.len);
+        Ok(all)
+    }
+
+    /// Submits what was recorded and reads the whole of `buf`'s storage, guard words included.
+    pub fn download_all(&self, buf: &GpuBuffer) -> Result<Vec<f32>, GpuError> {
+        let bytes = buf.buf.size();
+        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: None,
+            size: bytes,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut encoder = self
+            .pending
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .take()
+            .unwrap_or_else(|| self.device.create_command_encoder(&Default::default()));
+        encoder.copy_buffer_to_buffer(&buf.buf, 0, &staging, 0, bytes);
+        self.queue.submit([encoder.finish()]);
+        let slice = staging.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        self.check()?;
+        rx.recv()
+            .map_err(|e| GpuError::Readback(e.to_string()))?
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        let view = slice
+            .get_mapped_range()
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        Ok(bytemuck::cast_slice::<u8, f32>(&view).to_vec())
+    }
+}
+
+/// The value of guard words (a NaN payload no kernel produces).
+pub const GUARD_WORD: f32 = f32::from_bits(0x7fc0_1234);
+
+/// Workgroups for `n` items of `per_group` each, folded into (x, y) under the 65535 limit.
+pub(crate) fn groups_1d(n: usize, per_group: usize) -> [u32; 3] {
+    let g = n.div_ceil(per_group).max(1) as u32;
+    [g.min(65535), g.div_ceil(65535), 1]
+}

@@ -1,0 +1,12 @@
+//! The GPU path on `wgpu`: one WGSL kernel per op in `shaders/`, each with its host dispatch in
+//! the file of the same family name as on the CPU. Every kernel is checked against the CPU
+//! reference (`tests/gpu_ops.rs`).
+
+pub mod activation;
+pub mod attention;
+mod device;
+pub mod matmul;
+pub mod norm;
+pub mod rope;
+
+pub use device::{adapters, AdapterSummary, Gpu, GpuBuffer, GpuError, GUARD_WORD};
