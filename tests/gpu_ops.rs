@@ -206,3 +206,259 @@ fn attention_matches_cpu() {
         );
     }
 }
+
+#[test]
+fn conv_matches_cpu() {
+    let Some(gpu) = device() else { return };
+    for &(batch, seq, ch, kernel) in &[(1, 1, 3, 4), (2, 37, 19, 4), (1, 130, 300, 3)] {
+        let x = uniform(12, "x", batch * seq * ch, 1.0);
+        let w = uniform(13, "w", ch * kernel, 1.0);
+        let mut want = vec![0.0f32; x.len()];
+        for (xs, os) in x.chunks(seq * ch).zip(want.chunks_mut(seq * ch)) {
+            cpu::conv::causal_conv1d_silu(xs, ch, &w, kernel, os);
+        }
+        let out = gpu.upload_guarded(&vec![0.0; x.len()], GUARD);
+        gpu::conv::causal_conv1d_silu(
+            &gpu,
+            &gpu.upload(&x),
+            seq,
+            ch,
+            &gpu.upload(&w),
+            kernel,
+            &out,
+        );
+        check(
+            &gpu,
+            &format!("conv(batch={batch}, seq={seq}, ch={ch}, k={kernel})"),
+            &out,
+            &want,
+            TOL,
+        );
+    }
+}
+
+#[test]
+fn gated_and_l2_norms_match_cpu() {
+    let Some(gpu) = device() else { return };
+    let (rows, dim) = (70, 24);
+    let x = uniform(14, "x", rows * dim, 3.0);
+    let z = uniform(15, "z", rows * dim, 4.0);
+    let w = uniform(16, "w", dim, 1.0);
+    let mut want = x.clone();
+    cpu::norm::gated_rms_norm(&mut want, &z, &w, 1e-6);
+    let gx = gpu.upload_guarded(&x, GUARD);
+    gpu::norm::gated_rms_norm(&gpu, &gx, &gpu.upload(&z), &gpu.upload(&w), 1e-6);
+    check(
+        &gpu,
+        &format!("gated_rms_norm(rows={rows}, dim={dim})"),
+        &gx,
+        &want,
+        TOL,
+    );
+
+    // Groups of 16 columns 5.. of rows 100 wide: 2 groups scaled by 0.25, then 3 by 1.
+    let (stride, first, d, groups) = (100, 5, 16, 5);
+    let m = uniform(17, "m", rows * stride, 2.0);
+    let mut want = m.clone();
+    for r in 0..rows {
+        for g in 0..groups {
+            let s = r * stride + first + g * d;
+            cpu::norm::l2_norm(&mut want[s..s + d], d, 1e-6, if g < 2 { 0.25 } else { 1.0 });
+        }
+    }
+    let gm = gpu.upload_guarded(&m, GUARD);
+    let spec = gpu::norm::L2Groups {
+        rows,
+        stride,
+        first,
+        dim: d,
+        groups,
+        split: 2,
+        scale_a: 0.25,
+        scale_b: 1.0,
+    };
+    gpu::norm::l2_norm(&gpu, &gm, spec, 1e-6);
+    check(
+        &gpu,
+        "l2_norm(rows=70, stride=100, dim=16, groups=5)",
+        &gm,
+        &want,
+        TOL,
+    );
+}
+
+#[test]
+fn split_heads_and_gates_match_closed_form() {
+    let Some(gpu) = device() else { return };
+    let (rows, heads, d) = (9, 3, 5);
+    let src = uniform(18, "src", rows * heads * 2 * d, 1.0);
+    let (q, gate) = (
+        gpu.upload_guarded(&vec![0.0; rows * heads * d], GUARD),
+        gpu.upload_guarded(&vec![0.0; rows * heads * d], GUARD),
+    );
+    gpu::attention::split_heads(&gpu, &gpu.upload(&src), d, &q, &gate);
+    let pick = |off: usize| -> Vec<f32> {
+        src.chunks(2 * d)
+            .flat_map(|h| h[off..off + d].to_vec())
+            .collect()
+    };
+    check(&gpu, "split_heads q", &q, &pick(0), 0.0);
+    check(&gpu, "split_heads gate", &gate, &pick(d), 0.0);
+
+    let (n_rows, nv) = (50, 4);
+    let b = uniform(19, "b", n_rows * nv, 8.0);
+    let a = uniform(20, "a", n_rows * nv, 30.0); // softplus on both sides of its threshold of 20
+    let dt = uniform(21, "dt", nv, 1.0);
+    let neg_a: Vec<f32> = uniform(22, "A", nv, 2.0).iter().map(|x| -x.exp()).collect();
+    let softplus = |x: f64| if x > 20.0 { x } else { x.exp().ln_1p() };
+    let want_beta: Vec<f32> = b
+        .iter()
+        .map(|&x| (1.0 / (1.0 + (-f64::from(x)).exp())) as f32)
+        .collect();
+    let want_g: Vec<f32> = a
+        .iter()
+        .enumerate()
+        .map(|(i, &x)| {
+            (f64::from(neg_a[i % nv]) * softplus(f64::from(x) + f64::from(dt[i % nv]))) as f32
+        })
+        .collect();
+    let (gb, gg) = (
+        gpu.upload_guarded(&b, GUARD),
+        gpu.upload_guarded(&vec![0.0; a.len()], GUARD),
+    );
+    gpu::delta_rule::gates(
+        &gpu,
+        &gb,
+        &gpu.upload(&a),
+        &gpu.upload(&dt),
+        &gpu.upload(&neg_a),
+        &gg,
+    );
+    check(&gpu, "delta gates beta", &gb, &want_beta, TOL);
+    check(&gpu, "delta gates g", &gg, &want_g, TOL);
+}
+
+#[test]
+fn delta_rule_prefill_and_read_match_cpu() {
+    use cpu::delta_rule::{chunked, read, HeadDims, HeadInputs};
+    let Some(gpu) = device() else { return };
+    for &(batch, seq, nk, nv, dk, dv) in &[
+        (1, 1, 1, 1, 8, 8),
+        (2, 70, 2, 4, 16, 24),
+        (1, 150, 1, 2, 128, 128),
+    ] {
+        let layout = gpu::delta_rule::DeltaLayout { nk, nv, dk, dv };
+        let conv_dim = 2 * nk * dk + nv * dv;
+        let mut mixed = uniform(23, "mixed", batch * seq * conv_dim, 1.0);
+        for row in mixed.chunks_mut(conv_dim) {
+            for g in 0..2 * nk {
+                cpu::norm::l2_norm(
+                    &mut row[g * dk..(g + 1) * dk],
+                    dk,
+                    1e-6,
+                    if g < nk { (dk as f32).powf(-0.5) } else { 1.0 },
+                );
+            }
+        }
+        let g: Vec<f32> = uniform(24, "g", batch * seq * nv, 1.0)
+            .iter()
+            .map(|u| -2.0 * (u + 1.0))
+            .collect();
+        let beta: Vec<f32> = uniform(25, "beta", batch * seq * nv, 1.0)
+            .iter()
+            .map(|u| 0.5 + 0.49 * u)
+            .collect();
+        // The CPU reference per (sequence, head) on gathered columns.
+        let col = |src: &[f32],
+                   width: usize,
+                   off: usize,
+                   n: usize,
+                   rows: std::ops::Range<usize>|
+         -> Vec<f32> {
+            rows.flat_map(|r| src[r * width + off..r * width + off + n].to_vec())
+                .collect()
+        };
+        let (mut want_out, mut want_state) = (
+            vec![0.0f32; batch * seq * nv * dv],
+            vec![0.0f32; batch * nv * dk * dv],
+        );
+        for b in 0..batch {
+            for h in 0..nv {
+                let kh = h / (nv / nk);
+                let rows = b * seq..(b + 1) * seq;
+                let (q, k) = (
+                    col(&mixed, conv_dim, kh * dk, dk, rows.clone()),
+                    col(&mixed, conv_dim, nk * dk + kh * dk, dk, rows.clone()),
+                );
+                let v = col(&mixed, conv_dim, 2 * nk * dk + h * dv, dv, rows.clone());
+                let (gh, bh) = (
+                    col(&g, nv, h, 1, rows.clone()),
+                    col(&beta, nv, h, 1, rows.clone()),
+                );
+                let x = HeadInputs {
+                    q: &q,
+                    k: &k,
+                    v: &v,
+                    g: &gh,
+                    beta: &bh,
+                };
+                let s = &mut want_state[(b * nv + h) * dk * dv..(b * nv + h + 1) * dk * dv];
+                let mut o = vec![0.0f32; seq * dv];
+                chunked(&x, HeadDims { seq, dk, dv }, s, &mut o);
+                for (t, orow) in o.chunks(dv).enumerate() {
+                    let off = ((b * seq + t) * nv + h) * dv;
+                    want_out[off..off + dv].copy_from_slice(orow);
+                }
+            }
+        }
+        let (gm, ggg, gbeta) = (gpu.upload(&mixed), gpu.upload(&g), gpu.upload(&beta));
+        let state = gpu.upload_guarded(&vec![0.0; want_state.len()], GUARD);
+        let out = gpu.upload_guarded(&vec![0.0; want_out.len()], GUARD);
+        gpu::delta_rule::prefill(&gpu, &gm, &ggg, &gbeta, layout, batch, seq, &state, &out)
+            .unwrap();
+        let name = format!(
+            "delta_rule prefill(batch={batch}, seq={seq}, nk={nk}, nv={nv}, dk={dk}, dv={dv})"
+        );
+        check(&gpu, &format!("{name} out"), &out, &want_out, TOL);
+        check(&gpu, &format!("{name} state"), &state, &want_state, TOL);
+
+        // Read: the first sequence's tokens as M independent queries against sequence 0's state.
+        let m = seq;
+        let mut want_read = vec![0.0f32; m * nv * dv];
+        for h in 0..nv {
+            let kh = h / (nv / nk);
+            let (q, k) = (
+                col(&mixed, conv_dim, kh * dk, dk, 0..m),
+                col(&mixed, conv_dim, nk * dk + kh * dk, dk, 0..m),
+            );
+            let v = col(&mixed, conv_dim, 2 * nk * dk + h * dv, dv, 0..m);
+            let (gh, bh) = (col(&g, nv, h, 1, 0..m), col(&beta, nv, h, 1, 0..m));
+            let mut o = vec![0.0f32; m * dv];
+            read(
+                &HeadInputs {
+                    q: &q,
+                    k: &k,
+                    v: &v,
+                    g: &gh,
+                    beta: &bh,
+                },
+                HeadDims { seq: m, dk, dv },
+                &want_state[h * dk * dv..(h + 1) * dk * dv],
+                &mut o,
+            );
+            for (t, orow) in o.chunks(dv).enumerate() {
+                want_read[(t * nv + h) * dv..(t * nv + h + 1) * dv].copy_from_slice(orow);
+            }
+        }
+        let s0 = gpu.upload(&want_state[..nv * dk * dv]);
+        let rout = gpu.upload_guarded(&vec![0.0; want_read.len()], GUARD);
+        gpu::delta_rule::read(&gpu, &gm, &ggg, &gbeta, layout, m, &s0, &rout).unwrap();
+        check(
+            &gpu,
+            &format!("delta_rule read(m={m}, nk={nk}, nv={nv}, dk={dk}, dv={dv})"),
+            &rout,
+            &want_read,
+            TOL,
+        );
+    }
+}

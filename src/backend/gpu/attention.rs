@@ -66,3 +66,33 @@ pub fn causal_attention(
     );
     Ok(())
 }
+
+const SPLIT: Shader = Shader {
+    name: "split_heads",
+    source: include_str!("../../../shaders/split_heads.wgsl"),
+};
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct SplitParams {
+    n: u32,
+    d: u32,
+    pad: [u32; 2],
+}
+
+/// Qwen3.5's `q_proj` output `[rows, heads, 2d]` (queries, then gate logits, per head) into
+/// `q` and `gate`, `[rows, heads, d]` each.
+pub fn split_heads(gpu: &Gpu, src: &GpuBuffer, d: usize, q: &GpuBuffer, gate: &GpuBuffer) {
+    let params = SplitParams {
+        n: q.len as u32,
+        d: d as u32,
+        pad: [0; 2],
+    };
+    gpu.dispatch(
+        SPLIT,
+        "main",
+        bytemuck::bytes_of(&params),
+        &[src, q, gate],
+        super::device::groups_1d(q.len, 256),
+    );
+}

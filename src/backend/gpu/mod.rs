@@ -4,6 +4,8 @@
 
 pub mod activation;
 pub mod attention;
+pub mod conv;
+pub mod delta_rule;
 mod device;
 pub mod matmul;
 pub mod norm;

@@ -35,3 +35,93 @@ pub fn rms_norm(gpu: &Gpu, x: &GpuBuffer, weight: &GpuBuffer, eps: f32, offset: 
         groups_1d(rows, 1),
     );
 }
+
+const GATED: Shader = Shader {
+    name: "gated_rms_norm",
+    source: include_str!("../../../shaders/gated_rms_norm.wgsl"),
+};
+const L2: Shader = Shader {
+    name: "l2_norm",
+    source: include_str!("../../../shaders/l2_norm.wgsl"),
+};
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct GatedParams {
+    rows: u32,
+    dim: u32,
+    eps: f32,
+    pad: u32,
+}
+
+/// In place: `x = w * x_hat * silu(z)` over rows of `weight.len`, as `cpu::norm::gated_rms_norm`.
+pub fn gated_rms_norm(gpu: &Gpu, x: &GpuBuffer, z: &GpuBuffer, weight: &GpuBuffer, eps: f32) {
+    let rows = x.len / weight.len;
+    let params = GatedParams {
+        rows: rows as u32,
+        dim: weight.len as u32,
+        eps,
+        pad: 0,
+    };
+    gpu.dispatch(
+        GATED,
+        "main",
+        bytemuck::bytes_of(&params),
+        &[weight, z, x],
+        groups_1d(rows, 64),
+    );
+}
+
+/// Groups of columns to L2-normalise inside each row of a matrix.
+#[derive(Clone, Copy, Debug)]
+pub struct L2Groups {
+    pub rows: usize,
+    /// Row stride of the matrix.
+    pub stride: usize,
+    /// Column of the first group.
+    pub first: usize,
+    pub dim: usize,
+    pub groups: usize,
+    /// Groups before `split` are scaled by `scale_a`, the rest by `scale_b`.
+    pub split: usize,
+    pub scale_a: f32,
+    pub scale_b: f32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct L2Params {
+    rows: u32,
+    stride: u32,
+    first: u32,
+    dim: u32,
+    groups: u32,
+    split: u32,
+    eps: f32,
+    scale_a: f32,
+    scale_b: f32,
+    pad: [u32; 3],
+}
+
+/// In place: each group `x = x / sqrt(sum(x^2) + eps) * scale`, as `cpu::norm::l2_norm` per group.
+pub fn l2_norm(gpu: &Gpu, x: &GpuBuffer, g: L2Groups, eps: f32) {
+    let params = L2Params {
+        rows: g.rows as u32,
+        stride: g.stride as u32,
+        first: g.first as u32,
+        dim: g.dim as u32,
+        groups: g.groups as u32,
+        split: g.split as u32,
+        eps,
+        scale_a: g.scale_a,
+        scale_b: g.scale_b,
+        pad: [0; 3],
+    };
+    gpu.dispatch(
+        L2,
+        "main",
+        bytemuck::bytes_of(&params),
+        &[x],
+        groups_1d(g.rows * g.groups, 64),
+    );
+}
