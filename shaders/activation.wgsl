@@ -1,5 +1,5 @@
 // Pointwise ops over n values: `swiglu` (a = silu(a) * b), `sigmoid_gate` (a = a * sigmoid(b))
-// and `add` (a = a + b), the residual connection.
+// `add` (a = a + b), the residual connection, and `mul` (a = a * b), used to zero padded rows.
 
 struct Params {
     n: u32,
@@ -42,5 +42,13 @@ fn add(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) n
     let i = index(gid, nwg);
     if (i < p.n) {
         a[i] = a[i] + b[i];
+    }
+}
+
+@compute @workgroup_size(256)
+fn mul(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = index(gid, nwg);
+    if (i < p.n) {
+        a[i] = a[i] * b[i];
     }
 }

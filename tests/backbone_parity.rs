@@ -1,11 +1,15 @@
-//! The CPU backbone against `transformers` (fixtures of scripts/make_fixtures.py): every layer's
-//! hidden state, the final state and the logits, over valid (unpadded) positions. A mismatch
-//! names the first layer that differs.
+//! The backbone against `transformers` (fixtures of scripts/make_fixtures.py), on the CPU and on
+//! the GPU: every layer's hidden state, the final state and (CPU) the logits, over valid
+//! (unpadded) positions. A mismatch names the first layer that differs. Without any GPU adapter
+//! the GPU cases say so and return.
 
 mod common;
 
 use common::{case, model_dir, rel_err};
-use glam::model::{Backbone, BackboneInput};
+use std::sync::Arc;
+
+use glam::backend::gpu::Gpu;
+use glam::model::{Backbone, BackboneInput, GpuBackbone};
 use glam::tensor::read_tensors;
 
 /// The bound of the issue for f32 checkpoints.
@@ -13,10 +17,25 @@ const F32_TOL: f64 = 1e-5;
 /// The bound for the bf16 checkpoint, against transformers on the same weights upcast to f32.
 const BF16_TOL: f64 = 1e-4;
 
-fn check(model: &str, name: &str, tol: f64) {
-    let backbone = Backbone::load(&model_dir(model)).unwrap_or_else(|e| panic!("{model}: {e}"));
+#[derive(Clone, Copy, PartialEq)]
+enum Backend {
+    Cpu,
+    Gpu,
+}
+
+fn check(model: &str, name: &str, tol: f64, backend: Backend) {
+    let backbone =
+        Arc::new(Backbone::load(&model_dir(model)).unwrap_or_else(|e| panic!("{model}: {e}")));
     let input = BackboneInput::from_file(&case(model, name, "in")).unwrap();
-    let out = backbone.forward(&input, true, true).unwrap();
+    let out = match backend {
+        Backend::Cpu => backbone.forward(&input, true, true).unwrap(),
+        Backend::Gpu => match Gpu::new(true) {
+            Ok(gpu) => GpuBackbone::new(Arc::new(gpu), backbone.clone())
+                .forward(&input, true)
+                .unwrap(),
+            Err(e) => return eprintln!("skipped: {e}"),
+        },
+    };
     let reference = read_tensors(&case(model, name, "ref")).unwrap();
     let keep: Option<Vec<bool>> = input
         .attention_mask
@@ -37,8 +56,9 @@ fn check(model: &str, name: &str, tol: f64) {
         compared.push((format!("hidden_states.{k}"), &hs.data, h));
     }
     compared.push(("last_hidden_state".into(), &out.last_hidden_state.data, h));
-    let logits = out.logits.as_ref().unwrap();
-    compared.push(("logits".into(), &logits.data, backbone.config.vocab_size));
+    if let Some(logits) = &out.logits {
+        compared.push(("logits".into(), &logits.data, backbone.config.vocab_size));
+    }
     for (tensor, data, row) in compared {
         let r = reference[&tensor].to_f32().unwrap();
         let err = rel_err(data, &r.data, row, keep.as_deref());
@@ -48,7 +68,12 @@ fn check(model: &str, name: &str, tol: f64) {
         }
     }
     let report = report.join("\n");
-    println!("{model}.{name}:\n{report}");
+    let device = if backend == Backend::Gpu {
+        " (gpu)"
+    } else {
+        ""
+    };
+    println!("{model}.{name}{device}:\n{report}");
     if let Some(t) = first_bad {
         panic!("{model}.{name}: first tensor over {tol:e} is {t}\n{report}");
     }
@@ -56,30 +81,60 @@ fn check(model: &str, name: &str, tol: f64) {
 
 #[test]
 fn qwen3_ids() {
-    check("qwen3-tiny", "ids", F32_TOL);
+    check("qwen3-tiny", "ids", F32_TOL, Backend::Cpu);
+}
+
+#[test]
+fn qwen3_ids_gpu() {
+    check("qwen3-tiny", "ids", F32_TOL, Backend::Gpu);
 }
 
 #[test]
 fn qwen3_padded_batch_tied_head_sharded() {
-    check("qwen3-tiny", "padded", F32_TOL);
+    check("qwen3-tiny", "padded", F32_TOL, Backend::Cpu);
+}
+
+#[test]
+fn qwen3_padded_batch_tied_head_sharded_gpu() {
+    check("qwen3-tiny", "padded", F32_TOL, Backend::Gpu);
 }
 
 #[test]
 fn qwen3_5_embeds_three_position_rows() {
-    check("qwen3_5-tiny", "embeds_mrope", F32_TOL);
+    check("qwen3_5-tiny", "embeds_mrope", F32_TOL, Backend::Cpu);
+}
+
+#[test]
+fn qwen3_5_embeds_three_position_rows_gpu() {
+    check("qwen3_5-tiny", "embeds_mrope", F32_TOL, Backend::Gpu);
 }
 
 #[test]
 fn qwen3_5_padded_batch() {
-    check("qwen3_5-tiny", "padded", F32_TOL);
+    check("qwen3_5-tiny", "padded", F32_TOL, Backend::Cpu);
+}
+
+#[test]
+fn qwen3_5_padded_batch_gpu() {
+    check("qwen3_5-tiny", "padded", F32_TOL, Backend::Gpu);
 }
 
 #[test]
 fn qwen3_5_one_position_row() {
-    check("qwen3_5-tiny", "positions_1d", F32_TOL);
+    check("qwen3_5-tiny", "positions_1d", F32_TOL, Backend::Cpu);
+}
+
+#[test]
+fn qwen3_5_one_position_row_gpu() {
+    check("qwen3_5-tiny", "positions_1d", F32_TOL, Backend::Gpu);
 }
 
 #[test]
 fn qwen3_5_text_bf16_with_f32_tensors() {
-    check("qwen3_5-text-bf16", "ids", BF16_TOL);
+    check("qwen3_5-text-bf16", "ids", BF16_TOL, Backend::Cpu);
+}
+
+#[test]
+fn qwen3_5_text_bf16_with_f32_tensors_gpu() {
+    check("qwen3_5-text-bf16", "ids", BF16_TOL, Backend::Gpu);
 }

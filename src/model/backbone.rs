@@ -49,21 +49,21 @@ pub(crate) enum LayerCache {
 /// A processed context: every layer's cache. Queries read it without changing it, so any
 /// number of them can be answered, now or later, from one context forward.
 pub struct ContextCache {
-    layers: Vec<LayerCache>,
+    pub(crate) layers: Vec<LayerCache>,
     /// Tokens in the context.
     pub len: usize,
 }
 
-enum Mixer {
+pub(crate) enum Mixer {
     Attention(Attention),
     GatedDeltaNet(GatedDeltaNet),
 }
 
-struct DecoderLayer {
-    input_layernorm: RmsNorm,
-    mixer: Mixer,
-    post_attention_layernorm: RmsNorm,
-    mlp: Mlp,
+pub(crate) struct DecoderLayer {
+    pub(crate) input_layernorm: RmsNorm,
+    pub(crate) mixer: Mixer,
+    pub(crate) post_attention_layernorm: RmsNorm,
+    pub(crate) mlp: Mlp,
 }
 
 impl DecoderLayer {
@@ -140,12 +140,12 @@ pub struct BackboneOutput {
 /// A Qwen3 or Qwen3.5 text backbone on the CPU.
 pub struct Backbone {
     pub config: BackboneConfig,
-    embed_tokens: Weight,
-    layers: Vec<DecoderLayer>,
-    norm: RmsNorm,
-    lm_head: Weight,
-    inv_freq: Vec<f32>,
-    freq_rows: Vec<usize>,
+    pub(crate) embed_tokens: Weight,
+    pub(crate) layers: Vec<DecoderLayer>,
+    pub(crate) norm: RmsNorm,
+    pub(crate) lm_head: Weight,
+    pub(crate) inv_freq: Vec<f32>,
+    pub(crate) freq_rows: Vec<usize>,
     weight_bytes: usize,
 }
 
@@ -211,7 +211,7 @@ impl Backbone {
         self.config.mrope_section = Some(sections);
     }
 
-    fn rope(&self, positions: [&[i64]; 3]) -> Rope {
+    pub(crate) fn rope(&self, positions: [&[i64]; 3]) -> Rope {
         let (cos, sin) = rope_tables(positions, &self.inv_freq, &self.freq_rows);
         Rope {
             half: self.inv_freq.len(),

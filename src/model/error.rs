@@ -31,6 +31,8 @@ pub enum ModelError {
         name: String,
         reason: String,
     },
+    #[error("{0}")]
+    Gpu(String),
     #[error("input '{name}': {reason}")]
     Input { name: String, reason: String },
 }

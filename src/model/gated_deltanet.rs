@@ -17,19 +17,19 @@ use super::{BackboneConfig, LinearAttentionConfig, ModelError, Weights};
 const L2_EPS: f32 = 1e-6;
 
 pub struct GatedDeltaNet {
-    in_proj_qkv: Linear,
-    in_proj_z: Linear,
-    in_proj_b: Linear,
-    in_proj_a: Linear,
-    out_proj: Linear,
+    pub(crate) in_proj_qkv: Linear,
+    pub(crate) in_proj_z: Linear,
+    pub(crate) in_proj_b: Linear,
+    pub(crate) in_proj_a: Linear,
+    pub(crate) out_proj: Linear,
     /// `[conv_dim, kernel]`.
-    conv_weight: Vec<f32>,
+    pub(crate) conv_weight: Vec<f32>,
     /// `-exp(A_log)` per value head.
-    neg_a: Vec<f32>,
-    dt_bias: Vec<f32>,
-    norm_weight: Vec<f32>,
-    eps: f32,
-    dims: LinearAttentionConfig,
+    pub(crate) neg_a: Vec<f32>,
+    pub(crate) dt_bias: Vec<f32>,
+    pub(crate) norm_weight: Vec<f32>,
+    pub(crate) eps: f32,
+    pub(crate) dims: LinearAttentionConfig,
 }
 
 impl GatedDeltaNet {

@@ -7,7 +7,7 @@ use super::{ModelError, Weights};
 
 pub struct Linear {
     pub weight: Weight,
-    bias: Option<Vec<f32>>,
+    pub(crate) bias: Option<Vec<f32>>,
 }
 
 impl Linear {

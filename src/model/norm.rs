@@ -5,10 +5,10 @@ use crate::backend::cpu::norm::rms_norm;
 use super::{ModelError, Weights};
 
 pub struct RmsNorm {
-    weight: Vec<f32>,
-    eps: f32,
+    pub(crate) weight: Vec<f32>,
+    pub(crate) eps: f32,
     /// 0 for `w * x_hat` (Qwen3), 1 for `(1 + w) * x_hat` (Qwen3.5).
-    offset: f32,
+    pub(crate) offset: f32,
 }
 
 impl RmsNorm {

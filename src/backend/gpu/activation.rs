@@ -43,3 +43,8 @@ pub fn sigmoid_gate(gpu: &Gpu, x: &GpuBuffer, gate: &GpuBuffer) {
 pub fn add(gpu: &Gpu, a: &GpuBuffer, b: &GpuBuffer) {
     pointwise(gpu, "add", a, b);
 }
+
+/// `a = a * b`.
+pub fn mul(gpu: &Gpu, a: &GpuBuffer, b: &GpuBuffer) {
+    pointwise(gpu, "mul", a, b);
+}

@@ -180,9 +180,27 @@ impl Gpu {
         }
     }
 
-    /// A buffer of `len` zeros.
+    /// A buffer of `len` zeros, allocated on the device only.
     pub fn zeros(&self, len: usize) -> GpuBuffer {
-        self.upload(&vec![0.0; len])
+        let buf = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: None,
+            size: (len.max(1) * 4) as u64,
+            usage: wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::COPY_SRC
+                | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        GpuBuffer { buf, len }
+    }
+
+    /// Records a copy of `src` into a new buffer.
+    pub fn copy(&self, src: &GpuBuffer) -> GpuBuffer {
+        let dst = self.zeros(src.len);
+        let mut pending = self.pending.lock().unwrap_or_else(|p| p.into_inner());
+        let encoder =
+            pending.get_or_insert_with(|| self.device.create_command_encoder(&Default::default()));
+        encoder.copy_buffer_to_buffer(&src.buf, 0, &dst.buf, 0, (src.len.max(1) * 4) as u64);
+        dst
     }
 
     /// Records one dispatch: binding 0 is the op's uniform `params`, then `buffers` in order.

@@ -1,0 +1,397 @@
+//! The backbone on the GPU: the CPU model's weights uploaded once (as f32), and the same
+//! forward as `backbone.rs`, op for op, on the kernels of `backend::gpu`. The Gated DeltaNet
+//! prefill runs the recurrence token by token on the device, which computes the same function
+//! as the CPU's chunked form.
+
+use std::sync::Arc;
+
+use crate::backend::cpu::attention::AttentionDims;
+use crate::backend::gpu::delta_rule::DeltaLayout;
+use crate::backend::gpu::norm::L2Groups;
+use crate::backend::gpu::{self, Gpu, GpuBuffer, GpuError};
+use crate::tensor::Tensor;
+
+use super::attention::Attention;
+use super::backbone::{DecoderLayer, Mixer};
+use super::gated_deltanet::GatedDeltaNet;
+use super::input::Batch;
+use super::linear::Linear;
+use super::mlp::Mlp;
+use super::norm::RmsNorm;
+use super::{Backbone, BackboneInput, BackboneOutput, ModelError, Tokens};
+
+impl From<GpuError> for ModelError {
+    fn from(e: GpuError) -> Self {
+        ModelError::Gpu(e.to_string())
+    }
+}
+
+struct GpuLinear {
+    w: GpuBuffer,
+    b: Option<GpuBuffer>,
+    n: usize,
+    k: usize,
+}
+
+impl GpuLinear {
+    fn new(gpu: &Gpu, l: &Linear) -> Self {
+        Self {
+            w: gpu.upload(&l.weight.to_f32()),
+            b: l.bias.as_ref().map(|b| gpu.upload(b)),
+            n: l.weight.shape[0],
+            k: l.weight.shape[1],
+        }
+    }
+
+    fn forward(&self, gpu: &Gpu, x: &GpuBuffer, rows: usize) -> GpuBuffer {
+        let y = gpu.zeros(rows * self.n);
+        gpu::matmul::linear(gpu, x, rows, &self.w, self.n, self.k, self.b.as_ref(), &y);
+        y
+    }
+}
+
+struct GpuNorm {
+    w: GpuBuffer,
+    eps: f32,
+    offset: f32,
+}
+
+impl GpuNorm {
+    fn new(gpu: &Gpu, n: &RmsNorm) -> Self {
+        Self {
+            w: gpu.upload(&n.weight),
+            eps: n.eps,
+            offset: n.offset,
+        }
+    }
+
+    fn forward(&self, gpu: &Gpu, x: &GpuBuffer) {
+        gpu::norm::rms_norm(gpu, x, &self.w, self.eps, self.offset);
+    }
+}
+
+struct GpuMlp {
+    gate: GpuLinear,
+    up: GpuLinear,
+    down: GpuLinear,
+}
+
+impl GpuMlp {
+    fn new(gpu: &Gpu, m: &Mlp) -> Self {
+        Self {
+            gate: GpuLinear::new(gpu, &m.gate_proj),
+            up: GpuLinear::new(gpu, &m.up_proj),
+            down: GpuLinear::new(gpu, &m.down_proj),
+        }
+    }
+
+    fn forward(&self, gpu: &Gpu, x: &GpuBuffer, rows: usize) -> GpuBuffer {
+        let g = self.gate.forward(gpu, x, rows);
+        gpu::activation::swiglu(gpu, &g, &self.up.forward(gpu, x, rows));
+        self.down.forward(gpu, &g, rows)
+    }
+}
+
+struct GpuAttention {
+    q: GpuLinear,
+    k: GpuLinear,
+    v: GpuLinear,
+    o: GpuLinear,
+    q_norm: GpuNorm,
+    k_norm: GpuNorm,
+    heads: usize,
+    kv_heads: usize,
+    head_dim: usize,
+    gated: bool,
+}
+
+impl GpuAttention {
+    fn new(gpu: &Gpu, a: &Attention) -> Self {
+        Self {
+            q: GpuLinear::new(gpu, &a.q_proj),
+            k: GpuLinear::new(gpu, &a.k_proj),
+            v: GpuLinear::new(gpu, &a.v_proj),
+            o: GpuLinear::new(gpu, &a.o_proj),
+            q_norm: GpuNorm::new(gpu, &a.q_norm),
+            k_norm: GpuNorm::new(gpu, &a.k_norm),
+            heads: a.heads,
+            kv_heads: a.kv_heads,
+            head_dim: a.head_dim,
+            gated: a.gated,
+        }
+    }
+
+    fn forward(&self, gpu: &Gpu, x: &GpuBuffer, ctx: &GpuContext) -> Result<GpuBuffer, GpuError> {
+        let rows = ctx.batch * ctx.seq;
+        let (heads, d) = (self.heads, self.head_dim);
+        // 1. Projections (splitting queries from gate logits for Qwen3.5), norms, RoPE.
+        let q_full = self.q.forward(gpu, x, rows);
+        let (q, gate) = if self.gated {
+            let (q, gate) = (gpu.zeros(rows * heads * d), gpu.zeros(rows * heads * d));
+            gpu::attention::split_heads(gpu, &q_full, d, &q, &gate);
+            (q, Some(gate))
+        } else {
+            (q_full, None)
+        };
+        let (k, v) = (self.k.forward(gpu, x, rows), self.v.forward(gpu, x, rows));
+        self.q_norm.forward(gpu, &q);
+        self.k_norm.forward(gpu, &k);
+        gpu::rope::apply_rope(gpu, &q, heads, d, ctx.half, &ctx.cos, &ctx.sin);
+        gpu::rope::apply_rope(gpu, &k, self.kv_heads, d, ctx.half, &ctx.cos, &ctx.sin);
+        // 2. Causal attention over valid keys; 3. gate and output projection.
+        let out = gpu.zeros(rows * heads * d);
+        let dims = AttentionDims {
+            batch: ctx.batch,
+            seq: ctx.seq,
+            heads,
+            kv_heads: self.kv_heads,
+            head_dim: d,
+        };
+        gpu::attention::causal_attention(
+            gpu,
+            &q,
+            &k,
+            &v,
+            &ctx.key_valid,
+            dims,
+            (d as f64).powf(-0.5) as f32,
+            &out,
+        )?;
+        if let Some(gate) = gate {
+            gpu::activation::sigmoid_gate(gpu, &out, &gate);
+        }
+        Ok(self.o.forward(gpu, &out, rows))
+    }
+}
+
+struct GpuDeltaNet {
+    qkv: GpuLinear,
+    z: GpuLinear,
+    b: GpuLinear,
+    a: GpuLinear,
+    out: GpuLinear,
+    conv_weight: GpuBuffer,
+    neg_a: GpuBuffer,
+    dt_bias: GpuBuffer,
+    norm_weight: GpuBuffer,
+    eps: f32,
+    kernel: usize,
+    layout: DeltaLayout,
+}
+
+impl GpuDeltaNet {
+    fn new(gpu: &Gpu, d: &GatedDeltaNet) -> Self {
+        let c = &d.dims;
+        Self {
+            qkv: GpuLinear::new(gpu, &d.in_proj_qkv),
+            z: GpuLinear::new(gpu, &d.in_proj_z),
+            b: GpuLinear::new(gpu, &d.in_proj_b),
+            a: GpuLinear::new(gpu, &d.in_proj_a),
+            out: GpuLinear::new(gpu, &d.out_proj),
+            conv_weight: gpu.upload(&d.conv_weight),
+            neg_a: gpu.upload(&d.neg_a),
+            dt_bias: gpu.upload(&d.dt_bias),
+            norm_weight: gpu.upload(&d.norm_weight),
+            eps: d.eps,
+            kernel: c.conv_kernel,
+            layout: DeltaLayout {
+                nk: c.num_key_heads,
+                nv: c.num_value_heads,
+                dk: c.key_head_dim,
+                dv: c.value_head_dim,
+            },
+        }
+    }
+
+    fn forward(&self, gpu: &Gpu, x: &GpuBuffer, ctx: &GpuContext) -> Result<GpuBuffer, GpuError> {
+        let rows = ctx.batch * ctx.seq;
+        let DeltaLayout { nk, nv, dk, dv } = self.layout;
+        let conv_dim = 2 * nk * dk + nv * dv;
+        // 1. Padded tokens are zeroed; 2. projections, the causal conv, q/k L2 norms, gates.
+        if let Some(mask) = &ctx.row_mask {
+            gpu::activation::mul(gpu, x, mask);
+        }
+        let qkv = self.qkv.forward(gpu, x, rows);
+        let z = self.z.forward(gpu, x, rows);
+        let (beta, a) = (self.b.forward(gpu, x, rows), self.a.forward(gpu, x, rows));
+        let mixed = gpu.zeros(rows * conv_dim);
+        gpu::conv::causal_conv1d_silu(
+            gpu,
+            &qkv,
+            ctx.seq,
+            conv_dim,
+            &self.conv_weight,
+            self.kernel,
+            &mixed,
+        );
+        let groups = L2Groups {
+            rows,
+            stride: conv_dim,
+            first: 0,
+            dim: dk,
+            groups: 2 * nk,
+            split: nk,
+            scale_a: (dk as f64).powf(-0.5) as f32,
+            scale_b: 1.0,
+        };
+        gpu::norm::l2_norm(gpu, &mixed, groups, 1e-6);
+        let g = gpu.zeros(rows * nv);
+        gpu::delta_rule::gates(gpu, &beta, &a, &self.dt_bias, &self.neg_a, &g);
+        // 3. The delta rule per (sequence, head); 4. gated norm and output projection.
+        let (state, core) = (
+            gpu.zeros(ctx.batch * nv * dk * dv),
+            gpu.zeros(rows * nv * dv),
+        );
+        gpu::delta_rule::prefill(
+            gpu,
+            &mixed,
+            &g,
+            &beta,
+            self.layout,
+            ctx.batch,
+            ctx.seq,
+            &state,
+            &core,
+        )?;
+        gpu::norm::gated_rms_norm(gpu, &core, &z, &self.norm_weight, self.eps);
+        Ok(self.out.forward(gpu, &core, rows))
+    }
+}
+
+enum GpuMixer {
+    Attention(GpuAttention),
+    DeltaNet(GpuDeltaNet),
+}
+
+struct GpuLayer {
+    input_norm: GpuNorm,
+    mixer: GpuMixer,
+    post_norm: GpuNorm,
+    mlp: GpuMlp,
+}
+
+/// Per-call device state: sizes, the RoPE tables, key validity, and the padding mask of rows.
+struct GpuContext {
+    batch: usize,
+    seq: usize,
+    half: usize,
+    cos: GpuBuffer,
+    sin: GpuBuffer,
+    key_valid: GpuBuffer,
+    row_mask: Option<GpuBuffer>,
+}
+
+/// A backbone whose weights live on a GPU.
+pub struct GpuBackbone {
+    gpu: Arc<Gpu>,
+    cpu: Arc<Backbone>,
+    layers: Vec<GpuLayer>,
+    norm: GpuNorm,
+}
+
+impl GpuBackbone {
+    /// Uploads the weights of `cpu` (widened to f32) to `gpu`. The CPU model stays the source
+    /// of embeddings and RoPE tables.
+    pub fn new(gpu: Arc<Gpu>, cpu: Arc<Backbone>) -> Self {
+        let g = &gpu;
+        let layers = cpu
+            .layers
+            .iter()
+            .map(|l: &DecoderLayer| GpuLayer {
+                input_norm: GpuNorm::new(g, &l.input_layernorm),
+                mixer: match &l.mixer {
+                    Mixer::Attention(a) => GpuMixer::Attention(GpuAttention::new(g, a)),
+                    Mixer::GatedDeltaNet(d) => GpuMixer::DeltaNet(GpuDeltaNet::new(g, d)),
+                },
+                post_norm: GpuNorm::new(g, &l.post_attention_layernorm),
+                mlp: GpuMlp::new(g, &l.mlp),
+            })
+            .collect();
+        let norm = GpuNorm::new(g, &cpu.norm);
+        Self {
+            gpu,
+            cpu,
+            layers,
+            norm,
+        }
+    }
+
+    pub fn gpu(&self) -> &Gpu {
+        &self.gpu
+    }
+
+    /// The same outputs as [`Backbone::forward`] (without logits), computed on the GPU.
+    pub fn forward(
+        &self,
+        input: &BackboneInput,
+        all_layers: bool,
+    ) -> Result<BackboneOutput, ModelError> {
+        let gpu = &*self.gpu;
+        let cfg = &self.cpu.config;
+        let Batch {
+            batch,
+            seq,
+            valid,
+            positions,
+        } = input.validate(cfg)?;
+        let (h, rows) = (cfg.hidden_size, batch * seq);
+        let embeds = match &input.tokens {
+            Tokens::Ids(ids) => self
+                .cpu
+                .embed(&ids.data.iter().map(|&i| i as usize).collect::<Vec<_>>()),
+            Tokens::Embeds(e) => e.data.clone(),
+        };
+        let rope = self.cpu.rope([&positions[0], &positions[1], &positions[2]]);
+        let key_valid: Vec<u32> = match &valid {
+            Some(v) => v.iter().map(|&b| u32::from(b)).collect(),
+            None => vec![1; rows],
+        };
+        let row_mask = valid.as_ref().map(|v| {
+            gpu.upload(
+                &v.iter()
+                    .flat_map(|&b| std::iter::repeat_n(if b { 1.0 } else { 0.0 }, h))
+                    .collect::<Vec<f32>>(),
+            )
+        });
+        let ctx = GpuContext {
+            batch,
+            seq,
+            half: rope.half,
+            cos: gpu.upload(&rope.cos),
+            sin: gpu.upload(&rope.sin),
+            key_valid: gpu.upload_u32(&key_valid),
+            row_mask,
+        };
+        let shape = [batch, seq, h];
+        let hidden = gpu.upload(&embeds);
+        let mut hidden_states = Vec::new();
+        if all_layers {
+            hidden_states.push(Tensor::new(&shape, embeds));
+        }
+        for (i, layer) in self.layers.iter().enumerate() {
+            let x = gpu.copy(&hidden);
+            layer.input_norm.forward(gpu, &x);
+            let y = match &layer.mixer {
+                GpuMixer::Attention(a) => a.forward(gpu, &x, &ctx)?,
+                GpuMixer::DeltaNet(d) => d.forward(gpu, &x, &ctx)?,
+            };
+            gpu::activation::add(gpu, &hidden, &y);
+            let x = gpu.copy(&hidden);
+            layer.post_norm.forward(gpu, &x);
+            gpu::activation::add(gpu, &hidden, &layer.mlp.forward(gpu, &x, rows));
+            if all_layers && i + 1 < self.layers.len() {
+                hidden_states.push(Tensor::new(&shape, gpu.download(&hidden)?));
+            }
+        }
+        self.norm.forward(gpu, &hidden);
+        let last = Tensor::new(&shape, gpu.download(&hidden)?);
+        if all_layers {
+            hidden_states.push(last.clone());
+        }
+        Ok(BackboneOutput {
+            last_hidden_state: last,
+            hidden_states,
+            logits: None,
+        })
+    }
+}
