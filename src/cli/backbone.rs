@@ -4,7 +4,7 @@ use std::error::Error;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use crate::model::{Backbone, BackboneInput, ModelError};
+use crate::model::{Backbone, BackboneInput, GpuBackbone, ModelError};
 
 use super::BackendChoice;
 use crate::tensor::{write_tensors, IntTensor, OutTensor};
@@ -21,7 +21,7 @@ pub struct Args {
     /// Where to write `last_hidden_state` (and `hidden_states.K`, `logits` when asked).
     #[arg(long, default_value = "backbone_out.safetensors")]
     output: PathBuf,
-    #[arg(long, value_enum, default_value = "cpu")]
+    #[arg(long, value_enum, env = "GLAM_BACKEND", default_value = "cpu")]
     backend: BackendChoice,
     /// Also write `hidden_states.0` (embeddings) .. `hidden_states.L` (normed final state).
     #[arg(long)]
@@ -46,17 +46,30 @@ fn builtin_input(vocab: usize) -> BackboneInput {
 }
 
 pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
-    super::select_backend(args.backend)?;
+    let backend = super::select_backend(args.backend)?;
     let t = Instant::now();
-    let model = Backbone::load(&args.model)?;
+    let model = std::sync::Arc::new(Backbone::load(&args.model)?);
+    let on_gpu = match &backend {
+        super::Selected::Gpu(g) => Some(GpuBackbone::new(g.clone(), model.clone())),
+        super::Selected::Cpu => None,
+    };
     let load_s = t.elapsed().as_secs_f64();
     let input = match &args.input {
         Some(p) => BackboneInput::from_file(p)?,
         None => builtin_input(model.config.vocab_size),
     };
     let t = Instant::now();
-    let out = model
-        .forward(&input, args.all_layers, args.logits)
+    let result = match &on_gpu {
+        // The LM head stays on the CPU: it is not part of GLaM.
+        Some(g) => g.forward(&input, args.all_layers).map(|mut out| {
+            if args.logits {
+                out.logits = Some(model.logits(&out.last_hidden_state));
+            }
+            out
+        }),
+        None => model.forward(&input, args.all_layers, args.logits),
+    };
+    let out = result
         .map_err(|e| match (&args.input, e) {
             (Some(p), ModelError::Input { name, reason }) => {
                 format!("{}: {name}: {reason}", p.display()).into()

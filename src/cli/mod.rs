@@ -1,6 +1,7 @@
 //! The `glam` command: one file per subcommand, thin over the library.
 
 mod backbone;
+mod devices;
 mod predict;
 
 use std::process::ExitCode;
@@ -27,6 +28,8 @@ enum Command {
     Backbone(backbone::Args),
     /// Predict future map features and waypoints with GLaM for a batch of samples.
     Predict(predict::Args),
+    /// List the GPU adapters of this machine with their limits and features.
+    Devices,
 }
 
 /// Where a command computes.
@@ -38,13 +41,33 @@ pub enum BackendChoice {
     Auto,
 }
 
-/// The backend a command runs on; only the CPU path exists in this build.
-fn select_backend(choice: BackendChoice) -> Result<(), Box<dyn std::error::Error>> {
+/// The backend a command runs on, as chosen.
+pub(crate) enum Selected {
+    Cpu,
+    Gpu(std::sync::Arc<crate::backend::gpu::Gpu>),
+}
+
+/// `cpu`; `gpu` (any adapter, software ones included); or `auto`: a hardware adapter if there is
+/// one, else the CPU. Says which in one line on stderr.
+fn select_backend(choice: BackendChoice) -> Result<Selected, Box<dyn std::error::Error>> {
+    use crate::backend::gpu::Gpu;
+    let gpu = |g: Gpu| {
+        eprintln!("backend: gpu ({}, {}, {})", g.adapter.name, g.adapter.backend, g.adapter.device_type);
+        Selected::Gpu(std::sync::Arc::new(g))
+    };
     match choice {
-        BackendChoice::Cpu | BackendChoice::Auto => Ok(()),
-        BackendChoice::Gpu => Err(
-            "--backend gpu: this build has no GPU backend yet; use --backend cpu or auto".into(),
-        ),
+        BackendChoice::Cpu => {
+            eprintln!("backend: cpu ({} threads)", rayon::current_num_threads());
+            Ok(Selected::Cpu)
+        }
+        BackendChoice::Gpu => Ok(gpu(Gpu::new(true).map_err(|e| format!("--backend gpu: {e}"))?)),
+        BackendChoice::Auto => match Gpu::new(false) {
+            Ok(g) => Ok(gpu(g)),
+            Err(e) => {
+                eprintln!("backend: cpu ({e}; {} threads)", rayon::current_num_threads());
+                Ok(Selected::Cpu)
+            }
+        },
     }
 }
 
@@ -62,6 +85,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Backbone(args) => backbone::run(args),
         Command::Predict(args) => predict::run(args),
+        Command::Devices => devices::run(),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -19,7 +19,7 @@ pub struct Args {
     /// Where to write future_map, waypoint_latents, waypoints (and scores with targets).
     #[arg(long, default_value = "predict_out.safetensors")]
     output: PathBuf,
-    #[arg(long, value_enum, default_value = "auto")]
+    #[arg(long, value_enum, env = "GLAM_BACKEND", default_value = "auto")]
     backend: BackendChoice,
     /// The goal as text, tokenized by the model's tokenizer.json, for every sample (replaces
     /// goal_ids and goal_mask).

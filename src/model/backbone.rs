@@ -262,6 +262,16 @@ impl Backbone {
         hidden
     }
 
+    /// The LM head over final hidden states `[B, T, hidden]` -> `[B, T, vocab]`.
+    pub fn logits(&self, hidden: &Tensor) -> Tensor {
+        let (v, rows) = (self.config.vocab_size, hidden.numel() / self.config.hidden_size);
+        let mut out = vec![0.0f32; rows * v];
+        linear(&hidden.data, rows, &self.lm_head, None, &mut out);
+        let mut shape = hidden.shape.clone();
+        *shape.last_mut().unwrap_or(&mut 0) = v;
+        Tensor::new(&shape, out)
+    }
+
     /// Runs the backbone. With `all_layers`, also returns every layer's hidden state; with
     /// `logits`, the LM head's output.
     pub fn forward(
@@ -277,7 +287,6 @@ impl Backbone {
             positions,
         } = input.validate(&self.config)?;
         let h = self.config.hidden_size;
-        let rows = batch * seq;
         // 1. Embeddings [B*T, hidden].
         let mut hidden = match &input.tokens {
             Tokens::Ids(ids) => {
@@ -311,14 +320,10 @@ impl Backbone {
             hidden_states.push(Tensor::new(&shape, hidden.clone()));
         }
         // 4. The LM head, when asked.
-        let logits = logits.then(|| {
-            let v = self.config.vocab_size;
-            let mut out = vec![0.0f32; rows * v];
-            linear(&hidden, rows, &self.lm_head, None, &mut out);
-            Tensor::new(&[batch, seq, v], out)
-        });
+        let last_hidden_state = Tensor::new(&shape, hidden);
+        let logits = logits.then(|| self.logits(&last_hidden_state));
         Ok(BackboneOutput {
-            last_hidden_state: Tensor::new(&shape, hidden),
+            last_hidden_state,
             hidden_states,
             logits,
         })
