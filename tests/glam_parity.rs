@@ -1,4 +1,4 @@
-//! GLaM on the CPU against the PyTorch reference of python/glam_ref (fixtures of
+//! GLaM on the CPU and on the GPU against the PyTorch reference of python/glam_ref (fixtures of
 //! scripts/make_glam_fixtures.py): every output tensor and score, both backbone families.
 
 mod common;
@@ -14,8 +14,14 @@ fn glam_case(name: &str) -> PathBuf {
     common::fixtures().join("glam_cases").join(name)
 }
 
-fn check(model: &str) {
-    let glam = Glam::load(&common::model_dir(model)).unwrap_or_else(|e| panic!("{model}: {e}"));
+fn check(model: &str, on_gpu: bool) {
+    let mut glam = Glam::load(&common::model_dir(model)).unwrap_or_else(|e| panic!("{model}: {e}"));
+    if on_gpu {
+        match glam::backend::gpu::Gpu::new(true) {
+            Ok(g) => glam.use_gpu(std::sync::Arc::new(g)),
+            Err(e) => return eprintln!("skipped: {e}"),
+        }
+    }
     let batch = GlamBatch::from_file(
         &glam_case(&format!("{model}.batch.in.safetensors")),
         &glam.config,
@@ -81,17 +87,31 @@ fn check(model: &str) {
             "{model}: {name}"
         );
     }
-    println!("{model}: {}", report.join(", "));
+    println!(
+        "{model}{}: {}",
+        if on_gpu { " (gpu)" } else { "" },
+        report.join(", ")
+    );
 }
 
 #[test]
 fn glam_on_qwen3_5_matches_the_reference() {
-    check("glam-qwen3_5");
+    check("glam-qwen3_5", false);
 }
 
 #[test]
 fn glam_on_qwen3_matches_the_reference() {
-    check("glam-qwen3");
+    check("glam-qwen3", false);
+}
+
+#[test]
+fn glam_on_qwen3_5_matches_the_reference_on_the_gpu() {
+    check("glam-qwen3_5", true);
+}
+
+#[test]
+fn glam_on_qwen3_matches_the_reference_on_the_gpu() {
+    check("glam-qwen3", true);
 }
 
 #[test]

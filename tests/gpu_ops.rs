@@ -462,3 +462,70 @@ fn delta_rule_prefill_and_read_match_cpu() {
         );
     }
 }
+
+#[test]
+fn query_reads_match_cpu() {
+    let Some(gpu) = device() else { return };
+    for &(m, t, heads, kv, d) in &[(1, 1, 2, 1, 8), (7, 70, 4, 2, 16), (65, 130, 3, 3, 256)] {
+        let q = uniform(26, "q", m * heads * d, 1.0);
+        let k = uniform(27, "k", m * kv * d, 1.0);
+        let v = uniform(28, "v", m * kv * d, 1.0);
+        let (ck, cv) = (
+            uniform(29, "ck", t * kv * d, 1.0),
+            uniform(30, "cv", t * kv * d, 1.0),
+        );
+        let dims = cpu::attention::ReadDims {
+            queries: m,
+            context: t,
+            heads,
+            kv_heads: kv,
+            head_dim: d,
+        };
+        let scale = (d as f32).powf(-0.5);
+        let mut want = vec![0.0f32; q.len()];
+        cpu::attention::attention_read(&q, &k, &v, &ck, &cv, dims, scale, &mut want);
+        let out = gpu.upload_guarded(&vec![0.0; q.len()], GUARD);
+        let up = |x: &[f32]| gpu.upload(x);
+        gpu::attention::attention_read(
+            &gpu,
+            &up(&q),
+            &up(&k),
+            &up(&v),
+            &up(&ck),
+            &up(&cv),
+            dims,
+            scale,
+            &out,
+        )
+        .unwrap();
+        check(
+            &gpu,
+            &format!("attention_read(m={m}, context={t}, heads={heads}, kv={kv}, d={d})"),
+            &out,
+            &want,
+            TOL,
+        );
+    }
+    let (m, ch, kernel) = (9, 37, 4);
+    let window = uniform(31, "win", (kernel - 1) * ch, 1.0);
+    let x = uniform(32, "x", m * ch, 1.0);
+    let w = uniform(33, "w", ch * kernel, 1.0);
+    let want = cpu::conv::causal_conv1d_silu_read(&window, &x, ch, &w, kernel);
+    let out = gpu.upload_guarded(&vec![0.0; m * ch], GUARD);
+    gpu::conv::causal_conv1d_silu_read(
+        &gpu,
+        &gpu.upload(&window),
+        &gpu.upload(&x),
+        ch,
+        &gpu.upload(&w),
+        kernel,
+        &out,
+    );
+    check(
+        &gpu,
+        &format!("conv_read(m={m}, ch={ch}, k={kernel})"),
+        &out,
+        &want,
+        TOL,
+    );
+}

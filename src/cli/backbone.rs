@@ -69,13 +69,12 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
         }),
         None => model.forward(&input, args.all_layers, args.logits),
     };
-    let out = result
-        .map_err(|e| match (&args.input, e) {
-            (Some(p), ModelError::Input { name, reason }) => {
-                format!("{}: {name}: {reason}", p.display()).into()
-            }
-            (_, e) => Box::<dyn Error>::from(e),
-        })?;
+    let out = result.map_err(|e| match (&args.input, e) {
+        (Some(p), ModelError::Input { name, reason }) => {
+            format!("{}: {name}: {reason}", p.display()).into()
+        }
+        (_, e) => Box::<dyn Error>::from(e),
+    })?;
     let run_s = t.elapsed().as_secs_f64();
     let mut named: Vec<(String, OutTensor)> = vec![(
         "last_hidden_state".into(),

@@ -7,7 +7,9 @@ use crate::backend::gpu::adapters;
 pub fn run() -> Result<(), Box<dyn Error>> {
     let list = adapters();
     if list.is_empty() {
-        println!("no GPU adapter (on Linux, install a Vulkan driver; Mesa's llvmpipe is a software one)");
+        println!(
+            "no GPU adapter (on Linux, install a Vulkan driver; Mesa's llvmpipe is a software one)"
+        );
         return Ok(());
     }
     println!("| # | adapter | backend | type | driver | f16 shaders | timestamps | max storage binding | workgroup memory |");

@@ -52,7 +52,10 @@ pub(crate) enum Selected {
 fn select_backend(choice: BackendChoice) -> Result<Selected, Box<dyn std::error::Error>> {
     use crate::backend::gpu::Gpu;
     let gpu = |g: Gpu| {
-        eprintln!("backend: gpu ({}, {}, {})", g.adapter.name, g.adapter.backend, g.adapter.device_type);
+        eprintln!(
+            "backend: gpu ({}, {}, {})",
+            g.adapter.name, g.adapter.backend, g.adapter.device_type
+        );
         Selected::Gpu(std::sync::Arc::new(g))
     };
     match choice {
@@ -60,11 +63,16 @@ fn select_backend(choice: BackendChoice) -> Result<Selected, Box<dyn std::error:
             eprintln!("backend: cpu ({} threads)", rayon::current_num_threads());
             Ok(Selected::Cpu)
         }
-        BackendChoice::Gpu => Ok(gpu(Gpu::new(true).map_err(|e| format!("--backend gpu: {e}"))?)),
+        BackendChoice::Gpu => Ok(gpu(
+            Gpu::new(true).map_err(|e| format!("--backend gpu: {e}"))?
+        )),
         BackendChoice::Auto => match Gpu::new(false) {
             Ok(g) => Ok(gpu(g)),
             Err(e) => {
-                eprintln!("backend: cpu ({e}; {} threads)", rayon::current_num_threads());
+                eprintln!(
+                    "backend: cpu ({e}; {} threads)",
+                    rayon::current_num_threads()
+                );
                 Ok(Selected::Cpu)
             }
         },

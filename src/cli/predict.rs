@@ -32,9 +32,12 @@ fn fmt(v: Option<f32>) -> String {
 }
 
 pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
-    super::select_backend(args.backend)?;
+    let backend = super::select_backend(args.backend)?;
     let t = Instant::now();
-    let model = Glam::load(&args.model)?;
+    let mut model = Glam::load(&args.model)?;
+    if let super::Selected::Gpu(g) = backend {
+        model.use_gpu(g);
+    }
     let load_s = t.elapsed().as_secs_f64();
     let goal = args
         .goal

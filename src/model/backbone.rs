@@ -264,7 +264,10 @@ impl Backbone {
 
     /// The LM head over final hidden states `[B, T, hidden]` -> `[B, T, vocab]`.
     pub fn logits(&self, hidden: &Tensor) -> Tensor {
-        let (v, rows) = (self.config.vocab_size, hidden.numel() / self.config.hidden_size);
+        let (v, rows) = (
+            self.config.vocab_size,
+            hidden.numel() / self.config.hidden_size,
+        );
         let mut out = vec![0.0f32; rows * v];
         linear(&hidden.data, rows, &self.lm_head, None, &mut out);
         let mut shape = hidden.shape.clone();

@@ -4,14 +4,17 @@
 //! docs/glam-model.md.
 
 use std::path::Path;
+use std::sync::Arc;
 
+use crate::backend::gpu::Gpu;
 use crate::tensor::Checkpoint;
 
+use super::gpu_backbone::GpuContextCache;
 use super::linear::Linear;
 use super::loss::{masked_mse, waypoint_errors, Scores, Targets};
 use super::tokenizer::GoalTokenizer;
 use super::waypoint::WaypointCoder;
-use super::{Backbone, ContextCache, Family, GlamConfig, ModelError, Weights};
+use super::{Backbone, ContextCache, Family, GlamConfig, GpuBackbone, ModelError, Weights};
 
 /// One prediction sample (DESIGN.md section 2), as the library takes it.
 #[derive(Clone, Debug)]
@@ -43,9 +46,14 @@ pub struct Prediction {
     pub waypoints: Vec<f32>,
 }
 
+enum Cache {
+    Cpu(ContextCache),
+    Gpu(GpuContextCache),
+}
+
 /// A sample's processed context: queries read it without changing it.
 pub struct GlamContext {
-    cache: ContextCache,
+    cache: Cache,
     /// The first text position after the pose token.
     p0: i64,
 }
@@ -53,11 +61,14 @@ pub struct GlamContext {
 impl GlamContext {
     /// Tokens in the context (goal, pose and valid map tokens).
     pub fn len(&self) -> usize {
-        self.cache.len
+        match &self.cache {
+            Cache::Cpu(c) => c.len,
+            Cache::Gpu(c) => c.len,
+        }
     }
 
     pub fn is_empty(&self) -> bool {
-        self.cache.len == 0
+        self.len() == 0
     }
 }
 
@@ -96,7 +107,9 @@ pub fn select_tokens(coords: &[[i32; 3]], valid: &[bool], limit: Option<usize>) 
 /// ```
 pub struct Glam {
     pub config: GlamConfig,
-    pub backbone: Backbone,
+    pub backbone: Arc<Backbone>,
+    /// The backbone on a GPU, when [`Glam::use_gpu`] was called; the heads stay on the CPU.
+    gpu: Option<GpuBackbone>,
     map_in: Linear,
     pose_in: Linear,
     /// `[H, hidden]`.
@@ -148,8 +161,14 @@ impl Glam {
             coder: WaypointCoder::new(c, &w)?,
             tokenizer,
             config,
-            backbone,
+            backbone: Arc::new(backbone),
+            gpu: None,
         })
+    }
+
+    /// Runs the backbone on `gpu` from now on (weights uploaded once); the heads stay on the CPU.
+    pub fn use_gpu(&mut self, gpu: Arc<Gpu>) {
+        self.gpu = Some(GpuBackbone::new(gpu, self.backbone.clone()));
     }
 
     /// Goal text to token ids with the model's `tokenizer.json`.
@@ -294,7 +313,10 @@ impl Glam {
                 }
             }
         }
-        let (_, cache) = self.backbone.prefill(embeds, [&pos[0], &pos[1], &pos[2]]);
+        let cache = match &self.gpu {
+            Some(g) => Cache::Gpu(g.prefill(&embeds, pos)?),
+            None => Cache::Cpu(self.backbone.prefill(embeds, [&pos[0], &pos[1], &pos[2]]).1),
+        };
         Ok(GlamContext { cache, p0 })
     }
 
@@ -334,9 +356,16 @@ impl Glam {
         for f in 0..c.f as i64 {
             pos.iter_mut().for_each(|r| r.push(ctx.p0 + f));
         }
-        let out = self
-            .backbone
-            .read(&ctx.cache, embeds, [&pos[0], &pos[1], &pos[2]]);
+        let out = match (&ctx.cache, &self.gpu) {
+            (Cache::Gpu(c), Some(g)) => g.read(c, &embeds, pos)?,
+            (Cache::Cpu(c), _) => self.backbone.read(c, embeds, [&pos[0], &pos[1], &pos[2]]),
+            (Cache::Gpu(_), None) => {
+                return Err(ModelError::input(
+                    "context",
+                    "made on the GPU, read by a model without one",
+                ))
+            }
+        };
         let (visual, waypoint) = out.split_at(c.f * q * hidden);
         let future_map = self.map_head.forward(visual, c.f * q);
         let waypoint_latents = self.waypoint_head.forward(waypoint, c.f);

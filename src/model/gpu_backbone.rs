@@ -5,7 +5,7 @@
 
 use std::sync::Arc;
 
-use crate::backend::cpu::attention::AttentionDims;
+use crate::backend::cpu::attention::{AttentionDims, ReadDims};
 use crate::backend::gpu::delta_rule::DeltaLayout;
 use crate::backend::gpu::norm::L2Groups;
 use crate::backend::gpu::{self, Gpu, GpuBuffer, GpuError};
@@ -121,10 +121,15 @@ impl GpuAttention {
         }
     }
 
-    fn forward(&self, gpu: &Gpu, x: &GpuBuffer, ctx: &GpuContext) -> Result<GpuBuffer, GpuError> {
-        let rows = ctx.batch * ctx.seq;
+    /// q (and gate), k, v of `rows` tokens, with norms and RoPE applied.
+    fn project(
+        &self,
+        gpu: &Gpu,
+        x: &GpuBuffer,
+        rows: usize,
+        rope: &GpuRope,
+    ) -> (GpuBuffer, Option<GpuBuffer>, GpuBuffer, GpuBuffer) {
         let (heads, d) = (self.heads, self.head_dim);
-        // 1. Projections (splitting queries from gate logits for Qwen3.5), norms, RoPE.
         let q_full = self.q.forward(gpu, x, rows);
         let (q, gate) = if self.gated {
             let (q, gate) = (gpu.zeros(rows * heads * d), gpu.zeros(rows * heads * d));
@@ -136,9 +141,31 @@ impl GpuAttention {
         let (k, v) = (self.k.forward(gpu, x, rows), self.v.forward(gpu, x, rows));
         self.q_norm.forward(gpu, &q);
         self.k_norm.forward(gpu, &k);
-        gpu::rope::apply_rope(gpu, &q, heads, d, ctx.half, &ctx.cos, &ctx.sin);
-        gpu::rope::apply_rope(gpu, &k, self.kv_heads, d, ctx.half, &ctx.cos, &ctx.sin);
-        // 2. Causal attention over valid keys; 3. gate and output projection.
+        gpu::rope::apply_rope(gpu, &q, heads, d, rope.half, &rope.cos, &rope.sin);
+        gpu::rope::apply_rope(gpu, &k, self.kv_heads, d, rope.half, &rope.cos, &rope.sin);
+        (q, gate, k, v)
+    }
+
+    fn finish(&self, gpu: &Gpu, out: GpuBuffer, gate: Option<GpuBuffer>, rows: usize) -> GpuBuffer {
+        if let Some(gate) = gate {
+            gpu::activation::sigmoid_gate(gpu, &out, &gate);
+        }
+        self.o.forward(gpu, &out, rows)
+    }
+
+    fn scale(&self) -> f32 {
+        (self.head_dim as f64).powf(-0.5) as f32
+    }
+
+    fn forward(
+        &self,
+        gpu: &Gpu,
+        x: &GpuBuffer,
+        ctx: &GpuContext,
+    ) -> Result<(GpuBuffer, Option<GpuLayerCache>), GpuError> {
+        let rows = ctx.batch * ctx.seq;
+        let (heads, d) = (self.heads, self.head_dim);
+        let (q, gate, k, v) = self.project(gpu, x, rows, &ctx.rope);
         let out = gpu.zeros(rows * heads * d);
         let dims = AttentionDims {
             batch: ctx.batch,
@@ -154,13 +181,34 @@ impl GpuAttention {
             &v,
             &ctx.key_valid,
             dims,
-            (d as f64).powf(-0.5) as f32,
+            self.scale(),
             &out,
         )?;
-        if let Some(gate) = gate {
-            gpu::activation::sigmoid_gate(gpu, &out, &gate);
-        }
-        Ok(self.o.forward(gpu, &out, rows))
+        let cache = ctx.capture.then_some(GpuLayerCache::Attention { k, v });
+        Ok((self.finish(gpu, out, gate, rows), cache))
+    }
+
+    fn read(
+        &self,
+        gpu: &Gpu,
+        x: &GpuBuffer,
+        rows: usize,
+        rope: &GpuRope,
+        ctx_k: &GpuBuffer,
+        ctx_v: &GpuBuffer,
+    ) -> Result<GpuBuffer, GpuError> {
+        let (heads, d) = (self.heads, self.head_dim);
+        let (q, gate, k, v) = self.project(gpu, x, rows, rope);
+        let out = gpu.zeros(rows * heads * d);
+        let dims = ReadDims {
+            queries: rows,
+            context: ctx_k.len / (self.kv_heads * d),
+            heads,
+            kv_heads: self.kv_heads,
+            head_dim: d,
+        };
+        gpu::attention::attention_read(gpu, &q, &k, &v, ctx_k, ctx_v, dims, self.scale(), &out)?;
+        Ok(self.finish(gpu, out, gate, rows))
     }
 }
 
@@ -203,17 +251,56 @@ impl GpuDeltaNet {
         }
     }
 
-    fn forward(&self, gpu: &Gpu, x: &GpuBuffer, ctx: &GpuContext) -> Result<GpuBuffer, GpuError> {
-        let rows = ctx.batch * ctx.seq;
+    fn conv_dim(&self) -> usize {
         let DeltaLayout { nk, nv, dk, dv } = self.layout;
-        let conv_dim = 2 * nk * dk + nv * dv;
-        // 1. Padded tokens are zeroed; 2. projections, the causal conv, q/k L2 norms, gates.
-        if let Some(mask) = &ctx.row_mask {
-            gpu::activation::mul(gpu, x, mask);
-        }
+        2 * nk * dk + nv * dv
+    }
+
+    /// Projections of `rows` tokens: qkv, z, and the gates beta, g.
+    fn project(&self, gpu: &Gpu, x: &GpuBuffer, rows: usize) -> [GpuBuffer; 4] {
         let qkv = self.qkv.forward(gpu, x, rows);
         let z = self.z.forward(gpu, x, rows);
         let (beta, a) = (self.b.forward(gpu, x, rows), self.a.forward(gpu, x, rows));
+        let g = gpu.zeros(rows * self.layout.nv);
+        gpu::delta_rule::gates(gpu, &beta, &a, &self.dt_bias, &self.neg_a, &g);
+        [qkv, z, beta, g]
+    }
+
+    /// L2 norms of q and k (q scaled by dk^-1/2) inside the conv output, in place.
+    fn normalize(&self, gpu: &Gpu, mixed: &GpuBuffer, rows: usize) {
+        let DeltaLayout { nk, dk, .. } = self.layout;
+        let groups = L2Groups {
+            rows,
+            stride: self.conv_dim(),
+            first: 0,
+            dim: dk,
+            groups: 2 * nk,
+            split: nk,
+            scale_a: (dk as f64).powf(-0.5) as f32,
+            scale_b: 1.0,
+        };
+        gpu::norm::l2_norm(gpu, mixed, groups, 1e-6);
+    }
+
+    fn finish(&self, gpu: &Gpu, core: &GpuBuffer, z: &GpuBuffer, rows: usize) -> GpuBuffer {
+        gpu::norm::gated_rms_norm(gpu, core, z, &self.norm_weight, self.eps);
+        self.out.forward(gpu, core, rows)
+    }
+
+    fn forward(
+        &self,
+        gpu: &Gpu,
+        x: &GpuBuffer,
+        ctx: &GpuContext,
+    ) -> Result<(GpuBuffer, Option<GpuLayerCache>), GpuError> {
+        let rows = ctx.batch * ctx.seq;
+        let DeltaLayout { nv, dk, dv, .. } = self.layout;
+        let conv_dim = self.conv_dim();
+        // 1. Padded tokens are zeroed; 2. projections, gates, the causal conv, q/k L2 norms.
+        if let Some(mask) = &ctx.row_mask {
+            gpu::activation::mul(gpu, x, mask);
+        }
+        let [qkv, z, beta, g] = self.project(gpu, x, rows);
         let mixed = gpu.zeros(rows * conv_dim);
         gpu::conv::causal_conv1d_silu(
             gpu,
@@ -224,19 +311,7 @@ impl GpuDeltaNet {
             self.kernel,
             &mixed,
         );
-        let groups = L2Groups {
-            rows,
-            stride: conv_dim,
-            first: 0,
-            dim: dk,
-            groups: 2 * nk,
-            split: nk,
-            scale_a: (dk as f64).powf(-0.5) as f32,
-            scale_b: 1.0,
-        };
-        gpu::norm::l2_norm(gpu, &mixed, groups, 1e-6);
-        let g = gpu.zeros(rows * nv);
-        gpu::delta_rule::gates(gpu, &beta, &a, &self.dt_bias, &self.neg_a, &g);
+        self.normalize(gpu, &mixed, rows);
         // 3. The delta rule per (sequence, head); 4. gated norm and output projection.
         let (state, core) = (
             gpu.zeros(ctx.batch * nv * dk * dv),
@@ -253,8 +328,46 @@ impl GpuDeltaNet {
             &state,
             &core,
         )?;
-        gpu::norm::gated_rms_norm(gpu, &core, &z, &self.norm_weight, self.eps);
-        Ok(self.out.forward(gpu, &core, rows))
+        // What a query read continues from: the state and the last K - 1 conv inputs.
+        let cache = ctx.capture.then(|| {
+            let keep = (self.kernel - 1).min(ctx.seq);
+            let window = gpu.zeros((self.kernel - 1) * conv_dim);
+            gpu.copy_into(
+                &qkv,
+                (ctx.seq - keep) * conv_dim,
+                &window,
+                (self.kernel - 1 - keep) * conv_dim,
+                keep * conv_dim,
+            );
+            GpuLayerCache::DeltaNet { window, state }
+        });
+        Ok((self.finish(gpu, &core, &z, rows), cache))
+    }
+
+    fn read(
+        &self,
+        gpu: &Gpu,
+        x: &GpuBuffer,
+        rows: usize,
+        window: &GpuBuffer,
+        state: &GpuBuffer,
+    ) -> Result<GpuBuffer, GpuError> {
+        let DeltaLayout { nv, dv, .. } = self.layout;
+        let [qkv, z, beta, g] = self.project(gpu, x, rows);
+        let mixed = gpu.zeros(rows * self.conv_dim());
+        gpu::conv::causal_conv1d_silu_read(
+            gpu,
+            window,
+            &qkv,
+            self.conv_dim(),
+            &self.conv_weight,
+            self.kernel,
+            &mixed,
+        );
+        self.normalize(gpu, &mixed, rows);
+        let core = gpu.zeros(rows * nv * dv);
+        gpu::delta_rule::read(gpu, &mixed, &g, &beta, self.layout, rows, state, &core)?;
+        Ok(self.finish(gpu, &core, &z, rows))
     }
 }
 
@@ -270,15 +383,90 @@ struct GpuLayer {
     mlp: GpuMlp,
 }
 
-/// Per-call device state: sizes, the RoPE tables, key validity, and the padding mask of rows.
-struct GpuContext {
-    batch: usize,
-    seq: usize,
+/// RoPE tables of the tokens of one call, on the device.
+struct GpuRope {
     half: usize,
     cos: GpuBuffer,
     sin: GpuBuffer,
+}
+
+/// Per-call device state: sizes, the RoPE tables, key validity, the padding mask of rows, and
+/// whether to keep what a query read needs.
+struct GpuContext {
+    batch: usize,
+    seq: usize,
+    rope: GpuRope,
     key_valid: GpuBuffer,
     row_mask: Option<GpuBuffer>,
+    capture: bool,
+}
+
+/// What one layer keeps of a context, on the device (see `LayerCache`).
+enum GpuLayerCache {
+    Attention { k: GpuBuffer, v: GpuBuffer },
+    DeltaNet { window: GpuBuffer, state: GpuBuffer },
+}
+
+/// A processed context on the device; query reads leave it unchanged.
+pub struct GpuContextCache {
+    layers: Vec<GpuLayerCache>,
+    /// Tokens in the context.
+    pub len: usize,
+}
+
+impl GpuLayer {
+    fn residual(
+        &self,
+        gpu: &Gpu,
+        hidden: &GpuBuffer,
+        rows: usize,
+        mixer: impl FnOnce(&GpuBuffer) -> Result<GpuBuffer, GpuError>,
+    ) -> Result<(), GpuError> {
+        let x = gpu.copy(hidden);
+        self.input_norm.forward(gpu, &x);
+        gpu::activation::add(gpu, hidden, &mixer(&x)?);
+        let x = gpu.copy(hidden);
+        self.post_norm.forward(gpu, &x);
+        gpu::activation::add(gpu, hidden, &self.mlp.forward(gpu, &x, rows));
+        Ok(())
+    }
+
+    fn forward(
+        &self,
+        gpu: &Gpu,
+        hidden: &GpuBuffer,
+        ctx: &GpuContext,
+    ) -> Result<Option<GpuLayerCache>, GpuError> {
+        let mut cache = None;
+        self.residual(gpu, hidden, ctx.batch * ctx.seq, |x| {
+            let (y, c) = match &self.mixer {
+                GpuMixer::Attention(a) => a.forward(gpu, x, ctx)?,
+                GpuMixer::DeltaNet(d) => d.forward(gpu, x, ctx)?,
+            };
+            cache = c;
+            Ok(y)
+        })?;
+        Ok(cache)
+    }
+
+    fn read(
+        &self,
+        gpu: &Gpu,
+        hidden: &GpuBuffer,
+        rows: usize,
+        rope: &GpuRope,
+        cache: &GpuLayerCache,
+    ) -> Result<(), GpuError> {
+        self.residual(gpu, hidden, rows, |x| match (&self.mixer, cache) {
+            (GpuMixer::Attention(a), GpuLayerCache::Attention { k, v }) => {
+                a.read(gpu, x, rows, rope, k, v)
+            }
+            (GpuMixer::DeltaNet(d), GpuLayerCache::DeltaNet { window, state }) => {
+                d.read(gpu, x, rows, window, state)
+            }
+            _ => unreachable!("a cache is built by the same layer that reads it"),
+        })
+    }
 }
 
 /// A backbone whose weights live on a GPU.
@@ -320,6 +508,59 @@ impl GpuBackbone {
         &self.gpu
     }
 
+    fn rope(&self, positions: &[Vec<i64>; 3]) -> GpuRope {
+        let r = self.cpu.rope([&positions[0], &positions[1], &positions[2]]);
+        GpuRope {
+            half: r.half,
+            cos: self.gpu.upload(&r.cos),
+            sin: self.gpu.upload(&r.sin),
+        }
+    }
+
+    /// As [`Backbone::prefill`]: one context `[T, hidden]` run causally, its cache kept on the
+    /// device.
+    pub fn prefill(
+        &self,
+        embeds: &[f32],
+        positions: [Vec<i64>; 3],
+    ) -> Result<GpuContextCache, ModelError> {
+        let gpu = &*self.gpu;
+        let seq = positions[0].len();
+        let ctx = GpuContext {
+            batch: 1,
+            seq,
+            rope: self.rope(&positions),
+            key_valid: gpu.upload_u32(&vec![1; seq]),
+            row_mask: None,
+            capture: true,
+        };
+        let hidden = gpu.upload(embeds);
+        let mut layers = Vec::with_capacity(self.layers.len());
+        for layer in &self.layers {
+            layers.extend(layer.forward(gpu, &hidden, &ctx)?);
+        }
+        Ok(GpuContextCache { layers, len: seq })
+    }
+
+    /// As [`Backbone::read`]: `[M, hidden]` query tokens, each reading the cached context alone;
+    /// returns their final-normed hidden states.
+    pub fn read(
+        &self,
+        cache: &GpuContextCache,
+        embeds: &[f32],
+        positions: [Vec<i64>; 3],
+    ) -> Result<Vec<f32>, ModelError> {
+        let gpu = &*self.gpu;
+        let rows = positions[0].len();
+        let rope = self.rope(&positions);
+        let hidden = gpu.upload(embeds);
+        for (layer, c) in self.layers.iter().zip(&cache.layers) {
+            layer.read(gpu, &hidden, rows, &rope, c)?;
+        }
+        self.norm.forward(gpu, &hidden);
+        Ok(gpu.download(&hidden)?)
+    }
+
     /// The same outputs as [`Backbone::forward`] (without logits), computed on the GPU.
     pub fn forward(
         &self,
@@ -341,7 +582,6 @@ impl GpuBackbone {
                 .embed(&ids.data.iter().map(|&i| i as usize).collect::<Vec<_>>()),
             Tokens::Embeds(e) => e.data.clone(),
         };
-        let rope = self.cpu.rope([&positions[0], &positions[1], &positions[2]]);
         let key_valid: Vec<u32> = match &valid {
             Some(v) => v.iter().map(|&b| u32::from(b)).collect(),
             None => vec![1; rows],
@@ -356,11 +596,10 @@ impl GpuBackbone {
         let ctx = GpuContext {
             batch,
             seq,
-            half: rope.half,
-            cos: gpu.upload(&rope.cos),
-            sin: gpu.upload(&rope.sin),
+            rope: self.rope(&positions),
             key_valid: gpu.upload_u32(&key_valid),
             row_mask,
+            capture: false,
         };
         let shape = [batch, seq, h];
         let hidden = gpu.upload(&embeds);
@@ -369,16 +608,7 @@ impl GpuBackbone {
             hidden_states.push(Tensor::new(&shape, embeds));
         }
         for (i, layer) in self.layers.iter().enumerate() {
-            let x = gpu.copy(&hidden);
-            layer.input_norm.forward(gpu, &x);
-            let y = match &layer.mixer {
-                GpuMixer::Attention(a) => a.forward(gpu, &x, &ctx)?,
-                GpuMixer::DeltaNet(d) => d.forward(gpu, &x, &ctx)?,
-            };
-            gpu::activation::add(gpu, &hidden, &y);
-            let x = gpu.copy(&hidden);
-            layer.post_norm.forward(gpu, &x);
-            gpu::activation::add(gpu, &hidden, &layer.mlp.forward(gpu, &x, rows));
+            layer.forward(gpu, &hidden, &ctx)?;
             if all_layers && i + 1 < self.layers.len() {
                 hidden_states.push(Tensor::new(&shape, gpu.download(&hidden)?));
             }

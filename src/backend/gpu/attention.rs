@@ -1,6 +1,6 @@
 //! Causal GQA attention with a key mask and an online softmax (shaders/attention.wgsl).
 
-use crate::backend::cpu::attention::AttentionDims;
+use crate::backend::cpu::attention::{AttentionDims, ReadDims};
 
 use super::device::{GpuBuffer, GpuError, Shader};
 use super::Gpu;
@@ -95,4 +95,65 @@ pub fn split_heads(gpu: &Gpu, src: &GpuBuffer, d: usize, q: &GpuBuffer, gate: &G
         &[src, q, gate],
         super::device::groups_1d(q.len, 256),
     );
+}
+
+const READ: Shader = Shader {
+    name: "attention_read",
+    source: include_str!("../../../shaders/attention_read.wgsl"),
+};
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct ReadParams {
+    context: u32,
+    heads: u32,
+    kv_heads: u32,
+    head_dim: u32,
+    scale: f32,
+    queries: u32,
+    pad: [u32; 2],
+}
+
+/// As `cpu::attention::attention_read`: each query attends to the cached context keys and to
+/// its own key.
+#[allow(clippy::too_many_arguments)]
+pub fn attention_read(
+    gpu: &Gpu,
+    q: &GpuBuffer,
+    k: &GpuBuffer,
+    v: &GpuBuffer,
+    ctx_k: &GpuBuffer,
+    ctx_v: &GpuBuffer,
+    dims: ReadDims,
+    scale: f32,
+    out: &GpuBuffer,
+) -> Result<(), GpuError> {
+    if dims.head_dim > MAX_HEAD_DIM {
+        return Err(GpuError::Unsupported {
+            op: "attention_read",
+            reason: format!("head_dim {} > {MAX_HEAD_DIM}", dims.head_dim),
+        });
+    }
+    let params = ReadParams {
+        context: dims.context as u32,
+        heads: dims.heads as u32,
+        kv_heads: dims.kv_heads as u32,
+        head_dim: dims.head_dim as u32,
+        scale,
+        queries: dims.queries as u32,
+        pad: [0; 2],
+    };
+    let groups = [
+        dims.queries.min(65535) as u32,
+        dims.heads as u32,
+        dims.queries.div_ceil(65535) as u32,
+    ];
+    gpu.dispatch(
+        READ,
+        "main",
+        bytemuck::bytes_of(&params),
+        &[q, k, v, ctx_k, ctx_v, out],
+        groups,
+    );
+    Ok(())
 }

@@ -193,6 +193,30 @@ impl Gpu {
         GpuBuffer { buf, len }
     }
 
+    /// Records a copy of `len` values of `src` from `src_at` into `dst` at `dst_at`.
+    pub fn copy_into(
+        &self,
+        src: &GpuBuffer,
+        src_at: usize,
+        dst: &GpuBuffer,
+        dst_at: usize,
+        len: usize,
+    ) {
+        if len == 0 {
+            return;
+        }
+        let mut pending = self.pending.lock().unwrap_or_else(|p| p.into_inner());
+        let encoder =
+            pending.get_or_insert_with(|| self.device.create_command_encoder(&Default::default()));
+        encoder.copy_buffer_to_buffer(
+            &src.buf,
+            (src_at * 4) as u64,
+            &dst.buf,
+            (dst_at * 4) as u64,
+            (len * 4) as u64,
+        );
+    }
+
     /// Records a copy of `src` into a new buffer.
     pub fn copy(&self, src: &GpuBuffer) -> GpuBuffer {
         let dst = self.zeros(src.len);
