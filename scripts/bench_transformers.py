@@ -23,6 +23,7 @@ def main():
     ap.add_argument("--seq", type=int, default=1024)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--device", default="cpu", help="cpu or cuda")
     ap.add_argument("--json")
     args = ap.parse_args()
 
@@ -30,13 +31,16 @@ def main():
     torch.manual_seed(0)
     cfg = AutoConfig.from_pretrained(args.config)
     text_cfg = getattr(cfg, "text_config", cfg)
-    model = AutoModel.from_config(text_cfg, dtype=torch.float32).eval()
-    embeds = torch.randn(1, args.seq, text_cfg.hidden_size)
+    model = AutoModel.from_config(text_cfg, dtype=torch.float32).eval().to(args.device)
+    embeds = torch.randn(1, args.seq, text_cfg.hidden_size, device=args.device)
+    sync = torch.cuda.synchronize if args.device.startswith("cuda") else (lambda: None)
     times = []
     with torch.inference_mode():
         for r in range(args.runs + 1):
+            sync()
             t = time.perf_counter()
             out = model(inputs_embeds=embeds, use_cache=False).last_hidden_state
+            sync()
             s = time.perf_counter() - t
             assert torch.isfinite(out).all()
             print(f"  run {r}{' (warm-up)' if r == 0 else ''}: {s:.3f} s", flush=True)
@@ -47,7 +51,8 @@ def main():
         "config": args.config, "model_type": text_cfg.model_type, "seq": args.seq, "threads": args.threads,
         "runs": args.runs, "forward_s_median": med, "tokens_per_s": args.seq / med,
         "torch": torch.__version__, "transformers": transformers.__version__,
-        "attn_implementation": model.config._attn_implementation,
+        "attn_implementation": model.config._attn_implementation, "device": args.device,
+        "device_name": torch.cuda.get_device_name() if args.device.startswith("cuda") else "cpu",
     }
     print(json.dumps(result))
     if args.json:

@@ -1,6 +1,7 @@
 //! The `glam` command: one file per subcommand, thin over the library.
 
 mod backbone;
+mod bench;
 mod devices;
 mod predict;
 
@@ -30,6 +31,8 @@ enum Command {
     Predict(predict::Args),
     /// List the GPU adapters of this machine with their limits and features.
     Devices,
+    /// Latency of one prediction (context prefill + query reads), p50/p90/p99.
+    Bench(bench::Args),
 }
 
 /// Where a command computes.
@@ -94,6 +97,7 @@ pub fn main() -> ExitCode {
         Command::Backbone(args) => backbone::run(args),
         Command::Predict(args) => predict::run(args),
         Command::Devices => devices::run(),
+        Command::Bench(args) => bench::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -288,6 +288,22 @@ impl Gpu {
         pass.dispatch_workgroups(groups[0], groups[1], groups[2]);
     }
 
+    /// Submits what was recorded and waits for the device to finish it.
+    pub fn sync(&self) -> Result<(), GpuError> {
+        if let Some(encoder) = self
+            .pending
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .take()
+        {
+            self.queue.submit([encoder.finish()]);
+        }
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        self.check()
+    }
+
     /// Submits what was recorded and reads `buf` back.
     pub fn download(&self, buf: &GpuBuffer) -> Result<Vec<f32>, GpuError> {
         let mut all = self.download_all(buf)?;

@@ -1,0 +1,148 @@
+//! `glam bench`: latency of one prediction (a context prefill of T tokens, then Q query reads)
+//! on the CPU or the GPU, p50/p90/p99 over repeated runs after warm-up.
+
+use std::error::Error;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+use crate::model::{Backbone, BackboneConfig, GpuBackbone, Weights};
+use crate::tensor::random::uniform;
+use crate::tensor::WeightDtype;
+
+use super::{BackendChoice, Selected};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// A model directory (its weights), or use --config with --random-weights.
+    #[arg(long, conflicts_with = "config")]
+    model: Option<PathBuf>,
+    /// A backbone config.json, for a benchmark at real sizes with random weights.
+    #[arg(long, requires = "random_weights")]
+    config: Option<PathBuf>,
+    #[arg(long)]
+    random_weights: bool,
+    /// Context tokens per prediction.
+    #[arg(long, default_value_t = 1024)]
+    tokens: usize,
+    /// Queries read per prediction.
+    #[arg(long, default_value_t = 64)]
+    queries: usize,
+    #[arg(long, default_value_t = 10)]
+    runs: usize,
+    #[arg(long, default_value_t = 2)]
+    warmup: usize,
+    #[arg(long, value_enum, env = "GLAM_BACKEND", default_value = "auto")]
+    backend: BackendChoice,
+    /// Also write the figures as JSON here.
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
+}
+
+pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
+    if args.runs == 0 || args.tokens == 0 || args.queries == 0 {
+        return Err("--runs, --tokens and --queries must be at least 1".into());
+    }
+    let backend = super::select_backend(args.backend)?;
+    let (backbone, source) = match (&args.model, &args.config) {
+        (Some(dir), _) => (Backbone::load(dir)?, dir.display().to_string()),
+        (None, Some(cfg)) => {
+            let config = BackboneConfig::from_file(cfg)?;
+            eprintln!("building {} with random f32 weights ...", cfg.display());
+            (
+                Backbone::new(config, &Weights::random(7, WeightDtype::F32))?,
+                format!("{} (random weights)", cfg.display()),
+            )
+        }
+        (None, None) => return Err("give --model DIR, or --config FILE --random-weights".into()),
+    };
+    let backbone = Arc::new(backbone);
+    let h = backbone.config.hidden_size;
+    let (t, q) = (args.tokens, args.queries);
+    let ctx_embeds = uniform(1, "context", t * h, 1.0);
+    let q_embeds = uniform(2, "queries", q * h, 1.0);
+    let row = |n: usize, seed: u64| -> Vec<i64> {
+        uniform(seed, "positions", n, 1.0)
+            .iter()
+            .map(|u| (u * 64.0) as i64 + 64)
+            .collect()
+    };
+    let ctx_pos = [row(t, 3), row(t, 4), row(t, 5)];
+    let q_pos = [row(q, 6), row(q, 7), row(q, 8)];
+    let gpu = match &backend {
+        Selected::Gpu(g) => Some(GpuBackbone::new(g.clone(), backbone.clone())),
+        Selected::Cpu => None,
+    };
+    let one = || -> Result<(f64, f64), Box<dyn Error>> {
+        let start = Instant::now();
+        let out = match &gpu {
+            Some(g) => {
+                let cache = g.prefill(&ctx_embeds, ctx_pos.clone())?;
+                g.gpu().sync()?;
+                let prefill = start.elapsed().as_secs_f64();
+                (prefill, g.read(&cache, &q_embeds, q_pos.clone())?)
+            }
+            None => {
+                let (_, cache) =
+                    backbone.prefill(ctx_embeds.clone(), [&ctx_pos[0], &ctx_pos[1], &ctx_pos[2]]);
+                let prefill = start.elapsed().as_secs_f64();
+                (
+                    prefill,
+                    backbone.read(&cache, q_embeds.clone(), [&q_pos[0], &q_pos[1], &q_pos[2]]),
+                )
+            }
+        };
+        if !out.1.iter().all(|v| v.is_finite()) {
+            return Err("non-finite output".into());
+        }
+        Ok((start.elapsed().as_secs_f64(), out.0))
+    };
+    for i in 0..args.warmup {
+        let (s, _) = one()?;
+        eprintln!("  warm-up {i}: {:.1} ms", s * 1e3);
+    }
+    let (mut total, mut prefill) = (Vec::new(), Vec::new());
+    for i in 0..args.runs {
+        let (s, p) = one()?;
+        eprintln!("  run {i}: {:.1} ms", s * 1e3);
+        total.push(s);
+        prefill.push(p);
+    }
+    total.sort_by(f64::total_cmp);
+    prefill.sort_by(f64::total_cmp);
+    let (p50, p90, p99) = (
+        percentile(&total, 0.5),
+        percentile(&total, 0.9),
+        percentile(&total, 0.99),
+    );
+    let device = gpu.as_ref().map_or(
+        format!("cpu, {} threads", rayon::current_num_threads()),
+        |g| format!("gpu: {}", g.gpu().adapter.name),
+    );
+    println!(
+        "| backbone | device | T | Q | runs | p50 | p90 | p99 | prefill p50 | tokens/s at p50 |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    println!(
+        "| {source} | {device} | {t} | {q} | {} | {:.1} ms | {:.1} ms | {:.1} ms | {:.1} ms | {:.0} |",
+        args.runs,
+        p50 * 1e3,
+        p90 * 1e3,
+        p99 * 1e3,
+        percentile(&prefill, 0.5) * 1e3,
+        (t + q) as f64 / p50
+    );
+    if let Some(path) = &args.json {
+        let json = serde_json::json!({
+            "backbone": source, "device": device, "tokens": t, "queries": q, "runs": args.runs,
+            "p50_ms": p50 * 1e3, "p90_ms": p90 * 1e3, "p99_ms": p99 * 1e3,
+            "prefill_p50_ms": percentile(&prefill, 0.5) * 1e3, "tokens_per_s": (t + q) as f64 / p50,
+        });
+        std::fs::write(path, format!("{json:#}\n"))?;
+    }
+    Ok(())
+}
