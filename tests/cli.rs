@@ -125,3 +125,21 @@ fn predict_default_run_and_goal_text() {
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("no GPU backend"));
 }
+
+#[test]
+fn bench_and_devices_run() {
+    let json = std::env::temp_dir().join(format!("glam-cli-{}-bench.json", std::process::id()));
+    let out = glam()
+        .args(["bench", "--model", "models/glam-tiny", "--tokens", "70", "--queries", "5", "--runs", "3", "--warmup", "1", "--backend", "cpu", "--json"])
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let (p50, p99) = (j["p50_ms"].as_f64().unwrap(), j["p99_ms"].as_f64().unwrap());
+    assert!(p50 > 0.0 && p99 >= p50, "{j}");
+    let devices = glam().arg("devices").output().unwrap();
+    assert!(devices.status.success());
+    let text = String::from_utf8_lossy(&devices.stdout);
+    assert!(text.contains("| adapter |") || text.contains("no GPU adapter"), "{text}");
+}
