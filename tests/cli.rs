@@ -118,28 +118,74 @@ fn predict_default_run_and_goal_text() {
     assert_eq!(t["future_map"].shape, vec![2, 4, 16, 32]);
     assert_eq!(t["waypoints"].shape, vec![2, 4, 3]);
     assert_eq!(t["has_map_target"].shape, vec![2]);
-    let bad = glam()
-        .args(["predict", "--backend", "gpu"])
+    // On the GPU (any adapter) the same predictions, or a clear refusal without one.
+    let gpu_file = std::env::temp_dir().join(format!(
+        "glam-cli-{}-predict-gpu.safetensors",
+        std::process::id()
+    ));
+    let gpu = glam()
+        .args([
+            "predict",
+            "--goal",
+            "find a chair",
+            "--backend",
+            "gpu",
+            "--output",
+        ])
+        .arg(&gpu_file)
         .output()
         .unwrap();
-    assert!(!bad.status.success());
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("no GPU backend"));
+    if gpu.status.success() {
+        let g = read_tensors(&gpu_file).unwrap();
+        let err = rel_err(
+            &g["future_map"].to_f32().unwrap().data,
+            &t["future_map"].to_f32().unwrap().data,
+            32,
+            None,
+        );
+        assert!(err < 1e-5, "gpu and cpu predictions differ by {err:.2e}");
+    } else {
+        assert!(String::from_utf8_lossy(&gpu.stderr).contains("no GPU adapter"));
+    }
 }
 
 #[test]
 fn bench_and_devices_run() {
     let json = std::env::temp_dir().join(format!("glam-cli-{}-bench.json", std::process::id()));
     let out = glam()
-        .args(["bench", "--model", "models/glam-tiny", "--tokens", "70", "--queries", "5", "--runs", "3", "--warmup", "1", "--backend", "cpu", "--json"])
+        .args([
+            "bench",
+            "--model",
+            "models/glam-tiny",
+            "--tokens",
+            "70",
+            "--queries",
+            "5",
+            "--runs",
+            "3",
+            "--warmup",
+            "1",
+            "--backend",
+            "cpu",
+            "--json",
+        ])
         .arg(&json)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let (p50, p99) = (j["p50_ms"].as_f64().unwrap(), j["p99_ms"].as_f64().unwrap());
     assert!(p50 > 0.0 && p99 >= p50, "{j}");
     let devices = glam().arg("devices").output().unwrap();
     assert!(devices.status.success());
     let text = String::from_utf8_lossy(&devices.stdout);
-    assert!(text.contains("| adapter |") || text.contains("no GPU adapter"), "{text}");
+    assert!(
+        text.contains("| adapter |") || text.contains("no GPU adapter"),
+        "{text}"
+    );
 }
