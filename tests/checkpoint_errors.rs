@@ -182,3 +182,47 @@ fn input_file_with_unknown_tensor_is_an_error() {
     );
     assert!(BackboneInput::from_file(&case("qwen3-tiny", "ids", "in")).is_ok());
 }
+
+#[test]
+fn f16_and_mixed_dtype_files_load_exactly() {
+    use half::{bf16, f16};
+    use safetensors::{tensor::TensorView, Dtype};
+    // Values exactly representable in both half formats.
+    let vals = [0.5f32, -1.25, 3.0, 0.0, -0.375, 1024.0];
+    let f16s: Vec<u8> = vals
+        .iter()
+        .flat_map(|&v| f16::from_f32(v).to_le_bytes())
+        .collect();
+    let bf16s: Vec<u8> = vals
+        .iter()
+        .flat_map(|&v| bf16::from_f32(v).to_le_bytes())
+        .collect();
+    let f32s: Vec<u8> = vals.iter().flat_map(|v| v.to_le_bytes()).collect();
+    let path = std::env::temp_dir().join(format!(
+        "glam-test-{}-dtypes.safetensors",
+        std::process::id()
+    ));
+    let views = vec![
+        ("a", TensorView::new(Dtype::F16, vec![2, 3], &f16s).unwrap()),
+        (
+            "b",
+            TensorView::new(Dtype::BF16, vec![3, 2], &bf16s).unwrap(),
+        ),
+        ("c", TensorView::new(Dtype::F32, vec![6], &f32s).unwrap()),
+    ];
+    safetensors::serialize_to_file(views, None, &path).unwrap();
+    let ckpt = glam::tensor::Checkpoint::open_file(&path).unwrap();
+    for (name, dtype, bytes) in [
+        ("a", glam::tensor::WeightDtype::F16, 12),
+        ("b", glam::tensor::WeightDtype::BF16, 12),
+        ("c", glam::tensor::WeightDtype::F32, 24),
+    ] {
+        let w = ckpt.get(name).unwrap();
+        assert_eq!(
+            (w.dtype, w.nbytes()),
+            (dtype, bytes),
+            "{name} keeps its dtype and size in memory"
+        );
+        assert_eq!(w.to_f32(), vals, "{name}");
+    }
+}
