@@ -44,7 +44,7 @@ impl GpuLinear {
     }
 
     fn forward(&self, gpu: &Gpu, x: &GpuBuffer, rows: usize) -> GpuBuffer {
-        let y = gpu.zeros(rows * self.n);
+        let y = gpu.output(rows * self.n);
         gpu::matmul::linear(gpu, x, rows, &self.w, self.n, self.k, self.b.as_ref(), &y);
         y
     }
@@ -132,7 +132,7 @@ impl GpuAttention {
         let (heads, d) = (self.heads, self.head_dim);
         let q_full = self.q.forward(gpu, x, rows);
         let (q, gate) = if self.gated {
-            let (q, gate) = (gpu.zeros(rows * heads * d), gpu.zeros(rows * heads * d));
+            let (q, gate) = (gpu.output(rows * heads * d), gpu.output(rows * heads * d));
             gpu::attention::split_heads(gpu, &q_full, d, &q, &gate);
             (q, Some(gate))
         } else {
@@ -166,7 +166,7 @@ impl GpuAttention {
         let rows = ctx.batch * ctx.seq;
         let (heads, d) = (self.heads, self.head_dim);
         let (q, gate, k, v) = self.project(gpu, x, rows, &ctx.rope);
-        let out = gpu.zeros(rows * heads * d);
+        let out = gpu.output(rows * heads * d);
         let dims = AttentionDims {
             batch: ctx.batch,
             seq: ctx.seq,
@@ -199,7 +199,7 @@ impl GpuAttention {
     ) -> Result<GpuBuffer, GpuError> {
         let (heads, d) = (self.heads, self.head_dim);
         let (q, gate, k, v) = self.project(gpu, x, rows, rope);
-        let out = gpu.zeros(rows * heads * d);
+        let out = gpu.output(rows * heads * d);
         let dims = ReadDims {
             queries: rows,
             context: ctx_k.len / (self.kv_heads * d),
@@ -261,7 +261,7 @@ impl GpuDeltaNet {
         let qkv = self.qkv.forward(gpu, x, rows);
         let z = self.z.forward(gpu, x, rows);
         let (beta, a) = (self.b.forward(gpu, x, rows), self.a.forward(gpu, x, rows));
-        let g = gpu.zeros(rows * self.layout.nv);
+        let g = gpu.output(rows * self.layout.nv);
         gpu::delta_rule::gates(gpu, &beta, &a, &self.dt_bias, &self.neg_a, &g);
         [qkv, z, beta, g]
     }
@@ -301,7 +301,7 @@ impl GpuDeltaNet {
             gpu::activation::mul(gpu, x, mask);
         }
         let [qkv, z, beta, g] = self.project(gpu, x, rows);
-        let mixed = gpu.zeros(rows * conv_dim);
+        let mixed = gpu.output(rows * conv_dim);
         gpu::conv::causal_conv1d_silu(
             gpu,
             &qkv,
@@ -314,8 +314,8 @@ impl GpuDeltaNet {
         self.normalize(gpu, &mixed, rows);
         // 3. The delta rule per (sequence, head); 4. gated norm and output projection.
         let (state, core) = (
-            gpu.zeros(ctx.batch * nv * dk * dv),
-            gpu.zeros(rows * nv * dv),
+            gpu.output(ctx.batch * nv * dk * dv),
+            gpu.output(rows * nv * dv),
         );
         gpu::delta_rule::prefill(
             gpu,
@@ -354,7 +354,7 @@ impl GpuDeltaNet {
     ) -> Result<GpuBuffer, GpuError> {
         let DeltaLayout { nv, dv, .. } = self.layout;
         let [qkv, z, beta, g] = self.project(gpu, x, rows);
-        let mixed = gpu.zeros(rows * self.conv_dim());
+        let mixed = gpu.output(rows * self.conv_dim());
         gpu::conv::causal_conv1d_silu_read(
             gpu,
             window,
@@ -365,7 +365,7 @@ impl GpuDeltaNet {
             &mixed,
         );
         self.normalize(gpu, &mixed, rows);
-        let core = gpu.zeros(rows * nv * dv);
+        let core = gpu.output(rows * nv * dv);
         gpu::delta_rule::read(gpu, &mixed, &g, &beta, self.layout, rows, state, &core)?;
         Ok(self.finish(gpu, &core, &z, rows))
     }

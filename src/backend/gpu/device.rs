@@ -62,10 +62,50 @@ pub fn adapters() -> Vec<AdapterSummary> {
         .collect()
 }
 
-/// A device buffer of f32 (or u32) values.
+/// A device buffer of f32 (or u32) values. Buffers made by [`Gpu::output`] go back to the
+/// device's pool when dropped.
 pub struct GpuBuffer {
     pub(crate) buf: wgpu::Buffer,
     pub len: usize,
+    pool: Option<Arc<Pool>>,
+}
+
+impl Drop for GpuBuffer {
+    fn drop(&mut self) {
+        if let Some(pool) = &self.pool {
+            pool.put(self.buf.clone());
+        }
+    }
+}
+
+/// Free output buffers by byte size, reused by later outputs of the same size. Reuse is safe
+/// with one queue: a later command that overwrites a buffer runs after every earlier one that
+/// read it. `GLAM_GPU_NO_REUSE=1` turns it off, to rule out aliasing when chasing a bug.
+#[derive(Default)]
+struct Pool {
+    free: Mutex<HashMap<u64, Vec<wgpu::Buffer>>>,
+    disabled: bool,
+}
+
+impl Pool {
+    fn take(&self, size: u64) -> Option<wgpu::Buffer> {
+        self.free
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .get_mut(&size)
+            .and_then(Vec::pop)
+    }
+
+    fn put(&self, buf: wgpu::Buffer) {
+        if !self.disabled {
+            self.free
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .entry(buf.size())
+                .or_default()
+                .push(buf);
+        }
+    }
 }
 
 /// A WGSL source and its name, for the pipeline cache and error messages.
@@ -83,6 +123,7 @@ pub struct Gpu {
     pipelines: Mutex<HashMap<(&'static str, &'static str), wgpu::ComputePipeline>>,
     pending: Mutex<Option<wgpu::CommandEncoder>>,
     error: Arc<Mutex<Option<String>>>,
+    pool: Arc<Pool>,
 }
 
 impl Gpu {
@@ -125,6 +166,10 @@ impl Gpu {
             let mut slot = lost.lock().unwrap_or_else(|p| p.into_inner());
             slot.get_or_insert_with(|| format!("device lost ({reason:?}): {msg}"));
         });
+        let pool = Arc::new(Pool {
+            free: Mutex::default(),
+            disabled: std::env::var("GLAM_GPU_NO_REUSE").is_ok_and(|v| v == "1"),
+        });
         Ok(Self {
             device,
             queue,
@@ -132,6 +177,7 @@ impl Gpu {
             pipelines: Mutex::default(),
             pending: Mutex::default(),
             error,
+            pool,
         })
     }
 
@@ -159,6 +205,7 @@ impl Gpu {
         GpuBuffer {
             buf: self.storage(bytemuck::cast_slice(data)),
             len: data.len(),
+            pool: None,
         }
     }
 
@@ -166,6 +213,7 @@ impl Gpu {
         GpuBuffer {
             buf: self.storage(bytemuck::cast_slice(data)),
             len: data.len(),
+            pool: None,
         }
     }
 
@@ -177,20 +225,40 @@ impl Gpu {
         GpuBuffer {
             buf: self.storage(bytemuck::cast_slice(&all)),
             len: data.len(),
+            pool: None,
         }
     }
 
-    /// A buffer of `len` zeros, allocated on the device only.
-    pub fn zeros(&self, len: usize) -> GpuBuffer {
-        let buf = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: None,
-            size: (len.max(1) * 4) as u64,
-            usage: wgpu::BufferUsages::STORAGE
-                | wgpu::BufferUsages::COPY_SRC
-                | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
+    /// A buffer for `len` values that a kernel will write in full; its contents are undefined.
+    /// Taken from the pool when one of the size is free.
+    pub fn output(&self, len: usize) -> GpuBuffer {
+        let size = (len.max(1) * 4) as u64;
+        let buf = self.pool.take(size).unwrap_or_else(|| {
+            self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: None,
+                size,
+                usage: wgpu::BufferUsages::STORAGE
+                    | wgpu::BufferUsages::COPY_SRC
+                    | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
         });
-        GpuBuffer { buf, len }
+        GpuBuffer {
+            buf,
+            len,
+            pool: Some(self.pool.clone()),
+        }
+    }
+
+    /// A buffer of `len` zeros (an output cleared by a recorded command).
+    pub fn zeros(&self, len: usize) -> GpuBuffer {
+        let out = self.output(len);
+        let mut pending = self.pending.lock().unwrap_or_else(|p| p.into_inner());
+        let encoder =
+            pending.get_or_insert_with(|| self.device.create_command_encoder(&Default::default()));
+        encoder.clear_buffer(&out.buf, 0, None);
+        drop(pending);
+        out
     }
 
     /// Records a copy of `len` values of `src` from `src_at` into `dst` at `dst_at`.
@@ -219,7 +287,7 @@ impl Gpu {
 
     /// Records a copy of `src` into a new buffer.
     pub fn copy(&self, src: &GpuBuffer) -> GpuBuffer {
-        let dst = self.zeros(src.len);
+        let dst = self.output(src.len);
         let mut pending = self.pending.lock().unwrap_or_else(|p| p.into_inner());
         let encoder =
             pending.get_or_insert_with(|| self.device.create_command_encoder(&Default::default()));
