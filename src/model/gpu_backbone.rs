@@ -372,8 +372,8 @@ impl GpuDeltaNet {
 }
 
 enum GpuMixer {
-    Attention(GpuAttention),
-    DeltaNet(GpuDeltaNet),
+    Attention(Box<GpuAttention>),
+    DeltaNet(Box<GpuDeltaNet>),
 }
 
 struct GpuLayer {
@@ -488,8 +488,8 @@ impl GpuBackbone {
             .map(|l: &DecoderLayer| GpuLayer {
                 input_norm: GpuNorm::new(g, &l.input_layernorm),
                 mixer: match &l.mixer {
-                    Mixer::Attention(a) => GpuMixer::Attention(GpuAttention::new(g, a)),
-                    Mixer::GatedDeltaNet(d) => GpuMixer::DeltaNet(GpuDeltaNet::new(g, d)),
+                    Mixer::Attention(a) => GpuMixer::Attention(Box::new(GpuAttention::new(g, a))),
+                    Mixer::GatedDeltaNet(d) => GpuMixer::DeltaNet(Box::new(GpuDeltaNet::new(g, d))),
                 },
                 post_norm: GpuNorm::new(g, &l.post_attention_layernorm),
                 mlp: GpuMlp::new(g, &l.mlp),
