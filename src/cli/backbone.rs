@@ -129,5 +129,6 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
             .collect::<Vec<_>>()
             .join(", ")
     );
+    backend.report();
     Ok(())
 }

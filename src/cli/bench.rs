@@ -144,5 +144,6 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
         });
         std::fs::write(path, format!("{json:#}\n"))?;
     }
+    backend.report();
     Ok(())
 }

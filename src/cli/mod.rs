@@ -19,6 +19,9 @@ struct Cli {
     /// Worker threads (default: all cores).
     #[arg(long, global = true)]
     threads: Option<usize>,
+    /// Print GPU time per op (timestamp queries), sorted by cost, when running on the GPU.
+    #[arg(long, global = true)]
+    profile: bool,
     #[command(subcommand)]
     command: Command,
 }
@@ -50,27 +53,59 @@ pub(crate) enum Selected {
     Gpu(std::sync::Arc<crate::backend::gpu::Gpu>),
 }
 
+static PROFILE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+impl Selected {
+    /// With `--profile`, the table of GPU time per op, most expensive first.
+    pub(crate) fn report(&self) {
+        if !PROFILE.load(std::sync::atomic::Ordering::Relaxed) {
+            return;
+        }
+        let Selected::Gpu(g) = self else {
+            return eprintln!("--profile: nothing to report on the CPU backend (it times GPU ops)");
+        };
+        let (rows, unmeasured) = g.profile();
+        let total: f64 = rows.iter().map(|r| r.total_ms).sum();
+        println!("\n| op | GPU time | share | dispatches | per dispatch |\n|---|---|---|---|---|");
+        for r in &rows {
+            println!(
+                "| {} | {:.3} ms | {:.1}% | {} | {:.1} us |",
+                r.op,
+                r.total_ms,
+                100.0 * r.total_ms / total.max(f64::MIN_POSITIVE),
+                r.dispatches,
+                1e3 * r.total_ms / r.dispatches.max(1) as f64
+            );
+        }
+        println!("| total | {total:.3} ms | | | |");
+        if unmeasured > 0 {
+            println!("({unmeasured} dispatches past the query capacity went unmeasured)");
+        }
+    }
+}
+
 /// `cpu`; `gpu` (any adapter, software ones included); or `auto`: a hardware adapter if there is
 /// one, else the CPU. Says which in one line on stderr.
 fn select_backend(choice: BackendChoice) -> Result<Selected, Box<dyn std::error::Error>> {
     use crate::backend::gpu::Gpu;
-    let gpu = |g: Gpu| {
+    let gpu = |g: Gpu| -> Result<Selected, Box<dyn std::error::Error>> {
         eprintln!(
             "backend: gpu ({}, {}, {})",
             g.adapter.name, g.adapter.backend, g.adapter.device_type
         );
-        Selected::Gpu(std::sync::Arc::new(g))
+        if PROFILE.load(std::sync::atomic::Ordering::Relaxed) {
+            g.enable_profiling()?;
+        }
+        Ok(Selected::Gpu(std::sync::Arc::new(g)))
     };
     match choice {
         BackendChoice::Cpu => {
             eprintln!("backend: cpu ({} threads)", rayon::current_num_threads());
             Ok(Selected::Cpu)
         }
-        BackendChoice::Gpu => Ok(gpu(
-            Gpu::new(true).map_err(|e| format!("--backend gpu: {e}"))?
-        )),
+        BackendChoice::Gpu => gpu(Gpu::new(true).map_err(|e| format!("--backend gpu: {e}"))?),
         BackendChoice::Auto => match Gpu::new(false) {
-            Ok(g) => Ok(gpu(g)),
+            Ok(g) => gpu(g),
             Err(e) => {
                 eprintln!(
                     "backend: cpu ({e}; {} threads)",
@@ -84,6 +119,7 @@ fn select_backend(choice: BackendChoice) -> Result<Selected, Box<dyn std::error:
 
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    PROFILE.store(cli.profile, std::sync::atomic::Ordering::Relaxed);
     if let Some(n) = cli.threads {
         if let Err(e) = rayon::ThreadPoolBuilder::new()
             .num_threads(n)

@@ -35,8 +35,8 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
     let backend = super::select_backend(args.backend)?;
     let t = Instant::now();
     let mut model = Glam::load(&args.model)?;
-    if let super::Selected::Gpu(g) = backend {
-        model.use_gpu(g);
+    if let super::Selected::Gpu(g) = &backend {
+        model.use_gpu(g.clone());
     }
     let load_s = t.elapsed().as_secs_f64();
     let goal = args
@@ -106,5 +106,6 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
             );
         }
     }
+    backend.report();
     Ok(())
 }

@@ -6,6 +6,8 @@ use std::sync::{Arc, Mutex};
 
 use wgpu::util::DeviceExt;
 
+use super::profile::{OpTime, Profiler};
+
 /// Errors of the GPU path. A failed pipeline or a lost device is reported, never a hang.
 #[derive(Debug, thiserror::Error)]
 pub enum GpuError {
@@ -124,6 +126,7 @@ pub struct Gpu {
     pending: Mutex<Option<wgpu::CommandEncoder>>,
     error: Arc<Mutex<Option<String>>>,
     pool: Arc<Pool>,
+    profiler: Mutex<Option<Profiler>>,
 }
 
 impl Gpu {
@@ -144,8 +147,11 @@ impl Gpu {
             software_allowed: allow_software,
         })?;
         let summary = summary(&adapter);
+        // Timestamps are asked for where the adapter has them, so `--profile` can work.
+        let timestamps = adapter.features() & wgpu::Features::TIMESTAMP_QUERY;
         let desc = wgpu::DeviceDescriptor {
             label: Some("glam"),
+            required_features: timestamps,
             required_limits: adapter.limits(),
             memory_hints: wgpu::MemoryHints::Performance,
             ..Default::default()
@@ -178,6 +184,7 @@ impl Gpu {
             pending: Mutex::default(),
             error,
             pool,
+            profiler: Mutex::default(),
         })
     }
 
@@ -350,10 +357,56 @@ impl Gpu {
         let mut pending = self.pending.lock().unwrap_or_else(|p| p.into_inner());
         let encoder =
             pending.get_or_insert_with(|| self.device.create_command_encoder(&Default::default()));
-        let mut pass = encoder.begin_compute_pass(&Default::default());
+        let mut profiler = self.profiler.lock().unwrap_or_else(|p| p.into_inner());
+        let op = if entry == "main" { shader.name } else { entry };
+        let timestamp_writes = profiler.as_mut().and_then(|p| p.pass(op));
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some(shader.name),
+            timestamp_writes,
+        });
         pass.set_pipeline(pipeline);
         pass.set_bind_group(0, &bind, &[]);
         pass.dispatch_workgroups(groups[0], groups[1], groups[2]);
+    }
+
+    /// Measures every dispatch from now on with timestamp queries (see [`Gpu::profile`]).
+    pub fn enable_profiling(&self) -> Result<(), GpuError> {
+        if !self
+            .device
+            .features()
+            .contains(wgpu::Features::TIMESTAMP_QUERY)
+        {
+            return Err(GpuError::Unsupported {
+                op: "profile",
+                reason: format!("adapter '{}' has no timestamp queries", self.adapter.name),
+            });
+        }
+        *self.profiler.lock().unwrap_or_else(|p| p.into_inner()) =
+            Some(Profiler::new(&self.device, &self.queue));
+        Ok(())
+    }
+
+    /// GPU time per op since profiling was enabled, most expensive first, and the number of
+    /// dispatches that went unmeasured. Empty when profiling is off.
+    pub fn profile(&self) -> (Vec<OpTime>, usize) {
+        self.profiler
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .as_ref()
+            .map(Profiler::report)
+            .unwrap_or_default()
+    }
+
+    /// Resolves and sums this round's timestamps, after its commands were submitted.
+    fn collect_profile(&self) {
+        let mut guard = self.profiler.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(p) = guard.as_mut() {
+            let mut encoder = self.device.create_command_encoder(&Default::default());
+            if p.resolve(&mut encoder) {
+                self.queue.submit([encoder.finish()]);
+                p.collect(&self.device);
+            }
+        }
     }
 
     /// Submits what was recorded and waits for the device to finish it.
@@ -369,6 +422,7 @@ impl Gpu {
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| GpuError::Readback(e.to_string()))?;
+        self.collect_profile();
         self.check()
     }
 
@@ -404,6 +458,7 @@ impl Gpu {
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| GpuError::Readback(e.to_string()))?;
+        self.collect_profile();
         self.check()?;
         rx.recv()
             .map_err(|e| GpuError::Readback(e.to_string()))?

@@ -9,6 +9,8 @@ pub mod delta_rule;
 mod device;
 pub mod matmul;
 pub mod norm;
+mod profile;
 pub mod rope;
 
 pub use device::{adapters, AdapterSummary, Gpu, GpuBuffer, GpuError, GUARD_WORD};
+pub use profile::OpTime;
