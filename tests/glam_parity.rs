@@ -35,7 +35,7 @@ fn check(model: &str, on_gpu: bool) {
     let scores = preds
         .iter()
         .zip(targets)
-        .map(|(p, t)| glam.score(p, t))
+        .map(|(p, t)| glam.score(p, t).unwrap())
         .collect();
     let out = GlamOutput::new(&glam.config, &preds, Some(scores));
     let dir = std::env::temp_dir().join(format!(

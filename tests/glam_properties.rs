@@ -113,11 +113,11 @@ fn samples_without_targets_are_reported_as_such() {
     let f = glam.config.f;
     let mut t: Targets = batch.targets.as_ref().unwrap()[0].clone();
     t.target_mask.iter_mut().for_each(|m| *m = false);
-    let s = glam.score(&p, &t);
+    let s = glam.score(&p, &t).unwrap();
     assert!(s.loss_map.is_none() && s.loss_waypoint.is_some());
     assert_eq!(s.loss, s.loss_waypoint.map(|l| l * glam.config.lambda_w));
     t.waypoint_mask = vec![false; f];
-    let s = glam.score(&p, &t);
+    let s = glam.score(&p, &t).unwrap();
     assert!(s.loss.is_none() && s.translation_error_m.is_none() && s.heading_error_deg.is_none());
 }
 

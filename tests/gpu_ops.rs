@@ -529,3 +529,32 @@ fn query_reads_match_cpu() {
         TOL,
     );
 }
+
+#[test]
+fn silu_and_layer_norm_match_cpu() {
+    let Some(gpu) = device() else { return };
+    let x = uniform(34, "x", 1000, 6.0);
+    let mut want = x.clone();
+    cpu::activation::silu_inplace(&mut want);
+    let gx = gpu.upload_guarded(&x, GUARD);
+    gpu::activation::silu(&gpu, &gx);
+    check(&gpu, "silu(n=1000)", &gx, &want, TOL);
+    for &(rows, dim) in &[(1, 5), (70, 32), (3, 1024)] {
+        let x: Vec<f32> = uniform(35, "x", rows * dim, 2.0)
+            .iter()
+            .map(|v| v + 3.0)
+            .collect();
+        let (w, b) = (uniform(36, "w", dim, 1.0), uniform(37, "b", dim, 1.0));
+        let mut want = x.clone();
+        cpu::norm::layer_norm(&mut want, &w, &b, 1e-5);
+        let gx = gpu.upload_guarded(&x, GUARD);
+        gpu::norm::layer_norm(&gpu, &gx, &gpu.upload(&w), &gpu.upload(&b), 1e-5);
+        check(
+            &gpu,
+            &format!("layer_norm(rows={rows}, dim={dim})"),
+            &gx,
+            &want,
+            TOL,
+        );
+    }
+}

@@ -59,13 +59,17 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
             e => Box::<dyn Error>::from(e),
         })?;
     let run_s = t.elapsed().as_secs_f64();
-    let scores = batch.targets.as_ref().map(|targets| {
-        predictions
-            .iter()
-            .zip(targets)
-            .map(|(p, t)| model.score(p, t))
-            .collect::<Vec<_>>()
-    });
+    let scores = batch
+        .targets
+        .as_ref()
+        .map(|targets| {
+            predictions
+                .iter()
+                .zip(targets)
+                .map(|(p, t)| model.score(p, t))
+                .collect::<Result<Vec<_>, _>>()
+        })
+        .transpose()?;
     let out = GlamOutput::new(&model.config, &predictions, scores.clone());
     out.write(&args.output)?;
 

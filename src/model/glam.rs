@@ -10,6 +10,7 @@ use crate::backend::gpu::Gpu;
 use crate::tensor::Checkpoint;
 
 use super::gpu_backbone::GpuContextCache;
+use super::gpu_glam::GpuHeads;
 use super::linear::Linear;
 use super::loss::{masked_mse, waypoint_errors, Scores, Targets};
 use super::tokenizer::GoalTokenizer;
@@ -101,15 +102,15 @@ pub fn select_tokens(coords: &[[i32; 3]], valid: &[bool], limit: Option<usize>) 
 /// let p = glam.read(&ctx, &batch.query_coords[0])?;        // F * Q visual queries + F waypoints
 /// let more = glam.read(&ctx, &[[1, 0, 0]; 4])?;            // later: one more coord per step
 /// assert_eq!((p.waypoints.len(), more.queries), (4 * 3, 1));
-/// let scores = glam.score(&p, &batch.targets.as_ref().unwrap()[0]);
+/// let scores = glam.score(&p, &batch.targets.as_ref().unwrap()[0])?;
 /// assert!(scores.loss.is_some());
 /// # Ok(()) }
 /// ```
 pub struct Glam {
     pub config: GlamConfig,
     pub backbone: Arc<Backbone>,
-    /// The backbone on a GPU, when [`Glam::use_gpu`] was called; the heads stay on the CPU.
-    gpu: Option<GpuBackbone>,
+    /// The backbone and the heads on a GPU, when [`Glam::use_gpu`] was called.
+    gpu: Option<(GpuBackbone, GpuHeads)>,
     map_in: Linear,
     pose_in: Linear,
     /// `[H, hidden]`.
@@ -166,9 +167,11 @@ impl Glam {
         })
     }
 
-    /// Runs the backbone on `gpu` from now on (weights uploaded once); the heads stay on the CPU.
+    /// Runs on `gpu` from now on: the backbone, the heads and the waypoint coder (weights
+    /// uploaded once).
     pub fn use_gpu(&mut self, gpu: Arc<Gpu>) {
-        self.gpu = Some(GpuBackbone::new(gpu, self.backbone.clone()));
+        let heads = GpuHeads::new(&gpu, &self.map_head, &self.waypoint_head, &self.coder);
+        self.gpu = Some((GpuBackbone::new(gpu, self.backbone.clone()), heads));
     }
 
     /// Goal text to token ids with the model's `tokenizer.json`.
@@ -314,7 +317,7 @@ impl Glam {
             }
         }
         let cache = match &self.gpu {
-            Some(g) => Cache::Gpu(g.prefill(&embeds, pos)?),
+            Some((g, _)) => Cache::Gpu(g.prefill(&embeds, pos)?),
             None => Cache::Cpu(self.backbone.prefill(embeds, [&pos[0], &pos[1], &pos[2]]).1),
         };
         Ok(GlamContext { cache, p0 })
@@ -356,9 +359,25 @@ impl Glam {
         for f in 0..c.f as i64 {
             pos.iter_mut().for_each(|r| r.push(ctx.p0 + f));
         }
-        let out = match (&ctx.cache, &self.gpu) {
-            (Cache::Gpu(c), Some(g)) => g.read(c, &embeds, pos)?,
-            (Cache::Cpu(c), _) => self.backbone.read(c, embeds, [&pos[0], &pos[1], &pos[2]]),
+        let (future_map, waypoint_latents, waypoints) = match (&ctx.cache, &self.gpu) {
+            (Cache::Gpu(cache), Some((g, heads))) => {
+                let hidden = g.read_on_device(cache, &embeds, pos)?;
+                let out = heads.forward(g.gpu(), &hidden, c.f * q, c.f)?;
+                (
+                    out.future_map,
+                    out.waypoint_latents,
+                    self.coder.to_waypoints(&out.u),
+                )
+            }
+            (Cache::Cpu(cache), _) => {
+                let out = self
+                    .backbone
+                    .read(cache, embeds, [&pos[0], &pos[1], &pos[2]]);
+                let (visual, waypoint) = out.split_at(c.f * q * hidden);
+                let latents = self.waypoint_head.forward(waypoint, c.f);
+                let waypoints = self.coder.decode(&latents, c.f);
+                (self.map_head.forward(visual, c.f * q), latents, waypoints)
+            }
             (Cache::Gpu(_), None) => {
                 return Err(ModelError::input(
                     "context",
@@ -366,10 +385,6 @@ impl Glam {
                 ))
             }
         };
-        let (visual, waypoint) = out.split_at(c.f * q * hidden);
-        let future_map = self.map_head.forward(visual, c.f * q);
-        let waypoint_latents = self.waypoint_head.forward(waypoint, c.f);
-        let waypoints = self.coder.decode(&waypoint_latents, c.f);
         Ok(Prediction {
             queries: q,
             future_map,
@@ -406,7 +421,7 @@ impl Glam {
     }
 
     /// The masked losses of paper eq. 5-6 and the decoded waypoint errors of a prediction.
-    pub fn score(&self, p: &Prediction, t: &Targets) -> Scores {
+    pub fn score(&self, p: &Prediction, t: &Targets) -> Result<Scores, ModelError> {
         let c = &self.config;
         let loss_map = masked_mse(&p.future_map, &t.target_map, &t.target_mask, c.d_f);
         let u: Vec<f32> = t
@@ -414,7 +429,10 @@ impl Glam {
             .iter()
             .flat_map(|&w| self.coder.normalize(w))
             .collect();
-        let target_latents = self.coder.encode(&u);
+        let target_latents = match &self.gpu {
+            Some((g, heads)) => heads.encode(g.gpu(), &u)?,
+            None => self.coder.encode(&u),
+        };
         let loss_waypoint = masked_mse(
             &p.waypoint_latents,
             &target_latents,
@@ -427,12 +445,12 @@ impl Glam {
         ];
         let loss = terms.iter().flatten().copied().reduce(|a, b| a + b);
         let errors = waypoint_errors(&p.waypoints, &t.target_waypoints, &t.waypoint_mask);
-        Scores {
+        Ok(Scores {
             loss_map,
             loss_waypoint,
             loss,
             translation_error_m: errors.map(|e| e.0),
             heading_error_deg: errors.map(|e| e.1),
-        }
+        })
     }
 }

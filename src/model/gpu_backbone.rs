@@ -26,7 +26,7 @@ impl From<GpuError> for ModelError {
     }
 }
 
-struct GpuLinear {
+pub(crate) struct GpuLinear {
     w: GpuBuffer,
     b: Option<GpuBuffer>,
     n: usize,
@@ -34,7 +34,7 @@ struct GpuLinear {
 }
 
 impl GpuLinear {
-    fn new(gpu: &Gpu, l: &Linear) -> Self {
+    pub(crate) fn new(gpu: &Gpu, l: &Linear) -> Self {
         Self {
             w: gpu.upload(&l.weight.to_f32()),
             b: l.bias.as_ref().map(|b| gpu.upload(b)),
@@ -43,7 +43,7 @@ impl GpuLinear {
         }
     }
 
-    fn forward(&self, gpu: &Gpu, x: &GpuBuffer, rows: usize) -> GpuBuffer {
+    pub(crate) fn forward(&self, gpu: &Gpu, x: &GpuBuffer, rows: usize) -> GpuBuffer {
         let y = gpu.output(rows * self.n);
         gpu::matmul::linear(gpu, x, rows, &self.w, self.n, self.k, self.b.as_ref(), &y);
         y
@@ -550,6 +550,17 @@ impl GpuBackbone {
         embeds: &[f32],
         positions: [Vec<i64>; 3],
     ) -> Result<Vec<f32>, ModelError> {
+        let hidden = self.read_on_device(cache, embeds, positions)?;
+        Ok(self.gpu.download(&hidden)?)
+    }
+
+    /// [`GpuBackbone::read`], leaving the hidden states on the device.
+    pub(crate) fn read_on_device(
+        &self,
+        cache: &GpuContextCache,
+        embeds: &[f32],
+        positions: [Vec<i64>; 3],
+    ) -> Result<GpuBuffer, ModelError> {
         let gpu = &*self.gpu;
         let rows = positions[0].len();
         let rope = self.rope(&positions);
@@ -558,7 +569,7 @@ impl GpuBackbone {
             layer.read(gpu, &hidden, rows, &rope, c)?;
         }
         self.norm.forward(gpu, &hidden);
-        Ok(gpu.download(&hidden)?)
+        Ok(hidden)
     }
 
     /// The same outputs as [`Backbone::forward`] (without logits), computed on the GPU.

@@ -10,6 +10,7 @@ mod glam;
 mod glam_config;
 mod glam_io;
 mod gpu_backbone;
+mod gpu_glam;
 mod input;
 mod linear;
 mod loss;

@@ -9,15 +9,15 @@ use super::linear::Linear;
 use super::{GlamConfig, ModelError, Weights};
 
 /// `nn.LayerNorm`'s default epsilon.
-const LAYER_NORM_EPS: f32 = 1e-5;
+pub(crate) const LAYER_NORM_EPS: f32 = 1e-5;
 
 pub struct WaypointCoder {
-    enc_in: Linear,
-    enc_out: Linear,
-    enc_norm_weight: Vec<f32>,
-    enc_norm_bias: Vec<f32>,
-    dec_in: Linear,
-    dec_out: Linear,
+    pub(crate) enc_in: Linear,
+    pub(crate) enc_out: Linear,
+    pub(crate) enc_norm_weight: Vec<f32>,
+    pub(crate) enc_norm_bias: Vec<f32>,
+    pub(crate) dec_in: Linear,
+    pub(crate) dec_out: Linear,
     s_x: f32,
     s_y: f32,
 }
@@ -61,6 +61,13 @@ impl WaypointCoder {
             LAYER_NORM_EPS,
         );
         e
+    }
+
+    /// Decoded `u [n, 4]` to waypoints `[n, 3]`: `(u0 s_x, u1 s_y, atan2(u2, u3))`.
+    pub(crate) fn to_waypoints(&self, u: &[f32]) -> Vec<f32> {
+        u.chunks_exact(4)
+            .flat_map(|u| [u[0] * self.s_x, u[1] * self.s_y, u[2].atan2(u[3])])
+            .collect()
     }
 
     /// `rho(e)` for rows of latents `[n, D_w]`, decoded to waypoints `[n, 3]` = `(u0 s_x, u1 s_y, atan2(u2, u3))`.

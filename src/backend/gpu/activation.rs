@@ -48,3 +48,23 @@ pub fn add(gpu: &Gpu, a: &GpuBuffer, b: &GpuBuffer) {
 pub fn mul(gpu: &Gpu, a: &GpuBuffer, b: &GpuBuffer) {
     pointwise(gpu, "mul", a, b);
 }
+
+const SILU: Shader = Shader {
+    name: "silu",
+    source: include_str!("../../../shaders/silu.wgsl"),
+};
+
+/// `x = silu(x)` in place.
+pub fn silu(gpu: &Gpu, x: &GpuBuffer) {
+    let params = Params {
+        n: x.len as u32,
+        pad: [0; 3],
+    };
+    gpu.dispatch(
+        SILU,
+        "main",
+        bytemuck::bytes_of(&params),
+        &[x],
+        groups_1d(x.len, 256),
+    );
+}

@@ -125,3 +125,27 @@ pub fn l2_norm(gpu: &Gpu, x: &GpuBuffer, g: L2Groups, eps: f32) {
         groups_1d(g.rows * g.groups, 64),
     );
 }
+
+const LAYER: Shader = Shader {
+    name: "layer_norm",
+    source: include_str!("../../../shaders/layer_norm.wgsl"),
+};
+
+/// In place over rows of `weight.len`: `x = (x - mean) / sqrt(var + eps) * w + b`, as
+/// `cpu::norm::layer_norm`.
+pub fn layer_norm(gpu: &Gpu, x: &GpuBuffer, weight: &GpuBuffer, bias: &GpuBuffer, eps: f32) {
+    let rows = x.len / weight.len;
+    let params = GatedParams {
+        rows: rows as u32,
+        dim: weight.len as u32,
+        eps,
+        pad: 0,
+    };
+    gpu.dispatch(
+        LAYER,
+        "main",
+        bytemuck::bytes_of(&params),
+        &[weight, bias, x],
+        groups_1d(rows, 64),
+    );
+}
