@@ -62,7 +62,13 @@ fn linear_matches_cpu() {
         cpu::matmul::linear(&x, m, &weight, with_bias.then_some(&bias[..]), &mut want);
         let (gx, gw, gb) = (gpu.upload(&x), gpu.upload(&w), gpu.upload(&bias));
         let y = gpu.upload_guarded(&vec![0.0; m * n], GUARD);
-        gpu::matmul::linear(&gpu, &gx, m, &gw, n, k, with_bias.then_some(&gb), &y);
+        let w32 = gpu::matmul::GpuWeight {
+            data: &gw,
+            storage: gpu::matmul::WeightStorage::F32,
+            n,
+            k,
+        };
+        gpu::matmul::linear(&gpu, &gx, m, w32, with_bias.then_some(&gb), &y);
         check(
             &gpu,
             &format!("linear(m={m}, n={n}, k={k}, bias={with_bias})"),
@@ -70,6 +76,26 @@ fn linear_matches_cpu() {
             &want,
             TOL,
         );
+        // f16 weights: against the product with f32 weights, 1e-3 (f16 keeps 11 bits).
+        if gpu.has_f16() {
+            let halves: Vec<half::f16> = w.iter().map(|&v| half::f16::from_f32(v)).collect();
+            let gh = gpu.upload_f16(&halves);
+            let y16 = gpu.upload_guarded(&vec![0.0; m * n], GUARD);
+            let w16 = gpu::matmul::GpuWeight {
+                data: &gh,
+                storage: gpu::matmul::WeightStorage::F16,
+                n,
+                k,
+            };
+            gpu::matmul::linear(&gpu, &gx, m, w16, with_bias.then_some(&gb), &y16);
+            check(
+                &gpu,
+                &format!("linear_f16(m={m}, n={n}, k={k}, bias={with_bias})"),
+                &y16,
+                &want,
+                1e-3,
+            );
+        }
     }
 }
 

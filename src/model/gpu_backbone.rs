@@ -7,6 +7,7 @@ use std::sync::Arc;
 
 use crate::backend::cpu::attention::{AttentionDims, ReadDims};
 use crate::backend::gpu::delta_rule::DeltaLayout;
+use crate::backend::gpu::matmul::{GpuWeight, WeightStorage};
 use crate::backend::gpu::norm::L2Groups;
 use crate::backend::gpu::{self, Gpu, GpuBuffer, GpuError};
 use crate::tensor::Tensor;
@@ -28,15 +29,34 @@ impl From<GpuError> for ModelError {
 
 pub(crate) struct GpuLinear {
     w: GpuBuffer,
+    storage: WeightStorage,
     b: Option<GpuBuffer>,
     n: usize,
     k: usize,
 }
 
 impl GpuLinear {
+    /// Uploads the weight as f16 when `GLAM_GPU_WEIGHTS=f16` and the adapter can read f16, else
+    /// as f32 (the default: results then match the CPU to f32 rounding).
     pub(crate) fn new(gpu: &Gpu, l: &Linear) -> Self {
+        let values = l.weight.to_f32();
+        let f16 = gpu.has_f16() && std::env::var("GLAM_GPU_WEIGHTS").is_ok_and(|v| v == "f16");
+        let (w, storage) = if f16 {
+            (
+                gpu.upload_f16(
+                    &values
+                        .iter()
+                        .map(|&v| half::f16::from_f32(v))
+                        .collect::<Vec<_>>(),
+                ),
+                WeightStorage::F16,
+            )
+        } else {
+            (gpu.upload(&values), WeightStorage::F32)
+        };
         Self {
-            w: gpu.upload(&l.weight.to_f32()),
+            w,
+            storage,
             b: l.bias.as_ref().map(|b| gpu.upload(b)),
             n: l.weight.shape[0],
             k: l.weight.shape[1],
@@ -45,7 +65,13 @@ impl GpuLinear {
 
     pub(crate) fn forward(&self, gpu: &Gpu, x: &GpuBuffer, rows: usize) -> GpuBuffer {
         let y = gpu.output(rows * self.n);
-        gpu::matmul::linear(gpu, x, rows, &self.w, self.n, self.k, self.b.as_ref(), &y);
+        let w = GpuWeight {
+            data: &self.w,
+            storage: self.storage,
+            n: self.n,
+            k: self.k,
+        };
+        gpu::matmul::linear(gpu, x, rows, w, self.b.as_ref(), &y);
         y
     }
 }

@@ -147,8 +147,10 @@ impl Gpu {
             software_allowed: allow_software,
         })?;
         let summary = summary(&adapter);
-        // Timestamps are asked for where the adapter has them, so `--profile` can work.
-        let timestamps = adapter.features() & wgpu::Features::TIMESTAMP_QUERY;
+        // Timestamps and f16 shaders are asked for where the adapter has them (`--profile`, f16
+        // weights).
+        let timestamps =
+            adapter.features() & (wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::SHADER_F16);
         let desc = wgpu::DeviceDescriptor {
             label: Some("glam"),
             required_features: timestamps,
@@ -211,6 +213,24 @@ impl Gpu {
     pub fn upload(&self, data: &[f32]) -> GpuBuffer {
         GpuBuffer {
             buf: self.storage(bytemuck::cast_slice(data)),
+            len: data.len(),
+            pool: None,
+        }
+    }
+
+    /// Whether kernels may read f16 storage (the adapter has SHADER_F16).
+    pub fn has_f16(&self) -> bool {
+        self.device.features().contains(wgpu::Features::SHADER_F16)
+    }
+
+    /// f16 values (`len` of them) padded to whole words.
+    pub fn upload_f16(&self, data: &[half::f16]) -> GpuBuffer {
+        let mut words: Vec<u16> = data.iter().map(|v| v.to_bits()).collect();
+        if words.len() % 2 == 1 {
+            words.push(0);
+        }
+        GpuBuffer {
+            buf: self.storage(bytemuck::cast_slice(&words)),
             len: data.len(),
             pool: None,
         }
