@@ -3,5 +3,6 @@
 
 pub mod backend;
 pub mod cli;
+pub mod memory;
 pub mod model;
 pub mod tensor;

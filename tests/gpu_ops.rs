@@ -584,3 +584,35 @@ fn silu_and_layer_norm_match_cpu() {
         );
     }
 }
+
+#[test]
+fn voxel_fusion_matches_cpu() {
+    use glam::memory::{fuse_segments, segment_points};
+    let Some(gpu) = device() else { return };
+    let (n, d_f) = (5000, 13);
+    // Points in a 1 m cube at 0.1 m voxels: many points per voxel, some voxels with one.
+    let coords = uniform(38, "p", n * 3, 0.5);
+    let points: Vec<[f32; 3]> = coords.chunks(3).map(|c| [c[0], c[1], c[2]]).collect();
+    let features = uniform(39, "f", n * d_f, 1.0);
+    let seg = segment_points(&points, 0.1);
+    let want = fuse_segments(&features, d_f, &seg);
+    let out = gpu.upload_guarded(&vec![0.0; want.len()], GUARD);
+    gpu::fusion::fuse_segments(
+        &gpu,
+        &gpu.upload(&features),
+        d_f,
+        &gpu.upload_u32(&seg.order),
+        &gpu.upload_u32(&seg.offsets),
+        &out,
+    );
+    check(
+        &gpu,
+        &format!(
+            "voxel_fusion(points={n}, voxels={}, d_f={d_f})",
+            seg.keys.len()
+        ),
+        &out,
+        &want,
+        TOL,
+    );
+}

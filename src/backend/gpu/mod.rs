@@ -7,6 +7,7 @@ pub mod attention;
 pub mod conv;
 pub mod delta_rule;
 mod device;
+pub mod fusion;
 pub mod matmul;
 pub mod norm;
 mod profile;

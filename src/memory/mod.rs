@@ -1,0 +1,13 @@
+//! The spatiotemporal memory (DESIGN.md section 5, steps 2-3): depth back-projection, voxel
+//! fusion into a sparse voxel map with occupancy, map tokens for GLaM, and save/load.
+
+mod camera;
+mod error;
+mod store;
+mod tokens;
+mod voxels;
+
+pub use camera::{back_project, Cloud, DepthView, Intrinsics};
+pub use error::MemoryError;
+pub use tokens::{map_tokens, MapInputs, StepTokens, TokenHistory};
+pub use voxels::{fuse_segments, segment_points, Occupancy, Segments, Voxel, VoxelMap};

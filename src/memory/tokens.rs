@@ -1,0 +1,116 @@
+//! Map tokens for GLaM: the occupied voxels coarsened to the token voxel size (feature: the mean
+//! of all points in the token voxel), kept for H history steps in the world frame and expressed
+//! in the current robot frame when a sample is assembled, ordered and truncated to N by
+//! `model::select_tokens` (DESIGN.md section 2), padded with a validity mask.
+
+use std::collections::{BTreeMap, VecDeque};
+
+use nalgebra::{Isometry3, Point3};
+
+use crate::model::select_tokens;
+
+use super::{Occupancy, VoxelMap};
+
+/// One history step's tokens: token-voxel centres in the world frame and their features.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StepTokens {
+    pub centers: Vec<[f32; 3]>,
+    /// `[tokens, D_f]`.
+    pub features: Vec<f32>,
+}
+
+/// Coarsens the occupied voxels of `map` into token voxels of `token_size` metres.
+pub fn map_tokens(map: &VoxelMap, token_size: f32) -> StepTokens {
+    let d = map.d_f;
+    let mut acc: BTreeMap<[i32; 3], (Vec<f64>, u64)> = BTreeMap::new();
+    for (key, v) in map.iter() {
+        if map.occupancy(*key) != Occupancy::Occupied || v.count == 0 {
+            continue;
+        }
+        let center = key.map(|k| (k as f32 + 0.5) * map.voxel_size);
+        let tk = center.map(|c| (c / token_size).floor() as i32);
+        let e = acc.entry(tk).or_insert_with(|| (vec![0.0; d], 0));
+        for (s, &f) in e.0.iter_mut().zip(&v.feature) {
+            *s += f64::from(f) * v.count as f64;
+        }
+        e.1 += v.count;
+    }
+    let mut out = StepTokens::default();
+    for (tk, (sum, n)) in acc {
+        out.centers.push(tk.map(|k| (k as f32 + 0.5) * token_size));
+        out.features
+            .extend(sum.iter().map(|s| (s / n as f64) as f32));
+    }
+    out
+}
+
+/// The last H steps of tokens, and their assembly into GLaM's map inputs.
+#[derive(Clone, Debug)]
+pub struct TokenHistory {
+    pub h: usize,
+    pub n: usize,
+    pub token_size: f32,
+    pub d_f: usize,
+    steps: VecDeque<StepTokens>,
+}
+
+/// GLaM's map inputs of one sample: `[H*N, D_f]` features, `[H*N]` coords and mask.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MapInputs {
+    pub features: Vec<f32>,
+    pub coords: Vec<[i32; 3]>,
+    pub mask: Vec<bool>,
+}
+
+impl TokenHistory {
+    pub fn new(h: usize, n: usize, token_size: f32, d_f: usize) -> Self {
+        Self {
+            h,
+            n,
+            token_size,
+            d_f,
+            steps: VecDeque::new(),
+        }
+    }
+
+    /// Adds the newest step, dropping the oldest beyond H.
+    pub fn push(&mut self, step: StepTokens) {
+        self.steps.push_back(step);
+        while self.steps.len() > self.h {
+            self.steps.pop_front();
+        }
+    }
+
+    /// The map inputs in the frame of a robot at `robot_to_world`: slot `h*N + i` is token i of
+    /// step h (h = 0 the oldest; steps not yet recorded are all padding), coords are token-voxel
+    /// indices in the robot frame, each step cut to its N nearest tokens.
+    pub fn assemble(&self, robot_to_world: &Isometry3<f32>) -> MapInputs {
+        let (h, n, d) = (self.h, self.n, self.d_f);
+        let mut out = MapInputs {
+            features: vec![0.0; h * n * d],
+            coords: vec![[0; 3]; h * n],
+            mask: vec![false; h * n],
+        };
+        let world_to_robot = robot_to_world.inverse();
+        let first = h - self.steps.len();
+        for (s, step) in self.steps.iter().enumerate() {
+            let coords: Vec<[i32; 3]> = step
+                .centers
+                .iter()
+                .map(|c| {
+                    let p = world_to_robot * Point3::new(c[0], c[1], c[2]);
+                    [p.x, p.y, p.z].map(|v| (v / self.token_size).floor() as i32)
+                })
+                .collect();
+            let order = select_tokens(&coords, &vec![true; coords.len()], Some(n));
+            for (slot, &t) in order.iter().enumerate() {
+                let at = (first + s) * n + slot;
+                out.coords[at] = coords[t];
+                out.mask[at] = true;
+                out.features[at * d..(at + 1) * d]
+                    .copy_from_slice(&step.features[t * d..(t + 1) * d]);
+            }
+        }
+        out
+    }
+}
