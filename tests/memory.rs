@@ -1,0 +1,238 @@
+//! The memory against closed-form cases: known planes seen from known poses give known points
+//! and voxels, fused features are exact means, rays free what they cross, tokens are ordered,
+//! cut and padded as DESIGN.md says, and a saved memory loads back identical.
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+
+use glam::memory::{
+    back_project, fuse_segments, map_tokens, segment_points, Cloud, DepthView, Intrinsics,
+    Occupancy, StepTokens, TokenHistory, VoxelMap,
+};
+
+const K: Intrinsics = Intrinsics {
+    fx: 50.0,
+    fy: 40.0,
+    cx: 15.5,
+    cy: 9.5,
+    width: 32,
+    height: 20,
+};
+
+fn integrate(map: &mut VoxelMap, cloud: &Cloud, step: u64) {
+    let seg = segment_points(&cloud.points, map.voxel_size);
+    let sums = fuse_segments(&cloud.features, map.d_f, &seg);
+    map.integrate(cloud, &seg, &sums, step);
+}
+
+#[test]
+fn a_plane_back_projects_to_closed_form_points_and_invalid_depth_is_counted() {
+    let mut depth = vec![2.0f32; K.width * K.height];
+    depth[0] = 0.0;
+    depth[1] = f32::NAN;
+    depth[2] = 50.0; // beyond the range of 10 m
+    let features: Vec<f32> = (0..K.width * K.height).map(|i| i as f32).collect();
+    let view = DepthView {
+        name: "front",
+        intrinsics: K,
+        camera_to_robot: Isometry3::identity(),
+        depth: &depth,
+        features: &features,
+    };
+    let robot = Isometry3::from_parts(Translation3::new(1.0, 2.0, 0.5), UnitQuaternion::identity());
+    let mut cloud = Cloud::default();
+    back_project(&view, &robot, 10.0, 1, &mut cloud).unwrap();
+    assert_eq!(cloud.skipped, 3);
+    assert_eq!(cloud.points.len(), K.width * K.height - 3);
+    for (p, f) in cloud.points.iter().zip(&cloud.features) {
+        let i = *f as usize;
+        let (u, v) = ((i % K.width) as f32, (i / K.width) as f32);
+        let want = [
+            1.0 + (u - K.cx) * 2.0 / K.fx,
+            2.0 + (v - K.cy) * 2.0 / K.fy,
+            2.5,
+        ];
+        for c in 0..3 {
+            assert!(
+                (p[c] - want[c]).abs() < 1e-5,
+                "pixel ({u}, {v}): {p:?} vs {want:?}"
+            );
+        }
+        assert_eq!(cloud.origins[0], [1.0, 2.0, 0.5]);
+    }
+    let bad = DepthView {
+        name: "left",
+        intrinsics: K,
+        camera_to_robot: Isometry3::identity(),
+        depth: &depth[1..],
+        features: &features,
+    };
+    let msg = back_project(&bad, &robot, 10.0, 1, &mut cloud)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("view 'left'") && msg.contains("depth has 639 values"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn fused_features_are_exact_means_over_updates() {
+    let mut map = VoxelMap::new(0.1, 2);
+    // Three points in voxel (0, 0, 0), one in (1, 0, 0); then two more in (0, 0, 0).
+    let a = Cloud {
+        points: vec![
+            [0.01, 0.02, 0.03],
+            [0.05, 0.05, 0.05],
+            [0.09, 0.01, 0.0],
+            [0.15, 0.0, 0.0],
+        ],
+        features: vec![1.0, 10.0, 2.0, 20.0, 3.0, 30.0, 7.0, 70.0],
+        origins: vec![[0.05, 0.05, 0.05]; 4],
+        skipped: 0,
+    };
+    integrate(&mut map, &a, 1);
+    let b = Cloud {
+        points: vec![[0.02, 0.02, 0.02], [0.08, 0.08, 0.08]],
+        features: vec![4.0, 40.0, 5.0, 50.0],
+        origins: vec![[0.05, 0.05, 0.05]; 2],
+        skipped: 0,
+    };
+    integrate(&mut map, &b, 2);
+    let v = map.get([0, 0, 0]).unwrap();
+    assert_eq!(v.count, 5);
+    assert_eq!(v.feature, vec![3.0, 30.0]); // (1 + 2 + 3 + 4 + 5) / 5
+    assert_eq!((v.hit_updates, v.last_seen), (2, 2));
+    let w = map.get([1, 0, 0]).unwrap();
+    assert_eq!(
+        (w.count, w.feature.clone(), w.last_seen),
+        (1, vec![7.0, 70.0], 1)
+    );
+}
+
+#[test]
+fn rays_free_the_voxels_before_a_wall() {
+    // A camera at the origin looking along +x (z forward rotated onto x) at a wall 1.05 m away.
+    let rot = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f32::consts::FRAC_PI_2);
+    let view_k = Intrinsics {
+        fx: 10.0,
+        fy: 10.0,
+        cx: 0.0,
+        cy: 0.0,
+        width: 1,
+        height: 1,
+    };
+    let depth = [1.05f32];
+    let view = DepthView {
+        name: "front",
+        intrinsics: view_k,
+        camera_to_robot: Isometry3::from_parts(Translation3::new(0.0, 0.0, 0.0), rot),
+        depth: &depth,
+        features: &[1.0],
+    };
+    let mut cloud = Cloud::default();
+    back_project(&view, &Isometry3::identity(), 5.0, 1, &mut cloud).unwrap();
+    let p = cloud.points[0];
+    assert!(
+        (p[0] - 1.05).abs() < 1e-5 && p[1].abs() < 1e-5 && p[2].abs() < 1e-5,
+        "{p:?}"
+    );
+    let mut map = VoxelMap::new(0.1, 1);
+    integrate(&mut map, &cloud, 1);
+    assert_eq!(map.occupancy([10, 0, 0]), Occupancy::Occupied);
+    for x in 0..10 {
+        assert_eq!(
+            map.occupancy([x, 0, 0]),
+            Occupancy::Free,
+            "voxel {x} on the ray"
+        );
+    }
+    assert_eq!(map.occupancy([11, 0, 0]), Occupancy::Unknown);
+    assert_eq!(map.occupancy([5, 1, 0]), Occupancy::Unknown);
+}
+
+#[test]
+fn tokens_are_coarsened_ordered_cut_and_padded() {
+    let mut map = VoxelMap::new(0.1, 1);
+    // Occupied voxels at x = 0.05, 0.15 (one token voxel of 0.2 m) and at x = 1.05.
+    let cloud = Cloud {
+        points: vec![
+            [0.05, 0.05, 0.05],
+            [0.15, 0.05, 0.05],
+            [0.15, 0.06, 0.05],
+            [1.05, 0.05, 0.05],
+        ],
+        features: vec![1.0, 2.0, 3.0, 9.0],
+        origins: vec![[0.0, 0.0, 0.0]; 4],
+        skipped: 0,
+    };
+    integrate(&mut map, &cloud, 1);
+    let step = map_tokens(&map, 0.2);
+    // Token (0,0,0): mean of points 1, 2, 3 = 2; token (5,0,0): 9.
+    assert_eq!(step.centers, vec![[0.1, 0.1, 0.1], [1.1, 0.1, 0.1]]);
+    assert_eq!(step.features, vec![2.0, 9.0]);
+
+    let far_first = StepTokens {
+        centers: vec![[3.1, 0.1, 0.1], [-0.3, 0.1, 0.1], [1.1, 0.1, 0.1]],
+        features: vec![30.0, -3.0, 11.0],
+    };
+    let mut hist = TokenHistory::new(3, 2, 0.2, 1);
+    hist.push(step);
+    hist.push(far_first);
+    let inputs = hist.assemble(&Isometry3::identity());
+    // Step 0 was never recorded: padding. Step 1 has 2 tokens. Step 2 keeps the 2 nearest of 3.
+    assert_eq!(inputs.mask, vec![false, false, true, true, true, true]);
+    assert_eq!(inputs.coords[2..4], [[0, 0, 0], [5, 0, 0]]);
+    assert_eq!(inputs.coords[4..6], [[-2, 0, 0], [5, 0, 0]]); // |-2| < 5 < 15: 3.1 m is cut
+    assert_eq!(inputs.features[2..6], [2.0, 9.0, -3.0, 11.0]);
+    // A robot 1 m along x and turned by 90 degrees sees the same tokens in its own frame.
+    let robot = Isometry3::from_parts(
+        Translation3::new(1.0, 0.0, 0.0),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f32::consts::FRAC_PI_2),
+    );
+    let turned = hist.assemble(&robot);
+    // World (1.1, 0.1) is robot (0.1, -0.1): token voxel (0, -1, 0).
+    assert!(
+        turned.coords[2..6].contains(&[0, -1, 0]),
+        "{:?}",
+        turned.coords
+    );
+}
+
+#[test]
+fn save_then_load_is_identical_and_bad_files_are_errors() {
+    let mut map = VoxelMap::new(0.1, 3);
+    let n = 200;
+    let points: Vec<[f32; 3]> = (0..n)
+        .map(|i| {
+            [
+                (i % 7) as f32 * 0.13,
+                (i % 5) as f32 * 0.11,
+                (i % 3) as f32 * 0.2,
+            ]
+        })
+        .collect();
+    let cloud = Cloud {
+        features: (0..n * 3).map(|i| (i as f32).sin()).collect(),
+        origins: vec![[0.0, 0.0, 1.0]; n],
+        points,
+        skipped: 0,
+    };
+    integrate(&mut map, &cloud, 4);
+    let path = std::env::temp_dir().join(format!("glam-memory-{}.bin", std::process::id()));
+    map.save(&path).unwrap();
+    assert_eq!(VoxelMap::load(&path).unwrap(), map);
+    let bytes = std::fs::read(&path).unwrap();
+    std::fs::write(&path, &bytes[..bytes.len() - 9]).unwrap();
+    let msg = VoxelMap::load(&path).unwrap_err().to_string();
+    assert!(msg.contains("truncated"), "{msg}");
+    let mut flipped = bytes.clone();
+    flipped[40] ^= 0x10;
+    std::fs::write(&path, &flipped).unwrap();
+    let msg = VoxelMap::load(&path).unwrap_err().to_string();
+    assert!(msg.contains("checksum"), "{msg}");
+    std::fs::write(&path, b"not a memory").unwrap();
+    assert!(VoxelMap::load(&path)
+        .unwrap_err()
+        .to_string()
+        .contains("bad magic"));
+}
