@@ -1,8 +1,6 @@
-// Causal grouped-query attention with a key mask and an online softmax, so any context length
-// fits the workgroup-memory limit: one workgroup of 64 threads per (query token, head). Each
-// block of 64 keys is scored one key per thread; the running max and sum are rescaled per
-// block; each thread accumulates up to 4 of the head's output features (head_dim <= 256).
-// q, out: [B*T, heads, D]; k, v: [B*T, kv_heads, D]; key_valid: [B*T] (1 = valid).
+// Causal grouped-query attention with a key mask (attention_core.wgsl is appended): one
+// workgroup per (query token, head). q, out: [B*T, heads, D]; k, v: [B*T, kv_heads, D];
+// key_valid: [B*T] (1 = valid). A query sees keys s <= t of its own sequence.
 
 struct Params {
     seq: u32,
@@ -22,13 +20,18 @@ struct Params {
 @group(0) @binding(4) var<storage, read> key_valid: array<u32>;
 @group(0) @binding(5) var<storage, read_write> out: array<f32>;
 
-var<workgroup> qs: array<f32, 256>;
-var<workgroup> probs: array<f32, 64>;
-var<workgroup> block_scale: f32;
-var<workgroup> run_max: f32;
-var<workgroup> run_sum: f32;
+// c = (first token of the sequence, kv head, unused).
+fn key_ok(c: vec3<u32>, j: u32) -> bool {
+    return key_valid[c.x + j] != 0u;
+}
 
-const NEG_INF: f32 = -3.0e38;
+fn key_at(c: vec3<u32>, j: u32, i: u32) -> f32 {
+    return k[((c.x + j) * p.kv_heads + c.y) * p.head_dim + i];
+}
+
+fn value_at(c: vec3<u32>, j: u32, f: u32) -> f32 {
+    return v[((c.x + j) * p.kv_heads + c.y) * p.head_dim + f];
+}
 
 @compute @workgroup_size(64)
 fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
@@ -37,84 +40,7 @@ fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) l
     if (token >= p.tokens) {
         return;
     }
-    let b = token / p.seq;
     let t = token % p.seq;
-    let d = p.head_dim;
     let hk = h / (p.heads / p.kv_heads);
-    let q_base = (token * p.heads + h) * d;
-    for (var i = lid; i < d; i += 64u) {
-        qs[i] = q[q_base + i];
-    }
-    if (lid == 0u) {
-        run_max = NEG_INF;
-        run_sum = 0.0;
-    }
-    var acc: array<f32, 4>;
-    for (var e = 0u; e < 4u; e++) {
-        acc[e] = 0.0;
-    }
-    workgroupBarrier();
-    for (var k0 = 0u; k0 <= t; k0 += 64u) {
-        let j = k0 + lid;
-        var score = NEG_INF;
-        if (j <= t && key_valid[b * p.seq + j] != 0u) {
-            let k_base = ((b * p.seq + j) * p.kv_heads + hk) * d;
-            var dot = 0.0;
-            for (var i = 0u; i < d; i++) {
-                dot = fma(qs[i], k[k_base + i], dot);
-            }
-            score = dot * p.scale;
-        }
-        probs[lid] = score;
-        workgroupBarrier();
-        if (lid == 0u) {
-            var m = run_max;
-            for (var i = 0u; i < 64u; i++) {
-                m = max(m, probs[i]);
-            }
-            var corr = 1.0;
-            if (run_max > NEG_INF) {
-                corr = exp(run_max - m);
-            }
-            var sum = run_sum * corr;
-            for (var i = 0u; i < 64u; i++) {
-                var pr = 0.0;
-                if (probs[i] > NEG_INF) {
-                    pr = exp(probs[i] - m);
-                }
-                probs[i] = pr;
-                sum += pr;
-            }
-            run_max = m;
-            run_sum = sum;
-            block_scale = corr;
-        }
-        workgroupBarrier();
-        let corr = block_scale;
-        for (var e = 0u; e < 4u; e++) {
-            let f = lid + e * 64u;
-            if (f < d) {
-                var a = acc[e] * corr;
-                for (var i = 0u; i < 64u; i++) {
-                    let jj = k0 + i;
-                    if (jj <= t) {
-                        a = fma(probs[i], v[((b * p.seq + jj) * p.kv_heads + hk) * d + f], a);
-                    }
-                }
-                acc[e] = a;
-            }
-        }
-        workgroupBarrier();
-    }
-    let sum = run_sum;
-    for (var e = 0u; e < 4u; e++) {
-        let f = lid + e * 64u;
-        if (f < d) {
-            var o = 0.0;
-            if (sum > 0.0) {
-                o = acc[e] / sum;
-            }
-            out[q_base + f] = o;
-        }
-    }
+    attend(lid, (token * p.heads + h) * p.head_dim, t, vec3<u32>(token - t, hk, 0u));
 }

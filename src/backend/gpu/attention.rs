@@ -7,7 +7,10 @@ use super::Gpu;
 
 const SHADER: Shader = Shader {
     name: "attention",
-    source: include_str!("../../../shaders/attention.wgsl"),
+    source: concat!(
+        include_str!("../../../shaders/attention.wgsl"),
+        include_str!("../../../shaders/attention_core.wgsl")
+    ),
 };
 /// Features per head the kernel holds: 4 per thread of 64.
 const MAX_HEAD_DIM: usize = 256;
@@ -99,7 +102,10 @@ pub fn split_heads(gpu: &Gpu, src: &GpuBuffer, d: usize, q: &GpuBuffer, gate: &G
 
 const READ: Shader = Shader {
     name: "attention_read",
-    source: include_str!("../../../shaders/attention_read.wgsl"),
+    source: concat!(
+        include_str!("../../../shaders/attention_read.wgsl"),
+        include_str!("../../../shaders/attention_core.wgsl")
+    ),
 };
 
 #[repr(C)]

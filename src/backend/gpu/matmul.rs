@@ -1,16 +1,22 @@
-//! `linear` on the GPU: `y[m, n] = x[m, k] · w[n, k]ᵀ (+ bias)` (shaders/matmul.wgsl, and
-//! shaders/matmul_f16.wgsl for f16 weights).
+//! `linear` on the GPU: `y[m, n] = x[m, k] · w[n, k]ᵀ (+ bias)` (shaders/matmul_core.wgsl,
+//! with shaders/matmul.wgsl or shaders/matmul_f16.wgsl for the weights' storage).
 
 use super::device::{GpuBuffer, Shader};
 use super::Gpu;
 
 const SHADER: Shader = Shader {
     name: "matmul",
-    source: include_str!("../../../shaders/matmul.wgsl"),
+    source: concat!(
+        include_str!("../../../shaders/matmul.wgsl"),
+        include_str!("../../../shaders/matmul_core.wgsl")
+    ),
 };
 const SHADER_F16: Shader = Shader {
     name: "matmul_f16",
-    source: include_str!("../../../shaders/matmul_f16.wgsl"),
+    source: concat!(
+        include_str!("../../../shaders/matmul_f16.wgsl"),
+        include_str!("../../../shaders/matmul_core.wgsl")
+    ),
 };
 const TILE: usize = 64;
 
