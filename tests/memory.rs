@@ -236,3 +236,155 @@ fn save_then_load_is_identical_and_bad_files_are_errors() {
         .to_string()
         .contains("bad magic"));
 }
+
+fn detection(
+    category: &str,
+    at: [f32; 3],
+    feature: f32,
+    confidence: f32,
+) -> glam::memory::Detection {
+    // Two points symmetric about `at`, so the centroid is `at`.
+    let points = vec![[at[0] - 0.1, at[1], at[2]], [at[0] + 0.1, at[1], at[2]]];
+    glam::memory::Detection {
+        category: category.into(),
+        points,
+        feature: vec![feature],
+        confidence,
+    }
+}
+
+#[test]
+fn landmarks_are_added_fused_and_forgotten() {
+    use glam::memory::LandmarkMemory;
+    let mut mem = LandmarkMemory::new(0.5, 0.5, 2);
+    let everywhere = |_: [f32; 3]| true;
+    let u = mem.observe(
+        &[
+            detection("chair", [1.0, 0.0, 0.0], 2.0, 0.5),
+            detection("plant", [3.0, 0.0, 0.0], 5.0, 0.8),
+        ],
+        everywhere,
+        1,
+    );
+    assert_eq!((u.added.len(), u.fused.len()), (2, 0));
+    // The same chair 0.2 m away fuses; a chair 2 m away is another chair.
+    let u = mem.observe(
+        &[
+            detection("chair", [1.2, 0.0, 0.0], 4.0, 0.5),
+            detection("chair", [3.2, 0.0, 0.0], 1.0, 0.9),
+        ],
+        everywhere,
+        2,
+    );
+    assert_eq!((u.added.len(), u.fused.len()), (1, 1));
+    let chair = mem.get(u.fused[0]).unwrap().clone();
+    assert!((chair.centroid[0] - 1.1).abs() < 1e-6);
+    assert_eq!(
+        (
+            chair.feature.clone(),
+            chair.observations,
+            chair.first_seen,
+            chair.last_seen
+        ),
+        (vec![3.0], 2, 1, 2)
+    );
+    assert!((chair.confidence - 0.75).abs() < 1e-6); // 1 - 0.5 * 0.5
+    assert_eq!(
+        chair.extent,
+        [[1.0f32 - 0.1, 0.0, 0.0], [1.2f32 + 0.1, 0.0, 0.0]]
+    );
+    // The plant was visible but missed at step 2; missed again at step 3: dropped (limit 2).
+    let plant = mem
+        .landmarks
+        .iter()
+        .find(|l| l.category == "plant")
+        .unwrap()
+        .id;
+    assert_eq!(mem.get(plant).unwrap().missed, 1);
+    let only_far = |c: [f32; 3]| c[0] > 2.5;
+    let u = mem.observe(
+        &[detection("chair", [3.2, 0.0, 0.0], 1.0, 0.9)],
+        only_far,
+        3,
+    );
+    assert_eq!(u.dropped, vec![plant]);
+    // The first chair was not visible at step 3, so it was not penalised.
+    assert_eq!(mem.get(chair.id).map(|l| l.missed), Some(0));
+}
+
+#[test]
+fn places_every_spacing_with_consecutive_and_visible_edges() {
+    use glam::memory::PlaceGraph;
+    let mut map = VoxelMap::new(0.1, 1);
+    // A wall of occupied voxels at y = 1.0 between the corridor y = 0 and a place at y = 2.
+    let wall: Vec<[f32; 3]> = (0..40)
+        .map(|i| [i as f32 * 0.1 + 0.05, 1.05, 0.05])
+        .collect();
+    let cloud = Cloud {
+        features: vec![1.0; wall.len()],
+        origins: wall.iter().map(|p| [p[0], 0.05, 0.05]).collect(),
+        points: wall,
+        skipped: 0,
+    };
+    integrate(&mut map, &cloud, 1);
+    let mut graph = PlaceGraph::new(1.0);
+    let a = graph.visit([0.05, 0.05, 0.05], &[7], 1, &map);
+    assert_eq!(
+        graph.visit([0.5, 0.05, 0.05], &[8], 2, &map),
+        a,
+        "within 1 m: the same place"
+    );
+    let b = graph.visit([1.55, 0.05, 0.05], &[], 3, &map);
+    let c = graph.visit([1.55, 2.05, 0.05], &[], 4, &map);
+    assert_eq!(graph.places.len(), 3);
+    assert!(
+        graph.edges.contains(&(a, b)) && graph.edges.contains(&(b, c)),
+        "consecutive places are linked"
+    );
+    assert!(!graph.edges.contains(&(a, c)), "the wall hides c from a");
+    assert_eq!(
+        graph.places[a]
+            .landmarks
+            .iter()
+            .copied()
+            .collect::<Vec<_>>(),
+        vec![7, 8]
+    );
+    assert_eq!(graph.neighbours(b), vec![a, c]);
+}
+
+#[test]
+fn spatial_questions_are_answered_from_memory() {
+    use glam::memory::questions::{last_seen, next_to, retrieve};
+    use glam::memory::LandmarkMemory;
+    let mut mem = LandmarkMemory::new(0.5, 0.5, 3);
+    let all = |_: [f32; 3]| true;
+    mem.observe(
+        &[
+            detection("plant", [0.0, 0.0, 0.0], 1.0, 0.9),
+            detection("chair", [1.0, 0.0, 0.0], 0.0, 0.5),
+            detection("sofa", [0.0, 3.0, 0.0], -1.0, 0.6),
+        ],
+        all,
+        1,
+    );
+    let a = next_to(&mem, "plant", 2);
+    assert_eq!(
+        a.landmarks.iter().map(|&(_, d)| d).collect::<Vec<_>>(),
+        vec![1.0, 3.0]
+    );
+    assert_eq!(
+        a.text,
+        "Next to the plant: a chair (1.0 m), a sofa (3.0 m)."
+    );
+    assert_eq!(next_to(&mem, "bed", 2).text, "I have not seen a bed.");
+    let s = last_seen(&mem, "sofa", [0.0, 0.0, 0.0]);
+    assert_eq!(
+        s.text,
+        "A sofa was last seen at step 1 at (0.0, 3.0, 0.0), 3.0 m away."
+    );
+    // A category match comes first; then the feature most like the goal's.
+    let r = retrieve(&mem, "chair", Some(&[1.0]), 3);
+    assert_eq!(mem.get(r[0].0).unwrap().category, "chair");
+    assert_eq!(mem.get(r[1].0).unwrap().category, "plant");
+}

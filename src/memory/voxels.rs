@@ -169,7 +169,7 @@ impl VoxelMap {
 
     /// Calls `visit` for every voxel the segment from `a` to `b` crosses before the voxel of `b`
     /// (3-D DDA, Amanatides and Woo).
-    fn traverse(&self, a: [f32; 3], b: [f32; 3], mut visit: impl FnMut([i32; 3])) {
+    pub(crate) fn traverse(&self, a: [f32; 3], b: [f32; 3], mut visit: impl FnMut([i32; 3])) {
         let s = self.voxel_size;
         let (mut cur, end) = (self.key(a), self.key(b));
         let dir = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];

@@ -1,0 +1,172 @@
+//! Object instances from detections: each detection is added as a new landmark or fused into a
+//! matching one (same category, centroid near enough); landmarks that should have been visible
+//! but were not seen lose confidence and are dropped after repeated misses, so a moved object
+//! does not stay forever.
+
+/// One detection of an observation, its mask's points already back-projected to the world.
+#[derive(Clone, Debug)]
+pub struct Detection {
+    pub category: String,
+    pub points: Vec<[f32; 3]>,
+    /// Mean visual feature of the detection, `[D_f]`.
+    pub feature: Vec<f32>,
+    pub confidence: f32,
+}
+
+/// An object instance in memory.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Landmark {
+    pub id: u64,
+    pub category: String,
+    pub centroid: [f32; 3],
+    /// Axis-aligned bounds `[min, max]` of every point seen.
+    pub extent: [[f32; 3]; 2],
+    pub feature: Vec<f32>,
+    pub confidence: f32,
+    pub observations: u32,
+    pub first_seen: u64,
+    pub last_seen: u64,
+    /// Consecutive observations in which it should have been visible but was not detected.
+    pub missed: u32,
+}
+
+/// What one observation did to the landmark memory.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LandmarkUpdate {
+    pub added: Vec<u64>,
+    pub fused: Vec<u64>,
+    pub dropped: Vec<u64>,
+}
+
+/// The landmark memory and its policy.
+#[derive(Clone, Debug)]
+pub struct LandmarkMemory {
+    pub landmarks: Vec<Landmark>,
+    /// Largest centroid distance (m) at which a detection fuses into a landmark.
+    pub merge_distance: f32,
+    /// Confidence is multiplied by this at each miss.
+    pub miss_decay: f32,
+    /// Misses in a row after which a landmark is dropped.
+    pub miss_limit: u32,
+    next_id: u64,
+}
+
+fn mean_point(points: &[[f32; 3]]) -> Option<[f32; 3]> {
+    if points.is_empty() {
+        return None;
+    }
+    let n = points.len() as f64;
+    let mut s = [0.0f64; 3];
+    for p in points {
+        (0..3).for_each(|i| s[i] += f64::from(p[i]));
+    }
+    Some(s.map(|v| (v / n) as f32))
+}
+
+fn distance(a: [f32; 3], b: [f32; 3]) -> f32 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+impl LandmarkMemory {
+    pub fn new(merge_distance: f32, miss_decay: f32, miss_limit: u32) -> Self {
+        Self {
+            landmarks: Vec::new(),
+            merge_distance,
+            miss_decay,
+            miss_limit,
+            next_id: 0,
+        }
+    }
+
+    pub fn get(&self, id: u64) -> Option<&Landmark> {
+        self.landmarks.iter().find(|l| l.id == id)
+    }
+
+    /// Takes one observation's detections at `step`. `visible(centroid)` says whether a
+    /// landmark should have been seen in this observation (in a view's frustum, not occluded).
+    /// Detections without points are ignored.
+    pub fn observe(
+        &mut self,
+        detections: &[Detection],
+        visible: impl Fn([f32; 3]) -> bool,
+        step: u64,
+    ) -> LandmarkUpdate {
+        let mut update = LandmarkUpdate::default();
+        let mut seen = Vec::new();
+        for d in detections {
+            let Some(centroid) = mean_point(&d.points) else {
+                continue;
+            };
+            let mut ext = [[f32::INFINITY; 3], [f32::NEG_INFINITY; 3]];
+            for p in &d.points {
+                for i in 0..3 {
+                    ext[0][i] = ext[0][i].min(p[i]);
+                    ext[1][i] = ext[1][i].max(p[i]);
+                }
+            }
+            let best = self
+                .landmarks
+                .iter_mut()
+                .filter(|l| {
+                    l.category == d.category
+                        && distance(l.centroid, centroid) <= self.merge_distance
+                })
+                .min_by(|a, b| {
+                    distance(a.centroid, centroid).total_cmp(&distance(b.centroid, centroid))
+                });
+            match best {
+                Some(l) => {
+                    let n = l.observations as f32;
+                    for i in 0..3 {
+                        l.centroid[i] = (l.centroid[i] * n + centroid[i]) / (n + 1.0);
+                        l.extent[0][i] = l.extent[0][i].min(ext[0][i]);
+                        l.extent[1][i] = l.extent[1][i].max(ext[1][i]);
+                    }
+                    l.feature
+                        .iter_mut()
+                        .zip(&d.feature)
+                        .for_each(|(a, b)| *a = (*a * n + b) / (n + 1.0));
+                    l.confidence = 1.0 - (1.0 - l.confidence) * (1.0 - d.confidence);
+                    l.observations += 1;
+                    l.last_seen = step;
+                    l.missed = 0;
+                    seen.push(l.id);
+                    update.fused.push(l.id);
+                }
+                None => {
+                    let id = self.next_id;
+                    self.next_id += 1;
+                    self.landmarks.push(Landmark {
+                        id,
+                        category: d.category.clone(),
+                        centroid,
+                        extent: ext,
+                        feature: d.feature.clone(),
+                        confidence: d.confidence,
+                        observations: 1,
+                        first_seen: step,
+                        last_seen: step,
+                        missed: 0,
+                    });
+                    seen.push(id);
+                    update.added.push(id);
+                }
+            }
+        }
+        for l in &mut self.landmarks {
+            if !seen.contains(&l.id) && visible(l.centroid) {
+                l.missed += 1;
+                l.confidence *= self.miss_decay;
+            }
+        }
+        let limit = self.miss_limit;
+        update.dropped = self
+            .landmarks
+            .iter()
+            .filter(|l| l.missed >= limit)
+            .map(|l| l.id)
+            .collect();
+        self.landmarks.retain(|l| l.missed < limit);
+        update
+    }
+}
