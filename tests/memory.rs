@@ -200,7 +200,8 @@ fn tokens_are_coarsened_ordered_cut_and_padded() {
 
 #[test]
 fn save_then_load_is_identical_and_bad_files_are_errors() {
-    let mut map = VoxelMap::new(0.1, 3);
+    use glam::memory::{LandmarkMemory, Memory, PlaceGraph};
+    let mut voxels = VoxelMap::new(0.1, 3);
     let n = 200;
     let points: Vec<[f32; 3]> = (0..n)
         .map(|i| {
@@ -217,21 +218,41 @@ fn save_then_load_is_identical_and_bad_files_are_errors() {
         points,
         skipped: 0,
     };
-    integrate(&mut map, &cloud, 4);
+    integrate(&mut voxels, &cloud, 4);
+    let mut landmarks = LandmarkMemory::new(0.5, 0.5, 3);
+    landmarks.observe(
+        &[
+            detection("tv_monitor", [1.0, 2.0, 0.5], 0.25, 0.7),
+            detection("bed", [4.0, 0.0, 0.0], -1.0, 0.4),
+        ],
+        |_| true,
+        4,
+    );
+    let mut places = PlaceGraph::new(1.0);
+    places.visit([0.0, 0.0, 0.0], &[0], 4, &voxels);
+    places.visit([1.5, 0.0, 0.0], &[1], 5, &voxels);
+    let memory = Memory {
+        voxels,
+        landmarks,
+        places,
+    };
     let path = std::env::temp_dir().join(format!("glam-memory-{}.bin", std::process::id()));
-    map.save(&path).unwrap();
-    assert_eq!(VoxelMap::load(&path).unwrap(), map);
+    memory.save(&path).unwrap();
+    assert_eq!(Memory::load(&path).unwrap(), memory);
     let bytes = std::fs::read(&path).unwrap();
     std::fs::write(&path, &bytes[..bytes.len() - 9]).unwrap();
-    let msg = VoxelMap::load(&path).unwrap_err().to_string();
+    let msg = Memory::load(&path).unwrap_err().to_string();
     assert!(msg.contains("truncated"), "{msg}");
     let mut flipped = bytes.clone();
     flipped[40] ^= 0x10;
     std::fs::write(&path, &flipped).unwrap();
-    let msg = VoxelMap::load(&path).unwrap_err().to_string();
-    assert!(msg.contains("checksum"), "{msg}");
+    let msg = Memory::load(&path).unwrap_err().to_string();
+    assert!(
+        msg.contains("checksum") && msg.contains(&*path.to_string_lossy()),
+        "{msg}"
+    );
     std::fs::write(&path, b"not a memory").unwrap();
-    assert!(VoxelMap::load(&path)
+    assert!(Memory::load(&path)
         .unwrap_err()
         .to_string()
         .contains("bad magic"));

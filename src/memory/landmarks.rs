@@ -39,7 +39,7 @@ pub struct LandmarkUpdate {
 }
 
 /// The landmark memory and its policy.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct LandmarkMemory {
     pub landmarks: Vec<Landmark>,
     /// Largest centroid distance (m) at which a detection fuses into a landmark.
@@ -48,7 +48,7 @@ pub struct LandmarkMemory {
     pub miss_decay: f32,
     /// Misses in a row after which a landmark is dropped.
     pub miss_limit: u32,
-    next_id: u64,
+    pub(crate) next_id: u64,
 }
 
 fn mean_point(points: &[[f32; 3]]) -> Option<[f32; 3]> {

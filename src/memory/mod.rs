@@ -17,3 +17,11 @@ pub use landmarks::{Detection, Landmark, LandmarkMemory, LandmarkUpdate};
 pub use places::{line_of_sight, Place, PlaceGraph};
 pub use tokens::{map_tokens, MapInputs, StepTokens, TokenHistory};
 pub use voxels::{fuse_segments, segment_points, Occupancy, Segments, Voxel, VoxelMap};
+
+/// The whole memory: voxels, landmarks and the place graph, saved and loaded together.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Memory {
+    pub voxels: VoxelMap,
+    pub landmarks: LandmarkMemory,
+    pub places: PlaceGraph,
+}

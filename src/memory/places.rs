@@ -20,7 +20,7 @@ pub struct PlaceGraph {
     /// Undirected edges `(a, b)` with `a < b`.
     pub edges: BTreeSet<(usize, usize)>,
     pub spacing: f32,
-    current: Option<usize>,
+    pub(crate) current: Option<usize>,
 }
 
 fn dist(a: [f32; 3], b: [f32; 3]) -> f32 {
