@@ -409,3 +409,69 @@ fn spatial_questions_are_answered_from_memory() {
     assert_eq!(mem.get(r[0].0).unwrap().category, "chair");
     assert_eq!(mem.get(r[1].0).unwrap().category, "plant");
 }
+
+#[test]
+fn the_memory_renders_to_a_top_down_png() {
+    use glam::memory::{LandmarkMemory, Memory, PlaceGraph};
+    let mut voxels = VoxelMap::new(0.1, 1);
+    // A room: walls on two sides seen from the middle, so the floor between is free.
+    let mut points = vec![];
+    for i in 0..40 {
+        points.push([i as f32 * 0.1 + 0.05, 3.05, 0.05]);
+        points.push([0.05, i as f32 * 0.075 + 0.05, 0.05]);
+    }
+    let cloud = Cloud {
+        features: vec![1.0; points.len()],
+        origins: vec![[2.05, 1.55, 0.05]; points.len()],
+        points,
+        skipped: 0,
+    };
+    integrate(&mut voxels, &cloud, 1);
+    let mut landmarks = LandmarkMemory::new(0.5, 0.5, 3);
+    landmarks.observe(
+        &[
+            detection("plant", [1.0, 2.5, 0.0], 1.0, 0.9),
+            detection("sofa", [3.0, 1.0, 0.0], 0.0, 0.8),
+        ],
+        |_| true,
+        1,
+    );
+    let mut places = PlaceGraph::new(1.0);
+    for (i, p) in [[2.05, 1.55, 0.05], [1.0, 1.5, 0.05], [1.0, 0.5, 0.05]]
+        .into_iter()
+        .enumerate()
+    {
+        places.visit(p, &[], i as u64, &voxels);
+    }
+    let memory = Memory {
+        voxels,
+        landmarks,
+        places,
+    };
+    let path = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("memory.png");
+    memory.render(&path, 50.0).unwrap();
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&path).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    // Voxel corners span x 0 .. 3.9 m and y 0 .. 3.0 m; one metre of margin; 50 px/m.
+    assert_eq!((info.width, info.height), (295, 250));
+    let pixel = |x: f32, y: f32| {
+        let (px, py) = (((x + 1.0) * 50.0) as usize, ((4.0 - y) * 50.0) as usize);
+        let i = (py * info.width as usize + px) * 3;
+        [buf[i], buf[i + 1], buf[i + 2]]
+    };
+    assert_eq!(
+        pixel(2.05, 3.05),
+        [60, 60, 60],
+        "an occupied wall voxel is dark"
+    );
+    assert_eq!(
+        pixel(0.55, 1.05),
+        [220, 220, 220],
+        "the floor seen through is free"
+    );
+    assert_eq!(pixel(4.5, -0.5), [255, 255, 255], "unseen space is white");
+    assert_eq!(pixel(2.05, 1.55), [40, 90, 220], "a place is blue");
+    assert_ne!(pixel(3.0, 1.0), [255, 255, 255], "the sofa is drawn");
+}

@@ -7,6 +7,7 @@ mod error;
 mod landmarks;
 mod places;
 pub mod questions;
+mod render;
 mod store;
 mod tokens;
 mod voxels;
