@@ -475,3 +475,81 @@ fn the_memory_renders_to_a_top_down_png() {
     assert_eq!(pixel(2.05, 1.55), [40, 90, 220], "a place is blue");
     assert_ne!(pixel(3.0, 1.0), [255, 255, 255], "the sofa is drawn");
 }
+
+#[test]
+fn an_observation_updates_voxels_landmarks_and_places() {
+    use glam::memory::Memory;
+    // One forward camera (optical axis along robot +x) seeing a wall 2 m ahead; a chair is
+    // detected in front of it.
+    let k = Intrinsics {
+        fx: 8.0,
+        fy: 8.0,
+        cx: 3.5,
+        cy: 2.5,
+        width: 8,
+        height: 6,
+    };
+    // Camera z (forward) -> robot x, camera x (right) -> robot -y, camera y (down) -> robot -z.
+    let axes = nalgebra::Matrix3::new(0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0);
+    let look_x =
+        UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(axes));
+    let cam = Isometry3::from_parts(Translation3::new(0.0, 0.0, 0.0), look_x);
+    let depth = vec![2.0f32; 48];
+    let features = vec![0.5f32; 48];
+    let view = DepthView {
+        name: "front",
+        intrinsics: k,
+        camera_to_robot: cam,
+        depth: &depth,
+        features: &features,
+    };
+    let mut memory = Memory::new(0.1, 1, 0.5, 2, 1.0);
+    let chair = detection("chair", [1.5, 0.0, 0.0], 1.0, 0.8);
+    let skipped = memory
+        .observe(&[view], &[chair], &Isometry3::identity(), 1, 5.0)
+        .unwrap();
+    assert_eq!(skipped, 0);
+    assert!(memory.voxels.len() > 0);
+    // Pixel (3, 2) sees the wall at robot (2, 0.125, 0.125).
+    assert_eq!(
+        memory
+            .voxels
+            .occupancy(memory.voxels.key([2.0, 0.125, 0.125])),
+        Occupancy::Occupied
+    );
+    assert_eq!(
+        memory
+            .voxels
+            .occupancy(memory.voxels.key([1.0, 0.06, 0.06])),
+        Occupancy::Free
+    );
+    assert_eq!(memory.landmarks.landmarks.len(), 1);
+    assert_eq!(memory.places.places.len(), 1);
+    assert_eq!(memory.places.places[0].landmarks.len(), 1);
+    // Next observation: the chair is gone but would be in view: one miss; after two, dropped.
+    let view = DepthView {
+        name: "front",
+        intrinsics: k,
+        camera_to_robot: cam,
+        depth: &depth,
+        features: &features,
+    };
+    memory
+        .observe(&[view], &[], &Isometry3::identity(), 2, 5.0)
+        .unwrap();
+    assert_eq!(memory.landmarks.landmarks[0].missed, 1);
+    let view = DepthView {
+        name: "front",
+        intrinsics: k,
+        camera_to_robot: cam,
+        depth: &depth,
+        features: &features,
+    };
+    memory
+        .observe(&[view], &[], &Isometry3::identity(), 3, 5.0)
+        .unwrap();
+    assert!(
+        memory.landmarks.landmarks.is_empty(),
+        "a moved object is forgotten"
+    );
+}

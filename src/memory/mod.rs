@@ -26,3 +26,75 @@ pub struct Memory {
     pub landmarks: LandmarkMemory,
     pub places: PlaceGraph,
 }
+
+impl Memory {
+    /// An empty memory: voxels of `voxel_size` with `d_f` features; landmarks fused within
+    /// `merge_distance` and dropped after `miss_limit` misses (confidence halved at each); places
+    /// every `place_spacing` metres.
+    pub fn new(
+        voxel_size: f32,
+        d_f: usize,
+        merge_distance: f32,
+        miss_limit: u32,
+        place_spacing: f32,
+    ) -> Self {
+        Self {
+            voxels: VoxelMap::new(voxel_size, d_f),
+            landmarks: LandmarkMemory::new(merge_distance, 0.5, miss_limit),
+            places: PlaceGraph::new(place_spacing),
+        }
+    }
+
+    /// One observation at update `step`: the views back-projected and fused into the voxels,
+    /// the detections into the landmarks (a landmark counts as missed when its centre projects
+    /// inside a view and nothing nearer stands in front of it), and the robot's position into
+    /// the place graph. Returns the back-projected cloud's skipped-pixel count.
+    pub fn observe(
+        &mut self,
+        views: &[DepthView],
+        detections: &[Detection],
+        robot_to_world: &nalgebra::Isometry3<f32>,
+        step: u64,
+        max_range: f32,
+    ) -> Result<usize, MemoryError> {
+        let mut cloud = Cloud::default();
+        for v in views {
+            back_project(v, robot_to_world, max_range, self.voxels.d_f, &mut cloud)?;
+        }
+        let seg = segment_points(&cloud.points, self.voxels.voxel_size);
+        let sums = fuse_segments(&cloud.features, self.voxels.d_f, &seg);
+        self.voxels.integrate(&cloud, &seg, &sums, step);
+        let visible = |c: [f32; 3]| views.iter().any(|v| sees(v, robot_to_world, c, max_range));
+        let update = self.landmarks.observe(detections, visible, step);
+        let seen: Vec<u64> = update.added.iter().chain(&update.fused).copied().collect();
+        let t = robot_to_world.translation.vector;
+        self.places
+            .visit([t.x, t.y, t.z], &seen, step, &self.voxels);
+        Ok(cloud.skipped)
+    }
+}
+
+/// Whether world point `c` projects inside `view` within range and is not behind the surface
+/// the view measured at that pixel (0.2 m of slack).
+fn sees(
+    view: &DepthView,
+    robot_to_world: &nalgebra::Isometry3<f32>,
+    c: [f32; 3],
+    max_range: f32,
+) -> bool {
+    let cam =
+        (robot_to_world * view.camera_to_robot).inverse() * nalgebra::Point3::new(c[0], c[1], c[2]);
+    let k = &view.intrinsics;
+    if cam.z <= 0.0 || cam.z > max_range {
+        return false;
+    }
+    let (u, v) = (
+        (k.fx * cam.x / cam.z + k.cx).round(),
+        (k.fy * cam.y / cam.z + k.cy).round(),
+    );
+    if u < 0.0 || v < 0.0 || u >= k.width as f32 || v >= k.height as f32 {
+        return false;
+    }
+    let d = view.depth[v as usize * k.width + u as usize];
+    !(d.is_finite() && d > 0.0 && d + 0.2 < cam.z)
+}
