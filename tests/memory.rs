@@ -509,7 +509,7 @@ fn an_observation_updates_voxels_landmarks_and_places() {
         .observe(&[view], &[chair], &Isometry3::identity(), 1, 5.0)
         .unwrap();
     assert_eq!(skipped, 0);
-    assert!(memory.voxels.len() > 0);
+    assert!(!memory.voxels.is_empty());
     // Pixel (3, 2) sees the wall at robot (2, 0.125, 0.125).
     assert_eq!(
         memory
