@@ -47,12 +47,38 @@ pub struct Segments {
     pub offsets: Vec<u32>,
 }
 
-/// Groups points by the voxel they fall in (sort, then cut where the key changes).
+/// Groups points by the voxel they fall in (sort, then cut where the key changes). When keys and
+/// indices fit, each point sorts as one u64 (three 14-bit offset coordinates, then a 22-bit
+/// index), which orders exactly as (key, index) does.
 pub fn segment_points(points: &[[f32; 3]], voxel_size: f32) -> Segments {
-    let key = |p: &[f32; 3]| p.map(|c| (c / voxel_size).floor() as i32);
-    let keys: Vec<[i32; 3]> = points.iter().map(key).collect();
-    let mut order: Vec<u32> = (0..points.len() as u32).collect();
-    order.sort_by_key(|&i| (keys[i as usize], i));
+    const BIAS: i32 = 1 << 13;
+    let keys: Vec<[i32; 3]> = points
+        .iter()
+        .map(|p| p.map(|c| (c / voxel_size).floor() as i32))
+        .collect();
+    let packable = points.len() < (1 << 22)
+        && keys
+            .iter()
+            .all(|k| k.iter().all(|&c| (-BIAS..BIAS).contains(&c)));
+    let order: Vec<u32> = if packable {
+        let mut packed: Vec<u64> = keys
+            .iter()
+            .enumerate()
+            .map(|(i, k)| {
+                let [x, y, z] = k.map(|c| (c + BIAS) as u64);
+                (x << 50) | (y << 36) | (z << 22) | i as u64
+            })
+            .collect();
+        packed.sort_unstable();
+        packed
+            .iter()
+            .map(|p| (p & ((1 << 22) - 1)) as u32)
+            .collect()
+    } else {
+        let mut order: Vec<u32> = (0..points.len() as u32).collect();
+        order.sort_by_key(|&i| (keys[i as usize], i));
+        order
+    };
     let mut seg_keys = Vec::new();
     let mut offsets = vec![];
     for (pos, &i) in order.iter().enumerate() {
@@ -125,7 +151,8 @@ impl VoxelMap {
 
     /// Fuses a cloud observed at update `step`: per voxel the batch sum of features (from
     /// `sums`, as [`fuse_segments`] computes them, on the CPU or the GPU) merges into the
-    /// running mean; rays from each point's origin mark the voxels they cross as seen free.
+    /// running mean; rays from each origin to each voxel it hit mark the voxels they cross as
+    /// seen free.
     pub fn integrate(&mut self, cloud: &Cloud, seg: &Segments, sums: &[f32], step: u64) {
         let d = self.d_f;
         for (s, key) in seg.keys.iter().enumerate() {
@@ -145,10 +172,20 @@ impl VoxelMap {
             v.hit_updates += 1;
             v.last_seen = step;
         }
+        // One ray per (hit voxel, origin) to the voxel's centre, not one per point: the voxels a
+        // ray crosses are what occupancy needs, at a fraction of the cost (OctoMap's
+        // "discretized" insertion).
         let hit: HashSet<[i32; 3]> = seg.keys.iter().copied().collect();
+        let mut rays = HashSet::new();
+        for (s, key) in seg.keys.iter().enumerate() {
+            for &i in &seg.order[seg.offsets[s] as usize..seg.offsets[s + 1] as usize] {
+                rays.insert((*key, cloud.origins[i as usize].map(f32::to_bits)));
+            }
+        }
         let mut passed = HashSet::new();
-        for (p, o) in cloud.points.iter().zip(&cloud.origins) {
-            self.traverse(*o, *p, |k| {
+        for (key, origin) in rays {
+            let centre = key.map(|k| (k as f32 + 0.5) * self.voxel_size);
+            self.traverse(origin.map(f32::from_bits), centre, |k| {
                 if !hit.contains(&k) {
                     passed.insert(k);
                 }
