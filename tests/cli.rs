@@ -189,3 +189,54 @@ fn bench_and_devices_run() {
         "{text}"
     );
 }
+
+#[test]
+fn memory_files_render_answer_and_summarise() {
+    use glam::memory::{Detection, Memory};
+    let mut memory = Memory::new(0.1, 1, 0.5, 3, 1.0);
+    let det = |c: &str, x: f32| Detection {
+        category: c.into(),
+        points: vec![[x, 0.0, 0.0]],
+        feature: vec![1.0],
+        confidence: 0.9,
+    };
+    memory
+        .landmarks
+        .observe(&[det("plant", 0.0), det("chair", 2.0)], |_| true, 1);
+    let dir = std::env::temp_dir().join(format!("glam-cli-{}-memory", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("memory.bin");
+    memory.save(&file).unwrap();
+    let run = |args: &[&str]| {
+        let out = glam().arg("memory").args(args).output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).to_string()
+    };
+    let f = file.to_str().unwrap();
+    assert!(run(&["ask", "--memory", f, "--next-to", "plant"])
+        .contains("Next to the plant: a chair (2.0 m)."));
+    assert!(run(&[
+        "ask",
+        "--memory",
+        f,
+        "--last-seen",
+        "chair",
+        "--from",
+        "2,3,0"
+    ])
+    .contains("3.0 m away"));
+    assert!(run(&["summary", "--memory", f]).contains("| landmarks | 2 |"));
+    let png = dir.join("m.png");
+    run(&["render", "--memory", f, "--output", png.to_str().unwrap()]);
+    assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
+    std::fs::write(&file, b"junk").unwrap();
+    let bad = glam()
+        .args(["memory", "summary", "--memory", f])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("bad magic"));
+}

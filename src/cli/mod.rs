@@ -3,6 +3,7 @@
 mod backbone;
 mod bench;
 mod devices;
+mod memory;
 mod predict;
 
 use std::process::ExitCode;
@@ -36,6 +37,8 @@ enum Command {
     Devices,
     /// Latency of one prediction (context prefill + query reads), p50/p90/p99.
     Bench(bench::Args),
+    /// Look into a saved memory: render it, ask it spatial questions, summarise it.
+    Memory(memory::Args),
 }
 
 /// Where a command computes.
@@ -134,6 +137,7 @@ pub fn main() -> ExitCode {
         Command::Predict(args) => predict::run(args),
         Command::Devices => devices::run(),
         Command::Bench(args) => bench::run(args),
+        Command::Memory(args) => memory::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
