@@ -616,3 +616,16 @@ fn voxel_fusion_matches_cpu() {
         TOL,
     );
 }
+
+#[test]
+fn more_dispatches_than_uniform_slots_between_read_backs() {
+    let Some(gpu) = device() else { return };
+    // 5000 recorded adds, each with its own uniforms, before one read-back.
+    let n = 300;
+    let a = gpu.upload_guarded(&vec![0.0; n], GUARD);
+    let ones = gpu.upload(&vec![1.0; n]);
+    for _ in 0..5000 {
+        gpu::activation::add(&gpu, &a, &ones);
+    }
+    check(&gpu, "add x 5000", &a, &vec![5000.0; n], 0.0);
+}

@@ -110,6 +110,18 @@ impl Pool {
     }
 }
 
+/// Slots of one uniform buffer, one per dispatch between two submissions.
+struct UniformRing {
+    buf: wgpu::Buffer,
+    next: u64,
+    /// Slot size: the adapter's uniform offset alignment.
+    slot: u64,
+    slots: u64,
+}
+
+/// Dispatches recorded between two submissions before the uniform ring starts over.
+const UNIFORM_SLOTS: u64 = 4096;
+
 /// A WGSL source and its name, for the pipeline cache and error messages.
 #[derive(Clone, Copy)]
 pub(crate) struct Shader {
@@ -122,7 +134,10 @@ pub struct Gpu {
     device: wgpu::Device,
     queue: wgpu::Queue,
     pub adapter: AdapterSummary,
-    pipelines: Mutex<HashMap<(&'static str, &'static str), wgpu::ComputePipeline>>,
+    pipelines: Mutex<
+        HashMap<(&'static str, &'static str), (wgpu::ComputePipeline, wgpu::BindGroupLayout)>,
+    >,
+    uniforms: Mutex<UniformRing>,
     pending: Mutex<Option<wgpu::CommandEncoder>>,
     error: Arc<Mutex<Option<String>>>,
     pool: Arc<Pool>,
@@ -174,6 +189,18 @@ impl Gpu {
             let mut slot = lost.lock().unwrap_or_else(|p| p.into_inner());
             slot.get_or_insert_with(|| format!("device lost ({reason:?}): {msg}"));
         });
+        let slot = u64::from(device.limits().min_uniform_buffer_offset_alignment).max(256);
+        let uniforms = UniformRing {
+            buf: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("uniforms"),
+                size: slot * UNIFORM_SLOTS,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+            next: 0,
+            slot,
+            slots: UNIFORM_SLOTS,
+        };
         let pool = Arc::new(Pool {
             free: Mutex::default(),
             disabled: std::env::var("GLAM_GPU_NO_REUSE").is_ok_and(|v| v == "1"),
@@ -187,6 +214,7 @@ impl Gpu {
             error,
             pool,
             profiler: Mutex::default(),
+            uniforms: Mutex::new(uniforms),
         })
     }
 
@@ -339,7 +367,8 @@ impl Gpu {
                     label: Some(shader.name),
                     source: wgpu::ShaderSource::Wgsl(shader.source.into()),
                 });
-            self.device
+            let pipeline = self
+                .device
                 .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                     label: Some(shader.name),
                     layout: None,
@@ -347,18 +376,31 @@ impl Gpu {
                     entry_point: Some(entry),
                     compilation_options: Default::default(),
                     cache: None,
-                })
+                });
+            let layout = pipeline.get_bind_group_layout(0);
+            (pipeline, layout)
         });
-        let uniform = self
-            .device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: None,
-                contents: params,
-                usage: wgpu::BufferUsages::UNIFORM,
-            });
+        let (pipeline, layout) = (&pipeline.0, &pipeline.1);
+        let mut pending = self.pending.lock().unwrap_or_else(|p| p.into_inner());
+        // Uniforms go into slots of one ring buffer, written when the recorded work is
+        // submitted; a full ring submits what was recorded so far and starts over.
+        let mut ring = self.uniforms.lock().unwrap_or_else(|p| p.into_inner());
+        if ring.next == ring.slots {
+            if let Some(encoder) = pending.take() {
+                self.queue.submit([encoder.finish()]);
+            }
+            ring.next = 0;
+        }
+        let offset = ring.next * ring.slot;
+        ring.next += 1;
+        self.queue.write_buffer(&ring.buf, offset, params);
         let mut entries = vec![wgpu::BindGroupEntry {
             binding: 0,
-            resource: uniform.as_entire_binding(),
+            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                buffer: &ring.buf,
+                offset,
+                size: wgpu::BufferSize::new(params.len() as u64),
+            }),
         }];
         entries.extend(
             buffers
@@ -371,10 +413,10 @@ impl Gpu {
         );
         let bind = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: None,
-            layout: &pipeline.get_bind_group_layout(0),
+            layout,
             entries: &entries,
         });
-        let mut pending = self.pending.lock().unwrap_or_else(|p| p.into_inner());
+        drop(ring);
         let encoder =
             pending.get_or_insert_with(|| self.device.create_command_encoder(&Default::default()));
         let mut profiler = self.profiler.lock().unwrap_or_else(|p| p.into_inner());
@@ -439,6 +481,7 @@ impl Gpu {
         {
             self.queue.submit([encoder.finish()]);
         }
+        self.uniforms.lock().unwrap_or_else(|p| p.into_inner()).next = 0;
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| GpuError::Readback(e.to_string()))?;
@@ -470,6 +513,7 @@ impl Gpu {
             .unwrap_or_else(|| self.device.create_command_encoder(&Default::default()));
         encoder.copy_buffer_to_buffer(&buf.buf, 0, &staging, 0, bytes);
         self.queue.submit([encoder.finish()]);
+        self.uniforms.lock().unwrap_or_else(|p| p.into_inner()).next = 0;
         let slice = staging.slice(..);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
