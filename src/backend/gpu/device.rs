@@ -110,6 +110,9 @@ impl Pool {
     }
 }
 
+/// A compiled kernel and the layout of its bindings.
+type Pipeline = (wgpu::ComputePipeline, wgpu::BindGroupLayout);
+
 /// Slots of one uniform buffer, one per dispatch between two submissions.
 struct UniformRing {
     buf: wgpu::Buffer,
@@ -134,9 +137,7 @@ pub struct Gpu {
     device: wgpu::Device,
     queue: wgpu::Queue,
     pub adapter: AdapterSummary,
-    pipelines: Mutex<
-        HashMap<(&'static str, &'static str), (wgpu::ComputePipeline, wgpu::BindGroupLayout)>,
-    >,
+    pipelines: Mutex<HashMap<(&'static str, &'static str), Pipeline>>,
     uniforms: Mutex<UniformRing>,
     pending: Mutex<Option<wgpu::CommandEncoder>>,
     error: Arc<Mutex<Option<String>>>,
