@@ -92,7 +92,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
                 let prefill = start.elapsed().as_secs_f64();
                 (
                     prefill,
-                    backbone.read(&cache, q_embeds.clone(), [&q_pos[0], &q_pos[1], &q_pos[2]]),
+                    backbone.read(&cache, q_embeds.clone(), [&q_pos[0], &q_pos[1], &q_pos[2]])?,
                 )
             }
         };

@@ -50,6 +50,8 @@ pub(crate) enum LayerCache {
 /// number of them can be answered, now or later, from one context forward.
 pub struct ContextCache {
     pub(crate) layers: Vec<LayerCache>,
+    /// The backbone instance that made it (see `MODEL_IDS`).
+    model: u64,
     /// Tokens in the context.
     pub len: usize,
 }
@@ -147,7 +149,12 @@ pub struct Backbone {
     pub(crate) inv_freq: Vec<f32>,
     pub(crate) freq_rows: Vec<usize>,
     weight_bytes: usize,
+    /// Tells this instance's context caches from other models'.
+    id: u64,
 }
+
+/// Identities of backbone instances, so a cache is only read by the model that made it.
+pub(crate) static MODEL_IDS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
 impl Backbone {
     /// Loads `dir/config.json` and the checkpoint beside it.
@@ -195,6 +202,7 @@ impl Backbone {
             norm,
             lm_head,
             weight_bytes: root.used_bytes(),
+            id: MODEL_IDS.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
         })
     }
 
@@ -245,13 +253,31 @@ impl Backbone {
             .filter_map(|l| l.forward(&mut hidden, &ctx))
             .collect();
         self.norm.forward(&mut hidden);
-        (hidden, ContextCache { layers, len: seq })
+        (
+            hidden,
+            ContextCache {
+                layers,
+                len: seq,
+                model: self.id,
+            },
+        )
     }
 
     /// Reads `[M, hidden]` query tokens (three position rows of M), each as the single next
     /// token after the cached context, alone: queries never see one another. Returns their
     /// final-normed hidden states `[M, hidden]`.
-    pub fn read(&self, cache: &ContextCache, embeds: Vec<f32>, positions: [&[i64]; 3]) -> Vec<f32> {
+    pub fn read(
+        &self,
+        cache: &ContextCache,
+        embeds: Vec<f32>,
+        positions: [&[i64]; 3],
+    ) -> Result<Vec<f32>, ModelError> {
+        if cache.model != self.id {
+            return Err(ModelError::input(
+                "context",
+                "the cache was made by another model; read it with the model that made it",
+            ));
+        }
         let rows = positions[0].len();
         let rope = self.rope(positions);
         let mut hidden = embeds;
@@ -259,7 +285,7 @@ impl Backbone {
             layer.read(&mut hidden, rows, &rope, c);
         }
         self.norm.forward(&mut hidden);
-        hidden
+        Ok(hidden)
     }
 
     /// The LM head over final hidden states `[B, T, hidden]` -> `[B, T, vocab]`.

@@ -372,7 +372,7 @@ impl Glam {
             (Cache::Cpu(cache), _) => {
                 let out = self
                     .backbone
-                    .read(cache, embeds, [&pos[0], &pos[1], &pos[2]]);
+                    .read(cache, embeds, [&pos[0], &pos[1], &pos[2]])?;
                 let (visual, waypoint) = out.split_at(c.f * q * hidden);
                 let latents = self.waypoint_head.forward(waypoint, c.f);
                 let waypoints = self.coder.decode(&latents, c.f);

@@ -436,6 +436,7 @@ enum GpuLayerCache {
 /// A processed context on the device; query reads leave it unchanged.
 pub struct GpuContextCache {
     layers: Vec<GpuLayerCache>,
+    model: u64,
     /// Tokens in the context.
     pub len: usize,
 }
@@ -501,6 +502,7 @@ pub struct GpuBackbone {
     cpu: Arc<Backbone>,
     layers: Vec<GpuLayer>,
     norm: GpuNorm,
+    id: u64,
 }
 
 impl GpuBackbone {
@@ -527,6 +529,7 @@ impl GpuBackbone {
             cpu,
             layers,
             norm,
+            id: super::backbone::MODEL_IDS.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
         }
     }
 
@@ -565,7 +568,11 @@ impl GpuBackbone {
         for layer in &self.layers {
             layers.extend(layer.forward(gpu, &hidden, &ctx)?);
         }
-        Ok(GpuContextCache { layers, len: seq })
+        Ok(GpuContextCache {
+            layers,
+            len: seq,
+            model: self.id,
+        })
     }
 
     /// As [`Backbone::read`]: `[M, hidden]` query tokens, each reading the cached context alone;
@@ -587,6 +594,12 @@ impl GpuBackbone {
         embeds: &[f32],
         positions: [Vec<i64>; 3],
     ) -> Result<GpuBuffer, ModelError> {
+        if cache.model != self.id {
+            return Err(ModelError::input(
+                "context",
+                "the cache was made by another model; read it with the model that made it",
+            ));
+        }
         let gpu = &*self.gpu;
         let rows = positions[0].len();
         let rope = self.rope(&positions);
