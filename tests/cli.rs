@@ -8,6 +8,22 @@ use std::process::Command;
 use common::{case, model_dir, rel_err};
 use glam::tensor::read_tensors;
 
+/// A path in the temporary folder, unique to this test process.
+fn temp(name: &str) -> std::path::PathBuf {
+    std::env::temp_dir().join(format!("glam-cli-{}-{name}", std::process::id()))
+}
+
+/// Runs `cmd`, which must succeed, and returns its stdout.
+fn run_ok(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).to_string()
+}
+
 fn glam() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_glam"));
     c.current_dir(env!("CARGO_MANIFEST_DIR"));
@@ -16,21 +32,8 @@ fn glam() -> Command {
 
 #[test]
 fn default_run_uses_the_shipped_model() {
-    let out_file = std::env::temp_dir().join(format!(
-        "glam-cli-{}-default.safetensors",
-        std::process::id()
-    ));
-    let out = glam()
-        .args(["backbone", "--output"])
-        .arg(&out_file)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let stdout = String::from_utf8_lossy(&out.stdout);
+    let out_file = temp("default.safetensors");
+    let stdout = run_ok(glam().args(["backbone", "--output"]).arg(&out_file));
     assert!(
         stdout.contains("models/qwen3_5-tiny") && stdout.contains("tokens/s"),
         "{stdout}"
@@ -41,31 +44,23 @@ fn default_run_uses_the_shipped_model() {
 
 #[test]
 fn fixture_through_the_cli_matches_transformers() {
-    let out_file = std::env::temp_dir().join(format!(
-        "glam-cli-{}-fixture.safetensors",
-        std::process::id()
-    ));
-    let out = glam()
-        .args([
-            "--threads",
-            "2",
-            "backbone",
-            "--backend",
-            "cpu",
-            "--all-layers",
-            "--model",
-        ])
-        .arg(model_dir("qwen3_5-tiny"))
-        .arg("--input")
-        .arg(case("qwen3_5-tiny", "embeds_mrope", "in"))
-        .arg("--output")
-        .arg(&out_file)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let out_file = temp("fixture.safetensors");
+    run_ok(
+        glam()
+            .args([
+                "--threads",
+                "2",
+                "backbone",
+                "--backend",
+                "cpu",
+                "--all-layers",
+                "--model",
+            ])
+            .arg(model_dir("qwen3_5-tiny"))
+            .arg("--input")
+            .arg(case("qwen3_5-tiny", "embeds_mrope", "in"))
+            .arg("--output")
+            .arg(&out_file),
     );
     let got = read_tensors(&out_file).unwrap();
     let want = read_tensors(&case("qwen3_5-tiny", "embeds_mrope", "ref")).unwrap();
@@ -95,21 +90,12 @@ fn bad_model_dir_fails_with_a_message() {
 
 #[test]
 fn predict_default_run_and_goal_text() {
-    let out_file = std::env::temp_dir().join(format!(
-        "glam-cli-{}-predict.safetensors",
-        std::process::id()
-    ));
-    let out = glam()
-        .args(["predict", "--goal", "find a chair", "--output"])
-        .arg(&out_file)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let out_file = temp("predict.safetensors");
+    let stdout = run_ok(
+        glam()
+            .args(["predict", "--goal", "find a chair", "--output"])
+            .arg(&out_file),
     );
-    let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         stdout.contains("models/glam-tiny") && stdout.contains("loss_waypoint"),
         "{stdout}"
@@ -119,10 +105,7 @@ fn predict_default_run_and_goal_text() {
     assert_eq!(t["waypoints"].shape, vec![2, 4, 3]);
     assert_eq!(t["has_map_target"].shape, vec![2]);
     // On the GPU (any adapter) the same predictions, or a clear refusal without one.
-    let gpu_file = std::env::temp_dir().join(format!(
-        "glam-cli-{}-predict-gpu.safetensors",
-        std::process::id()
-    ));
+    let gpu_file = temp("predict-gpu.safetensors");
     let gpu = glam()
         .args([
             "predict",
@@ -151,31 +134,26 @@ fn predict_default_run_and_goal_text() {
 
 #[test]
 fn bench_and_devices_run() {
-    let json = std::env::temp_dir().join(format!("glam-cli-{}-bench.json", std::process::id()));
-    let out = glam()
-        .args([
-            "bench",
-            "--model",
-            "models/glam-tiny",
-            "--tokens",
-            "70",
-            "--queries",
-            "5",
-            "--runs",
-            "3",
-            "--warmup",
-            "1",
-            "--backend",
-            "cpu",
-            "--json",
-        ])
-        .arg(&json)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let json = temp("bench.json");
+    run_ok(
+        glam()
+            .args([
+                "bench",
+                "--model",
+                "models/glam-tiny",
+                "--tokens",
+                "70",
+                "--queries",
+                "5",
+                "--runs",
+                "3",
+                "--warmup",
+                "1",
+                "--backend",
+                "cpu",
+                "--json",
+            ])
+            .arg(&json),
     );
     let j: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
@@ -203,19 +181,11 @@ fn memory_files_render_answer_and_summarise() {
     memory
         .landmarks
         .observe(&[det("plant", 0.0), det("chair", 2.0)], |_| true, 1);
-    let dir = std::env::temp_dir().join(format!("glam-cli-{}-memory", std::process::id()));
+    let dir = temp("memory");
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("memory.bin");
     memory.save(&file).unwrap();
-    let run = |args: &[&str]| {
-        let out = glam().arg("memory").args(args).output().unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        String::from_utf8_lossy(&out.stdout).to_string()
-    };
+    let run = |args: &[&str]| run_ok(glam().arg("memory").args(args));
     let f = file.to_str().unwrap();
     assert!(run(&["ask", "--memory", f, "--next-to", "plant"])
         .contains("Next to the plant: a chair (2.0 m)."));
