@@ -33,29 +33,33 @@ CASES = FIX / "cases"
 VOCAB = 160
 
 
+def draw_param(name: str, p: torch.Tensor, gen: torch.Generator, zero_centred_norms: bool) -> None:
+    """Draws one backbone parameter at random, so that no weight is a default (zeros, ones) that
+    hides a bug. Norm weights are drawn near 0 where the norm scales by (1 + w) (Qwen3.5), else near 1."""
+    if name.endswith("A_log"):
+        p.copy_(torch.empty(p.shape).uniform_(0.01, 16, generator=gen).log())
+    elif name.endswith("dt_bias"):
+        p.copy_(torch.randn(p.shape, generator=gen) * 0.5 + 1.0)
+    elif "linear_attn.norm" in name:  # w * x_hat * silu(z)
+        p.copy_(1.0 + 0.2 * torch.randn(p.shape, generator=gen))
+    elif "norm" in name and p.ndim == 1:
+        p.copy_((0.0 if zero_centred_norms else 1.0) + 0.2 * torch.randn(p.shape, generator=gen))
+    elif "conv1d" in name:
+        p.copy_(0.5 * torch.randn(p.shape, generator=gen))
+    elif "embed_tokens" in name:
+        p.copy_(torch.randn(p.shape, generator=gen))
+    elif p.ndim >= 2:
+        p.copy_(torch.randn(p.shape, generator=gen) / math.sqrt(math.prod(p.shape[1:])))
+    else:
+        p.copy_(0.1 * torch.randn(p.shape, generator=gen))
+
+
 def randomize(model: torch.nn.Module, gen: torch.Generator) -> None:
-    """Draw every parameter at random so that no weight is a default (zeros, ones) that hides a bug."""
+    """Every parameter of a transformers model drawn by `draw_param`."""
+    qwen3_5 = isinstance(model, (Qwen3_5ForCausalLM, Qwen3_5ForConditionalGeneration))
     with torch.no_grad():
         for name, p in model.named_parameters():
-            if name.endswith("A_log"):
-                p.copy_(torch.empty(p.shape).uniform_(0.01, 16, generator=gen).log())
-            elif name.endswith("dt_bias"):
-                p.copy_(torch.randn(p.shape, generator=gen) * 0.5 + 1.0)
-            elif "linear_attn.norm" in name:  # w * x_hat * silu(z)
-                p.copy_(1.0 + 0.2 * torch.randn(p.shape, generator=gen))
-            elif "norm" in name and p.ndim == 1:
-                # Qwen3 norms scale by w, Qwen3.5 norms by (1 + w): both drawn near 1 overall.
-                base = 0.0 if isinstance(model, (Qwen3_5ForCausalLM, Qwen3_5ForConditionalGeneration)) and "visual" not in name else 1.0
-                p.copy_(base + 0.2 * torch.randn(p.shape, generator=gen))
-            elif "conv1d" in name:
-                p.copy_(0.5 * torch.randn(p.shape, generator=gen))
-            elif "embed_tokens" in name:
-                p.copy_(torch.randn(p.shape, generator=gen))
-            elif p.ndim >= 2:
-                fan_in = math.prod(p.shape[1:])
-                p.copy_(torch.randn(p.shape, generator=gen) / math.sqrt(fan_in))
-            else:
-                p.copy_(0.1 * torch.randn(p.shape, generator=gen))
+            draw_param(name, p, gen, qwen3_5 and "visual" not in name)
 
 
 def run_reference(model, text_model, inputs: dict) -> dict:

@@ -26,6 +26,7 @@ from safetensors.torch import save_file
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "python"))
+sys.path.insert(0, str(ROOT / "scripts"))
 
 from transformers import Qwen3Config, Qwen3_5TextConfig  # noqa: E402
 
@@ -35,6 +36,7 @@ from glam_ref.model import GlamModel, predict_batch  # noqa: E402
 from glam_ref.selfcheck import run_all  # noqa: E402
 from glam_ref.tokenizer import build_tokenizer, encode  # noqa: E402
 from glam_ref.tokens import select_tokens  # noqa: E402
+from make_fixtures import draw_param  # noqa: E402
 
 FIX = ROOT / "tests" / "fixtures"
 CASES = FIX / "glam_cases"
@@ -48,23 +50,7 @@ def randomize(model: GlamModel, gen: torch.Generator) -> None:
     with torch.no_grad():
         for name, p in model.named_parameters():
             if name.startswith("backbone."):
-                if name.endswith("A_log"):
-                    p.copy_(torch.empty(p.shape).uniform_(0.01, 16, generator=gen).log())
-                elif name.endswith("dt_bias"):
-                    p.copy_(torch.randn(p.shape, generator=gen) * 0.5 + 1.0)
-                elif "linear_attn.norm" in name:  # w * x_hat * silu(z)
-                    p.copy_(1.0 + 0.2 * torch.randn(p.shape, generator=gen))
-                elif "norm" in name and p.ndim == 1:
-                    # Qwen3 norms scale by w, Qwen3.5 norms by (1 + w): both near 1 overall.
-                    p.copy_((0.0 if qwen3_5 else 1.0) + 0.2 * torch.randn(p.shape, generator=gen))
-                elif "conv1d" in name:
-                    p.copy_(0.5 * torch.randn(p.shape, generator=gen))
-                elif "embed_tokens" in name:
-                    p.copy_(torch.randn(p.shape, generator=gen))
-                elif p.ndim >= 2:
-                    p.copy_(torch.randn(p.shape, generator=gen) / math.sqrt(math.prod(p.shape[1:])))
-                else:
-                    p.copy_(0.1 * torch.randn(p.shape, generator=gen))
+                draw_param(name, p, gen, qwen3_5)
             elif name in ("hist_embed", "query_v", "query_w"):
                 p.copy_(torch.randn(p.shape, generator=gen))
             elif name == "waypoint_encoder.3.weight":  # LayerNorm scale

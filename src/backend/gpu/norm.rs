@@ -47,7 +47,7 @@ const L2: Shader = Shader {
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct GatedParams {
+struct RowParams {
     rows: u32,
     dim: u32,
     eps: f32,
@@ -57,7 +57,7 @@ struct GatedParams {
 /// In place: `x = w * x_hat * silu(z)` over rows of `weight.len`, as `cpu::norm::gated_rms_norm`.
 pub fn gated_rms_norm(gpu: &Gpu, x: &GpuBuffer, z: &GpuBuffer, weight: &GpuBuffer, eps: f32) {
     let rows = x.len / weight.len;
-    let params = GatedParams {
+    let params = RowParams {
         rows: rows as u32,
         dim: weight.len as u32,
         eps,
@@ -135,7 +135,7 @@ const LAYER: Shader = Shader {
 /// `cpu::norm::layer_norm`.
 pub fn layer_norm(gpu: &Gpu, x: &GpuBuffer, weight: &GpuBuffer, bias: &GpuBuffer, eps: f32) {
     let rows = x.len / weight.len;
-    let params = GatedParams {
+    let params = RowParams {
         rows: rows as u32,
         dim: weight.len as u32,
         eps,
