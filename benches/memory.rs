@@ -1,16 +1,19 @@
 //! One full memory update (four RGB-D views at 640 x 480, D_f = 64) and map-token extraction,
-//! on one thread, median of runs. The back-projected points are also written to
+//! on one thread, median of runs: with one feature per pixel, and with features on 8-pixel
+//! patches as a ViT encoder gives them. Beside them, the ceiling of the per-pixel case: one pass
+//! reading the features' bytes. The back-projected points are written to
 //! target/memory_bench_points.bin (f32 xyz) for `scripts/bench_open3d.py`, which times Open3D's
-//! voxel down-sampling of the same points on the same machine.
+//! voxel down-sampling of the same points on the same machine; the same job here (mean xyz per
+//! 0.1 m voxel) is timed as "down-sample".
 //!
-//! `RAYON_NUM_THREADS=1 cargo bench --bench memory` (GLAM_BENCH_RUNS to change the run count).
+//! `cargo bench --bench memory` (GLAM_BENCH_RUNS to change the run count).
 
 use std::time::Instant;
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 use glam::memory::{
-    back_project, fuse_segments, map_tokens, segment_points, Cloud, DepthView, Intrinsics, VoxelMap,
+    back_project, map_tokens, Cloud, DepthView, Features, Fusion, Intrinsics, VoxelMap,
 };
 use glam::tensor::random::uniform;
 
@@ -60,8 +63,11 @@ fn main() {
     let forward = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(axes));
     let yaws = [0.0f32, 0.5, 1.0, 1.5].map(|q| q * std::f32::consts::PI);
     let depths: Vec<Vec<f32>> = yaws.iter().map(|&y| room_depth(&k, y)).collect();
-    let features: Vec<Vec<f32>> = (0..4)
+    let per_pixel: Vec<Vec<f32>> = (0..4)
         .map(|i| uniform(i, "features", W * H * D_F, 1.0))
+        .collect();
+    let patch: Vec<Vec<f32>> = (0..4)
+        .map(|i| uniform(i, "patch", (W / 8) * (H / 8) * D_F, 1.0))
         .collect();
     let cams: Vec<Isometry3<f32>> = yaws
         .iter()
@@ -73,57 +79,140 @@ fn main() {
         })
         .collect();
     let robot = Isometry3::identity();
-    let (mut t_proj, mut t_fuse, mut t_integrate, mut t_tokens) = (vec![], vec![], vec![], vec![]);
-    let mut points = 0;
-    for r in 0..runs + 1 {
-        let mut map = VoxelMap::new(0.1, D_F);
-        let t = Instant::now();
-        let mut cloud = Cloud::default();
-        for i in 0..4 {
-            let view = DepthView {
+    let views = |features: &'static [Vec<f32>], stride: usize| -> Vec<DepthView<'_>> {
+        (0..4)
+            .map(|i| DepthView {
                 name: "view",
                 intrinsics: k,
                 camera_to_robot: cams[i],
                 depth: &depths[i],
-                features: &features[i],
-            };
-            back_project(&view, &robot, 10.0, D_F, &mut cloud).expect("back-projection");
-        }
-        let a = t.elapsed().as_secs_f64();
-        let seg = segment_points(&cloud.points, map.voxel_size);
-        let sums = fuse_segments(&cloud.features, D_F, &seg);
-        let b = t.elapsed().as_secs_f64();
-        map.integrate(&cloud, &seg, &sums, 1);
-        let c = t.elapsed().as_secs_f64();
-        let tokens = map_tokens(&map, 0.2);
-        let d = t.elapsed().as_secs_f64();
-        assert!(!tokens.centers.is_empty() && cloud.skipped == 0);
-        points = cloud.points.len();
-        if r == 0 {
-            let bytes: Vec<u8> = cloud
-                .points
-                .iter()
-                .flat_map(|p| p.iter().flat_map(|v| v.to_le_bytes()))
-                .collect();
-            std::fs::write("target/memory_bench_points.bin", bytes).expect("write points");
-            eprintln!(
-                "{points} points, {} voxels, {} tokens",
-                map.len(),
-                tokens.centers.len()
-            );
-            continue;
-        }
-        t_proj.push(a);
-        t_fuse.push(b - a);
-        t_integrate.push(c - b);
-        t_tokens.push(d - c);
+                features: Features {
+                    data: &features[i],
+                    stride,
+                },
+            })
+            .collect()
+    };
+    let (per_pixel, patch): (&'static [Vec<f32>], &'static [Vec<f32>]) =
+        (per_pixel.leak(), patch.leak());
+    let cases = [
+        ("per pixel", views(per_pixel, 1)),
+        ("8-px patches", views(patch, 8)),
+    ];
+
+    let mut cloud = Cloud::default();
+    for v in &cases[0].1 {
+        back_project(v, &robot, 10.0, D_F, &mut cloud).expect("back-projection");
     }
-    let ms = |v: Vec<f64>| median(v) * 1e3;
-    let (p, f, i, tk) = (ms(t_proj), ms(t_fuse), ms(t_integrate), ms(t_tokens));
-    println!("| step | median (ms) |\n|---|---|");
-    println!("| back-projection, 4 x {W} x {H} | {p:.1} |\n| group by voxel + fuse {D_F}-d features | {f:.1} |\n| integrate (means, occupancy rays) | {i:.1} |\n| map tokens | {tk:.1} |\n| one full update | {:.1} |", p + f + i);
-    println!(
-        "{}",
-        serde_json::json!({ "points": points, "back_projection_ms": p, "segment_fuse_ms": f, "integrate_ms": i, "tokens_ms": tk, "update_ms": p + f + i, "runs": runs })
-    );
+    let bytes: Vec<u8> = cloud
+        .points
+        .iter()
+        .flat_map(|p| p.iter().flat_map(|v| v.to_le_bytes()))
+        .collect();
+    std::fs::write("target/memory_bench_points.bin", bytes).expect("write points");
+    let xyz = Cloud {
+        features: cloud.points.iter().flatten().copied().collect(),
+        points: cloud.points,
+        origins: cloud.origins,
+        skipped: 0,
+    };
+    drop(cloud.features);
+
+    let time = |f: &mut dyn FnMut()| -> f64 {
+        f();
+        let mut t: Vec<f64> = (0..runs)
+            .map(|_| {
+                let t = Instant::now();
+                f();
+                t.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        median(std::mem::take(&mut t))
+    };
+    let mut rows = vec![];
+    let mut json = serde_json::Map::new();
+    json.insert("points".into(), xyz.points.len().into());
+    for (name, views) in &cases {
+        let (mut fuse, mut integrate) = (vec![], vec![]);
+        let mut map = VoxelMap::new(0.1, D_F);
+        // Steady state: one update's buffers serve the next.
+        let mut update = map.fusion();
+        for _ in 0..runs + 1 {
+            map = VoxelMap::new(0.1, D_F);
+            let t = Instant::now();
+            update.clear();
+            for v in views {
+                update.add_view(v, &robot, 10.0).expect("fusion");
+            }
+            let a = t.elapsed().as_secs_f64() * 1e3;
+            map.integrate(&update, 1);
+            fuse.push(a);
+            integrate.push(t.elapsed().as_secs_f64() * 1e3 - a);
+        }
+        let (f, i) = (median(fuse[1..].to_vec()), median(integrate[1..].to_vec()));
+        rows.push(format!(
+            "| {name}: back-project, group, sum features | {f:.1} |"
+        ));
+        rows.push(format!(
+            "| {name}: integrate (means, occupancy rays) | {i:.1} |"
+        ));
+        rows.push(format!("| {name}: **one full update** | {:.1} |", f + i));
+        let key = if name.starts_with("per") {
+            "per_pixel"
+        } else {
+            "patch8"
+        };
+        json.insert(format!("{key}_update_ms"), (f + i).into());
+        json.insert(format!("{key}_fuse_ms"), f.into());
+        json.insert(format!("{key}_integrate_ms"), i.into());
+        if key == "per_pixel" {
+            let tk = time(&mut || {
+                std::hint::black_box(map_tokens(&map, 0.2));
+            });
+            eprintln!(
+                "{} voxels, {} tokens",
+                map.len(),
+                map_tokens(&map, 0.2).centers.len()
+            );
+            rows.push(format!("| map tokens (0.2 m) | {tk:.1} |"));
+            json.insert("tokens_ms".into(), tk.into());
+        }
+    }
+    let read = time(&mut || {
+        let s: f32 = per_pixel
+            .iter()
+            .map(|f| {
+                f.chunks_exact(16)
+                    .fold([0.0f32; 16], |mut a, c| {
+                        a.iter_mut().zip(c).for_each(|(a, b)| *a += b);
+                        a
+                    })
+                    .iter()
+                    .sum::<f32>()
+            })
+            .sum();
+        std::hint::black_box(s);
+    });
+    rows.push(format!(
+        "| ceiling: read the per-pixel features once | {read:.1} |"
+    ));
+    json.insert("read_features_ms".into(), read.into());
+    let down = time(&mut || {
+        let mut f = Fusion::new(0.1, 3);
+        f.add_cloud(&xyz).expect("cloud");
+        let means: Vec<f32> = f
+            .sums
+            .chunks_exact(3)
+            .zip(&f.counts)
+            .flat_map(|(s, &n)| s.iter().map(move |v| v / n as f32))
+            .collect();
+        std::hint::black_box(means);
+    });
+    rows.push(format!(
+        "| down-sample: mean xyz per 0.1 m voxel | {down:.1} |"
+    ));
+    json.insert("downsample_ms".into(), down.into());
+    json.insert("runs".into(), runs.into());
+    println!("| step | median (ms) |\n|---|---|\n{}", rows.join("\n"));
+    println!("{}", serde_json::Value::Object(json));
 }

@@ -33,7 +33,7 @@ fn check(model: &str, name: &str, tol: f64, backend: Backend) {
             Ok(gpu) => GpuBackbone::new(Arc::new(gpu), backbone.clone())
                 .forward(&input, true)
                 .unwrap(),
-            Err(e) => return eprintln!("skipped: {e}"),
+            Err(e) => return skip_gpu(e),
         },
     };
     let reference = read_tensors(&case(model, name, "ref")).unwrap();
@@ -137,4 +137,13 @@ fn qwen3_5_text_bf16_with_f32_tensors() {
 #[test]
 fn qwen3_5_text_bf16_with_f32_tensors_gpu() {
     check("qwen3_5-text-bf16", "ids", BF16_TOL, Backend::Gpu);
+}
+
+/// No adapter: the GPU half is skipped, unless GLAM_REQUIRE_GPU says there must be one (CI).
+fn skip_gpu(e: impl std::fmt::Display) {
+    assert!(
+        std::env::var_os("GLAM_REQUIRE_GPU").is_none(),
+        "GLAM_REQUIRE_GPU is set but there is no GPU adapter: {e}"
+    );
+    eprintln!("skipped: {e}");
 }

@@ -19,7 +19,7 @@ fn check(model: &str, on_gpu: bool) {
     if on_gpu {
         match glam::backend::gpu::Gpu::new(true) {
             Ok(g) => glam.use_gpu(std::sync::Arc::new(g)),
-            Err(e) => return eprintln!("skipped: {e}"),
+            Err(e) => return skip_gpu(e),
         }
     }
     let batch = GlamBatch::from_file(
@@ -166,4 +166,13 @@ fn goal_text_tokenizes_as_the_reference() {
         n += 1;
     }
     assert!(n >= 3, "the fixture holds {n} phrases");
+}
+
+/// No adapter: the GPU half is skipped, unless GLAM_REQUIRE_GPU says there must be one (CI).
+fn skip_gpu(e: impl std::fmt::Display) {
+    assert!(
+        std::env::var_os("GLAM_REQUIRE_GPU").is_none(),
+        "GLAM_REQUIRE_GPU is set but there is no GPU adapter: {e}"
+    );
+    eprintln!("skipped: {e}");
 }

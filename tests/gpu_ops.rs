@@ -13,6 +13,11 @@ fn device() -> Option<Gpu> {
     match Gpu::new(true) {
         Ok(g) => Some(g),
         Err(e) => {
+            // CI sets GLAM_REQUIRE_GPU, so a missing driver fails there instead of skipping.
+            assert!(
+                std::env::var_os("GLAM_REQUIRE_GPU").is_none(),
+                "GLAM_REQUIRE_GPU is set but there is no GPU adapter: {e}"
+            );
             eprintln!("skipped: {e} (install a Vulkan driver, e.g. Debian's mesa-vulkan-drivers)");
             None
         }
@@ -587,15 +592,23 @@ fn silu_and_layer_norm_match_cpu() {
 
 #[test]
 fn voxel_fusion_matches_cpu() {
-    use glam::memory::{fuse_segments, segment_points};
+    use glam::memory::{Cloud, Fusion};
     let Some(gpu) = device() else { return };
     let (n, d_f) = (5000, 13);
     // Points in a 1 m cube at 0.1 m voxels: many points per voxel, some voxels with one.
     let coords = uniform(38, "p", n * 3, 0.5);
     let points: Vec<[f32; 3]> = coords.chunks(3).map(|c| [c[0], c[1], c[2]]).collect();
     let features = uniform(39, "f", n * d_f, 1.0);
-    let seg = segment_points(&points, 0.1);
-    let want = fuse_segments(&features, d_f, &seg);
+    let mut cpu = Fusion::new(0.1, d_f);
+    cpu.add_cloud(&Cloud {
+        origins: vec![[0.0; 3]; n],
+        points: points.clone(),
+        features: features.clone(),
+        skipped: 0,
+    })
+    .unwrap();
+    let seg = cpu.segments(&points);
+    let want = cpu.sums;
     let out = gpu.upload_guarded(&vec![0.0; want.len()], GUARD);
     gpu::fusion::fuse_segments(
         &gpu,

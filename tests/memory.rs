@@ -5,8 +5,8 @@
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 use glam::memory::{
-    back_project, fuse_segments, map_tokens, segment_points, Cloud, DepthView, Intrinsics,
-    Occupancy, StepTokens, TokenHistory, VoxelMap,
+    back_project, map_tokens, Cloud, DepthView, Features, Intrinsics, Occupancy, StepTokens,
+    TokenHistory, VoxelMap,
 };
 
 const K: Intrinsics = Intrinsics {
@@ -19,9 +19,9 @@ const K: Intrinsics = Intrinsics {
 };
 
 fn integrate(map: &mut VoxelMap, cloud: &Cloud, step: u64) {
-    let seg = segment_points(&cloud.points, map.voxel_size);
-    let sums = fuse_segments(&cloud.features, map.d_f, &seg);
-    map.integrate(cloud, &seg, &sums, step);
+    let mut update = map.fusion();
+    update.add_cloud(cloud).unwrap();
+    map.integrate(&update, step);
 }
 
 #[test]
@@ -36,7 +36,7 @@ fn a_plane_back_projects_to_closed_form_points_and_invalid_depth_is_counted() {
         intrinsics: K,
         camera_to_robot: Isometry3::identity(),
         depth: &depth,
-        features: &features,
+        features: Features::per_pixel(&features),
     };
     let robot = Isometry3::from_parts(Translation3::new(1.0, 2.0, 0.5), UnitQuaternion::identity());
     let mut cloud = Cloud::default();
@@ -64,7 +64,7 @@ fn a_plane_back_projects_to_closed_form_points_and_invalid_depth_is_counted() {
         intrinsics: K,
         camera_to_robot: Isometry3::identity(),
         depth: &depth[1..],
-        features: &features,
+        features: Features::per_pixel(&features),
     };
     let msg = back_project(&bad, &robot, 10.0, 1, &mut cloud)
         .unwrap_err()
@@ -127,7 +127,7 @@ fn rays_free_the_voxels_before_a_wall() {
         intrinsics: view_k,
         camera_to_robot: Isometry3::from_parts(Translation3::new(0.0, 0.0, 0.0), rot),
         depth: &depth,
-        features: &[1.0],
+        features: Features::per_pixel(&[1.0]),
     };
     let mut cloud = Cloud::default();
     back_project(&view, &Isometry3::identity(), 5.0, 1, &mut cloud).unwrap();
@@ -376,7 +376,8 @@ fn places_every_spacing_with_consecutive_and_visible_edges() {
 
 #[test]
 fn spatial_questions_are_answered_from_memory() {
-    use glam::memory::questions::{last_seen, next_to, retrieve};
+    use glam::memory::questions::{last_seen, next_to};
+    use glam::memory::retrieve;
     use glam::memory::LandmarkMemory;
     let mut mem = LandmarkMemory::new(0.5, 0.5, 3);
     let all = |_: [f32; 3]| true;
@@ -501,7 +502,7 @@ fn an_observation_updates_voxels_landmarks_and_places() {
         intrinsics: k,
         camera_to_robot: cam,
         depth: &depth,
-        features: &features,
+        features: Features::per_pixel(&features),
     };
     let mut memory = Memory::new(0.1, 1, 0.5, 2, 1.0);
     let chair = detection("chair", [1.5, 0.0, 0.0], 1.0, 0.8);
@@ -532,7 +533,7 @@ fn an_observation_updates_voxels_landmarks_and_places() {
         intrinsics: k,
         camera_to_robot: cam,
         depth: &depth,
-        features: &features,
+        features: Features::per_pixel(&features),
     };
     memory
         .observe(&[view], &[], &Isometry3::identity(), 2, 5.0)
@@ -543,7 +544,7 @@ fn an_observation_updates_voxels_landmarks_and_places() {
         intrinsics: k,
         camera_to_robot: cam,
         depth: &depth,
-        features: &features,
+        features: Features::per_pixel(&features),
     };
     memory
         .observe(&[view], &[], &Isometry3::identity(), 3, 5.0)
@@ -552,4 +553,135 @@ fn an_observation_updates_voxels_landmarks_and_places() {
         memory.landmarks.landmarks.is_empty(),
         "a moved object is forgotten"
     );
+}
+
+/// A view of random depth (some invalid) and random features on `stride`-pixel cells.
+fn random_view(seed: u64, stride: usize) -> (Vec<f32>, Vec<f32>) {
+    use glam::tensor::random::uniform;
+    let depth: Vec<f32> = uniform(seed, "depth", K.width * K.height, 1.0)
+        .iter()
+        .enumerate()
+        .map(|(i, r)| if i % 17 == 0 { 0.0 } else { 2.0 + r })
+        .collect();
+    let cells = K.width.div_ceil(stride) * K.height.div_ceil(stride);
+    (depth, uniform(seed, "features", cells * 5, 1.0))
+}
+
+#[test]
+fn views_fuse_as_their_back_projected_points_and_patch_features_as_their_pixels() {
+    let robot = Isometry3::from_parts(
+        Translation3::new(0.3, -0.2, 0.1),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.7),
+    );
+    let cam = Isometry3::from_parts(
+        Translation3::new(0.1, 0.0, 1.2),
+        UnitQuaternion::from_euler_angles(-1.4, 0.1, -1.5),
+    );
+    // Stride 3 does not divide 32 x 20: the last cells are partial.
+    let stride = 3;
+    let (depth, patches) = random_view(5, stride);
+    let per_pixel: Vec<f32> = (0..K.width * K.height)
+        .flat_map(|i| {
+            let cell = (i / K.width / stride) * K.width.div_ceil(stride) + (i % K.width) / stride;
+            patches[cell * 5..(cell + 1) * 5].to_vec()
+        })
+        .collect();
+    let view = |features: Features<'static>| DepthView {
+        name: "front",
+        intrinsics: K,
+        camera_to_robot: cam,
+        depth: depth.clone().leak(),
+        features,
+    };
+    let patch_view = view(Features {
+        data: patches.clone().leak(),
+        stride,
+    });
+    let pixel_view = view(Features::per_pixel(per_pixel.leak()));
+
+    let mut direct = VoxelMap::new(0.1, 5);
+    let mut update = direct.fusion();
+    update.add_view(&patch_view, &robot, 2.8).unwrap();
+    direct.integrate(&update, 3);
+    let mut cloud = Cloud::default();
+    back_project(&pixel_view, &robot, 2.8, 5, &mut cloud).unwrap();
+    assert_eq!(update.skipped, cloud.skipped);
+    assert!(cloud.skipped > 0 && !cloud.points.is_empty());
+    let mut via_points = VoxelMap::new(0.1, 5);
+    integrate(&mut via_points, &cloud, 3);
+    assert_eq!(direct, via_points);
+
+    let bad = DepthView {
+        features: Features {
+            data: &patches[1..],
+            stride,
+        },
+        ..patch_view
+    };
+    let msg = update.add_view(&bad, &robot, 2.8).unwrap_err().to_string();
+    assert!(
+        msg.contains("view 'front'") && msg.contains("expected 11 x 7 x 5 (stride 3)"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn retrieval_clusters_landmarks_and_voxels_into_scored_candidate_places() {
+    use glam::memory::{LandmarkMemory, Memory, PlaceGraph, Retrieval};
+    let mut voxels = VoxelMap::new(0.1, 2);
+    // A patch of voxels whose feature is the goal's direction, around (3.05, 0.05), seen from
+    // (3.05, -1); and a voxel with an orthogonal feature, which is not relevant.
+    let mut points = vec![];
+    let mut features = vec![];
+    for i in 0..3 {
+        points.push([3.05 + 0.1 * i as f32, 0.05, 0.05]);
+        features.extend([0.0, 2.0]);
+    }
+    points.push([-2.05, 0.05, 0.05]);
+    features.extend([1.0, 0.0]);
+    let cloud = Cloud {
+        origins: points.iter().map(|p| [p[0], -1.0, 0.05]).collect(),
+        points,
+        features,
+        skipped: 0,
+    };
+    integrate(&mut voxels, &cloud, 1);
+    let mut landmarks = LandmarkMemory::new(0.5, 0.5, 3);
+    landmarks.observe(
+        &[
+            detection("chair", [0.0, 0.0, 0.0], 1.0, 0.8),
+            detection("chair", [0.6, 0.0, 0.0], 1.0, 0.4),
+            detection("chair", [5.0, 5.0, 0.0], 1.0, 0.6),
+        ],
+        |_| true,
+        1,
+    );
+    let mut places = PlaceGraph::new(1.0);
+    places.visit([0.2, 0.5, 0.0], &[], 1, &voxels);
+    places.visit([3.0, -1.0, 0.0], &[], 2, &voxels);
+    let memory = Memory {
+        voxels,
+        landmarks,
+        places,
+    };
+    let goal = [0.0f32, 1.0];
+    let how = Retrieval {
+        min_similarity: 0.5,
+        cluster_radius: 1.0,
+        k: 5,
+    };
+    let c = memory.candidates("chair", Some(&goal), how);
+    // The two chairs 0.6 m apart are one candidate, scored by the more confident (1 + 0.8);
+    // the far chair is another (1.6); the voxel patch a third (cosine 1).
+    assert_eq!(c.len(), 3, "{c:?}");
+    assert!((c[0].score - 1.8).abs() < 1e-6 && c[0].landmarks.len() == 2);
+    // Score-weighted: (0 * 1.8 + 0.6 * 1.4) / 3.2.
+    assert!((c[0].position[0] - 0.2625).abs() < 1e-5, "{:?}", c[0]);
+    assert_eq!(c[0].place, Some(0));
+    assert!((c[1].score - 1.6).abs() < 1e-6 && c[1].landmarks.len() == 1);
+    assert_eq!((c[2].score, c[2].voxels.len()), (1.0, 3));
+    assert!((c[2].position[0] - 3.15).abs() < 1e-5);
+    assert_eq!(c[2].place, Some(1));
+    // Without the goal's feature, only the category counts.
+    assert_eq!(memory.candidates("chair", None, how).len(), 2);
 }

@@ -1,7 +1,7 @@
 //! Pinhole back-projection of depth images into world points carrying per-pixel features.
 //!
 //! Camera frame as in OpenCV: x right, y down, z forward; pixel (u, v) at column u, row v sees
-//! the point `((u - cx) z / fx, (v - cy) z / fy, z)` at depth z.
+//! the point `((u - cx) / fx z, (v - cy) / fy z, z)` at depth z.
 
 use nalgebra::{Isometry3, Point3};
 
@@ -18,7 +18,24 @@ pub struct Intrinsics {
     pub height: usize,
 }
 
+/// Per-pixel features stored on a grid of `stride`-pixel cells: pixel (u, v) has the feature of
+/// cell (u / stride, v / stride), `[ceil(height / stride), ceil(width / stride), D_f]`. A patch
+/// encoder (a ViT with 14- or 16-pixel patches) gives its features this way; stride 1 is one
+/// feature per pixel.
+#[derive(Clone, Copy, Debug)]
+pub struct Features<'a> {
+    pub data: &'a [f32],
+    pub stride: usize,
+}
+
+impl<'a> Features<'a> {
+    pub fn per_pixel(data: &'a [f32]) -> Self {
+        Self { data, stride: 1 }
+    }
+}
+
 /// One RGB-D view's depth and features, with where its camera sits on the robot.
+#[derive(Clone, Copy)]
 pub struct DepthView<'a> {
     pub name: &'a str,
     pub intrinsics: Intrinsics,
@@ -26,11 +43,10 @@ pub struct DepthView<'a> {
     pub camera_to_robot: Isometry3<f32>,
     /// `[height, width]` metres; 0, NaN or beyond range is invalid.
     pub depth: &'a [f32],
-    /// `[height, width, D_f]` per-pixel features.
-    pub features: &'a [f32],
+    pub features: Features<'a>,
 }
 
-/// Points in the world frame with their features, and the camera centre they were seen from.
+/// Points in the world frame with their features, and the camera centre each was seen from.
 #[derive(Clone, Debug, Default)]
 pub struct Cloud {
     pub points: Vec<[f32; 3]>,
@@ -41,8 +57,101 @@ pub struct Cloud {
     pub skipped: usize,
 }
 
-/// Back-projects every valid pixel of `view` into the world frame, given the robot's pose.
-/// Depth that is 0, not finite, or beyond `max_range` is skipped and counted.
+impl DepthView<'_> {
+    /// The camera centre in the world frame.
+    pub fn origin(&self, robot_to_world: &Isometry3<f32>) -> [f32; 3] {
+        let t = (robot_to_world * self.camera_to_robot).translation.vector;
+        [t.x, t.y, t.z]
+    }
+
+    /// The feature of pixel (u, v).
+    pub fn feature(&self, u: usize, v: usize, d_f: usize) -> &[f32] {
+        let s = self.features.stride;
+        let cell = (v / s) * self.intrinsics.width.div_ceil(s) + u / s;
+        &self.features.data[cell * d_f..(cell + 1) * d_f]
+    }
+
+    /// Calls `visit(u, v, world point)` for every valid pixel in row-major order and returns how
+    /// many were skipped: depth that is 0, not finite, or beyond `max_range`.
+    #[inline(always)]
+    pub fn for_each_point(
+        &self,
+        robot_to_world: &Isometry3<f32>,
+        max_range: f32,
+        d_f: usize,
+        mut visit: impl FnMut(usize, usize, [f32; 3]),
+    ) -> Result<usize, MemoryError> {
+        self.check(d_f)?;
+        let Intrinsics {
+            fx,
+            fy,
+            cx,
+            cy,
+            width,
+            height,
+        } = self.intrinsics;
+        let m = (robot_to_world * self.camera_to_robot).to_homogeneous();
+        // The ray of each column and row at unit depth, so no division per pixel.
+        let xs: Vec<f32> = (0..width).map(|u| (u as f32 - cx) / fx).collect();
+        let mut skipped = 0;
+        for v in 0..height {
+            let y = (v as f32 - cy) / fy;
+            for (u, &x) in xs.iter().enumerate() {
+                let z = self.depth[v * width + u];
+                if !(z.is_finite() && z > 0.0 && z <= max_range) {
+                    skipped += 1;
+                    continue;
+                }
+                let c = Point3::new(x * z, y * z, z);
+                let p = std::array::from_fn(|r| {
+                    m[(r, 0)] * c.x + m[(r, 1)] * c.y + m[(r, 2)] * c.z + m[(r, 3)]
+                });
+                visit(u, v, p);
+            }
+        }
+        Ok(skipped)
+    }
+
+    fn check(&self, d_f: usize) -> Result<(), MemoryError> {
+        let Intrinsics {
+            fx,
+            fy,
+            width,
+            height,
+            ..
+        } = self.intrinsics;
+        let err = |reason: String| MemoryError::View {
+            view: self.name.to_string(),
+            reason,
+        };
+        if self.depth.len() != width * height {
+            return Err(err(format!(
+                "depth has {} values, expected {width} x {height}",
+                self.depth.len()
+            )));
+        }
+        let s = self.features.stride;
+        if s == 0 {
+            return Err(err("feature stride must be at least 1".into()));
+        }
+        let (fw, fh) = (width.div_ceil(s), height.div_ceil(s));
+        if self.features.data.len() != fw * fh * d_f {
+            return Err(err(format!(
+                "features have {} values, expected {fw} x {fh} x {d_f} (stride {s})",
+                self.features.data.len()
+            )));
+        }
+        if !(fx > 0.0 && fy > 0.0) {
+            return Err(err(format!(
+                "focal lengths must be positive, found fx = {fx}, fy = {fy}"
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Back-projects every valid pixel of `view` into `out`, in the world frame given the robot's
+/// pose, with its feature; invalid pixels are counted in `out.skipped`.
 pub fn back_project(
     view: &DepthView,
     robot_to_world: &Isometry3<f32>,
@@ -50,53 +159,11 @@ pub fn back_project(
     d_f: usize,
     out: &mut Cloud,
 ) -> Result<(), MemoryError> {
-    let Intrinsics {
-        fx,
-        fy,
-        cx,
-        cy,
-        width,
-        height,
-    } = view.intrinsics;
-    let err = |reason: String| MemoryError::View {
-        view: view.name.to_string(),
-        reason,
-    };
-    if view.depth.len() != width * height {
-        return Err(err(format!(
-            "depth has {} values, expected {width} x {height}",
-            view.depth.len()
-        )));
-    }
-    if view.features.len() != width * height * d_f {
-        return Err(err(format!(
-            "features have {} values, expected {width} x {height} x {d_f}",
-            view.features.len()
-        )));
-    }
-    if !(fx > 0.0 && fy > 0.0) {
-        return Err(err(format!(
-            "focal lengths must be positive, found fx = {fx}, fy = {fy}"
-        )));
-    }
-    let cam_to_world = robot_to_world * view.camera_to_robot;
-    let origin = cam_to_world.translation.vector;
-    let origin = [origin.x, origin.y, origin.z];
-    for v in 0..height {
-        for u in 0..width {
-            let i = v * width + u;
-            let z = view.depth[i];
-            if !(z.is_finite() && z > 0.0 && z <= max_range) {
-                out.skipped += 1;
-                continue;
-            }
-            let p =
-                cam_to_world * Point3::new((u as f32 - cx) * z / fx, (v as f32 - cy) * z / fy, z);
-            out.points.push([p.x, p.y, p.z]);
-            out.features
-                .extend_from_slice(&view.features[i * d_f..(i + 1) * d_f]);
-            out.origins.push(origin);
-        }
-    }
+    let origin = view.origin(robot_to_world);
+    out.skipped += view.for_each_point(robot_to_world, max_range, d_f, |u, v, p| {
+        out.points.push(p);
+        out.features.extend_from_slice(view.feature(u, v, d_f));
+        out.origins.push(origin);
+    })?;
     Ok(())
 }

@@ -4,20 +4,26 @@
 
 mod camera;
 mod error;
+mod features;
+mod fusion;
 mod landmarks;
 mod places;
 pub mod questions;
 mod render;
+mod retrieval;
 mod store;
 mod tokens;
 mod voxels;
 
-pub use camera::{back_project, Cloud, DepthView, Intrinsics};
+pub use camera::{back_project, Cloud, DepthView, Features, Intrinsics};
 pub use error::MemoryError;
+pub use features::{CameraFrame, FeatureMap, FeatureService};
+pub use fusion::{Fusion, Segments};
 pub use landmarks::{Detection, Landmark, LandmarkMemory, LandmarkUpdate};
 pub use places::{line_of_sight, Place, PlaceGraph};
+pub use retrieval::{retrieve, Candidate, Retrieval};
 pub use tokens::{map_tokens, MapInputs, StepTokens, TokenHistory};
-pub use voxels::{fuse_segments, segment_points, Occupancy, Segments, Voxel, VoxelMap};
+pub use voxels::{Occupancy, Voxel, VoxelMap};
 
 /// The whole memory: voxels, landmarks and the place graph, saved and loaded together.
 #[derive(Clone, Debug, PartialEq)]
@@ -48,7 +54,7 @@ impl Memory {
     /// One observation at update `step`: the views back-projected and fused into the voxels,
     /// the detections into the landmarks (a landmark counts as missed when its centre projects
     /// inside a view and nothing nearer stands in front of it), and the robot's position into
-    /// the place graph. Returns the back-projected cloud's skipped-pixel count.
+    /// the place graph. Returns how many pixels were skipped for invalid depth.
     pub fn observe(
         &mut self,
         views: &[DepthView],
@@ -57,20 +63,18 @@ impl Memory {
         step: u64,
         max_range: f32,
     ) -> Result<usize, MemoryError> {
-        let mut cloud = Cloud::default();
+        let mut fusion = self.voxels.fusion();
         for v in views {
-            back_project(v, robot_to_world, max_range, self.voxels.d_f, &mut cloud)?;
+            fusion.add_view(v, robot_to_world, max_range)?;
         }
-        let seg = segment_points(&cloud.points, self.voxels.voxel_size);
-        let sums = fuse_segments(&cloud.features, self.voxels.d_f, &seg);
-        self.voxels.integrate(&cloud, &seg, &sums, step);
+        self.voxels.integrate(&fusion, step);
         let visible = |c: [f32; 3]| views.iter().any(|v| sees(v, robot_to_world, c, max_range));
         let update = self.landmarks.observe(detections, visible, step);
         let seen: Vec<u64> = update.added.iter().chain(&update.fused).copied().collect();
         let t = robot_to_world.translation.vector;
         self.places
             .visit([t.x, t.y, t.z], &seen, step, &self.voxels);
-        Ok(cloud.skipped)
+        Ok(fusion.skipped)
     }
 }
 

@@ -1,12 +1,8 @@
 //! Spatial questions answered from memory, as data and as text: what is nearest to a landmark
-//! of a category, where a category was last seen and how far it is, and which landmarks are
-//! most relevant to a goal.
+//! of a category, and where a category was last seen and how far it is.
 
+use super::places::dist;
 use super::{Landmark, LandmarkMemory};
-
-fn dist(a: [f32; 3], b: [f32; 3]) -> f32 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-}
 
 /// An answer: the landmarks it is about, with a distance each, and a sentence.
 #[derive(Clone, Debug, PartialEq)]
@@ -81,38 +77,4 @@ pub fn last_seen(memory: &LandmarkMemory, category: &str, position: [f32; 3]) ->
             Answer { landmarks: vec![(l.id, d)], text: format!("A {category} was last seen at step {} at ({:.1}, {:.1}, {:.1}), {d:.1} m away.", l.last_seen, c[0], c[1], c[2]) }
         }
     }
-}
-
-/// Landmarks most relevant to a goal, best first, at most `k`: a category match scores
-/// `1 + confidence`; otherwise, with a goal feature, `confidence * cosine(feature, goal)`.
-pub fn retrieve(
-    memory: &LandmarkMemory,
-    category: &str,
-    goal_feature: Option<&[f32]>,
-    k: usize,
-) -> Vec<(u64, f32)> {
-    let cosine = |a: &[f32], b: &[f32]| {
-        let dot: f32 = a.iter().zip(b).map(|(x, y)| x * y).sum();
-        let n = a.iter().map(|x| x * x).sum::<f32>().sqrt()
-            * b.iter().map(|x| x * x).sum::<f32>().sqrt();
-        if n > 0.0 {
-            dot / n
-        } else {
-            0.0
-        }
-    };
-    let mut scored: Vec<(u64, f32)> = memory
-        .landmarks
-        .iter()
-        .filter_map(|l| {
-            if l.category == category {
-                Some((l.id, 1.0 + l.confidence))
-            } else {
-                goal_feature.map(|g| (l.id, l.confidence * cosine(&l.feature, g)))
-            }
-        })
-        .collect();
-    scored.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
-    scored.truncate(k);
-    scored
 }

@@ -1,11 +1,11 @@
 //! The sparse voxel memory: per voxel the mean fused feature, the point count, occupancy
 //! evidence (updates that hit it, updates whose rays passed through it) and when it was last
-//! seen. Fusion is sort-and-segment: points are grouped by voxel in a fixed order, so the CPU
-//! path and the GPU kernel (`shaders/voxel_fusion.wgsl`) sum them in the same order.
+//! seen. An update's points are grouped and summed by [`Fusion`], then integrated here.
 
-use std::collections::{HashMap, HashSet};
+use rustc_hash::FxHashMap;
 
-use super::Cloud;
+use super::fusion::voxel_key;
+use super::Fusion;
 
 /// One voxel of the memory.
 #[derive(Clone, Debug, PartialEq)]
@@ -22,6 +22,18 @@ pub struct Voxel {
     pub last_seen: u64,
 }
 
+impl Voxel {
+    fn new(d_f: usize, step: u64) -> Self {
+        Self {
+            feature: vec![0.0; d_f],
+            count: 0,
+            hit_updates: 0,
+            free_updates: 0,
+            last_seen: step,
+        }
+    }
+}
+
 /// What the map knows of a voxel, for planning.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Occupancy {
@@ -35,76 +47,7 @@ pub enum Occupancy {
 pub struct VoxelMap {
     pub voxel_size: f32,
     pub d_f: usize,
-    pub(crate) voxels: HashMap<[i32; 3], Voxel>,
-}
-
-/// Points grouped by voxel: `order` lists point indices sorted by (voxel key, index), and the
-/// points of segment s are `order[offsets[s] .. offsets[s + 1]]`, all in voxel `keys[s]`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Segments {
-    pub keys: Vec<[i32; 3]>,
-    pub order: Vec<u32>,
-    pub offsets: Vec<u32>,
-}
-
-/// Groups points by the voxel they fall in (sort, then cut where the key changes). When keys and
-/// indices fit, each point sorts as one u64 (three 14-bit offset coordinates, then a 22-bit
-/// index), which orders exactly as (key, index) does.
-pub fn segment_points(points: &[[f32; 3]], voxel_size: f32) -> Segments {
-    const BIAS: i32 = 1 << 13;
-    let keys: Vec<[i32; 3]> = points
-        .iter()
-        .map(|p| p.map(|c| (c / voxel_size).floor() as i32))
-        .collect();
-    let packable = points.len() < (1 << 22)
-        && keys
-            .iter()
-            .all(|k| k.iter().all(|&c| (-BIAS..BIAS).contains(&c)));
-    let order: Vec<u32> = if packable {
-        let mut packed: Vec<u64> = keys
-            .iter()
-            .enumerate()
-            .map(|(i, k)| {
-                let [x, y, z] = k.map(|c| (c + BIAS) as u64);
-                (x << 50) | (y << 36) | (z << 22) | i as u64
-            })
-            .collect();
-        packed.sort_unstable();
-        packed
-            .iter()
-            .map(|p| (p & ((1 << 22) - 1)) as u32)
-            .collect()
-    } else {
-        let mut order: Vec<u32> = (0..points.len() as u32).collect();
-        order.sort_by_key(|&i| (keys[i as usize], i));
-        order
-    };
-    let mut seg_keys = Vec::new();
-    let mut offsets = vec![];
-    for (pos, &i) in order.iter().enumerate() {
-        if seg_keys.last() != Some(&keys[i as usize]) {
-            seg_keys.push(keys[i as usize]);
-            offsets.push(pos as u32);
-        }
-    }
-    offsets.push(order.len() as u32);
-    Segments {
-        keys: seg_keys,
-        order,
-        offsets,
-    }
-}
-
-/// Sum of the features of each segment's points, in segment order, `[S, D_f]`.
-pub fn fuse_segments(features: &[f32], d_f: usize, seg: &Segments) -> Vec<f32> {
-    let mut sums = vec![0.0f32; seg.keys.len() * d_f];
-    for (s, out) in sums.chunks_exact_mut(d_f).enumerate() {
-        for &i in &seg.order[seg.offsets[s] as usize..seg.offsets[s + 1] as usize] {
-            let f = &features[i as usize * d_f..(i as usize + 1) * d_f];
-            out.iter_mut().zip(f).for_each(|(a, b)| *a += b);
-        }
-    }
-    sums
+    pub(crate) voxels: FxHashMap<[i32; 3], Voxel>,
 }
 
 impl VoxelMap {
@@ -112,7 +55,7 @@ impl VoxelMap {
         Self {
             voxel_size,
             d_f,
-            voxels: HashMap::new(),
+            voxels: FxHashMap::default(),
         }
     }
 
@@ -137,7 +80,7 @@ impl VoxelMap {
 
     /// The voxel index of a world point.
     pub fn key(&self, p: [f32; 3]) -> [i32; 3] {
-        p.map(|c| (c / self.voxel_size).floor() as i32)
+        voxel_key(p, self.voxel_size)
     }
 
     /// Occupied when more updates hit the voxel than saw through it.
@@ -149,56 +92,58 @@ impl VoxelMap {
         }
     }
 
-    /// Fuses a cloud observed at update `step`: per voxel the batch sum of features (from
-    /// `sums`, as [`fuse_segments`] computes them, on the CPU or the GPU) merges into the
-    /// running mean; rays from each origin to each voxel it hit mark the voxels they cross as
-    /// seen free.
-    pub fn integrate(&mut self, cloud: &Cloud, seg: &Segments, sums: &[f32], step: u64) {
+    /// An empty update for this map.
+    pub fn fusion(&self) -> Fusion {
+        Fusion::new(self.voxel_size, self.d_f)
+    }
+
+    /// Integrates an update observed at `step`: each voxel's batch sum merges into its running
+    /// mean, and rays from each origin to each voxel it hit mark the voxels they cross as seen
+    /// free. One ray per (hit voxel, origin) to the voxel's centre, not one per point: the voxels
+    /// a ray crosses are what occupancy needs, at a fraction of the cost (OctoMap's
+    /// "discretized" insertion).
+    ///
+    /// # Panics
+    /// If `update` was made for another voxel size or feature width (make it with [`Self::fusion`]).
+    pub fn integrate(&mut self, update: &Fusion, step: u64) {
+        assert!(
+            update.voxel_size == self.voxel_size && update.d_f == self.d_f,
+            "an update for {} m voxels with {} features integrated into a map of {} m and {}",
+            update.voxel_size,
+            update.d_f,
+            self.voxel_size,
+            self.d_f
+        );
         let d = self.d_f;
-        for (s, key) in seg.keys.iter().enumerate() {
-            let n = u64::from(seg.offsets[s + 1] - seg.offsets[s]);
-            let v = self.voxels.entry(*key).or_insert_with(|| Voxel {
-                feature: vec![0.0; d],
-                count: 0,
-                hit_updates: 0,
-                free_updates: 0,
-                last_seen: step,
-            });
+        let mut seen = Bricks::default();
+        for (s, key) in update.keys.iter().enumerate() {
+            let n = u64::from(update.counts[s]);
+            let v = self
+                .voxels
+                .entry(*key)
+                .or_insert_with(|| Voxel::new(d, step));
             let total = (v.count + n) as f64;
-            for (m, &sum) in v.feature.iter_mut().zip(&sums[s * d..(s + 1) * d]) {
+            for (m, &sum) in v.feature.iter_mut().zip(&update.sums[s * d..(s + 1) * d]) {
                 *m = ((f64::from(*m) * v.count as f64 + f64::from(sum)) / total) as f32;
             }
             v.count += n;
             v.hit_updates += 1;
             v.last_seen = step;
+            *seen.cell(*key) = HIT;
         }
-        // One ray per (hit voxel, origin) to the voxel's centre, not one per point: the voxels a
-        // ray crosses are what occupancy needs, at a fraction of the cost (OctoMap's
-        // "discretized" insertion).
-        let hit: HashSet<[i32; 3]> = seg.keys.iter().copied().collect();
-        let mut rays = HashSet::new();
-        for (s, key) in seg.keys.iter().enumerate() {
-            for &i in &seg.order[seg.offsets[s] as usize..seg.offsets[s + 1] as usize] {
-                rays.insert((*key, cloud.origins[i as usize].map(f32::to_bits)));
-            }
-        }
-        let mut passed = HashSet::new();
-        for (key, origin) in rays {
-            let centre = key.map(|k| (k as f32 + 0.5) * self.voxel_size);
-            self.traverse(origin.map(f32::from_bits), centre, |k| {
-                if !hit.contains(&k) {
-                    passed.insert(k);
+        let mut passed = vec![];
+        for (slot, origin) in update.rays() {
+            let centre = update.keys[slot].map(|k| (k as f32 + 0.5) * self.voxel_size);
+            self.traverse(update.origins[origin], centre, |k| {
+                let c = seen.cell(k);
+                if *c == UNSEEN {
+                    *c = PASSED;
+                    passed.push(k);
                 }
             });
         }
         for k in passed {
-            let v = self.voxels.entry(k).or_insert_with(|| Voxel {
-                feature: vec![0.0; d],
-                count: 0,
-                hit_updates: 0,
-                free_updates: 0,
-                last_seen: step,
-            });
+            let v = self.voxels.entry(k).or_insert_with(|| Voxel::new(d, step));
             v.free_updates += 1;
             v.last_seen = step;
         }
@@ -239,5 +184,38 @@ impl VoxelMap {
             cur[i] += step[i];
             t_max[i] += t_delta[i];
         }
+    }
+}
+
+const UNSEEN: u8 = 0;
+const HIT: u8 = 1;
+const PASSED: u8 = 2;
+
+/// One update's per-voxel states in sparse 8 x 8 x 8 bricks: a ray steps through neighbouring
+/// voxels, so most steps stay in the brick of the step before and need no hash lookup.
+#[derive(Default)]
+struct Bricks {
+    index: FxHashMap<[i32; 3], usize>,
+    cells: Vec<[u8; 512]>,
+    last: Option<([i32; 3], usize)>,
+}
+
+impl Bricks {
+    fn cell(&mut self, key: [i32; 3]) -> &mut u8 {
+        let brick = key.map(|c| c >> 3);
+        let b = match self.last {
+            Some((k, b)) if k == brick => b,
+            _ => {
+                let next = self.cells.len();
+                let b = *self.index.entry(brick).or_insert(next);
+                if b == next {
+                    self.cells.push([UNSEEN; 512]);
+                }
+                self.last = Some((brick, b));
+                b
+            }
+        };
+        let [x, y, z] = key.map(|c| (c & 7) as usize);
+        &mut self.cells[b][x << 6 | y << 3 | z]
     }
 }

@@ -1,5 +1,5 @@
 //! Voxel fusion on the GPU (shaders/voxel_fusion.wgsl): per-voxel feature sums of points
-//! grouped by `memory::segment_points`, as `memory::fuse_segments` computes them.
+//! grouped by `memory::Fusion::segments`, as `memory::Fusion` sums them on the CPU.
 
 use super::device::{groups_1d, GpuBuffer, Shader};
 use super::Gpu;

@@ -1,0 +1,247 @@
+//! One update's voxel fusion: points grouped by the voxel they fall in (voxels in order of first
+//! appearance), with per voxel the point count, the sum of its points' features added in point
+//! order, and the camera centres that saw it. The GPU kernel (`shaders/voxel_fusion.wgsl`) sums
+//! each group of [`Fusion::segments`] in the same order, so both give the same bits.
+//!
+//! Points arrive pixel by pixel, row-major, so neighbours mostly share a voxel: the last voxel is
+//! kept at hand and the hash map is asked only when the voxel changes.
+
+use multiversion::multiversion;
+use nalgebra::Isometry3;
+use rustc_hash::FxHashMap;
+
+use super::{Cloud, DepthView, MemoryError};
+
+/// One update's points, grouped by voxel.
+#[derive(Clone, Debug)]
+pub struct Fusion {
+    pub voxel_size: f32,
+    pub d_f: usize,
+    per_metre: f32,
+    /// Voxel keys in order of first appearance; slot s is `keys[s]`.
+    pub keys: Vec<[i32; 3]>,
+    /// Points per slot.
+    pub counts: Vec<u32>,
+    /// `[slots, D_f]` feature sums.
+    pub sums: Vec<f32>,
+    /// Camera centres of this update.
+    pub origins: Vec<[f32; 3]>,
+    /// Pixels skipped for invalid depth.
+    pub skipped: usize,
+    index: FxHashMap<[i32; 3], u32>,
+    /// (slot << 32 | origin) for each slot and origin that saw it, possibly repeated.
+    rays: Vec<u64>,
+    last_origin: Vec<u32>,
+    last: Option<([i32; 3], u32)>,
+}
+
+/// Points grouped by voxel for the GPU kernel: the points of group s are
+/// `order[offsets[s] .. offsets[s + 1]]`, in increasing index, all in voxel `keys[s]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Segments {
+    pub keys: Vec<[i32; 3]>,
+    pub order: Vec<u32>,
+    pub offsets: Vec<u32>,
+}
+
+impl Fusion {
+    pub fn new(voxel_size: f32, d_f: usize) -> Self {
+        Self {
+            voxel_size,
+            d_f,
+            per_metre: 1.0 / voxel_size,
+            keys: vec![],
+            counts: vec![],
+            sums: vec![],
+            origins: vec![],
+            skipped: 0,
+            index: FxHashMap::default(),
+            rays: vec![],
+            last_origin: vec![],
+            last: None,
+        }
+    }
+
+    /// Empties the update for the next one, keeping its allocations.
+    pub fn clear(&mut self) {
+        self.keys.clear();
+        self.counts.clear();
+        self.sums.clear();
+        self.origins.clear();
+        self.skipped = 0;
+        self.index.clear();
+        self.rays.clear();
+        self.last_origin.clear();
+        self.last = None;
+    }
+
+    /// Back-projects every valid pixel of `view` straight into its voxel.
+    pub fn add_view(
+        &mut self,
+        view: &DepthView,
+        robot_to_world: &Isometry3<f32>,
+        max_range: f32,
+    ) -> Result<(), MemoryError> {
+        let origin = self.origin(view.origin(robot_to_world));
+        self.skipped += fuse_view(self, view, robot_to_world, max_range, origin)?;
+        Ok(())
+    }
+
+    /// Adds a cloud's points; each must be finite and the features `[points, D_f]`.
+    pub fn add_cloud(&mut self, cloud: &Cloud) -> Result<(), MemoryError> {
+        let err = |reason: String| MemoryError::View {
+            view: "cloud".into(),
+            reason,
+        };
+        let n = cloud.points.len();
+        if cloud.features.len() != n * self.d_f || cloud.origins.len() != n {
+            return Err(err(format!(
+                "{n} points need {} feature values and {n} origins, found {} and {}",
+                n * self.d_f,
+                cloud.features.len(),
+                cloud.origins.len()
+            )));
+        }
+        if let Some(i) = (0..n).find(|&i| {
+            !cloud.points[i]
+                .iter()
+                .chain(&cloud.origins[i])
+                .all(|c| c.is_finite())
+        }) {
+            return Err(err(format!("point {i} or its origin is not finite")));
+        }
+        for (i, (p, f)) in cloud
+            .points
+            .iter()
+            .zip(cloud.features.chunks_exact(self.d_f))
+            .enumerate()
+        {
+            let origin = self.origin(cloud.origins[i]);
+            self.add(*p, f, origin);
+        }
+        self.skipped += cloud.skipped;
+        Ok(())
+    }
+
+    #[inline(always)]
+    fn key(&self, p: [f32; 3]) -> [i32; 3] {
+        p.map(|c| floor(c * self.per_metre))
+    }
+
+    /// The `points` this update was made of, grouped by slot for the GPU kernel (a stable
+    /// counting sort).
+    pub fn segments(&self, points: &[[f32; 3]]) -> Segments {
+        let mut offsets = Vec::with_capacity(self.counts.len() + 1);
+        let mut total = 0u32;
+        offsets.push(0);
+        for &c in &self.counts {
+            total += c;
+            offsets.push(total);
+        }
+        let mut cursor = offsets.clone();
+        let mut order = vec![0u32; points.len()];
+        for (i, p) in points.iter().enumerate() {
+            let s = self.index[&self.key(*p)] as usize;
+            order[cursor[s] as usize] = i as u32;
+            cursor[s] += 1;
+        }
+        Segments {
+            keys: self.keys.clone(),
+            order,
+            offsets,
+        }
+    }
+
+    /// Each (slot, origin) pair that saw a voxel, once, in increasing order.
+    pub(crate) fn rays(&self) -> impl Iterator<Item = (usize, usize)> {
+        let mut rays = self.rays.clone();
+        rays.sort_unstable();
+        rays.dedup();
+        rays.into_iter()
+            .map(|r| ((r >> 32) as usize, (r & 0xffff_ffff) as usize))
+    }
+
+    fn origin(&mut self, o: [f32; 3]) -> u32 {
+        let bits = o.map(f32::to_bits);
+        match self
+            .origins
+            .iter()
+            .rposition(|q| q.map(f32::to_bits) == bits)
+        {
+            Some(i) => i as u32,
+            None => {
+                self.origins.push(o);
+                self.origins.len() as u32 - 1
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn add(&mut self, p: [f32; 3], feature: &[f32], origin: u32) {
+        let key = self.key(p);
+        let slot = match self.last {
+            Some((k, s)) if k == key => s,
+            _ => {
+                let next = self.keys.len() as u32;
+                let s = *self.index.entry(key).or_insert(next);
+                if s == next {
+                    self.keys.push(key);
+                    self.counts.push(0);
+                    self.sums.resize(self.sums.len() + self.d_f, 0.0);
+                    self.last_origin.push(u32::MAX);
+                }
+                self.last = Some((key, s));
+                s
+            }
+        };
+        let s = slot as usize;
+        self.counts[s] += 1;
+        let d = self.d_f;
+        self.sums[s * d..(s + 1) * d]
+            .iter_mut()
+            .zip(feature)
+            .for_each(|(a, b)| *a += b);
+        if self.last_origin[s] != origin {
+            self.last_origin[s] = origin;
+            self.rays.push(u64::from(slot) << 32 | u64::from(origin));
+        }
+    }
+}
+
+/// The voxel index of a world point: `floor(p * (1 / voxel_size))`, a multiplication because a
+/// division per coordinate is most of the cost of fusing a pixel.
+pub(crate) fn voxel_key(p: [f32; 3], voxel_size: f32) -> [i32; 3] {
+    let per_metre = 1.0 / voxel_size;
+    p.map(|c| floor(c * per_metre))
+}
+
+/// `x.floor() as i32` without a libm call (SSE2 has no rounding instruction); exact for
+/// |x| < 2^31.
+#[inline(always)]
+fn floor(x: f32) -> i32 {
+    let t = x as i32;
+    t - i32::from((t as f32) > x)
+}
+
+/// The pixels of one view into `f`, compiled for the best SIMD the machine has (the 64-wide
+/// feature sums are most of the work). Returns the pixels skipped.
+#[multiversion(targets = "simd")]
+fn fuse_view(
+    f: &mut Fusion,
+    view: &DepthView,
+    robot_to_world: &Isometry3<f32>,
+    max_range: f32,
+    origin: u32,
+) -> Result<usize, MemoryError> {
+    let d = f.d_f;
+    let s = view.features.stride;
+    let fw = view.intrinsics.width.div_ceil(s);
+    // Feature cells by column and by row: no division per pixel.
+    let cols: Vec<usize> = (0..view.intrinsics.width).map(|u| u / s).collect();
+    let rows: Vec<usize> = (0..view.intrinsics.height).map(|v| v / s * fw).collect();
+    let data = view.features.data;
+    view.for_each_point(robot_to_world, max_range, d, |u, v, p| {
+        let cell = rows[v] + cols[u];
+        f.add(p, &data[cell * d..(cell + 1) * d], origin);
+    })
+}
