@@ -5,4 +5,6 @@ pub mod backend;
 pub mod cli;
 pub mod memory;
 pub mod model;
+pub(crate) mod picture;
+pub mod sim;
 pub mod tensor;

@@ -210,3 +210,56 @@ fn memory_files_render_answer_and_summarise() {
         .unwrap();
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("bad magic"));
 }
+
+#[test]
+fn sim_makes_episodes_runs_the_expert_and_draws_an_episode() {
+    let set = temp("val3.json");
+    run_ok(
+        glam()
+            .args([
+                "sim", "episodes", "--split", "val", "--count", "3", "--seed", "4", "--out",
+            ])
+            .arg(&set),
+    );
+    let dir = temp("expert");
+    let table = run_ok(
+        glam()
+            .args(["sim", "expert", "--episodes"])
+            .arg(&set)
+            .arg("--out")
+            .arg(&dir),
+    );
+    assert!(table.contains("| expert | 3 | 1.000 |"), "{table}");
+    let lines = std::fs::read_to_string(dir.join("episodes.jsonl")).unwrap();
+    assert_eq!(lines.lines().count(), 3);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["success"], 1.0);
+    let show = temp("show");
+    run_ok(
+        glam()
+            .args(["sim", "show", "--episodes"])
+            .arg(&set)
+            .args(["--episode", "1", "--step", "2", "--out"])
+            .arg(&show),
+    );
+    for png in ["episode.png", "views_step2.png"] {
+        let bytes = std::fs::read(show.join(png)).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG", "{png}");
+    }
+    // A truncated set is an error that names the file.
+    let text = std::fs::read_to_string(&set).unwrap();
+    std::fs::write(&set, &text[..text.len() / 2]).unwrap();
+    let out = glam()
+        .args(["sim", "expert", "--episodes"])
+        .arg(&set)
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("val3.json") && err.contains("EOF"),
+        "{err}"
+    );
+}

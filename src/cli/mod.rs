@@ -5,6 +5,7 @@ mod bench;
 mod devices;
 mod memory;
 mod predict;
+mod sim;
 
 use std::process::ExitCode;
 
@@ -39,6 +40,8 @@ enum Command {
     Bench(bench::Args),
     /// Look into a saved memory: render it, ask it spatial questions, summarise it.
     Memory(memory::Args),
+    /// The built-in ObjectNav simulator: episode sets, the expert, pictures.
+    Sim(sim::Args),
 }
 
 /// Where a command computes.
@@ -138,6 +141,7 @@ pub fn main() -> ExitCode {
         Command::Devices => devices::run(),
         Command::Bench(args) => bench::run(args),
         Command::Memory(args) => memory::run(args),
+        Command::Sim(args) => sim::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

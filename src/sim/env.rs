@@ -1,0 +1,302 @@
+//! The environment trait, whose observations are what a real robot or an external simulator
+//! gives, and the built-in simulator behind it.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use nalgebra::Isometry3;
+
+use crate::memory::CameraFrame;
+use crate::tensor::random::SplitMix;
+
+use super::detector::{detect, DetectorConfig, ViewDetection};
+use super::episode::{Episode, GoalMap};
+use super::grid::{NavGrid, CELL};
+use super::metrics::EpisodeMetrics;
+use super::views::Rig;
+use super::{Action, Pose, Scene, SimError};
+
+/// What the agent gets after a reset and after each action.
+#[derive(Clone, Debug)]
+pub struct Observation {
+    pub step: u32,
+    pub pose: Pose,
+    pub robot_to_world: Isometry3<f32>,
+    /// Front, left, back, right (empty when the simulator does not render).
+    pub frames: Vec<CameraFrame>,
+    pub detections: Vec<ViewDetection>,
+    /// The last action was a blocked forward.
+    pub collided: bool,
+    /// The episode is over (STOP, or the budget is spent).
+    pub done: bool,
+}
+
+/// An ObjectNav environment: the built-in simulator, or an adapter for a robot or Habitat.
+pub trait Environment {
+    fn reset(&mut self, episode: &Episode) -> Result<Observation, SimError>;
+    fn step(&mut self, action: Action) -> Result<Observation, SimError>;
+    /// The episode's metrics so far, computed by the environment, not the agent.
+    fn metrics(&self) -> EpisodeMetrics;
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SimConfig {
+    pub rig: Rig,
+    pub detector: DetectorConfig,
+    pub max_steps: u32,
+    pub forward: f32,
+    pub turn_degrees: f32,
+    /// Render frames and detections (off for agents that need none, like the expert).
+    pub observe: bool,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            rig: Rig::default(),
+            detector: DetectorConfig::default(),
+            max_steps: 500,
+            forward: 0.25,
+            turn_degrees: 30.0,
+            observe: true,
+        }
+    }
+}
+
+struct Run {
+    episode: Episode,
+    goal: GoalMap,
+    pose: Pose,
+    path: Vec<[f32; 2]>,
+    path_length: f32,
+    collisions: u32,
+    steps: u32,
+    stopped: bool,
+}
+
+pub struct Simulator {
+    pub config: SimConfig,
+    scenes: HashMap<u64, Arc<(Scene, NavGrid)>>,
+    world: Option<Arc<(Scene, NavGrid)>>,
+    run: Option<Run>,
+}
+
+impl Simulator {
+    pub fn new(config: SimConfig) -> Self {
+        Self {
+            config,
+            scenes: HashMap::new(),
+            world: None,
+            run: None,
+        }
+    }
+
+    /// Runs episodes in a given scene rather than the one their seed makes.
+    pub fn with_scene(config: SimConfig, scene: Scene) -> Self {
+        let mut s = Self::new(config);
+        let grid = NavGrid::new(&scene);
+        s.scenes.insert(scene.seed, Arc::new((scene, grid)));
+        s
+    }
+
+    fn world(&self) -> &(Scene, NavGrid) {
+        self.world.as_deref().expect("reset before use")
+    }
+
+    /// The current scene (after a reset).
+    pub fn scene(&self) -> Option<&Scene> {
+        self.world.as_deref().map(|w| &w.0)
+    }
+
+    pub fn grid(&self) -> Option<&NavGrid> {
+        self.world.as_deref().map(|w| &w.1)
+    }
+
+    pub fn goal(&self) -> Option<&GoalMap> {
+        self.run.as_ref().map(|r| &r.goal)
+    }
+
+    pub fn pose(&self) -> Option<Pose> {
+        self.run.as_ref().map(|r| r.pose)
+    }
+
+    /// The positions walked so far, from the start.
+    pub fn path(&self) -> &[[f32; 2]] {
+        self.run.as_ref().map_or(&[], |r| &r.path)
+    }
+
+    /// Where a forward step from `pose` ends, or None if it is blocked: the agent's centre must
+    /// stay on free cells at every 5 cm of the way.
+    pub fn forward_from(&self, pose: &Pose) -> Option<Pose> {
+        let grid = &self.world().1;
+        let f = self.config.forward;
+        let n = (f / CELL).ceil() as usize;
+        let (c, s) = (pose.yaw.cos(), pose.yaw.sin());
+        (1..=n)
+            .all(|i| {
+                let t = f * i as f32 / n as f32;
+                grid.is_free(pose.x + t * c, pose.y + t * s)
+            })
+            .then_some(Pose {
+                x: pose.x + f * c,
+                y: pose.y + f * s,
+                yaw: pose.yaw,
+            })
+    }
+
+    fn observation(&self, collided: bool) -> Observation {
+        let run = self.run.as_ref().expect("reset before use");
+        let scene = &self.world().0;
+        let (frames, detections) = if self.config.observe {
+            let frames = self.config.rig.render(scene, &run.pose);
+            let mut rng = SplitMix::named(u64::from(run.steps), &run.episode.id);
+            let d = detect(scene, &frames, &self.config.detector, &mut rng);
+            (frames, d)
+        } else {
+            (vec![], vec![])
+        };
+        Observation {
+            step: run.steps,
+            pose: run.pose,
+            robot_to_world: run.pose.robot_to_world(),
+            frames,
+            detections,
+            collided,
+            done: run.stopped || run.steps >= self.config.max_steps,
+        }
+    }
+}
+
+impl Environment for Simulator {
+    fn reset(&mut self, episode: &Episode) -> Result<Observation, SimError> {
+        let err = |reason: String| SimError::Episode {
+            episode: episode.id.clone(),
+            reason,
+        };
+        let world = self
+            .scenes
+            .entry(episode.scene_seed)
+            .or_insert_with(|| {
+                let scene = Scene::generate(episode.scene_seed);
+                let grid = NavGrid::new(&scene);
+                Arc::new((scene, grid))
+            })
+            .clone();
+        let (scene, grid) = &*world;
+        for &id in &episode.goal_instances {
+            match scene.object(id) {
+                Some(o) if o.category == episode.goal => {}
+                Some(o) => {
+                    return Err(err(format!(
+                        "instance {id} is a {}, not a {}",
+                        o.category, episode.goal
+                    )))
+                }
+                None => return Err(err(format!("the scene has no instance {id}"))),
+            }
+        }
+        let [x, y, yaw] = episode.start;
+        if !grid.is_free(x, y) {
+            return Err(err(format!("the start ({x}, {y}) is not free")));
+        }
+        let goal = GoalMap::new(
+            scene,
+            grid,
+            &episode.goal_instances,
+            self.config.rig.camera_height,
+        );
+        self.world = Some(world);
+        self.run = Some(Run {
+            episode: episode.clone(),
+            goal,
+            pose: Pose { x, y, yaw },
+            path: vec![[x, y]],
+            path_length: 0.0,
+            collisions: 0,
+            steps: 0,
+            stopped: false,
+        });
+        Ok(self.observation(false))
+    }
+
+    fn step(&mut self, action: Action) -> Result<Observation, SimError> {
+        let max = self.config.max_steps;
+        let next = match self.run.as_ref() {
+            None => {
+                return Err(SimError::Episode {
+                    episode: "-".into(),
+                    reason: "step before reset".into(),
+                })
+            }
+            Some(r) if r.stopped || r.steps >= max => {
+                return Err(SimError::Episode {
+                    episode: r.episode.id.clone(),
+                    reason: "the episode is over".into(),
+                })
+            }
+            Some(r) if action == Action::Forward => self.forward_from(&r.pose),
+            Some(_) => None,
+        };
+        let turn = self.config.turn_degrees.to_radians();
+        let run = self.run.as_mut().expect("checked above");
+        run.steps += 1;
+        let mut collided = false;
+        match action {
+            Action::Forward => match next {
+                Some(p) => {
+                    run.path_length += self.config.forward;
+                    run.pose = p;
+                    run.path.push([p.x, p.y]);
+                }
+                None => {
+                    collided = true;
+                    run.collisions += 1;
+                }
+            },
+            Action::TurnLeft => run.pose.yaw = wrap(run.pose.yaw + turn),
+            Action::TurnRight => run.pose.yaw = wrap(run.pose.yaw - turn),
+            Action::Stop => run.stopped = true,
+        }
+        Ok(self.observation(collided))
+    }
+
+    fn metrics(&self) -> EpisodeMetrics {
+        let Some(run) = &self.run else {
+            return EpisodeMetrics::default();
+        };
+        let grid = &self.world().1;
+        let at_goal = grid
+            .cell(run.pose.x, run.pose.y)
+            .is_some_and(|c| run.goal.success[c]);
+        let success = run.stopped && at_goal;
+        let d0 = run.episode.geodesic_distance;
+        EpisodeMetrics {
+            episode: run.episode.id.clone(),
+            goal: run.episode.goal.clone(),
+            success,
+            spl: if success {
+                d0 / d0.max(run.path_length)
+            } else {
+                0.0
+            },
+            distance_to_goal: run.goal.distance_at(grid, run.pose.x, run.pose.y),
+            geodesic_distance: d0,
+            path_length: run.path_length,
+            collisions: run.collisions,
+            steps: run.steps,
+            false_stop: run.stopped && !at_goal,
+            timeout: !run.stopped && run.steps >= self.config.max_steps,
+        }
+    }
+}
+
+/// An angle in (-pi, pi].
+pub(crate) fn wrap(a: f32) -> f32 {
+    let t = std::f32::consts::TAU;
+    let r = a.rem_euclid(t);
+    if r > std::f32::consts::PI {
+        r - t
+    } else {
+        r
+    }
+}

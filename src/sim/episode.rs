@@ -1,0 +1,193 @@
+//! ObjectNav episodes: a scene seed, a start pose, a goal category with its instances, and the
+//! geodesic distance from the start to the nearest success place. A success place is a free
+//! cell within 1.0 m of a goal instance from which the instance is in sight. Episodes whose goal
+//! cannot be reached are not generated. Sets are JSON files, reproducible from their seeds.
+
+use std::path::Path;
+
+use super::grid::NavGrid;
+use super::scene::{Scene, GOAL_CATEGORIES};
+use super::SimError;
+use crate::tensor::random::SplitMix;
+
+/// How near a goal instance a success place is (m).
+pub const SUCCESS_DISTANCE: f32 = 1.0;
+/// The shortest start-to-goal geodesic distance of a generated episode (m).
+const MIN_GEODESIC: f32 = 1.0;
+
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum Split {
+    Train,
+    Val,
+    Test,
+}
+
+impl Split {
+    /// Disjoint scene-seed ranges.
+    pub fn scene_seeds(self) -> std::ops::Range<u64> {
+        match self {
+            Self::Train => 0..1_000_000,
+            Self::Val => 1_000_000..1_100_000,
+            Self::Test => 1_100_000..1_200_000,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Episode {
+    pub id: String,
+    pub split: Split,
+    pub scene_seed: u64,
+    /// x, y (m) and yaw (radians).
+    pub start: [f32; 3],
+    pub goal: String,
+    pub goal_instances: Vec<u32>,
+    /// From the start to the nearest success place (m).
+    pub geodesic_distance: f32,
+}
+
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EpisodeSet {
+    pub split: Split,
+    pub seed: u64,
+    pub episodes: Vec<Episode>,
+}
+
+/// A goal in a scene: its success cells and the geodesic distance of every cell to them.
+#[derive(Clone, Debug)]
+pub struct GoalMap {
+    pub success: Vec<bool>,
+    pub distance: Vec<f32>,
+}
+
+/// Whether instance `id` is in sight from the eye at (x, y, eye height): a ray to its centre,
+/// its top or a point near one of its footprint's corners meets it first.
+pub fn sees(scene: &Scene, eye: [f32; 3], id: u32) -> bool {
+    let Some(o) = scene.object(id) else {
+        return false;
+    };
+    let b = &o.bounds;
+    let c = b.centre();
+    let (mx, my) = (0.3 * (b.max[0] - b.min[0]), 0.3 * (b.max[1] - b.min[1]));
+    let mut targets = vec![c, [c[0], c[1], b.max[2] - 0.02]];
+    for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)] {
+        targets.push([c[0] + sx * mx, c[1] + sy * my, c[2]]);
+    }
+    targets.iter().any(|t| {
+        let d = [t[0] - eye[0], t[1] - eye[1], t[2] - eye[2]];
+        scene.cast(eye, d, 1.5).is_some_and(|h| h.id == id)
+    })
+}
+
+impl GoalMap {
+    pub fn new(scene: &Scene, grid: &NavGrid, instances: &[u32], eye_height: f32) -> Self {
+        let mut success = vec![false; grid.w * grid.h];
+        for &id in instances {
+            let Some(o) = scene.object(id) else { continue };
+            let b = &o.bounds;
+            let r = SUCCESS_DISTANCE;
+            let (Some(lo), Some(hi)) = (
+                grid.cell((b.min[0] - r).max(0.0), (b.min[1] - r).max(0.0)),
+                grid.cell(
+                    (b.max[0] + r).min(scene.size[0] - 1e-3),
+                    (b.max[1] + r).min(scene.size[1] - 1e-3),
+                ),
+            ) else {
+                continue;
+            };
+            for y in lo / grid.w..=hi / grid.w {
+                for x in lo % grid.w..=hi % grid.w {
+                    let c = y * grid.w + x;
+                    let p = grid.centre(c);
+                    if grid.free[c]
+                        && !success[c]
+                        && b.distance_2d(p[0], p[1]) <= r
+                        && sees(scene, [p[0], p[1], eye_height], id)
+                    {
+                        success[c] = true;
+                    }
+                }
+            }
+        }
+        let sources: Vec<usize> = (0..success.len()).filter(|&c| success[c]).collect();
+        let distance = grid.distances(&sources);
+        Self { success, distance }
+    }
+
+    /// Geodesic distance (m) from (x, y) to the nearest success place.
+    pub fn distance_at(&self, grid: &NavGrid, x: f32, y: f32) -> f32 {
+        grid.cell(x, y).map_or(f32::INFINITY, |c| self.distance[c])
+    }
+}
+
+/// `count` episodes of `split`, the same for the same seed.
+pub fn generate(split: Split, count: usize, seed: u64, eye_height: f32) -> Vec<Episode> {
+    let seeds = split.scene_seeds();
+    let mut out = vec![];
+    let mut attempt = 0u64;
+    while out.len() < count {
+        let mut rng = SplitMix::named(seed ^ attempt.wrapping_mul(0x9e37_79b9), "episode");
+        attempt += 1;
+        let scene_seed = seeds.start + rng.next_u64() % (seeds.end - seeds.start);
+        let scene = Scene::generate(scene_seed);
+        let grid = NavGrid::new(&scene);
+        let present: Vec<&str> = GOAL_CATEGORIES
+            .iter()
+            .copied()
+            .filter(|c| scene.objects.iter().any(|o| o.category == *c))
+            .collect();
+        if present.is_empty() {
+            continue;
+        }
+        let goal = present[rng.below(present.len())];
+        let instances: Vec<u32> = scene
+            .objects
+            .iter()
+            .filter(|o| o.category == goal)
+            .map(|o| o.id)
+            .collect();
+        let map = GoalMap::new(&scene, &grid, &instances, eye_height);
+        let starts: Vec<usize> = (0..map.distance.len())
+            .filter(|&c| map.distance[c].is_finite() && map.distance[c] >= MIN_GEODESIC)
+            .collect();
+        if starts.is_empty() {
+            continue;
+        }
+        let c = starts[rng.below(starts.len())];
+        let p = grid.centre(c);
+        let yaw = rng.range(-std::f32::consts::PI, std::f32::consts::PI);
+        out.push(Episode {
+            id: format!("{}-{}-{}", split_name(split), seed, out.len()),
+            split,
+            scene_seed,
+            start: [p[0], p[1], yaw],
+            goal: goal.to_string(),
+            goal_instances: instances,
+            geodesic_distance: map.distance[c],
+        });
+    }
+    out
+}
+
+fn split_name(s: Split) -> &'static str {
+    match s {
+        Split::Train => "train",
+        Split::Val => "val",
+        Split::Test => "test",
+    }
+}
+
+impl EpisodeSet {
+    pub fn save(&self, path: &Path) -> Result<(), SimError> {
+        let text = serde_json::to_string_pretty(self).map_err(|e| SimError::file(path, e))?;
+        std::fs::write(path, text).map_err(|e| SimError::file(path, e))
+    }
+
+    pub fn load(path: &Path) -> Result<Self, SimError> {
+        let text = std::fs::read_to_string(path).map_err(|e| SimError::file(path, e))?;
+        serde_json::from_str(&text).map_err(|e| SimError::file(path, e))
+    }
+}

@@ -1,0 +1,164 @@
+//! A synthetic feature service, a stand-in for a frozen visual-language encoder: each category
+//! and surface type has a fixed unit direction in feature space (the same in every scene), each
+//! object instance adds its own offset, and each pixel its own noise; a goal text maps to its
+//! category's direction, so cosine similarity finds the goal as a real encoder's would.
+
+use std::collections::HashMap;
+
+use crate::memory::{CameraFrame, FeatureMap, FeatureService, MemoryError};
+use crate::tensor::random::SplitMix;
+
+use super::scene::{Scene, FIRST_OBJECT, GOAL_CATEGORIES};
+
+/// Rows of precomputed pixel noise, picked per pixel by a hash.
+const NOISE_ROWS: usize = 4096;
+
+#[derive(Clone, Debug)]
+pub struct SyntheticFeatures {
+    pub d_f: usize,
+    /// Features come on cells of `stride` pixels (1: per pixel).
+    pub stride: usize,
+    pub instance_noise: f32,
+    pub pixel_noise: f32,
+    classes: HashMap<String, Vec<f32>>,
+    /// Per instance id of the current scene, `[ids, D_f]`: its class's direction plus, for an
+    /// object, its instance offset.
+    base: Vec<f32>,
+    noise: Vec<f32>,
+}
+
+fn unit(seed: u64, name: &str, d: usize) -> Vec<f32> {
+    let mut rng = SplitMix::named(seed, name);
+    let v: Vec<f32> = (0..d).map(|_| rng.normal()).collect();
+    let n = v.iter().map(|x| x * x).sum::<f32>().sqrt();
+    v.into_iter().map(|x| x / n).collect()
+}
+
+impl SyntheticFeatures {
+    pub fn new(d_f: usize, stride: usize) -> Self {
+        let mut rng = SplitMix::named(0, "pixel noise");
+        Self {
+            d_f,
+            stride: stride.max(1),
+            instance_noise: 0.3,
+            pixel_noise: 0.3,
+            classes: HashMap::new(),
+            base: vec![],
+            noise: (0..NOISE_ROWS * d_f)
+                .map(|_| rng.normal() / (d_f as f32).sqrt())
+                .collect(),
+        }
+    }
+
+    /// The fixed direction of a category or surface type.
+    pub fn direction(&mut self, class: &str) -> &[f32] {
+        let d = self.d_f;
+        self.classes
+            .entry(class.to_string())
+            .or_insert_with(|| unit(7, class, d))
+    }
+
+    /// Takes the objects of `scene`, for the instance offsets.
+    pub fn set_scene(&mut self, scene: &Scene) {
+        let d = self.d_f;
+        let ids = FIRST_OBJECT as usize + scene.objects.len();
+        self.base = vec![0.0; ids * d];
+        for id in 0..ids as u32 {
+            let class = scene.class_of(id);
+            let mut v = self.direction(class).to_vec();
+            if id >= FIRST_OBJECT {
+                let offset = unit(scene.seed, &format!("instance {id}"), d);
+                v.iter_mut()
+                    .zip(offset)
+                    .for_each(|(a, o)| *a += self.instance_noise * o);
+            }
+            self.base[id as usize * d..(id as usize + 1) * d].copy_from_slice(&v);
+        }
+    }
+}
+
+impl FeatureService for SyntheticFeatures {
+    fn d_f(&self) -> usize {
+        self.d_f
+    }
+
+    fn frame_features(&mut self, frame: &CameraFrame) -> Result<FeatureMap, MemoryError> {
+        let err = |reason: &str| MemoryError::View {
+            view: frame.name.clone(),
+            reason: reason.into(),
+        };
+        let ids = frame
+            .instances
+            .as_ref()
+            .ok_or_else(|| err("the synthetic feature service needs instance ids"))?;
+        let (w, h, s, d) = (
+            frame.intrinsics.width,
+            frame.intrinsics.height,
+            self.stride,
+            self.d_f,
+        );
+        if ids.len() != w * h {
+            return Err(err("instance image does not match the intrinsics"));
+        }
+        let (fw, fh) = (w.div_ceil(s), h.div_ceil(s));
+        let mut data = vec![0.0f32; fw * fh * d];
+        let salt = frame
+            .name
+            .bytes()
+            .fold(0u64, |a, b| a.wrapping_mul(31) + u64::from(b));
+        let ids_known = self.base.len() / d;
+        for cy in 0..fh {
+            for cx in 0..fw {
+                // The pixel at the cell's centre speaks for the cell.
+                let (u, v) = ((cx * s + s / 2).min(w - 1), (cy * s + s / 2).min(h - 1));
+                let i = v * w + u;
+                let id = ids[i] as usize;
+                if id >= ids_known {
+                    return Err(err(&format!(
+                        "instance {id} is not in the scene set by set_scene ({ids_known} ids)"
+                    )));
+                }
+                let base = &self.base[id * d..(id + 1) * d];
+                let mut hash =
+                    SplitMix(salt ^ (i as u64) << 20 ^ u64::from(frame.depth[i].to_bits()));
+                let row = hash.next_u64() as usize % NOISE_ROWS;
+                let noise = &self.noise[row * d..(row + 1) * d];
+                let out = &mut data[(cy * fw + cx) * d..(cy * fw + cx + 1) * d];
+                for j in 0..d {
+                    out[j] = base[j] + self.pixel_noise * noise[j];
+                }
+            }
+        }
+        Ok(FeatureMap {
+            stride: s,
+            d_f: d,
+            data,
+        })
+    }
+
+    /// The direction of the goal category the text names (longest name first, so "tv_stand" is
+    /// not "tv"); text naming none gets a direction of its own.
+    fn text_feature(&mut self, text: &str) -> Result<Vec<f32>, MemoryError> {
+        let t = text.to_lowercase().replace('_', " ");
+        let mut names: Vec<&str> = GOAL_CATEGORIES.to_vec();
+        names.extend(["tv stand", "television"]);
+        names.sort_by_key(|n| std::cmp::Reverse(n.len()));
+        let class = names
+            .into_iter()
+            .find(|n| {
+                t.split(|c: char| !c.is_alphanumeric())
+                    .collect::<Vec<_>>()
+                    .join(" ")
+                    .contains(n)
+            })
+            .map(|n| match n {
+                "television" => "tv",
+                "tv stand" => "tv_stand",
+                n => n,
+            });
+        Ok(match class {
+            Some(c) => self.direction(c).to_vec(),
+            None => unit(11, &t, self.d_f),
+        })
+    }
+}

@@ -1,0 +1,75 @@
+//! A built-in ObjectNav simulator behind the [`Environment`] trait: procedural apartments and
+//! offices, four RGB-D views with instance ids and synthetic features, a simulated detector,
+//! Habitat's agent (radius 0.18 m, forward 0.25 m, turns of 30 degrees, STOP, no sliding, 500
+//! steps), episodes with geodesic distances, the metrics of DESIGN.md section 6, and the
+//! shortest-path expert.
+
+mod detector;
+mod env;
+mod episode;
+mod expert;
+mod features;
+mod grid;
+mod metrics;
+mod picture;
+mod scene;
+mod views;
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+
+pub use detector::{detect, DetectorConfig, ViewDetection};
+pub use env::{Environment, Observation, SimConfig, Simulator};
+pub use episode::{generate, sees, Episode, EpisodeSet, GoalMap, Split, SUCCESS_DISTANCE};
+pub use expert::expert_action;
+pub use features::SyntheticFeatures;
+pub use grid::{NavGrid, AGENT_RADIUS, CELL};
+pub use metrics::{write_results, EpisodeMetrics, Summary};
+pub use picture::{episode_png, views_png};
+pub use scene::{Box3, Hit, Object, Room, RoomType, Scene, GOAL_CATEGORIES, WALL_HEIGHT};
+pub use views::{Rig, VIEW_NAMES};
+
+/// The robot on the floor plane: x, y (m) and yaw (radians, counter-clockwise from +x).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Pose {
+    pub x: f32,
+    pub y: f32,
+    pub yaw: f32,
+}
+
+impl Pose {
+    pub fn robot_to_world(&self) -> Isometry3<f32> {
+        Isometry3::from_parts(
+            Translation3::new(self.x, self.y, 0.0),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), self.yaw),
+        )
+    }
+}
+
+/// The agent's discrete actions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Action {
+    Forward,
+    TurnLeft,
+    TurnRight,
+    Stop,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error("{path}: {reason}")]
+    File { path: PathBuf, reason: String },
+    #[error("episode {episode}: {reason}")]
+    Episode { episode: String, reason: String },
+}
+
+impl SimError {
+    fn file(path: &Path, e: impl std::fmt::Display) -> Self {
+        Self::File {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        }
+    }
+}

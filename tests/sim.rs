@@ -1,0 +1,357 @@
+//! The simulator against closed forms: determinism, depth of walls at known distances in each
+//! view, collisions without sliding, geodesic distances on known layouts, the success and SPL
+//! definitions on scripted episodes, and the expert on a sample of val episodes.
+
+use glam::memory::FeatureService;
+use glam::sim::{
+    expert_action, generate, Action, Box3, DetectorConfig, Environment, Episode, EpisodeSet,
+    GoalMap, NavGrid, Object, Pose, Rig, Scene, SimConfig, Simulator, Split, SyntheticFeatures,
+};
+
+const PI: f32 = std::f32::consts::PI;
+
+fn episode(scene: &Scene, start: [f32; 3], goal: &str) -> Episode {
+    let grid = NavGrid::new(scene);
+    let ids: Vec<u32> = scene
+        .objects
+        .iter()
+        .filter(|o| o.category == goal)
+        .map(|o| o.id)
+        .collect();
+    let map = GoalMap::new(scene, &grid, &ids, Rig::default().camera_height);
+    Episode {
+        id: "scripted".into(),
+        split: Split::Val,
+        scene_seed: scene.seed,
+        start,
+        goal: goal.into(),
+        geodesic_distance: map.distance_at(&grid, start[0], start[1]),
+        goal_instances: ids,
+    }
+}
+
+/// A 6 m x 4 m room with one chair (0.4 m square) whose near side is at x = 5.
+fn room_with_chair() -> Scene {
+    let mut room = Scene::empty_room([6.0, 4.0]);
+    let chair = Object {
+        id: 16,
+        category: "chair",
+        bounds: Box3 {
+            min: [5.0, 1.8, 0.0],
+            max: [5.4, 2.2, 0.9],
+        },
+        room: 0,
+    };
+    room = Scene::from_parts(room.size, room.rooms, room.walls, vec![chair]);
+    room
+}
+
+#[test]
+fn the_same_seed_gives_the_same_scene_and_observations_bit_for_bit() {
+    let a = Scene::generate(1_000_123);
+    assert_eq!(a, Scene::generate(1_000_123));
+    assert_ne!(a, Scene::generate(1_000_124));
+    assert!(a.rooms.len() >= 2 && !a.objects.is_empty());
+    let episodes = generate(Split::Val, 2, 3, 0.88);
+    assert_eq!(episodes, generate(Split::Val, 2, 3, 0.88));
+    let run = || {
+        let mut sim = Simulator::new(SimConfig::default());
+        let mut features = SyntheticFeatures::new(8, 4);
+        let mut obs = sim.reset(&episodes[0]).unwrap();
+        features.set_scene(sim.scene().unwrap());
+        let mut seen = vec![];
+        for a in [
+            Action::TurnLeft,
+            Action::Forward,
+            Action::TurnRight,
+            Action::Forward,
+        ] {
+            let f: Vec<Vec<f32>> = obs
+                .frames
+                .iter()
+                .map(|fr| features.frame_features(fr).unwrap().data)
+                .collect();
+            seen.push((obs.frames.clone(), f, obs.detections.clone(), obs.pose));
+            obs = sim.step(a).unwrap();
+        }
+        seen
+    };
+    let (x, y) = (run(), run());
+    for (a, b) in x.iter().zip(&y) {
+        assert!(a.0 == b.0 && a.2 == b.2 && a.3 == b.3);
+        let bits = |v: &Vec<Vec<f32>>| v.iter().flatten().map(|f| f.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&a.1), bits(&b.1));
+    }
+}
+
+#[test]
+fn each_view_sees_the_wall_at_its_closed_form_depth() {
+    // The wall's inner faces are at 0.05 and 5.95 (x) and 0.05 and 3.95 (y).
+    let scene = Scene::empty_room([6.0, 4.0]);
+    let rig = Rig {
+        width: 65,
+        height: 49,
+        ..Rig::default()
+    };
+    let k = rig.intrinsics();
+    let frames = rig.render(
+        &scene,
+        &Pose {
+            x: 2.0,
+            y: 1.5,
+            yaw: 0.0,
+        },
+    );
+    // Front (+x), left (+y), back (-x), right (-y).
+    for (f, want) in frames.iter().zip([3.95f32, 2.45, 1.95, 1.45]) {
+        let centre = 24 * 65 + 32;
+        assert!(
+            (f.depth[centre] - want).abs() < 1e-4,
+            "{}: {} vs {want}",
+            f.name,
+            f.depth[centre]
+        );
+        // Depth is along the optical axis, so a plane facing the camera has one depth.
+        assert!((f.depth[24 * 65 + 40] - want).abs() < 1e-4, "{}", f.name);
+        assert_eq!(f.instances.as_ref().unwrap()[centre], 3, "a wall");
+    }
+    // The bottom row looks down at the floor, 0.88 m below the camera: depth 0.88 / y.
+    let y = (48.0 - k.cy) / k.fy;
+    let floor = frames[0].depth[48 * 65 + 32];
+    assert!((floor - 0.88 / y).abs() < 1e-4, "{floor} vs {}", 0.88 / y);
+    assert_eq!(
+        frames[0].instances.as_ref().unwrap()[48 * 65 + 32],
+        1,
+        "the floor"
+    );
+}
+
+#[test]
+fn a_blocked_forward_is_a_collision_and_the_agent_stays() {
+    let scene = Scene::empty_room([6.0, 4.0]);
+    let ep = |yaw: f32| Episode {
+        id: "wall".into(),
+        split: Split::Val,
+        scene_seed: 0,
+        start: [0.3, 2.0, yaw],
+        goal: "chair".into(),
+        goal_instances: vec![],
+        geodesic_distance: f32::INFINITY,
+    };
+    let mut sim = Simulator::with_scene(
+        SimConfig {
+            observe: false,
+            ..SimConfig::default()
+        },
+        scene,
+    );
+    // Straight at the wall, and at it obliquely: no sliding along it.
+    for yaw in [PI, 5.0 * PI / 6.0] {
+        let start = sim.reset(&ep(yaw)).unwrap().pose;
+        let obs = sim.step(Action::Forward).unwrap();
+        assert!(obs.collided);
+        assert_eq!(obs.pose, start, "the agent stays");
+        let m = sim.metrics();
+        assert_eq!((m.collisions, m.steps, m.path_length), (1, 1, 0.0));
+    }
+    // Away from the wall the step is free and 0.25 m long.
+    sim.reset(&ep(0.0)).unwrap();
+    let obs = sim.step(Action::Forward).unwrap();
+    assert!(!obs.collided && (obs.pose.x - 0.55).abs() < 1e-6);
+}
+
+#[test]
+fn geodesic_distances_match_closed_form_layouts() {
+    let room = Scene::empty_room([6.0, 4.0]);
+    let grid = NavGrid::new(&room);
+    let at = |g: &NavGrid, x: f32, y: f32| g.cell(x, y).unwrap();
+    // Straight and diagonal lines in an empty room are exact.
+    let d = grid.distances(&[at(&grid, 1.025, 1.025)]);
+    assert!((d[at(&grid, 4.025, 1.025)] - 3.0).abs() < 1e-4);
+    assert!((d[at(&grid, 3.025, 3.025)] - 2.0 * 2f32.sqrt()).abs() < 1e-4);
+    // Any other angle is within 1.3% of the straight line.
+    let e = d[at(&grid, 4.025, 2.025)];
+    let straight = 3f32.hypot(1.0);
+    assert!(
+        e >= straight - 1e-4 && e <= straight * 1.013,
+        "{e} vs {straight}"
+    );
+    // A wall from y = 0 to y = 3 at x = 3 (0.1 m thick): the way from (1.525, 1.025) to
+    // (4.525, 1.025) goes round its end, whose corners the agent passes at its radius r. The
+    // shortest path: a tangent to the circle of radius r about the corner (2.95, 3), the arc to
+    // its top, 0.1 m across, and the mirror image on the other side.
+    let mut walls = room.walls.clone();
+    walls.push(Box3 {
+        min: [2.95, 0.0, 0.0],
+        max: [3.05, 3.0, 2.6],
+    });
+    let l = Scene::from_parts(room.size, room.rooms.clone(), walls, vec![]);
+    let grid = NavGrid::new(&l);
+    let d = grid.distances(&[at(&grid, 1.525, 1.025)]);
+    let r = 0.18f32;
+    // From p, below and left of the corner c, up to the top of c's circle.
+    let leg = |p: [f32; 2], c: [f32; 2]| {
+        let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
+        let dist = dx.hypot(dy);
+        let towards_p = dy.atan2(dx).rem_euclid(2.0 * PI);
+        let touch = towards_p - (r / dist).acos();
+        (dist * dist - r * r).sqrt() + r * (touch - PI / 2.0)
+    };
+    let want = leg([1.525, 1.025], [2.95, 3.0]) + 0.1 + leg([6.0 - 4.525, 1.025], [2.95, 3.0]);
+    let got = d[at(&grid, 4.525, 1.025)];
+    // Within the grid's 1.3% and a cell either end.
+    assert!((got - want).abs() < 0.013 * want + 0.1, "{got} vs {want}");
+    assert!(got > 3.0 * 1.5, "far longer than the 3 m straight line");
+}
+
+#[test]
+fn success_and_spl_follow_their_definitions_on_scripted_episodes() {
+    let scene = room_with_chair();
+    let config = SimConfig {
+        observe: false,
+        ..SimConfig::default()
+    };
+    let mut sim = Simulator::with_scene(config, scene.clone());
+    // From (2.5, 2) facing the chair: 9 steps forward end at 4.75, 0.25 m from it.
+    let ep = episode(&scene, [2.525, 2.025, 0.0], "chair");
+    assert!(
+        ep.geodesic_distance > 1.0 && ep.geodesic_distance < 1.6,
+        "{}",
+        ep.geodesic_distance
+    );
+    sim.reset(&ep).unwrap();
+    for _ in 0..9 {
+        assert!(!sim.step(Action::Forward).unwrap().collided);
+    }
+    sim.step(Action::TurnLeft).unwrap();
+    let obs = sim.step(Action::Stop).unwrap();
+    assert!(obs.done);
+    let m = sim.metrics();
+    assert!(m.success && !m.false_stop && !m.timeout);
+    assert_eq!(m.steps, 11);
+    assert!((m.path_length - 2.25).abs() < 1e-5);
+    assert!(
+        (m.spl - ep.geodesic_distance / 2.25).abs() < 1e-6,
+        "{}",
+        m.spl
+    );
+    assert_eq!(m.distance_to_goal, 0.0);
+    assert!(sim.step(Action::Forward).is_err(), "no step after STOP");
+
+    // STOP 2.5 m away: a false stop, no success, SPL 0.
+    sim.reset(&ep).unwrap();
+    sim.step(Action::Stop).unwrap();
+    let m = sim.metrics();
+    assert!(!m.success && m.false_stop && m.spl == 0.0);
+    assert!((m.distance_to_goal - ep.geodesic_distance).abs() < 1e-6);
+
+    // Within 1 m of the chair but with a wall in between: not a success place.
+    let mut walls = scene.walls.clone();
+    walls.push(Box3 {
+        min: [4.55, 0.0, 0.0],
+        max: [4.65, 3.3, 2.6],
+    });
+    let hidden = Scene::from_parts(
+        scene.size,
+        scene.rooms.clone(),
+        walls,
+        scene.objects.clone(),
+    );
+    let ep = episode(&hidden, [4.225, 2.025, 0.0], "chair");
+    let mut sim = Simulator::with_scene(config, hidden);
+    sim.reset(&ep).unwrap();
+    sim.step(Action::Stop).unwrap();
+    let m = sim.metrics();
+    assert!(
+        !m.success && m.false_stop,
+        "0.8 m from the chair, but it cannot be seen"
+    );
+
+    // The budget: 500 steps without STOP is a timeout.
+    let mut sim = Simulator::with_scene(config, scene.clone());
+    let ep = episode(&scene, [2.525, 2.025, 0.0], "chair");
+    let mut obs = sim.reset(&ep).unwrap();
+    while !obs.done {
+        obs = sim.step(Action::TurnLeft).unwrap();
+    }
+    let m = sim.metrics();
+    assert!(m.timeout && !m.success && m.steps == 500);
+}
+
+#[test]
+fn the_expert_succeeds_on_every_val_episode_of_a_sample_of_50() {
+    let set = EpisodeSet {
+        split: Split::Val,
+        seed: 7,
+        episodes: generate(Split::Val, 50, 7, 0.88),
+    };
+    let path = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("val50.json");
+    set.save(&path).unwrap();
+    let set = EpisodeSet::load(&path).unwrap();
+    let mut sim = Simulator::new(SimConfig {
+        observe: false,
+        ..SimConfig::default()
+    });
+    let mut spl = 0.0;
+    for ep in &set.episodes {
+        assert!(ep.geodesic_distance >= 1.0 && ep.geodesic_distance.is_finite());
+        let mut obs = sim.reset(ep).unwrap();
+        while !obs.done {
+            obs = sim.step(expert_action(&sim)).unwrap();
+        }
+        let m = sim.metrics();
+        assert!(m.success, "{}: {m:?}", ep.id);
+        assert_eq!(m.collisions, 0, "{}", ep.id);
+        spl += m.spl;
+    }
+    let mean = spl / 50.0;
+    assert!(mean > 0.85, "mean SPL {mean}");
+}
+
+#[test]
+fn features_point_at_their_category_and_the_detector_reports_what_is_in_view() {
+    let scene = room_with_chair();
+    let rig = Rig::default();
+    // Facing the chair from 2 m.
+    let frames = rig.render(
+        &scene,
+        &Pose {
+            x: 3.0,
+            y: 2.0,
+            yaw: 0.0,
+        },
+    );
+    let mut service = SyntheticFeatures::new(16, 1);
+    service.set_scene(&scene);
+    let chair = service.text_feature("Find a chair.").unwrap();
+    let f = service.frame_features(&frames[0]).unwrap();
+    let ids = frames[0].instances.as_ref().unwrap();
+    let cos = |a: &[f32], b: &[f32]| {
+        let d: f32 = a.iter().zip(b).map(|(x, y)| x * y).sum();
+        d / (a.iter().map(|x| x * x).sum::<f32>() * b.iter().map(|x| x * x).sum::<f32>()).sqrt()
+    };
+    let mean_cos = |want: u32| {
+        let px: Vec<usize> = (0..ids.len()).filter(|&i| ids[i] == want).collect();
+        assert!(!px.is_empty());
+        px.iter()
+            .map(|&i| cos(&f.data[i * 16..(i + 1) * 16], &chair))
+            .sum::<f32>()
+            / px.len() as f32
+    };
+    assert!(mean_cos(16) > 0.8, "chair pixels {}", mean_cos(16));
+    assert!(mean_cos(3).abs() < 0.5, "wall pixels {}", mean_cos(3));
+    let config = DetectorConfig {
+        miss_rate: 0.0,
+        false_positive_rate: 0.0,
+        min_pixels: 20,
+    };
+    let mut rng = glam::tensor::random::SplitMix(1);
+    let d = glam::sim::detect(&scene, &frames, &config, &mut rng);
+    assert_eq!(d.len(), 1, "{d:?}");
+    assert_eq!(
+        (d[0].view, d[0].category.as_str(), d[0].instance),
+        (0, "chair", Some(16))
+    );
+    assert!(d[0].pixels.iter().all(|&i| ids[i as usize] == 16));
+    assert_eq!(d[0].pixels.len(), ids.iter().filter(|&&i| i == 16).count());
+}
