@@ -6,5 +6,6 @@ pub mod cli;
 pub mod memory;
 pub mod model;
 pub(crate) mod picture;
+pub mod planner;
 pub mod sim;
 pub mod tensor;

@@ -229,12 +229,30 @@ fn sim_makes_episodes_runs_the_expert_and_draws_an_episode() {
             .arg("--out")
             .arg(&dir),
     );
-    assert!(table.contains("| expert | 3 | 1.000 |"), "{table}");
+    assert!(
+        table.contains("| expert | 3 | 1.000 [1.000, 1.000] |"),
+        "{table}"
+    );
     let lines = std::fs::read_to_string(dir.join("episodes.jsonl")).unwrap();
     assert_eq!(lines.lines().count(), 3);
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["success"], 1.0);
+    assert_eq!(summary["success_rate"], 1.0);
+    for key in [
+        "episodes",
+        "success_rate",
+        "spl",
+        "collision_rate",
+        "timeout_rate",
+        "false_stop_rate",
+        "path_to_first_target_m",
+        "ms_per_step",
+    ] {
+        assert!(summary[key].is_number(), "{key}: {summary}");
+        if key != "episodes" {
+            assert!(summary[format!("{key}_ci95")][1].is_number(), "{key}_ci95");
+        }
+    }
     let show = temp("show");
     run_ok(
         glam()

@@ -236,6 +236,11 @@ fn success_and_spl_follow_their_definitions_on_scripted_episodes() {
         m.spl
     );
     assert_eq!(m.distance_to_goal, 0.0);
+    assert_eq!(
+        m.path_to_first_target,
+        Some(0.0),
+        "the chair is in sight from the start"
+    );
     assert!(sim.step(Action::Forward).is_err(), "no step after STOP");
 
     // STOP 2.5 m away: a false stop, no success, SPL 0.
@@ -354,4 +359,34 @@ fn features_point_at_their_category_and_the_detector_reports_what_is_in_view() {
     );
     assert!(d[0].pixels.iter().all(|&i| ids[i as usize] == 16));
     assert_eq!(d[0].pixels.len(), ids.iter().filter(|&&i| i == 16).count());
+}
+
+#[test]
+fn summaries_are_means_with_normal_95_percent_intervals() {
+    use glam::sim::{EpisodeMetrics, Summary};
+    let ep = |success: bool, spl: f32, collisions: u32| EpisodeMetrics {
+        success,
+        spl,
+        collisions,
+        steps: 10,
+        path_to_first_target: success.then_some(2.0),
+        ..EpisodeMetrics::default()
+    };
+    let s = Summary::of(
+        "x",
+        &[
+            ep(false, 0.0, 0),
+            ep(true, 0.5, 1),
+            ep(true, 1.0, 2),
+            ep(true, 0.5, 5),
+        ],
+    );
+    // Success 0, 1, 1, 1: mean 0.75, sample deviation 0.5, half-width 1.96 * 0.5 / 2.
+    assert!((s.success_rate.mean - 0.75).abs() < 1e-6);
+    assert!((s.success_rate.ci95[1] - (0.75 + 0.49)).abs() < 1e-5);
+    assert!((s.spl.mean - 0.5).abs() < 1e-6);
+    assert!((s.collision_rate.mean - 0.2).abs() < 1e-6);
+    // Only the three episodes that saw a target count for the path to it.
+    assert_eq!(s.path_to_first_target_m.mean, 2.0);
+    assert_eq!(s.to_json()["episodes"], 4);
 }

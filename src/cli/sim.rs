@@ -77,11 +77,14 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
             });
             let mut results = vec![];
             for (i, ep) in set.episodes.iter().enumerate() {
+                let t = std::time::Instant::now();
                 let mut obs = sim.reset(ep)?;
                 while !obs.done {
                     obs = sim.step(expert_action(&sim))?;
                 }
-                let m = sim.metrics();
+                let mut m = sim.metrics();
+                m.ms_per_step =
+                    (t.elapsed().as_secs_f64() * 1e3 / f64::from(m.steps.max(1))) as f32;
                 eprintln!(
                     "[{}/{}] {} {}: success {} spl {:.3} steps {}",
                     i + 1,

@@ -10,7 +10,7 @@ use crate::memory::CameraFrame;
 use crate::tensor::random::SplitMix;
 
 use super::detector::{detect, DetectorConfig, ViewDetection};
-use super::episode::{Episode, GoalMap};
+use super::episode::{sees, Episode, GoalMap};
 use super::grid::{NavGrid, CELL};
 use super::metrics::EpisodeMetrics;
 use super::views::Rig;
@@ -72,6 +72,7 @@ struct Run {
     collisions: u32,
     steps: u32,
     stopped: bool,
+    first_target: Option<f32>,
 }
 
 pub struct Simulator {
@@ -142,6 +143,22 @@ impl Simulator {
                 y: pose.y + f * s,
                 yaw: pose.yaw,
             })
+    }
+
+    /// Records the path length when a goal instance first comes in sight.
+    fn note_sight(&mut self) {
+        let eye = self.config.rig.camera_height;
+        let Some(run) = self.run.as_mut() else { return };
+        let scene = &self.world.as_deref().expect("reset before use").0;
+        if run.first_target.is_none()
+            && run
+                .episode
+                .goal_instances
+                .iter()
+                .any(|&id| sees(scene, [run.pose.x, run.pose.y, eye], id))
+        {
+            run.first_target = Some(run.path_length);
+        }
     }
 
     fn observation(&self, collided: bool) -> Observation {
@@ -215,7 +232,9 @@ impl Environment for Simulator {
             collisions: 0,
             steps: 0,
             stopped: false,
+            first_target: None,
         });
+        self.note_sight();
         Ok(self.observation(false))
     }
 
@@ -257,6 +276,7 @@ impl Environment for Simulator {
             Action::TurnRight => run.pose.yaw = wrap(run.pose.yaw - turn),
             Action::Stop => run.stopped = true,
         }
+        self.note_sight();
         Ok(self.observation(collided))
     }
 
@@ -282,10 +302,12 @@ impl Environment for Simulator {
             distance_to_goal: run.goal.distance_at(grid, run.pose.x, run.pose.y),
             geodesic_distance: d0,
             path_length: run.path_length,
+            path_to_first_target: run.first_target,
             collisions: run.collisions,
             steps: run.steps,
             false_stop: run.stopped && !at_goal,
             timeout: !run.stopped && run.steps >= self.config.max_steps,
+            ms_per_step: 0.0,
         }
     }
 }

@@ -20,12 +20,13 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 pub use detector::{detect, DetectorConfig, ViewDetection};
+pub(crate) use env::wrap;
 pub use env::{Environment, Observation, SimConfig, Simulator};
 pub use episode::{generate, sees, Episode, EpisodeSet, GoalMap, Split, SUCCESS_DISTANCE};
 pub use expert::expert_action;
 pub use features::SyntheticFeatures;
 pub use grid::{NavGrid, AGENT_RADIUS, CELL};
-pub use metrics::{write_results, EpisodeMetrics, Summary};
+pub use metrics::{write_results, EpisodeMetrics, Estimate, Summary};
 pub use picture::{episode_png, views_png};
 pub use scene::{Box3, Hit, Object, Room, RoomType, Scene, GOAL_CATEGORIES, WALL_HEIGHT};
 pub use views::{Rig, VIEW_NAMES};

@@ -1,0 +1,187 @@
+//! The planning grid: the voxel memory projected to the floor plane. A column is occupied when a
+//! voxel between `min_height` and `max_height` (the robot's body) is occupied, free when its
+//! floor was seen or its body-height voxels were seen through, unknown otherwise. Blocked cells
+//! are the occupied ones inflated by the robot radius, plus cells marked blocked after a
+//! collision.
+
+use crate::memory::{Occupancy, VoxelMap};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Cell {
+    Unknown,
+    Free,
+    Occupied,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlanGrid {
+    /// World position of cell (0, 0)'s corner.
+    pub origin: [f32; 2],
+    pub cell: f32,
+    pub w: usize,
+    pub h: usize,
+    pub cells: Vec<Cell>,
+    /// Per cell, metres to the nearest occupied cell (capped at `4 * radius`).
+    pub clearance: Vec<f32>,
+    pub radius: f32,
+}
+
+impl PlanGrid {
+    /// A grid of given cells (for tests and other sources of occupancy).
+    pub fn from_cells(
+        origin: [f32; 2],
+        cell: f32,
+        w: usize,
+        h: usize,
+        cells: Vec<Cell>,
+        radius: f32,
+    ) -> Self {
+        let mut g = Self {
+            origin,
+            cell,
+            w,
+            h,
+            cells,
+            clearance: vec![],
+            radius,
+        };
+        g.update_clearance();
+        g
+    }
+
+    /// The memory's voxels projected over the box `lo..hi` (world x, y), cells of the voxel
+    /// size; `visited` are places the robot stood on, free whatever the voxels say.
+    pub fn from_voxels(
+        map: &VoxelMap,
+        lo: [f32; 2],
+        hi: [f32; 2],
+        body: [f32; 2],
+        radius: f32,
+        visited: &[[f32; 2]],
+    ) -> Self {
+        let cell = map.voxel_size;
+        let (w, h) = (
+            ((hi[0] - lo[0]) / cell).ceil().max(1.0) as usize,
+            ((hi[1] - lo[1]) / cell).ceil().max(1.0) as usize,
+        );
+        let mut cells = vec![Cell::Unknown; w * h];
+        let floor = (body[0] / cell).floor() as i32;
+        let (zb0, zb1) = (
+            (body[0] / cell).floor() as i32,
+            (body[1] / cell).floor() as i32,
+        );
+        for (k, _) in map.iter() {
+            let x = ((k[0] as f32 + 0.5) * cell - lo[0]) / cell;
+            let y = ((k[1] as f32 + 0.5) * cell - lo[1]) / cell;
+            if x < 0.0 || y < 0.0 || x as usize >= w || y as usize >= h {
+                continue;
+            }
+            let c = &mut cells[y as usize * w + x as usize];
+            let occ = map.occupancy(*k);
+            if (zb0..=zb1).contains(&k[2]) {
+                match occ {
+                    Occupancy::Occupied => *c = Cell::Occupied,
+                    Occupancy::Free if *c == Cell::Unknown => *c = Cell::Free,
+                    _ => {}
+                }
+            } else if k[2] < floor && occ == Occupancy::Occupied && *c == Cell::Unknown {
+                *c = Cell::Free;
+            }
+        }
+        let mut g = Self {
+            origin: lo,
+            cell,
+            w,
+            h,
+            cells,
+            clearance: vec![],
+            radius,
+        };
+        for p in visited {
+            if let Some(i) = g.index(*p) {
+                g.cells[i] = Cell::Free;
+            }
+        }
+        g.update_clearance();
+        g
+    }
+
+    pub fn index(&self, p: [f32; 2]) -> Option<usize> {
+        let x = ((p[0] - self.origin[0]) / self.cell).floor();
+        let y = ((p[1] - self.origin[1]) / self.cell).floor();
+        (x >= 0.0 && y >= 0.0 && (x as usize) < self.w && (y as usize) < self.h)
+            .then(|| y as usize * self.w + x as usize)
+    }
+
+    pub fn centre(&self, i: usize) -> [f32; 2] {
+        [
+            self.origin[0] + ((i % self.w) as f32 + 0.5) * self.cell,
+            self.origin[1] + ((i / self.w) as f32 + 0.5) * self.cell,
+        ]
+    }
+
+    /// Whether the robot's centre may be in cell `i`: not within the radius of an obstacle.
+    pub fn passable(&self, i: usize) -> bool {
+        self.cells[i] != Cell::Occupied && self.clearance[i] > self.radius
+    }
+
+    /// Marks the cell at `p` occupied (a collision there) and updates the clearances.
+    pub fn block(&mut self, p: [f32; 2]) {
+        if let Some(i) = self.index(p) {
+            self.cells[i] = Cell::Occupied;
+            self.update_clearance();
+        }
+    }
+
+    /// Distances to the nearest occupied cell, by a two-pass chamfer transform (3-4 weights,
+    /// within 8% of Euclidean), capped at 4 radii.
+    fn update_clearance(&mut self) {
+        let cap = 4.0 * self.radius.max(self.cell);
+        let (w, h) = (self.w, self.h);
+        let mut d: Vec<f32> = self
+            .cells
+            .iter()
+            .map(|c| if *c == Cell::Occupied { 0.0 } else { cap })
+            .collect();
+        let (a, b) = (self.cell, self.cell * std::f32::consts::SQRT_2);
+        for y in 0..h {
+            for x in 0..w {
+                let i = y * w + x;
+                let mut v = d[i];
+                if x > 0 {
+                    v = v.min(d[i - 1] + a);
+                }
+                if y > 0 {
+                    v = v.min(d[i - w] + a);
+                    if x > 0 {
+                        v = v.min(d[i - w - 1] + b);
+                    }
+                    if x + 1 < w {
+                        v = v.min(d[i - w + 1] + b);
+                    }
+                }
+                d[i] = v;
+            }
+        }
+        for y in (0..h).rev() {
+            for x in (0..w).rev() {
+                let i = y * w + x;
+                let mut v = d[i];
+                if x + 1 < w {
+                    v = v.min(d[i + 1] + a);
+                }
+                if y + 1 < h {
+                    v = v.min(d[i + w] + a);
+                    if x + 1 < w {
+                        v = v.min(d[i + w + 1] + b);
+                    }
+                    if x > 0 {
+                        v = v.min(d[i + w - 1] + b);
+                    }
+                }
+                d[i] = v;
+            }
+        }
+        self.clearance = d;
+    }
+}
