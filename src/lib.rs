@@ -3,8 +3,10 @@
 
 pub mod backend;
 pub mod cli;
+pub mod eval;
 pub mod memory;
 pub mod model;
+pub mod nav;
 pub(crate) mod picture;
 pub mod planner;
 pub mod sim;

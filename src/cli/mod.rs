@@ -3,6 +3,7 @@
 mod backbone;
 mod bench;
 mod devices;
+mod eval;
 mod memory;
 mod predict;
 mod sim;
@@ -42,6 +43,8 @@ enum Command {
     Memory(memory::Args),
     /// The built-in ObjectNav simulator: episode sets, the expert, pictures.
     Sim(sim::Args),
+    /// Run agents (GLaM Nav, baselines, ablations) on simulator episodes and compare them.
+    Eval(eval::Args),
 }
 
 /// Where a command computes.
@@ -142,6 +145,7 @@ pub fn main() -> ExitCode {
         Command::Bench(args) => bench::run(args),
         Command::Memory(args) => memory::run(args),
         Command::Sim(args) => sim::run(args),
+        Command::Eval(args) => eval::run_cmd(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -145,6 +145,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
                 grid,
                 Some((goal, &ep.goal_instances)),
                 sim.path(),
+                &[],
                 60.0,
             )?;
             println!("wrote {}", top.display());

@@ -64,6 +64,28 @@ impl DepthView<'_> {
         [t.x, t.y, t.z]
     }
 
+    /// The world point pixel (u, v) sees, if its depth is valid within `max_range`.
+    pub fn pixel_point(
+        &self,
+        u: usize,
+        v: usize,
+        robot_to_world: &Isometry3<f32>,
+        max_range: f32,
+    ) -> Option<[f32; 3]> {
+        let k = &self.intrinsics;
+        let z = *self.depth.get(v * k.width + u)?;
+        if !(z.is_finite() && z > 0.0 && z <= max_range) {
+            return None;
+        }
+        let c = Point3::new(
+            (u as f32 - k.cx) / k.fx * z,
+            (v as f32 - k.cy) / k.fy * z,
+            z,
+        );
+        let p = robot_to_world * self.camera_to_robot * c;
+        Some([p.x, p.y, p.z])
+    }
+
     /// The feature of pixel (u, v).
     pub fn feature(&self, u: usize, v: usize, d_f: usize) -> &[f32] {
         let s = self.features.stride;

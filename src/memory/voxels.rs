@@ -78,6 +78,11 @@ impl VoxelMap {
         keys.into_iter().map(|k| (k, &self.voxels[k]))
     }
 
+    /// Voxels in no particular order, for work whose result does not depend on it.
+    pub fn iter_unordered(&self) -> impl Iterator<Item = (&[i32; 3], &Voxel)> {
+        self.voxels.iter()
+    }
+
     /// The voxel index of a world point.
     pub fn key(&self, p: [f32; 3]) -> [i32; 3] {
         voxel_key(p, self.voxel_size)

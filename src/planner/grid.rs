@@ -70,7 +70,7 @@ impl PlanGrid {
             (body[0] / cell).floor() as i32,
             (body[1] / cell).floor() as i32,
         );
-        for (k, _) in map.iter() {
+        for (k, _) in map.iter_unordered() {
             let x = ((k[0] as f32 + 0.5) * cell - lo[0]) / cell;
             let y = ((k[1] as f32 + 0.5) * cell - lo[1]) / cell;
             if x < 0.0 || y < 0.0 || x as usize >= w || y as usize >= h {

@@ -1,6 +1,6 @@
 //! Pictures of the simulator: an episode from above (rooms, walls, objects labelled, goal
-//! instances and success places, the path walked, start and end) and a step's four views (RGB,
-//! depth, instances).
+//! instances and success places, the path walked, marks such as subgoals, start and end) and a
+//! step's four views (RGB, depth, instances).
 
 use std::path::Path;
 
@@ -29,6 +29,7 @@ pub fn episode_png(
     grid: &NavGrid,
     goal: Option<(&GoalMap, &[u32])>,
     walked: &[[f32; 2]],
+    marks: &[[f32; 2]],
     ppm: f32,
 ) -> Result<(), SimError> {
     let margin = 0.5;
@@ -86,6 +87,11 @@ pub fn episode_png(
     for pair in walked.windows(2) {
         let (a, b) = (px(pair[0][0], pair[0][1]), px(pair[1][0], pair[1][1]));
         c.line(a, b, [30, 60, 220]);
+    }
+    for m in marks {
+        let (x, y) = px(m[0], m[1]);
+        c.line((x - 4, y - 4), (x + 4, y + 4), [230, 130, 0]);
+        c.line((x - 4, y + 4), (x + 4, y - 4), [230, 130, 0]);
     }
     if let (Some(s), Some(e)) = (walked.first(), walked.last()) {
         let (x, y) = px(s[0], s[1]);

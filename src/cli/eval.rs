@@ -1,0 +1,218 @@
+//! `glam eval`: agents on the same simulator episodes, with the metrics table, per-episode
+//! results, summaries with intervals, paired comparisons and pictures.
+
+use std::error::Error;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
+
+use super::BackendChoice;
+use crate::eval::{paired, run, write};
+use crate::memory::{Memory, TokenHistory};
+use crate::model::Glam;
+use crate::nav::{
+    AgentConfig, Explorer, GlamExplorer, GlamOutputs, NavAgent, NavError, NearestFrontier,
+    OracleExplorer, Perception,
+};
+use crate::sim::{
+    episode_png, generate, EpisodeSet, SimConfig, Simulator, Split, SyntheticFeatures,
+};
+
+const AGENTS: &str = "glam, glam-waypoints, glam-map, frontier, oracle";
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Agents, comma-separated: glam (both outputs), glam-waypoints and glam-map (one output
+    /// each), frontier (nearest frontier), oracle (the geodesic way to the goal).
+    #[arg(long, default_value = "glam")]
+    agent: String,
+    #[arg(long, default_value = "models/glam-tiny")]
+    model: PathBuf,
+    /// An episode set (`glam sim episodes`); without one, --count episodes of --split.
+    #[arg(long)]
+    episodes: Option<PathBuf>,
+    #[arg(long, value_enum, default_value = "val")]
+    split: Split,
+    #[arg(long, default_value_t = 4)]
+    count: usize,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Episodes run at once (default: one per core).
+    #[arg(long)]
+    workers: Option<usize>,
+    #[arg(long, default_value = "runs/eval")]
+    out: PathBuf,
+    /// Pictures (path and memory) of the first this many episodes of each agent.
+    #[arg(long, default_value_t = 2)]
+    pictures: usize,
+    #[arg(long, value_enum, env = "GLAM_BACKEND", default_value = "auto")]
+    backend: BackendChoice,
+}
+
+fn explorer(
+    kind: &str,
+    glam: &Option<Arc<Glam>>,
+    sim: &Simulator,
+) -> Result<Box<dyn Explorer>, NavError> {
+    let model = |outputs| {
+        glam.clone()
+            .map(|g| Box::new(GlamExplorer::new(g, outputs)) as Box<dyn Explorer>)
+            .ok_or_else(|| NavError::Agent(format!("agent {kind} needs --model")))
+    };
+    match kind {
+        "glam" => model(GlamOutputs::Both),
+        "glam-waypoints" => model(GlamOutputs::Waypoints),
+        "glam-map" => model(GlamOutputs::Map),
+        "frontier" => Ok(Box::new(NearestFrontier)),
+        "oracle" => match (sim.goal(), sim.grid()) {
+            (Some(goal), Some(grid)) => Ok(Box::new(OracleExplorer {
+                goal: goal.clone(),
+                grid: grid.clone(),
+            })),
+            _ => Err(NavError::Agent("the oracle needs a started episode".into())),
+        },
+        other => Err(NavError::Agent(format!(
+            "unknown agent {other:?}; the agents are {AGENTS}"
+        ))),
+    }
+}
+
+pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
+    let kinds: Vec<String> = args
+        .agent
+        .split(',')
+        .map(|s| s.trim().to_string())
+        .collect();
+    let glam = if kinds.iter().any(|k| k.starts_with("glam")) {
+        let backend = super::select_backend(args.backend)?;
+        let mut g = Glam::load(&args.model)?;
+        if let super::Selected::Gpu(gpu) = &backend {
+            g.use_gpu(gpu.clone());
+        }
+        Some(Arc::new(g))
+    } else {
+        None
+    };
+    let (d_f, h, n, vs) = glam.as_ref().map_or((32, 4, 64, 0.1), |g| {
+        (g.config.d_f, g.config.h, g.config.n, g.config.voxel_size)
+    });
+    let episodes = match &args.episodes {
+        Some(path) => EpisodeSet::load(path)?.episodes,
+        None => generate(
+            args.split,
+            args.count,
+            args.seed,
+            SimConfig::default().rig.camera_height,
+        ),
+    };
+    let workers = args
+        .workers
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let config = SimConfig::default();
+    let mut all = vec![];
+    for kind in &kinds {
+        let dir = args.out.join(kind);
+        std::fs::create_dir_all(&dir)?;
+        let make = |sim: &Simulator| -> Result<NavAgent, NavError> {
+            let mut service = SyntheticFeatures::new(d_f, 1);
+            if let Some(scene) = sim.scene() {
+                service.set_scene(scene);
+            }
+            let perception = Perception {
+                service: Box::new(service),
+                max_range: config.rig.max_depth,
+                mask_stride: 4,
+            };
+            let new_memory = Box::new(move || {
+                (
+                    Memory::new(vs, d_f, 0.5, 3, 1.0),
+                    TokenHistory::new(h, n, vs, d_f),
+                )
+            });
+            Ok(NavAgent::new(
+                AgentConfig::default(),
+                perception,
+                explorer(kind, &glam, sim)?,
+                new_memory,
+            ))
+        };
+        let done = AtomicUsize::new(0);
+        let total = episodes.len();
+        let progress = |r: &crate::eval::EpisodeResult| {
+            let k = done.fetch_add(1, Ordering::Relaxed) + 1;
+            let m = &r.metrics;
+            eprintln!(
+                "[{kind} {k}/{total}] {} {}: success {} spl {:.3} steps {} ({:.1} ms/step)",
+                m.episode, m.goal, m.success, m.spl, m.steps, m.ms_per_step
+            );
+        };
+        let first: Vec<&str> = episodes
+            .iter()
+            .take(args.pictures)
+            .map(|e| e.id.as_str())
+            .collect();
+        let keep = |agent: &NavAgent, sim: &Simulator| {
+            let (Some(scene), Some(grid), Some(goal)) = (sim.scene(), sim.grid(), sim.goal())
+            else {
+                return;
+            };
+            let Some(ep) = episodes.iter().find(|e| {
+                first.contains(&e.id.as_str())
+                    && sim.path().first() == Some(&[e.start[0], e.start[1]])
+            }) else {
+                return;
+            };
+            let top = dir.join(format!("{}.png", ep.id));
+            let marks = &agent.subgoals;
+            if let Err(e) = episode_png(
+                &top,
+                scene,
+                grid,
+                Some((goal, &ep.goal_instances)),
+                sim.path(),
+                marks,
+                60.0,
+            ) {
+                eprintln!("warning: {e}");
+            }
+            if let Err(e) = agent
+                .memory
+                .render(&dir.join(format!("{}_memory.png", ep.id)), 50.0)
+            {
+                eprintln!("warning: {e}");
+            }
+        };
+        let results = run(&make, &episodes, config, workers, &progress, &keep)?;
+        let summary = write(&dir, kind, &results)?;
+        all.push((kind.clone(), summary, results));
+    }
+    let mut table = String::new();
+    for (i, (_, s, _)) in all.iter().enumerate() {
+        if i == 0 {
+            table = s.table();
+        } else {
+            table += &format!("\n{}", s.row());
+        }
+    }
+    println!("{table}");
+    let pairs: Vec<_> = all
+        .iter()
+        .skip(1)
+        .map(|(k, _, r)| paired(&all[0].0, &all[0].2, k, r))
+        .collect();
+    for p in &pairs {
+        println!(
+            "{} vs {}: both succeed {}, only {} {}, only {} {}, neither {}; SPL difference on common successes {:.3} [{:.3}, {:.3}]",
+            p.a, p.b, p.both_succeed, p.a, p.only_a, p.b, p.only_b, p.neither,
+            p.spl_difference_common.mean, p.spl_difference_common.ci95[0], p.spl_difference_common.ci95[1]
+        );
+    }
+    if !pairs.is_empty() {
+        std::fs::write(
+            args.out.join("paired.json"),
+            serde_json::to_string_pretty(&pairs)? + "\n",
+        )?;
+    }
+    println!("results and pictures in {}", args.out.display());
+    Ok(())
+}

@@ -1,0 +1,202 @@
+//! The evaluation harness: agents run on the same episodes, in parallel and deterministically
+//! (each episode gets a fresh simulator and a fresh agent), with per-episode metrics from the
+//! simulator, runtime per step by part, summaries with 95% intervals, and paired comparisons.
+
+use std::path::Path;
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use crate::nav::{Agent, NavAgent, NavError};
+use crate::sim::{
+    Environment, Episode, EpisodeMetrics, Estimate, SimConfig, SimError, Simulator, Summary,
+};
+
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    #[error("episode {episode}: {source}")]
+    Agent {
+        episode: String,
+        source: Box<NavError>,
+    },
+}
+
+/// One episode's outcome for one agent.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct EpisodeResult {
+    #[serde(flatten)]
+    pub metrics: EpisodeMetrics,
+    pub features_ms_per_step: f32,
+    pub memory_ms_per_step: f32,
+    pub predictor_ms_per_step: f32,
+    pub planner_ms_per_step: f32,
+    pub simulator_ms_per_step: f32,
+    #[serde(skip)]
+    pub path: Vec<[f32; 2]>,
+    #[serde(skip)]
+    pub subgoals: Vec<[f32; 2]>,
+}
+
+/// Makes the agent for an episode, given the simulator just reset to it.
+pub type MakeAgent<'a> = dyn Fn(&Simulator) -> Result<NavAgent, NavError> + Sync + 'a;
+
+/// Runs `agent` on one episode; `keep` is called with the finished agent and simulator (for
+/// pictures).
+pub fn run_episode(
+    make: &MakeAgent,
+    episode: &Episode,
+    config: SimConfig,
+    keep: &(dyn Fn(&NavAgent, &Simulator) + Sync),
+) -> Result<EpisodeResult, EvalError> {
+    let err = |source| EvalError::Agent {
+        episode: episode.id.clone(),
+        source: Box::new(source),
+    };
+    let mut sim = Simulator::new(config);
+    let start = Instant::now();
+    let mut obs = sim.reset(episode)?;
+    let mut sim_s = start.elapsed().as_secs_f64();
+    let mut agent = make(&sim).map_err(err)?;
+    agent.reset(&episode.goal).map_err(err)?;
+    while !obs.done {
+        let action = agent.act(&obs).map_err(err)?;
+        let t = Instant::now();
+        obs = sim.step(action)?;
+        sim_s += t.elapsed().as_secs_f64();
+    }
+    let mut metrics = sim.metrics();
+    let steps = f64::from(metrics.steps.max(1));
+    metrics.ms_per_step = (start.elapsed().as_secs_f64() * 1e3 / steps) as f32;
+    let t = agent.timings();
+    keep(&agent, &sim);
+    Ok(EpisodeResult {
+        features_ms_per_step: (t.features_ms / steps) as f32,
+        memory_ms_per_step: (t.memory_ms / steps) as f32,
+        predictor_ms_per_step: (t.predictor_ms / steps) as f32,
+        planner_ms_per_step: (t.planner_ms / steps) as f32,
+        simulator_ms_per_step: (sim_s * 1e3 / steps) as f32,
+        metrics,
+        path: sim.path().to_vec(),
+        subgoals: agent.subgoals.clone(),
+    })
+}
+
+/// Runs every episode on `workers` threads; results come in episode order. `progress` is told
+/// of each finished episode.
+pub fn run(
+    make: &MakeAgent,
+    episodes: &[Episode],
+    config: SimConfig,
+    workers: usize,
+    progress: &(dyn Fn(&EpisodeResult) + Sync),
+    keep: &(dyn Fn(&NavAgent, &Simulator) + Sync),
+) -> Result<Vec<EpisodeResult>, EvalError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(workers.max(1))
+        .build()
+        .map_err(|e| EvalError::Agent {
+            episode: "-".into(),
+            source: Box::new(NavError::Agent(format!("thread pool: {e}"))),
+        })?;
+    pool.install(|| {
+        episodes
+            .par_iter()
+            .map(|ep| {
+                let r = run_episode(make, ep, config, keep)?;
+                progress(&r);
+                Ok(r)
+            })
+            .collect()
+    })
+}
+
+/// The summary of one agent's results, with the runtime split, as `summary.json` holds it.
+pub fn summary_json(agent: &str, results: &[EpisodeResult]) -> (Summary, serde_json::Value) {
+    let metrics: Vec<EpisodeMetrics> = results.iter().map(|r| r.metrics.clone()).collect();
+    let s = Summary::of(agent, &metrics);
+    let mut json = s.to_json();
+    type Part = (&'static str, fn(&EpisodeResult) -> f32);
+    let parts: [Part; 5] = [
+        ("features_ms", |r| r.features_ms_per_step),
+        ("memory_ms", |r| r.memory_ms_per_step),
+        ("predictor_ms", |r| r.predictor_ms_per_step),
+        ("planner_ms", |r| r.planner_ms_per_step),
+        ("simulator_ms", |r| r.simulator_ms_per_step),
+    ];
+    for (k, f) in parts {
+        let e = Estimate::of(&results.iter().map(f).collect::<Vec<_>>());
+        json[k] = e.mean.into();
+        json[format!("{k}_ci95")] = serde_json::json!(e.ci95);
+    }
+    (s, json)
+}
+
+/// Writes `episodes.jsonl` (metrics and runtime split per episode) and `summary.json` of one
+/// agent into `dir`.
+pub fn write(dir: &Path, agent: &str, results: &[EpisodeResult]) -> Result<Summary, SimError> {
+    let io = |path: &Path, e: std::io::Error| SimError::File {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    };
+    std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
+    let (summary, json) = summary_json(agent, results);
+    let lines: Vec<String> = results
+        .iter()
+        .map(|r| serde_json::to_string(r).expect("plain data serialises"))
+        .collect();
+    let path = dir.join("episodes.jsonl");
+    std::fs::write(&path, lines.join("\n") + "\n").map_err(|e| io(&path, e))?;
+    let path = dir.join("summary.json");
+    let text = serde_json::to_string_pretty(&json).expect("plain data serialises") + "\n";
+    std::fs::write(&path, text).map_err(|e| io(&path, e))?;
+    Ok(summary)
+}
+
+/// Two agents on the same episodes.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Paired {
+    pub a: String,
+    pub b: String,
+    pub episodes: usize,
+    pub both_succeed: usize,
+    pub only_a: usize,
+    pub only_b: usize,
+    pub neither: usize,
+    /// SPL of a minus SPL of b on the episodes both succeed in.
+    pub spl_difference_common: Estimate,
+    /// Over all episodes.
+    pub spl_difference: Estimate,
+}
+
+pub fn paired(a: &str, ra: &[EpisodeResult], b: &str, rb: &[EpisodeResult]) -> Paired {
+    let mut p = Paired {
+        a: a.into(),
+        b: b.into(),
+        episodes: ra.len().min(rb.len()),
+        both_succeed: 0,
+        only_a: 0,
+        only_b: 0,
+        neither: 0,
+        spl_difference_common: Estimate::default(),
+        spl_difference: Estimate::default(),
+    };
+    let (mut common, mut all) = (vec![], vec![]);
+    for (x, y) in ra.iter().zip(rb) {
+        let (x, y) = (&x.metrics, &y.metrics);
+        match (x.success, y.success) {
+            (true, true) => {
+                p.both_succeed += 1;
+                common.push(x.spl - y.spl);
+            }
+            (true, false) => p.only_a += 1,
+            (false, true) => p.only_b += 1,
+            (false, false) => p.neither += 1,
+        }
+        all.push(x.spl - y.spl);
+    }
+    p.spl_difference_common = Estimate::of(&common);
+    p.spl_difference = Estimate::of(&all);
+    p
+}

@@ -1,0 +1,250 @@
+//! Exploration policies: where to go next when the goal is not yet verified. Each picks a
+//! subgoal among what the planner can reach: the nearest frontier; GLaM's prediction (its
+//! waypoint and its predicted map features at the frontiers, or one of the two, the paper's
+//! ablations); or an oracle that knows the geodesic way to the goal (for testing the rest).
+
+use std::sync::Arc;
+
+use crate::memory::{Memory, TokenHistory};
+use crate::model::{Glam, Sample};
+use crate::planner::{AStar, Frontier, GlobalPlanner, PlanGrid};
+use crate::sim::{GoalMap, NavGrid, Pose};
+
+use super::NavError;
+
+/// What an exploration policy sees.
+pub struct ExploreContext<'a> {
+    pub grid: &'a PlanGrid,
+    pub frontiers: &'a [Frontier],
+    pub pose: Pose,
+    pub memory: &'a Memory,
+    pub history: &'a TokenHistory,
+    pub goal: &'a str,
+    pub goal_feature: &'a [f32],
+    pub planner: &'a AStar,
+    /// Subgoals that failed (unreachable, or the robot got stuck): not to be picked again.
+    pub excluded: &'a [[f32; 2]],
+}
+
+impl ExploreContext<'_> {
+    /// The frontiers the planner can reach, with their path lengths, nearest first.
+    pub fn reachable(&self) -> Vec<(&Frontier, f32)> {
+        let from = [self.pose.x, self.pose.y];
+        let mut out: Vec<(&Frontier, f32)> = self
+            .frontiers
+            .iter()
+            .filter(|f| {
+                self.excluded
+                    .iter()
+                    .all(|e| (e[0] - f.target[0]).hypot(e[1] - f.target[1]) > 0.5)
+            })
+            .filter_map(|f| {
+                let p = self.planner.plan(self.grid, from, f.target)?;
+                let len = p
+                    .windows(2)
+                    .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+                    .sum();
+                Some((f, len))
+            })
+            .collect();
+        out.sort_by(|a, b| a.1.total_cmp(&b.1));
+        out
+    }
+}
+
+/// Picks where to explore next.
+pub trait Explorer: Send {
+    fn name(&self) -> String;
+    /// A subgoal (world x, y), or None when nothing is left to explore.
+    fn subgoal(&mut self, ctx: &ExploreContext) -> Result<Option<[f32; 2]>, NavError>;
+    /// Whether it reads the map-token history (so the agent keeps one).
+    fn needs_history(&self) -> bool {
+        false
+    }
+    /// The time its predictions took so far (ms).
+    fn predictor_ms(&self) -> f64 {
+        0.0
+    }
+}
+
+/// The nearest reachable frontier.
+pub struct NearestFrontier;
+
+impl Explorer for NearestFrontier {
+    fn name(&self) -> String {
+        "frontier".into()
+    }
+
+    fn subgoal(&mut self, ctx: &ExploreContext) -> Result<Option<[f32; 2]>, NavError> {
+        Ok(ctx.reachable().first().map(|(f, _)| f.target))
+    }
+}
+
+/// Which of GLaM's outputs the policy uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GlamOutputs {
+    Both,
+    /// The waypoint only (predicted map switched off).
+    Waypoints,
+    /// The predicted map only (waypoint switched off).
+    Map,
+}
+
+/// GLaM as the exploration policy: the sample is the memory's token history, the goal and the
+/// pose; the queries are the reachable frontiers (the nearest Q of them). A frontier scores the
+/// best cosine between the goal's text feature and GLaM's predicted features there over the
+/// horizon, less a quarter per metre it lies from the last predicted waypoint.
+pub struct GlamExplorer {
+    pub glam: Arc<Glam>,
+    pub outputs: GlamOutputs,
+    goal_ids: Option<(String, Vec<i64>)>,
+    predictor_ms: f64,
+}
+
+impl GlamExplorer {
+    pub fn new(glam: Arc<Glam>, outputs: GlamOutputs) -> Self {
+        Self {
+            glam,
+            outputs,
+            goal_ids: None,
+            predictor_ms: 0.0,
+        }
+    }
+}
+
+fn cosine(a: &[f32], b: &[f32]) -> f32 {
+    let d: f32 = a.iter().zip(b).map(|(x, y)| x * y).sum();
+    let n = (a.iter().map(|x| x * x).sum::<f32>() * b.iter().map(|x| x * x).sum::<f32>()).sqrt();
+    if n > 0.0 {
+        d / n
+    } else {
+        0.0
+    }
+}
+
+impl Explorer for GlamExplorer {
+    fn name(&self) -> String {
+        match self.outputs {
+            GlamOutputs::Both => "glam",
+            GlamOutputs::Waypoints => "glam-waypoints",
+            GlamOutputs::Map => "glam-map",
+        }
+        .into()
+    }
+
+    fn needs_history(&self) -> bool {
+        true
+    }
+
+    fn predictor_ms(&self) -> f64 {
+        self.predictor_ms
+    }
+
+    fn subgoal(&mut self, ctx: &ExploreContext) -> Result<Option<[f32; 2]>, NavError> {
+        let reach = ctx.reachable();
+        if reach.is_empty() {
+            return Ok(None);
+        }
+        let t = std::time::Instant::now();
+        let cfg = &self.glam.config;
+        if self.goal_ids.as_ref().is_none_or(|(g, _)| g != ctx.goal) {
+            self.goal_ids = Some((ctx.goal.to_string(), self.glam.tokenize(ctx.goal)?));
+        }
+        let goal_ids = self
+            .goal_ids
+            .as_ref()
+            .map(|g| g.1.clone())
+            .unwrap_or_default();
+        let to_world = ctx.pose.robot_to_world();
+        let mut inputs = ctx.history.assemble(&to_world);
+        // Tokens beyond the model's coordinate range are dropped as padding.
+        let lim = cfg.max_abs_coord;
+        for (c, m) in inputs.coords.iter_mut().zip(&mut inputs.mask) {
+            if c.iter().any(|v| v.abs() > lim) {
+                *m = false;
+                *c = [0; 3];
+            }
+        }
+        let sample = Sample {
+            map_features: inputs.features,
+            map_coords: inputs.coords,
+            map_mask: inputs.mask,
+            goal_mask: vec![true; goal_ids.len()],
+            goal_ids,
+            pose: [
+                ctx.pose.x,
+                ctx.pose.y,
+                ctx.pose.yaw.sin(),
+                ctx.pose.yaw.cos(),
+            ],
+        };
+        let to_robot = to_world.inverse();
+        let shown: Vec<&(&Frontier, f32)> = reach.iter().take(cfg.q).collect();
+        let coords: Vec<[i32; 3]> = (0..cfg.q)
+            .map(|j| {
+                let f = shown[j % shown.len()].0;
+                let p = to_robot * nalgebra::Point3::new(f.target[0], f.target[1], 0.5);
+                [p.x, p.y, p.z].map(|v| ((v / cfg.voxel_size).floor() as i32).clamp(-lim, lim))
+            })
+            .collect();
+        let queries: Vec<[i32; 3]> = (0..cfg.f).flat_map(|_| coords.clone()).collect();
+        let pred = self.glam.predict(&sample, &queries)?;
+        self.predictor_ms += t.elapsed().as_secs_f64() * 1e3;
+        let d = cfg.d_f;
+        let map_score = |j: usize| {
+            (0..cfg.f)
+                .map(|f| {
+                    let at = (f * cfg.q + j) * d;
+                    cosine(&pred.future_map[at..at + d], ctx.goal_feature)
+                })
+                .fold(f32::NEG_INFINITY, f32::max)
+        };
+        let last = (cfg.f - 1) * 3;
+        let wp =
+            to_world * nalgebra::Point3::new(pred.waypoints[last], pred.waypoints[last + 1], 0.0);
+        let from_wp = |f: &Frontier| (f.target[0] - wp.x).hypot(f.target[1] - wp.y);
+        let score = |j: usize| match self.outputs {
+            GlamOutputs::Both => map_score(j) - 0.25 * from_wp(shown[j].0),
+            GlamOutputs::Map => map_score(j),
+            GlamOutputs::Waypoints => -from_wp(shown[j].0),
+        };
+        let best = (0..shown.len())
+            .max_by(|&a, &b| score(a).total_cmp(&score(b)))
+            .expect("at least one frontier");
+        Ok(Some(shown[best].0.target))
+    }
+}
+
+/// An oracle: the point 2 m along the geodesic shortest path to the goal, from the simulator's
+/// own grid (the agent still plans, moves and verifies with its own memory).
+pub struct OracleExplorer {
+    pub goal: GoalMap,
+    pub grid: NavGrid,
+}
+
+impl Explorer for OracleExplorer {
+    fn name(&self) -> String {
+        "oracle".into()
+    }
+
+    fn subgoal(&mut self, ctx: &ExploreContext) -> Result<Option<[f32; 2]>, NavError> {
+        let Some(mut c) = self.grid.cell(ctx.pose.x, ctx.pose.y) else {
+            return Ok(None);
+        };
+        let mut walked = 0.0;
+        while walked < 2.0 && self.goal.distance[c] > 0.0 {
+            let Some((n, step)) = self
+                .grid
+                .neighbours(c)
+                .min_by(|a, b| self.goal.distance[a.0].total_cmp(&self.goal.distance[b.0]))
+            else {
+                break;
+            };
+            if self.goal.distance[n] >= self.goal.distance[c] {
+                break;
+            }
+            (c, walked) = (n, walked + step);
+        }
+        Ok(Some(self.grid.centre(c)))
+    }
+}

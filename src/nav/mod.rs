@@ -1,0 +1,43 @@
+//! GLaM Nav: the loop of DESIGN.md section 5 assembled from parts. Perception fuses real
+//! observations into the memory; verification sends the robot to a goal landmark it has seen
+//! and stops only with the goal in view; otherwise an exploration policy (GLaM, nearest
+//! frontier, the ablations, an oracle) picks a subgoal that the planner and controller reach.
+
+mod agent;
+mod explore;
+mod perception;
+
+pub use agent::{AgentConfig, NavAgent};
+pub use explore::{
+    ExploreContext, Explorer, GlamExplorer, GlamOutputs, NearestFrontier, OracleExplorer,
+};
+pub use perception::Perception;
+
+use crate::sim::{Action, Observation};
+
+/// Wall time an agent spent, by part (ms, summed over the steps so far).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Timings {
+    pub features_ms: f64,
+    pub memory_ms: f64,
+    pub predictor_ms: f64,
+    pub planner_ms: f64,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum NavError {
+    #[error(transparent)]
+    Memory(#[from] crate::memory::MemoryError),
+    #[error(transparent)]
+    Model(#[from] crate::model::ModelError),
+    #[error("{0}")]
+    Agent(String),
+}
+
+/// An ObjectNav agent: told the goal at the start, it answers each observation with an action.
+pub trait Agent {
+    fn name(&self) -> String;
+    fn reset(&mut self, goal: &str) -> Result<(), NavError>;
+    fn act(&mut self, obs: &Observation) -> Result<Action, NavError>;
+    fn timings(&self) -> Timings;
+}
