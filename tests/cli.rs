@@ -187,18 +187,21 @@ fn memory_files_render_answer_and_summarise() {
     memory.save(&file).unwrap();
     let run = |args: &[&str]| run_ok(glam().arg("memory").args(args));
     let f = file.to_str().unwrap();
-    assert!(run(&["ask", "--memory", f, "--next-to", "plant"])
+    let ask = |args: &[&str]| run_ok(glam().arg("ask").args(args));
+    assert!(ask(&["--memory", f, "What is next to the plant?"])
         .contains("Next to the plant: a chair (2.0 m)."));
-    assert!(run(&[
-        "ask",
-        "--memory",
-        f,
-        "--last-seen",
-        "chair",
-        "--from",
-        "2,3,0"
-    ])
-    .contains("3.0 m away"));
+    assert!(
+        ask(&["--memory", f, "--from", "2,3,0", "where did I see a chair"]).contains("3.0 m away")
+    );
+    let out = glam()
+        .args(["ask", "--memory", f, "where is the piano?"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("it knows: chair, plant"),
+        "{err}"
+    );
     assert!(run(&["summary", "--memory", f]).contains("| landmarks | 2 |"));
     let png = dir.join("m.png");
     run(&["render", "--memory", f, "--output", png.to_str().unwrap()]);
@@ -278,6 +281,53 @@ fn sim_makes_episodes_runs_the_expert_and_draws_an_episode() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         !out.status.success() && err.contains("val3.json") && err.contains("EOF"),
+        "{err}"
+    );
+}
+
+#[test]
+fn eval_default_run_prints_the_metrics_table_and_writes_results() {
+    // The README's main command, with its defaults: GLaM Nav on 4 val episodes.
+    let out = temp("eval");
+    let table = run_ok(glam().args(["eval", "--backend", "cpu", "--out"]).arg(&out));
+    assert!(table.contains("| glam | 4 |"), "{table}");
+    assert!(table.contains(&format!("results and pictures in {}", out.display())));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("glam/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["episodes"], 4);
+    assert!(
+        summary["predictor_ms"].as_f64().unwrap() > 0.0,
+        "GLaM was asked"
+    );
+    let lines = std::fs::read_to_string(out.join("glam/episodes.jsonl")).unwrap();
+    assert_eq!(lines.lines().count(), 4);
+    assert!(out.join("glam/val-0-0.png").exists() && out.join("glam/val-0-0_memory.png").exists());
+    // Two agents: a paired comparison; an unknown agent is an error that lists the agents.
+    let two = run_ok(
+        glam()
+            .args([
+                "eval",
+                "--agent",
+                "frontier,oracle",
+                "--count",
+                "2",
+                "--out",
+            ])
+            .arg(&out),
+    );
+    assert!(two.contains("frontier vs oracle: both succeed"), "{two}");
+    assert!(out.join("paired.json").exists());
+    let bad = glam()
+        .args(["eval", "--agent", "random", "--count", "1", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        !bad.status.success()
+            && err.contains("unknown agent \"random\"")
+            && err.contains("frontier"),
         "{err}"
     );
 }

@@ -81,3 +81,31 @@ fn the_agent_never_stops_without_the_goal_in_view() {
         assert!(!r.metrics.false_stop, "{:?}", r.metrics);
     }
 }
+
+#[test]
+fn asked_where_a_seen_object_is_the_agent_goes_back_to_it_from_the_saved_memory() {
+    use glam::eval::return_demo;
+    let make: &MakeAgent = &|sim: &Simulator| Ok(agent(sim, Box::new(NearestFrontier)));
+    let file = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("demo-memory.bin");
+    // The first of these episodes in which another goal object was seen on the way.
+    let demo = generate(Split::Val, 6, 0, 0.88)
+        .iter()
+        .find_map(|ep| return_demo(make, ep, small_views(), &file).ok())
+        .expect("a demo episode");
+    assert!(demo.first.success);
+    assert!(
+        demo.answer
+            .contains(&format!("A {} was last seen", demo.back.goal)),
+        "{}",
+        demo.answer
+    );
+    let back = &demo.back_metrics;
+    assert!(back.success, "{back:?}");
+    // Straight there from memory, not by exploring again.
+    assert!(
+        back.path_length <= 1.5 * demo.back.geodesic_distance + 1.0,
+        "{back:?} vs {}",
+        demo.back.geodesic_distance
+    );
+    assert!(Memory::load(&file).is_ok());
+}

@@ -77,25 +77,64 @@ fn explorer(
     }
 }
 
+/// The agent `kind` for the episode `sim` was just reset to: the synthetic feature service of
+/// its scene, a fresh memory at the model's sizes (D_f = 32 without a model), the explorer.
+pub(crate) fn make_agent(
+    kind: &str,
+    glam: &Option<Arc<Glam>>,
+    config: &SimConfig,
+    sim: &Simulator,
+) -> Result<NavAgent, NavError> {
+    let (d_f, h, n, vs) = glam.as_ref().map_or((32, 4, 64, 0.1), |g| {
+        (g.config.d_f, g.config.h, g.config.n, g.config.voxel_size)
+    });
+    let mut service = SyntheticFeatures::new(d_f, 1);
+    if let Some(scene) = sim.scene() {
+        service.set_scene(scene);
+    }
+    let perception = Perception {
+        service: Box::new(service),
+        max_range: config.rig.max_depth,
+        mask_stride: 4,
+    };
+    let new_memory = Box::new(move || {
+        (
+            Memory::new(vs, d_f, 0.5, 3, 1.0),
+            TokenHistory::new(h, n, vs, d_f),
+        )
+    });
+    Ok(NavAgent::new(
+        AgentConfig::default(),
+        perception,
+        explorer(kind, glam, sim)?,
+        new_memory,
+    ))
+}
+
+/// The model, loaded onto the chosen backend, when one of `kinds` needs it.
+pub(crate) fn load_model(
+    kinds: &[String],
+    model: &std::path::Path,
+    backend: BackendChoice,
+) -> Result<Option<Arc<Glam>>, Box<dyn Error>> {
+    if !kinds.iter().any(|k| k.starts_with("glam")) {
+        return Ok(None);
+    }
+    let backend = super::select_backend(backend)?;
+    let mut g = Glam::load(model)?;
+    if let super::Selected::Gpu(gpu) = &backend {
+        g.use_gpu(gpu.clone());
+    }
+    Ok(Some(Arc::new(g)))
+}
+
 pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
     let kinds: Vec<String> = args
         .agent
         .split(',')
         .map(|s| s.trim().to_string())
         .collect();
-    let glam = if kinds.iter().any(|k| k.starts_with("glam")) {
-        let backend = super::select_backend(args.backend)?;
-        let mut g = Glam::load(&args.model)?;
-        if let super::Selected::Gpu(gpu) = &backend {
-            g.use_gpu(gpu.clone());
-        }
-        Some(Arc::new(g))
-    } else {
-        None
-    };
-    let (d_f, h, n, vs) = glam.as_ref().map_or((32, 4, 64, 0.1), |g| {
-        (g.config.d_f, g.config.h, g.config.n, g.config.voxel_size)
-    });
+    let glam = load_model(&kinds, &args.model, args.backend)?;
     let episodes = match &args.episodes {
         Some(path) => EpisodeSet::load(path)?.episodes,
         None => generate(
@@ -113,29 +152,7 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
     for kind in &kinds {
         let dir = args.out.join(kind);
         std::fs::create_dir_all(&dir)?;
-        let make = |sim: &Simulator| -> Result<NavAgent, NavError> {
-            let mut service = SyntheticFeatures::new(d_f, 1);
-            if let Some(scene) = sim.scene() {
-                service.set_scene(scene);
-            }
-            let perception = Perception {
-                service: Box::new(service),
-                max_range: config.rig.max_depth,
-                mask_stride: 4,
-            };
-            let new_memory = Box::new(move || {
-                (
-                    Memory::new(vs, d_f, 0.5, 3, 1.0),
-                    TokenHistory::new(h, n, vs, d_f),
-                )
-            });
-            Ok(NavAgent::new(
-                AgentConfig::default(),
-                perception,
-                explorer(kind, &glam, sim)?,
-                new_memory,
-            ))
-        };
+        let make = |sim: &Simulator| make_agent(kind, &glam, &config, sim);
         let done = AtomicUsize::new(0);
         let total = episodes.len();
         let progress = |r: &crate::eval::EpisodeResult| {

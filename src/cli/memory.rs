@@ -1,11 +1,12 @@
-//! `glam memory`: look into a saved memory file: a top-down picture, spatial questions, a summary.
+//! `glam memory`: look into a saved memory file: a top-down picture and a summary (questions:
+//! `glam ask`).
 
 use std::error::Error;
 use std::path::PathBuf;
 
 use clap::Subcommand;
 
-use crate::memory::{questions, Memory, Occupancy};
+use crate::memory::{Memory, Occupancy};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -24,20 +25,6 @@ enum MemoryCommand {
         #[arg(long, default_value_t = 50.0)]
         pixels_per_metre: f32,
     },
-    /// Answer a spatial question from memory.
-    Ask {
-        #[arg(long)]
-        memory: PathBuf,
-        /// "What is next to the CATEGORY?"
-        #[arg(long, conflicts_with = "last_seen")]
-        next_to: Option<String>,
-        /// "Where did I last see a CATEGORY?" (distance from --from)
-        #[arg(long)]
-        last_seen: Option<String>,
-        /// Where the robot is, "x,y,z" in metres.
-        #[arg(long, default_value = "0,0,0", value_parser = parse_point)]
-        from: [f32; 3],
-    },
     /// Counts of voxels, landmarks and places.
     Summary {
         #[arg(long)]
@@ -45,7 +32,7 @@ enum MemoryCommand {
     },
 }
 
-fn parse_point(s: &str) -> Result<[f32; 3], String> {
+pub(crate) fn parse_point(s: &str) -> Result<[f32; 3], String> {
     let v: Vec<f32> = s
         .split(',')
         .map(|x| x.trim().parse::<f32>())
@@ -63,26 +50,6 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
         } => {
             Memory::load(&memory)?.render(&output, pixels_per_metre)?;
             println!("wrote {}", output.display());
-        }
-        MemoryCommand::Ask {
-            memory,
-            next_to,
-            last_seen,
-            from,
-        } => {
-            let m = Memory::load(&memory)?;
-            let answer = match (next_to, last_seen) {
-                (Some(c), _) => questions::next_to(&m.landmarks, &c, 5),
-                (None, Some(c)) => questions::last_seen(&m.landmarks, &c, from),
-                (None, None) => {
-                    return Err("give --next-to CATEGORY or --last-seen CATEGORY".into())
-                }
-            };
-            println!("{}", answer.text);
-            println!(
-                "{}",
-                serde_json::json!({ "landmarks": answer.landmarks.iter().map(|(id, d)| serde_json::json!({"id": id, "distance_m": d})).collect::<Vec<_>>() })
-            );
         }
         MemoryCommand::Summary { memory } => {
             let m = Memory::load(&memory)?;

@@ -1,7 +1,9 @@
 //! The `glam` command: one file per subcommand, thin over the library.
 
+mod ask;
 mod backbone;
 mod bench;
+mod demo;
 mod devices;
 mod eval;
 mod memory;
@@ -39,12 +41,16 @@ enum Command {
     Devices,
     /// Latency of one prediction (context prefill + query reads), p50/p90/p99.
     Bench(bench::Args),
-    /// Look into a saved memory: render it, ask it spatial questions, summarise it.
+    /// Look into a saved memory: render it, summarise it.
     Memory(memory::Args),
+    /// Ask a saved memory a spatial question in words.
+    Ask(ask::Args),
     /// The built-in ObjectNav simulator: episode sets, the expert, pictures.
     Sim(sim::Args),
     /// Run agents (GLaM Nav, baselines, ablations) on simulator episodes and compare them.
     Eval(eval::Args),
+    /// Explore to a goal, answer where a seen object is, and go back to it from memory.
+    Demo(demo::Args),
 }
 
 /// Where a command computes.
@@ -144,8 +150,10 @@ pub fn main() -> ExitCode {
         Command::Devices => devices::run(),
         Command::Bench(args) => bench::run(args),
         Command::Memory(args) => memory::run(args),
+        Command::Ask(args) => ask::run(args),
         Command::Sim(args) => sim::run(args),
         Command::Eval(args) => eval::run_cmd(args),
+        Command::Demo(args) => demo::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

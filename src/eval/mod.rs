@@ -2,6 +2,10 @@
 //! (each episode gets a fresh simulator and a fresh agent), with per-episode metrics from the
 //! simulator, runtime per step by part, summaries with 95% intervals, and paired comparisons.
 
+mod demo;
+
+pub use demo::{return_demo, Demo};
+
 use std::path::Path;
 use std::time::Instant;
 

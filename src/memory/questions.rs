@@ -78,3 +78,46 @@ pub fn last_seen(memory: &LandmarkMemory, category: &str, position: [f32; 3]) ->
         }
     }
 }
+
+/// A question in words, answered from memory: "what is next to the plant?" (also "near",
+/// "beside", "around") as [`next_to`], and "where is the chair?" or "where did I see a tv?" as
+/// [`last_seen`] from `from`. The category is the longest one in memory the question names.
+pub fn ask(memory: &LandmarkMemory, question: &str, from: [f32; 3]) -> Result<Answer, String> {
+    let q = question.to_lowercase().replace('_', " ");
+    let words: Vec<&str> = q
+        .split(|c: char| !c.is_alphanumeric())
+        .filter(|w| !w.is_empty())
+        .collect();
+    let text = format!(" {} ", words.join(" "));
+    let mut known: Vec<String> = memory
+        .landmarks
+        .iter()
+        .map(|l| l.category.clone())
+        .collect();
+    known.sort();
+    known.dedup();
+    known.sort_by_key(|c| std::cmp::Reverse(c.len()));
+    let Some(category) = known
+        .iter()
+        .find(|c| text.contains(&format!(" {} ", c.replace('_', " "))))
+    else {
+        return Err(format!(
+            "{question:?} names nothing in memory; it knows: {}",
+            if known.is_empty() {
+                "nothing yet".into()
+            } else {
+                known.join(", ")
+            }
+        ));
+    };
+    let has = |w: &str| text.contains(&format!(" {w} "));
+    if has("next to") || has("near") || has("beside") || has("around") || has("nearest") {
+        Ok(next_to(memory, category, 5))
+    } else if has("where") {
+        Ok(last_seen(memory, category, from))
+    } else {
+        Err(format!(
+            "{question:?}: ask \"what is next to the {category}?\" or \"where is the {category}?\""
+        ))
+    }
+}

@@ -248,6 +248,36 @@ impl Agent for NavAgent {
     }
 
     fn act(&mut self, obs: &Observation) -> Result<Action, NavError> {
+        self.step_once(obs)
+    }
+
+    fn timings(&self) -> Timings {
+        Timings {
+            predictor_ms: self.explorer.predictor_ms(),
+            ..self.timings
+        }
+    }
+}
+
+impl NavAgent {
+    /// Starts a new goal with a memory kept from before (a saved one, or this agent's own),
+    /// so what was seen earlier can be gone back to.
+    pub fn resume(&mut self, goal: &str, memory: Memory) -> Result<(), NavError> {
+        self.reset(goal)?;
+        // Steps go on from the memory's latest, so "last seen" stays in order.
+        self.step = memory
+            .landmarks
+            .landmarks
+            .iter()
+            .map(|l| l.last_seen)
+            .chain(memory.places.places.iter().map(|p| p.last_visit))
+            .max()
+            .unwrap_or(0);
+        self.memory = memory;
+        Ok(())
+    }
+
+    fn step_once(&mut self, obs: &Observation) -> Result<Action, NavError> {
         let pose = obs.pose;
         self.step += 1;
         let detections =
@@ -328,13 +358,6 @@ impl Agent for NavAgent {
                 self.subgoal = None;
                 Ok(Action::TurnLeft)
             }
-        }
-    }
-
-    fn timings(&self) -> Timings {
-        Timings {
-            predictor_ms: self.explorer.predictor_ms(),
-            ..self.timings
         }
     }
 }
