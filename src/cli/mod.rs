@@ -8,6 +8,7 @@ mod devices;
 mod eval;
 mod memory;
 mod predict;
+mod record;
 mod sim;
 
 use std::process::ExitCode;
@@ -51,6 +52,10 @@ enum Command {
     Eval(eval::Args),
     /// Explore to a goal, answer where a seen object is, and go back to it from memory.
     Demo(demo::Args),
+    /// Record episodes (the expert acting) as MCAP files, one per episode.
+    Record(record::RecordArgs),
+    /// Slice recordings into prediction samples (shards and a manifest).
+    Slice(record::SliceArgs),
 }
 
 /// Where a command computes.
@@ -154,6 +159,8 @@ pub fn main() -> ExitCode {
         Command::Sim(args) => sim::run(args),
         Command::Eval(args) => eval::run_cmd(args),
         Command::Demo(args) => demo::run(args),
+        Command::Record(args) => record::record(args),
+        Command::Slice(args) => record::slice_cmd(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -62,6 +62,19 @@ pub struct MapInputs {
     pub mask: Vec<bool>,
 }
 
+impl MapInputs {
+    /// Turns slots whose coords exceed `limit` in any axis into padding (a model takes coords
+    /// up to its `max_abs_coord`).
+    pub fn drop_beyond(&mut self, limit: i32) {
+        for (c, m) in self.coords.iter_mut().zip(&mut self.mask) {
+            if c.iter().any(|v| v.abs() > limit) {
+                *m = false;
+                *c = [0; 3];
+            }
+        }
+    }
+}
+
 impl TokenHistory {
     pub fn new(h: usize, n: usize, token_size: f32, d_f: usize) -> Self {
         Self {

@@ -157,14 +157,8 @@ impl Explorer for GlamExplorer {
             .unwrap_or_default();
         let to_world = ctx.pose.robot_to_world();
         let mut inputs = ctx.history.assemble(&to_world);
-        // Tokens beyond the model's coordinate range are dropped as padding.
         let lim = cfg.max_abs_coord;
-        for (c, m) in inputs.coords.iter_mut().zip(&mut inputs.mask) {
-            if c.iter().any(|v| v.abs() > lim) {
-                *m = false;
-                *c = [0; 3];
-            }
-        }
+        inputs.drop_beyond(lim);
         let sample = Sample {
             map_features: inputs.features,
             map_coords: inputs.coords,

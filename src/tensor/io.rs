@@ -89,10 +89,12 @@ pub fn read_tensors(path: &Path) -> Result<BTreeMap<String, FileTensor>, TensorE
         .collect())
 }
 
-/// A tensor to write: f32 values, or u8 flags.
+/// A tensor to write: f32 values, u8 flags, or integers.
 pub enum OutTensor<'a> {
     F32(&'a Tensor),
     U8(Vec<usize>, &'a [u8]),
+    I32(Vec<usize>, &'a [i32]),
+    I64(Vec<usize>, &'a [i64]),
 }
 
 /// Writes tensors to a safetensors file.
@@ -105,6 +107,12 @@ pub fn write_tensors(path: &Path, tensors: &[(String, OutTensor)]) -> Result<(),
                     TensorView::new(Dtype::F32, t.shape.clone(), bytemuck::cast_slice(&t.data))
                 }
                 OutTensor::U8(shape, data) => TensorView::new(Dtype::U8, shape.clone(), data),
+                OutTensor::I32(shape, data) => {
+                    TensorView::new(Dtype::I32, shape.clone(), bytemuck::cast_slice(data))
+                }
+                OutTensor::I64(shape, data) => {
+                    TensorView::new(Dtype::I64, shape.clone(), bytemuck::cast_slice(data))
+                }
             }
             .map_err(|e| TensorError::Value {
                 path: path.to_path_buf(),

@@ -1,0 +1,119 @@
+//! `glam record` and `glam slice`: episodes to MCAP recordings, recordings to prediction
+//! samples.
+
+use std::error::Error;
+use std::path::PathBuf;
+
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::data::{record_expert, slice, DataError, SliceConfig};
+use crate::memory::Memory;
+use crate::model::{Glam, GlamConfig};
+use crate::sim::{Environment, EpisodeSet, SimConfig, Simulator, SyntheticFeatures};
+
+#[derive(clap::Args)]
+pub struct RecordArgs {
+    #[arg(long)]
+    episodes: PathBuf,
+    /// Who acts: the simulator's shortest-path expert.
+    #[arg(long, default_value = "expert")]
+    agent: String,
+    /// The model whose sizes (D_f, token voxel) the derived map features take.
+    #[arg(long, default_value = "models/glam-tiny")]
+    model: PathBuf,
+    #[arg(long)]
+    out: PathBuf,
+}
+
+#[derive(clap::Args)]
+pub struct SliceArgs {
+    #[arg(long)]
+    recordings: PathBuf,
+    /// The model whose sizes (H, N, F, Q, D_f) and tokenizer the samples take.
+    #[arg(long, default_value = "models/glam-tiny")]
+    model: PathBuf,
+    /// Prediction intervals in steps.
+    #[arg(long, value_delimiter = ',', default_value = "1,2,4,8")]
+    intervals: Vec<usize>,
+    /// History steps (default: the model's H).
+    #[arg(long)]
+    history: Option<usize>,
+    #[arg(long, default_value_t = 256)]
+    shard_size: usize,
+    #[arg(long)]
+    out: PathBuf,
+}
+
+pub(crate) fn bar(n: usize, what: &str) -> ProgressBar {
+    let b = ProgressBar::new(n as u64);
+    b.set_style(
+        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg} ({eta})")
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    b.set_prefix(what.to_string());
+    b
+}
+
+pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
+    if args.agent != "expert" {
+        return Err(format!("--agent {}: recording supports the expert", args.agent).into());
+    }
+    let cfg = GlamConfig::from_file(&args.model.join("glam.json"))?;
+    let set = EpisodeSet::load(&args.episodes)?;
+    std::fs::create_dir_all(&args.out)?;
+    let mut sim = Simulator::new(SimConfig::default());
+    let progress = bar(set.episodes.len(), "record");
+    let mut steps = 0;
+    for ep in &set.episodes {
+        progress.set_message(ep.id.clone());
+        let mut service = SyntheticFeatures::new(cfg.d_f, 1);
+        sim.reset(ep)?;
+        service.set_scene(sim.scene().expect("reset"));
+        let memory = Memory::new(cfg.voxel_size, cfg.d_f, 0.5, 3, 1.0);
+        let path = args.out.join(format!("{}.mcap", ep.id));
+        steps += record_expert(&mut sim, ep, &mut service, memory, cfg.voxel_size, &path)?;
+        progress.inc(1);
+    }
+    progress.finish_and_clear();
+    println!(
+        "recorded {} episodes ({steps} steps) to {}",
+        set.episodes.len(),
+        args.out.display()
+    );
+    Ok(())
+}
+
+pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
+    let glam = Glam::load(&args.model)?;
+    let mut cfg = SliceConfig::from_model(&glam.config, args.intervals.clone());
+    if let Some(h) = args.history {
+        if h != cfg.h {
+            return Err(format!("--history {h}: the model takes H = {}", cfg.h).into());
+        }
+    }
+    cfg.shard_size = args.shard_size.max(1);
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&args.recordings)
+        .map_err(|e| format!("{}: {e}", args.recordings.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .collect();
+    files.sort();
+    let progress = bar(files.len(), "slice");
+    let tokenize = |text: &str| glam.tokenize(text).map_err(DataError::from);
+    let stats = slice(&files, &cfg, &tokenize, &args.out, &|i, _| progress.set_position(i as u64))?;
+    progress.finish_and_clear();
+    println!("| split | scenes | episodes | steps | samples | shards |\n|---|---|---|---|---|---|");
+    for (split, s) in &stats {
+        println!(
+            "| {split} | {} | {} | {} | {} | {} |",
+            s.scenes,
+            s.episodes,
+            s.steps,
+            s.samples,
+            s.shards.len()
+        );
+    }
+    println!("manifest: {}", args.out.join("manifest.json").display());
+    Ok(())
+}

@@ -1,0 +1,41 @@
+//! The data path: episodes recorded as MCAP (Foxglove schemas where they exist), recordings
+//! read back, and sliced into multi-timescale prediction samples in the layout `glam predict`
+//! reads.
+
+mod read;
+mod record;
+mod slice;
+pub mod topics;
+
+use std::path::{Path, PathBuf};
+
+pub use read::{Recording, RecordedStep};
+pub use record::{record_expert, Recorder};
+pub use slice::{slice, SliceConfig, SliceStats};
+
+#[derive(Debug, thiserror::Error)]
+pub enum DataError {
+    #[error("{path}: {reason}")]
+    File { path: PathBuf, reason: String },
+    #[error("{path}: topic {topic}: {reason}")]
+    Topic {
+        path: PathBuf,
+        topic: String,
+        reason: String,
+    },
+    #[error(transparent)]
+    Sim(#[from] crate::sim::SimError),
+    #[error(transparent)]
+    Memory(#[from] crate::memory::MemoryError),
+    #[error(transparent)]
+    Model(#[from] crate::model::ModelError),
+}
+
+impl DataError {
+    fn file(path: &Path, e: impl std::fmt::Display) -> Self {
+        Self::File {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        }
+    }
+}

@@ -1,0 +1,230 @@
+//! Slicing recordings into prediction samples (DESIGN.md section 2, paper section 4.2): at step
+//! t and interval d, the history is the map tokens of steps t - (H-1) d, ..., t in the robot
+//! frame at t; the targets are, for k = 1..F, the tokens of step t + k d at their coords in
+//! that frame (the Q nearest, as queries, with a mask) and the robot's pose at t + k d as
+//! `(dx, dy, dtheta)` in that frame. A sample never crosses its recording's ends.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use nalgebra::Point3;
+
+use crate::memory::TokenHistory;
+use crate::model::{select_tokens, GlamBatch, GlamConfig, Sample, Targets};
+use crate::sim::Split;
+
+use super::{DataError, Recording};
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct SliceConfig {
+    pub h: usize,
+    pub n: usize,
+    pub f: usize,
+    pub q: usize,
+    pub d_f: usize,
+    /// Prediction intervals in steps.
+    pub intervals: Vec<usize>,
+    pub max_abs_coord: i32,
+    /// Samples per shard.
+    pub shard_size: usize,
+}
+
+impl SliceConfig {
+    pub fn from_model(cfg: &GlamConfig, intervals: Vec<usize>) -> Self {
+        Self {
+            h: cfg.h,
+            n: cfg.n,
+            f: cfg.f,
+            q: cfg.q,
+            d_f: cfg.d_f,
+            intervals,
+            max_abs_coord: cfg.max_abs_coord,
+            shard_size: 256,
+        }
+    }
+}
+
+/// Counts per split, as the paper reports them.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct SliceStats {
+    pub scenes: usize,
+    pub episodes: usize,
+    pub steps: usize,
+    pub samples: usize,
+    /// Samples per prediction interval.
+    pub per_interval: BTreeMap<usize, usize>,
+    pub shards: Vec<PathBuf>,
+}
+
+/// The samples of one recording at `interval`: one per step t with t - (H-1) d >= 0 and
+/// t + F d within the recording.
+pub fn samples(
+    rec: &Recording,
+    cfg: &SliceConfig,
+    interval: usize,
+    goal_ids: &[i64],
+) -> Result<Vec<(Sample, Vec<[i32; 3]>, Targets)>, DataError> {
+    if rec.d_f != cfg.d_f {
+        return Err(DataError::file(
+            &rec.path,
+            format!("its map features have D_f = {}, the model {}", rec.d_f, cfg.d_f),
+        ));
+    }
+    let (h, f, q, d) = (cfg.h, cfg.f, cfg.q, cfg.d_f);
+    let len = rec.steps.len();
+    let first = (h - 1) * interval;
+    let mut out = vec![];
+    for t in first..len {
+        if t + f * interval >= len {
+            break;
+        }
+        let now = rec.steps[t].pose;
+        let to_world = now.robot_to_world();
+        let to_robot = to_world.inverse();
+        let mut history = TokenHistory::new(h, cfg.n, rec.token_size, d);
+        for k in (0..h).rev() {
+            history.push(rec.steps[t - k * interval].tokens.clone());
+        }
+        let mut inputs = history.assemble(&to_world);
+        inputs.drop_beyond(cfg.max_abs_coord);
+        let mut queries = vec![[0i32; 3]; f * q];
+        let mut target_map = vec![0.0f32; f * q * d];
+        let mut target_mask = vec![false; f * q];
+        let mut waypoints = vec![[0.0f32; 3]; f];
+        for k in 0..f {
+            let future = &rec.steps[t + (k + 1) * interval];
+            let coords: Vec<[i32; 3]> = future
+                .tokens
+                .centers
+                .iter()
+                .map(|c| {
+                    let p = to_robot * Point3::new(c[0], c[1], c[2]);
+                    [p.x, p.y, p.z].map(|v| (v / rec.token_size).floor() as i32)
+                })
+                .collect();
+            let valid: Vec<bool> = coords.iter().map(|c| c.iter().all(|v| v.abs() <= cfg.max_abs_coord)).collect();
+            for (slot, &i) in select_tokens(&coords, &valid, Some(q)).iter().enumerate() {
+                let at = k * q + slot;
+                queries[at] = coords[i];
+                target_mask[at] = true;
+                target_map[at * d..(at + 1) * d].copy_from_slice(&future.tokens.features[i * d..(i + 1) * d]);
+            }
+            let p = future.pose;
+            let rel = to_robot * Point3::new(p.x, p.y, 0.0);
+            waypoints[k] = [rel.x, rel.y, crate::sim::wrap(p.yaw - now.yaw)];
+        }
+        out.push((
+            Sample {
+                map_features: inputs.features,
+                map_coords: inputs.coords,
+                map_mask: inputs.mask,
+                goal_mask: vec![true; goal_ids.len()],
+                goal_ids: goal_ids.to_vec(),
+                pose: [now.x, now.y, now.yaw.sin(), now.yaw.cos()],
+            },
+            queries,
+            Targets {
+                target_map,
+                target_mask,
+                target_waypoints: waypoints,
+                waypoint_mask: vec![true; f],
+            },
+        ));
+    }
+    Ok(out)
+}
+
+/// Slices every recording into shards under `out/<split>/`, and writes `out/manifest.json` with
+/// the counts per split and the waypoint scales `s_x`, `s_y` from the training split (the 99th
+/// percentile of |dx| and |dy|). Returns the counts per split.
+pub fn slice(
+    recordings: &[PathBuf],
+    cfg: &SliceConfig,
+    tokenize: &dyn Fn(&str) -> Result<Vec<i64>, DataError>,
+    out: &Path,
+    progress: &dyn Fn(usize, usize),
+) -> Result<BTreeMap<String, SliceStats>, DataError> {
+    let mut stats: BTreeMap<String, SliceStats> = BTreeMap::new();
+    let mut scenes: BTreeMap<String, std::collections::BTreeSet<u64>> = BTreeMap::new();
+    let mut pending: BTreeMap<String, GlamBatch> = BTreeMap::new();
+    let (mut dx, mut dy) = (vec![], vec![]);
+    let flush = |split: &str, batch: &mut GlamBatch, st: &mut SliceStats| -> Result<(), DataError> {
+        if batch.samples.is_empty() {
+            return Ok(());
+        }
+        let dir = out.join(split);
+        std::fs::create_dir_all(&dir).map_err(|e| DataError::file(&dir, e))?;
+        let path = dir.join(format!("shard-{:05}.safetensors", st.shards.len()));
+        batch.write(&path)?;
+        st.shards.push(path);
+        batch.samples.clear();
+        batch.query_coords.clear();
+        batch.targets = Some(vec![]);
+        Ok(())
+    };
+    for (i, path) in recordings.iter().enumerate() {
+        progress(i, recordings.len());
+        let rec = Recording::read(path)?;
+        let split = match rec.episode.split {
+            Split::Train => "train",
+            Split::Val => "val",
+            Split::Test => "test",
+        };
+        let goal = tokenize(&rec.episode.goal)?;
+        let st = stats.entry(split.into()).or_default();
+        scenes.entry(split.into()).or_default().insert(rec.episode.scene_seed);
+        st.episodes += 1;
+        st.steps += rec.steps.len();
+        let batch = pending.entry(split.into()).or_insert_with(|| GlamBatch {
+            samples: vec![],
+            query_coords: vec![],
+            targets: Some(vec![]),
+            queries: cfg.q,
+        });
+        for &interval in &cfg.intervals {
+            let s = samples(&rec, cfg, interval, &goal)?;
+            *st.per_interval.entry(interval).or_default() += s.len();
+            st.samples += s.len();
+            for (sample, queries, targets) in s {
+                if split == "train" {
+                    for w in &targets.target_waypoints {
+                        dx.push(w[0].abs());
+                        dy.push(w[1].abs());
+                    }
+                }
+                batch.samples.push(sample);
+                batch.query_coords.push(queries);
+                batch.targets.get_or_insert_with(Vec::new).push(targets);
+                if batch.samples.len() == cfg.shard_size {
+                    flush(split, batch, st)?;
+                }
+            }
+        }
+    }
+    progress(recordings.len(), recordings.len());
+    for (split, batch) in pending.iter_mut() {
+        let st = stats.get_mut(split).expect("a split with a batch has stats");
+        flush(split, batch, st)?;
+    }
+    for (split, set) in scenes {
+        if let Some(st) = stats.get_mut(&split) {
+            st.scenes = set.len();
+        }
+    }
+    let p99 = |mut v: Vec<f32>| {
+        v.sort_by(f32::total_cmp);
+        v.get(((v.len() as f32 * 0.99) as usize).min(v.len().saturating_sub(1))).copied()
+    };
+    let scales = match (p99(dx), p99(dy)) {
+        (Some(sx), Some(sy)) => serde_json::json!({ "s_x": sx.max(1e-3), "s_y": sy.max(1e-3), "from": "train" }),
+        _ => serde_json::Value::Null,
+    };
+    let manifest = serde_json::json!({
+        "history": cfg.h, "horizon": cfg.f, "queries": cfg.q, "tokens": cfg.n, "d_f": cfg.d_f,
+        "intervals": cfg.intervals, "splits": stats, "waypoint_scales": scales,
+    });
+    let path = out.join("manifest.json");
+    std::fs::create_dir_all(out).map_err(|e| DataError::file(out, e))?;
+    std::fs::write(&path, serde_json::to_string_pretty(&manifest).expect("plain data") + "\n").map_err(|e| DataError::file(&path, e))?;
+    Ok(stats)
+}
