@@ -9,6 +9,7 @@ mod eval;
 mod memory;
 mod predict;
 mod record;
+mod score;
 mod sim;
 
 use std::process::ExitCode;
@@ -56,6 +57,8 @@ enum Command {
     Record(record::RecordArgs),
     /// Slice recordings into prediction samples (shards and a manifest).
     Slice(record::SliceArgs),
+    /// Score sample shards: per-sample losses and waypoint errors, and their summary.
+    Score(score::Args),
 }
 
 /// Where a command computes.
@@ -161,6 +164,7 @@ pub fn main() -> ExitCode {
         Command::Demo(args) => demo::run(args),
         Command::Record(args) => record::record(args),
         Command::Slice(args) => record::slice_cmd(args),
+        Command::Score(args) => score::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -40,6 +40,10 @@ pub struct SliceArgs {
     history: Option<usize>,
     #[arg(long, default_value_t = 256)]
     shard_size: usize,
+    /// Write the waypoint scales s_x, s_y estimated on the training split into this model
+    /// directory's glam.json.
+    #[arg(long)]
+    write_scales: Option<PathBuf>,
     #[arg(long)]
     out: PathBuf,
 }
@@ -101,7 +105,9 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
     files.sort();
     let progress = bar(files.len(), "slice");
     let tokenize = |text: &str| glam.tokenize(text).map_err(DataError::from);
-    let stats = slice(&files, &cfg, &tokenize, &args.out, &|i, _| progress.set_position(i as u64))?;
+    let stats = slice(&files, &cfg, &tokenize, &args.out, &|i, _| {
+        progress.set_position(i as u64)
+    })?;
     progress.finish_and_clear();
     println!("| split | scenes | episodes | steps | samples | shards |\n|---|---|---|---|---|---|");
     for (split, s) in &stats {
@@ -114,6 +120,31 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
             s.shards.len()
         );
     }
-    println!("manifest: {}", args.out.join("manifest.json").display());
+    let manifest_path = args.out.join("manifest.json");
+    println!("manifest: {}", manifest_path.display());
+    if let Some(dir) = &args.write_scales {
+        let manifest: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&manifest_path)?)?;
+        let scales = &manifest["waypoint_scales"];
+        if scales.is_null() {
+            return Err(
+                "--write-scales: the recordings hold no training split to estimate s_x, s_y from"
+                    .into(),
+            );
+        }
+        let path = dir.join("glam.json");
+        let mut cfg: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?,
+        )?;
+        cfg["s_x"] = scales["s_x"].clone();
+        cfg["s_y"] = scales["s_y"].clone();
+        std::fs::write(&path, serde_json::to_string_pretty(&cfg)? + "\n")?;
+        println!(
+            "wrote s_x = {}, s_y = {} into {}",
+            scales["s_x"],
+            scales["s_y"],
+            path.display()
+        );
+    }
     Ok(())
 }

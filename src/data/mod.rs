@@ -4,14 +4,16 @@
 
 mod read;
 mod record;
+mod score;
 mod slice;
 pub mod topics;
 
 use std::path::{Path, PathBuf};
 
-pub use read::{Recording, RecordedStep};
+pub use read::{RecordedStep, Recording};
 pub use record::{record_expert, Recorder};
-pub use slice::{slice, SliceConfig, SliceStats};
+pub use score::{part, score_shards, shard_files, summary_table, ScoreRow};
+pub use slice::{samples, slice, SliceConfig, SliceStats};
 
 #[derive(Debug, thiserror::Error)]
 pub enum DataError {

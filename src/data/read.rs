@@ -47,44 +47,76 @@ impl Recording {
         for m in stream {
             let m = m.map_err(|e| DataError::file(path, format!("corrupt or truncated: {e}")))?;
             let topic = m.channel.topic.as_str();
-            if ![topics::EPISODE, topics::POSE, topics::ACTION, topics::TOKENS].contains(&topic) {
+            if ![
+                topics::EPISODE,
+                topics::POSE,
+                topics::ACTION,
+                topics::TOKENS,
+            ]
+            .contains(&topic)
+            {
                 continue;
             }
-            let v: Value = serde_json::from_slice(&m.data).map_err(|e| topic_err(topic, e.to_string()))?;
+            let v: Value =
+                serde_json::from_slice(&m.data).map_err(|e| topic_err(topic, e.to_string()))?;
             let step = (m.log_time / STEP_NS) as usize;
             let num = |v: &Value, what: &str| {
-                v.as_f64().map(|x| x as f32).ok_or_else(|| topic_err(topic, format!("{what} is not a number")))
+                v.as_f64()
+                    .map(|x| x as f32)
+                    .ok_or_else(|| topic_err(topic, format!("{what} is not a number")))
             };
             match topic {
                 topics::EPISODE => {
-                    episode = Some(serde_json::from_value::<Episode>(v).map_err(|e| topic_err(topic, e.to_string()))?)
+                    episode = Some(
+                        serde_json::from_value::<Episode>(v)
+                            .map_err(|e| topic_err(topic, e.to_string()))?,
+                    )
                 }
                 topics::POSE => {
                     let p = &v["pose"];
-                    let (z, w) = (num(&p["orientation"]["z"], "orientation.z")?, num(&p["orientation"]["w"], "orientation.w")?);
-                    poses.insert(step, Pose {
-                        x: num(&p["position"]["x"], "position.x")?,
-                        y: num(&p["position"]["y"], "position.y")?,
-                        yaw: 2.0 * z.atan2(w),
-                    });
+                    let (z, w) = (
+                        num(&p["orientation"]["z"], "orientation.z")?,
+                        num(&p["orientation"]["w"], "orientation.w")?,
+                    );
+                    poses.insert(
+                        step,
+                        Pose {
+                            x: num(&p["position"]["x"], "position.x")?,
+                            y: num(&p["position"]["y"], "position.y")?,
+                            yaw: 2.0 * z.atan2(w),
+                        },
+                    );
                 }
                 topics::ACTION => {
-                    let a = serde_json::from_value::<Action>(v["action"].clone()).map_err(|e| topic_err(topic, e.to_string()))?;
+                    let a = serde_json::from_value::<Action>(v["action"].clone())
+                        .map_err(|e| topic_err(topic, e.to_string()))?;
                     actions.insert(step, a);
                 }
                 _ => {
-                    let stride = v["point_stride"].as_u64().ok_or_else(|| topic_err(topic, "no point_stride".into()))? as usize;
-                    if stride < 12 || stride % 4 != 0 {
-                        return Err(topic_err(topic, format!("point_stride {stride} is not 4 * (3 + D_f)")));
+                    let stride = v["point_stride"]
+                        .as_u64()
+                        .ok_or_else(|| topic_err(topic, "no point_stride".into()))?
+                        as usize;
+                    if stride < 12 || !stride.is_multiple_of(4) {
+                        return Err(topic_err(
+                            topic,
+                            format!("point_stride {stride} is not 4 * (3 + D_f)"),
+                        ));
                     }
                     let d = stride / 4 - 3;
                     let data = base64::engine::general_purpose::STANDARD
                         .decode(v["data"].as_str().unwrap_or_default())
                         .map_err(|e| topic_err(topic, e.to_string()))?;
                     if data.len() % stride != 0 {
-                        return Err(topic_err(topic, format!("{} bytes are not whole points of {stride}", data.len())));
+                        return Err(topic_err(
+                            topic,
+                            format!("{} bytes are not whole points of {stride}", data.len()),
+                        ));
                     }
-                    let floats: Vec<f32> = data.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+                    let floats: Vec<f32> = data
+                        .chunks_exact(4)
+                        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                        .collect();
                     let mut t = StepTokens::default();
                     for p in floats.chunks_exact(3 + d) {
                         t.centers.push([p[0], p[1], p[2]]);
@@ -103,13 +135,21 @@ impl Recording {
         }
         let mut steps = Vec::with_capacity(n);
         for s in 0..n {
-            let pose = *poses.get(&s).ok_or_else(|| topic_err(topics::POSE, format!("step {s} missing")))?;
-            let t = tokens.remove(&s).ok_or_else(|| topic_err(topics::TOKENS, format!("step {s} missing")))?;
+            let pose = *poses
+                .get(&s)
+                .ok_or_else(|| topic_err(topics::POSE, format!("step {s} missing")))?;
+            let t = tokens
+                .remove(&s)
+                .ok_or_else(|| topic_err(topics::TOKENS, format!("step {s} missing")))?;
             let action = actions.get(&s).copied();
             if action.is_none() && s + 1 < n {
                 return Err(topic_err(topics::ACTION, format!("step {s} missing")));
             }
-            steps.push(RecordedStep { pose, action, tokens: t });
+            steps.push(RecordedStep {
+                pose,
+                action,
+                tokens: t,
+            });
         }
         Ok(Self {
             path: path.to_path_buf(),

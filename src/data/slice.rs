@@ -56,6 +56,9 @@ pub struct SliceStats {
     pub shards: Vec<PathBuf>,
 }
 
+/// A sample with its query coords `[F*Q]` and targets.
+pub type SlicedSample = (Sample, Vec<[i32; 3]>, Targets);
+
 /// The samples of one recording at `interval`: one per step t with t - (H-1) d >= 0 and
 /// t + F d within the recording.
 pub fn samples(
@@ -63,11 +66,14 @@ pub fn samples(
     cfg: &SliceConfig,
     interval: usize,
     goal_ids: &[i64],
-) -> Result<Vec<(Sample, Vec<[i32; 3]>, Targets)>, DataError> {
+) -> Result<Vec<SlicedSample>, DataError> {
     if rec.d_f != cfg.d_f {
         return Err(DataError::file(
             &rec.path,
-            format!("its map features have D_f = {}, the model {}", rec.d_f, cfg.d_f),
+            format!(
+                "its map features have D_f = {}, the model {}",
+                rec.d_f, cfg.d_f
+            ),
         ));
     }
     let (h, f, q, d) = (cfg.h, cfg.f, cfg.q, cfg.d_f);
@@ -91,7 +97,7 @@ pub fn samples(
         let mut target_map = vec![0.0f32; f * q * d];
         let mut target_mask = vec![false; f * q];
         let mut waypoints = vec![[0.0f32; 3]; f];
-        for k in 0..f {
+        for (k, waypoint) in waypoints.iter_mut().enumerate() {
             let future = &rec.steps[t + (k + 1) * interval];
             let coords: Vec<[i32; 3]> = future
                 .tokens
@@ -102,16 +108,20 @@ pub fn samples(
                     [p.x, p.y, p.z].map(|v| (v / rec.token_size).floor() as i32)
                 })
                 .collect();
-            let valid: Vec<bool> = coords.iter().map(|c| c.iter().all(|v| v.abs() <= cfg.max_abs_coord)).collect();
+            let valid: Vec<bool> = coords
+                .iter()
+                .map(|c| c.iter().all(|v| v.abs() <= cfg.max_abs_coord))
+                .collect();
             for (slot, &i) in select_tokens(&coords, &valid, Some(q)).iter().enumerate() {
                 let at = k * q + slot;
                 queries[at] = coords[i];
                 target_mask[at] = true;
-                target_map[at * d..(at + 1) * d].copy_from_slice(&future.tokens.features[i * d..(i + 1) * d]);
+                target_map[at * d..(at + 1) * d]
+                    .copy_from_slice(&future.tokens.features[i * d..(i + 1) * d]);
             }
             let p = future.pose;
             let rel = to_robot * Point3::new(p.x, p.y, 0.0);
-            waypoints[k] = [rel.x, rel.y, crate::sim::wrap(p.yaw - now.yaw)];
+            *waypoint = [rel.x, rel.y, crate::sim::wrap(p.yaw - now.yaw)];
         }
         out.push((
             Sample {
@@ -148,20 +158,21 @@ pub fn slice(
     let mut scenes: BTreeMap<String, std::collections::BTreeSet<u64>> = BTreeMap::new();
     let mut pending: BTreeMap<String, GlamBatch> = BTreeMap::new();
     let (mut dx, mut dy) = (vec![], vec![]);
-    let flush = |split: &str, batch: &mut GlamBatch, st: &mut SliceStats| -> Result<(), DataError> {
-        if batch.samples.is_empty() {
-            return Ok(());
-        }
-        let dir = out.join(split);
-        std::fs::create_dir_all(&dir).map_err(|e| DataError::file(&dir, e))?;
-        let path = dir.join(format!("shard-{:05}.safetensors", st.shards.len()));
-        batch.write(&path)?;
-        st.shards.push(path);
-        batch.samples.clear();
-        batch.query_coords.clear();
-        batch.targets = Some(vec![]);
-        Ok(())
-    };
+    let flush =
+        |split: &str, batch: &mut GlamBatch, st: &mut SliceStats| -> Result<(), DataError> {
+            if batch.samples.is_empty() {
+                return Ok(());
+            }
+            let dir = out.join(split);
+            std::fs::create_dir_all(&dir).map_err(|e| DataError::file(&dir, e))?;
+            let path = dir.join(format!("shard-{:05}.safetensors", st.shards.len()));
+            batch.write(&path)?;
+            st.shards.push(path);
+            batch.samples.clear();
+            batch.query_coords.clear();
+            batch.targets = Some(vec![]);
+            Ok(())
+        };
     for (i, path) in recordings.iter().enumerate() {
         progress(i, recordings.len());
         let rec = Recording::read(path)?;
@@ -172,7 +183,10 @@ pub fn slice(
         };
         let goal = tokenize(&rec.episode.goal)?;
         let st = stats.entry(split.into()).or_default();
-        scenes.entry(split.into()).or_default().insert(rec.episode.scene_seed);
+        scenes
+            .entry(split.into())
+            .or_default()
+            .insert(rec.episode.scene_seed);
         st.episodes += 1;
         st.steps += rec.steps.len();
         let batch = pending.entry(split.into()).or_insert_with(|| GlamBatch {
@@ -203,7 +217,9 @@ pub fn slice(
     }
     progress(recordings.len(), recordings.len());
     for (split, batch) in pending.iter_mut() {
-        let st = stats.get_mut(split).expect("a split with a batch has stats");
+        let st = stats
+            .get_mut(split)
+            .expect("a split with a batch has stats");
         flush(split, batch, st)?;
     }
     for (split, set) in scenes {
@@ -213,10 +229,13 @@ pub fn slice(
     }
     let p99 = |mut v: Vec<f32>| {
         v.sort_by(f32::total_cmp);
-        v.get(((v.len() as f32 * 0.99) as usize).min(v.len().saturating_sub(1))).copied()
+        v.get(((v.len() as f32 * 0.99) as usize).min(v.len().saturating_sub(1)))
+            .copied()
     };
     let scales = match (p99(dx), p99(dy)) {
-        (Some(sx), Some(sy)) => serde_json::json!({ "s_x": sx.max(1e-3), "s_y": sy.max(1e-3), "from": "train" }),
+        (Some(sx), Some(sy)) => {
+            serde_json::json!({ "s_x": sx.max(1e-3), "s_y": sy.max(1e-3), "from": "train" })
+        }
         _ => serde_json::Value::Null,
     };
     let manifest = serde_json::json!({
@@ -225,6 +244,10 @@ pub fn slice(
     });
     let path = out.join("manifest.json");
     std::fs::create_dir_all(out).map_err(|e| DataError::file(out, e))?;
-    std::fs::write(&path, serde_json::to_string_pretty(&manifest).expect("plain data") + "\n").map_err(|e| DataError::file(&path, e))?;
+    std::fs::write(
+        &path,
+        serde_json::to_string_pretty(&manifest).expect("plain data") + "\n",
+    )
+    .map_err(|e| DataError::file(&path, e))?;
     Ok(stats)
 }

@@ -259,14 +259,32 @@ impl GlamBatch {
     pub fn write(&self, path: &Path) -> Result<(), ModelError> {
         let b = self.samples.len();
         let (slots, d) = self.samples.first().map_or((0, 0), |s| {
-            (s.map_mask.len(), s.map_features.len() / s.map_mask.len().max(1))
+            (
+                s.map_mask.len(),
+                s.map_features.len() / s.map_mask.len().max(1),
+            )
         });
-        let g = self.samples.iter().map(|s| s.goal_ids.len()).max().unwrap_or(0);
+        let g = self
+            .samples
+            .iter()
+            .map(|s| s.goal_ids.len())
+            .max()
+            .unwrap_or(0);
         let fq = self.query_coords.first().map_or(0, Vec::len);
         let f = fq / self.queries.max(1);
         let flags = |v: &mut dyn Iterator<Item = bool>| v.map(u8::from).collect::<Vec<u8>>();
-        let features = Tensor::new(&[b, slots, d], self.samples.iter().flat_map(|s| s.map_features.iter().copied()).collect());
-        let coords: Vec<i32> = self.samples.iter().flat_map(|s| s.map_coords.iter().flatten().copied()).collect();
+        let features = Tensor::new(
+            &[b, slots, d],
+            self.samples
+                .iter()
+                .flat_map(|s| s.map_features.iter().copied())
+                .collect(),
+        );
+        let coords: Vec<i32> = self
+            .samples
+            .iter()
+            .flat_map(|s| s.map_coords.iter().flatten().copied())
+            .collect();
         let mask = flags(&mut self.samples.iter().flat_map(|s| s.map_mask.iter().copied()));
         let mut ids = vec![0i64; b * g];
         let mut gmask = vec![0u8; b * g];
@@ -277,25 +295,50 @@ impl GlamBatch {
             }
         }
         let pose = Tensor::new(&[b, 4], self.samples.iter().flat_map(|s| s.pose).collect());
-        let queries: Vec<i32> = self.query_coords.iter().flatten().flatten().copied().collect();
+        let queries: Vec<i32> = self
+            .query_coords
+            .iter()
+            .flatten()
+            .flatten()
+            .copied()
+            .collect();
         let q = self.queries;
         let mut out: Vec<(String, OutTensor)> = vec![
             ("map_features".into(), OutTensor::F32(&features)),
-            ("map_coords".into(), OutTensor::I32(vec![b, slots, 3], &coords)),
+            (
+                "map_coords".into(),
+                OutTensor::I32(vec![b, slots, 3], &coords),
+            ),
             ("map_mask".into(), OutTensor::U8(vec![b, slots], &mask)),
             ("goal_ids".into(), OutTensor::I64(vec![b, g], &ids)),
             ("goal_mask".into(), OutTensor::U8(vec![b, g], &gmask)),
             ("pose".into(), OutTensor::F32(&pose)),
-            ("query_coords".into(), OutTensor::I32(vec![b, f, q, 3], &queries)),
+            (
+                "query_coords".into(),
+                OutTensor::I32(vec![b, f, q, 3], &queries),
+            ),
         ];
         let t = self.targets.as_deref().unwrap_or(&[]);
-        let target_map = Tensor::new(&[b, f, q, d], t.iter().flat_map(|t| t.target_map.iter().copied()).collect());
+        let target_map = Tensor::new(
+            &[b, f, q, d],
+            t.iter()
+                .flat_map(|t| t.target_map.iter().copied())
+                .collect(),
+        );
         let target_mask = flags(&mut t.iter().flat_map(|t| t.target_mask.iter().copied()));
-        let wps = Tensor::new(&[b, f, 3], t.iter().flat_map(|t| t.target_waypoints.iter().flatten().copied()).collect());
+        let wps = Tensor::new(
+            &[b, f, 3],
+            t.iter()
+                .flat_map(|t| t.target_waypoints.iter().flatten().copied())
+                .collect(),
+        );
         let wp_mask = flags(&mut t.iter().flat_map(|t| t.waypoint_mask.iter().copied()));
         if self.targets.is_some() {
             out.push(("target_map".into(), OutTensor::F32(&target_map)));
-            out.push(("target_mask".into(), OutTensor::U8(vec![b, f, q], &target_mask)));
+            out.push((
+                "target_mask".into(),
+                OutTensor::U8(vec![b, f, q], &target_mask),
+            ));
             out.push(("target_waypoints".into(), OutTensor::F32(&wps)));
             out.push(("waypoint_mask".into(), OutTensor::U8(vec![b, f], &wp_mask)));
         }

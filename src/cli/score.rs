@@ -1,0 +1,104 @@
+//! `glam score`: per-sample losses and waypoint errors of sample shards, and their summary.
+
+use std::error::Error;
+use std::io::Write;
+use std::path::PathBuf;
+
+use super::record::bar;
+use super::BackendChoice;
+use crate::data::{part, score_shards, shard_files, summary_table, ScoreRow};
+use crate::model::Glam;
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[arg(long, default_value = "models/glam-tiny")]
+    model: PathBuf,
+    /// A folder of shards (as `glam slice` writes them, or any `glam predict` inputs with targets).
+    #[arg(long)]
+    samples: PathBuf,
+    #[arg(long, value_enum, env = "GLAM_BACKEND", default_value = "auto")]
+    backend: BackendChoice,
+    /// Samples scored at once.
+    #[arg(long, default_value_t = 64)]
+    batch: usize,
+    /// This machine's part of the work, "i/n" (0-based): the i-th of n contiguous runs of shards.
+    #[arg(long, default_value = "0/1", value_parser = parse_part)]
+    shard: (usize, usize),
+    /// Per-sample results: `.csv`, or JSON lines otherwise.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+fn parse_part(s: &str) -> Result<(usize, usize), String> {
+    let (i, n) = s
+        .split_once('/')
+        .ok_or_else(|| format!("{s:?}: expected i/n"))?;
+    let (i, n): (usize, usize) = (
+        i.trim().parse().map_err(|e| format!("{s:?}: {e}"))?,
+        n.trim().parse().map_err(|e| format!("{s:?}: {e}"))?,
+    );
+    if n == 0 || i >= n {
+        return Err(format!("{s:?}: expected 0 <= i < n"));
+    }
+    Ok((i, n))
+}
+
+pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
+    let backend = super::select_backend(args.backend)?;
+    let mut glam = Glam::load(&args.model)?;
+    if let super::Selected::Gpu(g) = &backend {
+        glam.use_gpu(g.clone());
+    }
+    let all = shard_files(&args.samples).map_err(|e| format!("{}: {e}", args.samples.display()))?;
+    let shards = part(&all, args.shard.0, args.shard.1);
+    let csv = args.out.extension().is_some_and(|e| e == "csv");
+    let mut out = std::io::BufWriter::new(
+        std::fs::File::create(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?,
+    );
+    if csv {
+        writeln!(out, "{}", ScoreRow::CSV_HEADER)?;
+    }
+    let progress = bar(shards.len(), "score");
+    let t = std::time::Instant::now();
+    let mut rows = vec![];
+    let mut failures = vec![];
+    let mut write_err = None;
+    score_shards(
+        &glam,
+        shards,
+        args.batch,
+        &mut |r| {
+            let line = if csv {
+                r.csv()
+            } else {
+                serde_json::to_string(&r).expect("plain data")
+            };
+            if let Err(e) = writeln!(out, "{line}") {
+                write_err.get_or_insert(e);
+            }
+            rows.push(r);
+        },
+        &mut |p, e| {
+            progress.println(format!("error: {}: {e}", p.display()));
+            failures.push(p.to_path_buf());
+        },
+        &|k| progress.set_position(k as u64),
+    );
+    progress.finish_and_clear();
+    if let Some(e) = write_err {
+        return Err(format!("{}: {e}", args.out.display()).into());
+    }
+    out.flush()?;
+    let secs = t.elapsed().as_secs_f64();
+    println!("{}", summary_table(&rows));
+    println!(
+        "{} samples from {} of {} shards in {secs:.2} s ({:.1} samples/s); {} shards failed; results in {}",
+        rows.len(),
+        shards.len() - failures.len(),
+        shards.len(),
+        rows.len() as f64 / secs.max(1e-9),
+        failures.len(),
+        args.out.display()
+    );
+    Ok(())
+}

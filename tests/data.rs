@@ -1,0 +1,306 @@
+//! The data path: a recording reads back whole (in Rust and with Python's `mcap` package),
+//! slicing a scripted trajectory gives closed-form counts and waypoints, and a truncated
+//! recording is an error that names the file.
+
+use std::path::PathBuf;
+
+use glam::data::{record_expert, samples, RecordedStep, Recording, SliceConfig};
+use glam::memory::{Memory, StepTokens};
+use glam::sim::{
+    generate, Action, Environment, Pose, SimConfig, Simulator, Split, SyntheticFeatures,
+};
+
+fn tmp(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name)
+}
+
+fn small() -> SimConfig {
+    let mut c = SimConfig::default();
+    c.rig.width = 24;
+    c.rig.height = 16;
+    c
+}
+
+/// Records the expert on one val episode; returns the file and the episode's step count.
+fn recording(name: &str) -> (PathBuf, Simulator, glam::sim::Episode) {
+    let ep = generate(Split::Val, 1, 21, 0.88).remove(0);
+    let mut sim = Simulator::new(small());
+    sim.reset(&ep).unwrap();
+    let mut service = SyntheticFeatures::new(8, 1);
+    service.set_scene(sim.scene().unwrap());
+    let path = tmp(name);
+    record_expert(
+        &mut sim,
+        &ep,
+        &mut service,
+        Memory::new(0.1, 8, 0.5, 3, 1.0),
+        0.2,
+        &path,
+    )
+    .unwrap();
+    (path, sim, ep)
+}
+
+#[test]
+fn a_recording_reads_back_whole_and_replays_to_the_same_poses() {
+    let (path, sim, ep) = recording("expert.mcap");
+    let rec = Recording::read(&path).unwrap();
+    assert_eq!(rec.episode, ep);
+    let m = sim.metrics();
+    assert_eq!(
+        rec.steps.len() as u32,
+        m.steps + 1,
+        "every observation, the last included"
+    );
+    assert_eq!((rec.d_f, rec.token_size), (8, 0.2));
+    assert!(rec.steps.last().unwrap().action.is_none());
+    assert!(rec.steps.iter().all(|s| !s.tokens.centers.is_empty()));
+    // The recorded actions replayed in a fresh simulator give the recorded poses.
+    let mut replay = Simulator::new(SimConfig {
+        observe: false,
+        ..small()
+    });
+    let mut obs = replay.reset(&ep).unwrap();
+    for s in &rec.steps {
+        assert!((s.pose.x - obs.pose.x).abs() < 1e-5 && (s.pose.y - obs.pose.y).abs() < 1e-5);
+        let turn =
+            (s.pose.yaw - obs.pose.yaw + std::f32::consts::PI).rem_euclid(std::f32::consts::TAU);
+        assert!(
+            (turn - std::f32::consts::PI).abs() < 1e-4,
+            "{:?} vs {:?}",
+            s.pose,
+            obs.pose
+        );
+        if let Some(a) = s.action {
+            obs = replay.step(a).unwrap();
+        }
+    }
+    assert_eq!(rec.steps[rec.steps.len() - 2].action, Some(Action::Stop));
+
+    // Python's mcap package reads the same file: topics, schemas, counts, and depth values.
+    let have = std::process::Command::new("python3")
+        .args(["-c", "import mcap"])
+        .status();
+    if !have.is_ok_and(|s| s.success()) {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI must install Python's mcap package"
+        );
+        eprintln!("skipped the Python check: no `mcap` package (pip install mcap)");
+        return;
+    }
+    let out = std::process::Command::new("python3")
+        .arg(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/scripts/check_recording.py"
+        ))
+        .arg(&path)
+        .args(["--pixels", "0,100,383"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let n = rec.steps.len() as u64;
+    for view in ["front", "left", "back", "right"] {
+        for (kind, schema) in [
+            ("depth", "foxglove.RawImage"),
+            ("rgb", "foxglove.RawImage"),
+            ("semantics", "foxglove.RawImage"),
+            ("calibration", "foxglove.CameraCalibration"),
+        ] {
+            let t = &v["topics"][format!("/camera/{view}/{kind}")];
+            assert_eq!(
+                (t["count"].as_u64(), t["schema"].as_str()),
+                (Some(n), Some(schema)),
+                "{view}/{kind}"
+            );
+        }
+    }
+    assert_eq!(v["topics"]["/robot/pose"]["schema"], "foxglove.PoseInFrame");
+    assert_eq!(v["topics"]["/map/tokens"]["schema"], "foxglove.PointCloud");
+    assert_eq!(v["topics"]["/robot/action"]["count"].as_u64(), Some(n - 1));
+    assert_eq!(
+        v["topics"]["/tf"]["count"].as_u64(),
+        Some(5 * n),
+        "base_link and four cameras"
+    );
+    assert_eq!(v["topics"]["/episode"]["count"].as_u64(), Some(1));
+    // The depth Python decodes is the depth the simulator renders at the start.
+    let frames = small().rig.render(
+        sim.scene().unwrap(),
+        &Pose {
+            x: ep.start[0],
+            y: ep.start[1],
+            yaw: ep.start[2],
+        },
+    );
+    let d = &v["front_depth"];
+    assert_eq!(
+        (
+            d["width"].as_u64(),
+            d["height"].as_u64(),
+            d["encoding"].as_str()
+        ),
+        (Some(24), Some(16), Some("32FC1"))
+    );
+    for (k, i) in [0usize, 100, 383].iter().enumerate() {
+        assert_eq!(d["values"][k].as_f64().unwrap() as f32, frames[0].depth[*i]);
+    }
+}
+
+#[test]
+fn a_truncated_recording_is_an_error_that_names_the_file() {
+    let (path, _, _) = recording("truncated.mcap");
+    let bytes = std::fs::read(&path).unwrap();
+    std::fs::write(&path, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let msg = Recording::read(&path).unwrap_err().to_string();
+    assert!(msg.contains("truncated.mcap"), "{msg}");
+}
+
+/// 20 steps along x with a turn of 0.1 rad per step; one token per step at (5, 1, 0.5) whose
+/// feature is the step's index.
+fn scripted() -> Recording {
+    let steps = (0..20)
+        .map(|t| RecordedStep {
+            pose: Pose {
+                x: 0.25 * t as f32,
+                y: 0.0,
+                yaw: 0.1 * t as f32,
+            },
+            action: (t < 19).then_some(Action::Forward),
+            tokens: StepTokens {
+                centers: vec![[5.0, 1.0, 0.5]],
+                features: vec![t as f32],
+            },
+        })
+        .collect();
+    Recording {
+        path: "scripted".into(),
+        episode: generate(Split::Val, 1, 0, 0.88).remove(0),
+        steps,
+        d_f: 1,
+        token_size: 0.2,
+    }
+}
+
+#[test]
+fn slicing_gives_closed_form_counts_and_robot_frame_waypoints_within_the_episode() {
+    let rec = scripted();
+    let cfg = SliceConfig {
+        h: 2,
+        n: 4,
+        f: 2,
+        q: 3,
+        d_f: 1,
+        intervals: vec![1, 3],
+        max_abs_coord: 128,
+        shard_size: 8,
+    };
+    for d in [1usize, 3] {
+        let s = samples(&rec, &cfg, d, &[7, 8]).unwrap();
+        // t runs from (H - 1) d to 19 - F d.
+        assert_eq!(s.len(), 20 - d - 2 * d, "interval {d}");
+        for (i, (sample, queries, targets)) in s.iter().enumerate() {
+            let t = d + i;
+            let (x, yaw) = (0.25 * t as f32, 0.1 * t as f32);
+            assert_eq!(sample.pose, [x, 0.0, yaw.sin(), yaw.cos()]);
+            // History: steps t - d and t, oldest first.
+            assert_eq!(sample.map_mask.iter().filter(|m| **m).count(), 2);
+            assert_eq!(
+                (sample.map_features[0], sample.map_features[4]),
+                ((t - d) as f32, t as f32)
+            );
+            for k in 0..2 {
+                let u = t + (k + 1) * d;
+                assert!(u < 20, "no sample crosses the episode's end");
+                let (dx, dy) = (0.25 * (u - t) as f32, 0.0);
+                let (c, sn) = (yaw.cos(), yaw.sin());
+                let want = [c * dx + sn * dy, -sn * dx + c * dy, 0.1 * (u - t) as f32];
+                for j in 0..3 {
+                    assert!(
+                        (targets.target_waypoints[k][j] - want[j]).abs() < 1e-5,
+                        "t {t} k {k}: {:?} vs {want:?}",
+                        targets.target_waypoints[k]
+                    );
+                }
+                // One future token, at its coords in the robot frame at t; the rest padding.
+                assert_eq!(targets.target_mask[k * 3..k * 3 + 3], [true, false, false]);
+                assert_eq!(targets.target_map[k * 3], u as f32);
+                let (px, py) = (5.0 - x, 1.0);
+                let q = [
+                    ((c * px + sn * py) / 0.2).floor() as i32,
+                    ((-sn * px + c * py) / 0.2).floor() as i32,
+                    (0.5f32 / 0.2).floor() as i32,
+                ];
+                assert_eq!(queries[k * 3], q);
+            }
+            assert_eq!(sample.goal_ids, vec![7, 8]);
+        }
+    }
+}
+
+mod common;
+
+#[test]
+fn scoring_reproduces_the_reference_losses_and_parts_concatenate_to_the_whole() {
+    use glam::data::{part, score_shards, shard_files, ScoreRow};
+    use glam::model::Glam;
+    use glam::tensor::read_tensors;
+    let glam = Glam::load(&common::model_dir("glam-qwen3_5")).unwrap();
+    let case = common::fixtures().join("glam_cases");
+    let dir = tmp("shards");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(dir.join("val")).unwrap();
+    for name in ["a", "b", "c"] {
+        std::fs::copy(
+            case.join("glam-qwen3_5.batch.in.safetensors"),
+            dir.join(format!("val/{name}.safetensors")),
+        )
+        .unwrap();
+    }
+    // A truncated shard fails and is counted; the others still score.
+    let bytes = std::fs::read(case.join("glam-qwen3_5.batch.in.safetensors")).unwrap();
+    std::fs::write(dir.join("val/d.safetensors"), &bytes[..bytes.len() / 2]).unwrap();
+    let shards = shard_files(&dir).unwrap();
+    assert_eq!(shards.len(), 4);
+    let run = |s: &[std::path::PathBuf]| {
+        let (mut rows, mut failed) = (vec![], vec![]);
+        score_shards(
+            &glam,
+            s,
+            2,
+            &mut |r: ScoreRow| rows.push(r),
+            &mut |p, e| failed.push((p.to_path_buf(), e.to_string())),
+            &|_| {},
+        );
+        (rows, failed)
+    };
+    let (whole, failed) = run(&shards);
+    assert_eq!(failed.len(), 1);
+    assert!(failed[0].0.ends_with("d.safetensors"), "{failed:?}");
+    let want = read_tensors(&case.join("glam-qwen3_5.batch.ref.safetensors")).unwrap();
+    let loss = want["loss"].to_f32().unwrap().data;
+    let tr = want["translation_error_m"].to_f32().unwrap().data;
+    assert_eq!(whole.len(), 3 * loss.len());
+    for r in &whole {
+        let close = |a: Option<f32>, b: f32| match a {
+            Some(a) => ((a - b).abs() / b.abs().max(1e-6)) < 1e-4,
+            None => b.is_nan(),
+        };
+        assert!(
+            close(r.loss, loss[r.index]) && close(r.translation_error_m, tr[r.index]),
+            "{r:?} vs {}",
+            loss[r.index]
+        );
+    }
+    // Parts 0/3, 1/3, 2/3 of the shard list, concatenated, are the whole.
+    let mut parts = vec![];
+    for i in 0..3 {
+        parts.extend(run(part(&shards, i, 3)).0);
+    }
+    assert_eq!(parts, whole);
+}
