@@ -153,12 +153,48 @@ fn a_recording_reads_back_whole_and_replays_to_the_same_poses() {
 }
 
 #[test]
-fn a_truncated_recording_is_an_error_that_names_the_file() {
+fn a_truncated_recording_is_an_error_that_names_the_file_and_slicing_goes_on() {
+    let (good, _, _) = recording("good.mcap");
     let (path, _, _) = recording("truncated.mcap");
     let bytes = std::fs::read(&path).unwrap();
     std::fs::write(&path, &bytes[..bytes.len() * 2 / 3]).unwrap();
     let msg = Recording::read(&path).unwrap_err().to_string();
     assert!(msg.contains("truncated.mcap"), "{msg}");
+    let cfg = SliceConfig {
+        h: 2,
+        n: 8,
+        f: 2,
+        q: 4,
+        d_f: 8,
+        intervals: vec![1, 2],
+        max_abs_coord: 128,
+        shard_size: 5,
+    };
+    let out = tmp("sliced");
+    let _ = std::fs::remove_dir_all(&out);
+    let done = glam::data::slice(
+        &[good.clone(), path.clone()],
+        &cfg,
+        &|_| Ok(vec![3, 4]),
+        &out,
+        &|_, _| {},
+    )
+    .unwrap();
+    assert_eq!(done.failed.len(), 1);
+    assert!(done.failed[0].0.ends_with("truncated.mcap"));
+    let val = &done.splits["val"];
+    let steps = Recording::read(&good).unwrap().steps.len();
+    assert_eq!((val.episodes, val.steps), (1, steps));
+    assert_eq!(val.per_interval[&1], steps - 3);
+    assert_eq!(val.per_interval[&2], steps - 6);
+    assert!(out.join("val/interval-2/shard-00000.safetensors").exists());
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(
+        manifest["splits"]["val"]["samples"].as_u64(),
+        Some(2 * steps as u64 - 9)
+    );
+    assert_eq!(manifest["failed_recordings"].as_array().unwrap().len(), 1);
 }
 
 /// 20 steps along x with a turn of 0.1 rad per step; one token per step at (5, 1, 0.5) whose
@@ -303,4 +339,56 @@ fn scoring_reproduces_the_reference_losses_and_parts_concatenate_to_the_whole() 
         parts.extend(run(part(&shards, i, 3)).0);
     }
     assert_eq!(parts, whole);
+}
+
+#[test]
+fn an_agent_can_be_recorded_too() {
+    use glam::data::record_episode;
+    use glam::memory::TokenHistory;
+    use glam::nav::{Agent, AgentConfig, NavAgent, NearestFrontier, Perception};
+    let ep = generate(Split::Val, 1, 22, 0.88).remove(0);
+    let mut sim = Simulator::new(small());
+    sim.reset(&ep).unwrap();
+    let scene_features = || {
+        let mut s = SyntheticFeatures::new(8, 1);
+        s.set_scene(sim.scene().unwrap());
+        s
+    };
+    let mut agent = NavAgent::new(
+        AgentConfig::default(),
+        Perception {
+            service: Box::new(scene_features()),
+            max_range: 10.0,
+            mask_stride: 4,
+        },
+        Box::new(NearestFrontier),
+        Box::new(|| {
+            (
+                Memory::new(0.1, 8, 0.5, 3, 1.0),
+                TokenHistory::new(2, 8, 0.1, 8),
+            )
+        }),
+    );
+    agent.reset(&ep.goal).unwrap();
+    let mut service = scene_features();
+    let path = tmp("frontier.mcap");
+    let mut actions = vec![];
+    let steps = record_episode(
+        &mut sim,
+        &ep,
+        &mut service,
+        Memory::new(0.1, 8, 0.5, 3, 1.0),
+        0.2,
+        &path,
+        &mut |_, obs| {
+            let a = agent.act(obs)?;
+            actions.push(a);
+            Ok(a)
+        },
+    )
+    .unwrap();
+    let rec = Recording::read(&path).unwrap();
+    assert_eq!(rec.steps.len() as u32, steps);
+    let recorded: Vec<Action> = rec.steps.iter().filter_map(|s| s.action).collect();
+    assert_eq!(recorded, actions);
 }

@@ -450,7 +450,7 @@ fn the_memory_renders_to_a_top_down_png() {
         places,
     };
     let path = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("memory.png");
-    memory.render(&path, 50.0).unwrap();
+    memory.render(&path, 50.0, None).unwrap();
     let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&path).unwrap()));
     let mut reader = decoder.read_info().unwrap();
     let mut buf = vec![0; reader.output_buffer_size().unwrap()];

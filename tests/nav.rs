@@ -44,7 +44,7 @@ fn with_the_oracle_waypoint_the_agent_succeeds_on_val_episodes() {
         };
         Ok(agent(sim, Box::new(oracle)))
     };
-    let results = run(make, &episodes, small_views(), 2, &|_| {}, &|_, _| {}).unwrap();
+    let results = run(make, &episodes, small_views(), 2, &|_| {}, &|_, _, _| {}).unwrap();
     for r in &results {
         assert!(r.metrics.success, "{:?}", r.metrics);
     }
@@ -63,7 +63,7 @@ fn the_agent_never_stops_without_the_goal_in_view() {
         ..DetectorConfig::default()
     };
     blind.max_steps = 120;
-    for r in run(make, &episodes[..2], blind, 2, &|_| {}, &|_, _| {}).unwrap() {
+    for r in run(make, &episodes[..2], blind, 2, &|_| {}, &|_, _, _| {}).unwrap() {
         assert!(
             r.metrics.timeout && !r.metrics.false_stop,
             "{:?}",
@@ -77,7 +77,7 @@ fn the_agent_never_stops_without_the_goal_in_view() {
         false_positive_rate: 0.2,
         min_pixels: 10,
     };
-    for r in run(make, &episodes, flaky, 2, &|_| {}, &|_, _| {}).unwrap() {
+    for r in run(make, &episodes, flaky, 2, &|_| {}, &|_, _, _| {}).unwrap() {
         assert!(!r.metrics.false_stop, "{:?}", r.metrics);
     }
 }

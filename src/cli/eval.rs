@@ -153,32 +153,30 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
         let dir = args.out.join(kind);
         std::fs::create_dir_all(&dir)?;
         let make = |sim: &Simulator| make_agent(kind, &glam, &config, sim);
-        let done = AtomicUsize::new(0);
-        let total = episodes.len();
+        let bar = super::record::bar(episodes.len(), kind);
+        let successes = AtomicUsize::new(0);
         let progress = |r: &crate::eval::EpisodeResult| {
-            let k = done.fetch_add(1, Ordering::Relaxed) + 1;
-            let m = &r.metrics;
-            eprintln!(
-                "[{kind} {k}/{total}] {} {}: success {} spl {:.3} steps {} ({:.1} ms/step)",
-                m.episode, m.goal, m.success, m.spl, m.steps, m.ms_per_step
-            );
+            let won = successes.fetch_add(usize::from(r.metrics.success), Ordering::Relaxed)
+                + usize::from(r.metrics.success);
+            bar.inc(1);
+            bar.set_message(format!(
+                "{won} succeeded, last {} ({:.1} ms/step)",
+                r.metrics.episode, r.metrics.ms_per_step
+            ));
         };
         let first: Vec<&str> = episodes
             .iter()
             .take(args.pictures)
             .map(|e| e.id.as_str())
             .collect();
-        let keep = |agent: &NavAgent, sim: &Simulator| {
+        let keep = |ep: &crate::sim::Episode, agent: &NavAgent, sim: &Simulator| {
             let (Some(scene), Some(grid), Some(goal)) = (sim.scene(), sim.grid(), sim.goal())
             else {
                 return;
             };
-            let Some(ep) = episodes.iter().find(|e| {
-                first.contains(&e.id.as_str())
-                    && sim.path().first() == Some(&[e.start[0], e.start[1]])
-            }) else {
+            if !first.contains(&ep.id.as_str()) {
                 return;
-            };
+            }
             let top = dir.join(format!("{}.png", ep.id));
             let marks = &agent.subgoals;
             if let Err(e) = episode_png(
@@ -192,14 +190,16 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
             ) {
                 eprintln!("warning: {e}");
             }
-            if let Err(e) = agent
-                .memory
-                .render(&dir.join(format!("{}_memory.png", ep.id)), 50.0)
-            {
+            if let Err(e) = agent.memory.render(
+                &dir.join(format!("{}_memory.png", ep.id)),
+                50.0,
+                Some(agent.config.body),
+            ) {
                 eprintln!("warning: {e}");
             }
         };
         let results = run(&make, &episodes, config, workers, &progress, &keep)?;
+        bar.finish_and_clear();
         let summary = write(&dir, kind, &results)?;
         all.push((kind.clone(), summary, results));
     }

@@ -24,12 +24,25 @@ enum MemoryCommand {
         output: PathBuf,
         #[arg(long, default_value_t = 50.0)]
         pixels_per_metre: f32,
+        /// Occupancy from voxels between these heights only, "lo,hi" in metres (for example a
+        /// robot's body, 0.1,1.5); default all.
+        #[arg(long, value_parser = parse_band)]
+        heights: Option<[f32; 2]>,
     },
     /// Counts of voxels, landmarks and places.
     Summary {
         #[arg(long)]
         memory: PathBuf,
     },
+}
+
+fn parse_band(s: &str) -> Result<[f32; 2], String> {
+    let v: Vec<f32> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f32>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("{s:?}: {e}"))?;
+    <[f32; 2]>::try_from(v).map_err(|v| format!("{s:?}: expected lo,hi, found {} values", v.len()))
 }
 
 pub(crate) fn parse_point(s: &str) -> Result<[f32; 3], String> {
@@ -47,8 +60,9 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
             memory,
             output,
             pixels_per_metre,
+            heights,
         } => {
-            Memory::load(&memory)?.render(&output, pixels_per_metre)?;
+            Memory::load(&memory)?.render(&output, pixels_per_metre, heights)?;
             println!("wrote {}", output.display());
         }
         MemoryCommand::Summary { memory } => {

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::data::{record_expert, slice, DataError, SliceConfig};
+use crate::data::{record_episode, record_expert, slice, DataError, SliceConfig};
 use crate::memory::Memory;
 use crate::model::{Glam, GlamConfig};
 use crate::sim::{Environment, EpisodeSet, SimConfig, Simulator, SyntheticFeatures};
@@ -15,9 +15,12 @@ use crate::sim::{Environment, EpisodeSet, SimConfig, Simulator, SyntheticFeature
 pub struct RecordArgs {
     #[arg(long)]
     episodes: PathBuf,
-    /// Who acts: the simulator's shortest-path expert.
+    /// Who acts: the simulator's shortest-path expert, or an agent as `glam eval --agent` names
+    /// them (glam, glam-waypoints, glam-map, frontier, oracle).
     #[arg(long, default_value = "expert")]
     agent: String,
+    #[arg(long, value_enum, env = "GLAM_BACKEND", default_value = "auto")]
+    backend: super::BackendChoice,
     /// The model whose sizes (D_f, token voxel) the derived map features take.
     #[arg(long, default_value = "models/glam-tiny")]
     model: PathBuf,
@@ -60,10 +63,13 @@ pub(crate) fn bar(n: usize, what: &str) -> ProgressBar {
 }
 
 pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
-    if args.agent != "expert" {
-        return Err(format!("--agent {}: recording supports the expert", args.agent).into());
-    }
     let cfg = GlamConfig::from_file(&args.model.join("glam.json"))?;
+    let kinds = vec![args.agent.clone()];
+    let glam = if args.agent == "expert" {
+        None
+    } else {
+        super::eval::load_model(&kinds, &args.model, args.backend)?
+    };
     let set = EpisodeSet::load(&args.episodes)?;
     std::fs::create_dir_all(&args.out)?;
     let mut sim = Simulator::new(SimConfig::default());
@@ -76,7 +82,26 @@ pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
         service.set_scene(sim.scene().expect("reset"));
         let memory = Memory::new(cfg.voxel_size, cfg.d_f, 0.5, 3, 1.0);
         let path = args.out.join(format!("{}.mcap", ep.id));
-        steps += record_expert(&mut sim, ep, &mut service, memory, cfg.voxel_size, &path)?;
+        steps += if args.agent == "expert" {
+            record_expert(&mut sim, ep, &mut service, memory, cfg.voxel_size, &path)?
+        } else {
+            let mut agent = super::eval::make_agent(&args.agent, &glam, &sim.config, &sim)?;
+            crate::nav::Agent::reset(&mut agent, &ep.goal)?;
+            let mut act = |_: &Simulator,
+                           obs: &crate::sim::Observation|
+             -> Result<crate::sim::Action, DataError> {
+                Ok(crate::nav::Agent::act(&mut agent, obs)?)
+            };
+            record_episode(
+                &mut sim,
+                ep,
+                &mut service,
+                memory,
+                cfg.voxel_size,
+                &path,
+                &mut act,
+            )?
+        };
         progress.inc(1);
     }
     progress.finish_and_clear();
@@ -105,12 +130,16 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
     files.sort();
     let progress = bar(files.len(), "slice");
     let tokenize = |text: &str| glam.tokenize(text).map_err(DataError::from);
-    let stats = slice(&files, &cfg, &tokenize, &args.out, &|i, _| {
+    let outcome = slice(&files, &cfg, &tokenize, &args.out, &|i, _| {
         progress.set_position(i as u64)
     })?;
     progress.finish_and_clear();
+    for (p, e) in &outcome.failed {
+        eprintln!("skipped {}: {e}", p.display());
+    }
+    let stats = &outcome.splits;
     println!("| split | scenes | episodes | steps | samples | shards |\n|---|---|---|---|---|---|");
-    for (split, s) in &stats {
+    for (split, s) in stats {
         println!(
             "| {split} | {} | {} | {} | {} | {} |",
             s.scenes,
@@ -121,7 +150,11 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
         );
     }
     let manifest_path = args.out.join("manifest.json");
-    println!("manifest: {}", manifest_path.display());
+    println!(
+        "manifest: {} ({} recordings could not be read)",
+        manifest_path.display(),
+        outcome.failed.len()
+    );
     if let Some(dir) = &args.write_scales {
         let manifest: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&manifest_path)?)?;

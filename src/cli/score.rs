@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use super::record::bar;
 use super::BackendChoice;
-use crate::data::{part, score_shards, shard_files, summary_table, ScoreRow};
+use crate::data::{part, score_shards, shard_files, ScoreRow, ScoreSummary};
 use crate::model::Glam;
 
 #[derive(clap::Args)]
@@ -60,7 +60,8 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
     }
     let progress = bar(shards.len(), "score");
     let t = std::time::Instant::now();
-    let mut rows = vec![];
+    let mut summary = ScoreSummary::default();
+    let mut scored = 0usize;
     let mut failures = vec![];
     let mut write_err = None;
     score_shards(
@@ -76,7 +77,8 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
             if let Err(e) = writeln!(out, "{line}") {
                 write_err.get_or_insert(e);
             }
-            rows.push(r);
+            summary.add(&r);
+            scored += 1;
         },
         &mut |p, e| {
             progress.println(format!("error: {}: {e}", p.display()));
@@ -90,13 +92,13 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
     }
     out.flush()?;
     let secs = t.elapsed().as_secs_f64();
-    println!("{}", summary_table(&rows));
+    println!("{}", summary.table());
     println!(
         "{} samples from {} of {} shards in {secs:.2} s ({:.1} samples/s); {} shards failed; results in {}",
-        rows.len(),
+        scored,
         shards.len() - failures.len(),
         shards.len(),
-        rows.len() as f64 / secs.max(1e-9),
+        scored as f64 / secs.max(1e-9),
         failures.len(),
         args.out.display()
     );

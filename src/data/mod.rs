@@ -11,9 +11,9 @@ pub mod topics;
 use std::path::{Path, PathBuf};
 
 pub use read::{RecordedStep, Recording};
-pub use record::{record_expert, Recorder};
-pub use score::{part, score_shards, shard_files, summary_table, ScoreRow};
-pub use slice::{samples, slice, SliceConfig, SliceStats};
+pub use record::{record_episode, record_expert, Recorder};
+pub use score::{part, score_shards, shard_files, ScoreRow, ScoreSummary};
+pub use slice::{samples, slice, SliceConfig, SliceOutcome, SliceStats, SlicedSample};
 
 #[derive(Debug, thiserror::Error)]
 pub enum DataError {
@@ -31,6 +31,8 @@ pub enum DataError {
     Memory(#[from] crate::memory::MemoryError),
     #[error(transparent)]
     Model(#[from] crate::model::ModelError),
+    #[error(transparent)]
+    Nav(#[from] crate::nav::NavError),
 }
 
 impl DataError {

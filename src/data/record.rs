@@ -246,15 +246,37 @@ impl Recorder {
     }
 }
 
-/// Records the expert on `episode` into `path`, fusing the views into a fresh `memory` with
-/// `service` for the derived map features. Returns the number of steps recorded.
+/// Records the simulator's expert on `episode`; see [`record_episode`].
 pub fn record_expert(
+    sim: &mut Simulator,
+    episode: &Episode,
+    service: &mut dyn FeatureService,
+    memory: Memory,
+    token_size: f32,
+    path: &Path,
+) -> Result<u32, DataError> {
+    record_episode(
+        sim,
+        episode,
+        service,
+        memory,
+        token_size,
+        path,
+        &mut |sim, _| Ok(expert_action(sim)),
+    )
+}
+
+/// Records `episode` into `path` with `act` choosing each action (from the simulator, for the
+/// expert, or from the observation, for an agent), fusing the views into a fresh `memory` with
+/// `service` for the derived map features. Returns the number of steps recorded.
+pub fn record_episode(
     sim: &mut Simulator,
     episode: &Episode,
     service: &mut dyn FeatureService,
     mut memory: Memory,
     token_size: f32,
     path: &Path,
+    act: &mut dyn FnMut(&Simulator, &Observation) -> Result<crate::sim::Action, DataError>,
 ) -> Result<u32, DataError> {
     let mut rec = Recorder::create(path)?;
     rec.write(
@@ -293,7 +315,7 @@ pub fn record_expert(
         if obs.done {
             break;
         }
-        let action = expert_action(sim);
+        let action = act(sim, &obs)?;
         rec.write(
             topics::ACTION,
             "glam.Action",

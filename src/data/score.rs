@@ -1,4 +1,4 @@
-//! Offline batch scoring of sample shards: shards stream one at a time (memory stays bounded by
+//! Offline batch scoring of sample shards (their split and interval from their folders): shards stream one at a time (memory stays bounded by
 //! one shard), samples are scored in parallel batches, and a shard that cannot be read is
 //! counted as failed while the rest still scores. `part i/n` takes the i-th of n contiguous
 //! runs of the sorted shard list, so the outputs of all parts concatenate to the whole.
@@ -16,6 +16,8 @@ pub struct ScoreRow {
     pub shard: String,
     pub index: usize,
     pub split: String,
+    /// The prediction interval, where the shard's folder says it (`interval-<d>`).
+    pub interval: Option<usize>,
     pub loss: Option<f32>,
     pub loss_map: Option<f32>,
     pub loss_waypoint: Option<f32>,
@@ -26,15 +28,16 @@ pub struct ScoreRow {
 }
 
 impl ScoreRow {
-    pub const CSV_HEADER: &'static str = "shard,index,split,loss,loss_map,loss_waypoint,translation_error_m,heading_error_deg,valid_map_targets,valid_waypoints";
+    pub const CSV_HEADER: &'static str = "shard,index,split,interval,loss,loss_map,loss_waypoint,translation_error_m,heading_error_deg,valid_map_targets,valid_waypoints";
 
     pub fn csv(&self) -> String {
         let f = |v: Option<f32>| v.map_or(String::new(), |v| format!("{v}"));
         format!(
-            "{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{}",
             self.shard,
             self.index,
             self.split,
+            self.interval.map_or(String::new(), |d| d.to_string()),
             f(self.loss),
             f(self.loss_map),
             f(self.loss_waypoint),
@@ -46,24 +49,40 @@ impl ScoreRow {
     }
 }
 
-/// Every `*.safetensors` under `dir` (one level of split folders, or flat), sorted.
+/// Every `*.safetensors` under `dir`, at any depth, sorted.
 pub fn shard_files(dir: &Path) -> Result<Vec<PathBuf>, std::io::Error> {
     let mut out = vec![];
-    for e in std::fs::read_dir(dir)? {
-        let p = e?.path();
-        if p.is_dir() {
-            for f in std::fs::read_dir(&p)? {
-                let f = f?.path();
-                if f.extension().is_some_and(|x| x == "safetensors") {
-                    out.push(f);
-                }
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d)? {
+            let p = e?.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.extension().is_some_and(|x| x == "safetensors") {
+                out.push(p);
             }
-        } else if p.extension().is_some_and(|x| x == "safetensors") {
-            out.push(p);
         }
     }
     out.sort();
     Ok(out)
+}
+
+/// The split and interval of a shard from its folders: `<split>/interval-<d>/shard`, or
+/// `<split>/shard`.
+fn split_and_interval(path: &Path) -> (String, Option<usize>) {
+    let name = |p: Option<&Path>| {
+        p.and_then(|p| p.file_name())
+            .map_or(String::new(), |s| s.to_string_lossy().into_owned())
+    };
+    let parent = path.parent();
+    let folder = name(parent);
+    match folder
+        .strip_prefix("interval-")
+        .and_then(|d| d.parse().ok())
+    {
+        Some(d) => (name(parent.and_then(Path::parent)), Some(d)),
+        None => (folder, None),
+    }
 }
 
 /// Part `i` of `n` of `shards`: the i-th contiguous run.
@@ -98,10 +117,7 @@ pub fn score_shards(
             );
             continue;
         };
-        let split = path
-            .parent()
-            .and_then(|p| p.file_name())
-            .map_or(String::new(), |s| s.to_string_lossy().into_owned());
+        let (split, interval) = split_and_interval(path);
         let shard = path.to_string_lossy().into_owned();
         let mut rows = Vec::with_capacity(b.samples.len());
         let mut error = None;
@@ -119,6 +135,7 @@ pub fn score_shards(
                     shard: shard.clone(),
                     index: i,
                     split: split.clone(),
+                    interval,
                     loss: s.loss,
                     loss_map: s.loss_map,
                     loss_waypoint: s.loss_waypoint,
@@ -141,27 +158,85 @@ pub fn score_shards(
     progress(shards.len());
 }
 
-/// Means with 95% intervals of the defined values of each column, per split.
-pub fn summary_table(rows: &[ScoreRow]) -> String {
-    let mut splits: Vec<&str> = rows.iter().map(|r| r.split.as_str()).collect();
-    splits.sort_unstable();
-    splits.dedup();
-    let mut out = "| split | samples | loss | loss_map | loss_waypoint | translation error (m) | heading error (deg) |\n|---|---|---|---|---|---|---|".to_string();
-    for s in splits {
-        let r: Vec<&ScoreRow> = rows.iter().filter(|r| r.split == s).collect();
-        let col = |f: &dyn Fn(&ScoreRow) -> Option<f32>| {
-            let e = Estimate::of(&r.iter().filter_map(|x| f(x)).collect::<Vec<_>>());
-            format!("{:.4} [{:.4}, {:.4}]", e.mean, e.ci95[0], e.ci95[1])
-        };
-        out += &format!(
-            "\n| {s} | {} | {} | {} | {} | {} | {} |",
-            r.len(),
-            col(&|x| x.loss),
-            col(&|x| x.loss_map),
-            col(&|x| x.loss_waypoint),
-            col(&|x| x.translation_error_m),
-            col(&|x| x.heading_error_deg)
-        );
+/// Running sums for one column: count, sum, sum of squares (so a summary needs no rows kept).
+#[derive(Clone, Copy, Debug, Default)]
+struct Running {
+    n: usize,
+    sum: f64,
+    sq: f64,
+}
+
+impl Running {
+    fn add(&mut self, v: Option<f32>) {
+        if let Some(v) = v {
+            self.n += 1;
+            self.sum += f64::from(v);
+            self.sq += f64::from(v) * f64::from(v);
+        }
     }
-    out
+
+    /// The mean with its normal 95% interval, as [`Estimate::of`] gives it.
+    fn estimate(&self) -> Estimate {
+        if self.n == 0 {
+            return Estimate::of(&[]);
+        }
+        let n = self.n as f64;
+        let mean = self.sum / n;
+        let var = if self.n > 1 {
+            ((self.sq - n * mean * mean) / (n - 1.0)).max(0.0)
+        } else {
+            0.0
+        };
+        let h = 1.96 * (var / n).sqrt();
+        Estimate {
+            mean: mean as f32,
+            ci95: [(mean - h) as f32, (mean + h) as f32],
+        }
+    }
+}
+
+/// The summary of scored rows per split and interval, kept as running sums.
+#[derive(Clone, Debug, Default)]
+pub struct ScoreSummary {
+    groups: std::collections::BTreeMap<(String, Option<usize>), (usize, [Running; 5])>,
+}
+
+impl ScoreSummary {
+    pub fn add(&mut self, r: &ScoreRow) {
+        let (n, cols) = self
+            .groups
+            .entry((r.split.clone(), r.interval))
+            .or_default();
+        *n += 1;
+        for (c, v) in cols.iter_mut().zip([
+            r.loss,
+            r.loss_map,
+            r.loss_waypoint,
+            r.translation_error_m,
+            r.heading_error_deg,
+        ]) {
+            c.add(v);
+        }
+    }
+
+    /// Means with 95% intervals of the defined values of each column, per split and interval.
+    pub fn table(&self) -> String {
+        let mut out = "| split | interval | samples | loss | loss_map | loss_waypoint | translation error (m) | heading error (deg) |\n|---|---|---|---|---|---|---|---|".to_string();
+        for ((s, d), (n, cols)) in &self.groups {
+            let f = |c: &Running| {
+                let e = c.estimate();
+                format!("{:.4} [{:.4}, {:.4}]", e.mean, e.ci95[0], e.ci95[1])
+            };
+            out += &format!(
+                "\n| {s} | {} | {n} | {} | {} | {} | {} | {} |",
+                d.map_or("-".into(), |d| d.to_string()),
+                f(&cols[0]),
+                f(&cols[1]),
+                f(&cols[2]),
+                f(&cols[3]),
+                f(&cols[4])
+            );
+        }
+        out
+    }
 }

@@ -144,38 +144,57 @@ pub fn samples(
     Ok(out)
 }
 
-/// Slices every recording into shards under `out/<split>/`, and writes `out/manifest.json` with
-/// the counts per split and the waypoint scales `s_x`, `s_y` from the training split (the 99th
-/// percentile of |dx| and |dy|). Returns the counts per split.
+/// What slicing did: the counts per split, and the recordings that could not be read.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SliceOutcome {
+    pub splits: BTreeMap<String, SliceStats>,
+    pub failed: Vec<(PathBuf, String)>,
+}
+
+/// Slices every recording into shards under `out/<split>/interval-<d>/`, and writes
+/// `out/manifest.json` with the counts per split and the waypoint scales `s_x`, `s_y` from the
+/// training split (the 99th percentile of |dx| and |dy|). A recording that cannot be read is
+/// skipped and listed as failed; the rest is sliced.
 pub fn slice(
     recordings: &[PathBuf],
     cfg: &SliceConfig,
     tokenize: &dyn Fn(&str) -> Result<Vec<i64>, DataError>,
     out: &Path,
     progress: &dyn Fn(usize, usize),
-) -> Result<BTreeMap<String, SliceStats>, DataError> {
+) -> Result<SliceOutcome, DataError> {
     let mut stats: BTreeMap<String, SliceStats> = BTreeMap::new();
+    let mut failed = vec![];
     let mut scenes: BTreeMap<String, std::collections::BTreeSet<u64>> = BTreeMap::new();
-    let mut pending: BTreeMap<String, GlamBatch> = BTreeMap::new();
+    let mut pending: BTreeMap<(String, usize), (GlamBatch, usize)> = BTreeMap::new();
     let (mut dx, mut dy) = (vec![], vec![]);
-    let flush =
-        |split: &str, batch: &mut GlamBatch, st: &mut SliceStats| -> Result<(), DataError> {
-            if batch.samples.is_empty() {
-                return Ok(());
-            }
-            let dir = out.join(split);
-            std::fs::create_dir_all(&dir).map_err(|e| DataError::file(&dir, e))?;
-            let path = dir.join(format!("shard-{:05}.safetensors", st.shards.len()));
-            batch.write(&path)?;
-            st.shards.push(path);
-            batch.samples.clear();
-            batch.query_coords.clear();
-            batch.targets = Some(vec![]);
-            Ok(())
-        };
+    let flush = |key: &(String, usize),
+                 batch: &mut GlamBatch,
+                 count: &mut usize,
+                 st: &mut SliceStats|
+     -> Result<(), DataError> {
+        if batch.samples.is_empty() {
+            return Ok(());
+        }
+        let dir = out.join(&key.0).join(format!("interval-{}", key.1));
+        std::fs::create_dir_all(&dir).map_err(|e| DataError::file(&dir, e))?;
+        let path = dir.join(format!("shard-{:05}.safetensors", *count));
+        batch.write(&path)?;
+        *count += 1;
+        st.shards.push(path);
+        batch.samples.clear();
+        batch.query_coords.clear();
+        batch.targets = Some(vec![]);
+        Ok(())
+    };
     for (i, path) in recordings.iter().enumerate() {
         progress(i, recordings.len());
-        let rec = Recording::read(path)?;
+        let rec = match Recording::read(path) {
+            Ok(r) => r,
+            Err(e) => {
+                failed.push((path.clone(), e.to_string()));
+                continue;
+            }
+        };
         let split = match rec.episode.split {
             Split::Train => "train",
             Split::Val => "val",
@@ -189,13 +208,17 @@ pub fn slice(
             .insert(rec.episode.scene_seed);
         st.episodes += 1;
         st.steps += rec.steps.len();
-        let batch = pending.entry(split.into()).or_insert_with(|| GlamBatch {
-            samples: vec![],
-            query_coords: vec![],
-            targets: Some(vec![]),
-            queries: cfg.q,
-        });
         for &interval in &cfg.intervals {
+            let key = (split.to_string(), interval);
+            let (batch, count) = pending.entry(key.clone()).or_insert_with(|| {
+                let b = GlamBatch {
+                    samples: vec![],
+                    query_coords: vec![],
+                    targets: Some(vec![]),
+                    queries: cfg.q,
+                };
+                (b, 0)
+            });
             let s = samples(&rec, cfg, interval, &goal)?;
             *st.per_interval.entry(interval).or_default() += s.len();
             st.samples += s.len();
@@ -210,17 +233,17 @@ pub fn slice(
                 batch.query_coords.push(queries);
                 batch.targets.get_or_insert_with(Vec::new).push(targets);
                 if batch.samples.len() == cfg.shard_size {
-                    flush(split, batch, st)?;
+                    flush(&key, batch, count, st)?;
                 }
             }
         }
     }
     progress(recordings.len(), recordings.len());
-    for (split, batch) in pending.iter_mut() {
+    for (key, (batch, count)) in pending.iter_mut() {
         let st = stats
-            .get_mut(split)
+            .get_mut(&key.0)
             .expect("a split with a batch has stats");
-        flush(split, batch, st)?;
+        flush(key, batch, count, st)?;
     }
     for (split, set) in scenes {
         if let Some(st) = stats.get_mut(&split) {
@@ -238,9 +261,14 @@ pub fn slice(
         }
         _ => serde_json::Value::Null,
     };
+    let failed_json: Vec<_> = failed
+        .iter()
+        .map(|(p, e)| serde_json::json!({ "recording": p, "error": e }))
+        .collect();
     let manifest = serde_json::json!({
         "history": cfg.h, "horizon": cfg.f, "queries": cfg.q, "tokens": cfg.n, "d_f": cfg.d_f,
         "intervals": cfg.intervals, "splits": stats, "waypoint_scales": scales,
+        "failed_recordings": failed_json,
     });
     let path = out.join("manifest.json");
     std::fs::create_dir_all(out).map_err(|e| DataError::file(out, e))?;
@@ -249,5 +277,8 @@ pub fn slice(
         serde_json::to_string_pretty(&manifest).expect("plain data") + "\n",
     )
     .map_err(|e| DataError::file(&path, e))?;
-    Ok(stats)
+    Ok(SliceOutcome {
+        splits: stats,
+        failed,
+    })
 }

@@ -46,13 +46,13 @@ pub struct EpisodeResult {
 /// Makes the agent for an episode, given the simulator just reset to it.
 pub type MakeAgent<'a> = dyn Fn(&Simulator) -> Result<NavAgent, NavError> + Sync + 'a;
 
-/// Runs `agent` on one episode; `keep` is called with the finished agent and simulator (for
-/// pictures).
+/// Runs `agent` on one episode; `keep` is called with the episode, the finished agent and the
+/// simulator (for pictures).
 pub fn run_episode(
     make: &MakeAgent,
     episode: &Episode,
     config: SimConfig,
-    keep: &(dyn Fn(&NavAgent, &Simulator) + Sync),
+    keep: &(dyn Fn(&Episode, &NavAgent, &Simulator) + Sync),
 ) -> Result<EpisodeResult, EvalError> {
     let err = |source| EvalError::Agent {
         episode: episode.id.clone(),
@@ -74,7 +74,7 @@ pub fn run_episode(
     let steps = f64::from(metrics.steps.max(1));
     metrics.ms_per_step = (start.elapsed().as_secs_f64() * 1e3 / steps) as f32;
     let t = agent.timings();
-    keep(&agent, &sim);
+    keep(episode, &agent, &sim);
     Ok(EpisodeResult {
         features_ms_per_step: (t.features_ms / steps) as f32,
         memory_ms_per_step: (t.memory_ms / steps) as f32,
@@ -95,7 +95,7 @@ pub fn run(
     config: SimConfig,
     workers: usize,
     progress: &(dyn Fn(&EpisodeResult) + Sync),
-    keep: &(dyn Fn(&NavAgent, &Simulator) + Sync),
+    keep: &(dyn Fn(&Episode, &NavAgent, &Simulator) + Sync),
 ) -> Result<Vec<EpisodeResult>, EvalError> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(workers.max(1))

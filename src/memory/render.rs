@@ -1,6 +1,7 @@
 //! A top-down picture of the memory as PNG: occupancy (white unknown, light grey free, dark
-//! occupied, from the highest evidence in each column), the place graph (blue), and the
-//! landmarks (a coloured square each, labelled with their category).
+//! occupied, from the highest evidence in each column, or in a band of heights such as a robot's
+//! body so that the floor does not darken everything), the place graph (blue), and the landmarks
+//! (a coloured square each, labelled with their category).
 
 use std::path::Path;
 
@@ -9,8 +10,14 @@ use crate::picture::{colour, Canvas};
 use super::{Memory, MemoryError, Occupancy};
 
 impl Memory {
-    /// Writes the top-down PNG at `pixels_per_metre`, with one metre of margin.
-    pub fn render(&self, path: &Path, pixels_per_metre: f32) -> Result<(), MemoryError> {
+    /// Writes the top-down PNG at `pixels_per_metre`, with one metre of margin; occupancy from
+    /// the voxels whose centres lie within `heights` (metres), or from all.
+    pub fn render(
+        &self,
+        path: &Path,
+        pixels_per_metre: f32,
+        heights: Option<[f32; 2]>,
+    ) -> Result<(), MemoryError> {
         let err = |reason: String| MemoryError::File {
             path: path.to_path_buf(),
             reason,
@@ -55,7 +62,9 @@ impl Memory {
         let cell = ((vs * pixels_per_metre) / 2.0).floor().max(0.0) as i64;
         for pass in [Occupancy::Free, Occupancy::Occupied] {
             for (k, _) in self.voxels.iter() {
-                if self.voxels.occupancy(*k) == pass {
+                let z = (k[2] as f32 + 0.5) * vs;
+                let within = heights.is_none_or(|[lo, hi]| (lo..=hi).contains(&z));
+                if within && self.voxels.occupancy(*k) == pass {
                     let (x, y) = px((k[0] as f32 + 0.5) * vs, (k[1] as f32 + 0.5) * vs);
                     c.fill(
                         x,
