@@ -30,9 +30,16 @@ fn check(model: &str, name: &str, tol: f64, backend: Backend) {
     let out = match backend {
         Backend::Cpu => backbone.forward(&input, true, true).unwrap(),
         Backend::Gpu => match Gpu::new(true) {
-            Ok(gpu) => GpuBackbone::new(Arc::new(gpu), backbone.clone())
-                .forward(&input, true)
-                .unwrap(),
+            // f32 weights: the fixtures' bound holds to f32 rounding.
+            Ok(mut gpu) => GpuBackbone::new(
+                Arc::new({
+                    gpu.set_f16_weights(false);
+                    gpu
+                }),
+                backbone.clone(),
+            )
+            .forward(&input, true)
+            .unwrap(),
             Err(e) => return skip_gpu(e),
         },
     };

@@ -104,31 +104,41 @@ fn predict_default_run_and_goal_text() {
     assert_eq!(t["future_map"].shape, vec![2, 4, 16, 32]);
     assert_eq!(t["waypoints"].shape, vec![2, 4, 3]);
     assert_eq!(t["has_map_target"].shape, vec![2]);
-    // On the GPU (any adapter) the same predictions, or a clear refusal without one.
-    let gpu_file = temp("predict-gpu.safetensors");
-    let gpu = glam()
-        .args([
-            "predict",
-            "--goal",
-            "find a chair",
-            "--backend",
-            "gpu",
-            "--output",
-        ])
-        .arg(&gpu_file)
-        .output()
-        .unwrap();
-    if gpu.status.success() {
-        let g = read_tensors(&gpu_file).unwrap();
-        let err = rel_err(
-            &g["future_map"].to_f32().unwrap().data,
-            &t["future_map"].to_f32().unwrap().data,
-            32,
-            None,
-        );
-        assert!(err < 1e-5, "gpu and cpu predictions differ by {err:.2e}");
-    } else {
-        assert!(String::from_utf8_lossy(&gpu.stderr).contains("no GPU adapter"));
+    // On the GPU (any adapter) the same predictions: to f32 rounding with f32 weights, to f16
+    // rounding with the default storage; or a clear refusal without an adapter.
+    for (weights, tol) in [("f32", 1e-5), ("default", 5e-3)] {
+        let gpu_file = temp(&format!("predict-gpu-{weights}.safetensors"));
+        let mut cmd = glam();
+        if weights == "f32" {
+            cmd.env("GLAM_GPU_WEIGHTS", "f32");
+        }
+        let gpu = cmd
+            .args([
+                "predict",
+                "--goal",
+                "find a chair",
+                "--backend",
+                "gpu",
+                "--output",
+            ])
+            .arg(&gpu_file)
+            .output()
+            .unwrap();
+        if gpu.status.success() {
+            let g = read_tensors(&gpu_file).unwrap();
+            let err = rel_err(
+                &g["future_map"].to_f32().unwrap().data,
+                &t["future_map"].to_f32().unwrap().data,
+                32,
+                None,
+            );
+            assert!(
+                err < tol,
+                "{weights} weights: gpu and cpu differ by {err:.2e}"
+            );
+        } else {
+            assert!(String::from_utf8_lossy(&gpu.stderr).contains("no GPU adapter"));
+        }
     }
 }
 

@@ -9,16 +9,34 @@ use glam::model::{select_tokens, Glam, GlamBatch, GlamOutput};
 use glam::tensor::read_tensors;
 
 const TOL: f64 = 1e-5;
+/// With f16 weight storage (the GPU default where the adapter has it), per tensor and score.
+const TOL_F16: f64 = 5e-3;
+
+/// Where the model runs: the CPU, or the GPU with f32 weights or with its default storage.
+#[derive(Clone, Copy, PartialEq)]
+enum Where {
+    Cpu,
+    GpuF32,
+    GpuDefault,
+}
 
 fn glam_case(name: &str) -> PathBuf {
     common::fixtures().join("glam_cases").join(name)
 }
 
-fn check(model: &str, on_gpu: bool) {
+fn check(model: &str, on: Where) {
     let mut glam = Glam::load(&common::model_dir(model)).unwrap_or_else(|e| panic!("{model}: {e}"));
-    if on_gpu {
+    let mut tol = TOL;
+    if on != Where::Cpu {
         match glam::backend::gpu::Gpu::new(true) {
-            Ok(g) => glam.use_gpu(std::sync::Arc::new(g)),
+            Ok(mut g) => {
+                if on == Where::GpuF32 {
+                    g.set_f16_weights(false);
+                } else if g.f16_weights() {
+                    tol = TOL_F16;
+                }
+                glam.use_gpu(std::sync::Arc::new(g))
+            }
             Err(e) => return skip_gpu(e),
         }
     }
@@ -51,7 +69,7 @@ fn check(model: &str, on_gpu: bool) {
         assert_eq!(g.shape, w.shape, "{model}: {name} shape");
         let err = common::rel_err(&g.data, &w.data, *g.shape.last().unwrap(), None);
         report.push(format!("{name} {err:.2e}"));
-        assert!(err <= TOL, "{model}: {name} rel err {err:.2e} > {TOL:e}");
+        assert!(err <= tol, "{model}: {name} rel err {err:.2e} > {tol:e}");
     }
     for name in [
         "loss_map",
@@ -64,6 +82,7 @@ fn check(model: &str, on_gpu: bool) {
             got[name].to_f32().unwrap().data,
             want[name].to_f32().unwrap().data,
         );
+        let mut worst = 0.0f64;
         for (b, (x, y)) in g.iter().zip(&w).enumerate() {
             assert_eq!(
                 x.is_nan(),
@@ -72,13 +91,14 @@ fn check(model: &str, on_gpu: bool) {
             );
             if !y.is_nan() {
                 let err = f64::from((x - y).abs()) / f64::from(y.abs()).max(1e-12);
+                worst = worst.max(err);
                 assert!(
-                    err <= TOL,
+                    err <= tol,
                     "{model}: {name}[{b}] = {x}, reference {y} (rel err {err:.2e})"
                 );
             }
         }
-        report.push(format!("{name} ok"));
+        report.push(format!("{name} {worst:.2e}"));
     }
     for name in ["has_map_target", "has_waypoint_target"] {
         assert_eq!(
@@ -87,31 +107,33 @@ fn check(model: &str, on_gpu: bool) {
             "{model}: {name}"
         );
     }
-    println!(
-        "{model}{}: {}",
-        if on_gpu { " (gpu)" } else { "" },
-        report.join(", ")
-    );
+    println!("{model} (tolerance {tol:e}): {}", report.join(", "));
 }
 
 #[test]
 fn glam_on_qwen3_5_matches_the_reference() {
-    check("glam-qwen3_5", false);
+    check("glam-qwen3_5", Where::Cpu);
 }
 
 #[test]
 fn glam_on_qwen3_matches_the_reference() {
-    check("glam-qwen3", false);
+    check("glam-qwen3", Where::Cpu);
 }
 
 #[test]
 fn glam_on_qwen3_5_matches_the_reference_on_the_gpu() {
-    check("glam-qwen3_5", true);
+    check("glam-qwen3_5", Where::GpuF32);
 }
 
 #[test]
 fn glam_on_qwen3_matches_the_reference_on_the_gpu() {
-    check("glam-qwen3", true);
+    check("glam-qwen3", Where::GpuF32);
+}
+
+#[test]
+fn glam_with_the_gpus_default_f16_weights_matches_the_reference_within_f16_rounding() {
+    check("glam-qwen3_5", Where::GpuDefault);
+    check("glam-qwen3", Where::GpuDefault);
 }
 
 #[test]

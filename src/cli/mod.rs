@@ -113,8 +113,11 @@ fn select_backend(choice: BackendChoice) -> Result<Selected, Box<dyn std::error:
     use crate::backend::gpu::Gpu;
     let gpu = |g: Gpu| -> Result<Selected, Box<dyn std::error::Error>> {
         eprintln!(
-            "backend: gpu ({}, {}, {})",
-            g.adapter.name, g.adapter.backend, g.adapter.device_type
+            "backend: gpu ({}, {}, {}, {} weights)",
+            g.adapter.name,
+            g.adapter.backend,
+            g.adapter.device_type,
+            if g.f16_weights() { "f16" } else { "f32" }
         );
         if PROFILE.load(std::sync::atomic::Ordering::Relaxed) {
             g.enable_profiling()?;

@@ -36,11 +36,11 @@ pub(crate) struct GpuLinear {
 }
 
 impl GpuLinear {
-    /// Uploads the weight as f16 when `GLAM_GPU_WEIGHTS=f16` and the adapter can read f16, else
-    /// as f32 (the default: results then match the CPU to f32 rounding).
+    /// Uploads the weight as f16 where the device stores weights so ([`Gpu::f16_weights`]),
+    /// else as f32 (results then match the CPU to f32 rounding).
     pub(crate) fn new(gpu: &Gpu, l: &Linear) -> Self {
         let values = l.weight.to_f32();
-        let f16 = gpu.has_f16() && std::env::var("GLAM_GPU_WEIGHTS").is_ok_and(|v| v == "f16");
+        let f16 = gpu.f16_weights();
         let (w, storage) = if f16 {
             (
                 gpu.upload_f16(

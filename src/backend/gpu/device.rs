@@ -143,6 +143,7 @@ pub struct Gpu {
     error: Arc<Mutex<Option<String>>>,
     pool: Arc<Pool>,
     profiler: Mutex<Option<Profiler>>,
+    f16_weights: bool,
 }
 
 impl Gpu {
@@ -206,7 +207,10 @@ impl Gpu {
             free: Mutex::default(),
             disabled: std::env::var("GLAM_GPU_NO_REUSE").is_ok_and(|v| v == "1"),
         });
+        let f16_weights = device.features().contains(wgpu::Features::SHADER_F16)
+            && !std::env::var("GLAM_GPU_WEIGHTS").is_ok_and(|v| v == "f32");
         Ok(Self {
+            f16_weights,
             device,
             queue,
             adapter: summary,
@@ -250,6 +254,18 @@ impl Gpu {
     /// Whether kernels may read f16 storage (the adapter has SHADER_F16).
     pub fn has_f16(&self) -> bool {
         self.device.features().contains(wgpu::Features::SHADER_F16)
+    }
+
+    /// Whether weights are uploaded as f16: by default where the adapter has `SHADER_F16`,
+    /// unless `GLAM_GPU_WEIGHTS=f32`.
+    pub fn f16_weights(&self) -> bool {
+        self.f16_weights
+    }
+
+    /// Chooses f16 or f32 weight storage for models uploaded from now on (f16 only where the
+    /// adapter has it).
+    pub fn set_f16_weights(&mut self, on: bool) {
+        self.f16_weights = on && self.has_f16();
     }
 
     /// f16 values (`len` of them) padded to whole words.
