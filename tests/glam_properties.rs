@@ -206,3 +206,40 @@ fn bad_input_files_name_file_and_tensor() {
         "{msg}"
     );
 }
+
+#[test]
+fn one_model_predicts_from_many_threads_as_from_one() {
+    fn shared<T: Send + Sync>() {}
+    shared::<Glam>();
+    shared::<glam::memory::Memory>();
+    let (glam, batch) = tiny();
+    let alone = glam
+        .predict_batch(&batch.samples, &batch.query_coords)
+        .unwrap();
+    let glam = std::sync::Arc::new(glam);
+    let batch = std::sync::Arc::new(batch);
+    let threads: Vec<_> = (0..4)
+        .map(|t| {
+            let (glam, batch) = (glam.clone(), batch.clone());
+            std::thread::spawn(move || {
+                // Each thread takes the samples in its own order.
+                let n = batch.samples.len();
+                (0..n)
+                    .map(|i| (i + t) % n)
+                    .map(|i| {
+                        (
+                            i,
+                            glam.predict(&batch.samples[i], &batch.query_coords[i])
+                                .unwrap(),
+                        )
+                    })
+                    .collect::<Vec<_>>()
+            })
+        })
+        .collect();
+    for t in threads {
+        for (i, p) in t.join().unwrap() {
+            assert_eq!(p, alone[i], "sample {i}: bit for bit as on one thread");
+        }
+    }
+}

@@ -685,3 +685,51 @@ fn retrieval_clusters_landmarks_and_voxels_into_scored_candidate_places() {
     // Without the goal's feature, only the category counts.
     assert_eq!(memory.candidates("chair", None, how).len(), 2);
 }
+
+#[test]
+fn non_finite_features_or_poses_are_reported_and_leave_the_memory_unchanged() {
+    use glam::memory::Memory;
+    let (depth, mut features) = random_view(9, 2);
+    features[(3 * K.width.div_ceil(2) + 4) * 5 + 2] = f32::NAN;
+    let view = DepthView {
+        name: "left",
+        intrinsics: K,
+        camera_to_robot: Isometry3::identity(),
+        depth: &depth,
+        features: Features {
+            data: &features,
+            stride: 2,
+        },
+    };
+    let mut memory = Memory::new(0.1, 5, 0.5, 3, 1.0);
+    let before = memory.clone();
+    let msg = memory
+        .observe(&[view], &[], &Isometry3::identity(), 1, 10.0)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("view 'left'") && msg.contains("feature 2 of cell (4, 3) is NaN"),
+        "{msg}"
+    );
+    assert_eq!(memory, before, "nothing was integrated");
+    let (depth, features) = random_view(9, 1);
+    let view = DepthView {
+        name: "front",
+        intrinsics: K,
+        camera_to_robot: Isometry3::identity(),
+        depth: &depth,
+        features: Features::per_pixel(&features),
+    };
+    let bad = Isometry3::from_parts(
+        Translation3::new(f32::INFINITY, 0.0, 0.0),
+        UnitQuaternion::identity(),
+    );
+    let msg = memory
+        .observe(&[view], &[], &bad, 1, 10.0)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("view 'front'") && msg.contains("pose is not finite"),
+        "{msg}"
+    );
+}

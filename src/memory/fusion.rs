@@ -82,9 +82,45 @@ impl Fusion {
         robot_to_world: &Isometry3<f32>,
         max_range: f32,
     ) -> Result<(), MemoryError> {
+        let pose = robot_to_world * view.camera_to_robot;
+        if !pose.to_homogeneous().iter().all(|v| v.is_finite()) {
+            return Err(MemoryError::View {
+                view: view.name.to_string(),
+                reason: "the robot or camera pose is not finite".into(),
+            });
+        }
         let origin = self.origin(view.origin(robot_to_world));
         self.skipped += fuse_view(self, view, robot_to_world, max_range, origin)?;
         Ok(())
+    }
+
+    /// Checks that every feature sum is finite; if one is not, names the first view and feature
+    /// cell of `views` (the views this update was made of) with a non-finite value. One pass
+    /// over the sums, rather than over every pixel's features.
+    pub fn check_finite(&self, views: &[DepthView]) -> Result<(), MemoryError> {
+        if self.sums.iter().all(|v| v.is_finite()) {
+            return Ok(());
+        }
+        let d = self.d_f.max(1);
+        for v in views {
+            if let Some(i) = v.features.data.iter().position(|x| !x.is_finite()) {
+                let (cell, j) = (i / d, i % d);
+                let fw = v.intrinsics.width.div_ceil(v.features.stride);
+                return Err(MemoryError::View {
+                    view: v.name.to_string(),
+                    reason: format!(
+                        "feature {j} of cell ({}, {}) is {}",
+                        cell % fw,
+                        cell / fw,
+                        v.features.data[i]
+                    ),
+                });
+            }
+        }
+        Err(MemoryError::View {
+            view: "update".into(),
+            reason: "a feature sum overflowed to a non-finite value".into(),
+        })
     }
 
     /// Adds a cloud's points; each must be finite and the features `[points, D_f]`.

@@ -67,6 +67,8 @@ impl Memory {
         for v in views {
             fusion.add_view(v, robot_to_world, max_range)?;
         }
+        // Nothing non-finite goes into the memory.
+        fusion.check_finite(views)?;
         self.voxels.integrate(&fusion, step);
         let visible = |c: [f32; 3]| views.iter().any(|v| sees(v, robot_to_world, c, max_range));
         let update = self.landmarks.observe(detections, visible, step);
