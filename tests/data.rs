@@ -6,6 +6,7 @@ use std::path::PathBuf;
 
 use glam::data::{record_expert, samples, RecordedStep, Recording, SliceConfig};
 use glam::memory::{Memory, StepTokens};
+use glam::nav::Perception;
 use glam::sim::{
     generate, Action, Environment, Pose, SimConfig, Simulator, Split, SyntheticFeatures,
 };
@@ -28,11 +29,16 @@ fn recording(name: &str) -> (PathBuf, Simulator, glam::sim::Episode) {
     sim.reset(&ep).unwrap();
     let mut service = SyntheticFeatures::new(8, 1);
     service.set_scene(sim.scene().unwrap());
+    let mut perception = Perception {
+        service: Box::new(service),
+        max_range: 10.0,
+        mask_stride: 4,
+    };
     let path = tmp(name);
     record_expert(
         &mut sim,
         &ep,
-        &mut service,
+        &mut perception,
         Memory::new(0.1, 8, 0.5, 3, 1.0),
         0.2,
         &path,
@@ -345,7 +351,7 @@ fn scoring_reproduces_the_reference_losses_and_parts_concatenate_to_the_whole() 
 fn an_agent_can_be_recorded_too() {
     use glam::data::record_episode;
     use glam::memory::TokenHistory;
-    use glam::nav::{Agent, AgentConfig, NavAgent, NearestFrontier, Perception};
+    use glam::nav::{Agent, AgentConfig, NavAgent, NearestFrontier};
     let ep = generate(Split::Val, 1, 22, 0.88).remove(0);
     let mut sim = Simulator::new(small());
     sim.reset(&ep).unwrap();
@@ -370,13 +376,17 @@ fn an_agent_can_be_recorded_too() {
         }),
     );
     agent.reset(&ep.goal).unwrap();
-    let mut service = scene_features();
+    let mut perception = Perception {
+        service: Box::new(scene_features()),
+        max_range: 10.0,
+        mask_stride: 4,
+    };
     let path = tmp("frontier.mcap");
     let mut actions = vec![];
     let steps = record_episode(
         &mut sim,
         &ep,
-        &mut service,
+        &mut perception,
         Memory::new(0.1, 8, 0.5, 3, 1.0),
         0.2,
         &path,

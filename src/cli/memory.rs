@@ -36,22 +36,22 @@ enum MemoryCommand {
     },
 }
 
-fn parse_band(s: &str) -> Result<[f32; 2], String> {
+/// `N` comma-separated numbers, `what` naming them in the error ("x,y,z").
+fn parse_floats<const N: usize>(s: &str, what: &str) -> Result<[f32; N], String> {
     let v: Vec<f32> = s
         .split(',')
         .map(|x| x.trim().parse::<f32>())
         .collect::<Result<_, _>>()
         .map_err(|e| format!("{s:?}: {e}"))?;
-    <[f32; 2]>::try_from(v).map_err(|v| format!("{s:?}: expected lo,hi, found {} values", v.len()))
+    <[f32; N]>::try_from(v).map_err(|v| format!("{s:?}: expected {what}, found {} values", v.len()))
+}
+
+fn parse_band(s: &str) -> Result<[f32; 2], String> {
+    parse_floats(s, "lo,hi")
 }
 
 pub(crate) fn parse_point(s: &str) -> Result<[f32; 3], String> {
-    let v: Vec<f32> = s
-        .split(',')
-        .map(|x| x.trim().parse::<f32>())
-        .collect::<Result<_, _>>()
-        .map_err(|e| format!("{s:?}: {e}"))?;
-    <[f32; 3]>::try_from(v).map_err(|v| format!("{s:?}: expected x,y,z, found {} values", v.len()))
+    parse_floats(s, "x,y,z")
 }
 
 pub fn run(args: Args) -> Result<(), Box<dyn Error>> {

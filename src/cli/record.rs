@@ -9,6 +9,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use crate::data::{record_episode, record_expert, slice, DataError, SliceConfig};
 use crate::memory::Memory;
 use crate::model::{Glam, GlamConfig};
+use crate::nav::Perception;
 use crate::sim::{Environment, EpisodeSet, SimConfig, Simulator, SyntheticFeatures};
 
 #[derive(clap::Args)]
@@ -80,10 +81,15 @@ pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
         let mut service = SyntheticFeatures::new(cfg.d_f, 1);
         sim.reset(ep)?;
         service.set_scene(sim.scene().expect("reset"));
+        let mut perception = Perception {
+            service: Box::new(service),
+            max_range: sim.config.rig.max_depth,
+            mask_stride: 4,
+        };
         let memory = Memory::new(cfg.voxel_size, cfg.d_f, 0.5, 3, 1.0);
         let path = args.out.join(format!("{}.mcap", ep.id));
         steps += if args.agent == "expert" {
-            record_expert(&mut sim, ep, &mut service, memory, cfg.voxel_size, &path)?
+            record_expert(&mut sim, ep, &mut perception, memory, cfg.voxel_size, &path)?
         } else {
             let mut agent = super::eval::make_agent(&args.agent, &glam, &sim.config, &sim)?;
             crate::nav::Agent::reset(&mut agent, &ep.goal)?;
@@ -95,7 +101,7 @@ pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
             record_episode(
                 &mut sim,
                 ep,
-                &mut service,
+                &mut perception,
                 memory,
                 cfg.voxel_size,
                 &path,

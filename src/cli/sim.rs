@@ -99,7 +99,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
             }
             let summary = Summary::of("expert", &results);
             println!("{}", summary.table());
-            write_results(&out, &results, &summary)?;
+            write_results(&out, &results, &summary.to_json())?;
             println!("wrote {}/episodes.jsonl and summary.json", out.display());
         }
         SimCommand::Show {

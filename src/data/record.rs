@@ -9,7 +9,8 @@ use std::path::{Path, PathBuf};
 use base64::Engine;
 use serde_json::{json, Value};
 
-use crate::memory::{map_tokens, FeatureService, Memory};
+use crate::memory::{map_tokens, Memory};
+use crate::nav::{Perception, Timings};
 use crate::planner::{frontiers, PlanGrid};
 use crate::sim::{expert_action, Environment, Episode, Observation, Pose, Simulator};
 
@@ -250,7 +251,7 @@ impl Recorder {
 pub fn record_expert(
     sim: &mut Simulator,
     episode: &Episode,
-    service: &mut dyn FeatureService,
+    perception: &mut Perception,
     memory: Memory,
     token_size: f32,
     path: &Path,
@@ -258,7 +259,7 @@ pub fn record_expert(
     record_episode(
         sim,
         episode,
-        service,
+        perception,
         memory,
         token_size,
         path,
@@ -267,12 +268,12 @@ pub fn record_expert(
 }
 
 /// Records `episode` into `path` with `act` choosing each action (from the simulator, for the
-/// expert, or from the observation, for an agent), fusing the views into a fresh `memory` with
-/// `service` for the derived map features. Returns the number of steps recorded.
+/// expert, or from the observation, for an agent), with `perception` updating a fresh `memory`
+/// as an agent's does, for the derived map features. Returns the number of steps recorded.
 pub fn record_episode(
     sim: &mut Simulator,
     episode: &Episode,
-    service: &mut dyn FeatureService,
+    perception: &mut Perception,
     mut memory: Memory,
     token_size: f32,
     path: &Path,
@@ -288,23 +289,11 @@ pub fn record_episode(
     let mut obs = sim.reset(episode)?;
     let mut visited = vec![];
     loop {
-        let features = obs
-            .frames
-            .iter()
-            .map(|f| service.frame_features(f))
-            .collect::<Result<Vec<_>, _>>()?;
-        let views: Vec<_> = obs
-            .frames
-            .iter()
-            .zip(&features)
-            .map(|(f, x)| f.depth_view(x))
-            .collect();
-        memory.observe(
-            &views,
-            &[],
-            &obs.robot_to_world,
+        perception.update(
+            &mut memory,
+            &obs,
             u64::from(obs.step),
-            sim.config.rig.max_depth,
+            &mut Timings::default(),
         )?;
         visited.push([obs.pose.x, obs.pose.y]);
         let (lo, hi) = sim.scene().map_or(([0.0; 2], [1.0; 2]), |s| {

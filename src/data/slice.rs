@@ -9,9 +9,8 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::Point3;
 
-use crate::memory::TokenHistory;
+use crate::memory::{frame_coords, TokenHistory};
 use crate::model::{select_tokens, GlamBatch, GlamConfig, Sample, Targets};
-use crate::sim::Split;
 
 use super::{DataError, Recording};
 
@@ -99,15 +98,7 @@ pub fn samples(
         let mut waypoints = vec![[0.0f32; 3]; f];
         for (k, waypoint) in waypoints.iter_mut().enumerate() {
             let future = &rec.steps[t + (k + 1) * interval];
-            let coords: Vec<[i32; 3]> = future
-                .tokens
-                .centers
-                .iter()
-                .map(|c| {
-                    let p = to_robot * Point3::new(c[0], c[1], c[2]);
-                    [p.x, p.y, p.z].map(|v| (v / rec.token_size).floor() as i32)
-                })
-                .collect();
+            let coords = frame_coords(&future.tokens.centers, &to_robot, rec.token_size);
             let valid: Vec<bool> = coords
                 .iter()
                 .map(|c| c.iter().all(|v| v.abs() <= cfg.max_abs_coord))
@@ -195,11 +186,7 @@ pub fn slice(
                 continue;
             }
         };
-        let split = match rec.episode.split {
-            Split::Train => "train",
-            Split::Val => "val",
-            Split::Test => "test",
-        };
+        let split = rec.episode.split.name();
         let goal = tokenize(&rec.episode.goal)?;
         let st = stats.entry(split.into()).or_default();
         scenes

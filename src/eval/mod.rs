@@ -13,7 +13,8 @@ use rayon::prelude::*;
 
 use crate::nav::{Agent, NavAgent, NavError};
 use crate::sim::{
-    Environment, Episode, EpisodeMetrics, Estimate, SimConfig, SimError, Simulator, Summary,
+    write_results, Environment, Episode, EpisodeMetrics, Estimate, SimConfig, SimError, Simulator,
+    Summary,
 };
 
 #[derive(Debug, thiserror::Error)]
@@ -140,21 +141,8 @@ pub fn summary_json(agent: &str, results: &[EpisodeResult]) -> (Summary, serde_j
 /// Writes `episodes.jsonl` (metrics and runtime split per episode) and `summary.json` of one
 /// agent into `dir`.
 pub fn write(dir: &Path, agent: &str, results: &[EpisodeResult]) -> Result<Summary, SimError> {
-    let io = |path: &Path, e: std::io::Error| SimError::File {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
-    };
-    std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
     let (summary, json) = summary_json(agent, results);
-    let lines: Vec<String> = results
-        .iter()
-        .map(|r| serde_json::to_string(r).expect("plain data serialises"))
-        .collect();
-    let path = dir.join("episodes.jsonl");
-    std::fs::write(&path, lines.join("\n") + "\n").map_err(|e| io(&path, e))?;
-    let path = dir.join("summary.json");
-    let text = serde_json::to_string_pretty(&json).expect("plain data serialises") + "\n";
-    std::fs::write(&path, text).map_err(|e| io(&path, e))?;
+    write_results(dir, results, &json)?;
     Ok(summary)
 }
 

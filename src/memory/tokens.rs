@@ -44,6 +44,21 @@ pub fn map_tokens(map: &VoxelMap, token_size: f32) -> StepTokens {
     out
 }
 
+/// Token-voxel indices, in the frame `world_to_frame` maps into, of world points.
+pub fn frame_coords(
+    centers: &[[f32; 3]],
+    world_to_frame: &Isometry3<f32>,
+    token_size: f32,
+) -> Vec<[i32; 3]> {
+    centers
+        .iter()
+        .map(|c| {
+            let p = world_to_frame * Point3::new(c[0], c[1], c[2]);
+            [p.x, p.y, p.z].map(|v| (v / token_size).floor() as i32)
+        })
+        .collect()
+}
+
 /// The last H steps of tokens, and their assembly into GLaM's map inputs.
 #[derive(Clone, Debug)]
 pub struct TokenHistory {
@@ -107,14 +122,7 @@ impl TokenHistory {
         let world_to_robot = robot_to_world.inverse();
         let first = h - self.steps.len();
         for (s, step) in self.steps.iter().enumerate() {
-            let coords: Vec<[i32; 3]> = step
-                .centers
-                .iter()
-                .map(|c| {
-                    let p = world_to_robot * Point3::new(c[0], c[1], c[2]);
-                    [p.x, p.y, p.z].map(|v| (v / self.token_size).floor() as i32)
-                })
-                .collect();
+            let coords = frame_coords(&step.centers, &world_to_robot, self.token_size);
             let order = select_tokens(&coords, &vec![true; coords.len()], Some(n));
             for (slot, &t) in order.iter().enumerate() {
                 let at = (first + s) * n + slot;

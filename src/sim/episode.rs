@@ -26,6 +26,14 @@ pub enum Split {
 }
 
 impl Split {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Train => "train",
+            Self::Val => "val",
+            Self::Test => "test",
+        }
+    }
+
     /// Disjoint scene-seed ranges.
     pub fn scene_seeds(self) -> std::ops::Range<u64> {
         match self {
@@ -160,7 +168,7 @@ pub fn generate(split: Split, count: usize, seed: u64, eye_height: f32) -> Vec<E
         let p = grid.centre(c);
         let yaw = rng.range(-std::f32::consts::PI, std::f32::consts::PI);
         out.push(Episode {
-            id: format!("{}-{}-{}", split_name(split), seed, out.len()),
+            id: format!("{}-{}-{}", split.name(), seed, out.len()),
             split,
             scene_seed,
             start: [p[0], p[1], yaw],
@@ -170,14 +178,6 @@ pub fn generate(split: Split, count: usize, seed: u64, eye_height: f32) -> Vec<E
         });
     }
     out
-}
-
-fn split_name(s: Split) -> &'static str {
-    match s {
-        Split::Train => "train",
-        Split::Val => "val",
-        Split::Test => "test",
-    }
 }
 
 impl EpisodeSet {

@@ -167,10 +167,10 @@ impl Summary {
 }
 
 /// Writes `episodes.jsonl` (one line per episode) and `summary.json` into `dir`.
-pub fn write_results(
+pub fn write_results<E: serde::Serialize>(
     dir: &Path,
-    episodes: &[EpisodeMetrics],
-    summary: &Summary,
+    episodes: &[E],
+    summary: &serde_json::Value,
 ) -> Result<(), SimError> {
     std::fs::create_dir_all(dir).map_err(|e| SimError::file(dir, e))?;
     let path = dir.join("episodes.jsonl");
@@ -182,7 +182,6 @@ pub fn write_results(
     }
     f.flush().map_err(|e| SimError::file(&path, e))?;
     let path = dir.join("summary.json");
-    let text =
-        serde_json::to_string_pretty(&summary.to_json()).map_err(|e| SimError::file(&path, e))?;
+    let text = serde_json::to_string_pretty(summary).map_err(|e| SimError::file(&path, e))?;
     std::fs::write(&path, text + "\n").map_err(|e| SimError::file(&path, e))
 }
