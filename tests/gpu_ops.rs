@@ -376,6 +376,8 @@ fn delta_rule_prefill_and_read_match_cpu() {
     for &(batch, seq, nk, nv, dk, dv) in &[
         (1, 1, 1, 1, 8, 8),
         (2, 70, 2, 4, 16, 24),
+        (3, 64, 2, 2, 33, 13),
+        (2, 200, 1, 3, 40, 20),
         (1, 150, 1, 2, 128, 128),
     ] {
         let layout = gpu::delta_rule::DeltaLayout { nk, nv, dk, dv };

@@ -1,6 +1,6 @@
 //! The Gated DeltaNet gates and delta rule on the GPU (shaders/delta_gates.wgsl,
-//! shaders/delta_rule.wgsl). The prefill runs the recurrence token by token, one thread per
-//! value feature; it computes the same function as the CPU's chunked form.
+//! shaders/delta_rule.wgsl). The prefill is the CPU's chunked form: every chunk's pair products
+//! and triangular solves at once, then one pass over the chunks per head that carries the state.
 
 use super::device::{groups_1d, GpuBuffer, GpuError, Shader};
 use super::Gpu;
@@ -15,6 +15,9 @@ const RULE: Shader = Shader {
 };
 const MAX_DK: usize = 256;
 const MAX_DV: usize = 128;
+/// Tokens per chunk and value columns per scan workgroup, as in the shader.
+const CHUNK: usize = 64;
+const SCAN_COLUMNS: usize = 8;
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -67,7 +70,7 @@ struct RuleParams {
     group: u32,
     dk: u32,
     dv: u32,
-    pad: u32,
+    chunks: u32,
 }
 
 fn rule_params(l: DeltaLayout, seq: usize) -> Result<RuleParams, GpuError> {
@@ -85,7 +88,7 @@ fn rule_params(l: DeltaLayout, seq: usize) -> Result<RuleParams, GpuError> {
         group: (l.nv / l.nk) as u32,
         dk: l.dk as u32,
         dv: l.dv as u32,
-        pad: 0,
+        chunks: seq.div_ceil(CHUNK) as u32,
     })
 }
 
@@ -104,12 +107,31 @@ pub fn prefill(
     out: &GpuBuffer,
 ) -> Result<(), GpuError> {
     let params = rule_params(layout, seq)?;
-    gpu.dispatch(
+    let heads = batch * layout.nv;
+    let chunks = params.chunks as usize;
+    let pairs = gpu.output(heads * chunks * 2 * CHUNK * CHUNK);
+    let uw = gpu.output(heads * chunks * CHUNK * (layout.dv + layout.dk));
+    let params = bytemuck::bytes_of(&params);
+    gpu.dispatch_at(
         RULE,
-        "prefill",
-        bytemuck::bytes_of(&params),
-        &[mixed, g, beta, state, out],
-        [(batch * layout.nv) as u32, 1, 1],
+        "chunk_prepare",
+        params,
+        &[(1, mixed), (2, g), (3, beta), (6, &pairs), (7, &uw)],
+        [chunks as u32, heads as u32, 1],
+    );
+    gpu.dispatch_at(
+        RULE,
+        "chunk_scan",
+        params,
+        &[
+            (1, mixed),
+            (2, g),
+            (4, state),
+            (5, out),
+            (6, &pairs),
+            (7, &uw),
+        ],
+        [layout.dv.div_ceil(SCAN_COLUMNS) as u32, heads as u32, 1],
     );
     Ok(())
 }

@@ -376,6 +376,21 @@ impl Gpu {
         buffers: &[&GpuBuffer],
         groups: [u32; 3],
     ) {
+        let bindings: Vec<(u32, &GpuBuffer)> = (1..).zip(buffers.iter().copied()).collect();
+        self.dispatch_at(shader, entry, params, &bindings, groups);
+    }
+
+    /// [`Gpu::dispatch`] with each buffer's binding number given, for the entry points of one
+    /// shader that use different subsets of its bindings (a derived layout holds only those an
+    /// entry point uses).
+    pub(crate) fn dispatch_at(
+        &self,
+        shader: Shader,
+        entry: &'static str,
+        params: &[u8],
+        buffers: &[(u32, &GpuBuffer)],
+        groups: [u32; 3],
+    ) {
         let mut cache = self.pipelines.lock().unwrap_or_else(|p| p.into_inner());
         let pipeline = cache.entry((shader.name, entry)).or_insert_with(|| {
             let module = self
@@ -419,15 +434,10 @@ impl Gpu {
                 size: wgpu::BufferSize::new(params.len() as u64),
             }),
         }];
-        entries.extend(
-            buffers
-                .iter()
-                .enumerate()
-                .map(|(i, b)| wgpu::BindGroupEntry {
-                    binding: i as u32 + 1,
-                    resource: b.buf.as_entire_binding(),
-                }),
-        );
+        entries.extend(buffers.iter().map(|&(binding, b)| wgpu::BindGroupEntry {
+            binding,
+            resource: b.buf.as_entire_binding(),
+        }));
         let bind = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: None,
             layout,
