@@ -1,15 +1,16 @@
 #!/usr/bin/env python3
-"""Build the tiny GLaM model directories and cases under tests/fixtures/, and models/glam-tiny/.
+"""Build the tiny GLaM model directories and cases under tests/fixtures/.
 
-Run from the repository root:
-  PYTHONPATH=python /work/pyref/bin/python scripts/make_glam_fixtures.py
+Run from the repository root (with scripts/requirements.txt installed):
+  PYTHONPATH=python python3 scripts/make_glam_fixtures.py [--untrained-tiny]
 
 Writes
   tests/fixtures/glam-qwen3_5/, tests/fixtures/glam-qwen3/       model directories (f32, random)
   tests/fixtures/glam_cases/<model>.batch.{in,ref}.safetensors   B = 3 samples and the reference
   tests/fixtures/glam_cases/select_tokens.safetensors            the token sort on ties
   tests/fixtures/glam_cases/tokenizer.safetensors                goal phrases and their ids
-  models/glam-tiny/ (+ example.in.safetensors)                   the shipped small model (bf16 backbone)
+  models/glam-tiny/, only with --untrained-tiny                  random weights (bf16 backbone): the
+                                                                 starting point of scripts/train_glam.sh
 
 The reference outputs are computed by `glam_ref` from the directory as written (reloaded), so they
 are exactly what the stored weights give. The self-checks of glam_ref.selfcheck run on every case.
@@ -313,9 +314,12 @@ def main():
     fixture_models(gen, tok)
     select_tokens_case(gen)
     tokenizer_case(tok)
-    shipped_tiny(gen, tok)
+    # models/glam-tiny is the trained model of scripts/train_glam.sh; this writes its random
+    # starting point (the architecture and tokenizer the training takes) only when asked.
+    if "--untrained-tiny" in sys.argv:
+        shipped_tiny(gen, tok)
 
-    files = [p for d in (FIX / "glam-qwen3_5", FIX / "glam-qwen3", CASES, TINY) for p in sorted(d.rglob("*"))
+    files = [p for d in (FIX / "glam-qwen3_5", FIX / "glam-qwen3", CASES) for p in sorted(d.rglob("*"))
              if p.is_file()]
     total = sum(p.stat().st_size for p in files)
     for p in files:

@@ -101,8 +101,9 @@ fn predict_default_run_and_goal_text() {
         "{stdout}"
     );
     let t = read_tensors(&out_file).unwrap();
-    assert_eq!(t["future_map"].shape, vec![2, 4, 16, 32]);
-    assert_eq!(t["waypoints"].shape, vec![2, 4, 3]);
+    // The shipped example: four held-out val samples (scripts/train_glam.py).
+    assert_eq!(t["future_map"].shape, vec![4, 4, 16, 32]);
+    assert_eq!(t["waypoints"].shape, vec![4, 4, 3]);
     assert_eq!(t["has_map_target"].shape, vec![2]);
     // On the GPU (any adapter) the same predictions: to f32 rounding with f32 weights, to f16
     // rounding with the default storage; or a clear refusal without an adapter.

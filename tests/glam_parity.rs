@@ -3,12 +3,15 @@
 
 mod common;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use glam::model::{select_tokens, Glam, GlamBatch, GlamOutput};
 use glam::tensor::read_tensors;
 
 const TOL: f64 = 1e-5;
+/// The trained model: its weights are no longer small random draws, so outputs are larger and
+/// sums longer; the bound the training issue asks for.
+const TOL_TRAINED: f64 = 1e-4;
 /// With f16 weight storage (the GPU default where the adapter has it), per tensor and score.
 const TOL_F16: f64 = 5e-3;
 
@@ -25,8 +28,20 @@ fn glam_case(name: &str) -> PathBuf {
 }
 
 fn check(model: &str, on: Where) {
-    let mut glam = Glam::load(&common::model_dir(model)).unwrap_or_else(|e| panic!("{model}: {e}"));
-    let mut tol = TOL;
+    check_files(
+        model,
+        &common::model_dir(model),
+        &glam_case(&format!("{model}.batch.in.safetensors")),
+        &glam_case(&format!("{model}.batch.ref.safetensors")),
+        TOL,
+        on,
+    );
+}
+
+/// The model of `dir` on `input` against the reference outputs and scores in `reference`.
+fn check_files(model: &str, dir: &Path, input: &Path, reference: &Path, tol: f64, on: Where) {
+    let mut glam = Glam::load(dir).unwrap_or_else(|e| panic!("{model}: {e}"));
+    let mut tol = tol;
     if on != Where::Cpu {
         match glam::backend::gpu::Gpu::new(true) {
             Ok(mut g) => {
@@ -40,12 +55,7 @@ fn check(model: &str, on: Where) {
             Err(e) => return skip_gpu(e),
         }
     }
-    let batch = GlamBatch::from_file(
-        &glam_case(&format!("{model}.batch.in.safetensors")),
-        &glam.config,
-        None,
-    )
-    .unwrap();
+    let batch = GlamBatch::from_file(input, &glam.config, None).unwrap();
     let preds = glam
         .predict_batch(&batch.samples, &batch.query_coords)
         .unwrap();
@@ -62,7 +72,7 @@ fn check(model: &str, on: Where) {
     ));
     out.write(&dir).unwrap();
     let got = read_tensors(&dir).unwrap();
-    let want = read_tensors(&glam_case(&format!("{model}.batch.ref.safetensors"))).unwrap();
+    let want = read_tensors(reference).unwrap();
     let mut report = vec![];
     for name in ["future_map", "waypoint_latents", "waypoints"] {
         let (g, w) = (got[name].to_f32().unwrap(), want[name].to_f32().unwrap());
@@ -134,6 +144,19 @@ fn glam_on_qwen3_matches_the_reference_on_the_gpu() {
 fn glam_with_the_gpus_default_f16_weights_matches_the_reference_within_f16_rounding() {
     check("glam-qwen3_5", Where::GpuDefault);
     check("glam-qwen3", Where::GpuDefault);
+}
+
+/// The trained model shipped in models/glam-tiny on held-out val samples, against the outputs of
+/// the PyTorch model it was exported from (scripts/train_glam.py writes both files).
+#[test]
+fn the_shipped_trained_model_matches_its_pytorch_outputs() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/glam-tiny");
+    let (input, reference) = (
+        dir.join("example.in.safetensors"),
+        dir.join("example.ref.safetensors"),
+    );
+    check_files("glam-tiny", &dir, &input, &reference, TOL_TRAINED, Where::Cpu);
+    check_files("glam-tiny", &dir, &input, &reference, TOL_TRAINED, Where::GpuF32);
 }
 
 #[test]

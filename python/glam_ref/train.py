@@ -1,0 +1,307 @@
+"""Training GLaM on the shards of `glam slice` (paper, "Model Training Paradigm").
+
+Two stages. First the waypoint encoder phi and decoder rho are pretrained together on the
+reconstruction of normalised training waypoints and frozen. Then the world model (backbone,
+input projections, history embedding, queries, heads) is trained with the masked losses of
+paper eq. 5, with AdamW, linear warm-up then cosine decay, gradient clipping, a seed, a
+checkpoint each epoch and resume from it, and a validation loss each epoch.
+
+Queries are read exactly as `GlamModel.predict` and the Rust engine read them: the context runs
+once with a cache, then every query token is fed alone with that cache (here the cache is
+expanded along the batch so that all queries of all samples read in one call, which is the same
+function, differentiable). A batch of samples runs as one left-padded context: padded tokens are
+zeroed before every Gated DeltaNet layer and masked in attention, so they change nothing.
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import torch
+from safetensors.torch import load_file
+
+from .model import SAMPLE_KEYS, TARGET_KEYS, GlamModel
+from .waypoint import normalize
+
+KEYS = SAMPLE_KEYS + TARGET_KEYS
+
+
+# ---- data ----------------------------------------------------------------------------------
+def load_split(samples_dir: str | Path, split: str) -> dict:
+    """Every sample of one split of a `glam slice` folder, concatenated in manifest order."""
+    samples_dir = Path(samples_dir)
+    manifest = json.loads((samples_dir / "manifest.json").read_text())
+    if split not in manifest["splits"]:
+        raise ValueError(f"{samples_dir / 'manifest.json'}: no split {split!r} (has {sorted(manifest['splits'])})")
+    parts: dict[str, list] = {k: [] for k in KEYS}
+    for shard in manifest["splits"][split]["shards"]:
+        # The manifest names shards as the slicer saw them; the layout <split>/interval-<d>/<shard>
+        # finds them wherever the folder is now.
+        path = samples_dir.joinpath(*Path(shard).parts[-3:])
+        t = load_file(path)
+        for k in KEYS:
+            if k not in t:
+                raise ValueError(f"{path}: missing tensor {k}")
+            parts[k].append(t[k])
+    return {k: torch.cat(v) for k, v in parts.items()}
+
+
+def take(data: dict, idx) -> dict:
+    return {k: v[idx] for k, v in data.items()}
+
+
+def count(data: dict) -> int:
+    return data["map_features"].shape[0]
+
+
+# ---- the forward of a batch ----------------------------------------------------------------
+def batch_forward(model: GlamModel, batch: dict) -> dict:
+    """future_map [B, F, Q, D_f] and waypoint_latents [B, F, D_w] of a batch, with gradients."""
+    nb = count(batch)
+    samples = [{k: batch[k][b] for k in SAMPLE_KEYS} for b in range(nb)]
+    lays = [model.layout(s) for s in samples]
+    ctxs = [model.context_embeddings(s, lay) for s, lay in zip(samples, lays)]
+    tmax = max(c.shape[0] for c in ctxs)
+    hidden = model.hidden
+    embeds = ctxs[0].new_zeros(nb, tmax, hidden)
+    positions = torch.zeros(3, nb, tmax, dtype=torch.long)
+    mask = torch.zeros(nb, tmax, dtype=torch.long)
+    for b, (c, lay) in enumerate(zip(ctxs, lays)):
+        t = c.shape[0]
+        embeds[b, tmax - t:] = c
+        positions[:, b, tmax - t:] = lay.positions
+        mask[b, tmax - t:] = 1
+    out = model.backbone(inputs_embeds=embeds, position_ids=positions, attention_mask=mask, use_cache=True)
+    cache = out.past_key_values
+
+    toks, poss = [], []
+    for s, lay in zip(samples, lays):
+        vis, vis_pos, wq, wq_pos = model.query_tokens(s, lay)
+        toks.append(torch.cat([vis, wq]))
+        poss.append(torch.cat([vis_pos, wq_pos], dim=1))
+    m = toks[0].shape[0]
+    f, qn = batch["query_coords"].shape[1], batch["query_coords"].shape[2]
+    cache.reorder_cache(torch.arange(nb).repeat_interleave(m))
+    for layer in cache.layers:
+        if hasattr(layer, "recurrent_states"):
+            # The read state is thrown away; copying it into the cache in place would overwrite a
+            # tensor that autograd kept for the backward pass.
+            layer.update_recurrent_state = lambda states, state_idx=0, **kw: states
+    qmask = torch.cat([mask.repeat_interleave(m, dim=0), torch.ones(nb * m, 1, dtype=torch.long)], dim=1)
+    read = model.backbone(inputs_embeds=torch.cat(toks)[:, None], position_ids=torch.cat(poss, dim=1)[:, :, None],
+                          attention_mask=qmask, past_key_values=cache, use_cache=True)
+    h = read.last_hidden_state[:, 0].reshape(nb, m, hidden)
+    return {
+        "future_map": model.map_head(h[:, : f * qn]).reshape(nb, f, qn, -1),
+        "waypoint_latents": model.waypoint_head(h[:, f * qn:]),
+    }
+
+
+def masked_mse_rows(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor):
+    """Per-sample masked MSE (paper eq. 6) of `[B, L, d]` rows and whether each is defined."""
+    d = pred.shape[-1]
+    m = mask.reshape(mask.shape[0], -1).to(pred.dtype)
+    err = ((pred - target) ** 2).reshape(pred.shape[0], -1, d).sum(-1)
+    total = m.sum(1)
+    return (m * err).sum(1) / (d * total.clamp(min=1)), total > 0
+
+
+def batch_losses(model: GlamModel, out: dict, batch: dict) -> dict:
+    """Per-sample map and waypoint losses `[B]` and their flags; L = lambda_v L_map + lambda_w L_wp."""
+    cfg = model.cfg
+    lmap, has_map = masked_mse_rows(out["future_map"], batch["target_map"].float(), batch["target_mask"])
+    with torch.no_grad():
+        latent = model.waypoint_encoder(normalize(batch["target_waypoints"].float(), cfg.s_x, cfg.s_y))
+    lwp, has_wp = masked_mse_rows(out["waypoint_latents"], latent, batch["waypoint_mask"])
+    return {"map": lmap, "has_map": has_map, "waypoint": lwp, "has_waypoint": has_wp}
+
+
+def objective(model: GlamModel, losses: dict) -> torch.Tensor:
+    """Eq. 5 averaged over the samples that have each target."""
+    cfg = model.cfg
+    total = losses["map"].new_zeros(())
+    for name, weight in (("map", cfg.lambda_v), ("waypoint", cfg.lambda_w)):
+        has = losses[f"has_{name}"]
+        if bool(has.any()):
+            total = total + weight * losses[name][has].mean()
+    return total
+
+
+# ---- stage 1: the waypoint coder -----------------------------------------------------------
+@dataclass
+class CoderSettings:
+    epochs: int = 300
+    lr: float = 3e-3
+    batch: int = 512
+    seed: int = 0
+
+
+def pretrain_waypoint_coder(model: GlamModel, train: dict, settings: CoderSettings, log=print) -> list[dict]:
+    """Fits rho(phi(u)) = u on the normalised valid training waypoints, then freezes both."""
+    cfg = model.cfg
+    wps = train["target_waypoints"][train["waypoint_mask"].bool()].float()
+    u = normalize(wps, cfg.s_x, cfg.s_y)
+    gen = torch.Generator().manual_seed(settings.seed)
+    params = list(model.waypoint_encoder.parameters()) + list(model.waypoint_decoder.parameters())
+    opt = torch.optim.Adam(params, lr=settings.lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, settings.epochs)
+    history = []
+    for epoch in range(settings.epochs):
+        perm = torch.randperm(u.shape[0], generator=gen)
+        total = 0.0
+        for i in range(0, u.shape[0], settings.batch):
+            x = u[perm[i:i + settings.batch]]
+            loss = ((model.waypoint_decoder(model.waypoint_encoder(x)) - x) ** 2).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += loss.item() * x.shape[0]
+        sched.step()
+        history.append({"epoch": epoch, "reconstruction_mse": total / u.shape[0]})
+        if epoch % 50 == 0 or epoch == settings.epochs - 1:
+            log(f"coder epoch {epoch}: reconstruction mse {history[-1]['reconstruction_mse']:.3e}")
+    for p in params:
+        p.requires_grad_(False)
+    return history
+
+
+# ---- stage 2: the world model --------------------------------------------------------------
+@dataclass
+class TrainSettings:
+    epochs: int = 6
+    batch: int = 16
+    lr: float = 1e-3
+    weight_decay: float = 0.01
+    warmup_steps: int = 100
+    clip: float = 1.0
+    seed: int = 0
+    max_minutes: float = 90.0
+    # Visual queries per horizon step read in each training step (all when None), drawn afresh
+    # per batch. Queries never see one another, so dropping some changes nothing for the others;
+    # the map loss is then a sample of the full masked mean, at a quarter of the reading cost.
+    query_subset: int | None = 4
+
+
+def query_sample(batch: dict, keep: int | None, gen: torch.Generator) -> dict:
+    """The batch with `keep` of its Q visual queries (the same ones for every sample of the batch)."""
+    q = batch["query_coords"].shape[2]
+    if keep is None or keep >= q:
+        return batch
+    pick = torch.randperm(q, generator=gen)[:keep]
+    return {k: v[:, :, pick] if k in ("query_coords", "target_map", "target_mask") else v for k, v in batch.items()}
+
+
+def world_parameters(model: GlamModel) -> list[torch.nn.Parameter]:
+    return [p for n, p in model.named_parameters() if not n.startswith(("waypoint_encoder.", "waypoint_decoder."))]
+
+
+def lr_factor(step: int, total: int, warmup: int) -> float:
+    """Linear warm-up to 1 over `warmup` steps, then cosine decay to 0 at `total`."""
+    if step < warmup:
+        return (step + 1) / warmup
+    return 0.5 * (1.0 + math.cos(math.pi * min(1.0, (step - warmup) / max(1, total - warmup))))
+
+
+@torch.no_grad()
+def evaluate(model: GlamModel, data: dict, batch: int) -> dict:
+    """Mean map, waypoint and total losses over the samples that have each target."""
+    model.eval()
+    sums = {"map": 0.0, "waypoint": 0.0}
+    counts = {"map": 0, "waypoint": 0}
+    for i in range(0, count(data), batch):
+        b = take(data, slice(i, i + batch))
+        losses = batch_losses(model, batch_forward(model, b), b)
+        for name in sums:
+            has = losses[f"has_{name}"]
+            sums[name] += float(losses[name][has].sum())
+            counts[name] += int(has.sum())
+    means = {name: sums[name] / max(1, counts[name]) for name in sums}
+    means["loss"] = model.cfg.lambda_v * means["map"] + model.cfg.lambda_w * means["waypoint"]
+    return means
+
+
+def train_world_model(model: GlamModel, train: dict, val: dict, settings: TrainSettings, out: Path,
+                      log=print) -> list[dict]:
+    """Trains with checkpoints in `out/checkpoint.pt` (resumed from when present) and a history
+    of per-epoch train and val losses in `out/history.json`."""
+    out.mkdir(parents=True, exist_ok=True)
+    params = world_parameters(model)
+    opt = torch.optim.AdamW(params, lr=settings.lr, weight_decay=settings.weight_decay)
+    n = count(train)
+    per_epoch = math.ceil(n / settings.batch)
+    total = per_epoch * settings.epochs
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: lr_factor(s, total, settings.warmup_steps))
+    ckpt = out / "checkpoint.pt"
+    history, start = [], 0
+    if ckpt.exists():
+        state = torch.load(ckpt, weights_only=False)
+        if state["settings"] != asdict(settings):
+            raise ValueError(f"{ckpt}: made with settings {state['settings']}, not {asdict(settings)}")
+        model.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        sched.load_state_dict(state["scheduler"])
+        history, start = state["history"], state["epoch"] + 1
+        log(f"resumed from {ckpt} after epoch {state['epoch']}")
+    began = time.time()
+    for epoch in range(start, settings.epochs):
+        model.train()
+        gen = torch.Generator().manual_seed(settings.seed * 1000 + epoch)
+        perm = torch.randperm(n, generator=gen)
+        run = {"map": 0.0, "waypoint": 0.0, "loss": 0.0, "batches": 0}
+        t0 = time.time()
+        for step, i in enumerate(range(0, n, settings.batch)):
+            b = query_sample(take(train, perm[i:i + settings.batch]), settings.query_subset, gen)
+            losses = batch_losses(model, batch_forward(model, b), b)
+            loss = objective(model, losses)
+            opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(params, settings.clip)
+            opt.step()
+            sched.step()
+            run["loss"] += loss.item()
+            run["map"] += losses["map"][losses["has_map"]].mean().item() if bool(losses["has_map"].any()) else 0.0
+            run["waypoint"] += (losses["waypoint"][losses["has_waypoint"]].mean().item()
+                                if bool(losses["has_waypoint"].any()) else 0.0)
+            run["batches"] += 1
+            if step % 50 == 0:
+                rate = (step + 1) * settings.batch / (time.time() - t0)
+                log(f"epoch {epoch} step {step}/{per_epoch}: loss {loss.item():.4f} "
+                    f"lr {sched.get_last_lr()[0]:.2e} ({rate:.1f} samples/s)")
+        k = run.pop("batches")
+        row = {"epoch": epoch, "train": {name: v / k for name, v in run.items()},
+               "val": evaluate(model, val, settings.batch * 4), "seconds": time.time() - t0}
+        history.append(row)
+        log(f"epoch {epoch}: train loss {row['train']['loss']:.4f}, val loss {row['val']['loss']:.4f} "
+            f"(map {row['val']['map']:.4f}, waypoint {row['val']['waypoint']:.4f}), {row['seconds']:.0f} s")
+        torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
+                    "epoch": epoch, "history": history, "settings": asdict(settings)}, ckpt)
+        (out / "history.json").write_text(json.dumps(history, indent=2) + "\n")
+        if (time.time() - began) / 60 > settings.max_minutes and epoch + 1 < settings.epochs:
+            log(f"stopping after epoch {epoch}: the time budget of {settings.max_minutes} min is spent")
+            break
+    model.eval()
+    return history
+
+
+def plot_curves(coder: list[dict], history: list[dict], path: Path) -> None:
+    """PNG of the coder's reconstruction loss and the world model's train and val losses."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+    axes[0].semilogy([r["epoch"] for r in coder], [r["reconstruction_mse"] for r in coder])
+    axes[0].set(title="waypoint coder", xlabel="epoch", ylabel="reconstruction MSE")
+    epochs = [r["epoch"] for r in history]
+    for ax, name in zip(axes[1:], ("map", "waypoint")):
+        ax.plot(epochs, [r["train"][name] for r in history], "o-", label="train")
+        ax.plot(epochs, [r["val"][name] for r in history], "s-", label="val")
+        ax.set(title=f"{name} loss", xlabel="epoch", ylabel="masked MSE")
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

@@ -1,0 +1,175 @@
+#!/usr/bin/env python3
+"""Train GLaM on sliced simulator episodes and export a model directory (run by scripts/train_glam.sh).
+
+    python scripts/train_glam.py --base DIR --samples DIR --work DIR --out DIR [--epochs 6] [--max-minutes 90]
+
+--base holds the architecture (config.json, glam.json with s_x, s_y written by `glam slice
+--write-scales`, tokenizer.json); --samples is a `glam slice` folder with train and val splits.
+Writes into --work: coder.json, checkpoint.pt, history.json, training.log, curves.png,
+predictor_eval.json (held-out losses against two trivial predictors), and into --out the model
+directory with example.in.safetensors (val samples) and example.ref.safetensors (this model's
+PyTorch outputs on them, for the engine's parity test).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shutil
+import sys
+from dataclasses import asdict
+from pathlib import Path
+
+import torch
+from safetensors.torch import save_file
+from transformers import AutoConfig
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "python"))
+from glam_ref.config import GlamConfig  # noqa: E402
+from glam_ref.export import load_model_dir, save_model_dir  # noqa: E402
+from glam_ref.model import GlamModel, predict_batch  # noqa: E402
+from glam_ref.train import (CoderSettings, TrainSettings, batch_forward, batch_losses, count,  # noqa: E402
+                            load_split, plot_curves, pretrain_waypoint_coder, take, train_world_model)
+from glam_ref.waypoint import normalize  # noqa: E402
+
+
+def init_heads(model: GlamModel, seed: int) -> None:
+    """The learned vectors start as small random draws (zeros would make every query alike)."""
+    gen = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for p in (model.hist_embed, model.query_v, model.query_w):
+            p.copy_(0.02 * torch.randn(p.shape, generator=gen))
+
+
+def interval(lo: float, hi: float) -> list[float]:
+    return [lo, hi]
+
+
+def mean_ci(x: torch.Tensor) -> dict:
+    """Mean with a normal 95% interval over samples."""
+    x = x.double()
+    n = x.numel()
+    m = float(x.mean())
+    se = float(x.std(unbiased=True)) / math.sqrt(n) if n > 1 else float("nan")
+    return {"mean": m, "ci95": interval(m - 1.96 * se, m + 1.96 * se), "n": n}
+
+
+@torch.no_grad()
+def predictor_eval(model: GlamModel, train: dict, val: dict, batch: int) -> dict:
+    """Held-out losses of the model and of two trivial predictors, per sample, with intervals:
+    the mean training target feature everywhere for the map, and one constant forward waypoint
+    (the mean training dx, no sideways motion, no turn) for every horizon step."""
+    cfg = model.cfg
+    tmask = train["target_mask"].bool()
+    mean_feature = train["target_map"][tmask].double().mean(0).float()
+    wmask = train["waypoint_mask"].bool()
+    forward = float(train["target_waypoints"][wmask][:, 0].double().mean())
+    const_wp = torch.tensor([forward, 0.0, 0.0])
+    const_latent = model.waypoint_encoder(normalize(const_wp, cfg.s_x, cfg.s_y))
+    rows = {"glam": {"map": [], "waypoint": []}, "baseline": {"map": [], "waypoint": []}}
+    has = {"map": [], "waypoint": []}
+    for i in range(0, count(val), batch):
+        b = take(val, slice(i, i + batch))
+        out = batch_forward(model, b)
+        trivial = {"future_map": mean_feature.expand_as(out["future_map"]),
+                   "waypoint_latents": const_latent.expand_as(out["waypoint_latents"])}
+        for name, o in (("glam", out), ("baseline", trivial)):
+            losses = batch_losses(model, o, b)
+            for term in ("map", "waypoint"):
+                rows[name][term].append(losses[term])
+        for term in ("map", "waypoint"):
+            has[term].append(losses[f"has_{term}"])
+    report = {"samples": count(val), "mean_training_feature_norm": float(mean_feature.norm()),
+              "constant_waypoint": const_wp.tolist()}
+    for term, label in (("map", "map loss (mean training feature)"),
+                        ("waypoint", "waypoint loss (constant forward waypoint)")):
+        keep = torch.cat(has[term])
+        g, t = torch.cat(rows["glam"][term])[keep], torch.cat(rows["baseline"][term])[keep]
+        report[term] = {"baseline": label, "glam": mean_ci(g), "trivial": mean_ci(t),
+                        "glam_minus_trivial": mean_ci(g - t)}
+    return report
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--base", required=True, type=Path)
+    ap.add_argument("--samples", required=True, type=Path)
+    ap.add_argument("--work", required=True, type=Path)
+    ap.add_argument("--out", required=True, type=Path)
+    ap.add_argument("--epochs", type=int, default=TrainSettings.epochs)
+    ap.add_argument("--batch", type=int, default=TrainSettings.batch)
+    ap.add_argument("--lr", type=float, default=TrainSettings.lr)
+    ap.add_argument("--query-subset", type=int, default=TrainSettings.query_subset)
+    ap.add_argument("--max-minutes", type=float, default=TrainSettings.max_minutes)
+    ap.add_argument("--lambda-v", type=float, help="weight of the map loss (default: glam.json's)")
+    ap.add_argument("--lambda-w", type=float, help="weight of the waypoint loss (default: glam.json's)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=2)
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    args.work.mkdir(parents=True, exist_ok=True)
+    log_file = open(args.work / "training.log", "a")
+
+    def log(msg: str) -> None:
+        print(msg, flush=True)
+        log_file.write(msg + "\n")
+        log_file.flush()
+
+    manifest = json.loads((args.samples / "manifest.json").read_text())
+    log("| split | scenes | episodes | steps | samples |")
+    log("|---|---|---|---|---|")
+    for split, s in manifest["splits"].items():
+        log(f"| {split} | {s['scenes']} | {s['episodes']} | {s['steps']} | {s['samples']} |")
+    train, val = load_split(args.samples, "train"), load_split(args.samples, "val")
+    cfg = GlamConfig.load(args.base / "glam.json")
+    # The weights trained with are the ones the exported glam.json gives `glam score`.
+    cfg.lambda_v = cfg.lambda_v if args.lambda_v is None else args.lambda_v
+    cfg.lambda_w = cfg.lambda_w if args.lambda_w is None else args.lambda_w
+    log(f"s_x {cfg.s_x:.4f}, s_y {cfg.s_y:.4f} (from the training split), "
+        f"lambda_v {cfg.lambda_v}, lambda_w {cfg.lambda_w}")
+    model = GlamModel(AutoConfig.from_pretrained(args.base), cfg).float()
+    init_heads(model, args.seed)
+
+    coder_path = args.work / "coder.pt"
+    if coder_path.exists():
+        state = torch.load(coder_path, weights_only=False)
+        model.waypoint_encoder.load_state_dict(state["encoder"])
+        model.waypoint_decoder.load_state_dict(state["decoder"])
+        coder = state["history"]
+        for p in list(model.waypoint_encoder.parameters()) + list(model.waypoint_decoder.parameters()):
+            p.requires_grad_(False)
+        log(f"waypoint coder loaded from {coder_path}")
+    else:
+        coder = pretrain_waypoint_coder(model, train, CoderSettings(seed=args.seed), log)
+        torch.save({"encoder": model.waypoint_encoder.state_dict(), "decoder": model.waypoint_decoder.state_dict(),
+                    "history": coder}, coder_path)
+    settings = TrainSettings(epochs=args.epochs, batch=args.batch, lr=args.lr, query_subset=args.query_subset,
+                             max_minutes=args.max_minutes, seed=args.seed)
+    log(f"settings: {json.dumps(asdict(settings))}")
+    history = train_world_model(model, train, val, settings, args.work, log)
+    plot_curves(coder, history, args.work / "curves.png")
+
+    save_model_dir(model, args.out)
+    shutil.copy(args.base / "tokenizer.json", args.out / "tokenizer.json")
+    exported = load_model_dir(args.out)
+    example = take(val, torch.linspace(0, count(val) - 1, 4).long())
+    example = {k: v.contiguous() for k, v in example.items()}
+    save_file(example, args.out / "example.in.safetensors")
+    ref = predict_batch(exported, example)
+    save_file({k: v.contiguous() for k, v in ref.items()}, args.out / "example.ref.safetensors")
+
+    report = predictor_eval(exported, train, val, settings.batch * 4)
+    report["manifest"] = {split: {k: s[k] for k in ("scenes", "episodes", "steps", "samples")}
+                          for split, s in manifest["splits"].items()}
+    report["history"] = history
+    (args.work / "predictor_eval.json").write_text(json.dumps(report, indent=2) + "\n")
+    for term in ("map", "waypoint"):
+        r = report[term]
+        log(f"val {term} loss: glam {r['glam']['mean']:.4f} {r['glam']['ci95']}, "
+            f"{r['baseline']} {r['trivial']['mean']:.4f} {r['trivial']['ci95']}")
+    log(f"model written to {args.out}")
+
+
+if __name__ == "__main__":
+    main()
