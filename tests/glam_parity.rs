@@ -155,8 +155,22 @@ fn the_shipped_trained_model_matches_its_pytorch_outputs() {
         dir.join("example.in.safetensors"),
         dir.join("example.ref.safetensors"),
     );
-    check_files("glam-tiny", &dir, &input, &reference, TOL_TRAINED, Where::Cpu);
-    check_files("glam-tiny", &dir, &input, &reference, TOL_TRAINED, Where::GpuF32);
+    check_files(
+        "glam-tiny",
+        &dir,
+        &input,
+        &reference,
+        TOL_TRAINED,
+        Where::Cpu,
+    );
+    check_files(
+        "glam-tiny",
+        &dir,
+        &input,
+        &reference,
+        TOL_TRAINED,
+        Where::GpuF32,
+    );
 }
 
 #[test]

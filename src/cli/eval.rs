@@ -8,17 +8,11 @@ use std::sync::Arc;
 
 use super::BackendChoice;
 use crate::eval::{paired, run, write};
-use crate::memory::{Memory, TokenHistory};
 use crate::model::Glam;
-use crate::nav::{
-    AgentConfig, Explorer, GlamExplorer, GlamOutputs, NavAgent, NavError, NearestFrontier,
-    OracleExplorer, Perception,
-};
+use crate::nav::{build_agent, memory_sizes, NavAgent, NavError};
 use crate::sim::{
     episode_png, generate, EpisodeSet, SimConfig, Simulator, Split, SyntheticFeatures,
 };
-
-const AGENTS: &str = "glam, glam-waypoints, glam-map, frontier, oracle";
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -49,66 +43,26 @@ pub struct Args {
     backend: BackendChoice,
 }
 
-fn explorer(
-    kind: &str,
-    glam: &Option<Arc<Glam>>,
-    sim: &Simulator,
-) -> Result<Box<dyn Explorer>, NavError> {
-    let model = |outputs| {
-        glam.clone()
-            .map(|g| Box::new(GlamExplorer::new(g, outputs)) as Box<dyn Explorer>)
-            .ok_or_else(|| NavError::Agent(format!("agent {kind} needs --model")))
-    };
-    match kind {
-        "glam" => model(GlamOutputs::Both),
-        "glam-waypoints" => model(GlamOutputs::Waypoints),
-        "glam-map" => model(GlamOutputs::Map),
-        "frontier" => Ok(Box::new(NearestFrontier)),
-        "oracle" => match (sim.goal(), sim.grid()) {
-            (Some(goal), Some(grid)) => Ok(Box::new(OracleExplorer {
-                goal: goal.clone(),
-                grid: grid.clone(),
-            })),
-            _ => Err(NavError::Agent("the oracle needs a started episode".into())),
-        },
-        other => Err(NavError::Agent(format!(
-            "unknown agent {other:?}; the agents are {AGENTS}"
-        ))),
-    }
-}
-
-/// The agent `kind` for the episode `sim` was just reset to: the synthetic feature service of
-/// its scene, a fresh memory at the model's sizes (D_f = 32 without a model), the explorer.
+/// The agent `kind` for the episode `sim` was just reset to, with the synthetic feature service
+/// of its scene.
 pub(crate) fn make_agent(
     kind: &str,
     glam: &Option<Arc<Glam>>,
     config: &SimConfig,
     sim: &Simulator,
 ) -> Result<NavAgent, NavError> {
-    let (d_f, h, n, vs) = glam.as_ref().map_or((32, 4, 64, 0.1), |g| {
-        (g.config.d_f, g.config.h, g.config.n, g.config.voxel_size)
-    });
+    let (d_f, ..) = memory_sizes(glam.as_deref());
     let mut service = SyntheticFeatures::new(d_f, 1);
     if let Some(scene) = sim.scene() {
         service.set_scene(scene);
     }
-    let perception = Perception {
-        service: Box::new(service),
-        max_range: config.rig.max_depth,
-        mask_stride: 4,
-    };
-    let new_memory = Box::new(move || {
-        (
-            Memory::new(vs, d_f, 0.5, 3, 1.0),
-            TokenHistory::new(h, n, vs, d_f),
-        )
-    });
-    Ok(NavAgent::new(
-        AgentConfig::default(),
-        perception,
-        explorer(kind, glam, sim)?,
-        new_memory,
-    ))
+    build_agent(
+        kind,
+        glam,
+        Box::new(service),
+        config.rig.max_depth,
+        Some(sim),
+    )
 }
 
 /// The model, loaded onto the chosen backend, when one of `kinds` needs it.

@@ -4,7 +4,7 @@ use std::error::Error;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use crate::model::{Glam, GlamBatch, GlamOutput, ModelError};
+use crate::model::{Glam, GlamBatch, ModelError};
 
 use super::BackendChoice;
 
@@ -50,30 +50,16 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
         .unwrap_or_else(|| args.model.join("example.in.safetensors"));
     let batch = GlamBatch::from_file(&input, &model.config, goal.as_deref())?;
     let t = Instant::now();
-    let predictions = model
-        .predict_batch(&batch.samples, &batch.query_coords)
-        .map_err(|e| match e {
-            ModelError::Input { name, reason } => {
-                format!("{}: tensor '{name}': {reason}", input.display()).into()
-            }
-            e => Box::<dyn Error>::from(e),
-        })?;
+    let out = model.run_batch(&batch).map_err(|e| match e {
+        ModelError::Input { name, reason } => {
+            format!("{}: tensor '{name}': {reason}", input.display()).into()
+        }
+        e => Box::<dyn Error>::from(e),
+    })?;
     let run_s = t.elapsed().as_secs_f64();
-    let scores = batch
-        .targets
-        .as_ref()
-        .map(|targets| {
-            predictions
-                .iter()
-                .zip(targets)
-                .map(|(p, t)| model.score(p, t))
-                .collect::<Result<Vec<_>, _>>()
-        })
-        .transpose()?;
-    let out = GlamOutput::new(&model.config, &predictions, scores.clone());
     out.write(&args.output)?;
 
-    let b = predictions.len();
+    let b = batch.samples.len();
     println!("| field | value |\n|---|---|");
     println!(
         "| model | {} ({}, hidden {}) |",
@@ -96,7 +82,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
         1e3 * run_s / b as f64
     );
     println!("| output | {} |", args.output.display());
-    if let Some(scores) = scores {
+    if let Some(scores) = &out.scores {
         println!("\n| sample | loss | loss_map | loss_waypoint | translation error (m) | heading error (deg) |");
         println!("|---|---|---|---|---|---|");
         for (i, s) in scores.iter().enumerate() {

@@ -7,4 +7,7 @@ pub enum MemoryError {
     View { view: String, reason: String },
     #[error("{path}: {reason}")]
     File { path: PathBuf, reason: String },
+    /// An input other than a view (a goal feature, a detection) that is not as expected.
+    #[error("{0}")]
+    Input(String),
 }

@@ -17,7 +17,7 @@ mod voxels;
 
 pub use camera::{back_project, Cloud, DepthView, Features, Intrinsics};
 pub use error::MemoryError;
-pub use features::{CameraFrame, FeatureMap, FeatureService};
+pub use features::{CameraFrame, FeatureMap, FeatureService, ProvidedFeatures};
 pub use fusion::{Fusion, Segments};
 pub use landmarks::{Detection, Landmark, LandmarkMemory, LandmarkUpdate};
 pub use places::{line_of_sight, Place, PlaceGraph};

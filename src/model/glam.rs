@@ -16,6 +16,7 @@ use super::loss::{masked_mse, waypoint_errors, Scores, Targets};
 use super::tokenizer::GoalTokenizer;
 use super::waypoint::WaypointCoder;
 use super::{Backbone, ContextCache, Family, GlamConfig, GpuBackbone, ModelError, Weights};
+use super::{GlamBatch, GlamOutput};
 
 /// One prediction sample (DESIGN.md section 2), as the library takes it.
 #[derive(Clone, Debug)]
@@ -418,6 +419,24 @@ impl Glam {
                 })
             })
             .collect()
+    }
+
+    /// Predictions for a batch read by [`GlamBatch`], and their scores when it has targets: what
+    /// `glam predict` writes.
+    pub fn run_batch(&self, batch: &GlamBatch) -> Result<GlamOutput, ModelError> {
+        let predictions = self.predict_batch(&batch.samples, &batch.query_coords)?;
+        let scores = batch
+            .targets
+            .as_ref()
+            .map(|targets| {
+                predictions
+                    .iter()
+                    .zip(targets)
+                    .map(|(p, t)| self.score(p, t))
+                    .collect::<Result<Vec<_>, _>>()
+            })
+            .transpose()?;
+        Ok(GlamOutput::new(&self.config, &predictions, scores))
     }
 
     /// The masked losses of paper eq. 5-6 and the decoded waypoint errors of a prediction.

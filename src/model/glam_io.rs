@@ -95,9 +95,19 @@ impl GlamBatch {
         cfg: &GlamConfig,
         goal: Option<&[i64]>,
     ) -> Result<Self, ModelError> {
+        Self::from_tensors(path, read_tensors(path)?, cfg, goal)
+    }
+
+    /// [`GlamBatch::from_file`] on tensors already in memory; `source` names them in errors.
+    pub fn from_tensors(
+        source: &Path,
+        tensors: BTreeMap<String, FileTensor>,
+        cfg: &GlamConfig,
+        goal: Option<&[i64]>,
+    ) -> Result<Self, ModelError> {
         let mut r = Reader {
-            path: path.to_path_buf(),
-            tensors: read_tensors(path)?,
+            path: source.to_path_buf(),
+            tensors,
         };
         if let Some(name) = r.tensors.keys().find(|n| !NAMES.contains(&n.as_str())) {
             return Err(r.err(
@@ -371,6 +381,20 @@ impl GlamOutput {
     /// `loss_waypoint`, `loss`, `translation_error_m`, `heading_error_deg` (NaN where undefined)
     /// and the flags `has_map_target`, `has_waypoint_target`.
     pub fn write(&self, path: &Path) -> Result<(), ModelError> {
+        let columns = self.score_columns();
+        Ok(crate::tensor::write_tensors(path, &self.tensors(&columns))?)
+    }
+
+    /// The score columns and flags, when there are scores (for [`GlamOutput::tensors`]).
+    pub fn score_columns(&self) -> Columns {
+        match &self.scores {
+            Some(s) => score_columns(s),
+            None => (vec![], vec![]),
+        }
+    }
+
+    /// Every output tensor by name, as [`GlamOutput::write`] writes them.
+    pub fn tensors<'a>(&'a self, columns: &'a Columns) -> Vec<(String, OutTensor<'a>)> {
         let mut out: Vec<(String, OutTensor)> = vec![
             ("future_map".into(), OutTensor::F32(&self.future_map)),
             (
@@ -379,10 +403,7 @@ impl GlamOutput {
             ),
             ("waypoints".into(), OutTensor::F32(&self.waypoints)),
         ];
-        let (columns, flags) = match &self.scores {
-            Some(s) => score_columns(s),
-            None => (vec![], vec![]),
-        };
+        let (columns, flags) = columns;
         let b = self.waypoints.shape[0];
         out.extend(
             columns
@@ -394,11 +415,12 @@ impl GlamOutput {
                 .iter()
                 .map(|(n, v)| (n.to_string(), OutTensor::U8(vec![b], v))),
         );
-        Ok(crate::tensor::write_tensors(path, &out)?)
+        out
     }
 }
 
-type Columns = (Vec<(&'static str, Tensor)>, Vec<(&'static str, Vec<u8>)>);
+/// Score columns (f32, NaN where undefined) and flags (u8), by name.
+pub type Columns = (Vec<(&'static str, Tensor)>, Vec<(&'static str, Vec<u8>)>);
 
 fn score_columns(scores: &[Scores]) -> Columns {
     let b = scores.len();

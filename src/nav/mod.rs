@@ -4,10 +4,12 @@
 //! frontier, the ablations, an oracle) picks a subgoal that the planner and controller reach.
 
 mod agent;
+mod build;
 mod explore;
 mod perception;
 
 pub use agent::{AgentConfig, NavAgent};
+pub use build::{build_agent, memory_sizes, AGENTS};
 pub use explore::{
     ExploreContext, Explorer, GlamExplorer, GlamOutputs, NearestFrontier, OracleExplorer,
 };

@@ -17,6 +17,39 @@ pub struct FileTensor {
 }
 
 impl FileTensor {
+    /// A tensor from little-endian `bytes` of `dtype` (from a file or from memory, such as a
+    /// numpy array; `path` names the source in errors). The byte count must match the shape.
+    pub fn new(
+        path: PathBuf,
+        name: String,
+        dtype: Dtype,
+        shape: Vec<usize>,
+        bytes: Vec<u8>,
+    ) -> Result<Self, TensorError> {
+        let want = shape.iter().product::<usize>() * dtype.bitsize() / 8;
+        if bytes.len() != want {
+            return Err(TensorError::Corrupt {
+                path,
+                reason: format!(
+                    "tensor {name}: {} bytes for shape {shape:?} of {dtype:?}, expected {want}",
+                    bytes.len()
+                ),
+            });
+        }
+        Ok(Self {
+            path,
+            name,
+            dtype,
+            shape,
+            bytes,
+        })
+    }
+
+    /// The raw little-endian values.
+    pub fn bytes(&self) -> &[u8] {
+        &self.bytes
+    }
+
     fn dtype_error(&self, expected: &str) -> TensorError {
         TensorError::Dtype {
             path: self.path.clone(),
