@@ -2,6 +2,7 @@
 //! read back, and sliced into multi-timescale prediction samples in the layout `glam predict`
 //! reads.
 
+mod framing;
 mod read;
 mod record;
 mod score;

@@ -43,6 +43,8 @@ impl Recording {
         let mut actions = BTreeMap::new();
         let mut tokens = BTreeMap::new();
         let (mut d_f, mut token_size) = (None, None);
+        super::framing::check(&bytes)
+            .map_err(|e| DataError::file(path, format!("corrupt or truncated: {e}")))?;
         let stream = mcap::MessageStream::new(&bytes).map_err(|e| DataError::file(path, e))?;
         for m in stream {
             let m = m.map_err(|e| DataError::file(path, format!("corrupt or truncated: {e}")))?;

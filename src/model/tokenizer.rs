@@ -11,11 +11,16 @@ pub struct GoalTokenizer {
 
 impl GoalTokenizer {
     pub fn from_file(path: &Path) -> Result<Self, ModelError> {
-        let inner = tokenizers::Tokenizer::from_file(path).map_err(|e| ModelError::Config {
+        let err = |reason: String| ModelError::Config {
             path: path.to_path_buf(),
             field: "tokenizer.json".into(),
-            reason: e.to_string(),
-        })?;
+            reason,
+        };
+        // The tokenizers crate panics on some malformed files (an unwrap in its decoder
+        // deserialisation; found by fuzzing): that is a bad file here, not a crash.
+        let inner = std::panic::catch_unwind(|| tokenizers::Tokenizer::from_file(path))
+            .map_err(|_| err("malformed (the tokenizer library could not read it)".into()))?
+            .map_err(|e| err(e.to_string()))?;
         Ok(Self {
             path: path.to_path_buf(),
             inner,

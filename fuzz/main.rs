@@ -1,0 +1,225 @@
+//! A mutation fuzzer on the stable toolchain for the parsers of outside data (fuzz/targets.rs).
+//! It is not coverage-guided (cargo-fuzz's libFuzzer needs nightly's sanitizer flags): inputs
+//! are the seeds mutated by bit flips, boundary bytes, numbers swapped for extreme ones,
+//! deleted, repeated and spliced ranges, and truncation. A panic, an allocation beyond the
+//! limit (the engine must check sizes against the file before allocating) or a run slower than
+//! the limit is a finding; the input is kept under fuzz/out/<target>/.
+//!
+//!     cargo run --release --example fuzz -- [--seconds 30] [--target NAME] [--seed 1]
+
+#[path = "targets.rs"]
+mod targets;
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use targets::{run, scratch, seeds, Target, TARGETS};
+
+/// A run slower than this is a finding (a hang, or work not bounded by the input's size).
+const SLOW: Duration = Duration::from_secs(10);
+
+#[global_allocator]
+static ALLOC: targets::Guarded = targets::Guarded;
+
+/// SplitMix64: the mutator's random numbers, reproducible from --seed.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
+    }
+}
+
+const NUMBERS: &[&[u8]] = &[
+    b"0",
+    b"-1",
+    b"4294967296",
+    b"18446744073709551615",
+    b"1e308",
+    b"-1e308",
+    b"NaN",
+    b"1e-45",
+    b"9223372036854775807",
+    b"65536",
+    b"null",
+    b"[]",
+    b"{}",
+    b"\"\"",
+];
+const BYTES: &[u8] = &[0, 1, 0x7f, 0x80, 0xff, b'"', b'{', b'[', b','];
+
+fn mutate(seed: &[u8], rng: &mut Rng) -> Vec<u8> {
+    let mut v = seed.to_vec();
+    for _ in 0..1 + rng.below(6) {
+        let n = v.len();
+        match rng.below(8) {
+            0 if n > 0 => {
+                let i = rng.below(n);
+                v[i] ^= 1 << rng.below(8);
+            }
+            1 if n > 0 => {
+                let i = rng.below(n);
+                v[i] = BYTES[rng.below(BYTES.len())];
+            }
+            2 => {
+                // A run of digits (in JSON, or a header) swapped for an extreme number.
+                let starts: Vec<usize> = (0..n)
+                    .filter(|&i| v[i].is_ascii_digit() && (i == 0 || !v[i - 1].is_ascii_digit()))
+                    .collect();
+                if !starts.is_empty() {
+                    let s = starts[rng.below(starts.len())];
+                    let e = (s..n).find(|&i| !v[i].is_ascii_digit()).unwrap_or(n);
+                    let with = NUMBERS[rng.below(NUMBERS.len())];
+                    v.splice(s..e, with.iter().copied());
+                }
+            }
+            3 if n > 1 => {
+                let s = rng.below(n);
+                let e = (s + 1 + rng.below(64)).min(n);
+                v.drain(s..e);
+            }
+            4 if n > 0 => {
+                let s = rng.below(n);
+                let e = (s + 1 + rng.below(64)).min(n);
+                let chunk = v[s..e].to_vec();
+                let at = rng.below(n);
+                v.splice(at..at, chunk);
+            }
+            5 if n > 0 => v.truncate(rng.below(n)),
+            6 if n >= 8 => {
+                // Little-endian length fields: one of the first words set to a boundary value.
+                let at = rng.below(n.min(64) / 8) * 8;
+                let val: u64 = [0, 1, u32::MAX as u64, u64::MAX, 1 << 40][rng.below(5)];
+                v[at..at + 8].copy_from_slice(&val.to_le_bytes());
+            }
+            _ if n > 0 => {
+                let i = rng.below(n);
+                v.insert(i, BYTES[rng.below(BYTES.len())]);
+            }
+            _ => v.push(0),
+        }
+    }
+    v
+}
+
+struct Report {
+    execs: u64,
+    errors: u64,
+    findings: Vec<PathBuf>,
+    seconds: f64,
+}
+
+fn fuzz(target: &Target, seconds: f64, rng: &mut Rng) -> Report {
+    let out = targets::root().join("fuzz/out").join(target.name);
+    std::fs::create_dir_all(&out).expect("fuzz/out");
+    let dir = scratch(target.name);
+    let seeds = seeds(target);
+    for s in &seeds {
+        if let Err(e) = run(target, &dir, s) {
+            panic!("{}: a seed does not parse: {e}", target.name);
+        }
+    }
+    let start = Instant::now();
+    let mut report = Report {
+        execs: 0,
+        errors: 0,
+        findings: vec![],
+        seconds: 0.0,
+    };
+    let current = out.join("current");
+    while start.elapsed().as_secs_f64() < seconds {
+        let mut input = mutate(&seeds[rng.below(seeds.len())], rng);
+        // Half the time past the checksum, half the time at it.
+        if let (Some(mend), true) = (target.mend, rng.below(2) == 0) {
+            mend(&mut input);
+        }
+        std::fs::write(&current, &input).expect("write the current input");
+        let t = Instant::now();
+        let outcome = std::panic::catch_unwind(|| run(target, &dir, &input));
+        let slow = t.elapsed() > SLOW;
+        report.execs += 1;
+        match outcome {
+            Ok(Ok(())) => {}
+            Ok(Err(_)) => report.errors += 1,
+            Err(_) => {}
+        }
+        if outcome.is_err() || slow {
+            let kind = if slow { "slow" } else { "crash" };
+            let name = out.join(format!("{kind}-{:016x}", hash(&input)));
+            std::fs::write(&name, &input).expect("keep the finding");
+            eprintln!("{}: {kind}, input kept in {}", target.name, name.display());
+            report.findings.push(name);
+        }
+    }
+    let _ = std::fs::remove_dir_all(dir);
+    let _ = std::fs::remove_file(current);
+    report.seconds = start.elapsed().as_secs_f64();
+    report
+}
+
+fn hash(b: &[u8]) -> u64 {
+    b.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &x| {
+        (h ^ u64::from(x)).wrapping_mul(0x100_0000_01b3)
+    })
+}
+
+static QUIET: AtomicU64 = AtomicU64::new(0);
+
+fn main() -> std::process::ExitCode {
+    let args: Vec<String> = std::env::args().collect();
+    let value = |flag: &str| {
+        args.iter()
+            .position(|a| a == flag)
+            .and_then(|i| args.get(i + 1))
+            .cloned()
+    };
+    let seconds: f64 = value("--seconds").map_or(30.0, |s| s.parse().expect("--seconds N"));
+    let seed: u64 = value("--seed").map_or(1, |s| s.parse().expect("--seed N"));
+    let only = value("--target");
+    let chosen: Vec<&Target> = TARGETS
+        .iter()
+        .filter(|t| only.as_deref().is_none_or(|o| o == t.name))
+        .collect();
+    if chosen.is_empty() {
+        let names: Vec<_> = TARGETS.iter().map(|t| t.name).collect();
+        eprintln!("unknown --target; the targets are {}", names.join(", "));
+        return std::process::ExitCode::FAILURE;
+    }
+    // Panics are findings, reported once each above; their default message would repeat them.
+    std::panic::set_hook(Box::new(|info| {
+        if QUIET.fetch_add(1, Ordering::Relaxed) < 5 {
+            eprintln!("panic: {info}");
+        }
+    }));
+    let mut rng = Rng(seed);
+    println!("| target | runs | seconds | runs/s | rejected inputs | findings |\n|---|---|---|---|---|---|");
+    let mut found = 0;
+    for t in chosen {
+        let r = fuzz(t, seconds, &mut rng);
+        println!(
+            "| {} | {} | {:.1} | {:.0} | {} | {} |",
+            t.name,
+            r.execs,
+            r.seconds,
+            r.execs as f64 / r.seconds,
+            r.errors,
+            r.findings.len()
+        );
+        found += r.findings.len();
+    }
+    if found > 0 {
+        eprintln!(
+            "{found} finding(s); fix each and copy its input into fuzz/regressions/<target>/"
+        );
+        return std::process::ExitCode::FAILURE;
+    }
+    std::process::ExitCode::SUCCESS
+}

@@ -1,0 +1,248 @@
+//! The fuzz targets: every parser of data from outside, each fed one file's bytes through the
+//! engine's own entry point. Shared by the fuzzer (`fuzz/main.rs`) and the regression tests
+//! (`tests/fuzz_regressions.rs`), which replay `fuzz/regressions/<target>/*`.
+
+use std::path::{Path, PathBuf};
+
+use glam::data::Recording;
+use glam::memory::Memory;
+use glam::model::{Glam, GlamBatch, GlamConfig};
+use glam::sim::EpisodeSet;
+
+/// One target: its name, the file it writes the input to (under a scratch folder), and the
+/// parser it calls on that file.
+pub struct Target {
+    pub name: &'static str,
+    pub file: &'static str,
+    pub run: fn(&Path) -> Result<(), String>,
+    /// Mends what a checksum would reject (so that mutations reach the parser behind it).
+    pub mend: Option<fn(&mut Vec<u8>)>,
+}
+
+/// A memory file ends in the CRC-32 of everything before it.
+fn mend_crc(b: &mut Vec<u8>) {
+    if b.len() >= 16 {
+        let n = b.len() - 4;
+        let crc = crc32fast::hash(&b[..n]);
+        b[n..].copy_from_slice(&crc.to_le_bytes());
+    }
+}
+
+/// No single allocation may exceed this: every input here is well under 8 MB.
+pub const ALLOC_LIMIT: usize = 1 << 30;
+
+/// The system allocator, aborting with a backtrace on an allocation beyond [`ALLOC_LIMIT`]
+/// (the engine must check sizes taken from a file against the file before allocating).
+pub struct Guarded;
+
+unsafe impl std::alloc::GlobalAlloc for Guarded {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        if layout.size() > ALLOC_LIMIT {
+            eprintln!(
+                "finding: an allocation of {} bytes, at\n{}",
+                layout.size(),
+                std::backtrace::Backtrace::force_capture()
+            );
+            std::process::abort();
+        }
+        unsafe { std::alloc::System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        unsafe { std::alloc::System.dealloc(ptr, layout) }
+    }
+}
+
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A model file of a scratch copy of models/glam-tiny, loaded whole (config.json, glam.json,
+/// tokenizer.json and both safetensors files pass through their parsers and shape checks).
+fn model_file(file: &Path) -> Result<(), String> {
+    let dir = file.parent().expect("the scratch model folder");
+    Glam::load(dir).map(|_| ()).map_err(|e| e.to_string())
+}
+
+/// A `glam predict` input (and so a `glam slice` shard: the same reader), read and predicted.
+fn predict_input(file: &Path) -> Result<(), String> {
+    thread_local! {
+        static MODEL: Glam = Glam::load(&root().join("models/glam-tiny")).expect("models/glam-tiny loads");
+    }
+    MODEL.with(|glam| {
+        let cfg: &GlamConfig = &glam.config;
+        let batch = GlamBatch::from_file(file, cfg, None).map_err(|e| e.to_string())?;
+        glam.run_batch(&batch)
+            .map(|_| ())
+            .map_err(|e| e.to_string())
+    })
+}
+
+pub const TARGETS: &[Target] = &[
+    Target {
+        name: "config_json",
+        file: "model/config.json",
+        run: model_file,
+        mend: None,
+    },
+    Target {
+        name: "glam_json",
+        file: "model/glam.json",
+        run: model_file,
+        mend: None,
+    },
+    Target {
+        name: "tokenizer_json",
+        file: "model/tokenizer.json",
+        run: model_file,
+        mend: None,
+    },
+    Target {
+        name: "model_safetensors",
+        file: "model/model.safetensors",
+        run: model_file,
+        mend: None,
+    },
+    Target {
+        name: "glam_safetensors",
+        file: "model/glam.safetensors",
+        run: model_file,
+        mend: None,
+    },
+    Target {
+        name: "predict_input",
+        file: "input.safetensors",
+        run: predict_input,
+        mend: None,
+    },
+    Target {
+        name: "episodes",
+        file: "episodes.json",
+        run: |f| EpisodeSet::load(f).map(|_| ()).map_err(|e| e.to_string()),
+        mend: None,
+    },
+    Target {
+        name: "recording",
+        file: "episode.mcap",
+        run: |f| Recording::read(f).map(|_| ()).map_err(|e| e.to_string()),
+        mend: None,
+    },
+    Target {
+        name: "memory",
+        file: "memory.bin",
+        run: |f| Memory::load(f).map(|_| ()).map_err(|e| e.to_string()),
+        mend: Some(mend_crc),
+    },
+];
+
+/// A scratch folder holding a copy of models/glam-tiny under `model/`, for the model targets.
+pub fn scratch(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("glam-fuzz-{tag}-{}", std::process::id()));
+    let model = dir.join("model");
+    std::fs::create_dir_all(&model).expect("scratch folder");
+    for f in [
+        "config.json",
+        "glam.json",
+        "tokenizer.json",
+        "model.safetensors",
+        "glam.safetensors",
+    ] {
+        std::fs::copy(root().join("models/glam-tiny").join(f), model.join(f))
+            .expect("copy glam-tiny");
+    }
+    dir
+}
+
+/// Runs `target` on `bytes` in `scratch` and puts the scratch file back as it was (the model
+/// targets share one model folder).
+pub fn run(target: &Target, scratch: &Path, bytes: &[u8]) -> Result<(), String> {
+    let path = scratch.join(target.file);
+    let original = target
+        .file
+        .starts_with("model/")
+        .then(|| std::fs::read(&path).expect("scratch model file"));
+    std::fs::write(&path, bytes).expect("write the input");
+    let out = (target.run)(&path);
+    if let Some(o) = original {
+        std::fs::write(&path, o).expect("restore the scratch model file");
+    }
+    out
+}
+
+/// Valid inputs to start from: the shipped and fixture files, and files the engine writes
+/// (an episode set, a saved memory, a short recording), made once.
+pub fn seeds(target: &Target) -> Vec<Vec<u8>> {
+    let read = |p: &str| std::fs::read(root().join(p)).unwrap_or_else(|e| panic!("{p}: {e}"));
+    match target.name {
+        "config_json" => vec![read("models/glam-tiny/config.json")],
+        "glam_json" => vec![read("models/glam-tiny/glam.json")],
+        "tokenizer_json" => vec![read("models/glam-tiny/tokenizer.json")],
+        "model_safetensors" => vec![read("models/glam-tiny/model.safetensors")],
+        "glam_safetensors" => vec![read("models/glam-tiny/glam.safetensors")],
+        "predict_input" => vec![read("models/glam-tiny/example.in.safetensors")],
+        "episodes" | "recording" | "memory" => vec![made(target.name)],
+        other => panic!("no seeds for {other}"),
+    }
+}
+
+/// A file of the engine's own making: one episode set, a memory after a few steps, a
+/// three-step recording with small views.
+fn made(kind: &str) -> Vec<u8> {
+    use glam::data::record_episode;
+    use glam::nav::Perception;
+    use glam::sim::{generate, Environment, Rig, SimConfig, Simulator, Split, SyntheticFeatures};
+    let dir = scratch(&format!("seed-{kind}"));
+    let config = SimConfig {
+        rig: Rig {
+            width: 16,
+            height: 12,
+            ..Rig::default()
+        },
+        max_steps: 3,
+        ..SimConfig::default()
+    };
+    let episodes = generate(Split::Val, 1, 7, config.rig.camera_height);
+    let path = dir.join("seed");
+    let mut sim = Simulator::new(config);
+    let perception = |sim: &Simulator| {
+        let mut f = SyntheticFeatures::new(32, 1);
+        if let Some(s) = sim.scene() {
+            f.set_scene(s);
+        }
+        Perception {
+            service: Box::new(f),
+            max_range: config.rig.max_depth,
+            mask_stride: 4,
+        }
+    };
+    if kind == "episodes" {
+        let set = EpisodeSet {
+            split: Split::Val,
+            seed: 7,
+            episodes,
+        };
+        std::fs::write(&path, serde_json::to_vec(&set).expect("json")).expect("write");
+    } else {
+        let obs = sim.reset(&episodes[0]).expect("reset");
+        let mut p = perception(&sim);
+        let mut memory = Memory::new(0.1, 32, 0.5, 3, 1.0);
+        if kind == "memory" {
+            p.update(&mut memory, &obs, 0, &mut Default::default())
+                .expect("observe");
+            memory.save(&path).expect("save");
+        } else {
+            record_episode(
+                &mut sim,
+                &episodes[0],
+                &mut p,
+                memory,
+                0.1,
+                &path,
+                &mut |_, _| Ok(glam::sim::Action::TurnLeft),
+            )
+            .expect("record");
+        }
+    }
+    let bytes = std::fs::read(&path).expect("read the seed");
+    let _ = std::fs::remove_dir_all(dir);
+    bytes
+}

@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# Every test: the Rust tests (`cargo test`, from committed fixtures, no PyTorch), then the Python
+# package's: it is built from python/ into a virtual environment of its own and checked against
+# the release binary's `glam predict` and `glam eval`.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo test
+cargo build --release --bin glam
+VENV=${GLAM_TEST_VENV:-target/python-venv}
+[ -x "$VENV/bin/python" ] || python3 -m venv "$VENV"
+"$VENV/bin/python" -m pip install --quiet ./python numpy pytest
+"$VENV/bin/python" -m pytest -q python/tests
