@@ -16,11 +16,11 @@ pub struct Target {
     pub file: &'static str,
     pub run: fn(&Path) -> Result<(), String>,
     /// Mends what a checksum would reject (so that mutations reach the parser behind it).
-    pub mend: Option<fn(&mut Vec<u8>)>,
+    pub mend: Option<fn(&mut [u8])>,
 }
 
 /// A memory file ends in the CRC-32 of everything before it.
-fn mend_crc(b: &mut Vec<u8>) {
+fn mend_crc(b: &mut [u8]) {
     if b.len() >= 16 {
         let n = b.len() - 4;
         let crc = crc32fast::hash(&b[..n]);

@@ -67,6 +67,32 @@ fn wrong_shape_names_tensor_expected_and_found() {
 }
 
 #[test]
+fn a_nan_weight_names_the_tensor_and_index() {
+    let dir = scratch_copy("qwen3_5-text-bf16", "nan");
+    let file = dir.join("model.safetensors");
+    let bytes = fs::read(&file).unwrap();
+    let (_, meta) = safetensors::SafeTensors::read_metadata(&bytes).unwrap();
+    let name = "model.layers.1.mlp.up_proj.weight";
+    let info = meta.info(name).unwrap();
+    assert_eq!(info.dtype, safetensors::Dtype::BF16);
+    // Element 7 of that tensor becomes a bf16 NaN (0x7fc0).
+    let at = 8 + meta_len(&bytes) + info.data_offsets.0 + 7 * 2;
+    let mut bytes = bytes.clone();
+    bytes[at..at + 2].copy_from_slice(&0x7fc0u16.to_le_bytes());
+    fs::write(&file, &bytes).unwrap();
+    let msg = load_err(&dir);
+    assert!(
+        msg.contains(name) && msg.contains("non-finite value NaN at flat index 7"),
+        "{msg}"
+    );
+    assert!(msg.contains("model.safetensors"), "{msg}");
+}
+
+fn meta_len(bytes: &[u8]) -> usize {
+    u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize
+}
+
+#[test]
 fn missing_tensor_names_it() {
     let dir = scratch_copy("qwen3_5-text-bf16", "missing");
     edit_config(&dir, |j| {

@@ -17,6 +17,12 @@ fn every_fuzz_target_reads_its_seeds() {
             if let Err(e) = run(t, &dir, &s) {
                 panic!("{}: a seed is refused: {e}", t.name);
             }
+            // A mender computes the checksum as the format does: a valid file stays as it is.
+            if let Some(mend) = t.mend {
+                let mut m = s.clone();
+                mend(&mut m);
+                assert!(m == s, "{}: mending a valid seed changed it", t.name);
+            }
         }
         let _ = std::fs::remove_dir_all(dir);
     }

@@ -161,6 +161,7 @@ impl Backbone {
     pub fn load(dir: &Path) -> Result<Self, ModelError> {
         let config = BackboneConfig::from_file(&config_path(dir))?;
         let ckpt = Checkpoint::open(dir)?;
+        ckpt.check_finite()?;
         Self::new(config, &Weights::new(&ckpt))
     }
 

@@ -145,6 +145,7 @@ impl Glam {
             (None, Family::Qwen3_5) => {}
         }
         let ckpt = Checkpoint::open_file(&dir.join("glam.safetensors"))?;
+        ckpt.check_finite()?;
         let w = Weights::new(&ckpt).pp("glam");
         let (hidden, c) = (backbone.config.hidden_size, &config);
         let tokenizer_path = dir.join("tokenizer.json");

@@ -207,6 +207,34 @@ impl Checkpoint {
         })
     }
 
+    /// Every value of every tensor is finite; otherwise an error naming the first tensor (by
+    /// name) that holds a NaN or infinity, the flat index and the value.
+    pub fn check_finite(&self) -> Result<(), TensorError> {
+        use rayon::prelude::*;
+        let mut names: Vec<&String> = self.tensors.keys().collect();
+        names.sort_unstable();
+        let first = names.par_iter().find_map_first(|name| {
+            let w = &self.tensors[*name];
+            let mut buf = vec![0.0f32; 1 << 14];
+            (0..w.numel()).step_by(buf.len()).find_map(|start| {
+                let n = buf.len().min(w.numel() - start);
+                w.read_f32(start, &mut buf[..n]);
+                buf[..n]
+                    .iter()
+                    .position(|v| !v.is_finite())
+                    .map(|i| (w, start + i, buf[i]))
+            })
+        });
+        match first {
+            Some((w, i, v)) => Err(TensorError::Value {
+                path: w.file.clone(),
+                name: w.name.clone(),
+                reason: format!("non-finite value {v} at flat index {i}"),
+            }),
+            None => Ok(()),
+        }
+    }
+
     /// A checkpoint of tensors held in memory.
     pub fn from_weights(source: &str, weights: Vec<Weight>) -> Self {
         Self {
