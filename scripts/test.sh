@@ -8,5 +8,6 @@ cargo test
 cargo build --release --bin glam
 VENV=${GLAM_TEST_VENV:-target/python-venv}
 [ -x "$VENV/bin/python" ] || python3 -m venv "$VENV"
-"$VENV/bin/python" -m pip install --quiet ./python numpy pytest
+# One target folder for both crates: the engine's release build is reused by the extension's.
+CARGO_TARGET_DIR="$PWD/target" "$VENV/bin/python" -m pip install --quiet ./python numpy pytest
 "$VENV/bin/python" -m pytest -q python/tests

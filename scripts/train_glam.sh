@@ -33,4 +33,8 @@ done
   --epochs "${EPOCHS:-8}" --max-minutes "${MAX_MINUTES:-90}" --lambda-v "${LAMBDA_V:-100}"
 rm -rf "$OUT"
 cp -r "$WORK/model" "$OUT"
+# The model travels with how it was made.
+mkdir -p "$OUT/training"
+cp "$WORK/training.log" "$WORK/curves.png" "$WORK/history.json" "$WORK/predictor_eval.json" \
+  "$WORK/samples/manifest.json" "$OUT/training/"
 echo "trained model in $OUT; log, curves and held-out losses in $WORK"

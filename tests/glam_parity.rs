@@ -155,22 +155,9 @@ fn the_shipped_trained_model_matches_its_pytorch_outputs() {
         dir.join("example.in.safetensors"),
         dir.join("example.ref.safetensors"),
     );
-    check_files(
-        "glam-tiny",
-        &dir,
-        &input,
-        &reference,
-        TOL_TRAINED,
-        Where::Cpu,
-    );
-    check_files(
-        "glam-tiny",
-        &dir,
-        &input,
-        &reference,
-        TOL_TRAINED,
-        Where::GpuF32,
-    );
+    for on in [Where::Cpu, Where::GpuF32] {
+        check_files("glam-tiny", &dir, &input, &reference, TOL_TRAINED, on);
+    }
 }
 
 #[test]
