@@ -104,7 +104,7 @@ fn predict_default_run_and_goal_text() {
     // The shipped example: four held-out val samples (scripts/train_glam.py).
     assert_eq!(t["future_map"].shape, vec![4, 4, 16, 32]);
     assert_eq!(t["waypoints"].shape, vec![4, 4, 3]);
-    assert_eq!(t["has_map_target"].shape, vec![2]);
+    assert_eq!(t["has_map_target"].shape, vec![4]);
     // On the GPU (any adapter) the same predictions: to f32 rounding with f32 weights, to f16
     // rounding with the default storage; or a clear refusal without an adapter.
     for (weights, tol) in [("f32", 1e-5), ("default", 5e-3)] {

@@ -202,7 +202,7 @@ fn bad_input_files_name_file_and_tensor() {
     assert!(
         msg.contains(&*path.to_string_lossy())
             && msg.contains("map_features")
-            && msg.contains("expected [2, 256, 32]"),
+            && msg.contains("expected [4, 256, 32]"),
         "{msg}"
     );
 }
