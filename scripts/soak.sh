@@ -2,9 +2,10 @@
 # A long run with its resources watched: `glam eval` of COUNT episodes (default 1000) while the
 # process's resident memory, open files and threads are sampled every INTERVAL seconds. Writes
 # OUT/samples.csv and OUT/soak.json (peak, and the slope over the second half of the run by least
-# squares, per hour and per 100 episodes).
+# squares, per hour and per 100 episodes). With BACKEND=gpu it also reports what the device made
+# (the eval's gpu_resources.csv): in the second half of the run nothing new should be made.
 #
-#   scripts/soak.sh [OUT] [COUNT]        (defaults: runs/soak, 1000; AGENT=glam WORKERS=2 INTERVAL=5)
+#   scripts/soak.sh [OUT] [COUNT]   (defaults: runs/soak, 1000; AGENT=glam WORKERS=2 INTERVAL=5 BACKEND=cpu)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-runs/soak}
@@ -12,7 +13,7 @@ COUNT=${2:-1000}
 mkdir -p "$OUT"
 cargo build --release --quiet
 target/release/glam eval --agent "${AGENT:-glam}" --split val --count "$COUNT" --seed 4242 \
-  --workers "${WORKERS:-2}" --backend cpu --pictures 0 --out "$OUT/eval" > "$OUT/eval.log" 2>&1 &
+  --workers "${WORKERS:-2}" --backend "${BACKEND:-cpu}" --pictures 0 --out "$OUT/eval" > "$OUT/eval.log" 2>&1 &
 PID=$!
 echo "seconds,rss_kib,open_files,threads" > "$OUT/samples.csv"
 START=$(date +%s)
@@ -24,9 +25,9 @@ while kill -0 "$PID" 2>/dev/null; do
   sleep "${INTERVAL:-5}"
 done
 wait "$PID"
-python3 - "$OUT" "$COUNT" <<'PY'
-import csv, json, sys
-out, count = sys.argv[1], int(sys.argv[2])
+python3 - "$OUT" "$COUNT" "${AGENT:-glam}" <<'PY'
+import csv, json, os, sys
+out, count, agent = sys.argv[1], int(sys.argv[2]), sys.argv[3]
 rows = [r for r in csv.DictReader(open(f"{out}/samples.csv"))]
 t = [float(r["seconds"]) for r in rows]
 def slope(ys):
@@ -45,6 +46,14 @@ res = {"episodes": count, "seconds": secs, "samples": len(rows),
                    "slope_mib_per_100_episodes_second_half": slope(rss) * secs / count * 100},
        "open_files": {"peak": max(fds), "last": fds[-1], "slope_per_hour_second_half": slope(fds) * 3600},
        "threads": {"peak": max(threads), "last": threads[-1]}}
+gpu = f"{out}/eval/{agent}/gpu_resources.csv"
+if os.path.exists(gpu):
+    g = [r for r in csv.DictReader(open(gpu))]
+    half, last = g[len(g) // 2 - 1], g[-1]
+    res["gpu"] = {k: {"at_half": int(half[k]), "last": int(last[k]),
+                      "made_in_second_half": int(last[k]) - int(half[k])}
+                  for k in ["buffers_created", "bytes_created", "bind_groups_created"]}
+    res["gpu"]["bind_groups_cached_peak"] = max(int(r["bind_groups_cached"]) for r in g)
 json.dump(res, open(f"{out}/soak.json", "w"), indent=2)
 print(json.dumps(res, indent=2))
 PY

@@ -105,6 +105,8 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
         let (s, _) = one()?;
         eprintln!("  warm-up {i}: {:.1} ms", s * 1e3);
     }
+    let stats = || gpu.as_ref().map(|g| g.gpu().stats());
+    let before = stats();
     let (mut total, mut prefill) = (Vec::new(), Vec::new());
     for i in 0..args.runs {
         let (s, p) = one()?;
@@ -112,6 +114,13 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
         total.push(s);
         prefill.push(p);
     }
+    // What the timed runs made on the device: zero in the steady state.
+    let made = before.zip(stats()).map(|(b, a)| {
+        (
+            a.buffers_created - b.buffers_created,
+            a.bind_groups_created - b.bind_groups_created,
+        )
+    });
     total.sort_by(f64::total_cmp);
     prefill.sort_by(f64::total_cmp);
     let (p50, p90, p99) = (
@@ -136,11 +145,16 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
         percentile(&prefill, 0.5) * 1e3,
         (t + q) as f64 / p50
     );
+    if let Some((buffers, groups)) = made {
+        println!("GPU objects made during the timed runs: {buffers} buffers, {groups} bind groups");
+    }
     if let Some(path) = &args.json {
         let json = serde_json::json!({
             "backbone": source, "device": device, "tokens": t, "queries": q, "runs": args.runs,
             "p50_ms": p50 * 1e3, "p90_ms": p90 * 1e3, "p99_ms": p99 * 1e3,
             "prefill_p50_ms": percentile(&prefill, 0.5) * 1e3, "tokens_per_s": (t + q) as f64 / p50,
+            "gpu_buffers_created_in_runs": made.map(|m| m.0),
+            "gpu_bind_groups_created_in_runs": made.map(|m| m.1),
         });
         std::fs::write(path, format!("{json:#}\n"))?;
     }

@@ -2,6 +2,7 @@
 //! results, summaries with intervals, paired comparisons and pictures.
 
 use std::error::Error;
+use std::io::Write;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
@@ -109,10 +110,12 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
         let make = |sim: &Simulator| make_agent(kind, &glam, &config, sim);
         let bar = super::record::bar(episodes.len(), kind);
         let successes = AtomicUsize::new(0);
+        let resources = GpuResources::new(glam.as_deref().and_then(Glam::gpu), &dir)?;
         let progress = |r: &crate::eval::EpisodeResult| {
             let won = successes.fetch_add(usize::from(r.metrics.success), Ordering::Relaxed)
                 + usize::from(r.metrics.success);
             bar.inc(1);
+            resources.sample(bar.position());
             bar.set_message(format!(
                 "{won} succeeded, last {} ({:.1} ms/step)",
                 r.metrics.episode, r.metrics.ms_per_step
@@ -154,6 +157,7 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
         };
         let results = run(&make, &episodes, config, workers, &progress, &keep)?;
         bar.finish_and_clear();
+        resources.finish()?;
         let summary = write(&dir, kind, &results)?;
         all.push((kind.clone(), summary, results));
     }
@@ -186,4 +190,73 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
     }
     println!("results and pictures in {}", args.out.display());
     Ok(())
+}
+
+/// What the device has made, sampled after each episode into `gpu_resources.csv`: in the steady
+/// state the counts stop growing, which is how a long run shows its GPU buffers are bounded.
+struct GpuResources<'a> {
+    gpu: Option<&'a crate::backend::gpu::Gpu>,
+    file: std::sync::Mutex<Option<std::io::BufWriter<std::fs::File>>>,
+    failed: std::sync::Mutex<Option<std::io::Error>>,
+    start: std::time::Instant,
+}
+
+impl<'a> GpuResources<'a> {
+    fn new(
+        gpu: Option<&'a crate::backend::gpu::Gpu>,
+        dir: &std::path::Path,
+    ) -> Result<Self, Box<dyn Error>> {
+        let file = match gpu {
+            Some(_) => {
+                let path = dir.join("gpu_resources.csv");
+                let mut f = std::io::BufWriter::new(std::fs::File::create(&path)?);
+                writeln!(
+                    f,
+                    "episodes,seconds,buffers_created,bytes_created,bind_groups_created,bind_groups_cached"
+                )?;
+                Some(f)
+            }
+            None => None,
+        };
+        Ok(Self {
+            gpu,
+            file: std::sync::Mutex::new(file),
+            failed: std::sync::Mutex::default(),
+            start: std::time::Instant::now(),
+        })
+    }
+
+    fn sample(&self, episodes: u64) {
+        let mut file = self.file.lock().unwrap_or_else(|p| p.into_inner());
+        let (Some(gpu), Some(f)) = (self.gpu, file.as_mut()) else {
+            return;
+        };
+        let s = gpu.stats();
+        let written = writeln!(
+            f,
+            "{episodes},{:.1},{},{},{},{}",
+            self.start.elapsed().as_secs_f64(),
+            s.buffers_created,
+            s.bytes_created,
+            s.bind_groups_created,
+            s.bind_groups_cached
+        );
+        if let Err(e) = written {
+            let mut failed = self.failed.lock().unwrap_or_else(|p| p.into_inner());
+            failed.get_or_insert(e);
+        }
+    }
+
+    fn finish(&self) -> Result<(), Box<dyn Error>> {
+        if let Some(e) = self.failed.lock().unwrap_or_else(|p| p.into_inner()).take() {
+            return Err(format!("writing gpu_resources.csv: {e}").into());
+        }
+        if let Some(f) = self.file.lock().unwrap_or_else(|p| p.into_inner()).as_mut() {
+            f.flush()?;
+        }
+        if let Some(gpu) = self.gpu {
+            eprintln!("GPU: {}", gpu.stats());
+        }
+        Ok(())
+    }
 }

@@ -176,6 +176,11 @@ impl Glam {
         self.gpu = Some((GpuBackbone::new(gpu, self.backbone.clone()), heads));
     }
 
+    /// The device the model runs on, if it was given one.
+    pub fn gpu(&self) -> Option<&Gpu> {
+        self.gpu.as_ref().map(|(b, _)| b.gpu())
+    }
+
     /// Goal text to token ids with the model's `tokenizer.json`.
     pub fn tokenize(&self, text: &str) -> Result<Vec<i64>, ModelError> {
         match &self.tokenizer {

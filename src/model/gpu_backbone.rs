@@ -541,8 +541,8 @@ impl GpuBackbone {
         let r = self.cpu.rope([&positions[0], &positions[1], &positions[2]]);
         GpuRope {
             half: r.half,
-            cos: self.gpu.upload(&r.cos),
-            sin: self.gpu.upload(&r.sin),
+            cos: self.gpu.input(&r.cos),
+            sin: self.gpu.input(&r.sin),
         }
     }
 
@@ -559,11 +559,11 @@ impl GpuBackbone {
             batch: 1,
             seq,
             rope: self.rope(&positions),
-            key_valid: gpu.upload_u32(&vec![1; seq]),
+            key_valid: gpu.input_u32(&vec![1; seq]),
             row_mask: None,
             capture: true,
         };
-        let hidden = gpu.upload(embeds);
+        let hidden = gpu.input(embeds);
         let mut layers = Vec::with_capacity(self.layers.len());
         for layer in &self.layers {
             layers.extend(layer.forward(gpu, &hidden, &ctx)?);
@@ -603,7 +603,7 @@ impl GpuBackbone {
         let gpu = &*self.gpu;
         let rows = positions[0].len();
         let rope = self.rope(&positions);
-        let hidden = gpu.upload(embeds);
+        let hidden = gpu.input(embeds);
         for (layer, c) in self.layers.iter().zip(&cache.layers) {
             layer.read(gpu, &hidden, rows, &rope, c)?;
         }
@@ -637,7 +637,7 @@ impl GpuBackbone {
             None => vec![1; rows],
         };
         let row_mask = valid.as_ref().map(|v| {
-            gpu.upload(
+            gpu.input(
                 &v.iter()
                     .flat_map(|&b| std::iter::repeat_n(if b { 1.0 } else { 0.0 }, h))
                     .collect::<Vec<f32>>(),
@@ -647,12 +647,12 @@ impl GpuBackbone {
             batch,
             seq,
             rope: self.rope(&positions),
-            key_valid: gpu.upload_u32(&key_valid),
+            key_valid: gpu.input_u32(&key_valid),
             row_mask,
             capture: false,
         };
         let shape = [batch, seq, h];
-        let hidden = gpu.upload(&embeds);
+        let hidden = gpu.input(&embeds);
         let mut hidden_states = Vec::new();
         if all_layers {
             hidden_states.push(Tensor::new(&shape, embeds));

@@ -74,7 +74,7 @@ impl GpuHeads {
     /// `phi(u)` for rows of `u [n, 4]`.
     pub fn encode(&self, gpu: &Gpu, u: &[f32]) -> Result<Vec<f32>, ModelError> {
         let n = u.len() / 4;
-        let h = self.enc_in.forward(gpu, &gpu.upload(u), n);
+        let h = self.enc_in.forward(gpu, &gpu.input(u), n);
         gpu::activation::silu(gpu, &h);
         let e = self.enc_out.forward(gpu, &h, n);
         gpu::norm::layer_norm(

@@ -2,6 +2,7 @@
 //! go into one pending encoder that is submitted when results are read back.
 
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 use wgpu::util::DeviceExt;
@@ -64,51 +65,104 @@ pub fn adapters() -> Vec<AdapterSummary> {
         .collect()
 }
 
-/// A device buffer of f32 (or u32) values. Buffers made by [`Gpu::output`] go back to the
-/// device's pool when dropped.
+/// A device buffer of f32 (or u32) values. Buffers made by [`Gpu::output`] and [`Gpu::input`]
+/// go back to the device's pool when dropped.
 pub struct GpuBuffer {
     pub(crate) buf: wgpu::Buffer,
     pub len: usize,
-    pool: Option<Arc<Pool>>,
+    pooled: bool,
+    res: Arc<Resources>,
 }
 
 impl Drop for GpuBuffer {
     fn drop(&mut self) {
-        if let Some(pool) = &self.pool {
-            pool.put(self.buf.clone());
-        }
+        self.res.release(&self.buf, self.pooled);
     }
 }
 
-/// Free output buffers by byte size, reused by later outputs of the same size. Reuse is safe
-/// with one queue: a later command that overwrites a buffer runs after every earlier one that
-/// read it. `GLAM_GPU_NO_REUSE=1` turns it off, to rule out aliasing when chasing a bug.
-#[derive(Default)]
-struct Pool {
+/// What the device keeps between calls so that a call of shapes seen before allocates nothing:
+/// free buffers by byte size, staging buffers for reading back, and counts that show it.
+///
+/// Reuse is safe with one queue: a later command that overwrites a buffer runs after every
+/// earlier one that read it. `GLAM_GPU_NO_REUSE=1` turns it off, to rule out aliasing when
+/// chasing a bug.
+struct Resources {
     free: Mutex<HashMap<u64, Vec<wgpu::Buffer>>>,
-    disabled: bool,
+    staging: Mutex<HashMap<u64, Vec<wgpu::Buffer>>>,
+    /// Set when a submission has been waited for. The next take sorts the free lists first, so
+    /// that a call gets the same buffers every time it is repeated, whatever order the last one
+    /// dropped them in, and so finds its bind groups cached.
+    settled: AtomicBool,
+    /// Buffers released outside the pool whose cached bind groups are still to be dropped.
+    released: Mutex<Vec<wgpu::Buffer>>,
+    reuse: bool,
+    buffers_created: AtomicU64,
+    bytes_created: AtomicU64,
+    bind_groups_created: AtomicU64,
 }
 
-impl Pool {
+impl Resources {
     fn take(&self, size: u64) -> Option<wgpu::Buffer> {
-        self.free
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .get_mut(&size)
-            .and_then(Vec::pop)
+        let mut free = self.free.lock().unwrap_or_else(|p| p.into_inner());
+        if self.settled.swap(false, Ordering::Relaxed) {
+            // Popped from the end: the lowest id is taken first.
+            free.values_mut().for_each(|l| l.sort_by(|a, b| b.cmp(a)));
+        }
+        free.get_mut(&size).and_then(Vec::pop)
     }
 
-    fn put(&self, buf: wgpu::Buffer) {
-        if !self.disabled {
-            self.free
-                .lock()
-                .unwrap_or_else(|p| p.into_inner())
-                .entry(buf.size())
-                .or_default()
-                .push(buf);
+    fn release(&self, buf: &wgpu::Buffer, pooled: bool) {
+        if pooled && self.reuse {
+            let mut free = self.free.lock().unwrap_or_else(|p| p.into_inner());
+            free.entry(buf.size()).or_default().push(buf.clone());
+        } else {
+            let mut released = self.released.lock().unwrap_or_else(|p| p.into_inner());
+            released.push(buf.clone());
         }
     }
+
+    fn created(&self, size: u64) {
+        self.buffers_created.fetch_add(1, Ordering::Relaxed);
+        self.bytes_created.fetch_add(size, Ordering::Relaxed);
+    }
 }
+
+/// Counts of what the device has made since it was opened. In the steady state (a call whose
+/// shapes were seen before) none of them grows.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct GpuStats {
+    /// Storage and staging buffers created, and their bytes.
+    pub buffers_created: u64,
+    pub bytes_created: u64,
+    pub bind_groups_created: u64,
+    /// Bind groups held for reuse.
+    pub bind_groups_cached: usize,
+}
+
+impl std::fmt::Display for GpuStats {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} buffers ({:.1} MiB), {} bind groups created; {} bind groups cached",
+            self.buffers_created,
+            self.bytes_created as f64 / (1u64 << 20) as f64,
+            self.bind_groups_created,
+            self.bind_groups_cached
+        )
+    }
+}
+
+/// What a bind group binds: the kernel, the uniform slot, and each buffer at its binding.
+type BindKey = (
+    &'static str,
+    &'static str,
+    u64,
+    u64,
+    Vec<(u32, wgpu::Buffer)>,
+);
+
+/// Bind groups kept at most; past it the cache starts over (shapes that keep changing).
+const BIND_GROUPS_KEPT: usize = 16384;
 
 /// A compiled kernel and the layout of its bindings.
 type Pipeline = (wgpu::ComputePipeline, wgpu::BindGroupLayout);
@@ -141,7 +195,8 @@ pub struct Gpu {
     uniforms: Mutex<UniformRing>,
     pending: Mutex<Option<wgpu::CommandEncoder>>,
     error: Arc<Mutex<Option<String>>>,
-    pool: Arc<Pool>,
+    res: Arc<Resources>,
+    bind_groups: Mutex<HashMap<BindKey, wgpu::BindGroup>>,
     profiler: Mutex<Option<Profiler>>,
     f16_weights: bool,
 }
@@ -203,9 +258,15 @@ impl Gpu {
             slot,
             slots: UNIFORM_SLOTS,
         };
-        let pool = Arc::new(Pool {
+        let res = Arc::new(Resources {
             free: Mutex::default(),
-            disabled: std::env::var("GLAM_GPU_NO_REUSE").is_ok_and(|v| v == "1"),
+            staging: Mutex::default(),
+            settled: AtomicBool::new(false),
+            released: Mutex::default(),
+            reuse: !std::env::var("GLAM_GPU_NO_REUSE").is_ok_and(|v| v == "1"),
+            buffers_created: AtomicU64::new(0),
+            bytes_created: AtomicU64::new(0),
+            bind_groups_created: AtomicU64::new(0),
         });
         let f16_weights = device.features().contains(wgpu::Features::SHADER_F16)
             && !std::env::var("GLAM_GPU_WEIGHTS").is_ok_and(|v| v == "f32");
@@ -217,7 +278,8 @@ impl Gpu {
             pipelines: Mutex::default(),
             pending: Mutex::default(),
             error,
-            pool,
+            res,
+            bind_groups: Mutex::default(),
             profiler: Mutex::default(),
             uniforms: Mutex::new(uniforms),
         })
@@ -230,24 +292,77 @@ impl Gpu {
         }
     }
 
-    fn storage(&self, bytes: &[u8]) -> wgpu::Buffer {
+    /// A resident buffer (weights, tables kept with a model), not returned to the pool.
+    fn resident(&self, bytes: &[u8], len: usize) -> GpuBuffer {
         // Bindings may not be empty: a zero-length tensor still gets one word.
         let contents: &[u8] = if bytes.is_empty() { &[0; 4] } else { bytes };
-        self.device
+        self.res.created(contents.len() as u64);
+        let buf = self
+            .device
             .create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: None,
                 contents,
                 usage: wgpu::BufferUsages::STORAGE
                     | wgpu::BufferUsages::COPY_SRC
                     | wgpu::BufferUsages::COPY_DST,
-            })
+            });
+        GpuBuffer {
+            buf,
+            len,
+            pooled: false,
+            res: self.res.clone(),
+        }
     }
 
+    /// Uploads values that stay on the device as long as the returned buffer (weights).
     pub fn upload(&self, data: &[f32]) -> GpuBuffer {
-        GpuBuffer {
-            buf: self.storage(bytemuck::cast_slice(data)),
-            len: data.len(),
-            pool: None,
+        self.resident(bytemuck::cast_slice(data), data.len())
+    }
+
+    /// Uploads the values of one call (inputs, position tables) into a pooled buffer.
+    pub fn input(&self, data: &[f32]) -> GpuBuffer {
+        self.input_bytes(bytemuck::cast_slice(data), data.len())
+    }
+
+    /// [`Gpu::input`] for u32 values.
+    pub fn input_u32(&self, data: &[u32]) -> GpuBuffer {
+        self.input_bytes(bytemuck::cast_slice(data), data.len())
+    }
+
+    fn input_bytes(&self, bytes: &[u8], len: usize) -> GpuBuffer {
+        let out = self.output(len);
+        if !bytes.is_empty() {
+            // A queue write lands before the next submission, and the pooled buffer may still
+            // be used by commands recorded but not yet submitted: those go first.
+            self.flush();
+            self.queue.write_buffer(&out.buf, 0, bytes);
+        }
+        out
+    }
+
+    /// Submits what was recorded, without waiting.
+    fn flush(&self) {
+        if let Some(encoder) = self
+            .pending
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .take()
+        {
+            self.queue.submit([encoder.finish()]);
+        }
+    }
+
+    /// What the device has made so far.
+    pub fn stats(&self) -> GpuStats {
+        GpuStats {
+            buffers_created: self.res.buffers_created.load(Ordering::Relaxed),
+            bytes_created: self.res.bytes_created.load(Ordering::Relaxed),
+            bind_groups_created: self.res.bind_groups_created.load(Ordering::Relaxed),
+            bind_groups_cached: self
+                .bind_groups
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .len(),
         }
     }
 
@@ -274,19 +389,11 @@ impl Gpu {
         if words.len() % 2 == 1 {
             words.push(0);
         }
-        GpuBuffer {
-            buf: self.storage(bytemuck::cast_slice(&words)),
-            len: data.len(),
-            pool: None,
-        }
+        self.resident(bytemuck::cast_slice(&words), data.len())
     }
 
     pub fn upload_u32(&self, data: &[u32]) -> GpuBuffer {
-        GpuBuffer {
-            buf: self.storage(bytemuck::cast_slice(data)),
-            len: data.len(),
-            pool: None,
-        }
+        self.resident(bytemuck::cast_slice(data), data.len())
     }
 
     /// `data` followed by `guard` sentinel words that no op may touch: parity tests read them back
@@ -294,18 +401,15 @@ impl Gpu {
     pub fn upload_guarded(&self, data: &[f32], guard: usize) -> GpuBuffer {
         let mut all = data.to_vec();
         all.extend(std::iter::repeat_n(GUARD_WORD, guard));
-        GpuBuffer {
-            buf: self.storage(bytemuck::cast_slice(&all)),
-            len: data.len(),
-            pool: None,
-        }
+        self.resident(bytemuck::cast_slice(&all), data.len())
     }
 
     /// A buffer for `len` values that a kernel will write in full; its contents are undefined.
     /// Taken from the pool when one of the size is free.
     pub fn output(&self, len: usize) -> GpuBuffer {
-        let size = (len.max(1) * 4) as u64;
-        let buf = self.pool.take(size).unwrap_or_else(|| {
+        let size = size_class((len.max(1) * 4) as u64);
+        let buf = self.res.take(size).unwrap_or_else(|| {
+            self.res.created(size);
             self.device.create_buffer(&wgpu::BufferDescriptor {
                 label: None,
                 size,
@@ -318,7 +422,8 @@ impl Gpu {
         GpuBuffer {
             buf,
             len,
-            pool: Some(self.pool.clone()),
+            pooled: true,
+            res: self.res.clone(),
         }
     }
 
@@ -426,22 +531,39 @@ impl Gpu {
         let offset = ring.next * ring.slot;
         ring.next += 1;
         self.queue.write_buffer(&ring.buf, offset, params);
-        let mut entries = vec![wgpu::BindGroupEntry {
-            binding: 0,
-            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                buffer: &ring.buf,
-                offset,
-                size: wgpu::BufferSize::new(params.len() as u64),
-            }),
-        }];
-        entries.extend(buffers.iter().map(|&(binding, b)| wgpu::BindGroupEntry {
-            binding,
-            resource: b.buf.as_entire_binding(),
-        }));
-        let bind = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: None,
-            layout,
-            entries: &entries,
+        // A call repeated with the same shapes gets the same buffers and uniform slots, so its
+        // bind groups are made once.
+        let key: BindKey = (
+            shader.name,
+            entry,
+            offset,
+            params.len() as u64,
+            buffers.iter().map(|&(n, b)| (n, b.buf.clone())).collect(),
+        );
+        let mut groups_cache = self.bind_groups.lock().unwrap_or_else(|p| p.into_inner());
+        self.forget_released(&mut groups_cache);
+        if groups_cache.len() >= BIND_GROUPS_KEPT && !groups_cache.contains_key(&key) {
+            groups_cache.clear();
+        }
+        let bind = groups_cache.entry(key).or_insert_with(|| {
+            self.res.bind_groups_created.fetch_add(1, Ordering::Relaxed);
+            let mut entries = vec![wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                    buffer: &ring.buf,
+                    offset,
+                    size: wgpu::BufferSize::new(params.len() as u64),
+                }),
+            }];
+            entries.extend(buffers.iter().map(|&(binding, b)| wgpu::BindGroupEntry {
+                binding,
+                resource: b.buf.as_entire_binding(),
+            }));
+            self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: None,
+                layout,
+                entries: &entries,
+            })
         });
         drop(ring);
         let encoder =
@@ -454,8 +576,18 @@ impl Gpu {
             timestamp_writes,
         });
         pass.set_pipeline(pipeline);
-        pass.set_bind_group(0, &bind, &[]);
+        pass.set_bind_group(0, &*bind, &[]);
         pass.dispatch_workgroups(groups[0], groups[1], groups[2]);
+    }
+
+    /// Drops the cached bind groups of buffers released outside the pool, which would otherwise
+    /// keep them alive.
+    fn forget_released(&self, cache: &mut HashMap<BindKey, wgpu::BindGroup>) {
+        let mut released = self.res.released.lock().unwrap_or_else(|p| p.into_inner());
+        if !released.is_empty() {
+            let gone: std::collections::HashSet<wgpu::Buffer> = released.drain(..).collect();
+            cache.retain(|k, _| !k.4.iter().any(|(_, b)| gone.contains(b)));
+        }
     }
 
     /// Measures every dispatch from now on with timestamp queries (see [`Gpu::profile`]).
@@ -500,18 +632,17 @@ impl Gpu {
 
     /// Submits what was recorded and waits for the device to finish it.
     pub fn sync(&self) -> Result<(), GpuError> {
-        if let Some(encoder) = self
-            .pending
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .take()
-        {
-            self.queue.submit([encoder.finish()]);
-        }
+        self.flush();
+        self.settle()
+    }
+
+    /// Waits for everything submitted; the uniform ring starts over.
+    fn settle(&self) -> Result<(), GpuError> {
         self.uniforms.lock().unwrap_or_else(|p| p.into_inner()).next = 0;
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| GpuError::Readback(e.to_string()))?;
+        self.res.settled.store(true, Ordering::Relaxed);
         self.collect_profile();
         self.check()
     }
@@ -526,11 +657,21 @@ impl Gpu {
     /// Submits what was recorded and reads the whole of `buf`'s storage, guard words included.
     pub fn download_all(&self, buf: &GpuBuffer) -> Result<Vec<f32>, GpuError> {
         let bytes = buf.buf.size();
-        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: None,
-            size: bytes,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
+        let pooled = self
+            .res
+            .staging
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .get_mut(&bytes)
+            .and_then(Vec::pop);
+        let staging = pooled.unwrap_or_else(|| {
+            self.res.created(bytes);
+            self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: None,
+                size: bytes,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
         });
         let mut encoder = self
             .pending
@@ -540,25 +681,39 @@ impl Gpu {
             .unwrap_or_else(|| self.device.create_command_encoder(&Default::default()));
         encoder.copy_buffer_to_buffer(&buf.buf, 0, &staging, 0, bytes);
         self.queue.submit([encoder.finish()]);
-        self.uniforms.lock().unwrap_or_else(|p| p.into_inner()).next = 0;
         let slice = staging.slice(..);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
         });
-        self.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| GpuError::Readback(e.to_string()))?;
-        self.collect_profile();
-        self.check()?;
+        self.settle()?;
         rx.recv()
             .map_err(|e| GpuError::Readback(e.to_string()))?
             .map_err(|e| GpuError::Readback(e.to_string()))?;
-        let view = slice
-            .get_mapped_range()
-            .map_err(|e| GpuError::Readback(e.to_string()))?;
-        Ok(bytemuck::cast_slice::<u8, f32>(&view).to_vec())
+        let values = {
+            let view = slice
+                .get_mapped_range()
+                .map_err(|e| GpuError::Readback(e.to_string()))?;
+            bytemuck::cast_slice::<u8, f32>(&view).to_vec()
+        };
+        staging.unmap();
+        if self.res.reuse {
+            let mut pool = self.res.staging.lock().unwrap_or_else(|p| p.into_inner());
+            pool.entry(bytes).or_default().push(staging);
+        }
+        Ok(values)
     }
+}
+
+/// Pooled buffers come in sizes of four steps per power of two, so that the many lengths of a
+/// context that grows (a navigation episode) share a few dozen buffers at most 25% larger than
+/// asked for. Kernels take their lengths from their parameters, never from the binding.
+fn size_class(bytes: u64) -> u64 {
+    if bytes <= 256 {
+        return 256;
+    }
+    let step = 1u64 << (63 - bytes.leading_zeros() - 2);
+    bytes.div_ceil(step) * step
 }
 
 /// The value of guard words (a NaN payload no kernel produces).

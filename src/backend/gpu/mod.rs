@@ -13,5 +13,5 @@ pub mod norm;
 mod profile;
 pub mod rope;
 
-pub use device::{adapters, AdapterSummary, Gpu, GpuBuffer, GpuError, GUARD_WORD};
+pub use device::{adapters, AdapterSummary, Gpu, GpuBuffer, GpuError, GpuStats, GUARD_WORD};
 pub use profile::OpTime;
