@@ -3,13 +3,18 @@
 // C[m, n] = A[m, k] · B[n, k]ᵀ (+ bias[n]): the linear layer with weights stored [out, in].
 // 64 x 64 output tiles per workgroup of 16 x 16 threads, 4 x 4 outputs per thread, K in
 // slices of 16 staged in workgroup memory; loads and stores outside the matrix are masked, so
-// any m, n, k work.
+// any m, n, k work. A weight too large for one binding comes in blocks of output rows, one
+// dispatch each: this block's n columns go to columns col0.. of C, whose rows are ldc long.
 
 struct Params {
     m: u32,
     n: u32,
     k: u32,
     has_bias: u32,
+    ldc: u32,
+    col0: u32,
+    pad0: u32,
+    pad1: u32,
 }
 
 @group(0) @binding(0) var<uniform> p: Params;
@@ -73,9 +78,9 @@ fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid:
             if (r < p.m && col < p.n) {
                 var v = acc[i * 4u + j];
                 if (p.has_bias != 0u) {
-                    v += bias[col];
+                    v += bias[p.col0 + col];
                 }
-                c[r * p.n + col] = v;
+                c[r * p.ldc + p.col0 + col] = v;
             }
         }
     }

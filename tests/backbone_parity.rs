@@ -21,6 +21,9 @@ const BF16_TOL: f64 = 1e-4;
 enum Backend {
     Cpu,
     Gpu,
+    /// The GPU with its storage-binding limit lowered to this many bytes, so that weights and
+    /// batches take the paths that split them across bindings.
+    GpuLimited(u64),
 }
 
 fn check(model: &str, name: &str, tol: f64, backend: Backend) {
@@ -29,7 +32,12 @@ fn check(model: &str, name: &str, tol: f64, backend: Backend) {
     let input = BackboneInput::from_file(&case(model, name, "in")).unwrap();
     let out = match backend {
         Backend::Cpu => backbone.forward(&input, true, true).unwrap(),
-        Backend::Gpu => match Gpu::new(true) {
+        Backend::Gpu | Backend::GpuLimited(_) => match match backend {
+            Backend::GpuLimited(bytes) => Gpu::with_max_binding(true, bytes).inspect(|g| {
+                assert_eq!(g.max_binding(), bytes, "the device took the lowered limit")
+            }),
+            _ => Gpu::new(true),
+        } {
             // f32 weights: the fixtures' bound holds to f32 rounding.
             Ok(mut gpu) => GpuBackbone::new(
                 Arc::new({
@@ -75,10 +83,9 @@ fn check(model: &str, name: &str, tol: f64, backend: Backend) {
         }
     }
     let report = report.join("\n");
-    let device = if backend == Backend::Gpu {
-        " (gpu)"
-    } else {
-        ""
+    let device = match backend {
+        Backend::Cpu => "",
+        _ => " (gpu)",
     };
     println!("{model}.{name}{device}:\n{report}");
     if let Some(t) = first_bad {
@@ -106,6 +113,17 @@ fn qwen3_padded_batch_tied_head_sharded_gpu() {
     check("qwen3-tiny", "padded", F32_TOL, Backend::Gpu);
 }
 
+/// 16 KiB: every linear weight in two blocks, and each sequence of the batch of three alone.
+#[test]
+fn qwen3_padded_batch_split_across_bindings_gpu() {
+    check(
+        "qwen3-tiny",
+        "padded",
+        F32_TOL,
+        Backend::GpuLimited(16 << 10),
+    );
+}
+
 #[test]
 fn qwen3_5_embeds_three_position_rows() {
     check("qwen3_5-tiny", "embeds_mrope", F32_TOL, Backend::Cpu);
@@ -124,6 +142,17 @@ fn qwen3_5_padded_batch() {
 #[test]
 fn qwen3_5_padded_batch_gpu() {
     check("qwen3_5-tiny", "padded", F32_TOL, Backend::Gpu);
+}
+
+/// 384 KiB: the delta rule's chunk buffers of one sequence fit, those of two do not.
+#[test]
+fn qwen3_5_padded_batch_split_across_bindings_gpu() {
+    check(
+        "qwen3_5-tiny",
+        "padded",
+        F32_TOL,
+        Backend::GpuLimited(384 << 10),
+    );
 }
 
 #[test]

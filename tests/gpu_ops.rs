@@ -4,24 +4,23 @@
 //! CI runs these on the software Vulkan driver (llvmpipe).
 
 use glam::backend::cpu;
+use glam::backend::gpu::matmul::{GpuWeight, WeightStorage};
 use glam::backend::gpu::{self, Gpu, GpuBuffer, GUARD_WORD};
 use glam::tensor::random::uniform;
 
 const GUARD: usize = 16;
 
 fn device() -> Option<Gpu> {
-    match Gpu::new(true) {
-        Ok(g) => Some(g),
-        Err(e) => {
-            // CI sets GLAM_REQUIRE_GPU, so a missing driver fails there instead of skipping.
-            assert!(
-                std::env::var_os("GLAM_REQUIRE_GPU").is_none(),
-                "GLAM_REQUIRE_GPU is set but there is no GPU adapter: {e}"
-            );
-            eprintln!("skipped: {e} (install a Vulkan driver, e.g. Debian's mesa-vulkan-drivers)");
-            None
-        }
-    }
+    Gpu::new(true).map_err(skip).ok()
+}
+
+fn skip(e: gpu::GpuError) {
+    // CI sets GLAM_REQUIRE_GPU, so a missing driver fails there instead of skipping.
+    assert!(
+        std::env::var_os("GLAM_REQUIRE_GPU").is_none(),
+        "GLAM_REQUIRE_GPU is set but there is no GPU adapter: {e}"
+    );
+    eprintln!("skipped: {e} (install a Vulkan driver, e.g. Debian's mesa-vulkan-drivers)");
 }
 
 /// Reads `buf` back, checks its guard words, and compares it with `want`.
@@ -65,15 +64,10 @@ fn linear_matches_cpu() {
         let mut want = vec![0.0f32; m * n];
         let weight = glam::tensor::Weight::from_f32("w", &[n, k], &w);
         cpu::matmul::linear(&x, m, &weight, with_bias.then_some(&bias[..]), &mut want);
-        let (gx, gw, gb) = (gpu.upload(&x), gpu.upload(&w), gpu.upload(&bias));
+        let (gx, gb) = (gpu.upload(&x), gpu.upload(&bias));
+        let w32 = GpuWeight::upload(&gpu, &w, n, k, WeightStorage::F32);
         let y = gpu.upload_guarded(&vec![0.0; m * n], GUARD);
-        let w32 = gpu::matmul::GpuWeight {
-            data: &gw,
-            storage: gpu::matmul::WeightStorage::F32,
-            n,
-            k,
-        };
-        gpu::matmul::linear(&gpu, &gx, m, w32, with_bias.then_some(&gb), &y);
+        gpu::matmul::linear(&gpu, &gx, m, &w32, with_bias.then_some(&gb), &y);
         check(
             &gpu,
             &format!("linear(m={m}, n={n}, k={k}, bias={with_bias})"),
@@ -83,16 +77,9 @@ fn linear_matches_cpu() {
         );
         // f16 weights: against the product with f32 weights, 1e-3 (f16 keeps 11 bits).
         if gpu.has_f16() {
-            let halves: Vec<half::f16> = w.iter().map(|&v| half::f16::from_f32(v)).collect();
-            let gh = gpu.upload_f16(&halves);
+            let w16 = GpuWeight::upload(&gpu, &w, n, k, WeightStorage::F16);
             let y16 = gpu.upload_guarded(&vec![0.0; m * n], GUARD);
-            let w16 = gpu::matmul::GpuWeight {
-                data: &gh,
-                storage: gpu::matmul::WeightStorage::F16,
-                n,
-                k,
-            };
-            gpu::matmul::linear(&gpu, &gx, m, w16, with_bias.then_some(&gb), &y16);
+            gpu::matmul::linear(&gpu, &gx, m, &w16, with_bias.then_some(&gb), &y16);
             check(
                 &gpu,
                 &format!("linear_f16(m={m}, n={n}, k={k}, bias={with_bias})"),
@@ -102,6 +89,64 @@ fn linear_matches_cpu() {
             );
         }
     }
+}
+
+/// A device whose storage-binding limit is lowered to 64 KiB takes weights of up to 400 KB in
+/// blocks of output rows, one dispatch each (a multiple of the tile per block, or fewer rows
+/// where a row is long); the same bound as in one piece.
+#[test]
+fn linear_with_weights_split_across_bindings_matches_cpu() {
+    let limit = 64 << 10;
+    let gpu = match Gpu::with_max_binding(true, limit) {
+        Ok(g) => g,
+        Err(e) => return skip(e),
+    };
+    assert_eq!(
+        gpu.max_binding(),
+        limit,
+        "the device took the lowered limit"
+    );
+    for &(m, n, k) in &[(13, 1000, 100), (5, 700, 97), (1, 7, 9000)] {
+        let x = uniform(4, "x", m * k, 1.0);
+        let w = uniform(5, "w", n * k, 0.5);
+        let bias = uniform(6, "b", n, 1.0);
+        let mut want = vec![0.0f32; m * n];
+        let weight = glam::tensor::Weight::from_f32("w", &[n, k], &w);
+        cpu::matmul::linear(&x, m, &weight, Some(&bias[..]), &mut want);
+        let (gx, gb) = (gpu.upload(&x), gpu.upload(&bias));
+        let mut storages = vec![(WeightStorage::F32, TOL)];
+        if gpu.has_f16() {
+            storages.push((WeightStorage::F16, 1e-3));
+        }
+        for (storage, tol) in storages {
+            let gw = GpuWeight::upload(&gpu, &w, n, k, storage);
+            assert!(
+                gw.blocks.len() > 1,
+                "n={n}, k={k}: the weight was not split"
+            );
+            let y = gpu.upload_guarded(&vec![0.0; m * n], GUARD);
+            gpu::matmul::linear(&gpu, &gx, m, &gw, Some(&gb), &y);
+            let op = format!(
+                "linear({storage:?}, m={m}, n={n}, k={k}) in {} blocks",
+                gw.blocks.len()
+            );
+            check(&gpu, &op, &y, &want, tol);
+        }
+    }
+    // An activation past the limit is not split here: its dispatch is refused with the sizes.
+    let (m, n, k) = (70, 1000, 100);
+    let gw = GpuWeight::upload(&gpu, &uniform(7, "w", n * k, 0.5), n, k, WeightStorage::F32);
+    let (x, y) = (gpu.upload(&uniform(8, "x", m * k, 1.0)), gpu.output(m * n));
+    gpu::matmul::linear(&gpu, &x, m, &gw, None, &y);
+    let err = gpu
+        .download(&y)
+        .expect_err("a binding over the limit")
+        .to_string();
+    assert!(
+        err.contains("binding 4 is a tensor of 70000 values")
+            && err.contains("limit of 65536 bytes"),
+        "{err}"
+    );
 }
 
 #[test]

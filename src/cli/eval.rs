@@ -192,7 +192,7 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
     Ok(())
 }
 
-/// What the device has made, sampled after each episode into `gpu_resources.csv`: in the steady
+/// What the device has made, written after each episode to `gpu_resources.csv`: in the steady
 /// state the counts stop growing, which is how a long run shows its GPU buffers are bounded.
 struct GpuResources<'a> {
     gpu: Option<&'a crate::backend::gpu::Gpu>,
@@ -240,7 +240,8 @@ impl<'a> GpuResources<'a> {
             s.bytes_created,
             s.bind_groups_created,
             s.bind_groups_cached
-        );
+        )
+        .and_then(|()| f.flush());
         if let Err(e) = written {
             let mut failed = self.failed.lock().unwrap_or_else(|p| p.into_inner());
             failed.get_or_insert(e);
@@ -250,9 +251,6 @@ impl<'a> GpuResources<'a> {
     fn finish(&self) -> Result<(), Box<dyn Error>> {
         if let Some(e) = self.failed.lock().unwrap_or_else(|p| p.into_inner()).take() {
             return Err(format!("writing gpu_resources.csv: {e}").into());
-        }
-        if let Some(f) = self.file.lock().unwrap_or_else(|p| p.into_inner()).as_mut() {
-            f.flush()?;
         }
         if let Some(gpu) = self.gpu {
             eprintln!("GPU: {}", gpu.stats());

@@ -28,50 +28,29 @@ impl From<GpuError> for ModelError {
 }
 
 pub(crate) struct GpuLinear {
-    w: GpuBuffer,
-    storage: WeightStorage,
+    w: GpuWeight,
     b: Option<GpuBuffer>,
-    n: usize,
-    k: usize,
 }
 
 impl GpuLinear {
     /// Uploads the weight as f16 where the device stores weights so ([`Gpu::f16_weights`]),
     /// else as f32 (results then match the CPU to f32 rounding).
     pub(crate) fn new(gpu: &Gpu, l: &Linear) -> Self {
-        let values = l.weight.to_f32();
-        let f16 = gpu.f16_weights();
-        let (w, storage) = if f16 {
-            (
-                gpu.upload_f16(
-                    &values
-                        .iter()
-                        .map(|&v| half::f16::from_f32(v))
-                        .collect::<Vec<_>>(),
-                ),
-                WeightStorage::F16,
-            )
+        let storage = if gpu.f16_weights() {
+            WeightStorage::F16
         } else {
-            (gpu.upload(&values), WeightStorage::F32)
+            WeightStorage::F32
         };
+        let (n, k) = (l.weight.shape[0], l.weight.shape[1]);
         Self {
-            w,
-            storage,
+            w: GpuWeight::upload(gpu, &l.weight.to_f32(), n, k, storage),
             b: l.bias.as_ref().map(|b| gpu.upload(b)),
-            n: l.weight.shape[0],
-            k: l.weight.shape[1],
         }
     }
 
     pub(crate) fn forward(&self, gpu: &Gpu, x: &GpuBuffer, rows: usize) -> GpuBuffer {
-        let y = gpu.output(rows * self.n);
-        let w = GpuWeight {
-            data: &self.w,
-            storage: self.storage,
-            n: self.n,
-            k: self.k,
-        };
-        gpu::matmul::linear(gpu, x, rows, w, self.b.as_ref(), &y);
+        let y = gpu.output(rows * self.w.n);
+        gpu::matmul::linear(gpu, x, rows, &self.w, self.b.as_ref(), &y);
         y
     }
 }
@@ -632,40 +611,43 @@ impl GpuBackbone {
                 .embed(&ids.data.iter().map(|&i| i as usize).collect::<Vec<_>>()),
             Tokens::Embeds(e) => e.data.clone(),
         };
-        let key_valid: Vec<u32> = match &valid {
-            Some(v) => v.iter().map(|&b| u32::from(b)).collect(),
-            None => vec![1; rows],
-        };
-        let row_mask = valid.as_ref().map(|v| {
-            gpu.input(
-                &v.iter()
-                    .flat_map(|&b| std::iter::repeat_n(if b { 1.0 } else { 0.0 }, h))
-                    .collect::<Vec<f32>>(),
-            )
-        });
-        let ctx = GpuContext {
-            batch,
-            seq,
-            rope: self.rope(&positions),
-            key_valid: gpu.input_u32(&key_valid),
-            row_mask,
-            capture: false,
-        };
+        let per = self.sequence_bytes(seq);
+        let fit = (gpu.max_binding() / per) as usize;
+        if fit == 0 {
+            return Err(GpuError::Unsupported {
+                op: "forward",
+                reason: format!(
+                    "one sequence of {seq} tokens needs a buffer of {per} bytes, over the device's storage-binding limit of {} bytes",
+                    gpu.max_binding()
+                ),
+            }
+            .into());
+        }
+        // Sequences are independent: a batch whose buffers would pass the binding limit runs
+        // as several sub-batches.
+        let (mut last, mut layers) = (Vec::with_capacity(rows * h), Vec::<Vec<f32>>::new());
+        for b0 in (0..batch).step_by(fit) {
+            let r = b0 * seq..(b0 + fit).min(batch) * seq;
+            let (l, per_layer) = self.forward_rows(
+                &embeds[r.start * h..r.end * h],
+                valid.as_ref().map(|v| &v[r.clone()]),
+                std::array::from_fn(|i| &positions[i][r.clone()]),
+                seq,
+                all_layers,
+            )?;
+            last.extend(l);
+            layers.resize_with(per_layer.len(), Vec::new);
+            layers
+                .iter_mut()
+                .zip(per_layer)
+                .for_each(|(a, b)| a.extend(b));
+        }
         let shape = [batch, seq, h];
-        let hidden = gpu.input(&embeds);
-        let mut hidden_states = Vec::new();
+        let last = Tensor::new(&shape, last);
+        let mut hidden_states = vec![];
         if all_layers {
             hidden_states.push(Tensor::new(&shape, embeds));
-        }
-        for (i, layer) in self.layers.iter().enumerate() {
-            layer.forward(gpu, &hidden, &ctx)?;
-            if all_layers && i + 1 < self.layers.len() {
-                hidden_states.push(Tensor::new(&shape, gpu.download(&hidden)?));
-            }
-        }
-        self.norm.forward(gpu, &hidden);
-        let last = Tensor::new(&shape, gpu.download(&hidden)?);
-        if all_layers {
+            hidden_states.extend(layers.into_iter().map(|l| Tensor::new(&shape, l)));
             hidden_states.push(last.clone());
         }
         Ok(BackboneOutput {
@@ -673,5 +655,71 @@ impl GpuBackbone {
             hidden_states,
             logits: None,
         })
+    }
+
+    /// The forward of whole sequences of `seq` tokens: the final-normed hidden states, and
+    /// with `all_layers` the output of every layer but the last.
+    fn forward_rows(
+        &self,
+        embeds: &[f32],
+        valid: Option<&[bool]>,
+        positions: [&[i64]; 3],
+        seq: usize,
+        all_layers: bool,
+    ) -> Result<(Vec<f32>, Vec<Vec<f32>>), ModelError> {
+        let gpu = &*self.gpu;
+        let h = self.cpu.config.hidden_size;
+        let rows = positions[0].len();
+        let key_valid: Vec<u32> = match valid {
+            Some(v) => v.iter().map(|&b| u32::from(b)).collect(),
+            None => vec![1; rows],
+        };
+        let row_mask = valid.map(|v| {
+            gpu.input(
+                &v.iter()
+                    .flat_map(|&b| std::iter::repeat_n(if b { 1.0 } else { 0.0 }, h))
+                    .collect::<Vec<f32>>(),
+            )
+        });
+        let ctx = GpuContext {
+            batch: rows / seq,
+            seq,
+            rope: self.rope(&positions.map(<[i64]>::to_vec)),
+            key_valid: gpu.input_u32(&key_valid),
+            row_mask,
+            capture: false,
+        };
+        let hidden = gpu.input(embeds);
+        let mut layers = Vec::new();
+        for (i, layer) in self.layers.iter().enumerate() {
+            layer.forward(gpu, &hidden, &ctx)?;
+            if all_layers && i + 1 < self.layers.len() {
+                layers.push(gpu.download(&hidden)?);
+            }
+        }
+        self.norm.forward(gpu, &hidden);
+        Ok((gpu.download(&hidden)?, layers))
+    }
+
+    /// The largest buffer the forward of one sequence of `seq` tokens makes, in bytes: a row of
+    /// the widest activation for each token, or the delta rule's per-chunk buffers.
+    fn sequence_bytes(&self, seq: usize) -> u64 {
+        let c = &self.cpu.config;
+        let attention = c.num_attention_heads * c.head_dim * 2;
+        let mut width = c.hidden_size.max(c.intermediate_size).max(attention);
+        let mut scratch = 0;
+        if let Some(l) = &c.linear {
+            let layout = DeltaLayout {
+                nk: l.num_key_heads,
+                nv: l.num_value_heads,
+                dk: l.key_head_dim,
+                dv: l.value_head_dim,
+            };
+            // The input projection: q, k, v and the output gate z.
+            width = width.max(2 * layout.nk * layout.dk + 2 * layout.nv * layout.dv);
+            let state = layout.nv * layout.dk * layout.dv;
+            scratch = gpu::delta_rule::scratch_len(&layout, 1, seq).max(state);
+        }
+        (4 * (seq * width).max(scratch)) as u64
     }
 }

@@ -92,6 +92,21 @@ fn rule_params(l: DeltaLayout, seq: usize) -> Result<RuleParams, GpuError> {
     })
 }
 
+fn pairs_len(heads: usize, chunks: usize) -> usize {
+    heads * chunks * 2 * CHUNK * CHUNK
+}
+
+fn uw_len(layout: &DeltaLayout, heads: usize, chunks: usize) -> usize {
+    heads * chunks * CHUNK * (layout.dv + layout.dk)
+}
+
+/// The values of the largest buffer [`prefill`] makes for `batch` sequences of `seq` tokens
+/// (besides its inputs and outputs).
+pub fn scratch_len(layout: &DeltaLayout, batch: usize, seq: usize) -> usize {
+    let (heads, chunks) = (batch * layout.nv, seq.div_ceil(CHUNK));
+    pairs_len(heads, chunks).max(uw_len(layout, heads, chunks))
+}
+
 /// Every (sequence, head) of `mixed [B, T, conv_dim]` from a zero state: `out [B, T, nv, dv]`
 /// and the final `state [B, nv, dk, dv]`.
 #[allow(clippy::too_many_arguments)]
@@ -109,8 +124,8 @@ pub fn prefill(
     let params = rule_params(layout, seq)?;
     let heads = batch * layout.nv;
     let chunks = params.chunks as usize;
-    let pairs = gpu.output(heads * chunks * 2 * CHUNK * CHUNK);
-    let uw = gpu.output(heads * chunks * CHUNK * (layout.dv + layout.dk));
+    let pairs = gpu.output(pairs_len(heads, chunks));
+    let uw = gpu.output(uw_len(&layout, heads, chunks));
     let params = bytemuck::bytes_of(&params);
     gpu.dispatch_at(
         RULE,

@@ -205,6 +205,17 @@ impl Gpu {
     /// Opens the best hardware adapter (discrete, then integrated, then virtual), or with
     /// `allow_software` also a CPU implementation such as llvmpipe.
     pub fn new(allow_software: bool) -> Result<Self, GpuError> {
+        Self::open(allow_software, None)
+    }
+
+    /// [`Gpu::new`] with the storage-binding limit lowered to `bytes` (requested of the device,
+    /// so the driver enforces it too): tensors past it take the split paths that a larger model
+    /// takes on a real adapter.
+    pub fn with_max_binding(allow_software: bool, bytes: u64) -> Result<Self, GpuError> {
+        Self::open(allow_software, Some(bytes))
+    }
+
+    fn open(allow_software: bool, max_binding: Option<u64>) -> Result<Self, GpuError> {
         let rank = |t: wgpu::DeviceType| match t {
             wgpu::DeviceType::DiscreteGpu => 0,
             wgpu::DeviceType::IntegratedGpu => 1,
@@ -223,10 +234,15 @@ impl Gpu {
         // weights).
         let timestamps =
             adapter.features() & (wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::SHADER_F16);
+        let mut limits = adapter.limits();
+        if let Some(bytes) = max_binding {
+            limits.max_storage_buffer_binding_size =
+                limits.max_storage_buffer_binding_size.min(bytes);
+        }
         let desc = wgpu::DeviceDescriptor {
             label: Some("glam"),
             required_features: timestamps,
-            required_limits: adapter.limits(),
+            required_limits: limits,
             memory_hints: wgpu::MemoryHints::Performance,
             ..Default::default()
         };
@@ -366,6 +382,11 @@ impl Gpu {
         }
     }
 
+    /// The largest buffer one binding may hold, in bytes.
+    pub fn max_binding(&self) -> u64 {
+        self.device.limits().max_storage_buffer_binding_size
+    }
+
     /// Whether kernels may read f16 storage (the adapter has SHADER_F16).
     pub fn has_f16(&self) -> bool {
         self.device.features().contains(wgpu::Features::SHADER_F16)
@@ -407,7 +428,12 @@ impl Gpu {
     /// A buffer for `len` values that a kernel will write in full; its contents are undefined.
     /// Taken from the pool when one of the size is free.
     pub fn output(&self, len: usize) -> GpuBuffer {
-        let size = size_class((len.max(1) * 4) as u64);
+        let exact = (len.max(1) * 4) as u64;
+        // Rounding up must not push a buffer that fits one binding past the limit.
+        let size = match size_class(exact) {
+            c if c > self.max_binding() && exact <= self.max_binding() => exact,
+            c => c,
+        };
         let buf = self.res.take(size).unwrap_or_else(|| {
             self.res.created(size);
             self.device.create_buffer(&wgpu::BufferDescriptor {
@@ -496,6 +522,22 @@ impl Gpu {
         buffers: &[(u32, &GpuBuffer)],
         groups: [u32; 3],
     ) {
+        if let Some((n, b)) = buffers
+            .iter()
+            .find(|(_, b)| b.buf.size() > self.max_binding())
+        {
+            // Refused here with the sizes, rather than as a validation error from the driver.
+            let mut slot = self.error.lock().unwrap_or_else(|p| p.into_inner());
+            slot.get_or_insert_with(|| {
+                format!(
+                    "op {} ({entry}): binding {n} is a tensor of {} values, over the device's storage-binding limit of {} bytes",
+                    shader.name,
+                    b.len,
+                    self.max_binding()
+                )
+            });
+            return;
+        }
         let mut cache = self.pipelines.lock().unwrap_or_else(|p| p.into_inner());
         let pipeline = cache.entry((shader.name, entry)).or_insert_with(|| {
             let module = self
@@ -582,6 +624,8 @@ impl Gpu {
 
     /// Drops the cached bind groups of buffers released outside the pool, which would otherwise
     /// keep them alive.
+    // A wgpu buffer hashes and compares by its id, which never changes.
+    #[allow(clippy::mutable_key_type)]
     fn forget_released(&self, cache: &mut HashMap<BindKey, wgpu::BindGroup>) {
         let mut released = self.res.released.lock().unwrap_or_else(|p| p.into_inner());
         if !released.is_empty() {

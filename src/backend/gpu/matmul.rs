@@ -27,6 +27,9 @@ struct Params {
     n: u32,
     k: u32,
     has_bias: u32,
+    ldc: u32,
+    col0: u32,
+    pad: [u32; 2],
 }
 
 /// The storage type of a weight on the device.
@@ -37,12 +40,47 @@ pub enum WeightStorage {
     F16,
 }
 
-/// A weight `[n, k]` on the device and how it is stored.
-pub struct GpuWeight<'a> {
-    pub data: &'a GpuBuffer,
+/// A weight `[n, k]` on the device: blocks of `block_rows` output rows (the last may hold
+/// fewer), each within the device's storage-binding limit.
+pub struct GpuWeight {
+    pub blocks: Vec<GpuBuffer>,
+    pub block_rows: usize,
     pub storage: WeightStorage,
     pub n: usize,
     pub k: usize,
+}
+
+impl GpuWeight {
+    /// Uploads `values [n, k]` in `storage`, split into as few blocks of whole rows as the
+    /// device's binding limit allows (a multiple of the tile where a block holds more).
+    pub fn upload(gpu: &Gpu, values: &[f32], n: usize, k: usize, storage: WeightStorage) -> Self {
+        let row_bytes = (k.max(1) * if storage == WeightStorage::F16 { 2 } else { 4 }) as u64;
+        let fit = (gpu.max_binding() / row_bytes) as usize;
+        let block_rows = match fit {
+            f if f >= n => n.max(1),
+            f if f >= TILE => f / TILE * TILE,
+            // A row alone over the limit: its dispatch is refused with the sizes.
+            f => f.max(1),
+        };
+        let blocks = values
+            .chunks(block_rows * k.max(1))
+            .map(|b| match storage {
+                WeightStorage::F16 => gpu.upload_f16(
+                    &b.iter()
+                        .map(|&v| half::f16::from_f32(v))
+                        .collect::<Vec<_>>(),
+                ),
+                WeightStorage::F32 => gpu.upload(b),
+            })
+            .collect();
+        Self {
+            blocks,
+            block_rows,
+            storage,
+            n,
+            k,
+        }
+    }
 }
 
 /// Records `y = x wᵀ (+ bias)` for `x [m, k]`; `y` must hold `m * n` values.
@@ -50,30 +88,36 @@ pub fn linear(
     gpu: &Gpu,
     x: &GpuBuffer,
     m: usize,
-    w: GpuWeight,
+    w: &GpuWeight,
     bias: Option<&GpuBuffer>,
     y: &GpuBuffer,
 ) {
-    let (n, k) = (w.n, w.k);
-    let params = Params {
-        m: m as u32,
-        n: n as u32,
-        k: k as u32,
-        has_bias: u32::from(bias.is_some()),
-    };
-    // Without a bias any buffer fills the binding; the kernel does not read it.
-    let bias = bias.unwrap_or(x);
-    let groups = [n.div_ceil(TILE) as u32, m.div_ceil(TILE) as u32, 1];
     let shader = if w.storage == WeightStorage::F16 {
         SHADER_F16
     } else {
         SHADER
     };
-    gpu.dispatch(
-        shader,
-        "main",
-        bytemuck::bytes_of(&params),
-        &[x, w.data, bias, y],
-        groups,
-    );
+    // Without a bias any buffer fills the binding; the kernel does not read it.
+    let bias_buf = bias.unwrap_or(x);
+    for (b, block) in w.blocks.iter().enumerate() {
+        let col0 = b * w.block_rows;
+        let n = w.block_rows.min(w.n - col0);
+        let params = Params {
+            m: m as u32,
+            n: n as u32,
+            k: w.k as u32,
+            has_bias: u32::from(bias.is_some()),
+            ldc: w.n as u32,
+            col0: col0 as u32,
+            pad: [0; 2],
+        };
+        let groups = [n.div_ceil(TILE) as u32, m.div_ceil(TILE) as u32, 1];
+        gpu.dispatch(
+            shader,
+            "main",
+            bytemuck::bytes_of(&params),
+            &[x, block, bias_buf, y],
+            groups,
+        );
+    }
 }
