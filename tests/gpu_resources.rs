@@ -1,5 +1,6 @@
-//! The GPU's steady state: a prediction whose shapes were seen before creates no buffer and no
-//! bind group, reused buffers change no output, and a dropped model's buffers are let go.
+//! The GPU's resources: a prediction whose shapes were seen before creates no buffer and no
+//! bind group, reused buffers change no output, a dropped model's buffers are let go, and a GPU
+//! that fails gives a clear error, or with the fall-back the CPU's result and a record of why.
 
 mod common;
 
@@ -13,7 +14,11 @@ use glam::model::{Glam, GlamBatch, Prediction, Sample};
 const TOL: f64 = 1e-5;
 
 fn device() -> Option<Arc<Gpu>> {
-    match Gpu::new(true) {
+    opened(Gpu::new(true))
+}
+
+fn opened(gpu: Result<Gpu, glam::backend::gpu::GpuError>) -> Option<Arc<Gpu>> {
+    match gpu {
         Ok(mut g) => {
             g.set_f16_weights(false);
             Some(Arc::new(g))
@@ -118,4 +123,54 @@ fn a_dropped_models_bind_groups_are_let_go() {
         one, two,
         "bind groups cached after the first model was dropped"
     );
+}
+
+/// A device whose storage-binding limit (1 MiB) the context passes and a read of 4096 queries
+/// does not: the read fails on the GPU after its context was made there.
+fn failing_read() -> Option<(Glam, Glam, Sample, Vec<[i32; 3]>)> {
+    let gpu = opened(Gpu::with_max_binding(true, 1 << 20))?;
+    let (cpu, batch) = tiny();
+    let (mut glam, _) = tiny();
+    glam.use_gpu(gpu);
+    let s = batch.samples[0].clone();
+    let f = glam.config.f;
+    let queries: Vec<[i32; 3]> = (0..f * 4096)
+        .map(|i| [(i % 9) as i32 - 4, (i / 9 % 9) as i32 - 4, 0])
+        .collect();
+    Some((glam, cpu, s, queries))
+}
+
+#[test]
+fn a_failing_gpu_is_an_error_that_says_why() {
+    let Some((glam, _, s, queries)) = failing_read() else {
+        return;
+    };
+    let ctx = glam.context(&s).expect("the context fits the limit");
+    let err = glam
+        .read(&ctx, &queries)
+        .expect_err("the read does not")
+        .to_string();
+    assert!(err.contains("storage-binding limit"), "{err}");
+    assert_eq!(glam.gpu_failure(), None, "no fall-back was asked for");
+}
+
+#[test]
+fn with_the_fall_back_a_failing_gpu_gives_the_cpus_result_and_is_recorded() {
+    let Some((mut glam, cpu, s, queries)) = failing_read() else {
+        return;
+    };
+    glam.fall_back_to_cpu();
+    let ctx = glam.context(&s).unwrap();
+    let got = glam.read(&ctx, &queries).unwrap();
+    let want = cpu.predict(&s, &queries).unwrap();
+    assert_eq!(
+        outputs(&got),
+        outputs(&want),
+        "the CPU's result, bit for bit"
+    );
+    let why = glam.gpu_failure().expect("the failure is recorded");
+    assert!(why.contains("storage-binding limit"), "{why}");
+    // Later calls go to the CPU at once, contexts included.
+    let again = glam.predict(&s, &queries).unwrap();
+    assert_eq!(outputs(&again), outputs(&want));
 }

@@ -15,7 +15,8 @@ use safetensors::Dtype;
 use crate::arrays::{array, check_shape, out_dict, tensors, value_error};
 
 /// The model on the chosen backend: "cpu", "gpu" (any adapter, software ones too) or "auto"
-/// (a hardware GPU if there is one, else the CPU). Returns the model and the backend's name.
+/// (a hardware GPU if there is one, else the CPU, also when the GPU fails later). Returns the
+/// model and the backend's name.
 pub fn load(model_dir: &Path, backend: &str) -> PyResult<(Glam, String)> {
     let mut glam = Glam::load(model_dir).map_err(value_error)?;
     let gpu = match backend {
@@ -32,6 +33,9 @@ pub fn load(model_dir: &Path, backend: &str) -> PyResult<(Glam, String)> {
         Some(g) => {
             let name = format!("gpu ({})", g.adapter.name);
             glam.use_gpu(Arc::new(g));
+            if backend == "auto" {
+                glam.fall_back_to_cpu();
+            }
             name
         }
         None => "cpu".to_string(),

@@ -70,16 +70,14 @@ pub(crate) fn make_agent(
 pub(crate) fn load_model(
     kinds: &[String],
     model: &std::path::Path,
-    backend: BackendChoice,
+    choice: BackendChoice,
 ) -> Result<Option<Arc<Glam>>, Box<dyn Error>> {
     if !kinds.iter().any(|k| k.starts_with("glam")) {
         return Ok(None);
     }
-    let backend = super::select_backend(backend)?;
+    let backend = super::select_backend(choice)?;
     let mut g = Glam::load(model)?;
-    if let super::Selected::Gpu(gpu) = &backend {
-        g.use_gpu(gpu.clone());
-    }
+    backend.place(&mut g, choice);
     Ok(Some(Arc::new(g)))
 }
 

@@ -79,6 +79,17 @@ pub(crate) enum Selected {
 static PROFILE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 impl Selected {
+    /// Puts `glam` on the selected GPU. Under `auto` a failure of the GPU later is recorded on
+    /// stderr and the model goes on on the CPU.
+    pub(crate) fn place(&self, glam: &mut crate::model::Glam, choice: BackendChoice) {
+        if let Selected::Gpu(g) = self {
+            glam.use_gpu(g.clone());
+            if matches!(choice, BackendChoice::Auto) {
+                glam.fall_back_to_cpu();
+            }
+        }
+    }
+
     /// With `--profile`, the table of GPU time per op, most expensive first.
     pub(crate) fn report(&self) {
         if !PROFILE.load(std::sync::atomic::Ordering::Relaxed) {

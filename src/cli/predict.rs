@@ -35,9 +35,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
     let backend = super::select_backend(args.backend)?;
     let t = Instant::now();
     let mut model = Glam::load(&args.model)?;
-    if let super::Selected::Gpu(g) = &backend {
-        model.use_gpu(g.clone());
-    }
+    backend.place(&mut model, args.backend);
     let load_s = t.elapsed().as_secs_f64();
     let goal = args
         .goal

@@ -46,9 +46,7 @@ fn parse_part(s: &str) -> Result<(usize, usize), String> {
 pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
     let backend = super::select_backend(args.backend)?;
     let mut glam = Glam::load(&args.model)?;
-    if let super::Selected::Gpu(g) = &backend {
-        glam.use_gpu(g.clone());
-    }
+    backend.place(&mut glam, args.backend);
     let all = shard_files(&args.samples).map_err(|e| format!("{}: {e}", args.samples.display()))?;
     let shards = part(&all, args.shard.0, args.shard.1);
     let csv = args.out.extension().is_some_and(|e| e == "csv");

@@ -184,6 +184,12 @@ impl Memory {
             let (count, hit_updates, free_updates, last_seen) =
                 (r.u64()?, r.u32()?, r.u32()?, r.u64()?);
             let feature = r.f32s()?;
+            if !(feature.is_empty() && count == 0 || feature.len() == d_f) {
+                return Err(format!(
+                    "voxel {key:?} has {} feature values and {count} points, expected {d_f} (none before its first point)",
+                    feature.len()
+                ));
+            }
             voxels.voxels.insert(
                 key,
                 Voxel {

@@ -10,7 +10,8 @@ use super::Fusion;
 /// One voxel of the memory.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Voxel {
-    /// Mean feature of every point fused into the voxel, `[D_f]`.
+    /// Mean feature of every point fused into the voxel, `[D_f]`; empty while no point has
+    /// (a voxel only seen through), which most voxels of a room are.
     pub feature: Vec<f32>,
     /// Points fused so far.
     pub count: u64,
@@ -23,9 +24,9 @@ pub struct Voxel {
 }
 
 impl Voxel {
-    fn new(d_f: usize, step: u64) -> Self {
+    fn new(step: u64) -> Self {
         Self {
-            feature: vec![0.0; d_f],
+            feature: Vec::new(),
             count: 0,
             hit_updates: 0,
             free_updates: 0,
@@ -123,10 +124,10 @@ impl VoxelMap {
         let mut seen = Bricks::default();
         for (s, key) in update.keys.iter().enumerate() {
             let n = u64::from(update.counts[s]);
-            let v = self
-                .voxels
-                .entry(*key)
-                .or_insert_with(|| Voxel::new(d, step));
+            let v = self.voxels.entry(*key).or_insert_with(|| Voxel::new(step));
+            if v.feature.is_empty() {
+                v.feature.resize(d, 0.0);
+            }
             let total = (v.count + n) as f64;
             for (m, &sum) in v.feature.iter_mut().zip(&update.sums[s * d..(s + 1) * d]) {
                 *m = ((f64::from(*m) * v.count as f64 + f64::from(sum)) / total) as f32;
@@ -148,7 +149,7 @@ impl VoxelMap {
             });
         }
         for k in passed {
-            let v = self.voxels.entry(k).or_insert_with(|| Voxel::new(d, step));
+            let v = self.voxels.entry(k).or_insert_with(|| Voxel::new(step));
             v.free_updates += 1;
             v.last_seen = step;
         }

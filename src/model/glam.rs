@@ -58,6 +58,9 @@ pub struct GlamContext {
     cache: Cache,
     /// The first text position after the pose token.
     p0: i64,
+    /// A context on a GPU that may fail keeps its token embeddings and positions, so that a
+    /// read can make it again on the CPU.
+    replay: Option<(Vec<f32>, [Vec<i64>; 3])>,
 }
 
 impl GlamContext {
@@ -112,6 +115,10 @@ pub struct Glam {
     pub backbone: Arc<Backbone>,
     /// The backbone and the heads on a GPU, when [`Glam::use_gpu`] was called.
     gpu: Option<(GpuBackbone, GpuHeads)>,
+    /// Whether a failure of the GPU sends this and every later call to the CPU.
+    fallback: bool,
+    /// The GPU's failure that did so.
+    gpu_failure: std::sync::Mutex<Option<String>>,
     map_in: Linear,
     pose_in: Linear,
     /// `[H, hidden]`.
@@ -166,6 +173,8 @@ impl Glam {
             config,
             backbone: Arc::new(backbone),
             gpu: None,
+            fallback: false,
+            gpu_failure: Default::default(),
         })
     }
 
@@ -179,6 +188,53 @@ impl Glam {
     /// The device the model runs on, if it was given one.
     pub fn gpu(&self) -> Option<&Gpu> {
         self.gpu.as_ref().map(|(b, _)| b.gpu())
+    }
+
+    /// From now on a failure of the GPU (a lost device, memory run out, a refused dispatch) is
+    /// recorded ([`Glam::gpu_failure`]) and the call, and every later one, computed on the CPU,
+    /// instead of an error. Results are the CPU's then, never a partial GPU result.
+    pub fn fall_back_to_cpu(&mut self) {
+        self.fallback = true;
+    }
+
+    /// Why the GPU was given up, if it was.
+    pub fn gpu_failure(&self) -> Option<String> {
+        self.gpu_failure
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .clone()
+    }
+
+    /// The GPU, unless it has failed.
+    fn usable_gpu(&self) -> Option<&(GpuBackbone, GpuHeads)> {
+        self.gpu.as_ref().filter(|_| {
+            self.gpu_failure
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .is_none()
+        })
+    }
+
+    /// `on_gpu` where the GPU is usable, else `on_cpu`; with the fall-back on, a GPU failure is
+    /// recorded and `on_cpu` answers.
+    fn either<T>(
+        &self,
+        on_gpu: impl FnOnce(&GpuBackbone, &GpuHeads) -> Result<T, ModelError>,
+        on_cpu: impl FnOnce() -> Result<T, ModelError>,
+    ) -> Result<T, ModelError> {
+        let Some((g, heads)) = self.usable_gpu() else {
+            return on_cpu();
+        };
+        match on_gpu(g, heads) {
+            Err(ModelError::Gpu(e)) if self.fallback => {
+                eprintln!("warning: the GPU failed ({e}); computing on the CPU from now on");
+                let mut failure = self.gpu_failure.lock().unwrap_or_else(|p| p.into_inner());
+                failure.get_or_insert(e);
+                drop(failure);
+                on_cpu()
+            }
+            r => r,
+        }
     }
 
     /// Goal text to token ids with the model's `tokenizer.json`.
@@ -323,11 +379,20 @@ impl Glam {
                 }
             }
         }
-        let cache = match &self.gpu {
-            Some((g, _)) => Cache::Gpu(g.prefill(&embeds, pos)?),
-            None => Cache::Cpu(self.backbone.prefill(embeds, [&pos[0], &pos[1], &pos[2]]).1),
+        let replay =
+            (self.fallback && self.usable_gpu().is_some()).then(|| (embeds.clone(), pos.clone()));
+        let cpu = |(embeds, pos): (Vec<f32>, [Vec<i64>; 3])| {
+            Cache::Cpu(self.backbone.prefill(embeds, [&pos[0], &pos[1], &pos[2]]).1)
         };
-        Ok(GlamContext { cache, p0 })
+        let cache = match self.usable_gpu() {
+            None => cpu((embeds, pos)),
+            Some(_) => self.either(
+                |g, _| Ok(Cache::Gpu(g.prefill(&embeds, pos.clone())?)),
+                || Ok(cpu((embeds.clone(), pos.clone()))),
+            )?,
+        };
+        let replay = replay.filter(|_| matches!(cache, Cache::Gpu(_)));
+        Ok(GlamContext { cache, p0, replay })
     }
 
     /// Reads a context with visual queries at `query_coords` (`[F, Q]` flattened, Q >= 1) and the
@@ -366,31 +431,37 @@ impl Glam {
         for f in 0..c.f as i64 {
             pos.iter_mut().for_each(|r| r.push(ctx.p0 + f));
         }
-        let (future_map, waypoint_latents, waypoints) = match (&ctx.cache, &self.gpu) {
-            (Cache::Gpu(cache), Some((g, heads))) => {
-                let hidden = g.read_on_device(cache, &embeds, pos)?;
-                let out = heads.forward(g.gpu(), &hidden, c.f * q, c.f)?;
-                (
-                    out.future_map,
-                    out.waypoint_latents,
-                    self.coder.to_waypoints(&out.u),
-                )
-            }
-            (Cache::Cpu(cache), _) => {
-                let out = self
-                    .backbone
-                    .read(cache, embeds, [&pos[0], &pos[1], &pos[2]])?;
-                let (visual, waypoint) = out.split_at(c.f * q * hidden);
-                let latents = self.waypoint_head.forward(waypoint, c.f);
-                let waypoints = self.coder.decode(&latents, c.f);
-                (self.map_head.forward(visual, c.f * q), latents, waypoints)
-            }
-            (Cache::Gpu(_), None) => {
-                return Err(ModelError::input(
-                    "context",
-                    "made on the GPU, read by a model without one",
-                ))
-            }
+        let on_cpu = |cache: &ContextCache| -> Result<_, ModelError> {
+            let out = self
+                .backbone
+                .read(cache, embeds.clone(), [&pos[0], &pos[1], &pos[2]])?;
+            let (visual, waypoint) = out.split_at(c.f * q * hidden);
+            let latents = self.waypoint_head.forward(waypoint, c.f);
+            let waypoints = self.coder.decode(&latents, c.f);
+            Ok((self.map_head.forward(visual, c.f * q), latents, waypoints))
+        };
+        let (future_map, waypoint_latents, waypoints) = match &ctx.cache {
+            Cache::Cpu(cache) => on_cpu(cache)?,
+            Cache::Gpu(cache) => self.either(
+                |g, heads| {
+                    let hidden = g.read_on_device(cache, &embeds, pos.clone())?;
+                    let out = heads.forward(g.gpu(), &hidden, c.f * q, c.f)?;
+                    let waypoints = self.coder.to_waypoints(&out.u);
+                    Ok((out.future_map, out.waypoint_latents, waypoints))
+                },
+                || match &ctx.replay {
+                    Some((embeds, pos)) => {
+                        let (_, cache) = self
+                            .backbone
+                            .prefill(embeds.clone(), [&pos[0], &pos[1], &pos[2]]);
+                        on_cpu(&cache)
+                    }
+                    None => Err(ModelError::input(
+                        "context",
+                        "made on the GPU, read by a model without a usable one",
+                    )),
+                },
+            )?,
         };
         Ok(Prediction {
             queries: q,
@@ -454,10 +525,10 @@ impl Glam {
             .iter()
             .flat_map(|&w| self.coder.normalize(w))
             .collect();
-        let target_latents = match &self.gpu {
-            Some((g, heads)) => heads.encode(g.gpu(), &u)?,
-            None => self.coder.encode(&u),
-        };
+        let target_latents = self.either(
+            |g, heads| heads.encode(g.gpu(), &u),
+            || Ok(self.coder.encode(&u)),
+        )?;
         let loss_waypoint = masked_mse(
             &p.waypoint_latents,
             &target_latents,
