@@ -51,12 +51,20 @@ const TOL: f64 = 1e-5;
 #[test]
 fn linear_matches_cpu() {
     let Some(gpu) = device() else { return };
+    // Thin (m <= 8, split-K), tiled with vec4 loads (K % 4 == 0: whole interior tiles, edge
+    // tiles, a last partial K slice) and tiled with masked scalar loads (any K).
     for &(m, n, k, with_bias) in &[
         (1, 1, 1, false),
         (7, 13, 5, true),
-        (65, 33, 129, true),
-        (130, 257, 64, false),
         (3, 1024, 96, true),
+        (8, 1000, 256, true),
+        (5, 77, 99, true),
+        (9, 77, 100, false),
+        (128, 128, 64, true),
+        (130, 257, 64, false),
+        (200, 300, 132, true),
+        (65, 33, 129, true),
+        (70, 70, 30, false),
     ] {
         let x = uniform(1, "x", m * k, 1.0);
         let w = uniform(2, "w", n * k, 0.5);

@@ -310,8 +310,20 @@ impl Gpu {
 
     /// A resident buffer (weights, tables kept with a model), not returned to the pool.
     fn resident(&self, bytes: &[u8], len: usize) -> GpuBuffer {
-        // Bindings may not be empty: a zero-length tensor still gets one word.
-        let contents: &[u8] = if bytes.is_empty() { &[0; 4] } else { bytes };
+        // Whole 16-byte words, so that kernels may read any buffer as vec4s (a binding may not
+        // be empty either).
+        let padded: Vec<u8>;
+        let mut contents = bytes;
+        if bytes.is_empty() || !bytes.len().is_multiple_of(VEC4) {
+            let whole = bytes.len().max(1).next_multiple_of(VEC4);
+            padded = bytes
+                .iter()
+                .copied()
+                .chain(std::iter::repeat(0))
+                .take(whole)
+                .collect();
+            contents = &padded;
+        }
         self.res.created(contents.len() as u64);
         let buf = self
             .device
@@ -406,11 +418,8 @@ impl Gpu {
 
     /// f16 values (`len` of them) padded to whole words.
     pub fn upload_f16(&self, data: &[half::f16]) -> GpuBuffer {
-        let mut words: Vec<u16> = data.iter().map(|v| v.to_bits()).collect();
-        if words.len() % 2 == 1 {
-            words.push(0);
-        }
-        self.resident(bytemuck::cast_slice(&words), data.len())
+        let halves: Vec<u16> = data.iter().map(|v| v.to_bits()).collect();
+        self.resident(bytemuck::cast_slice(&halves), data.len())
     }
 
     pub fn upload_u32(&self, data: &[u32]) -> GpuBuffer {
@@ -421,14 +430,16 @@ impl Gpu {
     /// with [`Gpu::download_all`] to catch out-of-bounds writes.
     pub fn upload_guarded(&self, data: &[f32], guard: usize) -> GpuBuffer {
         let mut all = data.to_vec();
-        all.extend(std::iter::repeat_n(GUARD_WORD, guard));
+        // Guard words up to a whole vec4, so that no padding follows them.
+        let words = (data.len() + guard).next_multiple_of(VEC4 / 4);
+        all.resize(words, GUARD_WORD);
         self.resident(bytemuck::cast_slice(&all), data.len())
     }
 
     /// A buffer for `len` values that a kernel will write in full; its contents are undefined.
     /// Taken from the pool when one of the size is free.
     pub fn output(&self, len: usize) -> GpuBuffer {
-        let exact = (len.max(1) * 4) as u64;
+        let exact = ((len.max(1) * 4) as u64).next_multiple_of(VEC4 as u64);
         // Rounding up must not push a buffer that fits one binding past the limit.
         let size = match size_class(exact) {
             c if c > self.max_binding() && exact <= self.max_binding() => exact,
@@ -759,6 +770,9 @@ fn size_class(bytes: u64) -> u64 {
     let step = 1u64 << (63 - bytes.leading_zeros() - 2);
     bytes.div_ceil(step) * step
 }
+
+/// Bytes of a vec4 of f32: every buffer's size is a multiple of it.
+const VEC4: usize = 16;
 
 /// The value of guard words (a NaN payload no kernel produces).
 pub const GUARD_WORD: f32 = f32::from_bits(0x7fc0_1234);

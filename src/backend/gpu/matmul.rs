@@ -1,7 +1,9 @@
 //! `linear` on the GPU: `y[m, n] = x[m, k] · w[n, k]ᵀ (+ bias)` (shaders/matmul_core.wgsl,
-//! with shaders/matmul.wgsl or shaders/matmul_f16.wgsl for the weights' storage).
+//! with shaders/matmul.wgsl or shaders/matmul_f16.wgsl for the weights' storage): tiles with
+//! vec4 loads where K is a multiple of 4, masked scalar loads elsewhere, and a split-K kernel
+//! for thin products of at most 8 rows.
 
-use super::device::{GpuBuffer, Shader};
+use super::device::{groups_1d, GpuBuffer, Shader};
 use super::Gpu;
 
 const SHADER: Shader = Shader {
@@ -19,6 +21,9 @@ const SHADER_F16: Shader = Shader {
     ),
 };
 const TILE: usize = 64;
+/// Rows up to which the `thin` kernel serves, and the output columns of one of its workgroups.
+const THIN_ROWS: usize = 8;
+const THIN_COLUMNS: usize = 8;
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -111,10 +116,15 @@ pub fn linear(
             col0: col0 as u32,
             pad: [0; 2],
         };
-        let groups = [n.div_ceil(TILE) as u32, m.div_ceil(TILE) as u32, 1];
+        let (entry, groups) = if m <= THIN_ROWS {
+            ("thin", groups_1d(n, THIN_COLUMNS))
+        } else {
+            let tiles = [n.div_ceil(TILE) as u32, m.div_ceil(TILE) as u32, 1];
+            (if w.k % 4 == 0 { "main_vec4" } else { "main" }, tiles)
+        };
         gpu.dispatch(
             shader,
-            "main",
+            entry,
             bytemuck::bytes_of(&params),
             &[x, block, bias_buf, y],
             groups,
