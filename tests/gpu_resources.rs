@@ -105,6 +105,42 @@ fn predictions_seen_before_create_nothing_on_the_device_and_match_the_cpu() {
 }
 
 #[test]
+fn one_model_on_the_gpu_predicts_from_many_threads_as_from_one() {
+    let Some(gpu) = device() else { return };
+    let (mut glam, batch) = tiny();
+    glam.use_gpu(gpu);
+    let alone: Vec<Vec<f32>> = batch
+        .samples
+        .iter()
+        .zip(&batch.query_coords)
+        .map(|(s, q)| outputs(&glam.predict(s, q).unwrap()))
+        .collect();
+    let n = batch.samples.len();
+    std::thread::scope(|scope| {
+        let threads: Vec<_> = (0..4)
+            .map(|t| {
+                let (glam, batch) = (&glam, &batch);
+                // Each thread takes the samples in its own order, twice over.
+                scope.spawn(move || {
+                    (0..2 * n)
+                        .map(|i| (i + t) % n)
+                        .map(|i| {
+                            let p = glam.predict(&batch.samples[i], &batch.query_coords[i]);
+                            (i, outputs(&p.unwrap()))
+                        })
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        for t in threads {
+            for (i, got) in t.join().unwrap() {
+                assert!(got == alone[i], "sample {i}: bit for bit as on one thread");
+            }
+        }
+    });
+}
+
+#[test]
 fn a_dropped_models_bind_groups_are_let_go() {
     let Some(gpu) = device() else { return };
     let (_, batch) = tiny();

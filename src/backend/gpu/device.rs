@@ -370,12 +370,10 @@ impl Gpu {
 
     /// Submits what was recorded, without waiting.
     fn flush(&self) {
-        if let Some(encoder) = self
-            .pending
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .take()
-        {
+        // Submitted under the lock: recorded work is always either pending or submitted, which
+        // is what lets `settle` reuse uniform slots.
+        let mut pending = self.pending.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(encoder) = pending.take() {
             self.queue.submit([encoder.finish()]);
         }
     }
@@ -691,9 +689,16 @@ impl Gpu {
         self.settle()
     }
 
-    /// Waits for everything submitted; the uniform ring starts over.
+    /// Waits for everything submitted; the uniform ring starts over if nothing is recorded.
     fn settle(&self) -> Result<(), GpuError> {
-        self.uniforms.lock().unwrap_or_else(|p| p.into_inner()).next = 0;
+        {
+            // Slots are free again once every dispatch that used one was submitted (the queue
+            // orders later writes after those): not while another thread has work recorded.
+            let pending = self.pending.lock().unwrap_or_else(|p| p.into_inner());
+            if pending.is_none() {
+                self.uniforms.lock().unwrap_or_else(|p| p.into_inner()).next = 0;
+            }
+        }
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| GpuError::Readback(e.to_string()))?;
@@ -728,14 +733,14 @@ impl Gpu {
                 mapped_at_creation: false,
             })
         });
-        let mut encoder = self
-            .pending
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .take()
-            .unwrap_or_else(|| self.device.create_command_encoder(&Default::default()));
-        encoder.copy_buffer_to_buffer(&buf.buf, 0, &staging, 0, bytes);
-        self.queue.submit([encoder.finish()]);
+        {
+            let mut pending = self.pending.lock().unwrap_or_else(|p| p.into_inner());
+            let mut encoder = pending
+                .take()
+                .unwrap_or_else(|| self.device.create_command_encoder(&Default::default()));
+            encoder.copy_buffer_to_buffer(&buf.buf, 0, &staging, 0, bytes);
+            self.queue.submit([encoder.finish()]);
+        }
         let slice = staging.slice(..);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {

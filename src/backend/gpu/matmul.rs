@@ -120,7 +120,14 @@ pub fn linear(
             ("thin", groups_1d(n, THIN_COLUMNS))
         } else {
             let tiles = [n.div_ceil(TILE) as u32, m.div_ceil(TILE) as u32, 1];
-            (if w.k.is_multiple_of(4) { "main_vec4" } else { "main" }, tiles)
+            (
+                if w.k.is_multiple_of(4) {
+                    "main_vec4"
+                } else {
+                    "main"
+                },
+                tiles,
+            )
         };
         gpu.dispatch(
             shader,
