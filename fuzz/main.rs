@@ -1,12 +1,18 @@
 //! A mutation fuzzer on the stable toolchain for the parsers of outside data (fuzz/targets.rs).
-//! It is not coverage-guided (cargo-fuzz's libFuzzer needs nightly's sanitizer flags): inputs
-//! are the seeds mutated by bit flips, boundary bytes, numbers swapped for extreme ones,
-//! deleted, repeated and spliced ranges, and truncation. A panic, an allocation beyond the
-//! limit (the engine must check sizes against the file before allocating) or a run slower than
-//! the limit is a finding; the input is kept under fuzz/out/<target>/.
+//! cargo-fuzz's libFuzzer needs nightly; this one takes its edge coverage from SanitizerCoverage
+//! counters, which stable rustc adds to a build that asks for them (fuzz/coverage.rs,
+//! scripts/fuzz_coverage.sh). An input that reaches a new edge joins the corpus that later
+//! inputs are mutated from; without the instrumentation every input is a mutated seed. The
+//! mutations: bit flips, boundary bytes, numbers swapped for extreme ones, deleted, repeated and
+//! spliced ranges, and truncation. A panic, an allocation beyond the limit (the engine must check
+//! sizes against the file before allocating) or a run slower than the limit is a finding; the
+//! input is kept under fuzz/out/<target>/.
 //!
 //!     cargo run --release --example fuzz -- [--seconds 30] [--target NAME] [--seed 1]
+//!     scripts/fuzz_coverage.sh [--seconds 60] ...       (instrumented: coverage-guided)
 
+#[path = "coverage.rs"]
+mod coverage;
 #[path = "targets.rs"]
 mod targets;
 
@@ -115,28 +121,45 @@ struct Report {
     errors: u64,
     findings: Vec<PathBuf>,
     seconds: f64,
+    corpus: usize,
+    /// Edges reached by the seeds, at half time, at the end, and when the last new one was.
+    edges: Option<[usize; 3]>,
+    last_new: f64,
 }
 
 fn fuzz(target: &Target, seconds: f64, rng: &mut Rng) -> Report {
     let out = targets::root().join("fuzz/out").join(target.name);
     std::fs::create_dir_all(&out).expect("fuzz/out");
     let dir = scratch(target.name);
-    let seeds = seeds(target);
-    for s in &seeds {
+    let mut corpus = seeds(target);
+    let mut coverage = coverage::Coverage::new();
+    // What earlier targets left in the counters is not this target's.
+    if let Some(c) = coverage.as_mut() {
+        c.take();
+    }
+    for s in &corpus {
         if let Err(e) = run(target, &dir, s) {
             panic!("{}: a seed does not parse: {e}", target.name);
         }
     }
+    let from_seeds = coverage.as_mut().map_or(0, coverage::Coverage::take);
     let start = Instant::now();
     let mut report = Report {
         execs: 0,
         errors: 0,
         findings: vec![],
         seconds: 0.0,
+        corpus: 0,
+        edges: None,
+        last_new: 0.0,
     };
+    let mut at_half = None;
     let current = out.join("current");
     while start.elapsed().as_secs_f64() < seconds {
-        let mut input = mutate(&seeds[rng.below(seeds.len())], rng);
+        if at_half.is_none() && start.elapsed().as_secs_f64() >= seconds / 2.0 {
+            at_half = Some(coverage.as_ref().map_or(0, |c| c.edges));
+        }
+        let mut input = mutate(&corpus[rng.below(corpus.len())], rng);
         // Half the time past the checksum, half the time at it.
         if let (Some(mend), true) = (target.mend, rng.below(2) == 0) {
             mend(&mut input);
@@ -146,6 +169,10 @@ fn fuzz(target: &Target, seconds: f64, rng: &mut Rng) -> Report {
         let outcome = std::panic::catch_unwind(|| run(target, &dir, &input));
         let slow = t.elapsed() > SLOW;
         report.execs += 1;
+        if coverage.as_mut().is_some_and(|c| c.take() > 0) {
+            report.last_new = start.elapsed().as_secs_f64();
+            corpus.push(input.clone());
+        }
         match outcome {
             Ok(Ok(())) => {}
             Ok(Err(_)) => report.errors += 1,
@@ -162,6 +189,8 @@ fn fuzz(target: &Target, seconds: f64, rng: &mut Rng) -> Report {
     let _ = std::fs::remove_dir_all(dir);
     let _ = std::fs::remove_file(current);
     report.seconds = start.elapsed().as_secs_f64();
+    report.corpus = corpus.len();
+    report.edges = coverage.map(|c| [from_seeds, at_half.unwrap_or(c.edges), c.edges]);
     report
 }
 
@@ -200,17 +229,29 @@ fn main() -> std::process::ExitCode {
         }
     }));
     let mut rng = Rng(seed);
-    println!("| target | runs | seconds | runs/s | rejected inputs | findings |\n|---|---|---|---|---|---|");
+    match coverage::Coverage::new() {
+        Some(c) => eprintln!("coverage-guided: {} edge counters", c.size()),
+        None => eprintln!(
+            "no coverage counters in this build (scripts/fuzz_coverage.sh makes one): mutating seeds only"
+        ),
+    }
+    println!("| target | runs | seconds | runs/s | rejected inputs | corpus | edges: seeds, half time, end | last new edge at | findings |");
+    println!("|---|---|---|---|---|---|---|---|---|");
     let mut found = 0;
     for t in chosen {
         let r = fuzz(t, seconds, &mut rng);
+        let (edges, last) = match r.edges {
+            Some([s, h, e]) => (format!("{s}, {h}, {e}"), format!("{:.1} s", r.last_new)),
+            None => ("-".into(), "-".into()),
+        };
         println!(
-            "| {} | {} | {:.1} | {:.0} | {} | {} |",
+            "| {} | {} | {:.1} | {:.0} | {} | {} | {edges} | {last} | {} |",
             t.name,
             r.execs,
             r.seconds,
             r.execs as f64 / r.seconds,
             r.errors,
+            r.corpus,
             r.findings.len()
         );
         found += r.findings.len();
