@@ -9,4 +9,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_TARGET_DIR=target/fuzz-coverage
 export RUSTFLAGS="-Cpasses=sancov-module -Cllvm-args=-sanitizer-coverage-level=3 -Cllvm-args=-sanitizer-coverage-inline-8bit-counters -Cdebug-assertions -Coverflow-checks"
-exec cargo run --release --example fuzz -- "$@"
+# An explicit --target keeps the flags off build scripts and proc macros, which run on the host
+# without the fuzzer's counters.
+HOST=$(rustc -vV | sed -n 's/^host: //p')
+exec cargo run --release --target "$HOST" --example fuzz -- "$@"

@@ -11,7 +11,7 @@ mkdir -p "$out"
 cargo build --release
 ./target/release/glam devices | tee "$out/devices.md"
 # The tests open the best adapter (hardware before software) and print their errors.
-cargo test --release --test gpu_ops --test backbone_parity --test glam_parity -- --nocapture 2>&1 | tee "$out/tests.log" | grep -E "test result|gpu\)|rel err" || true
+cargo test --release --test gpu_ops --test gpu_resources --test backbone_parity --test glam_parity -- --nocapture 2>&1 | tee "$out/tests.log" | grep -E "test result|gpu\)|rel err" || true
 grep -q "FAILED" "$out/tests.log" && { echo "GPU tests failed, see $out/tests.log"; exit 1; }
 cfg=models/qwen3_5-0.8b/config.json
 ./target/release/glam bench --config "$cfg" --random-weights --tokens 1024 --queries 64 --runs 10 --backend gpu --json "$out/glam_gpu.json" | tee "$out/bench.md"

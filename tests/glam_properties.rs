@@ -6,13 +6,6 @@ use std::path::PathBuf;
 
 use glam::model::{Glam, GlamBatch, ModelError, Sample, Targets};
 
-fn tiny() -> (Glam, GlamBatch) {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/glam-tiny");
-    let glam = Glam::load(&dir).unwrap();
-    let batch =
-        GlamBatch::from_file(&dir.join("example.in.safetensors"), &glam.config, None).unwrap();
-    (glam, batch)
-}
 
 /// The visual prediction `[D_f]` at query `i` of a prediction.
 fn at(p: &glam::model::Prediction, i: usize, d_f: usize) -> &[f32] {
@@ -21,7 +14,7 @@ fn at(p: &glam::model::Prediction, i: usize, d_f: usize) -> &[f32] {
 
 #[test]
 fn padded_map_slots_change_nothing() {
-    let (glam, batch) = tiny();
+    let (glam, batch) = common::glam_tiny();
     let mut s = batch.samples[0].clone();
     let d = glam.config.d_f;
     // Pad a few slots of every history step, then scribble over what they hold.
@@ -43,7 +36,7 @@ fn padded_map_slots_change_nothing() {
 
 #[test]
 fn a_query_does_not_depend_on_the_other_queries() {
-    let (glam, batch) = tiny();
+    let (glam, batch) = common::glam_tiny();
     let (s, coords) = (&batch.samples[1], &batch.query_coords[1]);
     let (f, d) = (glam.config.f, glam.config.d_f);
     let q = coords.len() / f;
@@ -84,7 +77,7 @@ fn a_query_does_not_depend_on_the_other_queries() {
 
 #[test]
 fn a_batch_equals_its_samples_and_repeats_bit_identically() {
-    let (glam, batch) = tiny();
+    let (glam, batch) = common::glam_tiny();
     let together = glam
         .predict_batch(&batch.samples, &batch.query_coords)
         .unwrap();
@@ -106,7 +99,7 @@ fn a_batch_equals_its_samples_and_repeats_bit_identically() {
 
 #[test]
 fn samples_without_targets_are_reported_as_such() {
-    let (glam, batch) = tiny();
+    let (glam, batch) = common::glam_tiny();
     let p = glam
         .predict(&batch.samples[0], &batch.query_coords[0])
         .unwrap();
@@ -143,7 +136,7 @@ fn input_err(glam: &Glam, s: &Sample, q: &[[i32; 3]]) -> String {
 
 #[test]
 fn bad_samples_name_the_tensor() {
-    let (glam, batch) = tiny();
+    let (glam, batch) = common::glam_tiny();
     let (s, q) = (&batch.samples[0], &batch.query_coords[0]);
     let mut bad = s.clone();
     bad.map_features[7] = f32::NAN;
@@ -170,7 +163,7 @@ fn bad_samples_name_the_tensor() {
 #[test]
 fn bad_input_files_name_file_and_tensor() {
     use glam::tensor::{read_tensors, write_tensors, OutTensor, Tensor};
-    let (glam, _) = tiny();
+    let (glam, _) = common::glam_tiny();
     let src =
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/glam-tiny/example.in.safetensors");
     let tensors = read_tensors(&src).unwrap();
@@ -212,7 +205,7 @@ fn one_model_predicts_from_many_threads_as_from_one() {
     fn shared<T: Send + Sync>() {}
     shared::<Glam>();
     shared::<glam::memory::Memory>();
-    let (glam, batch) = tiny();
+    let (glam, batch) = common::glam_tiny();
     let alone = glam
         .predict_batch(&batch.samples, &batch.query_coords)
         .unwrap();

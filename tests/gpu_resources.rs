@@ -34,13 +34,6 @@ fn opened(gpu: Result<Gpu, glam::backend::gpu::GpuError>) -> Option<Arc<Gpu>> {
     }
 }
 
-fn tiny() -> (Glam, GlamBatch) {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/glam-tiny");
-    let glam = Glam::load(&dir).unwrap();
-    let batch =
-        GlamBatch::from_file(&dir.join("example.in.safetensors"), &glam.config, None).unwrap();
-    (glam, batch)
-}
 
 /// Samples whose contexts have many different lengths: the example's first sample with more
 /// and more of its map slots padded, as a growing map in an episode gives.
@@ -70,8 +63,8 @@ fn made(before: GpuStats, after: GpuStats) -> (u64, u64) {
 #[test]
 fn predictions_seen_before_create_nothing_on_the_device_and_match_the_cpu() {
     let Some(gpu) = device() else { return };
-    let (cpu, batch) = tiny();
-    let (mut glam, _) = tiny();
+    let (cpu, batch) = common::glam_tiny();
+    let (mut glam, _) = common::glam_tiny();
     glam.use_gpu(gpu.clone());
     let samples = growing(&batch.samples[0]);
     let queries = &batch.query_coords[0];
@@ -107,7 +100,7 @@ fn predictions_seen_before_create_nothing_on_the_device_and_match_the_cpu() {
 #[test]
 fn one_model_on_the_gpu_predicts_from_many_threads_as_from_one() {
     let Some(gpu) = device() else { return };
-    let (mut glam, batch) = tiny();
+    let (mut glam, batch) = common::glam_tiny();
     glam.use_gpu(gpu);
     let alone: Vec<Vec<f32>> = batch
         .samples
@@ -143,9 +136,9 @@ fn one_model_on_the_gpu_predicts_from_many_threads_as_from_one() {
 #[test]
 fn a_dropped_models_bind_groups_are_let_go() {
     let Some(gpu) = device() else { return };
-    let (_, batch) = tiny();
+    let (_, batch) = common::glam_tiny();
     let cached = || {
-        let (mut glam, _) = tiny();
+        let (mut glam, _) = common::glam_tiny();
         glam.use_gpu(gpu.clone());
         glam.predict(&batch.samples[0], &batch.query_coords[0])
             .unwrap();
@@ -165,8 +158,8 @@ fn a_dropped_models_bind_groups_are_let_go() {
 /// does not: the read fails on the GPU after its context was made there.
 fn failing_read() -> Option<(Glam, Glam, Sample, Vec<[i32; 3]>)> {
     let gpu = opened(Gpu::with_max_binding(true, 1 << 20))?;
-    let (cpu, batch) = tiny();
-    let (mut glam, _) = tiny();
+    let (cpu, batch) = common::glam_tiny();
+    let (mut glam, _) = common::glam_tiny();
     glam.use_gpu(gpu);
     let s = batch.samples[0].clone();
     let f = glam.config.f;

@@ -218,6 +218,12 @@ impl BackboneConfig {
             Some(r) => r.f64_or("rope_theta", None)?,
             None => f.f64_or("rope_theta", None)?,
         };
+        if !(rope_theta.is_finite() && rope_theta > 0.0) {
+            return Err(f.err(
+                "rope_theta",
+                format!("{rope_theta}: must be a positive number"),
+            ));
+        }
         let default_partial = if family == Family::Qwen3_5 { 0.25 } else { 1.0 };
         let partial_rotary_factor = match from_rope("partial_rotary_factor") {
             Some(r) => r.f64_or("partial_rotary_factor", None)?,
@@ -237,7 +243,8 @@ impl BackboneConfig {
         let mrope_section = match family {
             Family::Qwen3 => None,
             Family::Qwen3_5 => Some(match from_rope("mrope_section") {
-                Some(r) => parse_sections(r, "mrope_section")?,
+                Some(r) => check_sections(parse_sections(r, "mrope_section")?, rot_dim)
+                    .map_err(|e| r.err("mrope_section", e))?,
                 None => [11, 11, 10],
             }),
         };
@@ -298,6 +305,17 @@ impl BackboneConfig {
             Family::Qwen3 => 0.0,
             Family::Qwen3_5 => 1.0,
         }
+    }
+}
+
+/// RoPE sections, each at most the `rot_dim / 2` frequencies they share out.
+pub(crate) fn check_sections(s: [usize; 3], rot_dim: usize) -> Result<[usize; 3], String> {
+    match s.iter().all(|&n| n <= rot_dim / 2) {
+        true => Ok(s),
+        false => Err(format!(
+            "{s:?}: each section is at most the {} rotary frequencies",
+            rot_dim / 2
+        )),
     }
 }
 

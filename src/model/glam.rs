@@ -141,7 +141,16 @@ impl Glam {
         let glam_json = dir.join("glam.json");
         let config = GlamConfig::from_file(&glam_json)?;
         match (config.mrope_section, backbone.config.family) {
-            (Some(s), _) => backbone.set_mrope_section(s),
+            (Some(s), _) => {
+                let s = super::config::check_sections(s, backbone.config.rotary_dim()).map_err(
+                    |reason| ModelError::Config {
+                        path: glam_json.clone(),
+                        field: "mrope_section".into(),
+                        reason,
+                    },
+                )?;
+                backbone.set_mrope_section(s)
+            }
             (None, Family::Qwen3) => return Err(ModelError::Config {
                 path: glam_json,
                 field: "mrope_section".into(),

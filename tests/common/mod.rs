@@ -38,6 +38,15 @@ pub fn rel_err(out: &[f32], reference: &[f32], row: usize, keep: Option<&[bool]>
     (num / den.max(f64::MIN_POSITIVE)).sqrt()
 }
 
+/// The shipped `models/glam-tiny` and its example input (four held-out samples).
+pub fn glam_tiny() -> (glam::model::Glam, glam::model::GlamBatch) {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/glam-tiny");
+    let glam = glam::model::Glam::load(&dir).unwrap();
+    let input = dir.join("example.in.safetensors");
+    let batch = glam::model::GlamBatch::from_file(&input, &glam.config, None).unwrap();
+    (glam, batch)
+}
+
 /// A copy of a fixture model directory in a fresh temporary folder, to corrupt in a test.
 pub fn scratch_copy(model: &str, tag: &str) -> PathBuf {
     let dst = std::env::temp_dir().join(format!("glam-test-{}-{model}-{tag}", std::process::id()));

@@ -14,8 +14,9 @@ pub fn inv_freq(theta: f64, rot_dim: usize) -> Vec<f32> {
 pub fn frequency_rows(half: usize, sections: Option<[usize; 3]>) -> Vec<usize> {
     (0..half)
         .map(|j| match sections {
-            Some(s) if j % 3 == 1 && j < 3 * s[1] => 1,
-            Some(s) if j % 3 == 2 && j < 3 * s[2] => 2,
+            // `j / 3 < s` is `j < 3 * s` without overflowing on a huge section.
+            Some(s) if j % 3 == 1 && j / 3 < s[1] => 1,
+            Some(s) if j % 3 == 2 && j / 3 < s[2] => 2,
             _ => 0,
         })
         .collect()
