@@ -6,7 +6,6 @@ use std::path::PathBuf;
 
 use glam::model::{Glam, GlamBatch, ModelError, Sample, Targets};
 
-
 /// The visual prediction `[D_f]` at query `i` of a prediction.
 fn at(p: &glam::model::Prediction, i: usize, d_f: usize) -> &[f32] {
     &p.future_map[i * d_f..(i + 1) * d_f]

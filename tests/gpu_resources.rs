@@ -34,7 +34,6 @@ fn opened(gpu: Result<Gpu, glam::backend::gpu::GpuError>) -> Option<Arc<Gpu>> {
     }
 }
 
-
 /// Samples whose contexts have many different lengths: the example's first sample with more
 /// and more of its map slots padded, as a growing map in an episode gives.
 fn growing(s: &Sample) -> Vec<Sample> {

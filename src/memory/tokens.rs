@@ -82,7 +82,7 @@ impl MapInputs {
     /// up to its `max_abs_coord`).
     pub fn drop_beyond(&mut self, limit: i32) {
         for (c, m) in self.coords.iter_mut().zip(&mut self.mask) {
-            if c.iter().any(|v| v.abs() > limit) {
+            if c.iter().any(|v| v.unsigned_abs() > limit.unsigned_abs()) {
                 *m = false;
                 *c = [0; 3];
             }

@@ -83,9 +83,14 @@ impl Fields<'_> {
             None => Err(self.err(field, "missing (expected a positive integer)")),
             Some(v) => v
                 .as_u64()
-                .filter(|&n| n > 0)
+                .filter(|&n| n > 0 && n <= MAX_SIZE as u64)
                 .map(|n| n as usize)
-                .ok_or_else(|| self.err(field, format!("expected a positive integer, found {v}"))),
+                .ok_or_else(|| {
+                    self.err(
+                        field,
+                        format!("expected a positive integer up to {MAX_SIZE}, found {v}"),
+                    )
+                }),
         }
     }
 
@@ -307,6 +312,10 @@ impl BackboneConfig {
         }
     }
 }
+
+/// The largest size a config field may give (2^20): products of a few of them, the tensor
+/// shapes, cannot overflow.
+pub(crate) const MAX_SIZE: usize = 1 << 20;
 
 /// RoPE sections, each at most the `rot_dim / 2` frequencies they share out.
 pub(crate) fn check_sections(s: [usize; 3], rot_dim: usize) -> Result<[usize; 3], String> {

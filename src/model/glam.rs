@@ -259,7 +259,11 @@ impl Glam {
 
     fn check_coords(&self, name: &str, coords: &[[i32; 3]]) -> Result<(), ModelError> {
         let max = self.config.max_abs_coord;
-        match coords.iter().position(|c| c.iter().any(|v| v.abs() > max)) {
+        // `unsigned_abs`: i32::MIN has no i32 absolute value (`abs` wraps to itself in release).
+        match coords
+            .iter()
+            .position(|c| c.iter().any(|v| v.unsigned_abs() > max.unsigned_abs()))
+        {
             Some(i) => Err(ModelError::input(
                 name,
                 format!(

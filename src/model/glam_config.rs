@@ -70,8 +70,14 @@ impl GlamConfig {
             ("d_w", cfg.d_w),
             ("d_a", cfg.d_a),
         ] {
-            if v == 0 {
-                return Err(err(field, "must be positive".into()));
+            if v == 0 || v > super::config::MAX_SIZE {
+                return Err(err(
+                    field,
+                    format!(
+                        "must be a positive integer up to {}, found {v}",
+                        super::config::MAX_SIZE
+                    ),
+                ));
             }
         }
         for (field, v) in [("s_x", cfg.s_x), ("s_y", cfg.s_y)] {
