@@ -4,11 +4,10 @@
 
 mod common;
 
-use std::path::PathBuf;
 use std::sync::Arc;
 
 use glam::backend::gpu::{Gpu, GpuStats};
-use glam::model::{Glam, GlamBatch, Prediction, Sample};
+use glam::model::{Glam, Prediction, Sample};
 
 /// Relative error of f32 weights on the GPU against the CPU (the parity tests' bound).
 const TOL: f64 = 1e-5;
