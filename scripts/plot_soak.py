@@ -1,7 +1,10 @@
 """Plots a soak run of scripts/soak.sh: resident memory, open files and threads over time, and,
 for a GPU run, what the device had created after each episode.
 
-    python scripts/plot_soak.py OUT [AGENT]     (writes OUT/soak.png; needs matplotlib)
+    python scripts/plot_soak.py OUT [AGENT] [FROM TO]   (writes OUT/soak.png; needs matplotlib)
+
+With FROM and TO (minutes) it also prints the least-squares slope of resident memory (MiB per
+hour) and its mean over that window.
 """
 
 import csv
@@ -19,6 +22,12 @@ def main():
     agent = sys.argv[2] if len(sys.argv) > 2 else "glam"
     rows = list(csv.DictReader(open(f"{out}/samples.csv")))
     t = [float(r["seconds"]) / 60 for r in rows]
+    if len(sys.argv) > 4:
+        lo, hi = float(sys.argv[3]), float(sys.argv[4])
+        w = [(x, float(r["rss_kib"]) / 1024) for x, r in zip(t, rows) if lo <= x < hi]
+        mx, my = sum(x for x, _ in w) / len(w), sum(y for _, y in w) / len(w)
+        slope = sum((x - mx) * (y - my) for x, y in w) / sum((x - mx) ** 2 for x, _ in w)
+        print(f"minutes {lo:g} to {hi:g}: {slope * 60:+.1f} MiB/h, mean {my:.1f} MiB")
     gpu_path = f"{out}/eval/{agent}/gpu_resources.csv"
     gpu = list(csv.DictReader(open(gpu_path))) if os.path.exists(gpu_path) else []
     fig, axes = plt.subplots(1, 2 if gpu else 1, figsize=(12 if gpu else 7, 4), squeeze=False)

@@ -81,10 +81,13 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
         let start = Instant::now();
         let out = match &gpu {
             Some(g) => {
-                let cache = g.prefill(&ctx_embeds, ctx_pos.clone())?;
+                let cache = g.prefill(&ctx_embeds, [&ctx_pos[0], &ctx_pos[1], &ctx_pos[2]])?;
                 g.gpu().sync()?;
                 let prefill = start.elapsed().as_secs_f64();
-                (prefill, g.read(&cache, &q_embeds, q_pos.clone())?)
+                (
+                    prefill,
+                    g.read(&cache, &q_embeds, [&q_pos[0], &q_pos[1], &q_pos[2]])?,
+                )
             }
             None => {
                 let (_, cache) =

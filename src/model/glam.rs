@@ -400,7 +400,7 @@ impl Glam {
         let cache = match self.usable_gpu() {
             None => cpu((embeds, pos)),
             Some(_) => self.either(
-                |g, _| Ok(Cache::Gpu(g.prefill(&embeds, pos.clone())?)),
+                |g, _| Ok(Cache::Gpu(g.prefill(&embeds, [&pos[0], &pos[1], &pos[2]])?)),
                 || Ok(cpu((embeds.clone(), pos.clone()))),
             )?,
         };
@@ -444,30 +444,29 @@ impl Glam {
         for f in 0..c.f as i64 {
             pos.iter_mut().for_each(|r| r.push(ctx.p0 + f));
         }
-        let on_cpu = |cache: &ContextCache| -> Result<_, ModelError> {
-            let out = self
-                .backbone
-                .read(cache, embeds.clone(), [&pos[0], &pos[1], &pos[2]])?;
+        let pos = [&pos[0][..], &pos[1][..], &pos[2][..]];
+        let on_cpu = |cache: &ContextCache, embeds: Vec<f32>| -> Result<_, ModelError> {
+            let out = self.backbone.read(cache, embeds, pos)?;
             let (visual, waypoint) = out.split_at(c.f * q * hidden);
             let latents = self.waypoint_head.forward(waypoint, c.f);
             let waypoints = self.coder.decode(&latents, c.f);
             Ok((self.map_head.forward(visual, c.f * q), latents, waypoints))
         };
         let (future_map, waypoint_latents, waypoints) = match &ctx.cache {
-            Cache::Cpu(cache) => on_cpu(cache)?,
+            Cache::Cpu(cache) => on_cpu(cache, embeds)?,
             Cache::Gpu(cache) => self.either(
                 |g, heads| {
-                    let hidden = g.read_on_device(cache, &embeds, pos.clone())?;
+                    let hidden = g.read_on_device(cache, &embeds, pos)?;
                     let out = heads.forward(g.gpu(), &hidden, c.f * q, c.f)?;
                     let waypoints = self.coder.to_waypoints(&out.u);
                     Ok((out.future_map, out.waypoint_latents, waypoints))
                 },
                 || match &ctx.replay {
-                    Some((embeds, pos)) => {
+                    Some((context, at)) => {
                         let (_, cache) = self
                             .backbone
-                            .prefill(embeds.clone(), [&pos[0], &pos[1], &pos[2]]);
-                        on_cpu(&cache)
+                            .prefill(context.clone(), [&at[0], &at[1], &at[2]]);
+                        on_cpu(&cache, embeds.clone())
                     }
                     None => Err(ModelError::input(
                         "context",

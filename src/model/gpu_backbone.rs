@@ -516,8 +516,8 @@ impl GpuBackbone {
         &self.gpu
     }
 
-    fn rope(&self, positions: &[Vec<i64>; 3]) -> GpuRope {
-        let r = self.cpu.rope([&positions[0], &positions[1], &positions[2]]);
+    fn rope(&self, positions: [&[i64]; 3]) -> GpuRope {
+        let r = self.cpu.rope(positions);
         GpuRope {
             half: r.half,
             cos: self.gpu.input(&r.cos),
@@ -530,14 +530,14 @@ impl GpuBackbone {
     pub fn prefill(
         &self,
         embeds: &[f32],
-        positions: [Vec<i64>; 3],
+        positions: [&[i64]; 3],
     ) -> Result<GpuContextCache, ModelError> {
         let gpu = &*self.gpu;
         let seq = positions[0].len();
         let ctx = GpuContext {
             batch: 1,
             seq,
-            rope: self.rope(&positions),
+            rope: self.rope(positions),
             key_valid: gpu.input_u32(&vec![1; seq]),
             row_mask: None,
             capture: true,
@@ -560,7 +560,7 @@ impl GpuBackbone {
         &self,
         cache: &GpuContextCache,
         embeds: &[f32],
-        positions: [Vec<i64>; 3],
+        positions: [&[i64]; 3],
     ) -> Result<Vec<f32>, ModelError> {
         let hidden = self.read_on_device(cache, embeds, positions)?;
         Ok(self.gpu.download(&hidden)?)
@@ -571,7 +571,7 @@ impl GpuBackbone {
         &self,
         cache: &GpuContextCache,
         embeds: &[f32],
-        positions: [Vec<i64>; 3],
+        positions: [&[i64]; 3],
     ) -> Result<GpuBuffer, ModelError> {
         if cache.model != self.id {
             return Err(ModelError::input(
@@ -581,7 +581,7 @@ impl GpuBackbone {
         }
         let gpu = &*self.gpu;
         let rows = positions[0].len();
-        let rope = self.rope(&positions);
+        let rope = self.rope(positions);
         let hidden = gpu.input(embeds);
         for (layer, c) in self.layers.iter().zip(&cache.layers) {
             layer.read(gpu, &hidden, rows, &rope, c)?;
@@ -684,7 +684,7 @@ impl GpuBackbone {
         let ctx = GpuContext {
             batch: rows / seq,
             seq,
-            rope: self.rope(&positions.map(<[i64]>::to_vec)),
+            rope: self.rope(positions),
             key_valid: gpu.input_u32(&key_valid),
             row_mask,
             capture: false,

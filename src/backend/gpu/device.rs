@@ -199,6 +199,8 @@ pub struct Gpu {
     bind_groups: Mutex<HashMap<BindKey, wgpu::BindGroup>>,
     profiler: Mutex<Option<Profiler>>,
     f16_weights: bool,
+    /// The device's storage-binding limit, read once: every dispatch checks against it.
+    max_binding: u64,
 }
 
 impl Gpu {
@@ -288,6 +290,7 @@ impl Gpu {
             && !std::env::var("GLAM_GPU_WEIGHTS").is_ok_and(|v| v == "f32");
         Ok(Self {
             f16_weights,
+            max_binding: device.limits().max_storage_buffer_binding_size,
             device,
             queue,
             adapter: summary,
@@ -394,7 +397,7 @@ impl Gpu {
 
     /// The largest buffer one binding may hold, in bytes.
     pub fn max_binding(&self) -> u64 {
-        self.device.limits().max_storage_buffer_binding_size
+        self.max_binding
     }
 
     /// Whether kernels may read f16 storage (the adapter has SHADER_F16).
@@ -414,7 +417,7 @@ impl Gpu {
         self.f16_weights = on && self.has_f16();
     }
 
-    /// f16 values (`len` of them) padded to whole words.
+    /// f16 values (`len` of them), padded like every resident buffer to whole vec4s.
     pub fn upload_f16(&self, data: &[half::f16]) -> GpuBuffer {
         let halves: Vec<u16> = data.iter().map(|v| v.to_bits()).collect();
         self.resident(bytemuck::cast_slice(&halves), data.len())
