@@ -6,9 +6,10 @@
 //! mutations: bit flips, boundary bytes, numbers swapped for extreme ones, deleted, repeated and
 //! spliced ranges, and truncation. A panic, an allocation beyond the limit (the engine must check
 //! sizes against the file before allocating) or a run slower than the limit is a finding; the
-//! input is kept under fuzz/out/<target>/.
+//! input is kept under fuzz/out/<target>/. The corpus is kept in fuzz/out/<target>/corpus/, and
+//! a later run starts from it as well as from the seeds, so runs add up (`--fresh` ignores it).
 //!
-//!     cargo run --release --example fuzz -- [--seconds 30] [--target NAME] [--seed 1]
+//!     cargo run --release --example fuzz -- [--seconds 30] [--target NAME] [--seed 1] [--fresh]
 //!     scripts/fuzz_coverage.sh [--seconds 60] ...       (instrumented: coverage-guided)
 
 #[path = "coverage.rs"]
@@ -121,35 +122,61 @@ struct Report {
     errors: u64,
     findings: Vec<PathBuf>,
     seconds: f64,
-    corpus: usize,
-    /// Edges reached by the seeds, at half time, at the end, and when the last new one was.
+    /// Inputs at the start (seeds and the kept corpus) and at the end.
+    corpus: [usize; 2],
+    /// Edges reached by the starting inputs, at half time, at the end, and when the last new one
+    /// was.
     edges: Option<[usize; 3]>,
     last_new: f64,
 }
 
-fn fuzz(target: &Target, seconds: f64, rng: &mut Rng) -> Report {
+fn fuzz(target: &Target, seconds: f64, fresh: bool, rng: &mut Rng) -> Report {
     let out = targets::root().join("fuzz/out").join(target.name);
-    std::fs::create_dir_all(&out).expect("fuzz/out");
+    let kept = out.join("corpus");
+    std::fs::create_dir_all(&kept).expect("fuzz/out/<target>/corpus");
     let dir = scratch(target.name);
     let mut corpus = seeds(target);
     let mut coverage = coverage::Coverage::new();
-    // What earlier targets left in the counters is not this target's.
+    // What earlier targets and the seeds' making left in the counters is not this target's.
     if let Some(c) = coverage.as_mut() {
         c.take();
+        c.edges = 0;
     }
     for s in &corpus {
         if let Err(e) = run(target, &dir, s) {
             panic!("{}: a seed does not parse: {e}", target.name);
         }
     }
-    let from_seeds = coverage.as_mut().map_or(0, coverage::Coverage::take);
+    if !fresh {
+        let mut names: Vec<_> = std::fs::read_dir(&kept)
+            .expect("fuzz/out/<target>/corpus")
+            .map(|e| e.expect("a corpus entry").path())
+            .collect();
+        // A fixed order, so a run is reproducible from --seed.
+        names.sort();
+        for name in names {
+            let input = std::fs::read(&name).expect("a corpus entry");
+            // Most of the corpus is refused by the parser, which is what reached its edges.
+            let _ = std::panic::catch_unwind(|| run(target, &dir, &input));
+            // Taken after each run, so that no 8-bit counter wraps to zero over many.
+            if let Some(c) = coverage.as_mut() {
+                c.take();
+            }
+            corpus.push(input);
+        }
+    }
+    let at_start = corpus.len();
+    let from_start = coverage.as_mut().map_or(0, |c| {
+        c.take();
+        c.edges
+    });
     let start = Instant::now();
     let mut report = Report {
         execs: 0,
         errors: 0,
         findings: vec![],
         seconds: 0.0,
-        corpus: 0,
+        corpus: [at_start, 0],
         edges: None,
         last_new: 0.0,
     };
@@ -169,8 +196,11 @@ fn fuzz(target: &Target, seconds: f64, rng: &mut Rng) -> Report {
         let outcome = std::panic::catch_unwind(|| run(target, &dir, &input));
         let slow = t.elapsed() > SLOW;
         report.execs += 1;
-        if coverage.as_mut().is_some_and(|c| c.take() > 0) {
+        // An input that crashes is a finding, not a parent for later inputs.
+        if coverage.as_mut().is_some_and(|c| c.take() > 0) && outcome.is_ok() && !slow {
             report.last_new = start.elapsed().as_secs_f64();
+            std::fs::write(kept.join(format!("{:016x}", hash(&input))), &input)
+                .expect("keep a corpus input");
             corpus.push(input.clone());
         }
         match outcome {
@@ -189,8 +219,8 @@ fn fuzz(target: &Target, seconds: f64, rng: &mut Rng) -> Report {
     let _ = std::fs::remove_dir_all(dir);
     let _ = std::fs::remove_file(current);
     report.seconds = start.elapsed().as_secs_f64();
-    report.corpus = corpus.len();
-    report.edges = coverage.map(|c| [from_seeds, at_half.unwrap_or(c.edges), c.edges]);
+    report.corpus[1] = corpus.len();
+    report.edges = coverage.map(|c| [from_start, at_half.unwrap_or(c.edges), c.edges]);
     report
 }
 
@@ -213,6 +243,7 @@ fn main() -> std::process::ExitCode {
     let seconds: f64 = value("--seconds").map_or(30.0, |s| s.parse().expect("--seconds N"));
     let seed: u64 = value("--seed").map_or(1, |s| s.parse().expect("--seed N"));
     let only = value("--target");
+    let fresh = args.iter().any(|a| a == "--fresh");
     let chosen: Vec<&Target> = TARGETS
         .iter()
         .filter(|t| only.as_deref().is_none_or(|o| o == t.name))
@@ -235,23 +266,24 @@ fn main() -> std::process::ExitCode {
             "no coverage counters in this build (scripts/fuzz_coverage.sh makes one): mutating seeds only"
         ),
     }
-    println!("| target | runs | seconds | runs/s | rejected inputs | corpus | edges: seeds, half time, end | last new edge at | findings |");
+    println!("| target | runs | seconds | runs/s | rejected inputs | corpus: start, end | edges: start, half time, end | last new edge at | findings |");
     println!("|---|---|---|---|---|---|---|---|---|");
     let mut found = 0;
     for t in chosen {
-        let r = fuzz(t, seconds, &mut rng);
+        let r = fuzz(t, seconds, fresh, &mut rng);
         let (edges, last) = match r.edges {
             Some([s, h, e]) => (format!("{s}, {h}, {e}"), format!("{:.1} s", r.last_new)),
             None => ("-".into(), "-".into()),
         };
         println!(
-            "| {} | {} | {:.1} | {:.0} | {} | {} | {edges} | {last} | {} |",
+            "| {} | {} | {:.1} | {:.0} | {} | {}, {} | {edges} | {last} | {} |",
             t.name,
             r.execs,
             r.seconds,
             r.execs as f64 / r.seconds,
             r.errors,
-            r.corpus,
+            r.corpus[0],
+            r.corpus[1],
             r.findings.len()
         );
         found += r.findings.len();

@@ -109,6 +109,66 @@ fn fused_features_are_exact_means_over_updates() {
     );
 }
 
+/// Whether the segment from `a` to `b` passes through the box of voxel `k` (slab test in f64).
+fn crosses(a: [f32; 3], b: [f32; 3], k: [i32; 3], size: f64) -> bool {
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for i in 0..3 {
+        let (o, d) = (f64::from(a[i]), f64::from(b[i]) - f64::from(a[i]));
+        let (lo, hi) = (f64::from(k[i]) * size, f64::from(k[i] + 1) * size);
+        if d == 0.0 {
+            if o < lo || o >= hi {
+                return false;
+            }
+            continue;
+        }
+        let (ta, tb) = ((lo - o) / d, (hi - o) / d);
+        t0 = t0.max(ta.min(tb));
+        t1 = t1.min(ta.max(tb));
+    }
+    t0 < t1
+}
+
+#[test]
+fn rays_free_exactly_the_voxels_their_segment_crosses() {
+    use glam::tensor::random::uniform;
+    let r = uniform(21, "rays", 300 * 6, 1.0);
+    let size = 0.1f32;
+    for c in r.chunks(6) {
+        let origin = [c[0] * 2.0, c[1] * 2.0, 1.0 + c[2] * 0.5];
+        let point = [c[3] * 2.0, c[4] * 2.0, 1.0 + c[5] * 0.5];
+        let mut map = VoxelMap::new(size, 1);
+        let cloud = Cloud {
+            points: vec![point],
+            features: vec![1.0],
+            origins: vec![origin],
+            skipped: 0,
+        };
+        integrate(&mut map, &cloud, 1);
+        // One ray per hit voxel, to its centre.
+        let end = map.key(point);
+        let centre = end.map(|k| (k as f32 + 0.5) * size);
+        let start = map.key(origin);
+        let mut want = vec![];
+        for x in start[0].min(end[0])..=start[0].max(end[0]) {
+            for y in start[1].min(end[1])..=start[1].max(end[1]) {
+                for z in start[2].min(end[2])..=start[2].max(end[2]) {
+                    let k = [x, y, z];
+                    if k != end && crosses(origin, centre, k, f64::from(size)) {
+                        want.push(k);
+                    }
+                }
+            }
+        }
+        let free: Vec<[i32; 3]> = map
+            .iter()
+            .filter(|(k, _)| map.occupancy(**k) == Occupancy::Free)
+            .map(|(k, _)| *k)
+            .collect();
+        assert_eq!(free, want, "ray from {origin:?} to {centre:?}");
+        assert_eq!(map.occupancy(end), Occupancy::Occupied);
+    }
+}
+
 #[test]
 fn rays_free_the_voxels_before_a_wall() {
     // A camera at the origin looking along +x (z forward rotated onto x) at a wall 1.05 m away.
@@ -231,11 +291,7 @@ fn save_then_load_is_identical_and_bad_files_are_errors() {
     let mut places = PlaceGraph::new(1.0);
     places.visit([0.0, 0.0, 0.0], &[0], 4, &voxels);
     places.visit([1.5, 0.0, 0.0], &[1], 5, &voxels);
-    let memory = Memory {
-        voxels,
-        landmarks,
-        places,
-    };
+    let memory = Memory::from_parts(voxels, landmarks, places);
     let path = std::env::temp_dir().join(format!("glam-memory-{}.bin", std::process::id()));
     memory.save(&path).unwrap();
     assert_eq!(Memory::load(&path).unwrap(), memory);
@@ -444,11 +500,7 @@ fn the_memory_renders_to_a_top_down_png() {
     {
         places.visit(p, &[], i as u64, &voxels);
     }
-    let memory = Memory {
-        voxels,
-        landmarks,
-        places,
-    };
+    let memory = Memory::from_parts(voxels, landmarks, places);
     let path = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("memory.png");
     memory.render(&path, 50.0, None).unwrap();
     let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&path).unwrap()));
@@ -579,50 +631,79 @@ fn views_fuse_as_their_back_projected_points_and_patch_features_as_their_pixels(
     );
     // Stride 3 does not divide 32 x 20: the last cells are partial.
     let stride = 3;
-    let (depth, patches) = random_view(5, stride);
+    let (random_depth, patches) = random_view(5, stride);
+    // A tilted plane as well, whose neighbouring pixels share voxels and cells for long runs.
+    let plane: Vec<f32> = (0..K.width * K.height)
+        .map(|i| 2.0 + 0.002 * (i % K.width) as f32 + 0.003 * (i / K.width) as f32)
+        .collect();
     let per_pixel: Vec<f32> = (0..K.width * K.height)
         .flat_map(|i| {
             let cell = (i / K.width / stride) * K.width.div_ceil(stride) + (i % K.width) / stride;
             patches[cell * 5..(cell + 1) * 5].to_vec()
         })
         .collect();
-    let view = |features: Features<'static>| DepthView {
-        name: "front",
-        intrinsics: K,
-        camera_to_robot: cam,
-        depth: depth.clone().leak(),
-        features,
-    };
-    let patch_view = view(Features {
-        data: patches.clone().leak(),
-        stride,
-    });
-    let pixel_view = view(Features::per_pixel(per_pixel.leak()));
-
-    let mut direct = VoxelMap::new(0.1, 5);
-    let mut update = direct.fusion();
-    update.add_view(&patch_view, &robot, 2.8).unwrap();
-    direct.integrate(&update, 3);
-    let mut cloud = Cloud::default();
-    back_project(&pixel_view, &robot, 2.8, 5, &mut cloud).unwrap();
-    assert_eq!(update.skipped, cloud.skipped);
-    assert!(cloud.skipped > 0 && !cloud.points.is_empty());
-    let mut via_points = VoxelMap::new(0.1, 5);
-    integrate(&mut via_points, &cloud, 3);
-    assert_eq!(direct, via_points);
-
-    let bad = DepthView {
-        features: Features {
-            data: &patches[1..],
+    for (depth, smooth) in [(random_depth, false), (plane, true)] {
+        let view = |features: Features<'static>| DepthView {
+            name: "front",
+            intrinsics: K,
+            camera_to_robot: cam,
+            depth: depth.clone().leak(),
+            features,
+        };
+        let patch_view = view(Features {
+            data: patches.clone().leak(),
             stride,
-        },
-        ..patch_view
-    };
-    let msg = update.add_view(&bad, &robot, 2.8).unwrap_err().to_string();
-    assert!(
-        msg.contains("view 'front'") && msg.contains("expected 11 x 7 x 5 (stride 3)"),
-        "{msg}"
-    );
+        });
+        let pixel_view = view(Features::per_pixel(per_pixel.clone().leak()));
+
+        let mut direct = VoxelMap::new(0.1, 5);
+        let mut update = direct.fusion();
+        update.add_view(&patch_view, &robot, 2.8).unwrap();
+        direct.integrate(&update, 3);
+        let mut cloud = Cloud::default();
+        back_project(&pixel_view, &robot, 2.8, 5, &mut cloud).unwrap();
+        assert_eq!(update.skipped, cloud.skipped);
+        assert_eq!(cloud.skipped > 0, !smooth);
+        let mut via_points = VoxelMap::new(0.1, 5);
+        integrate(&mut via_points, &cloud, 3);
+        // The same voxels, counts and occupancy; a run of pixels in one voxel and one cell adds
+        // its feature once times its length, so the means agree to rounding.
+        assert_eq!(direct.len(), via_points.len());
+        for ((ka, a), (kb, b)) in direct.iter().zip(via_points.iter()) {
+            assert_eq!(ka, kb);
+            assert_eq!(
+                (a.count, a.hit_updates, a.free_updates, a.last_seen),
+                (b.count, b.hit_updates, b.free_updates, b.last_seen),
+                "voxel {ka:?}"
+            );
+            assert_eq!(a.feature.len(), b.feature.len(), "voxel {ka:?}");
+            for (x, y) in a.feature.iter().zip(&b.feature) {
+                assert!(
+                    (x - y).abs() <= 1e-6 * y.abs().max(1.0),
+                    "voxel {ka:?}: {x} vs {y}"
+                );
+            }
+        }
+        if smooth {
+            assert!(
+                direct.iter().any(|(_, v)| v.count >= 6),
+                "no voxel of many pixels"
+            );
+        }
+
+        let bad = DepthView {
+            features: Features {
+                data: &patches[1..],
+                stride,
+            },
+            ..patch_view
+        };
+        let msg = update.add_view(&bad, &robot, 2.8).unwrap_err().to_string();
+        assert!(
+            msg.contains("view 'front'") && msg.contains("expected 11 x 7 x 5 (stride 3)"),
+            "{msg}"
+        );
+    }
 }
 
 #[test]
@@ -659,11 +740,7 @@ fn retrieval_clusters_landmarks_and_voxels_into_scored_candidate_places() {
     let mut places = PlaceGraph::new(1.0);
     places.visit([0.2, 0.5, 0.0], &[], 1, &voxels);
     places.visit([3.0, -1.0, 0.0], &[], 2, &voxels);
-    let memory = Memory {
-        voxels,
-        landmarks,
-        places,
-    };
+    let memory = Memory::from_parts(voxels, landmarks, places);
     let goal = [0.0f32, 1.0];
     let how = Retrieval {
         min_similarity: 0.5,

@@ -46,6 +46,15 @@ pub struct DepthView<'a> {
     pub features: Features<'a>,
 }
 
+/// One row of a view in the world frame, by coordinate: pixel u sees `(x[u], y[u], z[u])`,
+/// which is a measurement only where `valid[u]`.
+pub struct Row {
+    pub x: Vec<f32>,
+    pub y: Vec<f32>,
+    pub z: Vec<f32>,
+    pub valid: Vec<bool>,
+}
+
 /// Points in the world frame with their features, and the camera centre each was seen from.
 #[derive(Clone, Debug, Default)]
 pub struct Cloud {
@@ -103,6 +112,26 @@ impl DepthView<'_> {
         d_f: usize,
         mut visit: impl FnMut(usize, usize, [f32; 3]),
     ) -> Result<usize, MemoryError> {
+        self.for_each_row(robot_to_world, max_range, d_f, |v, row| {
+            for u in 0..row.valid.len() {
+                if row.valid[u] {
+                    visit(u, v, [row.x[u], row.y[u], row.z[u]]);
+                }
+            }
+        })
+    }
+
+    /// Calls `visit(v, row)` for every row, back-projected whole (so that its arithmetic
+    /// vectorises), and returns how many pixels were invalid: depth that is 0, not finite, or
+    /// beyond `max_range`.
+    #[inline(always)]
+    pub fn for_each_row(
+        &self,
+        robot_to_world: &Isometry3<f32>,
+        max_range: f32,
+        d_f: usize,
+        mut visit: impl FnMut(usize, &Row),
+    ) -> Result<usize, MemoryError> {
         self.check(d_f)?;
         let Intrinsics {
             fx,
@@ -115,21 +144,28 @@ impl DepthView<'_> {
         let m = (robot_to_world * self.camera_to_robot).to_homogeneous();
         // The ray of each column and row at unit depth, so no division per pixel.
         let xs: Vec<f32> = (0..width).map(|u| (u as f32 - cx) / fx).collect();
+        let mut row = Row {
+            x: vec![0.0; width],
+            y: vec![0.0; width],
+            z: vec![0.0; width],
+            valid: vec![false; width],
+        };
         let mut skipped = 0;
         for v in 0..height {
             let y = (v as f32 - cy) / fy;
-            for (u, &x) in xs.iter().enumerate() {
-                let z = self.depth[v * width + u];
-                if !(z.is_finite() && z > 0.0 && z <= max_range) {
-                    skipped += 1;
-                    continue;
-                }
-                let c = Point3::new(x * z, y * z, z);
-                let p = std::array::from_fn(|r| {
-                    m[(r, 0)] * c.x + m[(r, 1)] * c.y + m[(r, 2)] * c.z + m[(r, 3)]
+            let depth = &self.depth[v * width..(v + 1) * width];
+            for (u, (&z, &x)) in depth.iter().zip(&xs).enumerate() {
+                let c = [x * z, y * z, z];
+                let p: [f32; 3] = std::array::from_fn(|r| {
+                    m[(r, 0)] * c[0] + m[(r, 1)] * c[1] + m[(r, 2)] * c[2] + m[(r, 3)]
                 });
-                visit(u, v, p);
+                row.x[u] = p[0];
+                row.y[u] = p[1];
+                row.z[u] = p[2];
+                row.valid[u] = z.is_finite() && z > 0.0 && z <= max_range;
             }
+            skipped += row.valid.iter().filter(|&&ok| !ok).count();
+            visit(v, &row);
         }
         Ok(skipped)
     }

@@ -214,8 +214,15 @@ impl Fusion {
 
     #[inline(always)]
     fn add(&mut self, p: [f32; 3], feature: &[f32], origin: u32) {
-        let key = self.key(p);
-        let slot = match self.last {
+        let s = self.slot(self.key(p));
+        self.count(s, origin, 1);
+        self.add_run(s, feature, 1);
+    }
+
+    /// The slot of voxel `key`, made if the update has none yet.
+    #[inline(always)]
+    fn slot(&mut self, key: [i32; 3]) -> u32 {
+        match self.last {
             Some((k, s)) if k == key => s,
             _ => {
                 let next = self.keys.len() as u32;
@@ -229,18 +236,31 @@ impl Fusion {
                 self.last = Some((key, s));
                 s
             }
-        };
+        }
+    }
+
+    /// Counts `n` points into `slot` and notes the ray that saw them; their features are the
+    /// caller's to add.
+    #[inline(always)]
+    fn count(&mut self, slot: u32, origin: u32, n: u32) {
         let s = slot as usize;
-        self.counts[s] += 1;
-        let d = self.d_f;
-        self.sums[s * d..(s + 1) * d]
-            .iter_mut()
-            .zip(feature)
-            .for_each(|(a, b)| *a += b);
+        self.counts[s] += n;
         if self.last_origin[s] != origin {
             self.last_origin[s] = origin;
             self.rays.push(u64::from(slot) << 32 | u64::from(origin));
         }
+    }
+
+    /// Adds `n` points of one feature to a slot's sum, as one product (exactly the feature
+    /// when n = 1).
+    #[inline(always)]
+    fn add_run(&mut self, slot: u32, feature: &[f32], n: u32) {
+        let (d, w) = (self.d_f, n as f32);
+        let s = slot as usize;
+        self.sums[s * d..(s + 1) * d]
+            .iter_mut()
+            .zip(feature)
+            .for_each(|(a, b)| *a += w * b);
     }
 }
 
@@ -276,8 +296,49 @@ fn fuse_view(
     let cols: Vec<usize> = (0..view.intrinsics.width).map(|u| u / s).collect();
     let rows: Vec<usize> = (0..view.intrinsics.height).map(|v| v / s * fw).collect();
     let data = view.features.data;
-    view.for_each_point(robot_to_world, max_range, d, |u, v, p| {
-        let cell = rows[v] + cols[u];
-        f.add(p, &data[cell * d..(cell + 1) * d], origin);
-    })
+    let per_metre = f.per_metre;
+    let w = view.intrinsics.width;
+    let (mut kx, mut ky, mut kz) = (vec![0i32; w], vec![0i32; w], vec![0i32; w]);
+    // Neighbouring pixels mostly share a voxel and a feature cell: such a run of points is
+    // counted and adds its feature once, times its length. A run is (key, cell, points, first
+    // column); the voxel of each column in the row above answers most slot lookups.
+    let mut run: Option<([i32; 3], usize, u32, usize)> = None;
+    let mut above: Vec<Option<([i32; 3], u32)>> = vec![None; w];
+    let mut flush = |f: &mut Fusion, (key, c, n, u): ([i32; 3], usize, u32, usize), end: usize| {
+        let slot = match above[u] {
+            Some((k, s)) if k == key => s,
+            _ => f.slot(key),
+        };
+        above[u..end].fill(Some((key, slot)));
+        f.count(slot, origin, n);
+        f.add_run(slot, &data[c * d..(c + 1) * d], n);
+    };
+    let skipped = view.for_each_row(robot_to_world, max_range, d, |v, row| {
+        // A whole row's keys first, coordinate by coordinate, so that the loops vectorise.
+        for (k, c) in [(&mut kx, &row.x), (&mut ky, &row.y), (&mut kz, &row.z)] {
+            k.iter_mut()
+                .zip(c)
+                .for_each(|(k, &c)| *k = floor(c * per_metre));
+        }
+        let base = rows[v];
+        let pixels = kx.iter().zip(&ky).zip(&kz).zip(&row.valid).zip(&cols);
+        for (u, ((((&x, &y), &z), &valid), &col)) in pixels.enumerate() {
+            if !valid {
+                continue;
+            }
+            let (key, cell) = ([x, y, z], base + col);
+            match &mut run {
+                Some((k, c, n, _)) if *k == key && *c == cell => *n += 1,
+                _ => {
+                    if let Some(r) = run.replace((key, cell, 1, u)) {
+                        flush(f, r, if r.3 < u { u } else { w });
+                    }
+                }
+            }
+        }
+    })?;
+    if let Some(r) = run {
+        flush(f, r, w);
+    }
+    Ok(skipped)
 }

@@ -26,11 +26,21 @@ pub use tokens::{frame_coords, map_tokens, MapInputs, StepTokens, TokenHistory};
 pub use voxels::{Occupancy, Voxel, VoxelMap};
 
 /// The whole memory: voxels, landmarks and the place graph, saved and loaded together.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct Memory {
     pub voxels: VoxelMap,
     pub landmarks: LandmarkMemory,
     pub places: PlaceGraph,
+    /// The last observation's fusion, emptied and reused by the next so that an update in the
+    /// steady state allocates nothing for its points; not part of what the memory holds.
+    update: Fusion,
+}
+
+impl PartialEq for Memory {
+    fn eq(&self, other: &Self) -> bool {
+        (&self.voxels, &self.landmarks, &self.places)
+            == (&other.voxels, &other.landmarks, &other.places)
+    }
 }
 
 impl Memory {
@@ -44,10 +54,19 @@ impl Memory {
         miss_limit: u32,
         place_spacing: f32,
     ) -> Self {
+        Self::from_parts(
+            VoxelMap::new(voxel_size, d_f),
+            LandmarkMemory::new(merge_distance, 0.5, miss_limit),
+            PlaceGraph::new(place_spacing),
+        )
+    }
+
+    pub fn from_parts(voxels: VoxelMap, landmarks: LandmarkMemory, places: PlaceGraph) -> Self {
         Self {
-            voxels: VoxelMap::new(voxel_size, d_f),
-            landmarks: LandmarkMemory::new(merge_distance, 0.5, miss_limit),
-            places: PlaceGraph::new(place_spacing),
+            update: voxels.fusion(),
+            voxels,
+            landmarks,
+            places,
         }
     }
 
@@ -63,13 +82,14 @@ impl Memory {
         step: u64,
         max_range: f32,
     ) -> Result<usize, MemoryError> {
-        let mut fusion = self.voxels.fusion();
+        let fusion = &mut self.update;
+        fusion.clear();
         for v in views {
             fusion.add_view(v, robot_to_world, max_range)?;
         }
         // Nothing non-finite goes into the memory.
         fusion.check_finite(views)?;
-        self.voxels.integrate(&fusion, step);
+        self.voxels.integrate(fusion, step);
         let visible = |c: [f32; 3]| views.iter().any(|v| sees(v, robot_to_world, c, max_range));
         let update = self.landmarks.observe(detections, visible, step);
         let seen: Vec<u64> = update.added.iter().chain(&update.fused).copied().collect();

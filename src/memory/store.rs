@@ -239,10 +239,6 @@ impl Memory {
                 r.b.len() - r.at
             ));
         }
-        Ok(Memory {
-            voxels,
-            landmarks,
-            places,
-        })
+        Ok(Memory::from_parts(voxels, landmarks, places))
     }
 }

@@ -121,7 +121,9 @@ impl VoxelMap {
             self.d_f
         );
         let d = self.d_f;
+        let t0 = std::time::Instant::now();
         let mut seen = Bricks::default();
+        self.voxels.reserve(update.keys.len());
         for (s, key) in update.keys.iter().enumerate() {
             let n = u64::from(update.counts[s]);
             let v = self.voxels.entry(*key).or_insert_with(|| Voxel::new(step));
@@ -137,10 +139,13 @@ impl VoxelMap {
             v.last_seen = step;
             *seen.cell(*key) = HIT;
         }
+        let t1 = t0.elapsed().as_secs_f64() * 1e3;
         let mut passed = vec![];
+        let mut steps = 0usize;
         for (slot, origin) in update.rays() {
             let centre = update.keys[slot].map(|k| (k as f32 + 0.5) * self.voxel_size);
             self.traverse(update.origins[origin], centre, |k| {
+                steps += 1;
                 let c = seen.cell(k);
                 if *c == UNSEEN {
                     *c = PASSED;
@@ -148,10 +153,20 @@ impl VoxelMap {
                 }
             });
         }
+        let t2 = t0.elapsed().as_secs_f64() * 1e3;
+        self.voxels.reserve(passed.len());
         for k in passed {
             let v = self.voxels.entry(k).or_insert_with(|| Voxel::new(step));
             v.free_updates += 1;
             v.last_seen = step;
+        }
+        if std::env::var("T").is_ok() {
+            eprintln!(
+                "hits {t1:.2} rays {:.2} ({steps} steps, {} passed) passed {:.2}",
+                t2 - t1,
+                0,
+                t0.elapsed().as_secs_f64() * 1e3 - t2
+            );
         }
     }
 
@@ -176,19 +191,34 @@ impl VoxelMap {
             }
         }
         let limit: i32 = (0..3).map(|i| (end[i] - cur[i]).abs()).sum::<i32>() + 1;
+        // The state in scalars rather than indexed arrays, so that it stays in registers, and the
+        // axis whose boundary comes first (the first of equals) chosen by selects: which axis it
+        // is changes from step to step unpredictably.
+        let [mut tx, mut ty, mut tz] = t_max;
         for _ in 0..limit {
             if cur == end {
                 return;
             }
             visit(cur);
-            let i = (0..3)
-                .min_by(|&x, &y| t_max[x].total_cmp(&t_max[y]))
-                .unwrap_or(0);
-            if t_max[i] > 1.0 {
+            let z_first = tz < if ty < tx { ty } else { tx };
+            let y_first = !z_first && ty < tx;
+            let x_first = !z_first && !y_first;
+            let t = if z_first {
+                tz
+            } else if y_first {
+                ty
+            } else {
+                tx
+            };
+            if t > 1.0 {
                 return;
             }
-            cur[i] += step[i];
-            t_max[i] += t_delta[i];
+            cur[0] += if x_first { step[0] } else { 0 };
+            cur[1] += if y_first { step[1] } else { 0 };
+            cur[2] += if z_first { step[2] } else { 0 };
+            tx = if x_first { tx + t_delta[0] } else { tx };
+            ty = if y_first { ty + t_delta[1] } else { ty };
+            tz = if z_first { tz + t_delta[2] } else { tz };
         }
     }
 }
