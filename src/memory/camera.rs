@@ -48,7 +48,7 @@ pub struct DepthView<'a> {
 
 /// One row of a view in the world frame, by coordinate: pixel u sees `(x[u], y[u], z[u])`,
 /// which is a measurement only where `valid[u]`.
-pub struct Row {
+pub(crate) struct Row {
     pub x: Vec<f32>,
     pub y: Vec<f32>,
     pub z: Vec<f32>,
@@ -125,7 +125,7 @@ impl DepthView<'_> {
     /// vectorises), and returns how many pixels were invalid: depth that is 0, not finite, or
     /// beyond `max_range`.
     #[inline(always)]
-    pub fn for_each_row(
+    pub(crate) fn for_each_row(
         &self,
         robot_to_world: &Isometry3<f32>,
         max_range: f32,

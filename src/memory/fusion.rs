@@ -1,15 +1,19 @@
 //! One update's voxel fusion: points grouped by the voxel they fall in (voxels in order of first
-//! appearance), with per voxel the point count, the sum of its points' features added in point
-//! order, and the camera centres that saw it. The GPU kernel (`shaders/voxel_fusion.wgsl`) sums
-//! each group of [`Fusion::segments`] in the same order, so both give the same bits.
+//! appearance), with per voxel the point count, the sum of its points' features, and the camera
+//! centres that saw it.
 //!
-//! Points arrive pixel by pixel, row-major, so neighbours mostly share a voxel: the last voxel is
-//! kept at hand and the hash map is asked only when the voxel changes.
+//! A cloud's points are added one by one, in point order; the GPU kernel
+//! (`shaders/voxel_fusion.wgsl`) sums each group of [`Fusion::segments`] in the same order, so
+//! both give the same bits. A view is fused a row at a time: neighbouring pixels mostly share a
+//! voxel and a feature cell, and such a run of pixels adds its feature once, times its length,
+//! which agrees with adding its points one by one to rounding. The voxel of the run before, and
+//! of each column in the row above, answer most slot lookups without the hash map.
 
 use multiversion::multiversion;
 use nalgebra::Isometry3;
 use rustc_hash::FxHashMap;
 
+use super::camera::Row;
 use super::{Cloud, DepthView, MemoryError};
 
 /// One update's points, grouped by voxel.
@@ -272,16 +276,20 @@ pub(crate) fn voxel_key(p: [f32; 3], voxel_size: f32) -> [i32; 3] {
 }
 
 /// `x.floor() as i32` without a libm call (SSE2 has no rounding instruction); exact for
-/// |x| < 2^31.
+/// |x| < 2^31, saturating beyond, NaN to the low end.
 #[inline(always)]
 fn floor(x: f32) -> i32 {
-    let t = x as i32;
+    const LIMIT: f32 = 2_147_483_520.0; // the largest f32 below 2^31
+                                        // `max` and `min` return the other operand for NaN, where `clamp` would return NaN.
+    #[allow(clippy::manual_clamp)]
+    let x = x.max(-LIMIT).min(LIMIT);
+    // SAFETY: x is finite and within i32's range, which is all `to_int_unchecked` asks. A
+    // saturating `as` does not vectorise: LLVM converts lane by lane.
+    let t: i32 = unsafe { x.to_int_unchecked() };
     t - i32::from((t as f32) > x)
 }
 
-/// The pixels of one view into `f`, compiled for the best SIMD the machine has (the 64-wide
-/// feature sums are most of the work). Returns the pixels skipped.
-#[multiversion(targets = "simd")]
+/// The pixels of one view into `f`, row by row. Returns the pixels skipped.
 fn fuse_view(
     f: &mut Fusion,
     view: &DepthView,
@@ -289,56 +297,120 @@ fn fuse_view(
     max_range: f32,
     origin: u32,
 ) -> Result<usize, MemoryError> {
-    let d = f.d_f;
-    let s = view.features.stride;
-    let fw = view.intrinsics.width.div_ceil(s);
-    // Feature cells by column and by row: no division per pixel.
-    let cols: Vec<usize> = (0..view.intrinsics.width).map(|u| u / s).collect();
-    let rows: Vec<usize> = (0..view.intrinsics.height).map(|v| v / s * fw).collect();
-    let data = view.features.data;
-    let per_metre = f.per_metre;
-    let w = view.intrinsics.width;
-    let (mut kx, mut ky, mut kz) = (vec![0i32; w], vec![0i32; w], vec![0i32; w]);
-    // Neighbouring pixels mostly share a voxel and a feature cell: such a run of points is
-    // counted and adds its feature once, times its length. A run is (key, cell, points, first
-    // column); the voxel of each column in the row above answers most slot lookups.
-    let mut run: Option<([i32; 3], usize, u32, usize)> = None;
-    let mut above: Vec<Option<([i32; 3], u32)>> = vec![None; w];
-    let mut flush = |f: &mut Fusion, (key, c, n, u): ([i32; 3], usize, u32, usize), end: usize| {
-        let slot = match above[u] {
-            Some((k, s)) if k == key => s,
-            _ => f.slot(key),
-        };
-        above[u..end].fill(Some((key, slot)));
-        f.count(slot, origin, n);
-        f.add_run(slot, &data[c * d..(c + 1) * d], n);
+    let (w, s) = (view.intrinsics.width, view.features.stride);
+    let fw = w.div_ceil(s);
+    let mut rows = Rows {
+        // Feature cells by column: no division per pixel.
+        cols: (0..w).map(|u| u / s).collect(),
+        data: view.features.data,
+        origin,
+        keys: [vec![0; w], vec![0; w], vec![0; w]],
+        new: vec![false; w],
+        starts: vec![0; w.div_ceil(64)],
+        above: vec![None; w],
     };
-    let skipped = view.for_each_row(robot_to_world, max_range, d, |v, row| {
-        // A whole row's keys first, coordinate by coordinate, so that the loops vectorise.
-        for (k, c) in [(&mut kx, &row.x), (&mut ky, &row.y), (&mut kz, &row.z)] {
-            k.iter_mut()
-                .zip(c)
-                .for_each(|(k, &c)| *k = floor(c * per_metre));
-        }
-        let base = rows[v];
-        let pixels = kx.iter().zip(&ky).zip(&kz).zip(&row.valid).zip(&cols);
-        for (u, ((((&x, &y), &z), &valid), &col)) in pixels.enumerate() {
-            if !valid {
-                continue;
-            }
-            let (key, cell) = ([x, y, z], base + col);
-            match &mut run {
-                Some((k, c, n, _)) if *k == key && *c == cell => *n += 1,
-                _ => {
-                    if let Some(r) = run.replace((key, cell, 1, u)) {
-                        flush(f, r, if r.3 < u { u } else { w });
-                    }
-                }
-            }
-        }
-    })?;
-    if let Some(r) = run {
-        flush(f, r, w);
+    view.for_each_row(robot_to_world, max_range, f.d_f, |v, row| {
+        fuse_row(f, &mut rows, row, v / s * fw);
+    })
+}
+
+/// What the rows of one view share: its feature cells and origin, and buffers for a row.
+struct Rows<'a> {
+    cols: Vec<usize>,
+    data: &'a [f32],
+    origin: u32,
+    /// Each pixel's voxel, coordinate by coordinate.
+    keys: [Vec<i32>; 3],
+    /// Where a run of pixels starts, a flag per pixel and a bit per pixel.
+    new: Vec<bool>,
+    starts: Vec<u64>,
+    /// The voxel and slot of each column in the row above, which answer most slot lookups.
+    above: Vec<Option<([i32; 3], u32)>>,
+}
+
+/// One row of a view into `f`, its first feature cell at `base`; compiled for the best SIMD
+/// the machine has. Neighbouring pixels mostly share a voxel and a feature cell: a run of such
+/// pixels is counted once and adds its feature once, times its length.
+#[multiversion(targets = "simd")]
+fn fuse_row(f: &mut Fusion, rows: &mut Rows, row: &Row, base: usize) {
+    let (d, w, per_metre) = (f.d_f, rows.cols.len(), f.per_metre);
+    if w == 0 {
+        return;
     }
-    Ok(skipped)
+    let [kx, ky, kz] = &mut rows.keys;
+    for (k, c) in [(&mut *kx, &row.x), (&mut *ky, &row.y), (&mut *kz, &row.z)] {
+        k.iter_mut()
+            .zip(c)
+            .for_each(|(k, &c)| *k = floor(c * per_metre));
+    }
+    // A run starts where the voxel, the cell or the validity changes: marked a coordinate at a
+    // time, then packed into words, so that both vectorise and the runs are found without a
+    // branch per pixel.
+    let cols = &rows.cols;
+    let new = &mut rows.new;
+    new[0] = true;
+    new[1..].fill(false);
+    mark_changes(new, kx);
+    mark_changes(new, ky);
+    mark_changes(new, kz);
+    mark_changes(new, cols);
+    mark_changes(new, &row.valid);
+    for (bits, chunk) in rows.starts.iter_mut().zip(new.chunks(64)) {
+        *bits = chunk
+            .iter()
+            .enumerate()
+            .fold(0, |m, (i, &b)| m | u64::from(b) << i);
+    }
+    let mut a = 0;
+    while a < w {
+        let b = next_start(&rows.starts, a + 1).min(w);
+        if row.valid[a] {
+            let key = [kx[a], ky[a], kz[a]];
+            let slot = match rows.above[a] {
+                Some((k, s)) if k == key => s,
+                _ => f.slot(key),
+            };
+            rows.above[a..b].fill(Some((key, slot)));
+            let (cell, n) = (base + cols[a], (b - a) as u32);
+            f.count(slot, rows.origin, n);
+            f.add_run(slot, &rows.data[cell * d..(cell + 1) * d], n);
+        }
+        a = b;
+    }
+}
+
+/// Sets `new[u]` where `values[u]` differs from `values[u - 1]`.
+#[inline(always)]
+fn mark_changes<T: PartialEq>(new: &mut [bool], values: &[T]) {
+    let n = new.len().min(values.len());
+    for ((new, a), b) in new[1..n]
+        .iter_mut()
+        .zip(&values[1..n])
+        .zip(&values[..n - 1])
+    {
+        *new |= a != b;
+    }
+}
+
+/// The first set bit at or after `from` in `bits`, or past the end.
+fn next_start(bits: &[u64], from: usize) -> usize {
+    let (mut word, bit) = (from / 64, from % 64);
+    let Some(&first) = bits.get(word) else {
+        return from;
+    };
+    let mut m = if bit == 0 {
+        first
+    } else {
+        first & !((1u64 << bit) - 1)
+    };
+    loop {
+        if m != 0 {
+            return word * 64 + m.trailing_zeros() as usize;
+        }
+        word += 1;
+        match bits.get(word) {
+            Some(&x) => m = x,
+            None => return word * 64,
+        }
+    }
 }

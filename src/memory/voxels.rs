@@ -121,7 +121,6 @@ impl VoxelMap {
             self.d_f
         );
         let d = self.d_f;
-        let t0 = std::time::Instant::now();
         let mut seen = Bricks::default();
         self.voxels.reserve(update.keys.len());
         for (s, key) in update.keys.iter().enumerate() {
@@ -139,13 +138,10 @@ impl VoxelMap {
             v.last_seen = step;
             *seen.cell(*key) = HIT;
         }
-        let t1 = t0.elapsed().as_secs_f64() * 1e3;
         let mut passed = vec![];
-        let mut steps = 0usize;
         for (slot, origin) in update.rays() {
             let centre = update.keys[slot].map(|k| (k as f32 + 0.5) * self.voxel_size);
             self.traverse(update.origins[origin], centre, |k| {
-                steps += 1;
                 let c = seen.cell(k);
                 if *c == UNSEEN {
                     *c = PASSED;
@@ -153,20 +149,11 @@ impl VoxelMap {
                 }
             });
         }
-        let t2 = t0.elapsed().as_secs_f64() * 1e3;
         self.voxels.reserve(passed.len());
         for k in passed {
             let v = self.voxels.entry(k).or_insert_with(|| Voxel::new(step));
             v.free_updates += 1;
             v.last_seen = step;
-        }
-        if std::env::var("T").is_ok() {
-            eprintln!(
-                "hits {t1:.2} rays {:.2} ({steps} steps, {} passed) passed {:.2}",
-                t2 - t1,
-                0,
-                t0.elapsed().as_secs_f64() * 1e3 - t2
-            );
         }
     }
 
