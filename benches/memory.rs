@@ -1,10 +1,10 @@
 //! One full memory update (four RGB-D views at 640 x 480, D_f = 64) and map-token extraction,
-//! on one thread, median of runs: with one feature per pixel, and with features on 8-pixel
-//! patches as a ViT encoder gives them. Beside them, the ceiling of the per-pixel case: one pass
-//! reading the features' bytes. The back-projected points are written to
-//! target/memory_bench_points.bin (f32 xyz) for `scripts/bench_open3d.py`, which times Open3D's
-//! voxel down-sampling of the same points on the same machine; the same job here (mean xyz per
-//! 0.1 m voxel) is timed as "down-sample".
+//! on one thread, median of runs, into an empty map and into one that holds the room already:
+//! with one feature per pixel, and with features on 8-pixel patches as a ViT encoder gives them.
+//! Beside them, the ceiling of the per-pixel case: one pass reading the features' bytes. The
+//! back-projected points are written to target/memory_bench_points.bin (f32 xyz) for
+//! `scripts/bench_open3d.py`, which times Open3D's voxel down-sampling of the same points on the
+//! same machine; the same job here (mean xyz per 0.1 m voxel) is timed as "down-sample".
 //!
 //! `cargo bench --bench memory` (GLAM_BENCH_RUNS to change the run count).
 
@@ -150,13 +150,36 @@ fn main() {
             integrate.push(t.elapsed().as_secs_f64() * 1e3 - a);
         }
         let (f, i) = (median(fuse[1..].to_vec()), median(integrate[1..].to_vec()));
+        // The same views again, into a map that holds the room from the first update: what a
+        // robot's next step looks like, with no voxel new.
+        let again = median(
+            (0..runs + 1)
+                .map(|_| {
+                    let mut room = map.clone();
+                    let t = Instant::now();
+                    update.clear();
+                    for v in views {
+                        update.add_view(v, &robot, 10.0).expect("fusion");
+                    }
+                    room.integrate(&update, 2);
+                    t.elapsed().as_secs_f64() * 1e3
+                })
+                .skip(1)
+                .collect(),
+        );
         rows.push(format!(
             "| {name}: back-project, group, sum features | {f:.1} |"
         ));
         rows.push(format!(
             "| {name}: integrate (means, occupancy rays) | {i:.1} |"
         ));
-        rows.push(format!("| {name}: **one full update** | {:.1} |", f + i));
+        rows.push(format!(
+            "| {name}: **one full update** (into an empty map) | {:.1} |",
+            f + i
+        ));
+        rows.push(format!(
+            "| {name}: one full update of a map that holds the room | {again:.1} |"
+        ));
         let key = if name.starts_with("per") {
             "per_pixel"
         } else {
@@ -165,6 +188,7 @@ fn main() {
         json.insert(format!("{key}_update_ms"), (f + i).into());
         json.insert(format!("{key}_fuse_ms"), f.into());
         json.insert(format!("{key}_integrate_ms"), i.into());
+        json.insert(format!("{key}_update_known_room_ms"), again.into());
         if key == "per_pixel" {
             let tk = time(&mut || {
                 std::hint::black_box(map_tokens(&map, 0.2));
