@@ -61,6 +61,7 @@ impl Memory {
         )
     }
 
+    /// A memory of these voxels, landmarks and places, as `Memory::load` reads them.
     pub fn from_parts(voxels: VoxelMap, landmarks: LandmarkMemory, places: PlaceGraph) -> Self {
         Self {
             update: voxels.fusion(),
