@@ -2,6 +2,9 @@
 //! evidence (updates that hit it, updates whose rays passed through it) and when it was last
 //! seen. An update's points are grouped and summed by [`Fusion`], then integrated here.
 
+use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
+
 use rustc_hash::FxHashMap;
 
 use super::fusion::voxel_key;
@@ -48,7 +51,51 @@ pub enum Occupancy {
 pub struct VoxelMap {
     pub voxel_size: f32,
     pub d_f: usize,
-    pub(crate) voxels: FxHashMap<[i32; 3], Voxel>,
+    pub(crate) voxels: HashMap<[i32; 3], Voxel, BuildHasherDefault<BlockHasher>>,
+}
+
+/// Hashes a voxel key so that the 64 voxels of a 4 x 4 x 4 block land in neighbouring buckets
+/// of the table (the block picks 64 aligned buckets, the voxel one of them) and so tend to share
+/// cache lines. Rays and surfaces visit neighbouring voxels, and a room's table is larger than
+/// the L2 cache: scattered, nearly every lookup would miss it.
+#[derive(Default)]
+pub(crate) struct BlockHasher {
+    coords: [i32; 3],
+    n: usize,
+}
+
+impl Hasher for BlockHasher {
+    /// std hashes an `[i32; 3]` as its bytes.
+    fn write(&mut self, bytes: &[u8]) {
+        for c in bytes.chunks_exact(4) {
+            self.write_i32(i32::from_ne_bytes([c[0], c[1], c[2], c[3]]));
+        }
+    }
+
+    fn write_i32(&mut self, v: i32) {
+        if let Some(c) = self.coords.get_mut(self.n) {
+            *c = v;
+        }
+        self.n += 1;
+    }
+
+    /// The array's length, which every key shares.
+    fn write_usize(&mut self, _: usize) {}
+
+    fn finish(&self) -> u64 {
+        let [x, y, z] = self.coords.map(|c| c as u32 as u64);
+        let local = (x & 3) << 4 | (y & 3) << 2 | (z & 3);
+        let mut h = (x >> 2).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            ^ (y >> 2).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
+            ^ (z >> 2).wrapping_mul(0x1656_67B1_9E37_79F9);
+        h ^= h >> 29;
+        h = h.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        h ^= h >> 32;
+        // The table takes a bucket from the low bits and a tag from the top 7: the voxel picks
+        // both within its block's, so that its block's voxels do not share one tag.
+        let tag = local.wrapping_mul(0x9E37_79B9_7F4A_7C15) & (0x7F << 57);
+        ((h & !63) | local) ^ tag
+    }
 }
 
 impl VoxelMap {
@@ -56,7 +103,7 @@ impl VoxelMap {
         Self {
             voxel_size,
             d_f,
-            voxels: FxHashMap::default(),
+            voxels: HashMap::default(),
         }
     }
 
