@@ -279,8 +279,9 @@ pub(crate) fn voxel_key(p: [f32; 3], voxel_size: f32) -> [i32; 3] {
 /// |x| < 2^31, saturating beyond, NaN to the low end.
 #[inline(always)]
 fn floor(x: f32) -> i32 {
-    const LIMIT: f32 = 2_147_483_520.0; // the largest f32 below 2^31
-                                        // `max` and `min` return the other operand for NaN, where `clamp` would return NaN.
+    // The largest f32 below 2^31. `max` and `min` return the other operand for NaN, where
+    // `clamp` would return NaN.
+    const LIMIT: f32 = 2_147_483_520.0;
     #[allow(clippy::manual_clamp)]
     let x = x.max(-LIMIT).min(LIMIT);
     // SAFETY: x is finite and within i32's range, which is all `to_int_unchecked` asks. A

@@ -196,7 +196,11 @@ impl VoxelMap {
                 }
             });
         }
-        self.voxels.reserve(passed.len());
+        // A hint, not a bound: a map that holds as many voxels already (the robot's next step
+        // in a known room) finds most of them, and reserving room for all would grow a table
+        // that needs no growth, which makes every later lookup miss the cache more.
+        self.voxels
+            .reserve(passed.len().saturating_sub(self.voxels.len()));
         for k in passed {
             let v = self.voxels.entry(k).or_insert_with(|| Voxel::new(step));
             v.free_updates += 1;
@@ -225,34 +229,19 @@ impl VoxelMap {
             }
         }
         let limit: i32 = (0..3).map(|i| (end[i] - cur[i]).abs()).sum::<i32>() + 1;
-        // The state in scalars rather than indexed arrays, so that it stays in registers, and the
-        // axis whose boundary comes first (the first of equals) chosen by selects: which axis it
-        // is changes from step to step unpredictably.
-        let [mut tx, mut ty, mut tz] = t_max;
         for _ in 0..limit {
             if cur == end {
                 return;
             }
             visit(cur);
-            let z_first = tz < if ty < tx { ty } else { tx };
-            let y_first = !z_first && ty < tx;
-            let x_first = !z_first && !y_first;
-            let t = if z_first {
-                tz
-            } else if y_first {
-                ty
-            } else {
-                tx
-            };
-            if t > 1.0 {
+            let i = (0..3)
+                .min_by(|&x, &y| t_max[x].total_cmp(&t_max[y]))
+                .unwrap_or(0);
+            if t_max[i] > 1.0 {
                 return;
             }
-            cur[0] += if x_first { step[0] } else { 0 };
-            cur[1] += if y_first { step[1] } else { 0 };
-            cur[2] += if z_first { step[2] } else { 0 };
-            tx = if x_first { tx + t_delta[0] } else { tx };
-            ty = if y_first { ty + t_delta[1] } else { ty };
-            tz = if z_first { tz + t_delta[2] } else { tz };
+            cur[i] += step[i];
+            t_max[i] += t_delta[i];
         }
     }
 }
