@@ -8,8 +8,11 @@
 //! sizes against the file before allocating) or a run slower than the limit is a finding; the
 //! input is kept under fuzz/out/<target>/. The corpus is kept in fuzz/out/<target>/corpus/, and
 //! a later run starts from it as well as from the seeds, so runs add up (`--fresh` ignores it).
+//! `--quiet S` ends a target once S seconds pass without a new edge: its coverage has reached a
+//! plateau. Each run writes its coverage over time to fuzz/out/<target>/coverage.csv.
 //!
 //!     cargo run --release --example fuzz -- [--seconds 30] [--target NAME] [--seed 1] [--fresh]
+//!                                            [--quiet S]
 //!     scripts/fuzz_coverage.sh [--seconds 60] ...       (instrumented: coverage-guided)
 
 #[path = "coverage.rs"]
@@ -17,6 +20,7 @@ mod coverage;
 #[path = "targets.rs"]
 mod targets;
 
+use std::io::Write;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
@@ -128,9 +132,19 @@ struct Report {
     /// was.
     edges: Option<[usize; 3]>,
     last_new: f64,
+    /// Ended by `--quiet`, not by `--seconds`.
+    plateau: bool,
 }
 
-fn fuzz(target: &Target, seconds: f64, fresh: bool, rng: &mut Rng) -> Report {
+/// How long a target runs: at most `seconds`, and with `quiet`, no longer than that past its
+/// last new edge.
+struct Limits {
+    seconds: f64,
+    quiet: Option<f64>,
+}
+
+fn fuzz(target: &Target, limits: &Limits, fresh: bool, rng: &mut Rng) -> Report {
+    let seconds = limits.seconds;
     let out = targets::root().join("fuzz/out").join(target.name);
     let kept = out.join("corpus");
     std::fs::create_dir_all(&kept).expect("fuzz/out/<target>/corpus");
@@ -179,12 +193,18 @@ fn fuzz(target: &Target, seconds: f64, fresh: bool, rng: &mut Rng) -> Report {
         corpus: [at_start, 0],
         edges: None,
         last_new: 0.0,
+        plateau: false,
     };
-    let mut at_half = None;
+    let mut trace = Trace::create(&out.join("coverage.csv"));
+    trace.row(0.0, 0, from_start, at_start);
     let current = out.join("current");
     while start.elapsed().as_secs_f64() < seconds {
-        if at_half.is_none() && start.elapsed().as_secs_f64() >= seconds / 2.0 {
-            at_half = Some(coverage.as_ref().map_or(0, |c| c.edges));
+        if limits
+            .quiet
+            .is_some_and(|q| start.elapsed().as_secs_f64() - report.last_new >= q)
+        {
+            report.plateau = true;
+            break;
         }
         let mut input = mutate(&corpus[rng.below(corpus.len())], rng);
         // Half the time past the checksum, half the time at it.
@@ -202,6 +222,8 @@ fn fuzz(target: &Target, seconds: f64, fresh: bool, rng: &mut Rng) -> Report {
             std::fs::write(kept.join(format!("{:016x}", hash(&input))), &input)
                 .expect("keep a corpus input");
             corpus.push(input.clone());
+            let edges = coverage.as_ref().map_or(0, |c| c.edges);
+            trace.row(report.last_new, report.execs, edges, corpus.len());
         }
         match outcome {
             Ok(Ok(())) => {}
@@ -220,8 +242,41 @@ fn fuzz(target: &Target, seconds: f64, fresh: bool, rng: &mut Rng) -> Report {
     let _ = std::fs::remove_file(current);
     report.seconds = start.elapsed().as_secs_f64();
     report.corpus[1] = corpus.len();
-    report.edges = coverage.map(|c| [from_start, at_half.unwrap_or(c.edges), c.edges]);
+    let edges = coverage.as_ref().map_or(0, |c| c.edges);
+    trace.row(report.seconds, report.execs, edges, corpus.len());
+    let at_half = trace.edges_at(report.seconds / 2.0);
+    report.edges = coverage.map(|c| [from_start, at_half, c.edges]);
     report
+}
+
+/// Coverage over time, a row per new edge (scripts/plot_fuzz.py draws it). Written as it goes,
+/// so that a run that aborts (an allocation beyond the limit) still leaves its curve.
+struct Trace {
+    file: std::io::LineWriter<std::fs::File>,
+    /// (seconds, edges) of each row.
+    rows: Vec<(f64, usize)>,
+}
+
+impl Trace {
+    fn create(path: &std::path::Path) -> Self {
+        let mut file = std::io::LineWriter::new(
+            std::fs::File::create(path).expect("fuzz/out/<target>/coverage.csv"),
+        );
+        writeln!(file, "seconds,runs,edges,corpus").expect("write coverage.csv");
+        Self { file, rows: vec![] }
+    }
+    fn row(&mut self, seconds: f64, runs: u64, edges: usize, corpus: usize) {
+        writeln!(self.file, "{seconds:.3},{runs},{edges},{corpus}").expect("write coverage.csv");
+        self.rows.push((seconds, edges));
+    }
+    /// The edges reached by `seconds` into the run.
+    fn edges_at(&self, seconds: f64) -> usize {
+        self.rows
+            .iter()
+            .take_while(|r| r.0 <= seconds)
+            .last()
+            .map_or(0, |r| r.1)
+    }
 }
 
 fn hash(b: &[u8]) -> u64 {
@@ -240,7 +295,10 @@ fn main() -> std::process::ExitCode {
             .and_then(|i| args.get(i + 1))
             .cloned()
     };
-    let seconds: f64 = value("--seconds").map_or(30.0, |s| s.parse().expect("--seconds N"));
+    let limits = Limits {
+        seconds: value("--seconds").map_or(30.0, |s| s.parse().expect("--seconds N")),
+        quiet: value("--quiet").map(|s| s.parse().expect("--quiet S")),
+    };
     let seed: u64 = value("--seed").map_or(1, |s| s.parse().expect("--seed N"));
     let only = value("--target");
     let fresh = args.iter().any(|a| a == "--fresh");
@@ -266,17 +324,17 @@ fn main() -> std::process::ExitCode {
             "no coverage counters in this build (scripts/fuzz_coverage.sh makes one): mutating seeds only"
         ),
     }
-    println!("| target | runs | seconds | runs/s | rejected inputs | corpus: start, end | edges: start, half time, end | last new edge at | findings |");
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("| target | runs | seconds | runs/s | rejected inputs | corpus: start, end | edges: start, half time, end | last new edge at | ended by | findings |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     let mut found = 0;
     for t in chosen {
-        let r = fuzz(t, seconds, fresh, &mut rng);
+        let r = fuzz(t, &limits, fresh, &mut rng);
         let (edges, last) = match r.edges {
             Some([s, h, e]) => (format!("{s}, {h}, {e}"), format!("{:.1} s", r.last_new)),
             None => ("-".into(), "-".into()),
         };
         println!(
-            "| {} | {} | {:.1} | {:.0} | {} | {}, {} | {edges} | {last} | {} |",
+            "| {} | {} | {:.1} | {:.0} | {} | {}, {} | {edges} | {last} | {} | {} |",
             t.name,
             r.execs,
             r.seconds,
@@ -284,6 +342,7 @@ fn main() -> std::process::ExitCode {
             r.errors,
             r.corpus[0],
             r.corpus[1],
+            if r.plateau { "plateau" } else { "time" },
             r.findings.len()
         );
         found += r.findings.len();
