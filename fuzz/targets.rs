@@ -4,8 +4,8 @@
 
 use std::path::{Path, PathBuf};
 
-use glam::data::Recording;
-use glam::memory::Memory;
+use glam::data::{samples, Recording, SliceConfig};
+use glam::memory::{map_tokens, Memory, TokenHistory};
 use glam::model::{Glam, GlamBatch, GlamConfig};
 use glam::sim::EpisodeSet;
 
@@ -63,6 +63,46 @@ fn model_file(file: &Path) -> Result<(), String> {
     Glam::load(dir).map(|_| ()).map_err(|e| e.to_string())
 }
 
+/// tokenizer.json, loaded with the model and then used on a goal.
+fn tokenizer(file: &Path) -> Result<(), String> {
+    let dir = file.parent().expect("the scratch model folder");
+    let glam = Glam::load(dir).map_err(|e| e.to_string())?;
+    glam.tokenize("find the chair in the kitchen")
+        .map(|_| ())
+        .map_err(|e| e.to_string())
+}
+
+/// A recording, read and sliced into samples (a small slicing, so that the three-step seed
+/// gives one).
+fn recording(file: &Path) -> Result<(), String> {
+    let rec = Recording::read(file).map_err(|e| e.to_string())?;
+    let cfg = SliceConfig {
+        h: 2,
+        n: 8,
+        f: 1,
+        q: 4,
+        d_f: rec.d_f,
+        intervals: vec![1],
+        max_abs_coord: 128,
+        shard_size: 4,
+    };
+    samples(&rec, &cfg, 1, &[1, 2])
+        .map(|_| ())
+        .map_err(|e| e.to_string())
+}
+
+/// A saved memory, loaded, then drawn (as `glam memory render` does) and cut into map tokens.
+fn memory(file: &Path) -> Result<(), String> {
+    let memory = Memory::load(file).map_err(|e| e.to_string())?;
+    memory
+        .render(&file.with_extension("png"), 10.0, Some([0.1, 1.5]))
+        .map_err(|e| e.to_string())?;
+    let mut history = TokenHistory::new(1, 64, 0.2, memory.voxels.d_f);
+    history.push(map_tokens(&memory.voxels, 0.2));
+    history.assemble(&nalgebra::Isometry3::identity());
+    Ok(())
+}
+
 /// A `glam predict` input (and so a `glam slice` shard: the same reader), read and predicted.
 fn predict_input(file: &Path) -> Result<(), String> {
     thread_local! {
@@ -93,7 +133,7 @@ pub const TARGETS: &[Target] = &[
     Target {
         name: "tokenizer_json",
         file: "model/tokenizer.json",
-        run: model_file,
+        run: tokenizer,
         mend: None,
     },
     Target {
@@ -123,13 +163,13 @@ pub const TARGETS: &[Target] = &[
     Target {
         name: "recording",
         file: "episode.mcap",
-        run: |f| Recording::read(f).map(|_| ()).map_err(|e| e.to_string()),
+        run: recording,
         mend: None,
     },
     Target {
         name: "memory",
         file: "memory.bin",
-        run: |f| Memory::load(f).map(|_| ()).map_err(|e| e.to_string()),
+        run: memory,
         mend: Some(mend_crc),
     },
 ];

@@ -90,10 +90,13 @@ impl Canvas {
         }
     }
 
+    /// The square of half-width `r` around (x, y), clipped to the picture: its cost is bounded
+    /// by the picture whatever `r` is.
     pub fn fill(&mut self, x: i64, y: i64, r: i64, c: [u8; 3]) {
-        for dy in -r..=r {
-            for dx in -r..=r {
-                self.set(x + dx, y + dy, c);
+        let (w, h) = (self.w as i64, self.h as i64);
+        for py in y.saturating_sub(r).max(0)..=y.saturating_add(r).min(h - 1) {
+            for px in x.saturating_sub(r).max(0)..=x.saturating_add(r).min(w - 1) {
+                self.set(px, py, c);
             }
         }
     }

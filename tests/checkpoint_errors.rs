@@ -177,6 +177,43 @@ fn bad_inputs_name_the_input() {
 
     let empty = BackboneInput::ids(IntTensor::new(&[1, 0], vec![]));
     assert!(err(empty).contains("empty batch"));
+
+    let max = model.config.max_position_embeddings.unwrap();
+    let long = BackboneInput::ids(IntTensor::new(&[1, max + 1], vec![1; max + 1]));
+    let msg = err(long);
+    assert!(
+        msg.contains(&format!(
+            "T = {} tokens, more than the model's max_position_embeddings {max}",
+            max + 1
+        )),
+        "{msg}"
+    );
+}
+
+#[test]
+fn a_tokenizer_pads_and_truncates_only_when_asked_as_transformers_does() {
+    let tiny = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/glam-tiny");
+    let dir = common::scratch_copy_of(&tiny, "tokenizer");
+    let goal = "find the chair in the kitchen";
+    let plain = glam::model::Glam::load(&dir)
+        .unwrap()
+        .tokenize(goal)
+        .unwrap();
+    assert!(plain.len() > 1, "{plain:?}");
+    // A file that asks to pad every encoding to 10^10 ids and to cut it to one.
+    let path = dir.join("tokenizer.json");
+    let mut json: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(&path).unwrap()).unwrap();
+    json["padding"] = serde_json::json!({
+        "strategy": {"Fixed": 10_000_000_000u64}, "direction": "Right", "pad_to_multiple_of": null,
+        "pad_id": 0, "pad_type_id": 0, "pad_token": "<pad>"
+    });
+    json["truncation"] = serde_json::json!({
+        "direction": "Right", "max_length": 1, "strategy": "LongestFirst", "stride": 0
+    });
+    fs::write(&path, serde_json::to_string(&json).unwrap()).unwrap();
+    let glam = glam::model::Glam::load(&dir).unwrap();
+    assert_eq!(glam.tokenize(goal).unwrap(), plain);
 }
 
 #[test]
@@ -250,5 +287,54 @@ fn f16_and_mixed_dtype_files_load_exactly() {
             "{name} keeps its dtype and size in memory"
         );
         assert_eq!(w.to_f32(), vals, "{name}");
+    }
+}
+
+#[test]
+fn glam_json_sizes_and_scales_are_checked_with_the_field_named() {
+    let src =
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/glam-tiny/glam.json");
+    let base: serde_json::Value = serde_json::from_str(&fs::read_to_string(src).unwrap()).unwrap();
+    let path = std::env::temp_dir().join(format!("glam-test-{}-glam.json", std::process::id()));
+    let err = |edit: serde_json::Value| {
+        let mut j = base.clone();
+        for (k, v) in edit.as_object().unwrap() {
+            j[k] = v.clone();
+        }
+        fs::write(&path, j.to_string()).unwrap();
+        glam::model::GlamConfig::from_file(&path)
+            .unwrap_err()
+            .to_string()
+    };
+    let cases = [
+        (
+            serde_json::json!({"q": 1_000_000_000_000u64}),
+            "q",
+            "positive integer up to 1048576",
+        ),
+        (
+            serde_json::json!({"h": 1024, "n": 1 << 20}),
+            "h * n * d_f",
+            "34359738368 values per sample",
+        ),
+        (
+            serde_json::json!({"f": 1 << 20, "q": 1 << 10}),
+            "f * q * d_f",
+            "values per sample",
+        ),
+        (
+            serde_json::json!({"voxel_size": 0.0}),
+            "voxel_size",
+            "positive number, found 0",
+        ),
+        (
+            serde_json::json!({"lambda_w": -1.0}),
+            "lambda_w",
+            "0 or above, found -1",
+        ),
+    ];
+    for (edit, field, says) in cases {
+        let msg = err(edit);
+        assert!(msg.contains(field) && msg.contains(says), "{msg}");
     }
 }

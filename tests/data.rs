@@ -4,7 +4,7 @@
 
 use std::path::PathBuf;
 
-use glam::data::{record_expert, samples, RecordedStep, Recording, SliceConfig};
+use glam::data::{record_expert, samples, RecordedStep, Recorder, Recording, SliceConfig};
 use glam::memory::{Memory, StepTokens};
 use glam::nav::Perception;
 use glam::sim::{
@@ -401,4 +401,92 @@ fn an_agent_can_be_recorded_too() {
     assert_eq!(rec.steps.len() as u32, steps);
     let recorded: Vec<Action> = rec.steps.iter().filter_map(|s| s.action).collect();
     assert_eq!(recorded, actions);
+}
+
+/// A copy of the recording at `from` in `to`, each message passed through `edit` (topic, step).
+fn rewrite(
+    from: &std::path::Path,
+    to: &std::path::Path,
+    edit: impl Fn(&str, u32, &mut serde_json::Value),
+) {
+    let bytes = std::fs::read(from).unwrap();
+    let mut out = Recorder::create(to).unwrap();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let mut v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        let schema = m.channel.schema.as_ref().map_or("", |s| s.name.as_str());
+        edit(&m.channel.topic, m.sequence, &mut v);
+        out.write(&m.channel.topic, schema, m.sequence, &v).unwrap();
+    }
+    out.finish().unwrap();
+}
+
+#[test]
+fn steps_whose_tokens_differ_in_width_or_size_are_an_error_that_names_the_step() {
+    use base64::Engine;
+    let (good, _, _) = recording("widths.mcap");
+    let b64 = base64::engine::general_purpose::STANDARD;
+    // Step 1's tokens keep one feature value of eight: 16-byte points instead of 44.
+    let narrow = tmp("narrow.mcap");
+    rewrite(&good, &narrow, |topic, step, v| {
+        if topic == glam::data::topics::TOKENS && step == 1 {
+            let stride = v["point_stride"].as_u64().unwrap() as usize;
+            let data = b64.decode(v["data"].as_str().unwrap()).unwrap();
+            let kept: Vec<u8> = data
+                .chunks_exact(stride)
+                .flat_map(|p| p[..16].to_vec())
+                .collect();
+            v["point_stride"] = 16.into();
+            v["data"] = b64.encode(kept).into();
+        }
+    });
+    let msg = Recording::read(&narrow).unwrap_err().to_string();
+    assert!(
+        msg.contains("narrow.mcap")
+            && msg.contains("step 1: point_stride 16 (D_f 1), earlier steps have D_f 8"),
+        "{msg}"
+    );
+    let sizes = tmp("sizes.mcap");
+    rewrite(&good, &sizes, |topic, step, v| {
+        if topic == glam::data::topics::TOKENS && step == 2 {
+            v["token_size"] = 1e-30.into();
+        }
+    });
+    let msg = Recording::read(&sizes).unwrap_err().to_string();
+    assert!(msg.contains("step 2: token_size 1e-30"), "{msg}");
+    // The copy itself reads back as the original does.
+    let same = tmp("same.mcap");
+    rewrite(&good, &same, |_, _, _| {});
+    assert_eq!(
+        Recording::read(&same).unwrap().steps.len(),
+        Recording::read(&good).unwrap().steps.len()
+    );
+}
+
+#[test]
+fn chunks_nested_in_chunks_are_an_error_not_a_stack_overflow() {
+    // 100000 uncompressed chunks, each the only record of the one around it (49 bytes a level):
+    // nothing stops a reader that follows them but the stack.
+    let levels = 100_000u64;
+    let magic = b"\x89MCAP0\r\n";
+    let mut b = magic.to_vec();
+    for level in 0..levels {
+        let inner = (levels - 1 - level) * 49;
+        b.push(0x06);
+        b.extend_from_slice(&(40 + inner).to_le_bytes());
+        b.extend_from_slice(&0u64.to_le_bytes()); // message start time
+        b.extend_from_slice(&0u64.to_le_bytes()); // message end time
+        b.extend_from_slice(&inner.to_le_bytes()); // uncompressed size
+        b.extend_from_slice(&0u32.to_le_bytes()); // CRC: none
+        b.extend_from_slice(&0u32.to_le_bytes()); // compression: none
+        b.extend_from_slice(&inner.to_le_bytes()); // records
+    }
+    b.extend_from_slice(magic);
+    let path = tmp("nested.mcap");
+    std::fs::write(&path, b).unwrap();
+    let msg = Recording::read(&path).unwrap_err().to_string();
+    assert!(
+        msg.contains("nested.mcap") && msg.contains("a Chunk record inside a chunk"),
+        "{msg}"
+    );
 }

@@ -37,40 +37,69 @@ fn padded_map_slots_change_nothing() {
 fn a_query_does_not_depend_on_the_other_queries() {
     let (glam, batch) = common::glam_tiny();
     let (s, coords) = (&batch.samples[1], &batch.query_coords[1]);
-    let (f, d) = (glam.config.f, glam.config.d_f);
+    let (f, d, d_w) = (glam.config.f, glam.config.d_f, glam.config.d_w);
     let q = coords.len() / f;
     let ctx = glam.context(s).unwrap();
+    // Query `qi` of every horizon step of `coords` alone (Q = 1), read from the same context.
+    let alone = |coords: &[[i32; 3]], qi: usize| {
+        let q = coords.len() / f;
+        let one: Vec<[i32; 3]> = (0..f).map(|g| coords[g * q + qi]).collect();
+        glam.read(&ctx, &one).unwrap()
+    };
+    let close = |a: &[f32], b: &[f32], row: usize, what: &str| {
+        let err = common::rel_err(a, b, row, None);
+        assert!(err < 1e-6, "{what} differs by {err:.2e}");
+    };
     let all = glam.read(&ctx, coords).unwrap();
     // Reversed order inside every horizon step.
     let reversed: Vec<[i32; 3]> = (0..f)
         .flat_map(|fi| coords[fi * q..(fi + 1) * q].iter().rev().copied())
         .collect();
     let rev = glam.read(&ctx, &reversed).unwrap();
-    // Each query alone (Q = 1), read later from the same context.
-    for fi in 0..f {
-        for qi in 0..q {
+    for qi in 0..q {
+        let one = alone(coords, qi);
+        for fi in 0..f {
             let i = fi * q + qi;
-            let alone_coords: Vec<[i32; 3]> = (0..f).map(|g| coords[g * q + qi]).collect();
-            let alone = glam.read(&ctx, &alone_coords).unwrap();
-            let err = common::rel_err(at(&all, i, d), at(&alone, fi, d), d, None);
-            assert!(err < 1e-6, "query ({fi}, {qi}) alone differs by {err:.2e}");
-            let err = common::rel_err(at(&all, i, d), at(&rev, fi * q + (q - 1 - qi), d), d, None);
-            assert!(
-                err < 1e-6,
-                "query ({fi}, {qi}) in reversed order differs by {err:.2e}"
+            close(
+                at(&all, i, d),
+                at(&one, fi, d),
+                d,
+                &format!("query ({fi}, {qi}) alone"),
+            );
+            let r = at(&rev, fi * q + (q - 1 - qi), d);
+            close(
+                at(&all, i, d),
+                r,
+                d,
+                &format!("query ({fi}, {qi}) in reversed order"),
             );
         }
     }
     // The waypoint queries are the same whichever visual queries came along.
-    let err = common::rel_err(
+    close(
         &all.waypoint_latents,
         &rev.waypoint_latents,
-        glam.config.d_w,
-        None,
+        d_w,
+        "waypoint latents",
     );
-    assert!(
-        err < 1e-6,
-        "waypoint latents depend on the visual queries ({err:.2e})"
+    // More queries than one pass takes: read in passes, each query still answered as alone.
+    let many = glam::model::READ_QUERIES * 2 + 37;
+    let mut rng = glam::tensor::random::SplitMix(5);
+    let wide: Vec<[i32; 3]> = (0..f * many)
+        .map(|_| [0; 3].map(|_| rng.range(-30.0, 30.0) as i32))
+        .collect();
+    let read = glam.read(&ctx, &wide).unwrap();
+    assert_eq!(read.queries, many);
+    for (fi, qi) in [(0, 0), (1, 255), (2, 256), (3, 300), (f - 1, many - 1)] {
+        let one = alone(&wide, qi);
+        let what = format!("query ({fi}, {qi}) of {many}");
+        close(at(&read, fi * many + qi, d), at(&one, fi, d), d, &what);
+    }
+    close(
+        &read.waypoint_latents,
+        &all.waypoint_latents,
+        d_w,
+        "waypoint latents of a read in passes",
     );
 }
 
@@ -157,6 +186,15 @@ fn bad_samples_name_the_tensor() {
     let mut bad = s.clone();
     bad.goal_ids[0] = 100_000;
     assert!(input_err(&glam, &bad, q).starts_with("goal_ids: id 100000"));
+    // glam-tiny's config.json: max_position_embeddings 1024.
+    let mut long = s.clone();
+    long.goal_ids = (0..1024).map(|i| i % 100).collect();
+    long.goal_mask = vec![true; 1024];
+    let msg = input_err(&glam, &long, q);
+    assert!(
+        msg.starts_with("goal_ids: a context of") && msg.contains("max_position_embeddings 1024"),
+        "{msg}"
+    );
 }
 
 #[test]

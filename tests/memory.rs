@@ -312,6 +312,31 @@ fn save_then_load_is_identical_and_bad_files_are_errors() {
         .unwrap_err()
         .to_string()
         .contains("bad magic"));
+    // Fields that parse but cannot be, with the checksum mended: each is named.
+    assert_eq!(memory.places.edges.iter().collect::<Vec<_>>(), [&(0, 1)]);
+    let edited = |at: usize, with: &[u8]| {
+        let mut b = bytes.clone();
+        b[at..at + with.len()].copy_from_slice(with);
+        let n = b.len() - 4;
+        let crc = crc32fast::hash(&b[..n]);
+        b[n..].copy_from_slice(&crc.to_le_bytes());
+        std::fs::write(&path, &b).unwrap();
+        Memory::load(&path).unwrap_err().to_string()
+    };
+    // After the magic and the version: the voxel size.
+    let msg = edited(12, &0f32.to_le_bytes());
+    assert!(
+        msg.contains("voxel size 0, expected a positive number"),
+        "{msg}"
+    );
+    let msg = edited(12, &f32::NAN.to_le_bytes());
+    assert!(msg.contains("non-finite number NaN at byte 12"), "{msg}");
+    // The file ends with the last place edge's two ends, then the checksum.
+    let msg = edited(bytes.len() - 12, &7u64.to_le_bytes());
+    assert!(
+        msg.contains("place edge (0, 7), but there are 2 places"),
+        "{msg}"
+    );
 }
 
 fn detection(
@@ -527,6 +552,19 @@ fn the_memory_renders_to_a_top_down_png() {
     assert_eq!(pixel(4.5, -0.5), [255, 255, 255], "unseen space is white");
     assert_eq!(pixel(2.05, 1.55), [40, 90, 220], "a place is blue");
     assert_ne!(pixel(3.0, 1.0), [255, 255, 255], "the sofa is drawn");
+    // Voxels far larger than the picture are clipped to it, at a cost bounded by its pixels.
+    let mut huge = VoxelMap::new(1e6, 1);
+    let cloud = Cloud {
+        features: vec![1.0],
+        origins: vec![[0.0, 0.0, 5e6]],
+        points: vec![[0.0, 0.0, 0.0]],
+        skipped: 0,
+    };
+    integrate(&mut huge, &cloud, 1);
+    let memory = Memory::from_parts(huge, LandmarkMemory::new(0.5, 0.5, 3), PlaceGraph::new(1.0));
+    let start = std::time::Instant::now();
+    memory.render(&path, 50.0, None).unwrap();
+    assert!(start.elapsed().as_secs_f32() < 5.0, "{:?}", start.elapsed());
 }
 
 #[test]

@@ -5,6 +5,8 @@
 //! a corrupt length would otherwise ask for gigabytes (found by fuzzing); here it is an error
 //! naming the record and its offset.
 
+use std::io::Read;
+
 /// The largest uncompressed chunk accepted (the recorder writes chunks of about a megabyte).
 pub const MAX_CHUNK: u64 = 256 << 20;
 
@@ -135,9 +137,16 @@ fn chunk_records(body: &[u8]) -> Result<std::borrow::Cow<'_, [u8]>, String> {
     let data = c.take(n).ok_or_else(bad)?;
     let records: std::borrow::Cow<[u8]> = match compression {
         b"" => data.into(),
-        b"zstd" => zstd::bulk::decompress(data, size as usize)
-            .map_err(|e| format!("Chunk record: zstd: {e}"))?
-            .into(),
+        b"zstd" => {
+            // Streamed, so that memory grows with what the data really holds, not with the size
+            // the chunk declares (a 100-byte file may declare 256 MiB); one byte past the declared
+            // size is enough to tell it is wrong.
+            let mut out = Vec::new();
+            zstd::stream::read::Decoder::new(data)
+                .and_then(|d| d.take(size + 1).read_to_end(&mut out))
+                .map_err(|e| format!("Chunk record: zstd: {e}"))?;
+            out.into()
+        }
         other => {
             return Err(format!(
                 "Chunk record: compression {:?} is not read (only zstd and none)",
@@ -157,8 +166,10 @@ fn chunk_records(body: &[u8]) -> Result<std::borrow::Cow<'_, [u8]>, String> {
     Ok(records)
 }
 
-/// Checks a run of records; `base` is the offset of `b` in the file, for messages.
-fn records(b: &[u8], base: usize) -> Result<(), String> {
+/// Checks a run of records; `base` is the offset of `b` in the file, for messages. A chunk holds
+/// schemas, channels and messages only: a chunk inside one would let a small file nest deep
+/// enough to overflow the stack.
+fn records(b: &[u8], base: usize, in_chunk: bool) -> Result<(), String> {
     let mut c = Cursor { b, at: 0 };
     while c.at < b.len() {
         let at = base + c.at;
@@ -173,8 +184,11 @@ fn records(b: &[u8], base: usize) -> Result<(), String> {
             fields(name, body, layout).map_err(|e| format!("{e} (at byte {at})"))?;
         }
         if op == 0x06 {
+            if in_chunk {
+                return Err(format!("a Chunk record inside a chunk (at byte {at})"));
+            }
             let inner = chunk_records(body).map_err(|e| format!("{e} (at byte {at})"))?;
-            records(&inner, at)?;
+            records(&inner, at, true)?;
         }
     }
     Ok(())
@@ -188,5 +202,9 @@ pub fn check(bytes: &[u8]) -> Result<(), String> {
     if !bytes.ends_with(MAGIC) {
         return Err("truncated (no magic at the end)".into());
     }
-    records(&bytes[MAGIC.len()..bytes.len() - MAGIC.len()], MAGIC.len())
+    records(
+        &bytes[MAGIC.len()..bytes.len() - MAGIC.len()],
+        MAGIC.len(),
+        false,
+    )
 }

@@ -62,10 +62,12 @@ impl Recording {
             let v: Value =
                 serde_json::from_slice(&m.data).map_err(|e| topic_err(topic, e.to_string()))?;
             let step = (m.log_time / STEP_NS) as usize;
+            // A number beyond f32's range would turn into an infinity here.
             let num = |v: &Value, what: &str| {
                 v.as_f64()
                     .map(|x| x as f32)
-                    .ok_or_else(|| topic_err(topic, format!("{what} is not a number")))
+                    .filter(|x| x.is_finite())
+                    .ok_or_else(|| topic_err(topic, format!("{what} is not a finite f32 number")))
             };
             match topic {
                 topics::EPISODE => {
@@ -106,6 +108,25 @@ impl Recording {
                         ));
                     }
                     let d = stride / 4 - 3;
+                    // Every step's tokens are read with one width and one size.
+                    if d_f.is_some_and(|e| e != d) {
+                        return Err(topic_err(
+                            topic,
+                            format!(
+                                "step {step}: point_stride {stride} (D_f {d}), earlier steps have D_f {}",
+                                d_f.unwrap_or_default()
+                            ),
+                        ));
+                    }
+                    let size = num(&v["token_size"], "token_size")?;
+                    if size <= 0.0 || token_size.is_some_and(|e| e != size) {
+                        return Err(topic_err(
+                            topic,
+                            format!(
+                                "step {step}: token_size {size:?}, expected one positive size for every step"
+                            ),
+                        ));
+                    }
                     let data = base64::engine::general_purpose::STANDARD
                         .decode(v["data"].as_str().unwrap_or_default())
                         .map_err(|e| topic_err(topic, e.to_string()))?;
@@ -119,13 +140,21 @@ impl Recording {
                         .chunks_exact(4)
                         .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
                         .collect();
+                    if let Some(i) = floats.iter().position(|x| !x.is_finite()) {
+                        return Err(topic_err(
+                            topic,
+                            format!(
+                                "step {step}: non-finite value at flat index {i} of its points"
+                            ),
+                        ));
+                    }
                     let mut t = StepTokens::default();
                     for p in floats.chunks_exact(3 + d) {
                         t.centers.push([p[0], p[1], p[2]]);
                         t.features.extend_from_slice(&p[3..]);
                     }
                     d_f = Some(d);
-                    token_size = Some(num(&v["token_size"], "token_size")?);
+                    token_size = Some(size);
                     tokens.insert(step, t);
                 }
             }

@@ -101,7 +101,10 @@ pub fn samples(
             let coords = frame_coords(&future.tokens.centers, &to_robot, rec.token_size);
             let valid: Vec<bool> = coords
                 .iter()
-                .map(|c| c.iter().all(|v| v.abs() <= cfg.max_abs_coord))
+                .map(|c| {
+                    c.iter()
+                        .all(|v| v.unsigned_abs() <= cfg.max_abs_coord.unsigned_abs())
+                })
                 .collect();
             for (slot, &i) in select_tokens(&coords, &valid, Some(q)).iter().enumerate() {
                 let at = k * q + slot;

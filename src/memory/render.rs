@@ -46,7 +46,7 @@ impl Memory {
             ((hi[0] - lo[0]) * pixels_per_metre).ceil() as usize,
             ((hi[1] - lo[1]) * pixels_per_metre).ceil() as usize,
         );
-        if w * h > 64 << 20 {
+        if w.checked_mul(h).is_none_or(|n| n > 64 << 20) {
             return Err(err(format!(
                 "a {w} x {h} picture is too large; lower the resolution"
             )));

@@ -68,8 +68,24 @@ impl Reader<'_> {
             self.take(8)?.try_into().unwrap_or_default(),
         ))
     }
+    /// Every number a memory holds is finite; a NaN or infinity here is corruption.
     fn f32(&mut self) -> Result<f32, String> {
-        Ok(f32::from_bits(self.u32()?))
+        let at = self.at;
+        let v = f32::from_bits(self.u32()?);
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(format!("non-finite number {v} at byte {at} (corrupt?)"))
+        }
+    }
+    /// A size or distance, which must be above zero.
+    fn positive(&mut self, what: &str) -> Result<f32, String> {
+        let v = self.f32()?;
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            Err(format!("{what} {v}, expected a positive number (corrupt?)"))
+        }
     }
     fn len(&mut self) -> Result<usize, String> {
         let n = self.u64()?;
@@ -177,7 +193,7 @@ impl Memory {
         if version != VERSION {
             return Err(format!("version {version}, expected {VERSION}"));
         }
-        let (voxel_size, d_f) = (r.f32()?, r.len()?);
+        let (voxel_size, d_f) = (r.positive("voxel size")?, r.len()?);
         let mut voxels = VoxelMap::new(voxel_size, d_f);
         for _ in 0..r.len()? {
             let key = [r.u32()? as i32, r.u32()? as i32, r.u32()? as i32];
@@ -217,7 +233,7 @@ impl Memory {
                 missed: r.u32()?,
             });
         }
-        let mut places = PlaceGraph::new(r.f32()?);
+        let mut places = PlaceGraph::new(r.positive("place spacing")?);
         let current = r.u64()?;
         places.current = (current != u64::MAX).then_some(current as usize);
         for _ in 0..r.len()? {
@@ -230,8 +246,16 @@ impl Memory {
                 last_visit: r.u64()?,
             });
         }
+        let n = places.places.len();
+        if places.current.is_some_and(|c| c >= n) {
+            return Err(format!("current place {current}, but there are {n} places"));
+        }
         for _ in 0..r.len()? {
-            places.edges.insert((r.u64()? as usize, r.u64()? as usize));
+            let (a, b) = (r.u64()?, r.u64()?);
+            if a.max(b) >= n as u64 {
+                return Err(format!("place edge ({a}, {b}), but there are {n} places"));
+            }
+            places.edges.insert((a as usize, b as usize));
         }
         if r.at != r.b.len() {
             return Err(format!(

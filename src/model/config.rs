@@ -55,6 +55,8 @@ pub struct BackboneConfig {
     pub tie_word_embeddings: bool,
     pub layer_types: Vec<LayerKind>,
     pub linear: Option<LinearAttentionConfig>,
+    /// The longest sequence the model takes, where config.json says.
+    pub max_position_embeddings: Option<usize>,
 }
 
 /// Field access on one JSON object, with errors naming the file and the dotted field.
@@ -296,6 +298,10 @@ impl BackboneConfig {
             tie_word_embeddings: f.bool_or("tie_word_embeddings", tie_default)?,
             layer_types,
             linear,
+            max_position_embeddings: match f.get("max_position_embeddings") {
+                None => None,
+                Some(_) => Some(f.usize("max_position_embeddings")?),
+            },
         })
     }
 

@@ -77,13 +77,17 @@ impl GlamContext {
     }
 }
 
+/// The most visual queries per horizon step that one backbone pass of [`Glam::read`] takes.
+pub const READ_QUERIES: usize = 256;
+
 /// The map slots that become tokens, in token order (policy version 1): valid slots only,
 /// by squared distance from the robot `x^2 + y^2 + z^2`, ties by `(x, y, z)`, then by slot; the
 /// first `limit` kept. Used per history step by GLaM, and to cut memory to N tokens.
 pub fn select_tokens(coords: &[[i32; 3]], valid: &[bool], limit: Option<usize>) -> Vec<usize> {
     let mut slots: Vec<usize> = (0..coords.len()).filter(|&i| valid[i]).collect();
+    // In u64 of the absolute values: three squares of i32::MIN overflow an i64.
     let key = |i: usize| {
-        let [x, y, z] = coords[i].map(i64::from);
+        let [x, y, z] = coords[i].map(|v| u64::from(v.unsigned_abs()));
         (x * x + y * y + z * z, coords[i], i)
     };
     slots.sort_by_key(|&i| key(i));
@@ -338,7 +342,23 @@ impl Glam {
             "map_coords",
             &valid.iter().map(|&i| s.map_coords[i]).collect::<Vec<_>>(),
         )?;
-        if valid.is_empty() && !s.goal_mask.iter().any(|&m| m) {
+        let goal = s.goal_mask.iter().filter(|&&m| m).count();
+        let context = goal + 1 + valid.len();
+        if let Some(max) = self
+            .backbone
+            .config
+            .max_position_embeddings
+            .filter(|&m| context > m)
+        {
+            return Err(ModelError::input(
+                "goal_ids",
+                format!(
+                    "a context of {context} tokens ({goal} goal, 1 pose, {} map), more than the model's max_position_embeddings {max}",
+                    valid.len()
+                ),
+            ));
+        }
+        if valid.is_empty() && goal == 0 {
             return Err(ModelError::input(
                 "map_mask",
                 "empty context: no valid map token and no valid goal token",
@@ -411,13 +431,14 @@ impl Glam {
     /// Reads a context with visual queries at `query_coords` (`[F, Q]` flattened, Q >= 1) and the
     /// F waypoint queries. Any number of reads may follow one [`Glam::context`]; each query's
     /// answer depends only on the context and that query. Cost: one backbone pass over
-    /// `F * (Q + 1)` single tokens against the cached context.
+    /// `F * (Q + 1)` single tokens against the cached context, in passes of at most
+    /// [`READ_QUERIES`] queries per horizon step, so that memory does not grow with Q.
     pub fn read(
         &self,
         ctx: &GlamContext,
         query_coords: &[[i32; 3]],
     ) -> Result<Prediction, ModelError> {
-        let (c, hidden) = (&self.config, self.backbone.config.hidden_size);
+        let c = &self.config;
         if query_coords.is_empty() || !query_coords.len().is_multiple_of(c.f) {
             return Err(ModelError::input(
                 "query_coords",
@@ -429,6 +450,40 @@ impl Glam {
             ));
         }
         self.check_coords("query_coords", query_coords)?;
+        let (q, d) = (query_coords.len() / c.f, c.d_f);
+        if q <= READ_QUERIES {
+            return self.read_pass(ctx, query_coords);
+        }
+        let mut whole: Option<Prediction> = None;
+        let mut future_map = vec![0.0; c.f * q * d];
+        for start in (0..q).step_by(READ_QUERIES) {
+            let n = READ_QUERIES.min(q - start);
+            let coords: Vec<[i32; 3]> = (0..c.f)
+                .flat_map(|f| &query_coords[f * q + start..f * q + start + n])
+                .copied()
+                .collect();
+            let part = self.read_pass(ctx, &coords)?;
+            for f in 0..c.f {
+                future_map[(f * q + start) * d..(f * q + start + n) * d]
+                    .copy_from_slice(&part.future_map[f * n * d..(f + 1) * n * d]);
+            }
+            // Every pass answers the waypoint queries alike; the first pass's answer is kept.
+            whole.get_or_insert(part);
+        }
+        Ok(Prediction {
+            queries: q,
+            future_map,
+            ..whole.expect("Q > READ_QUERIES: at least one pass")
+        })
+    }
+
+    /// One pass of [`Glam::read`] over all of `query_coords`, checked by the caller.
+    fn read_pass(
+        &self,
+        ctx: &GlamContext,
+        query_coords: &[[i32; 3]],
+    ) -> Result<Prediction, ModelError> {
+        let (c, hidden) = (&self.config, self.backbone.config.hidden_size);
         let q = query_coords.len() / c.f;
         // 4. Visual queries query_v[f] at P0 + coord; 5. waypoint queries query_w[f] at P0 + f.
         let mut embeds = Vec::with_capacity((c.f * (q + 1)) * hidden);

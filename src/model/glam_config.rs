@@ -6,6 +6,9 @@ use serde::Deserialize;
 
 use super::ModelError;
 
+/// The most values one sample's map input or future targets may hold (1 GiB of f32).
+const MAX_SAMPLE_VALUES: usize = 1 << 28;
+
 /// GLaM sizes, scales and policies, under the names of `glam.json`.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -67,6 +70,7 @@ impl GlamConfig {
             ("n", cfg.n),
             ("h", cfg.h),
             ("f", cfg.f),
+            ("q", cfg.q),
             ("d_w", cfg.d_w),
             ("d_a", cfg.d_a),
         ] {
@@ -80,9 +84,33 @@ impl GlamConfig {
                 ));
             }
         }
-        for (field, v) in [("s_x", cfg.s_x), ("s_y", cfg.s_y)] {
+        // One sample's map input and its future targets are allocated whole.
+        for (field, v) in [
+            ("h * n * d_f", cfg.h * cfg.n * cfg.d_f),
+            ("f * q * d_f", cfg.f * cfg.q * cfg.d_f),
+        ] {
+            if v > MAX_SAMPLE_VALUES {
+                return Err(err(
+                    field,
+                    format!("{v} values per sample, more than {MAX_SAMPLE_VALUES}"),
+                ));
+            }
+        }
+        for (field, v) in [
+            ("s_x", cfg.s_x),
+            ("s_y", cfg.s_y),
+            ("voxel_size", cfg.voxel_size),
+        ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(err(field, format!("must be a positive number, found {v}")));
+            }
+        }
+        for (field, v) in [("lambda_v", cfg.lambda_v), ("lambda_w", cfg.lambda_w)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(err(
+                    field,
+                    format!("must be a number 0 or above, found {v}"),
+                ));
             }
         }
         if cfg.max_abs_coord <= 0 {

@@ -149,6 +149,12 @@ impl BackboneInput {
                 format!("empty batch [B, T] = [{batch}, {seq}]"),
             ));
         }
+        if let Some(max) = cfg.max_position_embeddings.filter(|&m| seq > m) {
+            return Err(ModelError::input(
+                "tokens",
+                format!("T = {seq} tokens, more than the model's max_position_embeddings {max}"),
+            ));
+        }
         let valid = match &self.attention_mask {
             None => None,
             Some(m) => {

@@ -23,7 +23,7 @@ mod weights;
 pub use backbone::{Backbone, BackboneOutput, ContextCache};
 pub use config::{BackboneConfig, Family, LayerKind, LinearAttentionConfig};
 pub use error::ModelError;
-pub use glam::{select_tokens, Glam, GlamContext, Prediction, Sample};
+pub use glam::{select_tokens, Glam, GlamContext, Prediction, Sample, READ_QUERIES};
 pub use glam_config::GlamConfig;
 pub use glam_io::{GlamBatch, GlamOutput};
 pub use gpu_backbone::GpuBackbone;

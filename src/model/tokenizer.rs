@@ -18,8 +18,15 @@ impl GoalTokenizer {
         };
         // The tokenizers crate panics on some malformed files (an unwrap in its decoder
         // deserialisation; found by fuzzing): that is a bad file here, not a crash.
-        let inner = std::panic::catch_unwind(|| tokenizers::Tokenizer::from_file(path))
+        let mut inner = std::panic::catch_unwind(|| tokenizers::Tokenizer::from_file(path))
             .map_err(|_| err("malformed (the tokenizer library could not read it)".into()))?
+            .map_err(|e| err(e.to_string()))?;
+        // transformers' fast tokenizer pads and truncates only when a call asks it to, whatever
+        // the file says; so does this one. A file's fixed padding of 10^10 would otherwise be
+        // allocated on every encode.
+        inner.with_padding(None);
+        inner
+            .with_truncation(None)
             .map_err(|e| err(e.to_string()))?;
         Ok(Self {
             path: path.to_path_buf(),

@@ -49,12 +49,19 @@ pub fn glam_tiny() -> (glam::model::Glam, glam::model::GlamBatch) {
 
 /// A copy of a fixture model directory in a fresh temporary folder, to corrupt in a test.
 pub fn scratch_copy(model: &str, tag: &str) -> PathBuf {
-    let dst = std::env::temp_dir().join(format!("glam-test-{}-{model}-{tag}", std::process::id()));
+    scratch_copy_of(&model_dir(model), &format!("{model}-{tag}"))
+}
+
+/// A copy of the model directory `dir` in a fresh temporary folder.
+pub fn scratch_copy_of(dir: &std::path::Path, tag: &str) -> PathBuf {
+    let dst = std::env::temp_dir().join(format!("glam-test-{}-{tag}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dst);
     std::fs::create_dir_all(&dst).unwrap();
-    for entry in std::fs::read_dir(model_dir(model)).unwrap() {
+    for entry in std::fs::read_dir(dir).unwrap() {
         let p = entry.unwrap().path();
-        std::fs::copy(&p, dst.join(p.file_name().unwrap())).unwrap();
+        if p.is_file() {
+            std::fs::copy(&p, dst.join(p.file_name().unwrap())).unwrap();
+        }
     }
     dst
 }
