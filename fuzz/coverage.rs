@@ -62,6 +62,36 @@ impl Coverage {
         self.counters.iter().map(|c| c.len()).sum()
     }
 
+    /// The edges hit since the last call that were not seen before, in order; clears the
+    /// counters but marks nothing seen (see [`Coverage::confirm`]).
+    pub fn unseen(&mut self) -> Vec<(usize, usize)> {
+        let mut out = vec![];
+        for (m, (c, seen)) in self.counters.iter_mut().zip(&self.seen).enumerate() {
+            for (i, (v, s)) in c.iter_mut().zip(seen).enumerate() {
+                if *v != 0 {
+                    if !*s {
+                        out.push((m, i));
+                    }
+                    *v = 0;
+                }
+            }
+        }
+        out
+    }
+
+    /// Marks `edges` (from [`Coverage::unseen`]) seen; returns how many were new.
+    pub fn confirm(&mut self, edges: &[(usize, usize)]) -> usize {
+        let mut new = 0;
+        for &(m, i) in edges {
+            if !self.seen[m][i] {
+                self.seen[m][i] = true;
+                new += 1;
+            }
+        }
+        self.edges += new;
+        new
+    }
+
     /// Folds the counters of the runs since the last call into the edges seen and clears them;
     /// returns how many edges were new.
     pub fn take(&mut self) -> usize {

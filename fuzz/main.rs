@@ -217,7 +217,17 @@ fn fuzz(target: &Target, limits: &Limits, fresh: bool, rng: &mut Rng) -> Report 
         let slow = t.elapsed() > SLOW;
         report.execs += 1;
         // An input that crashes is a finding, not a parent for later inputs.
-        if coverage.as_mut().is_some_and(|c| c.take() > 0) && outcome.is_ok() && !slow {
+        let new = match coverage.as_mut() {
+            Some(c) if outcome.is_ok() && !slow => stable(c, || {
+                let _ = std::panic::catch_unwind(|| run(target, &dir, &input));
+            }),
+            Some(c) => {
+                c.unseen();
+                0
+            }
+            None => 0,
+        };
+        if new > 0 {
             report.last_new = start.elapsed().as_secs_f64();
             std::fs::write(kept.join(format!("{:016x}", hash(&input))), &input)
                 .expect("keep a corpus input");
@@ -247,6 +257,25 @@ fn fuzz(target: &Target, limits: &Limits, fresh: bool, rng: &mut Rng) -> Report 
     let at_half = trace.edges_at(report.seconds / 2.0);
     report.edges = coverage.map(|c| [from_start, at_half, c.edges]);
     report
+}
+
+/// Of the edges the last run reached for the first time, counts (and marks seen) those that
+/// `again`, the same input run once more, reaches too. Some paths vary from run to run of one
+/// input (hash maps seeded per process and per map, thread scheduling), and those would trickle
+/// in as new edges for ever. Replaying a run's corpus in a fresh process found about 7% fewer
+/// edges than the run had counted.
+fn stable(c: &mut coverage::Coverage, again: impl FnOnce()) -> usize {
+    let first = c.unseen();
+    if first.is_empty() {
+        return 0;
+    }
+    again();
+    let second = c.unseen();
+    let both: Vec<_> = first
+        .into_iter()
+        .filter(|e| second.binary_search(e).is_ok())
+        .collect();
+    c.confirm(&both)
 }
 
 /// Coverage over time, a row per new edge (scripts/plot_fuzz.py draws it). Written as it goes,
