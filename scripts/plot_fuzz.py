@@ -4,8 +4,8 @@ coverage.csv that each run of fuzz/main.rs writes.
     python scripts/plot_fuzz.py DIR   (reads DIR/<target>/coverage.csv, writes DIR/coverage.png;
                                        needs matplotlib)
 
-It also prints, per target, the edges found in the last quarter of the run and the time from
-the last new edge to the end.
+It also prints, per target, the edges found in the second half and in the last quarter of the
+run, and the time from the last new edge to the end.
 """
 
 import csv
@@ -31,15 +31,19 @@ def main():
     cols = min(3, len(runs))
     rows_n = (len(runs) + cols - 1) // cols
     fig, axes = plt.subplots(rows_n, cols, figsize=(4.2 * cols, 3.2 * rows_n), squeeze=False)
-    print("| target | seconds | edges: start, end | in the last quarter | quiet at the end |")
-    print("|---|---|---|---|---|")
+    print("| target | seconds | edges: start, end | new in the second half | in the last quarter "
+          "| quiet at the end |")
+    print("|---|---|---|---|---|---|")
     for ax, (name, t, edges) in zip(axes.flat, runs):
         end = t[-1]
+
+        def by(when):
+            return [e for s, e in zip(t, edges) if s <= when][-1]
+
         # The last row is the end of the run, not a new edge.
-        before = [e for s, e in zip(t, edges) if s <= 0.75 * end][-1]
         last_new = t[-2] if len(t) > 1 else 0.0
-        print(f"| {name} | {end:.0f} | {edges[0]}, {edges[-1]} | {edges[-1] - before} | "
-              f"{end - last_new:.0f} s |")
+        print(f"| {name} | {end:.0f} | {edges[0]}, {edges[-1]} | {edges[-1] - by(end / 2)} | "
+              f"{edges[-1] - by(0.75 * end)} | {end - last_new:.0f} s |")
         ax.step([s / 60 for s in t], edges, where="post")
         ax.set_title(name)
         ax.set_xlabel("minutes")
