@@ -95,19 +95,7 @@ impl Coverage {
     /// Folds the counters of the runs since the last call into the edges seen and clears them;
     /// returns how many edges were new.
     pub fn take(&mut self) -> usize {
-        let mut new = 0;
-        for (c, seen) in self.counters.iter_mut().zip(&mut self.seen) {
-            for (v, s) in c.iter_mut().zip(seen.iter_mut()) {
-                if *v != 0 {
-                    if !*s {
-                        *s = true;
-                        new += 1;
-                    }
-                    *v = 0;
-                }
-            }
-        }
-        self.edges += new;
-        new
+        let new = self.unseen();
+        self.confirm(&new)
     }
 }
