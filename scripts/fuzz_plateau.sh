@@ -4,10 +4,18 @@
 # before UNTIL runs out. A target that reaches its plateau early leaves its time to the ones
 # after it, so list the slow-growing ones last. Each target's table row, log and coverage.csv
 # go to OUT/<target>/ (the corpus stays in fuzz/out); scripts/plot_fuzz.py OUT draws them.
+# Each target starts from its seeds alone, or with --resume from its seeds and the corpus that
+# earlier runs kept in fuzz/out/<target>/corpus.
 #
-#   scripts/fuzz_plateau.sh OUT UNTIL QUIET SEED TARGET...   (UNTIL: anything `date -d` reads)
+#   scripts/fuzz_plateau.sh [--resume] OUT UNTIL QUIET SEED TARGET...
+#                                                  (UNTIL: anything `date -d` reads)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+start=(--fresh)
+if [[ $1 == --resume ]]; then
+    start=()
+    shift
+fi
 out=$1 until=$(date -d "$2" +%s) quiet=$3 seed=$4
 shift 4
 mkdir -p "$out"
@@ -24,7 +32,7 @@ for target in "$@"; do
     # One target's abort (the allocation guard) must not stop the others; its row is missing
     # then, and its input is in fuzz/out/<target>/current.
     scripts/fuzz_coverage.sh --seconds "$seconds" --quiet "$quiet" --seed "$seed" \
-        --target "$target" --fresh >"$out/$target/table.md" 2>"$out/$target/log.txt" ||
+        --target "$target" "${start[@]}" >"$out/$target/table.md" 2>"$out/$target/log.txt" ||
         echo "$target: exit $?, see $out/$target/log.txt" >&2
     cp "fuzz/out/$target/coverage.csv" "$out/$target/"
 done
