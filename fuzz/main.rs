@@ -2,29 +2,33 @@
 //! cargo-fuzz's libFuzzer needs nightly; this one takes its edge coverage from SanitizerCoverage
 //! counters, which stable rustc adds to a build that asks for them (fuzz/coverage.rs,
 //! scripts/fuzz_coverage.sh). An input that reaches a new edge joins the corpus that later
-//! inputs are mutated from; without the instrumentation every input is a mutated seed. The
-//! mutations: bit flips, boundary bytes, numbers swapped for extreme ones, deleted, repeated and
-//! spliced ranges, and truncation. A panic, an allocation beyond the limit (the engine must check
-//! sizes against the file before allocating) or a run slower than the limit is a finding; the
-//! input is kept under fuzz/out/<target>/. The corpus is kept in fuzz/out/<target>/corpus/, and
-//! a later run starts from it as well as from the seeds, so runs add up (`--fresh` ignores it).
-//! `--quiet S` ends a target once S seconds pass without a new edge: its coverage has reached a
-//! plateau. Each run writes its coverage over time to fuzz/out/<target>/coverage.csv.
+//! inputs are mutated from; without the instrumentation every input is a mutated seed or kept
+//! input. The mutations: bit flips, boundary bytes, numbers swapped for extreme ones, deleted,
+//! repeated and spliced ranges, and truncation. A panic, an allocation beyond the limit (the
+//! engine must check sizes against the file before allocating) or a run slower than the limit is
+//! a finding; the input is kept under fuzz/out/<target>/. The corpus is kept in
+//! fuzz/corpus/<target>/ (committed; fuzz/corpus.rs), and a later run starts from it as well as
+//! from the seeds, so that runs add up (`--fresh` ignores it). `--quiet S` ends a target once S
+//! seconds pass without a new edge: its coverage has reached a plateau. Each run writes its
+//! coverage over time to fuzz/out/<target>/coverage.csv.
 //!
 //!     cargo run --release --example fuzz -- [--seconds 30] [--target NAME] [--seed 1] [--fresh]
 //!                                            [--quiet S]
 //!     scripts/fuzz_coverage.sh [--seconds 60] ...       (instrumented: coverage-guided)
 
+#[path = "corpus.rs"]
+mod corpus;
 #[path = "coverage.rs"]
 mod coverage;
 #[path = "targets.rs"]
 mod targets;
 
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
+use corpus::Corpus;
 use targets::{run, scratch, seeds, Target, TARGETS};
 
 /// A run slower than this is a finding (a hang, or work not bounded by the input's size).
@@ -143,11 +147,11 @@ struct Limits {
     quiet: Option<f64>,
 }
 
-fn fuzz(target: &Target, limits: &Limits, fresh: bool, rng: &mut Rng) -> Report {
+fn fuzz(target: &Target, limits: &Limits, fresh: bool, rng: &mut Rng) -> Result<Report, String> {
     let seconds = limits.seconds;
     let out = targets::root().join("fuzz/out").join(target.name);
-    let kept = out.join("corpus");
-    std::fs::create_dir_all(&kept).expect("fuzz/out/<target>/corpus");
+    std::fs::create_dir_all(&out).expect("fuzz/out/<target>");
+    let kept = Corpus::open(target);
     let dir = scratch(target.name);
     let mut corpus = seeds(target);
     let mut coverage = coverage::Coverage::new();
@@ -161,17 +165,14 @@ fn fuzz(target: &Target, limits: &Limits, fresh: bool, rng: &mut Rng) -> Report 
             panic!("{}: a seed does not parse: {e}", target.name);
         }
     }
+    let mut findings = vec![];
     if !fresh {
-        let mut names: Vec<_> = std::fs::read_dir(&kept)
-            .expect("fuzz/out/<target>/corpus")
-            .map(|e| e.expect("a corpus entry").path())
-            .collect();
-        // A fixed order, so a run is reproducible from --seed.
-        names.sort();
-        for name in names {
-            let input = std::fs::read(&name).expect("a corpus entry");
-            // Most of the corpus is refused by the parser, which is what reached its edges.
-            let _ = std::panic::catch_unwind(|| run(target, &dir, &input));
+        for input in kept.read()? {
+            // Most of the corpus is refused by the parser, which is what reached its edges; one
+            // that now crashes (the code changed since it was kept) is a finding.
+            if std::panic::catch_unwind(|| run(target, &dir, &input)).is_err() {
+                findings.push(keep_finding(&out, target, "crash", &input));
+            }
             // Taken after each run, so that no 8-bit counter wraps to zero over many.
             if let Some(c) = coverage.as_mut() {
                 c.take();
@@ -188,7 +189,7 @@ fn fuzz(target: &Target, limits: &Limits, fresh: bool, rng: &mut Rng) -> Report 
     let mut report = Report {
         execs: 0,
         errors: 0,
-        findings: vec![],
+        findings,
         seconds: 0.0,
         corpus: [at_start, 0],
         edges: None,
@@ -229,8 +230,7 @@ fn fuzz(target: &Target, limits: &Limits, fresh: bool, rng: &mut Rng) -> Report 
         };
         if new > 0 {
             report.last_new = start.elapsed().as_secs_f64();
-            std::fs::write(kept.join(format!("{:016x}", hash(&input))), &input)
-                .expect("keep a corpus input");
+            kept.keep(&input, hash(&input));
             corpus.push(input.clone());
             let edges = coverage.as_ref().map_or(0, |c| c.edges);
             trace.row(report.last_new, report.execs, edges, corpus.len());
@@ -242,10 +242,9 @@ fn fuzz(target: &Target, limits: &Limits, fresh: bool, rng: &mut Rng) -> Report 
         }
         if outcome.is_err() || slow {
             let kind = if slow { "slow" } else { "crash" };
-            let name = out.join(format!("{kind}-{:016x}", hash(&input)));
-            std::fs::write(&name, &input).expect("keep the finding");
-            eprintln!("{}: {kind}, input kept in {}", target.name, name.display());
-            report.findings.push(name);
+            report
+                .findings
+                .push(keep_finding(&out, target, kind, &input));
         }
     }
     let _ = std::fs::remove_dir_all(dir);
@@ -256,7 +255,15 @@ fn fuzz(target: &Target, limits: &Limits, fresh: bool, rng: &mut Rng) -> Report 
     trace.row(report.seconds, report.execs, edges, corpus.len());
     let at_half = trace.edges_at(report.seconds / 2.0);
     report.edges = coverage.map(|c| [from_start, at_half, c.edges]);
-    report
+    Ok(report)
+}
+
+/// Keeps a crashing or slow input in fuzz/out/<target>/ and says where.
+fn keep_finding(out: &Path, target: &Target, kind: &str, input: &[u8]) -> PathBuf {
+    let name = out.join(format!("{kind}-{:016x}", hash(input)));
+    std::fs::write(&name, input).expect("keep the finding");
+    eprintln!("{}: {kind}, input kept in {}", target.name, name.display());
+    name
 }
 
 /// Of the edges the last run reached for the first time, counts (and marks seen) those that
@@ -357,7 +364,13 @@ fn main() -> std::process::ExitCode {
     println!("|---|---|---|---|---|---|---|---|---|---|");
     let mut found = 0;
     for t in chosen {
-        let r = fuzz(t, &limits, fresh, &mut rng);
+        let r = match fuzz(t, &limits, fresh, &mut rng) {
+            Ok(r) => r,
+            Err(e) => {
+                eprintln!("{}: {e}", t.name);
+                return std::process::ExitCode::FAILURE;
+            }
+        };
         let (edges, last) = match r.edges {
             Some([s, h, e]) => (format!("{s}, {h}, {e}"), format!("{:.1} s", r.last_new)),
             None => ("-".into(), "-".into()),

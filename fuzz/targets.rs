@@ -208,19 +208,26 @@ pub fn run(target: &Target, scratch: &Path, bytes: &[u8]) -> Result<(), String> 
     out
 }
 
+/// The file of models/glam-tiny that is a target's input, if it has one.
+pub fn seed_file(target: &Target) -> Option<&'static str> {
+    match target.name {
+        "config_json" => Some("models/glam-tiny/config.json"),
+        "glam_json" => Some("models/glam-tiny/glam.json"),
+        "tokenizer_json" => Some("models/glam-tiny/tokenizer.json"),
+        "model_safetensors" => Some("models/glam-tiny/model.safetensors"),
+        "glam_safetensors" => Some("models/glam-tiny/glam.safetensors"),
+        "predict_input" => Some("models/glam-tiny/example.in.safetensors"),
+        _ => None,
+    }
+}
+
 /// Valid inputs to start from: the shipped and fixture files, and files the engine writes
 /// (an episode set, a saved memory, a short recording), made once.
 pub fn seeds(target: &Target) -> Vec<Vec<u8>> {
-    let read = |p: &str| std::fs::read(root().join(p)).unwrap_or_else(|e| panic!("{p}: {e}"));
-    match target.name {
-        "config_json" => vec![read("models/glam-tiny/config.json")],
-        "glam_json" => vec![read("models/glam-tiny/glam.json")],
-        "tokenizer_json" => vec![read("models/glam-tiny/tokenizer.json")],
-        "model_safetensors" => vec![read("models/glam-tiny/model.safetensors")],
-        "glam_safetensors" => vec![read("models/glam-tiny/glam.safetensors")],
-        "predict_input" => vec![read("models/glam-tiny/example.in.safetensors")],
-        "episodes" | "recording" | "memory" => vec![made(target.name)],
-        other => panic!("no seeds for {other}"),
+    match (seed_file(target), target.name) {
+        (Some(p), _) => vec![std::fs::read(root().join(p)).unwrap_or_else(|e| panic!("{p}: {e}"))],
+        (None, "episodes" | "recording" | "memory") => vec![made(target.name)],
+        (None, other) => panic!("no seeds for {other}"),
     }
 }
 

@@ -3,9 +3,9 @@
 # coverage reaches a plateau (QUIET seconds without a new edge) or its share of the time left
 # before UNTIL runs out. A target that reaches its plateau early leaves its time to the ones
 # after it, so list the slow-growing ones last. Each target's table row, log and coverage.csv
-# go to OUT/<target>/ (the corpus stays in fuzz/out); scripts/plot_fuzz.py OUT draws them.
+# go to OUT/<target>/ (the corpus to fuzz/corpus/<target>); scripts/plot_fuzz.py OUT draws them.
 # Each target starts from its seeds alone, or with --resume from its seeds and the corpus that
-# earlier runs kept in fuzz/out/<target>/corpus.
+# earlier runs kept in fuzz/corpus/<target>.
 #
 #   scripts/fuzz_plateau.sh [--resume] OUT UNTIL QUIET SEED TARGET...
 #                                                  (UNTIL: anything `date -d` reads)
