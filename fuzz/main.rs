@@ -169,15 +169,17 @@ fn fuzz(target: &Target, limits: &Limits, fresh: bool, rng: &mut Rng) -> Result<
     if !fresh {
         for input in kept.read()? {
             // Most of the corpus is refused by the parser, which is what reached its edges; one
-            // that now crashes (the code changed since it was kept) is a finding.
-            if std::panic::catch_unwind(|| run(target, &dir, &input)).is_err() {
-                findings.push(keep_finding(&out, target, "crash", &input));
-            }
+            // that now crashes (the code changed since it was kept) is a finding, not a parent.
+            let crashed = std::panic::catch_unwind(|| run(target, &dir, &input)).is_err();
             // Taken after each run, so that no 8-bit counter wraps to zero over many.
             if let Some(c) = coverage.as_mut() {
                 c.take();
             }
-            corpus.push(input);
+            if crashed {
+                findings.push(keep_finding(&out, target, "crash", &input));
+            } else {
+                corpus.push(input);
+            }
         }
     }
     let at_start = corpus.len();
