@@ -14,12 +14,15 @@
 //!
 //!     cargo run --release --example fuzz -- [--seconds 30] [--target NAME] [--seed 1] [--fresh]
 //!                                            [--quiet S]
+//!     cargo run --release --example fuzz -- --make-seeds  (fuzz/seeds/ anew, from the engine)
 //!     scripts/fuzz_coverage.sh [--seconds 60] ...       (instrumented: coverage-guided)
 
 #[path = "corpus.rs"]
 mod corpus;
 #[path = "coverage.rs"]
 mod coverage;
+#[path = "make_seeds.rs"]
+mod make_seeds;
 #[path = "targets.rs"]
 mod targets;
 
@@ -29,7 +32,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use corpus::Corpus;
-use targets::{run, scratch, seeds, Target, TARGETS};
+use targets::{run, scratch, seed, Target, TARGETS};
 
 /// A run slower than this is a finding (a hang, or work not bounded by the input's size).
 const SLOW: Duration = Duration::from_secs(10);
@@ -151,20 +154,22 @@ fn fuzz(target: &Target, limits: &Limits, fresh: bool, rng: &mut Rng) -> Result<
     let seconds = limits.seconds;
     let out = targets::root().join("fuzz/out").join(target.name);
     std::fs::create_dir_all(&out).expect("fuzz/out/<target>");
-    let kept = Corpus::open(target);
+    let seed = seed(target)?;
     let dir = scratch(target.name);
-    let mut corpus = seeds(target);
     let mut coverage = coverage::Coverage::new();
-    // What earlier targets and the seeds' making left in the counters is not this target's.
+    // What earlier targets left in the counters is not this target's.
     if let Some(c) = coverage.as_mut() {
         c.take();
         c.edges = 0;
     }
-    for s in &corpus {
-        if let Err(e) = run(target, &dir, s) {
-            panic!("{}: a seed does not parse: {e}", target.name);
-        }
-    }
+    run(target, &dir, &seed).map_err(|e| {
+        format!(
+            "its seed {} does not parse: {e}",
+            targets::seed_file(target)
+        )
+    })?;
+    let kept = Corpus::open(target, seed.clone());
+    let mut corpus = vec![seed];
     let mut findings = vec![];
     if !fresh {
         for input in kept.read()? {
@@ -340,6 +345,15 @@ fn main() -> std::process::ExitCode {
     let seed: u64 = value("--seed").map_or(1, |s| s.parse().expect("--seed N"));
     let only = value("--target");
     let fresh = args.iter().any(|a| a == "--fresh");
+    if args.iter().any(|a| a == "--make-seeds") {
+        return match make_seeds::write() {
+            Ok(()) => std::process::ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("{e}");
+                std::process::ExitCode::FAILURE
+            }
+        };
+    }
     let chosen: Vec<&Target> = TARGETS
         .iter()
         .filter(|t| only.as_deref().is_none_or(|o| o == t.name))

@@ -208,88 +208,25 @@ pub fn run(target: &Target, scratch: &Path, bytes: &[u8]) -> Result<(), String> 
     out
 }
 
-/// The file of models/glam-tiny that is a target's input, if it has one.
-pub fn seed_file(target: &Target) -> Option<&'static str> {
+/// A target's seed: a valid input to start from, and the dictionary its corpus is compressed
+/// against (fuzz/corpus.rs). The shipped model's files, and files the engine wrote, committed in
+/// fuzz/seeds/ (`cargo run --release --example fuzz -- --make-seeds` writes them anew).
+pub fn seed_file(target: &Target) -> &'static str {
     match target.name {
-        "config_json" => Some("models/glam-tiny/config.json"),
-        "glam_json" => Some("models/glam-tiny/glam.json"),
-        "tokenizer_json" => Some("models/glam-tiny/tokenizer.json"),
-        "model_safetensors" => Some("models/glam-tiny/model.safetensors"),
-        "glam_safetensors" => Some("models/glam-tiny/glam.safetensors"),
-        "predict_input" => Some("models/glam-tiny/example.in.safetensors"),
-        _ => None,
+        "config_json" => "models/glam-tiny/config.json",
+        "glam_json" => "models/glam-tiny/glam.json",
+        "tokenizer_json" => "models/glam-tiny/tokenizer.json",
+        "model_safetensors" => "models/glam-tiny/model.safetensors",
+        "glam_safetensors" => "models/glam-tiny/glam.safetensors",
+        "predict_input" => "models/glam-tiny/example.in.safetensors",
+        "episodes" => "fuzz/seeds/episodes.json",
+        "recording" => "fuzz/seeds/episode.mcap",
+        "memory" => "fuzz/seeds/memory.bin",
+        other => panic!("no seed for {other}"),
     }
 }
 
-/// Valid inputs to start from: the shipped and fixture files, and files the engine writes
-/// (an episode set, a saved memory, a short recording), made once.
-pub fn seeds(target: &Target) -> Vec<Vec<u8>> {
-    match (seed_file(target), target.name) {
-        (Some(p), _) => vec![std::fs::read(root().join(p)).unwrap_or_else(|e| panic!("{p}: {e}"))],
-        (None, "episodes" | "recording" | "memory") => vec![made(target.name)],
-        (None, other) => panic!("no seeds for {other}"),
-    }
-}
-
-/// A file of the engine's own making: one episode set, a memory after a few steps, a
-/// three-step recording with small views.
-fn made(kind: &str) -> Vec<u8> {
-    use glam::data::record_episode;
-    use glam::nav::Perception;
-    use glam::sim::{generate, Environment, Rig, SimConfig, Simulator, Split, SyntheticFeatures};
-    let dir = scratch(&format!("seed-{kind}"));
-    let config = SimConfig {
-        rig: Rig {
-            width: 16,
-            height: 12,
-            ..Rig::default()
-        },
-        max_steps: 3,
-        ..SimConfig::default()
-    };
-    let episodes = generate(Split::Val, 1, 7, config.rig.camera_height);
-    let path = dir.join("seed");
-    let mut sim = Simulator::new(config);
-    let perception = |sim: &Simulator| {
-        let mut f = SyntheticFeatures::new(32, 1);
-        if let Some(s) = sim.scene() {
-            f.set_scene(s);
-        }
-        Perception {
-            service: Box::new(f),
-            max_range: config.rig.max_depth,
-            mask_stride: 4,
-        }
-    };
-    if kind == "episodes" {
-        let set = EpisodeSet {
-            split: Split::Val,
-            seed: 7,
-            episodes,
-        };
-        std::fs::write(&path, serde_json::to_vec(&set).expect("json")).expect("write");
-    } else {
-        let obs = sim.reset(&episodes[0]).expect("reset");
-        let mut p = perception(&sim);
-        let mut memory = Memory::new(0.1, 32, 0.5, 3, 1.0);
-        if kind == "memory" {
-            p.update(&mut memory, &obs, 0, &mut Default::default())
-                .expect("observe");
-            memory.save(&path).expect("save");
-        } else {
-            record_episode(
-                &mut sim,
-                &episodes[0],
-                &mut p,
-                memory,
-                0.1,
-                &path,
-                &mut |_, _| Ok(glam::sim::Action::TurnLeft),
-            )
-            .expect("record");
-        }
-    }
-    let bytes = std::fs::read(&path).expect("read the seed");
-    let _ = std::fs::remove_dir_all(dir);
-    bytes
+pub fn seed(target: &Target) -> Result<Vec<u8>, String> {
+    let p = seed_file(target);
+    std::fs::read(root().join(p)).map_err(|e| format!("{p}: {e}"))
 }

@@ -4,7 +4,7 @@
 #[path = "../fuzz/targets.rs"]
 mod targets;
 
-use targets::{run, scratch, seeds, TARGETS};
+use targets::{run, scratch, seed, TARGETS};
 
 #[global_allocator]
 static ALLOC: targets::Guarded = targets::Guarded;
@@ -13,16 +13,15 @@ static ALLOC: targets::Guarded = targets::Guarded;
 fn every_fuzz_target_reads_its_seeds() {
     for t in TARGETS {
         let dir = scratch(&format!("seeds-{}", t.name));
-        for s in seeds(t) {
-            if let Err(e) = run(t, &dir, &s) {
-                panic!("{}: a seed is refused: {e}", t.name);
-            }
-            // A mender computes the checksum as the format does: a valid file stays as it is.
-            if let Some(mend) = t.mend {
-                let mut m = s.clone();
-                mend(&mut m);
-                assert!(m == s, "{}: mending a valid seed changed it", t.name);
-            }
+        let s = seed(t).unwrap();
+        if let Err(e) = run(t, &dir, &s) {
+            panic!("{}: its seed is refused: {e}", t.name);
+        }
+        // A mender computes the checksum as the format does: a valid file stays as it is.
+        if let Some(mend) = t.mend {
+            let mut m = s.clone();
+            mend(&mut m);
+            assert!(m == s, "{}: mending a valid seed changed it", t.name);
         }
         let _ = std::fs::remove_dir_all(dir);
     }

@@ -1,0 +1,82 @@
+//! The seeds that the engine writes itself (fuzz/seeds/), made anew by `--make-seeds`. A seed
+//! that changes leaves its target's corpus undecodable (fuzz/corpus.rs): fuzz that target again.
+
+use glam::memory::Memory;
+use glam::sim::EpisodeSet;
+
+use crate::targets::{root, scratch, seed_file, TARGETS};
+
+/// Writes the seeds of the targets whose input the engine writes.
+pub fn write() -> Result<(), String> {
+    for t in TARGETS {
+        if let kind @ ("episodes" | "recording" | "memory") = t.name {
+            let path = root().join(seed_file(t));
+            std::fs::write(&path, made(kind)).map_err(|e| format!("{}: {e}", path.display()))?;
+            eprintln!("wrote {}", path.display());
+        }
+    }
+    Ok(())
+}
+
+/// A file of the engine's own making: one episode set, a memory after a few steps, a
+/// three-step recording with small views.
+fn made(kind: &str) -> Vec<u8> {
+    use glam::data::record_episode;
+    use glam::nav::Perception;
+    use glam::sim::{generate, Environment, Rig, SimConfig, Simulator, Split, SyntheticFeatures};
+    let dir = scratch(&format!("seed-{kind}"));
+    let config = SimConfig {
+        rig: Rig {
+            width: 16,
+            height: 12,
+            ..Rig::default()
+        },
+        max_steps: 3,
+        ..SimConfig::default()
+    };
+    let episodes = generate(Split::Val, 1, 7, config.rig.camera_height);
+    let path = dir.join("seed");
+    let mut sim = Simulator::new(config);
+    let perception = |sim: &Simulator| {
+        let mut f = SyntheticFeatures::new(32, 1);
+        if let Some(s) = sim.scene() {
+            f.set_scene(s);
+        }
+        Perception {
+            service: Box::new(f),
+            max_range: config.rig.max_depth,
+            mask_stride: 4,
+        }
+    };
+    if kind == "episodes" {
+        let set = EpisodeSet {
+            split: Split::Val,
+            seed: 7,
+            episodes,
+        };
+        std::fs::write(&path, serde_json::to_vec(&set).expect("json")).expect("write");
+    } else {
+        let obs = sim.reset(&episodes[0]).expect("reset");
+        let mut p = perception(&sim);
+        let mut memory = Memory::new(0.1, 32, 0.5, 3, 1.0);
+        if kind == "memory" {
+            p.update(&mut memory, &obs, 0, &mut Default::default())
+                .expect("observe");
+            memory.save(&path).expect("save");
+        } else {
+            record_episode(
+                &mut sim,
+                &episodes[0],
+                &mut p,
+                memory,
+                0.1,
+                &path,
+                &mut |_, _| Ok(glam::sim::Action::TurnLeft),
+            )
+            .expect("record");
+        }
+    }
+    let bytes = std::fs::read(&path).expect("read the seed");
+    let _ = std::fs::remove_dir_all(dir);
+    bytes
+}
