@@ -7,6 +7,12 @@ use common::model_dir;
 use glam::model::{Backbone, BackboneInput};
 use glam::tensor::IntTensor;
 
+/// How far one computation may differ from itself at another batch or sequence shape: the f32
+/// GEMM blocks its sums by the number of rows, and its kernels by the CPU (AVX2 and AVX-512
+/// round differently), so rows agree to rounding, not bit for bit. An AVX2 machine measured up
+/// to 2.5e-6; a row that leaked into another, or a wrong mask, differs by 1e-1 and more.
+const ROUNDING: f64 = 1e-5;
+
 fn ids(seed: u64, n: usize, vocab: usize) -> Vec<i64> {
     glam::tensor::random::uniform(seed, "ids", n, 1.0)
         .iter()
@@ -72,7 +78,7 @@ fn right_padding_equals_the_unpadded_sequence() {
         let (a, b) = (hidden(&model, &padded), hidden(&model, &alone));
         let err = common::rel_err(&a[..valid * h], &b, h, None);
         assert!(
-            err < 1e-6,
+            err < ROUNDING,
             "{name}: right-padded rows differ from the sequence alone by {err:.2e}"
         );
     }
@@ -100,7 +106,7 @@ fn a_batch_equals_its_rows_one_by_one_and_repeats_bit_identically() {
             let alone = hidden(&model, &one);
             let err = common::rel_err(&together[b * seq * h..(b + 1) * seq * h], &alone, h, None);
             assert!(
-                err < 1e-6,
+                err < ROUNDING,
                 "{name}: row {b} of the batch differs from it alone by {err:.2e}"
             );
         }
@@ -145,7 +151,7 @@ fn query_read_equals_the_query_appended_to_the_context() {
                 .unwrap();
             let err = common::rel_err(&together[i * h..(i + 1) * h], &alone, h, None);
             assert!(
-                err < 1e-6,
+                err < ROUNDING,
                 "{name}: query {i} read with others differs from alone by {err:.2e}"
             );
             let mut seq = ctx.clone();
