@@ -9,9 +9,9 @@ use crate::targets::{root, scratch, seed_file, TARGETS};
 /// Writes the seeds of the targets whose input the engine writes.
 pub fn write() -> Result<(), String> {
     for t in TARGETS {
-        if let kind @ ("episodes" | "recording" | "memory") = t.name {
+        if seed_file(t).starts_with("fuzz/seeds/") {
             let path = root().join(seed_file(t));
-            std::fs::write(&path, made(kind)).map_err(|e| format!("{}: {e}", path.display()))?;
+            std::fs::write(&path, made(t.name)).map_err(|e| format!("{}: {e}", path.display()))?;
             eprintln!("wrote {}", path.display());
         }
     }

@@ -78,7 +78,7 @@ fn right_padding_equals_the_unpadded_sequence() {
         let (a, b) = (hidden(&model, &padded), hidden(&model, &alone));
         let err = common::rel_err(&a[..valid * h], &b, h, None);
         assert!(
-            err < ROUNDING,
+            err < 1e-6,
             "{name}: right-padded rows differ from the sequence alone by {err:.2e}"
         );
     }
