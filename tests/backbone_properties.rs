@@ -8,9 +8,8 @@ use glam::model::{Backbone, BackboneInput};
 use glam::tensor::IntTensor;
 
 /// How far one computation may differ from itself at another batch or sequence shape: the f32
-/// GEMM blocks its sums by the number of rows, and its kernels by the CPU (AVX2 and AVX-512
-/// round differently), so rows agree to rounding, not bit for bit. An AVX2 machine measured up
-/// to 2.5e-6; a row that leaked into another, or a wrong mask, differs by 1e-1 and more.
+/// GEMM blocks its sums by the number of rows, and its kernels by the CPU, so rows agree to
+/// rounding, not bit for bit. An AVX2 machine measured up to 2.5e-6.
 const ROUNDING: f64 = 1e-5;
 
 fn ids(seed: u64, n: usize, vocab: usize) -> Vec<i64> {
