@@ -1,8 +1,8 @@
 """Sums, per target, every coverage-guided fuzzing run recorded under a results folder: the
 table.md row that scripts/fuzz_plateau.sh writes for each run.
 
-    python scripts/fuzz_totals.py [DIR]   (default docs/results; reads DIR/fuzz-*/<target>/table.md,
-                                           where <target> may end in -seed<N>)
+    python3 scripts/fuzz_totals.py [DIR]   (default docs/results; reads DIR/fuzz-*/<target>/table.md,
+                                            where <target> may end in -seed<N>)
 """
 
 import glob
@@ -17,6 +17,8 @@ def main():
     for path in sorted(glob.glob(os.path.join(root, "fuzz-*", "*", "table.md"))):
         target = re.sub(r"-seed\d+$", "", os.path.basename(os.path.dirname(path)))
         lines = open(path).read().splitlines()
+        if len(lines) < 3:
+            sys.exit(f"{path}: expected a header, a rule and a row, found {len(lines)} lines")
         header = [c.strip() for c in lines[0].strip("|").split("|")]
         row = dict(zip(header, (c.strip() for c in lines[-1].strip("|").split("|"))))
         if row.get("target") != target:
