@@ -1,6 +1,6 @@
 //! Simulator speed: steps per second with four 128 x 128 views, each ray cast (depth, instances,
 //! RGB) with detections and D_f = 32 synthetic features per pixel, on one thread, while the
-//! expert walks val episodes. Median over steps, by part.
+//! expert walks val episodes, in easy and in hard homes. Median over steps, by part.
 //!
 //! `cargo bench --bench sim` (GLAM_BENCH_STEPS to change the step count).
 
@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use glam::memory::FeatureService;
 use glam::sim::{
-    expert_action, generate, Environment, SimConfig, Simulator, Split, SyntheticFeatures,
+    expert_action, generate, Environment, Homes, SimConfig, Simulator, Split, SyntheticFeatures,
 };
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -16,13 +16,9 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-fn main() {
-    let steps: usize = std::env::var("GLAM_BENCH_STEPS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(400);
-    let d_f = 32;
-    let episodes = generate(Split::Val, 20, 1, 0.88);
+/// Median simulator and feature times (ms) per step over `steps` expert steps in `homes`.
+fn measure(homes: Homes, steps: usize, d_f: usize) -> (f64, f64) {
+    let episodes = generate(Split::Val, homes, 20, 1, 0.88);
     let mut sim = Simulator::new(SimConfig::default());
     let mut features = SyntheticFeatures::new(d_f, 1);
     let (mut t_sim, mut t_feat) = (vec![], vec![]);
@@ -51,17 +47,31 @@ fn main() {
             }
         }
     }
-    let (s, f) = (median(t_sim) * 1e3, median(t_feat) * 1e3);
-    println!("| part (per step, 4 views of 128 x 128) | median (ms) |\n|---|---|");
-    println!("| simulator step: move, ray-cast 4 views, detections | {s:.2} |");
-    println!("| synthetic features, D_f = {d_f} per pixel | {f:.2} |");
+    (median(t_sim) * 1e3, median(t_feat) * 1e3)
+}
+
+fn main() {
+    let steps: usize = std::env::var("GLAM_BENCH_STEPS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(400);
+    let d_f = 32;
+    let (es, ef) = measure(Homes::Easy, steps, d_f);
+    let (hs, hf) = measure(Homes::Hard, steps, d_f);
+    println!("| part (per step, 4 views of 128 x 128) | easy homes (ms) | hard homes (ms) |");
+    println!("|---|---|---|");
+    println!("| simulator step: move, ray-cast 4 views, detections | {es:.2} | {hs:.2} |");
+    println!("| synthetic features, D_f = {d_f} per pixel | {ef:.2} | {hf:.2} |");
     println!(
-        "| **one step with features** | {:.2} ({:.0} steps/s) |",
-        s + f,
-        1e3 / (s + f)
+        "| **one step with features** | {:.2} ({:.0} steps/s) | {:.2} ({:.0} steps/s) |",
+        es + ef,
+        1e3 / (es + ef),
+        hs + hf,
+        1e3 / (hs + hf)
     );
+    let json = |s: f64, f: f64| serde_json::json!({ "step_ms": s, "features_ms": f, "steps_per_s": 1e3 / (s + f) });
     println!(
         "{}",
-        serde_json::json!({ "steps": steps, "step_ms": s, "features_ms": f, "steps_per_s": 1e3 / (s + f) })
+        serde_json::json!({ "steps": steps, "easy": json(es, ef), "hard": json(hs, hf) })
     );
 }

@@ -23,7 +23,9 @@ pub fn write() -> Result<(), String> {
 fn made(kind: &str) -> Vec<u8> {
     use glam::data::record_episode;
     use glam::nav::Perception;
-    use glam::sim::{generate, Environment, Rig, SimConfig, Simulator, Split, SyntheticFeatures};
+    use glam::sim::{
+        generate, Environment, Homes, Rig, SimConfig, Simulator, Split, SyntheticFeatures,
+    };
     let dir = scratch(&format!("seed-{kind}"));
     let config = SimConfig {
         rig: Rig {
@@ -34,7 +36,7 @@ fn made(kind: &str) -> Vec<u8> {
         max_steps: 3,
         ..SimConfig::default()
     };
-    let episodes = generate(Split::Val, 1, 7, config.rig.camera_height);
+    let episodes = generate(Split::Val, Homes::Easy, 1, 7, config.rig.camera_height);
     let path = dir.join("seed");
     let mut sim = Simulator::new(config);
     let perception = |sim: &Simulator| {
@@ -51,6 +53,7 @@ fn made(kind: &str) -> Vec<u8> {
     if kind == "episodes" {
         let set = EpisodeSet {
             split: Split::Val,
+            homes: Homes::Easy,
             seed: 7,
             episodes,
         };

@@ -3,7 +3,9 @@
 # from the training split, the waypoint coder, the world model, a model directory.
 #
 #   scripts/train_glam.sh [WORK] [OUT]          (defaults: runs/train, models/glam-tiny)
-#   TRAIN_EPISODES=30 VAL_EPISODES=8 EPOCHS=8 MAX_MINUTES=90 LAMBDA_V=100 PYTHON=python3 scripts/train_glam.sh
+#   TRAIN_EPISODES=30 VAL_EPISODES=8 HOMES=easy EPOCHS=8 MAX_MINUTES=90 LAMBDA_V=100 PYTHON=python3 scripts/train_glam.sh
+#
+# HOMES: the episodes' homes, easy or hard (`glam sim episodes --homes`).
 #
 # LAMBDA_V: the map features of this simulator are unit vectors that differ little from one
 # voxel to the next, so their MSE is about 1e-3 of the waypoint latents'; 100 lets both count.
@@ -21,8 +23,8 @@ cargo build --release --quiet
 mkdir -p "$WORK/base"
 # The weights are copied only because `glam slice` loads a whole model (for its sizes and tokenizer).
 for f in config.json glam.json tokenizer.json model.safetensors glam.safetensors; do cp models/glam-tiny/$f "$WORK/base/"; done
-"$GLAM" sim episodes --split train --count "${TRAIN_EPISODES:-30}" --seed 0 --out "$WORK/episodes-train.json"
-"$GLAM" sim episodes --split val --count "${VAL_EPISODES:-8}" --seed 1 --out "$WORK/episodes-val.json"
+"$GLAM" sim episodes --split train --homes "${HOMES:-easy}" --count "${TRAIN_EPISODES:-30}" --seed 0 --out "$WORK/episodes-train.json"
+"$GLAM" sim episodes --split val --homes "${HOMES:-easy}" --count "${VAL_EPISODES:-8}" --seed 1 --out "$WORK/episodes-val.json"
 rm -rf "$WORK/recordings" "$WORK/samples"
 for split in train val; do
   "$GLAM" record --episodes "$WORK/episodes-$split.json" --agent expert --model "$WORK/base" --out "$WORK/recordings"

@@ -8,7 +8,7 @@ use glam::data::{record_expert, samples, RecordedStep, Recorder, Recording, Slic
 use glam::memory::{Memory, StepTokens};
 use glam::nav::Perception;
 use glam::sim::{
-    generate, Action, Environment, Pose, SimConfig, Simulator, Split, SyntheticFeatures,
+    generate, Action, Environment, Homes, Pose, SimConfig, Simulator, Split, SyntheticFeatures,
 };
 
 fn tmp(name: &str) -> PathBuf {
@@ -24,7 +24,7 @@ fn small() -> SimConfig {
 
 /// Records the expert on one val episode; returns the file and the episode's step count.
 fn recording(name: &str) -> (PathBuf, Simulator, glam::sim::Episode) {
-    let ep = generate(Split::Val, 1, 21, 0.88).remove(0);
+    let ep = generate(Split::Val, Homes::Easy, 1, 21, 0.88).remove(0);
     let mut sim = Simulator::new(small());
     sim.reset(&ep).unwrap();
     let mut service = SyntheticFeatures::new(8, 1);
@@ -222,7 +222,7 @@ fn scripted() -> Recording {
         .collect();
     Recording {
         path: "scripted".into(),
-        episode: generate(Split::Val, 1, 0, 0.88).remove(0),
+        episode: generate(Split::Val, Homes::Easy, 1, 0, 0.88).remove(0),
         steps,
         d_f: 1,
         token_size: 0.2,
@@ -352,7 +352,7 @@ fn an_agent_can_be_recorded_too() {
     use glam::data::record_episode;
     use glam::memory::TokenHistory;
     use glam::nav::{Agent, AgentConfig, NavAgent, NearestFrontier};
-    let ep = generate(Split::Val, 1, 22, 0.88).remove(0);
+    let ep = generate(Split::Val, Homes::Easy, 1, 22, 0.88).remove(0);
     let mut sim = Simulator::new(small());
     sim.reset(&ep).unwrap();
     let scene_features = || {

@@ -5,7 +5,7 @@
 use glam::eval::{run, MakeAgent};
 use glam::memory::{Memory, TokenHistory};
 use glam::nav::{AgentConfig, Explorer, NavAgent, NearestFrontier, OracleExplorer, Perception};
-use glam::sim::{generate, DetectorConfig, SimConfig, Simulator, Split, SyntheticFeatures};
+use glam::sim::{generate, DetectorConfig, Homes, SimConfig, Simulator, Split, SyntheticFeatures};
 
 fn agent(sim: &Simulator, explorer: Box<dyn Explorer>) -> NavAgent {
     let mut service = SyntheticFeatures::new(16, 1);
@@ -36,7 +36,7 @@ fn small_views() -> SimConfig {
 
 #[test]
 fn with_the_oracle_waypoint_the_agent_succeeds_on_val_episodes() {
-    let episodes = generate(Split::Val, 8, 11, 0.88);
+    let episodes = generate(Split::Val, Homes::Easy, 8, 11, 0.88);
     let make: &MakeAgent = &|sim: &Simulator| {
         let oracle = OracleExplorer {
             goal: sim.goal().unwrap().clone(),
@@ -54,7 +54,7 @@ fn with_the_oracle_waypoint_the_agent_succeeds_on_val_episodes() {
 
 #[test]
 fn the_agent_never_stops_without_the_goal_in_view() {
-    let episodes = generate(Split::Val, 4, 12, 0.88);
+    let episodes = generate(Split::Val, Homes::Easy, 4, 12, 0.88);
     let make: &MakeAgent = &|sim: &Simulator| Ok(agent(sim, Box::new(NearestFrontier)));
     // A detector that sees nothing: the goal is never verified, so no STOP at all.
     let mut blind = small_views();
@@ -88,7 +88,7 @@ fn asked_where_a_seen_object_is_the_agent_goes_back_to_it_from_the_saved_memory(
     let make: &MakeAgent = &|sim: &Simulator| Ok(agent(sim, Box::new(NearestFrontier)));
     let file = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("demo-memory.bin");
     // The first of these episodes in which another goal object was seen on the way.
-    let demo = generate(Split::Val, 6, 0, 0.88)
+    let demo = generate(Split::Val, Homes::Easy, 6, 0, 0.88)
         .iter()
         .find_map(|ep| return_demo(make, ep, small_views(), &file).ok())
         .expect("a demo episode");

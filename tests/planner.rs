@@ -3,7 +3,7 @@
 //! collision the map did not predict).
 
 use glam::planner::{frontiers, AStar, Cell, Controller, GlobalPlanner, PathFollower, PlanGrid};
-use glam::sim::{Box3, Environment, Episode, Scene, SimConfig, Simulator, Split};
+use glam::sim::{Box3, Environment, Episode, Homes, Scene, SimConfig, Simulator, Split};
 
 fn length(path: &[[f32; 2]]) -> f32 {
     path.windows(2)
@@ -118,6 +118,7 @@ fn episode_at(start: [f32; 3]) -> Episode {
         id: "walk".into(),
         split: Split::Val,
         scene_seed: 0,
+        homes: Homes::Easy,
         start,
         goal: "chair".into(),
         goal_instances: vec![],

@@ -1,11 +1,12 @@
 //! The simulator against closed forms: determinism, depth of walls at known distances in each
 //! view, collisions without sliding, geodesic distances on known layouts, the success and SPL
-//! definitions on scripted episodes, and the expert on a sample of val episodes.
+//! definitions on scripted episodes, and the expert on 400 easy and hard episodes.
 
 use glam::memory::FeatureService;
 use glam::sim::{
     expert_action, generate, Action, Box3, DetectorConfig, Environment, Episode, EpisodeSet,
-    GoalMap, NavGrid, Object, Pose, Rig, Scene, SimConfig, Simulator, Split, SyntheticFeatures,
+    GoalMap, Homes, NavGrid, Object, Pose, Rig, Scene, SimConfig, Simulator, Split,
+    SyntheticFeatures,
 };
 
 const PI: f32 = std::f32::consts::PI;
@@ -23,6 +24,7 @@ fn episode(scene: &Scene, start: [f32; 3], goal: &str) -> Episode {
         id: "scripted".into(),
         split: Split::Val,
         scene_seed: scene.seed,
+        homes: scene.homes,
         start,
         goal: goal.into(),
         geodesic_distance: map.distance_at(&grid, start[0], start[1]),
@@ -48,12 +50,12 @@ fn room_with_chair() -> Scene {
 
 #[test]
 fn the_same_seed_gives_the_same_scene_and_observations_bit_for_bit() {
-    let a = Scene::generate(1_000_123);
-    assert_eq!(a, Scene::generate(1_000_123));
-    assert_ne!(a, Scene::generate(1_000_124));
+    let a = Scene::generate(1_000_123, Homes::Easy);
+    assert_eq!(a, Scene::generate(1_000_123, Homes::Easy));
+    assert_ne!(a, Scene::generate(1_000_124, Homes::Easy));
     assert!(a.rooms.len() >= 2 && !a.objects.is_empty());
-    let episodes = generate(Split::Val, 2, 3, 0.88);
-    assert_eq!(episodes, generate(Split::Val, 2, 3, 0.88));
+    let episodes = generate(Split::Val, Homes::Easy, 2, 3, 0.88);
+    assert_eq!(episodes, generate(Split::Val, Homes::Easy, 2, 3, 0.88));
     let run = || {
         let mut sim = Simulator::new(SimConfig::default());
         let mut features = SyntheticFeatures::new(8, 4);
@@ -133,6 +135,7 @@ fn a_blocked_forward_is_a_collision_and_the_agent_stays() {
         id: "wall".into(),
         split: Split::Val,
         scene_seed: 0,
+        homes: Homes::Easy,
         start: [0.3, 2.0, yaw],
         goal: "chair".into(),
         goal_instances: vec![],
@@ -283,34 +286,58 @@ fn success_and_spl_follow_their_definitions_on_scripted_episodes() {
     assert!(m.timeout && !m.success && m.steps == 500);
 }
 
-#[test]
-fn the_expert_succeeds_on_every_val_episode_of_a_sample_of_50() {
-    let set = EpisodeSet {
-        split: Split::Val,
-        seed: 7,
-        episodes: generate(Split::Val, 50, 7, 0.88),
-    };
-    let path = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("val50.json");
-    set.save(&path).unwrap();
-    let set = EpisodeSet::load(&path).unwrap();
+/// The expert on `per_seed` episodes of each seed (through an episode file, as `glam sim
+/// expert` reads them): every one must succeed without a collision; returns the mean SPL.
+fn expert_on(homes: Homes, split: Split, seeds: std::ops::Range<u64>, per_seed: usize) -> f32 {
     let mut sim = Simulator::new(SimConfig {
         observe: false,
         ..SimConfig::default()
     });
-    let mut spl = 0.0;
-    for ep in &set.episodes {
-        assert!(ep.geodesic_distance >= 1.0 && ep.geodesic_distance.is_finite());
-        let mut obs = sim.reset(ep).unwrap();
-        while !obs.done {
-            obs = sim.step(expert_action(&sim)).unwrap();
+    let (mut spl, mut n) = (0.0, 0);
+    for seed in seeds {
+        let set = EpisodeSet {
+            split,
+            homes,
+            seed,
+            episodes: generate(split, homes, per_seed, seed, 0.88),
+        };
+        let path = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+            .join(format!("expert-{}-{seed}.json", homes.name()));
+        set.save(&path).unwrap();
+        let set = EpisodeSet::load(&path).unwrap();
+        assert_eq!(set.homes, homes);
+        for ep in &set.episodes {
+            assert_eq!(ep.homes, homes);
+            assert!(ep.geodesic_distance >= 1.0 && ep.geodesic_distance.is_finite());
+            let mut obs = sim.reset(ep).unwrap();
+            while !obs.done {
+                obs = sim.step(expert_action(&sim)).unwrap();
+            }
+            let m = sim.metrics();
+            assert!(m.success, "{}: {m:?}", ep.id);
+            assert_eq!(m.collisions, 0, "{}", ep.id);
+            spl += m.spl;
+            n += 1;
         }
-        let m = sim.metrics();
-        assert!(m.success, "{}: {m:?}", ep.id);
-        assert_eq!(m.collisions, 0, "{}", ep.id);
-        spl += m.spl;
     }
-    let mean = spl / 50.0;
-    assert!(mean > 0.85, "mean SPL {mean}");
+    let mean = spl / n as f32;
+    println!(
+        "expert, {} homes, {n} episodes: mean SPL {mean:.3}",
+        homes.name()
+    );
+    mean
+}
+
+#[test]
+fn the_expert_succeeds_on_every_episode_of_400_easy_and_hard_from_16_seeds() {
+    // Val and train scenes, eight seeds of 25 episodes each, per kind of home.
+    let easy = expert_on(Homes::Easy, Split::Val, 100..104, 25)
+        + expert_on(Homes::Easy, Split::Train, 200..204, 25);
+    let hard = expert_on(Homes::Hard, Split::Val, 300..304, 25)
+        + expert_on(Homes::Hard, Split::Train, 400..404, 25);
+    // A walk in 30-degree headings is at most 1 / cos(15 degrees) = 1.035 times the taut path.
+    assert!(easy / 2.0 > 0.85, "mean SPL {easy}");
+    assert!(hard / 2.0 > 0.85, "mean SPL {hard}");
 }
 
 #[test]
@@ -318,14 +345,12 @@ fn features_point_at_their_category_and_the_detector_reports_what_is_in_view() {
     let scene = room_with_chair();
     let rig = Rig::default();
     // Facing the chair from 2 m.
-    let frames = rig.render(
-        &scene,
-        &Pose {
-            x: 3.0,
-            y: 2.0,
-            yaw: 0.0,
-        },
-    );
+    let pose = Pose {
+        x: 3.0,
+        y: 2.0,
+        yaw: 0.0,
+    };
+    let frames = rig.render(&scene, &pose);
     let mut service = SyntheticFeatures::new(16, 1);
     service.set_scene(&scene);
     let chair = service.text_feature("Find a chair.").unwrap();
@@ -351,7 +376,7 @@ fn features_point_at_their_category_and_the_detector_reports_what_is_in_view() {
         min_pixels: 20,
     };
     let mut rng = glam::tensor::random::SplitMix(1);
-    let d = glam::sim::detect(&scene, &frames, &config, &mut rng);
+    let d = glam::sim::detect(&scene, &pose, &frames, &config, &mut rng);
     assert_eq!(d.len(), 1, "{d:?}");
     assert_eq!(
         (d[0].view, d[0].category.as_str(), d[0].instance),

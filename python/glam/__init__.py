@@ -10,6 +10,7 @@
     agent.reset(); action = agent.act(observations)
 
     sim = glam.Sim(split="val", count=4, seed=0)    # the episodes `glam eval` runs
+    hard = glam.Sim(split="val", count=4, seed=0, homes="hard")   # or the hard homes
     obs = sim.reset(0); obs = sim.step("move_forward"); sim.metrics()
 
     m = glam.Memory(voxel_size=0.1, d_f=32); m.observe(observations, step=0)

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use glam::memory::FeatureService;
 use glam::sim::{
-    generate, Environment, Episode, EpisodeSet, Observation, SimConfig, Simulator, Split,
+    generate, Environment, Episode, EpisodeSet, Homes, Observation, SimConfig, Simulator, Split,
     SyntheticFeatures,
 };
 use pyo3::exceptions::{PyIndexError, PyRuntimeError, PyValueError};
@@ -51,13 +51,14 @@ impl Sim {
     /// Episodes from a `glam sim episodes` file, or `count` episodes of `split` from `seed`
     /// (the episodes `glam eval --split S --count N --seed K` runs). `d_f`: feature width.
     #[new]
-    #[pyo3(signature = (episodes = None, split = "val", count = 4, seed = 0, d_f = 32))]
+    #[pyo3(signature = (episodes = None, split = "val", count = 4, seed = 0, d_f = 32, homes = "easy"))]
     fn new(
         episodes: Option<PathBuf>,
         split: &str,
         count: usize,
         seed: u64,
         d_f: usize,
+        homes: &str,
     ) -> PyResult<Self> {
         let config = SimConfig::default();
         let episodes = match episodes {
@@ -73,7 +74,16 @@ impl Sim {
                         )))
                     }
                 };
-                generate(split, count, seed, config.rig.camera_height)
+                let homes = match homes {
+                    "easy" => Homes::Easy,
+                    "hard" => Homes::Hard,
+                    other => {
+                        return Err(PyValueError::new_err(format!(
+                            "homes {other:?}: expected 'easy' or 'hard'"
+                        )))
+                    }
+                };
+                generate(split, homes, count, seed, config.rig.camera_height)
             }
         };
         Ok(Self {

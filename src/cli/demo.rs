@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use super::eval::{load_model, make_agent};
 use super::BackendChoice;
 use crate::eval::return_demo;
-use crate::sim::{generate, EpisodeSet, SimConfig, Simulator, Split, Summary};
+use crate::sim::{generate, EpisodeSet, Homes, SimConfig, Simulator, Split, Summary};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -35,7 +35,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
     let glam = load_model(&kinds, &args.model, args.backend)?;
     let episodes = match &args.episodes {
         Some(p) => EpisodeSet::load(p)?.episodes,
-        None => generate(Split::Val, args.episode + 8, args.seed, 0.88),
+        None => generate(Split::Val, Homes::Easy, args.episode + 8, args.seed, 0.88),
     };
     std::fs::create_dir_all(&args.out)?;
     let config = SimConfig::default();

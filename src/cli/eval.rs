@@ -12,7 +12,7 @@ use crate::eval::{paired, run, write};
 use crate::model::Glam;
 use crate::nav::{build_agent, memory_sizes, NavAgent, NavError};
 use crate::sim::{
-    episode_png, generate, EpisodeSet, SimConfig, Simulator, Split, SyntheticFeatures,
+    episode_png, generate, EpisodeSet, Homes, SimConfig, Simulator, Split, SyntheticFeatures,
 };
 
 #[derive(clap::Args)]
@@ -28,6 +28,9 @@ pub struct Args {
     episodes: Option<PathBuf>,
     #[arg(long, value_enum, default_value = "val")]
     split: Split,
+    /// Homes of the generated episodes (an episode file names its own).
+    #[arg(long, value_enum, default_value = "easy")]
+    homes: Homes,
     #[arg(long, default_value_t = 4)]
     count: usize,
     #[arg(long, default_value_t = 0)]
@@ -92,6 +95,7 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
         Some(path) => EpisodeSet::load(path)?.episodes,
         None => generate(
             args.split,
+            args.homes,
             args.count,
             args.seed,
             SimConfig::default().rig.camera_height,

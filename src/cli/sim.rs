@@ -7,8 +7,8 @@ use std::path::PathBuf;
 use clap::Subcommand;
 
 use crate::sim::{
-    episode_png, expert_action, generate, views_png, write_results, Environment, EpisodeSet,
-    SimConfig, Simulator, Split, Summary,
+    episode_png, expert_action, generate, views_png, write_results, Environment, EpisodeSet, Homes,
+    Scene, SimConfig, Simulator, Split, Summary,
 };
 
 #[derive(clap::Args)]
@@ -23,6 +23,9 @@ enum SimCommand {
     Episodes {
         #[arg(long, value_enum, default_value = "val")]
         split: Split,
+        /// easy: the first benchmark's small homes; hard: 8 to 16 rooms off corridors.
+        #[arg(long, value_enum, default_value = "easy")]
+        homes: Homes,
         #[arg(long, default_value_t = 50)]
         count: usize,
         #[arg(long, default_value_t = 0)]
@@ -57,17 +60,21 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
     match args.command {
         SimCommand::Episodes {
             split,
+            homes,
             count,
             seed,
             out,
         } => {
+            let eye = SimConfig::default().rig.camera_height;
             let set = EpisodeSet {
                 split,
+                homes,
                 seed,
-                episodes: generate(split, count, seed, SimConfig::default().rig.camera_height),
+                episodes: generate(split, homes, count, seed, eye),
             };
             set.save(&out)?;
             println!("wrote {} episodes to {}", set.episodes.len(), out.display());
+            println!("{}", describe(&set));
         }
         SimCommand::Expert { episodes, out } => {
             let set = EpisodeSet::load(&episodes)?;
@@ -153,4 +160,59 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
         }
     }
     Ok(())
+}
+
+/// The set's d0 distribution (a table of bins, the median, the share beyond 12 m) and the size
+/// of its homes (rooms and floor area over its distinct scenes).
+fn describe(set: &EpisodeSet) -> String {
+    let mut d0: Vec<f32> = set.episodes.iter().map(|e| e.geodesic_distance).collect();
+    d0.sort_by(f32::total_cmp);
+    let n = d0.len().max(1) as f32;
+    let quantile = |q: f32| {
+        d0.get(((d0.len() as f32 - 1.0) * q).round() as usize)
+            .copied()
+    };
+    let mut out = String::from("| d0 (m) | episodes | share |\n|---|---|---|\n");
+    let edges = [1.0, 3.0, 5.0, 7.0, 9.0, 12.0, 15.0, f32::INFINITY];
+    for w in edges.windows(2) {
+        let k = d0.iter().filter(|&&d| d >= w[0] && d < w[1]).count();
+        let bin = if w[1].is_finite() {
+            format!("{} to {}", w[0], w[1])
+        } else {
+            format!("{} and more", w[0])
+        };
+        out += &format!("| {bin} | {k} | {:.3} |\n", k as f32 / n);
+    }
+    let beyond = d0.iter().filter(|&&d| d > 12.0).count() as f32 / n;
+    out += &format!(
+        "d0: median {:.2} m, 10% {:.2} m, 90% {:.2} m, max {:.2} m; beyond 12 m: {beyond:.3}\n",
+        quantile(0.5).unwrap_or(f32::NAN),
+        quantile(0.1).unwrap_or(f32::NAN),
+        quantile(0.9).unwrap_or(f32::NAN),
+        d0.last().copied().unwrap_or(f32::NAN),
+    );
+    let mut seeds: Vec<u64> = set.episodes.iter().map(|e| e.scene_seed).collect();
+    seeds.sort_unstable();
+    seeds.dedup();
+    let (mut rooms, mut areas): (Vec<usize>, Vec<f32>) = seeds
+        .iter()
+        .map(|&s| {
+            let scene = Scene::generate(s, set.homes);
+            (scene.rooms.len(), scene.size[0] * scene.size[1])
+        })
+        .unzip();
+    rooms.sort_unstable();
+    areas.sort_by(f32::total_cmp);
+    if let (Some(r0), Some(r1), Some(a0), Some(a1)) =
+        (rooms.first(), rooms.last(), areas.first(), areas.last())
+    {
+        out += &format!(
+            "{} {} homes: {r0} to {r1} rooms (median {}), {a0:.0} to {a1:.0} m² (median {:.0})",
+            seeds.len(),
+            set.homes.name(),
+            rooms[rooms.len() / 2],
+            areas[areas.len() / 2],
+        );
+    }
+    out
 }

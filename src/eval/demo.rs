@@ -100,6 +100,7 @@ pub fn return_demo(
         id: format!("{}-back", episode.id),
         split: episode.split,
         scene_seed: episode.scene_seed,
+        homes: episode.homes,
         start: [pose.x, pose.y, pose.yaw],
         goal: category.clone(),
         geodesic_distance: goal.distance_at(grid, pose.x, pose.y),

@@ -2,7 +2,7 @@
 //! gives, and the built-in simulator behind it.
 
 use std::collections::HashMap;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, MutexGuard};
 
 use nalgebra::Isometry3;
 
@@ -11,10 +11,11 @@ use crate::tensor::random::SplitMix;
 
 use super::detector::{detect, DetectorConfig, ViewDetection};
 use super::episode::{sees, Episode, GoalMap};
+use super::expert::Plan;
 use super::grid::{NavGrid, CELL};
 use super::metrics::EpisodeMetrics;
 use super::views::Rig;
-use super::{Action, Pose, Scene, SimError};
+use super::{Action, Homes, Pose, Scene, SimError};
 
 /// What the agent gets after a reset and after each action.
 #[derive(Clone, Debug)]
@@ -73,11 +74,13 @@ struct Run {
     steps: u32,
     stopped: bool,
     first_target: Option<f32>,
+    /// The expert's walk, kept between its calls (a mutex keeps the simulator `Sync`).
+    expert: Mutex<Plan>,
 }
 
 pub struct Simulator {
     pub config: SimConfig,
-    scenes: HashMap<u64, Arc<(Scene, NavGrid)>>,
+    scenes: HashMap<(u64, Homes), Arc<(Scene, NavGrid)>>,
     world: Option<Arc<(Scene, NavGrid)>>,
     run: Option<Run>,
 }
@@ -96,7 +99,8 @@ impl Simulator {
     pub fn with_scene(config: SimConfig, scene: Scene) -> Self {
         let mut s = Self::new(config);
         let grid = NavGrid::new(&scene);
-        s.scenes.insert(scene.seed, Arc::new((scene, grid)));
+        s.scenes
+            .insert((scene.seed, scene.homes), Arc::new((scene, grid)));
         s
     }
 
@@ -121,6 +125,12 @@ impl Simulator {
         self.run.as_ref().map(|r| r.pose)
     }
 
+    /// The expert's plan for the current episode.
+    pub(super) fn expert_plan(&self) -> MutexGuard<'_, Plan> {
+        let run = self.run.as_ref().expect("reset before use");
+        run.expert.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
     /// The positions walked so far, from the start.
     pub fn path(&self) -> &[[f32; 2]] {
         self.run.as_ref().map_or(&[], |r| &r.path)
@@ -129,20 +139,7 @@ impl Simulator {
     /// Where a forward step from `pose` ends, or None if it is blocked: the agent's centre must
     /// stay on free cells at every 5 cm of the way.
     pub fn forward_from(&self, pose: &Pose) -> Option<Pose> {
-        let grid = &self.world().1;
-        let f = self.config.forward;
-        let n = (f / CELL).ceil() as usize;
-        let (c, s) = (pose.yaw.cos(), pose.yaw.sin());
-        (1..=n)
-            .all(|i| {
-                let t = f * i as f32 / n as f32;
-                grid.is_free(pose.x + t * c, pose.y + t * s)
-            })
-            .then_some(Pose {
-                x: pose.x + f * c,
-                y: pose.y + f * s,
-                yaw: pose.yaw,
-            })
+        forward_on(&self.world().1, pose, self.config.forward)
     }
 
     /// Records the path length when a goal instance first comes in sight.
@@ -167,7 +164,7 @@ impl Simulator {
         let (frames, detections) = if self.config.observe {
             let frames = self.config.rig.render(scene, &run.pose);
             let mut rng = SplitMix::named(u64::from(run.steps), &run.episode.id);
-            let d = detect(scene, &frames, &self.config.detector, &mut rng);
+            let d = detect(scene, &run.pose, &frames, &self.config.detector, &mut rng);
             (frames, d)
         } else {
             (vec![], vec![])
@@ -192,9 +189,9 @@ impl Environment for Simulator {
         };
         let world = self
             .scenes
-            .entry(episode.scene_seed)
+            .entry((episode.scene_seed, episode.homes))
             .or_insert_with(|| {
-                let scene = Scene::generate(episode.scene_seed);
+                let scene = Scene::generate(episode.scene_seed, episode.homes);
                 let grid = NavGrid::new(&scene);
                 Arc::new((scene, grid))
             })
@@ -233,6 +230,7 @@ impl Environment for Simulator {
             steps: 0,
             stopped: false,
             first_target: None,
+            expert: Mutex::default(),
         });
         self.note_sight();
         Ok(self.observation(false))
@@ -310,6 +308,23 @@ impl Environment for Simulator {
             ms_per_step: 0.0,
         }
     }
+}
+
+/// Where a forward step of `f` metres from `pose` ends on `grid`, or None if it is blocked: the
+/// agent's centre must stay on free cells at every 5 cm of the way.
+pub(super) fn forward_on(grid: &NavGrid, pose: &Pose, f: f32) -> Option<Pose> {
+    let n = (f / CELL).ceil() as usize;
+    let (c, s) = (pose.yaw.cos(), pose.yaw.sin());
+    (1..=n)
+        .all(|i| {
+            let t = f * i as f32 / n as f32;
+            grid.is_free(pose.x + t * c, pose.y + t * s)
+        })
+        .then_some(Pose {
+            x: pose.x + f * c,
+            y: pose.y + f * s,
+            yaw: pose.yaw,
+        })
 }
 
 /// An angle in (-pi, pi].

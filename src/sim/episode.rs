@@ -5,9 +5,10 @@
 
 use std::path::Path;
 
+use super::expert::{shortest_walk, Body};
 use super::grid::NavGrid;
-use super::scene::{Scene, GOAL_CATEGORIES};
-use super::SimError;
+use super::scene::{Homes, Scene, GOAL_CATEGORIES};
+use super::{Pose, SimError};
 use crate::tensor::random::SplitMix;
 
 /// How near a goal instance a success place is (m).
@@ -49,6 +50,9 @@ pub struct Episode {
     pub id: String,
     pub split: Split,
     pub scene_seed: u64,
+    /// Which homes the scene seed makes (absent in easy-home files, which stay as they were).
+    #[serde(default, skip_serializing_if = "Homes::is_easy")]
+    pub homes: Homes,
     /// x, y (m) and yaw (radians).
     pub start: [f32; 3],
     pub goal: String,
@@ -60,6 +64,8 @@ pub struct Episode {
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EpisodeSet {
     pub split: Split,
+    #[serde(default, skip_serializing_if = "Homes::is_easy")]
+    pub homes: Homes,
     pub seed: u64,
     pub episodes: Vec<Episode>,
 }
@@ -131,16 +137,28 @@ impl GoalMap {
     }
 }
 
-/// `count` episodes of `split`, the same for the same seed.
-pub fn generate(split: Split, count: usize, seed: u64, eye_height: f32) -> Vec<Episode> {
+/// `count` episodes of `split` among `homes`, the same for the same seed. Easy homes start
+/// anywhere; hard homes start in a room drawn first among those without the goal, so that small
+/// rooms start as often as large ones.
+pub fn generate(
+    split: Split,
+    homes: Homes,
+    count: usize,
+    seed: u64,
+    eye_height: f32,
+) -> Vec<Episode> {
     let seeds = split.scene_seeds();
     let mut out = vec![];
     let mut attempt = 0u64;
+    let stream = match homes {
+        Homes::Easy => "episode",
+        Homes::Hard => "hard episode",
+    };
     while out.len() < count {
-        let mut rng = SplitMix::named(seed ^ attempt.wrapping_mul(0x9e37_79b9), "episode");
+        let mut rng = SplitMix::named(seed ^ attempt.wrapping_mul(0x9e37_79b9), stream);
         attempt += 1;
         let scene_seed = seeds.start + rng.next_u64() % (seeds.end - seeds.start);
-        let scene = Scene::generate(scene_seed);
+        let scene = Scene::generate(scene_seed, homes);
         let grid = NavGrid::new(&scene);
         let present: Vec<&str> = GOAL_CATEGORIES
             .iter()
@@ -158,8 +176,30 @@ pub fn generate(split: Split, count: usize, seed: u64, eye_height: f32) -> Vec<E
             .map(|o| o.id)
             .collect();
         let map = GoalMap::new(&scene, &grid, &instances, eye_height);
+        // A hard episode starts in a room that holds no instance of its goal: it is a search.
+        let room = match homes {
+            Homes::Easy => None,
+            Homes::Hard => {
+                let empty: Vec<usize> = (0..scene.rooms.len())
+                    .filter(|&r| {
+                        !scene
+                            .objects
+                            .iter()
+                            .any(|o| o.category == goal && o.room == r)
+                    })
+                    .collect();
+                if empty.is_empty() {
+                    continue;
+                }
+                Some(empty[rng.below(empty.len())])
+            }
+        };
         let starts: Vec<usize> = (0..map.distance.len())
             .filter(|&c| map.distance[c].is_finite() && map.distance[c] >= MIN_GEODESIC)
+            .filter(|&c| {
+                let p = grid.centre(c);
+                room.is_none_or(|r| scene.room_at(p[0], p[1]) == Some(r))
+            })
             .collect();
         if starts.is_empty() {
             continue;
@@ -167,10 +207,24 @@ pub fn generate(split: Split, count: usize, seed: u64, eye_height: f32) -> Vec<E
         let c = starts[rng.below(starts.len())];
         let p = grid.centre(c);
         let yaw = rng.range(-std::f32::consts::PI, std::f32::consts::PI);
+        // A start from which the agent's own steps and turns reach no success place (a pocket
+        // between furniture that only smaller steps leave) is no episode.
+        let start = Pose {
+            x: p[0],
+            y: p[1],
+            yaw,
+        };
+        if shortest_walk(&grid, &map, Body::default(), start).is_empty() {
+            continue;
+        }
         out.push(Episode {
-            id: format!("{}-{}-{}", split.name(), seed, out.len()),
+            id: match homes {
+                Homes::Easy => format!("{}-{}-{}", split.name(), seed, out.len()),
+                Homes::Hard => format!("{}-hard-{}-{}", split.name(), seed, out.len()),
+            },
             split,
             scene_seed,
+            homes,
             start: [p[0], p[1], yaw],
             goal: goal.to_string(),
             goal_instances: instances,

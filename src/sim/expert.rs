@@ -1,45 +1,169 @@
-//! The expert: a geodesic shortest-path follower. At each step it looks at the twelve headings
-//! a few turns away and the place one forward step along each would reach; it turns towards,
-//! or steps along, the heading whose place is nearest the goal by geodesic distance (a turn
-//! costs 5 cm), and calls STOP on a success place.
+//! The expert: a shortest path in the agent's own actions. From the current pose it searches
+//! (A*) over the poses that forward steps and turns reach, with the simulator's own arithmetic,
+//! for the shortest walk to a success place; a turn costs 1 cm, so among walks of one length it
+//! takes the one with the fewest turns. Poses are merged by 5 cm cell and heading (by finer cells
+//! where that finds no walk). The heuristic
+//! is the geodesic distance to the goal, so the search runs along the geodesic path and the walk
+//! it finds is that path pulled taut into the headings the agent can take. The plan is followed
+//! step by step (it cannot oscillate: it is one walk, computed once) and made anew only if the
+//! pose ever differs from the plan's; the expert calls STOP on the success place it ends on.
+//! Episodes are generated only where such a walk exists, so the expert cannot fail.
 
-use super::env::wrap;
-use super::{Action, Pose, Simulator};
+use std::cmp::Reverse;
+use std::collections::{BinaryHeap, HashMap};
+
+use super::env::{forward_on, wrap};
+use super::episode::GoalMap;
+use super::grid::NavGrid;
+use super::{Action, Pose, SimConfig, Simulator};
+
+/// The most poses one search expands before it gives up.
+const MAX_EXPANDED: usize = 2_000_000;
+/// The cells (m) by which a search merges poses, coarse first.
+const MERGE_CELLS: [f32; 3] = [0.05, 0.01, 0.002];
+/// What a turn costs against a forward step, in metres.
+const TURN_COST: f32 = 0.01;
+
+/// A walk: the pose before each action, and the action.
+#[derive(Clone, Debug, Default)]
+pub(super) struct Plan {
+    steps: Vec<(Pose, Action)>,
+    next: usize,
+}
+
+/// The agent's body as the search moves it: a forward step (m) and a turn (radians).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Body {
+    pub forward: f32,
+    pub turn: f32,
+}
+
+impl Default for Body {
+    /// The simulator's default agent, which episodes are generated for.
+    fn default() -> Self {
+        let c = SimConfig::default();
+        Self {
+            forward: c.forward,
+            turn: c.turn_degrees.to_radians(),
+        }
+    }
+}
 
 /// What the expert does next in `sim`'s current episode.
 pub fn expert_action(sim: &Simulator) -> Action {
     let (Some(pose), Some(goal), Some(grid)) = (sim.pose(), sim.goal(), sim.grid()) else {
         return Action::Stop;
     };
-    let here = goal.distance_at(grid, pose.x, pose.y);
-    if here == 0.0 {
-        return Action::Stop;
-    }
-    let turn = sim.config.turn_degrees.to_radians();
-    let turns = (std::f32::consts::TAU / turn).round() as i32;
-    let mut best: Option<(f32, i32)> = None;
-    for k in -(turns / 2 - 1)..=turns / 2 {
-        let heading = Pose {
-            yaw: wrap(pose.yaw + k as f32 * turn),
-            ..pose
+    let body = Body {
+        forward: sim.config.forward,
+        turn: sim.config.turn_degrees.to_radians(),
+    };
+    let mut plan = sim.expert_plan();
+    if plan.steps.get(plan.next).is_none_or(|(p, _)| *p != pose) {
+        *plan = Plan {
+            steps: shortest_walk(grid, goal, body, pose),
+            next: 0,
         };
-        let Some(next) = sim.forward_from(&heading) else {
-            continue;
-        };
-        let d = goal.distance_at(grid, next.x, next.y);
-        if !d.is_finite() {
-            continue;
-        }
-        let score = d + 0.05 * k.abs() as f32;
-        if best.is_none_or(|(s, _)| score < s) {
-            best = Some((score, k));
-        }
     }
-    match best {
-        Some((_, 0)) => Action::Forward,
-        Some((_, k)) if k > 0 => Action::TurnLeft,
-        Some(_) => Action::TurnRight,
-        // No heading can take a step: turning would change nothing, so end the episode.
+    match plan.steps.get(plan.next) {
+        Some(&(_, action)) => {
+            plan.next += 1;
+            action
+        }
+        // No walk reaches the goal: the episode ends here.
         None => Action::Stop,
     }
+}
+
+/// The shortest walk from `start` to a success place of `goal`, ending in STOP; empty if the
+/// agent's actions reach none. Poses merged by 5 cm cells can miss a way that only some offsets
+/// in a cell fit through; finer cells then find it.
+pub(super) fn shortest_walk(
+    grid: &NavGrid,
+    goal: &GoalMap,
+    body: Body,
+    start: Pose,
+) -> Vec<(Pose, Action)> {
+    MERGE_CELLS
+        .iter()
+        .map(|&cell| search(grid, goal, body, start, cell))
+        .find(|s| !s.is_empty())
+        .unwrap_or_default()
+}
+
+/// A* over the poses the body reaches, merged by `cell` (m) and heading.
+fn search(
+    grid: &NavGrid,
+    goal: &GoalMap,
+    body: Body,
+    start: Pose,
+    cell: f32,
+) -> Vec<(Pose, Action)> {
+    let turn = body.turn;
+    let headings = (std::f32::consts::TAU / turn).round() as i64;
+    // Poses are merged by cell and by heading, counted in turns from the start's.
+    let key = |p: &Pose| {
+        let k = ((p.yaw - start.yaw) / turn).round() as i64;
+        let at = |v: f32| (v / cell).floor() as i64;
+        (at(p.x), at(p.y), k.rem_euclid(headings.max(1)))
+    };
+    let h = |p: &Pose| goal.distance_at(grid, p.x, p.y);
+    let mut poses = vec![start];
+    let mut parent: Vec<Option<(usize, Action)>> = vec![None];
+    let mut best: HashMap<(i64, i64, i64), f32> = HashMap::from([(key(&start), 0.0)]);
+    let mut cost = vec![0.0f32];
+    let mut open = BinaryHeap::from([Reverse((h(&start).to_bits(), 0usize))]);
+    let mut expanded = 0;
+    while let Some(Reverse((_, i))) = open.pop() {
+        let (p, g) = (poses[i], cost[i]);
+        if best.get(&key(&p)).is_some_and(|&b| b < g) {
+            continue;
+        }
+        if h(&p) == 0.0 {
+            return walk(&poses, &parent, i);
+        }
+        expanded += 1;
+        if expanded > MAX_EXPANDED {
+            break;
+        }
+        let turned = |by: f32| Pose {
+            yaw: wrap(p.yaw + by),
+            ..p
+        };
+        let moves = [
+            (
+                Action::Forward,
+                forward_on(grid, &p, body.forward),
+                body.forward,
+            ),
+            (Action::TurnLeft, Some(turned(turn)), TURN_COST),
+            (Action::TurnRight, Some(turned(-turn)), TURN_COST),
+        ];
+        for (action, next, step) in moves {
+            let Some(next) = next else { continue };
+            let (gn, hn) = (g + step, h(&next));
+            if !hn.is_finite() || best.get(&key(&next)).is_some_and(|&b| b <= gn) {
+                continue;
+            }
+            best.insert(key(&next), gn);
+            poses.push(next);
+            parent.push(Some((i, action)));
+            cost.push(gn);
+            // Non-negative f32 order as their bit patterns do.
+            open.push(Reverse(((gn + hn).to_bits(), poses.len() - 1)));
+        }
+    }
+    vec![]
+}
+
+/// The walk to pose `end` through its parents, with STOP at the end.
+fn walk(poses: &[Pose], parent: &[Option<(usize, Action)>], end: usize) -> Vec<(Pose, Action)> {
+    let mut out = vec![(poses[end], Action::Stop)];
+    let mut i = end;
+    while let Some((from, action)) = parent[i] {
+        out.push((poses[from], action));
+        i = from;
+    }
+    out.reverse();
+    out
 }

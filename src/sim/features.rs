@@ -2,13 +2,19 @@
 //! and surface type has a fixed unit direction in feature space (the same in every scene), each
 //! object instance adds its own offset, and each pixel its own noise; a goal text maps to its
 //! category's direction, so cosine similarity finds the goal as a real encoder's would.
+//!
+//! In hard homes a class leans towards the goals its room type usually holds, as CLIP-like
+//! features do: its direction is its own plus the `affinity` multiples of those goals'
+//! directions, normalised, and each room's floor and walls have the features of their room
+//! type's surfaces. So a bathroom's tiles are nearer "toilet" than a bedroom's floor is.
 
 use std::collections::HashMap;
 
 use crate::memory::{CameraFrame, FeatureMap, FeatureService, MemoryError};
 use crate::tensor::random::SplitMix;
 
-use super::scene::{Scene, FIRST_OBJECT, GOAL_CATEGORIES};
+use super::scene::{Homes, Scene, FIRST_OBJECT, GOAL_CATEGORIES, ROOM_SURFACES};
+use super::semantics::affinity;
 
 /// Rows of precomputed pixel noise, picked per pixel by a hash.
 const NOISE_ROWS: usize = 4096;
@@ -24,6 +30,8 @@ pub struct SyntheticFeatures {
     /// Per instance id of the current scene, `[ids, D_f]`: its class's direction plus, for an
     /// object, its instance offset.
     base: Vec<f32>,
+    /// Per room surface id of a hard home (from `ROOM_SURFACES`), `[ids, D_f]`.
+    surfaces: Vec<f32>,
     noise: Vec<f32>,
 }
 
@@ -44,6 +52,7 @@ impl SyntheticFeatures {
             pixel_noise: 0.3,
             classes: HashMap::new(),
             base: vec![],
+            surfaces: vec![],
             noise: (0..NOISE_ROWS * d_f)
                 .map(|_| rng.normal() / (d_f as f32).sqrt())
                 .collect(),
@@ -58,14 +67,38 @@ impl SyntheticFeatures {
             .or_insert_with(|| unit(7, class, d))
     }
 
+    /// The direction of a class in hard homes: its own, leaning towards its `affinity` goals.
+    pub fn hard_direction(&mut self, class: &str) -> Vec<f32> {
+        let mut v = self.direction(class).to_vec();
+        for &(goal, a) in affinity(class) {
+            let g = self.direction(goal).to_vec();
+            v.iter_mut().zip(g).for_each(|(x, g)| *x += a * g);
+        }
+        let n = v.iter().map(|x| x * x).sum::<f32>().sqrt();
+        v.into_iter().map(|x| x / n).collect()
+    }
+
+    fn class_direction(&mut self, class: &str, homes: Homes) -> Vec<f32> {
+        match homes {
+            Homes::Easy => self.direction(class).to_vec(),
+            Homes::Hard => self.hard_direction(class),
+        }
+    }
+
     /// Takes the objects of `scene`, for the instance offsets.
     pub fn set_scene(&mut self, scene: &Scene) {
         let d = self.d_f;
         let ids = FIRST_OBJECT as usize + scene.objects.len();
         self.base = vec![0.0; ids * d];
+        self.surfaces = match scene.homes {
+            Homes::Easy => vec![],
+            Homes::Hard => (0..2 * scene.rooms.len() as u32)
+                .flat_map(|s| self.hard_direction(scene.class_of(ROOM_SURFACES + s)))
+                .collect(),
+        };
         for id in 0..ids as u32 {
             let class = scene.class_of(id);
-            let mut v = self.direction(class).to_vec();
+            let mut v = self.class_direction(class, scene.homes);
             if id >= FIRST_OBJECT {
                 let offset = unit(scene.seed, &format!("instance {id}"), d);
                 v.iter_mut()
@@ -107,18 +140,23 @@ impl FeatureService for SyntheticFeatures {
             .bytes()
             .fold(0u64, |a, b| a.wrapping_mul(31) + u64::from(b));
         let ids_known = self.base.len() / d;
+        let surfaces_known = self.surfaces.len() / d;
         for cy in 0..fh {
             for cx in 0..fw {
                 // The pixel at the cell's centre speaks for the cell.
                 let (u, v) = ((cx * s + s / 2).min(w - 1), (cy * s + s / 2).min(h - 1));
                 let i = v * w + u;
                 let id = ids[i] as usize;
-                if id >= ids_known {
-                    return Err(err(&format!(
-                        "instance {id} is not in the scene set by set_scene ({ids_known} ids)"
-                    )));
-                }
-                let base = &self.base[id * d..(id + 1) * d];
+                let base = match id.checked_sub(ROOM_SURFACES as usize) {
+                    None if id < ids_known => &self.base[id * d..(id + 1) * d],
+                    Some(s) if s < surfaces_known => &self.surfaces[s * d..(s + 1) * d],
+                    _ => {
+                        return Err(err(&format!(
+                            "instance {id} is not in the scene set by set_scene ({ids_known} \
+                             ids, {surfaces_known} room surfaces)"
+                        )))
+                    }
+                };
                 let mut hash =
                     SplitMix(salt ^ (i as u64) << 20 ^ u64::from(frame.depth[i].to_bits()));
                 let row = hash.next_u64() as usize % NOISE_ROWS;

@@ -10,9 +10,11 @@ mod episode;
 mod expert;
 mod features;
 mod grid;
+mod hard_homes;
 mod metrics;
 mod picture;
 mod scene;
+mod semantics;
 mod views;
 
 use std::path::{Path, PathBuf};
@@ -28,7 +30,10 @@ pub use features::SyntheticFeatures;
 pub use grid::{NavGrid, AGENT_RADIUS, CELL};
 pub use metrics::{write_results, EpisodeMetrics, Estimate, Summary};
 pub use picture::{episode_png, views_png};
-pub use scene::{Box3, Hit, Object, Room, RoomType, Scene, GOAL_CATEGORIES, WALL_HEIGHT};
+pub use scene::{
+    Box3, Hit, Homes, Object, Room, RoomType, Scene, GOAL_CATEGORIES, ROOM_SURFACES, WALL_HEIGHT,
+};
+pub use semantics::{affinity, goal_probability, CONFUSIONS, ROOM_TYPES};
 pub use views::{Rig, VIEW_NAMES};
 
 /// The robot on the floor plane: x, y (m) and yaw (radians, counter-clockwise from +x).

@@ -15,6 +15,8 @@ const DOOR_WIDTH: f32 = 0.9;
 const CLEARANCE: f32 = 0.45;
 /// Cell of the ray-casting grid (m).
 const CAST_CELL: f32 = 0.5;
+/// The eye height (m) from which hidden goals are placed out of sight (the rig's cameras).
+const EYE_HEIGHT: f32 = 0.88;
 
 /// Instance ids of surfaces in the instance images (0: nothing); objects count from
 /// [`FIRST_OBJECT`].
@@ -22,6 +24,44 @@ pub const FLOOR: u32 = 1;
 pub const CEILING: u32 = 2;
 pub const WALL: u32 = 3;
 pub const FIRST_OBJECT: u32 = 16;
+/// In hard homes each room's floor and walls have ids of their own, from here: room `r`'s floor
+/// is `ROOM_SURFACES + 2 r` and its walls `ROOM_SURFACES + 2 r + 1`.
+pub const ROOM_SURFACES: u32 = 1 << 24;
+
+/// Which homes a scene seed makes: `easy` (the first benchmark's small apartments and offices)
+/// or `hard` (8 to 16 rooms off corridors, room-typed surfaces, hidden goals, a detector that
+/// confuses categories). An episode file carries it.
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    Hash,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum Homes {
+    #[default]
+    Easy,
+    Hard,
+}
+
+impl Homes {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Easy => "easy",
+            Self::Hard => "hard",
+        }
+    }
+
+    pub fn is_easy(&self) -> bool {
+        *self == Self::Easy
+    }
+}
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -126,6 +166,7 @@ pub struct Hit {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Scene {
     pub seed: u64,
+    pub homes: Homes,
     /// The outline spans `[0, size[0]] x [0, size[1]]`.
     pub size: [f32; 2],
     pub rooms: Vec<Room>,
@@ -136,19 +177,38 @@ pub struct Scene {
     grid: [usize; 2],
 }
 
-/// A cut of the partition: the wall at `pos` along `axis`, spanning `lo..hi` across it, with a
-/// door centred at `door`.
-struct Cut {
-    axis: usize,
-    pos: f32,
-    lo: f32,
-    hi: f32,
-    door: f32,
+/// A cut of the partition: the wall at `pos` along `axis`, spanning `lo..hi` across it, with
+/// doors centred at `doors`.
+pub(super) struct Cut {
+    pub axis: usize,
+    pub pos: f32,
+    pub lo: f32,
+    pub hi: f32,
+    pub doors: Vec<f32>,
+}
+
+impl Cut {
+    /// The centres of its doors in the floor plane.
+    pub fn door_points(&self) -> impl Iterator<Item = [f32; 2]> + '_ {
+        self.doors.iter().map(|&d| {
+            let mut p = [0.0; 2];
+            p[self.axis] = self.pos;
+            p[1 - self.axis] = d;
+            p
+        })
+    }
 }
 
 impl Scene {
-    /// The scene of `seed`.
-    pub fn generate(seed: u64) -> Self {
+    /// The scene of `seed` among `homes`.
+    pub fn generate(seed: u64, homes: Homes) -> Self {
+        match homes {
+            Homes::Easy => Self::easy(seed),
+            Homes::Hard => super::hard_homes::generate(seed),
+        }
+    }
+
+    fn easy(seed: u64) -> Self {
         let mut rng = SplitMix::named(seed, "scene");
         let office = rng.unit() < 0.25;
         let size = [rng.range(7.0, 12.0), rng.range(6.0, 9.0)];
@@ -161,6 +221,7 @@ impl Scene {
         }
         let mut scene = Self {
             seed,
+            homes: Homes::Easy,
             size,
             rooms,
             walls,
@@ -168,17 +229,10 @@ impl Scene {
             cells: vec![],
             grid: [0; 2],
         };
-        let doors: Vec<[f32; 2]> = cuts
-            .iter()
-            .map(|c| {
-                let mut p = [0.0; 2];
-                p[c.axis] = c.pos;
-                p[1 - c.axis] = c.door;
-                p
-            })
-            .collect();
+        let doors: Vec<[f32; 2]> = cuts.iter().flat_map(Cut::door_points).collect();
         for r in 0..scene.rooms.len() {
-            furnish(&mut scene, r, &doors, &mut rng);
+            let items = contents(scene.rooms[r].kind);
+            furnish(&mut scene, r, &doors, &[], items, &mut rng);
         }
         scene.index();
         scene
@@ -193,6 +247,7 @@ impl Scene {
     ) -> Self {
         let mut s = Self {
             seed: 0,
+            homes: Homes::Easy,
             size,
             rooms,
             walls,
@@ -230,8 +285,21 @@ impl Scene {
             FLOOR => "floor",
             CEILING => "ceiling",
             WALL => "wall",
+            _ if id >= ROOM_SURFACES => {
+                let s = (id - ROOM_SURFACES) as usize;
+                self.rooms.get(s / 2).map_or("nothing", |r| {
+                    super::semantics::surface_class(r.kind, s % 2 == 1)
+                })
+            }
             _ => self.object(id).map_or("nothing", |o| o.category),
         }
+    }
+
+    /// The room that holds the point (x, y), if any (the first of two that share a wall).
+    pub fn room_at(&self, x: f32, y: f32) -> Option<usize> {
+        self.rooms
+            .iter()
+            .position(|r| x >= r.min[0] && x <= r.max[0] && y >= r.min[1] && y <= r.max[1])
     }
 
     fn solid(&self, i: u32) -> (&Box3, u32) {
@@ -245,7 +313,7 @@ impl Scene {
         }
     }
 
-    fn index(&mut self) {
+    pub(super) fn index(&mut self) {
         self.grid = [
             ((self.size[0] + 1.0) / CAST_CELL).ceil() as usize + 1,
             ((self.size[1] + 1.0) / CAST_CELL).ceil() as usize + 1,
@@ -273,8 +341,25 @@ impl Scene {
     }
 
     /// The first hit of the ray `o + t d`, `0 < t <= max_t`: a wall, an object, the floor or
-    /// the ceiling. A 2-D walk over the cast grid tests only the solids over each cell.
+    /// the ceiling; in hard homes a floor or wall is the surface of the room the hit is in.
     pub fn cast(&self, o: [f32; 3], d: [f32; 3], max_t: f32) -> Option<Hit> {
+        let hit = self.cast_solids(o, d, max_t)?;
+        if self.homes.is_easy() || !matches!(hit.id, FLOOR | WALL) {
+            return Some(hit);
+        }
+        // A wall's face lies 5 cm inside the room it faces, so the hit point names the room.
+        let p = [0, 1].map(|i| o[i] + hit.t * d[i]);
+        Some(match self.room_at(p[0], p[1]) {
+            Some(r) => Hit {
+                id: ROOM_SURFACES + 2 * r as u32 + u32::from(hit.id == WALL),
+                ..hit
+            },
+            None => hit,
+        })
+    }
+
+    /// A 2-D walk over the cast grid tests only the solids over each cell.
+    fn cast_solids(&self, o: [f32; 3], d: [f32; 3], max_t: f32) -> Option<Hit> {
         let inv = d.map(|c| 1.0 / c);
         let mut best = match d[2] {
             z if z < 0.0 => Some(Hit {
@@ -329,7 +414,7 @@ impl Scene {
     }
 }
 
-fn outer_walls(size: [f32; 2]) -> Vec<Box3> {
+pub(super) fn outer_walls(size: [f32; 2]) -> Vec<Box3> {
     let h = WALL_THICKNESS / 2.0;
     let z = [0.0, WALL_HEIGHT];
     vec![
@@ -340,8 +425,8 @@ fn outer_walls(size: [f32; 2]) -> Vec<Box3> {
     ]
 }
 
-/// A cut's wall as two boxes either side of its door.
-fn cut_walls(c: &Cut) -> Vec<Box3> {
+/// A cut's wall as boxes between its doors.
+pub(super) fn cut_walls(c: &Cut) -> Vec<Box3> {
     let h = WALL_THICKNESS / 2.0;
     let z = [0.0, WALL_HEIGHT];
     let seg = |lo: f32, hi: f32| {
@@ -350,8 +435,16 @@ fn cut_walls(c: &Cut) -> Vec<Box3> {
         (a[1 - c.axis], b[1 - c.axis]) = (lo, hi);
         Box3::footprint(a, b, z)
     };
-    let (d0, d1) = (c.door - DOOR_WIDTH / 2.0, c.door + DOOR_WIDTH / 2.0);
-    [(c.lo, d0), (d1, c.hi)]
+    let mut doors = c.doors.clone();
+    doors.sort_by(f32::total_cmp);
+    let mut spans = vec![];
+    let mut lo = c.lo;
+    for d in doors {
+        spans.push((lo, d - DOOR_WIDTH / 2.0));
+        lo = d + DOOR_WIDTH / 2.0;
+    }
+    spans.push((lo, c.hi));
+    spans
         .into_iter()
         .filter(|(lo, hi)| hi - lo > 0.01)
         .map(|(lo, hi)| seg(lo, hi))
@@ -360,7 +453,7 @@ fn cut_walls(c: &Cut) -> Vec<Box3> {
 
 /// Binary space partition into rooms of at least 2.4 m a side; a cut avoids the doors on the
 /// walls it meets.
-fn partition(
+pub(super) fn partition(
     min: [f32; 2],
     max: [f32; 2],
     depth: usize,
@@ -379,13 +472,9 @@ fn partition(
     // Doors of earlier cuts that lie on this rectangle's sides across the cut.
     let blocked: Vec<f32> = cuts
         .iter()
-        .filter(|c| {
-            c.axis == o
-                && (c.pos - min[o]).abs().min((c.pos - max[o]).abs()) < 1e-4
-                && c.door > min[axis]
-                && c.door < max[axis]
-        })
-        .map(|c| c.door)
+        .filter(|c| c.axis == o && (c.pos - min[o]).abs().min((c.pos - max[o]).abs()) < 1e-4)
+        .flat_map(|c| c.doors.iter().copied())
+        .filter(|&d| d > min[axis] && d < max[axis])
         .collect();
     let pos = (0..16).find_map(|_| {
         let p = min[axis] + ext[axis] * rng.range(0.38, 0.62);
@@ -407,7 +496,7 @@ fn partition(
         pos,
         lo: min[o],
         hi: max[o],
-        door,
+        doors: vec![door],
     });
     let (mut a_max, mut b_min) = (max, min);
     a_max[axis] = pos;
@@ -469,7 +558,7 @@ fn room_types(leaves: &[([f32; 2], [f32; 2])], office: bool) -> Vec<Room> {
 }
 
 /// What a room holds: (category, footprint w x d, z range, against a wall, probability).
-type Item = (&'static str, [f32; 2], [f32; 2], bool, f32);
+pub(super) type Item = (&'static str, [f32; 2], [f32; 2], bool, f32);
 
 fn contents(kind: RoomType) -> &'static [Item] {
     match kind {
@@ -513,8 +602,17 @@ fn contents(kind: RoomType) -> &'static [Item] {
     }
 }
 
-/// Places a room's items; a table gets chairs around it, a desk one, a TV stand its TV.
-fn furnish(scene: &mut Scene, room: usize, doors: &[[f32; 2]], rng: &mut SplitMix) {
+/// Places a room's items; a table gets chairs around it, a desk one, a TV stand its TV. A goal
+/// category's item is placed, where it can be, out of sight from every point of `lookouts`
+/// (eye height), so that it is seen only from inside its room or close by.
+pub(super) fn furnish(
+    scene: &mut Scene,
+    room: usize,
+    doors: &[[f32; 2]],
+    lookouts: &[[f32; 2]],
+    items: &[Item],
+    rng: &mut SplitMix,
+) {
     let r = scene.rooms[room].clone();
     let inner = |m: f32| {
         let h = WALL_THICKNESS / 2.0 + m;
@@ -544,12 +642,13 @@ fn furnish(scene: &mut Scene, room: usize, doors: &[[f32; 2]], rng: &mut SplitMi
         });
         id
     };
-    for &(category, fp, z, wall, p) in contents(r.kind) {
+    for &(category, fp, z, wall, p) in items {
         if rng.unit() >= p {
             continue;
         }
         let (lo, hi) = inner(0.0);
-        let placed = (0..40).find_map(|_| {
+        let hide = !lookouts.is_empty() && GOAL_CATEGORIES.contains(&category);
+        let placed = (0..40).find_map(|attempt| {
             let (min, w, d) = if wall {
                 // Against a wall, the long side runs along it.
                 let side = rng.below(4);
@@ -579,22 +678,29 @@ fn furnish(scene: &mut Scene, room: usize, doors: &[[f32; 2]], rng: &mut SplitMi
                 (min, w, d)
             };
             let b = Box3::footprint(min, [min[0] + w, min[1] + d], z);
-            free(scene, &b, None).then_some(b)
+            let seen = |t: &Box3| lookouts.iter().any(|l| in_sight(scene, *l, t));
+            // The last tries take any free place, so a small room still gets its goal.
+            let hidden =
+                !hide || attempt >= 30 || !seen(&if category == "tv" { screen(&b) } else { b });
+            (free(scene, &b, None) && hidden).then_some(b)
         });
         let Some(b) = placed else { continue };
         match category {
             "tv" => {
-                // The screen stands on its stand: a thin box along the stand's long side.
                 push(scene, "tv_stand", b);
-                let mut screen = b;
-                let across = usize::from(b.max[0] - b.min[0] > b.max[1] - b.min[1]);
-                let c = 0.5 * (b.min[across] + b.max[across]);
-                (screen.min[across], screen.max[across]) = (c - 0.05, c + 0.05);
-                (screen.min[2], screen.max[2]) = (0.5, 1.2);
-                push(scene, "tv", screen);
+                push(scene, "tv", screen(&b));
             }
             "table" | "desk" => {
                 let table = push(scene, category, b);
+                if category == "desk" && !scene.homes.is_easy() {
+                    // A monitor at the desk's back, where a detector may take it for a TV.
+                    let mut m = b;
+                    let across = usize::from(b.max[0] - b.min[0] > b.max[1] - b.min[1]);
+                    let c = 0.5 * (b.min[across] + b.max[across]);
+                    (m.min[across], m.max[across]) = (c - 0.03, c + 0.03);
+                    (m.min[2], m.max[2]) = (0.75, 1.15);
+                    push(scene, "monitor", m);
+                }
                 let c = b.centre();
                 let seats = [
                     [c[0], b.min[1] - 0.3],
@@ -626,4 +732,33 @@ fn furnish(scene: &mut Scene, room: usize, doors: &[[f32; 2]], rng: &mut SplitMi
             }
         }
     }
+}
+
+/// A TV's screen on its stand: a thin box along the stand's long side.
+fn screen(stand: &Box3) -> Box3 {
+    let mut s = *stand;
+    let across = usize::from(stand.max[0] - stand.min[0] > stand.max[1] - stand.min[1]);
+    let c = 0.5 * (stand.min[across] + stand.max[across]);
+    (s.min[across], s.max[across]) = (c - 0.05, c + 0.05);
+    (s.min[2], s.max[2]) = (0.5, 1.2);
+    s
+}
+
+/// Whether a box not yet in the scene would be in sight from eye height at `at`: a ray to its
+/// centre, its top or a point near a footprint corner reaches it before anything in the scene.
+fn in_sight(scene: &Scene, at: [f32; 2], b: &Box3) -> bool {
+    let eye = [at[0], at[1], EYE_HEIGHT];
+    let c = b.centre();
+    let (mx, my) = (0.3 * (b.max[0] - b.min[0]), 0.3 * (b.max[1] - b.min[1]));
+    let mut targets = vec![c, [c[0], c[1], b.max[2] - 0.02]];
+    for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)] {
+        targets.push([c[0] + sx * mx, c[1] + sy * my, c[2]]);
+    }
+    targets.iter().any(|t| {
+        let d = [t[0] - eye[0], t[1] - eye[1], t[2] - eye[2]];
+        let Some((enter, _)) = b.enter(eye, d.map(|v| 1.0 / v)) else {
+            return false;
+        };
+        scene.cast(eye, d, 1.5).is_none_or(|h| h.t > enter)
+    })
 }

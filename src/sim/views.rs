@@ -7,7 +7,7 @@ use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vect
 use crate::memory::{CameraFrame, Intrinsics};
 use crate::picture::colour;
 
-use super::scene::{CEILING, FLOOR, WALL};
+use super::scene::{CEILING, FLOOR, ROOM_SURFACES, WALL};
 use super::{Pose, Scene};
 
 pub const VIEW_NAMES: [&str; 4] = ["front", "left", "back", "right"];
@@ -93,6 +93,10 @@ impl Rig {
                     FLOOR => [190, 170, 140],
                     CEILING => [235, 235, 235],
                     WALL => [200, 200, 195],
+                    // A room's surfaces: its type's colour, pale.
+                    id if id >= ROOM_SURFACES => {
+                        colour(scene.class_of(id)).map(|c| ((u16::from(c) + 3 * 215) / 4) as u8)
+                    }
                     id => colour(scene.class_of(id)),
                 };
                 // Faces shade by their axis, and everything darkens with distance.
