@@ -4,9 +4,9 @@
 
 use glam::memory::FeatureService;
 use glam::sim::{
-    expert_action, generate, Action, Box3, DetectorConfig, Environment, Episode, EpisodeSet,
-    GoalMap, Homes, NavGrid, Object, Pose, Rig, Scene, SimConfig, Simulator, Split,
-    SyntheticFeatures,
+    expert_action, generate, goal_probability, Action, Box3, DetectorConfig, Environment, Episode,
+    EpisodeSet, GoalMap, Homes, NavGrid, Object, Pose, Rig, RoomType, Scene, SimConfig, Simulator,
+    Split, SyntheticFeatures, CONFUSIONS, GOAL_CATEGORIES,
 };
 
 const PI: f32 = std::f32::consts::PI;
@@ -414,4 +414,157 @@ fn summaries_are_means_with_normal_95_percent_intervals() {
     // Only the three episodes that saw a target count for the path to it.
     assert_eq!(s.path_to_first_target_m.mean, 2.0);
     assert_eq!(s.to_json()["episodes"], 4);
+}
+
+#[test]
+fn hard_homes_have_8_to_16_connected_rooms_over_90_to_250_square_metres() {
+    for seed in 1_000_000..1_000_030 {
+        let scene = Scene::generate(seed, Homes::Hard);
+        assert_eq!(scene, Scene::generate(seed, Homes::Hard), "seed {seed}");
+        let area = scene.size[0] * scene.size[1];
+        assert!((8..=16).contains(&scene.rooms.len()), "seed {seed}");
+        assert!((90.0..=250.0).contains(&area), "seed {seed}: {area} m²");
+        assert!(scene.rooms.iter().any(|r| r.kind == RoomType::Corridor));
+        assert!(scene.rooms.iter().any(|r| r.kind == RoomType::Bathroom));
+        // Every room can be walked into from every other: distances from one free cell reach
+        // a free cell in each.
+        let grid = NavGrid::new(&scene);
+        let source = (0..grid.free.len()).find(|&c| grid.free[c]).unwrap();
+        let d = grid.distances(&[source]);
+        for (r, room) in scene.rooms.iter().enumerate() {
+            let reached = (0..d.len()).any(|c| {
+                let p = grid.centre(c);
+                d[c].is_finite() && scene.room_at(p[0], p[1]) == Some(r)
+            });
+            assert!(reached, "seed {seed}: room {r} ({:?}) cut off", room.kind);
+        }
+        // Goals sit in the room types of the table: toilets in bathrooms, beds in bedrooms.
+        for o in &scene.objects {
+            let kind = scene.rooms[o.room].kind;
+            if let Some(g) = GOAL_CATEGORIES.iter().position(|c| *c == o.category) {
+                assert!(
+                    goal_probability(kind)[g] > 0.0,
+                    "{} in {kind:?}",
+                    o.category
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn hard_episodes_start_in_a_room_without_their_goal_and_are_far_on_the_median() {
+    let episodes = generate(Split::Val, Homes::Hard, 60, 5, 0.88);
+    let mut d0: Vec<f32> = episodes.iter().map(|e| e.geodesic_distance).collect();
+    d0.sort_by(f32::total_cmp);
+    assert!(d0[30] >= 6.0, "median d0 {}", d0[30]);
+    for e in &episodes {
+        assert_eq!(e.homes, Homes::Hard);
+        let scene = Scene::generate(e.scene_seed, Homes::Hard);
+        let room = scene.room_at(e.start[0], e.start[1]).unwrap();
+        assert!(
+            !scene
+                .objects
+                .iter()
+                .any(|o| o.category == e.goal && o.room == room),
+            "{}",
+            e.id
+        );
+    }
+}
+
+#[test]
+fn hard_home_surfaces_lean_towards_their_room_types_goals_at_the_documented_level() {
+    // With D_f = 1024 the fixed directions are orthogonal to about 0.03, so the closed form
+    // cos = a / sqrt(1 + a^2) holds to that.
+    let mut f = SyntheticFeatures::new(1024, 1);
+    let toilet = f.text_feature("toilet").unwrap();
+    let bed = f.text_feature("bed").unwrap();
+    let cos = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f32>();
+    for (class, a, goal) in [
+        ("bathroom floor", 0.45f32, &toilet),
+        ("bathroom wall", 0.45, &toilet),
+        ("sink", 0.5, &toilet),
+        ("bedroom floor", 0.4, &bed),
+        ("nightstand", 0.45, &bed),
+    ] {
+        let v = f.hard_direction(class);
+        let want = a / (1.0 + a * a).sqrt();
+        assert!(
+            (cos(&v, goal) - want).abs() < 0.05,
+            "{class}: {}",
+            cos(&v, goal)
+        );
+    }
+    let (bath, bedroom) = (
+        f.hard_direction("bathroom floor"),
+        f.hard_direction("bedroom floor"),
+    );
+    assert!(cos(&bath, &toilet) > cos(&bedroom, &toilet) + 0.3);
+    // A hard scene renders its rooms' own surfaces, and their features carry the lean.
+    let ep = &generate(Split::Val, Homes::Hard, 1, 3, 0.88)[0];
+    let mut sim = Simulator::new(SimConfig::default());
+    let obs = sim.reset(ep).unwrap();
+    let scene = sim.scene().unwrap();
+    let mut service = SyntheticFeatures::new(64, 1);
+    service.set_scene(scene);
+    let ids = obs.frames[0].instances.as_ref().unwrap();
+    let surfaces: Vec<u32> = ids
+        .iter()
+        .copied()
+        .filter(|&i| i >= glam::sim::ROOM_SURFACES)
+        .collect();
+    assert!(!surfaces.is_empty(), "no room surface in view");
+    for &id in &surfaces {
+        assert!(scene.class_of(id).contains("floor") || scene.class_of(id).contains("wall"));
+    }
+    let features = service.frame_features(&obs.frames[0]).unwrap();
+    let i = ids
+        .iter()
+        .position(|&i| i >= glam::sim::ROOM_SURFACES)
+        .unwrap();
+    let want = service.hard_direction(scene.class_of(ids[i]));
+    let got = &features.data[i * 64..(i + 1) * 64];
+    assert!(cos(got, &want) / cos(got, got).sqrt() > 0.8);
+}
+
+#[test]
+fn the_hard_detector_confuses_chairs_with_sofas_at_the_documented_rate() {
+    // A chair 1.5 m ahead, seen in 3000 scenes that differ only in their seed (the detector's
+    // draws follow the scene, the object and the viewpoint).
+    let mut scene = room_with_chair();
+    scene.homes = Homes::Hard;
+    let pose = Pose {
+        x: 3.5,
+        y: 2.0,
+        yaw: 0.0,
+    };
+    let frames = Rig::default().render(&scene, &pose);
+    let config = DetectorConfig::default();
+    let (mut detected, mut sofa) = (0, 0);
+    let n = 3000;
+    for seed in 0..n {
+        scene.seed = seed;
+        let mut rng = glam::tensor::random::SplitMix(seed);
+        let mut d = glam::sim::detect(&scene, &pose, &frames, &config, &mut rng);
+        // False detections (on walls and floor) come at the hard detector's own rate.
+        d.retain(|d| d.instance.is_some());
+        assert!(d.len() <= 1 && d.iter().all(|d| d.instance == Some(16) && d.view == 0));
+        detected += d.len();
+        sofa += d.iter().filter(|d| d.category == "sofa").count();
+    }
+    let rate = |k: usize, of: usize| k as f32 / of as f32;
+    let want = CONFUSIONS
+        .iter()
+        .find(|c| c.0 == "chair" && c.1 == "sofa")
+        .unwrap()
+        .2;
+    // Binomial: four standard deviations.
+    let sd = (want * (1.0 - want) / detected as f32).sqrt();
+    assert!(
+        (rate(sofa, detected) - want).abs() < 4.0 * sd,
+        "{sofa} of {detected}"
+    );
+    // Some views miss it, most do not, at 1.5 m.
+    assert!(rate(detected, n as usize) > 0.5 && rate(detected, n as usize) < 0.95);
 }

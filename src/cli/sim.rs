@@ -8,7 +8,7 @@ use clap::Subcommand;
 
 use crate::sim::{
     episode_png, expert_action, generate, views_png, write_results, Environment, EpisodeSet, Homes,
-    Scene, SimConfig, Simulator, Split, Summary,
+    Scene, SimConfig, Simulator, Split, Summary, GOAL_CATEGORIES, ROOM_TYPES,
 };
 
 #[derive(clap::Args)]
@@ -194,12 +194,13 @@ fn describe(set: &EpisodeSet) -> String {
     let mut seeds: Vec<u64> = set.episodes.iter().map(|e| e.scene_seed).collect();
     seeds.sort_unstable();
     seeds.dedup();
-    let (mut rooms, mut areas): (Vec<usize>, Vec<f32>) = seeds
+    let scenes: Vec<Scene> = seeds
         .iter()
-        .map(|&s| {
-            let scene = Scene::generate(s, set.homes);
-            (scene.rooms.len(), scene.size[0] * scene.size[1])
-        })
+        .map(|&s| Scene::generate(s, set.homes))
+        .collect();
+    let (mut rooms, mut areas): (Vec<usize>, Vec<f32>) = scenes
+        .iter()
+        .map(|s| (s.rooms.len(), s.size[0] * s.size[1]))
         .unzip();
     rooms.sort_unstable();
     areas.sort_by(f32::total_cmp);
@@ -213,6 +214,40 @@ fn describe(set: &EpisodeSet) -> String {
             rooms[rooms.len() / 2],
             areas[areas.len() / 2],
         );
+    }
+    out + &goal_rooms(&scenes)
+}
+
+/// Per room type, the share of rooms that hold each goal category, over `scenes`.
+fn goal_rooms(scenes: &[Scene]) -> String {
+    let mut out = format!(
+        "\n| room type | rooms | {} |\n|---|---|",
+        GOAL_CATEGORIES.join(" | ")
+    );
+    out += &"---|".repeat(GOAL_CATEGORIES.len());
+    for kind in ROOM_TYPES {
+        let (mut n, mut holds) = (0, [0usize; 6]);
+        for scene in scenes {
+            for (r, room) in scene.rooms.iter().enumerate() {
+                if room.kind != kind {
+                    continue;
+                }
+                n += 1;
+                for (g, c) in GOAL_CATEGORIES.iter().enumerate() {
+                    holds[g] += usize::from(
+                        scene
+                            .objects
+                            .iter()
+                            .any(|o| o.room == r && o.category == *c),
+                    );
+                }
+            }
+        }
+        let shares: Vec<String> = holds
+            .iter()
+            .map(|&k| format!("{:.2}", k as f32 / n.max(1) as f32))
+            .collect();
+        out += &format!("\n| {} | {n} | {} |", kind.name(), shares.join(" | "));
     }
     out
 }

@@ -38,7 +38,8 @@ impl Default for DetectorConfig {
 /// with `depth` the median depth of the object's pixels (m) and `share` its fraction of the
 /// view; a detected object's label is confused per `CONFUSIONS`; a true label's confidence is
 /// `true_confidence + spread * u + 2 share`, a confused one's `confused_confidence + spread * u`
-/// (u uniform in [0, 1)), clamped to `[0.05, 0.99]`.
+/// (u uniform in [0, 1)), clamped to `[0.05, 0.99]`. False detections come at
+/// `false_positive_rate` per view and place, and persist at that place.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HardDetector {
     /// Fewest pixels of an object that can be detected (small objects are seen only near).
@@ -51,6 +52,8 @@ pub struct HardDetector {
     pub true_confidence: f32,
     pub confused_confidence: f32,
     pub spread: f32,
+    /// The chance that a view, from a place it has not looked from, shows a false detection.
+    pub false_positive_rate: f32,
 }
 
 impl Default for HardDetector {
@@ -58,13 +61,14 @@ impl Default for HardDetector {
         Self {
             min_pixels: 100,
             base_miss: 0.15,
-            per_metre: 0.2,
+            per_metre: 0.25,
             per_share: 2.0,
             min_miss: 0.03,
             max_miss: 0.9,
-            true_confidence: 0.35,
+            true_confidence: 0.3,
             confused_confidence: 0.3,
             spread: 0.4,
+            false_positive_rate: 0.01,
         }
     }
 }
@@ -134,7 +138,23 @@ pub fn detect(
                 instance: Some(object.id),
             });
         }
-        if rng.unit() < config.false_positive_rate {
+        // In hard homes a false detection, too, persists while the view looks from about the
+        // same place (1 m cells, the camera's heading in 45-degree sectors).
+        let mut persistent;
+        let (rng, rate): (&mut SplitMix, f32) = if scene.homes.is_easy() {
+            (&mut *rng, config.false_positive_rate)
+        } else {
+            let heading = pose.yaw + view as f32 * std::f32::consts::FRAC_PI_2;
+            let key = format!(
+                "false {} {} {}",
+                pose.x.floor() as i64,
+                pose.y.floor() as i64,
+                (heading / std::f32::consts::FRAC_PI_4).floor() as i64
+            );
+            persistent = SplitMix::named(scene.seed, &key);
+            (&mut persistent, HardDetector::default().false_positive_rate)
+        };
+        if rng.unit() < rate {
             let (w, h) = (f.intrinsics.width, f.intrinsics.height);
             let (bw, bh) = ((w / 8).max(1), (h / 8).max(1));
             let (x0, y0) = (rng.below(w - bw + 1), rng.below(h - bh + 1));

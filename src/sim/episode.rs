@@ -13,8 +13,10 @@ use crate::tensor::random::SplitMix;
 
 /// How near a goal instance a success place is (m).
 pub const SUCCESS_DISTANCE: f32 = 1.0;
-/// The shortest start-to-goal geodesic distance of a generated episode (m).
+/// The shortest start-to-goal geodesic distance of a generated episode (m), in easy and in
+/// hard homes (where an episode is a search beyond the rooms next door).
 const MIN_GEODESIC: f32 = 1.0;
+const MIN_GEODESIC_HARD: f32 = 4.0;
 
 #[derive(
     Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
@@ -194,8 +196,12 @@ pub fn generate(
                 Some(empty[rng.below(empty.len())])
             }
         };
+        let min = match homes {
+            Homes::Easy => MIN_GEODESIC,
+            Homes::Hard => MIN_GEODESIC_HARD,
+        };
         let starts: Vec<usize> = (0..map.distance.len())
-            .filter(|&c| map.distance[c].is_finite() && map.distance[c] >= MIN_GEODESIC)
+            .filter(|&c| map.distance[c].is_finite() && map.distance[c] >= min)
             .filter(|&c| {
                 let p = grid.centre(c);
                 room.is_none_or(|r| scene.room_at(p[0], p[1]) == Some(r))

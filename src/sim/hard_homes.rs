@@ -14,7 +14,7 @@ use super::semantics::goal_probability;
 
 const CORRIDOR_WIDTH: [f32; 2] = [1.3, 1.6];
 const ROOMS: std::ops::RangeInclusive<usize> = 8..=16;
-const AREA: [f32; 2] = [90.0, 250.0];
+const AREA: std::ops::RangeInclusive<f32> = 90.0..=250.0;
 /// How far outside a door the points lie from which a goal must not be seen (m).
 const LOOKOUT: [f32; 2] = [0.8, 2.2];
 
@@ -32,7 +32,7 @@ pub fn generate(seed: u64) -> Scene {
 fn attempt(seed: u64, rng: &mut SplitMix) -> Option<Scene> {
     let size = [rng.range(14.0, 20.0), rng.range(9.0, 13.5)];
     let area = size[0] * size[1];
-    if area < AREA[0] || area > AREA[1] {
+    if !AREA.contains(&area) {
         return None;
     }
     let width = rng.range(CORRIDOR_WIDTH[0], CORRIDOR_WIDTH[1]);
@@ -196,7 +196,7 @@ fn items(kind: RoomType) -> Vec<Item> {
             tv,
         ],
         RoomType::Bedroom => vec![
-            ("bed", [2.0, 1.6], [0.0, 0.6], true, bed),
+            ("bed", [1.9, 1.3], [0.0, 0.6], true, bed),
             ("nightstand", [0.45, 0.4], [0.0, 0.55], true, 0.8),
             cabinet(0.6),
             desk(chair),

@@ -692,15 +692,6 @@ pub(super) fn furnish(
             }
             "table" | "desk" => {
                 let table = push(scene, category, b);
-                if category == "desk" && !scene.homes.is_easy() {
-                    // A monitor at the desk's back, where a detector may take it for a TV.
-                    let mut m = b;
-                    let across = usize::from(b.max[0] - b.min[0] > b.max[1] - b.min[1]);
-                    let c = 0.5 * (b.min[across] + b.max[across]);
-                    (m.min[across], m.max[across]) = (c - 0.03, c + 0.03);
-                    (m.min[2], m.max[2]) = (0.75, 1.15);
-                    push(scene, "monitor", m);
-                }
                 let c = b.centre();
                 let seats = [
                     [c[0], b.min[1] - 0.3],
@@ -725,6 +716,15 @@ pub(super) fn furnish(
                         push(scene, "chair", chair);
                         n += 1;
                     }
+                }
+                if category == "desk" && !scene.homes.is_easy() {
+                    // A monitor on the desk, where a detector may take it for a TV.
+                    let mut m = b;
+                    let across = usize::from(b.max[0] - b.min[0] > b.max[1] - b.min[1]);
+                    let c = 0.5 * (b.min[across] + b.max[across]);
+                    (m.min[across], m.max[across]) = (c - 0.03, c + 0.03);
+                    (m.min[2], m.max[2]) = (0.75, 1.15);
+                    push(scene, "monitor", m);
                 }
             }
             _ => {
