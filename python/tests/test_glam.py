@@ -144,6 +144,21 @@ def test_an_episode_through_nav_agent_act_matches_glam_eval(one_episode, tmp_pat
             (key, got[key], want[key])
 
 
+def test_sim_takes_hard_homes_from_its_argument_and_from_an_episode_file(tmp_path):
+    sim = glam.Sim(split="val", count=1, seed=4, homes="hard")
+    assert sim.episode(0)["homes"] == "hard"
+    path = tmp_path / "hard1.json"
+    run("sim", "episodes", "--split", "val", "--homes", "hard", "--count", "1", "--seed", "4", "--out", str(path))
+    from_file = glam.Sim(episodes=str(path))
+    assert from_file.episode(0) == sim.episode(0)
+    # The same episode runs the same in both: the file carries its homes.
+    a, b = sim.reset(0), from_file.reset(0)
+    assert np.array_equal(a["depth"], b["depth"])
+    assert "homes" not in glam.Sim(split="val", count=1, seed=4).episode(0)
+    with pytest.raises(ValueError, match="homes"):
+        glam.Sim(split="val", count=1, homes="medium")
+
+
 def predictor_d_f() -> int:
     return json.loads((MODEL / "glam.json").read_text())["d_f"]
 

@@ -174,6 +174,8 @@ pub struct Scene {
     pub objects: Vec<Object>,
     /// Per cast-grid cell, the solids (walls then objects, as `solid` numbers them) over it.
     cells: Vec<Vec<u32>>,
+    /// Per cast-grid cell, the rooms over it, for `room_at`.
+    room_cells: Vec<Vec<u8>>,
     grid: [usize; 2],
 }
 
@@ -227,6 +229,7 @@ impl Scene {
             walls,
             objects: vec![],
             cells: vec![],
+            room_cells: vec![],
             grid: [0; 2],
         };
         let doors: Vec<[f32; 2]> = cuts.iter().flat_map(Cut::door_points).collect();
@@ -253,6 +256,7 @@ impl Scene {
             walls,
             objects,
             cells: vec![],
+            room_cells: vec![],
             grid: [0; 2],
         };
         s.index();
@@ -297,9 +301,14 @@ impl Scene {
 
     /// The room that holds the point (x, y), if any (the first of two that share a wall).
     pub fn room_at(&self, x: f32, y: f32) -> Option<usize> {
-        self.rooms
+        let [cx, cy] = self.cell_of(x, y);
+        self.room_cells[cy * self.grid[0] + cx]
             .iter()
-            .position(|r| x >= r.min[0] && x <= r.max[0] && y >= r.min[1] && y <= r.max[1])
+            .map(|&r| usize::from(r))
+            .find(|&r| {
+                let r = &self.rooms[r];
+                x >= r.min[0] && x <= r.max[0] && y >= r.min[1] && y <= r.max[1]
+            })
     }
 
     fn solid(&self, i: u32) -> (&Box3, u32) {
@@ -319,6 +328,18 @@ impl Scene {
             ((self.size[1] + 1.0) / CAST_CELL).ceil() as usize + 1,
         ];
         self.cells = vec![vec![]; self.grid[0] * self.grid[1]];
+        self.room_cells = vec![vec![]; self.grid[0] * self.grid[1]];
+        for (r, room) in self.rooms.iter().enumerate() {
+            let (lo, hi) = (
+                self.cell_of(room.min[0], room.min[1]),
+                self.cell_of(room.max[0], room.max[1]),
+            );
+            for y in lo[1]..=hi[1] {
+                for x in lo[0]..=hi[0] {
+                    self.room_cells[y * self.grid[0] + x].push(r as u8);
+                }
+            }
+        }
         let n = (self.walls.len() + self.objects.len()) as u32;
         for i in 0..n {
             let b = *self.solid(i).0;
@@ -336,7 +357,8 @@ impl Scene {
 
     /// The cast-grid cell of a point, clamped to the grid (which starts at -0.5 m).
     fn cell_of(&self, x: f32, y: f32) -> [usize; 2] {
-        let c = |v: f32, n: usize| (((v + 0.5) / CAST_CELL).floor().max(0.0) as usize).min(n - 1);
+        // A cast of a non-negative float truncates, which is its floor (and no libm call).
+        let c = |v: f32, n: usize| (((v + 0.5) / CAST_CELL).max(0.0) as usize).min(n - 1);
         [c(x, self.grid[0]), c(y, self.grid[1])]
     }
 
@@ -348,19 +370,20 @@ impl Scene {
             return Some(hit);
         }
         // A wall's face lies 5 cm inside the room it faces, so the hit point names the room.
-        let p = [0, 1].map(|i| o[i] + hit.t * d[i]);
-        Some(match self.room_at(p[0], p[1]) {
-            Some(r) => Hit {
-                id: ROOM_SURFACES + 2 * r as u32 + u32::from(hit.id == WALL),
-                ..hit
+        Some(
+            match self.room_at(o[0] + hit.t * d[0], o[1] + hit.t * d[1]) {
+                Some(r) => Hit {
+                    id: ROOM_SURFACES + 2 * r as u32 + u32::from(hit.id == WALL),
+                    ..hit
+                },
+                None => hit,
             },
-            None => hit,
-        })
+        )
     }
 
     /// A 2-D walk over the cast grid tests only the solids over each cell.
     fn cast_solids(&self, o: [f32; 3], d: [f32; 3], max_t: f32) -> Option<Hit> {
-        let inv = d.map(|c| 1.0 / c);
+        let inv = [1.0 / d[0], 1.0 / d[1], 1.0 / d[2]];
         let mut best = match d[2] {
             z if z < 0.0 => Some(Hit {
                 t: -o[2] / z,
@@ -376,17 +399,19 @@ impl Scene {
         }
         .filter(|h| h.t <= max_t);
         let limit = best.map_or(max_t, |h| h.t);
-        let mut cell = self.cell_of(o[0], o[1]).map(|c| c as i64);
+        let [cx, cy] = self.cell_of(o[0], o[1]);
+        let mut cell = [cx as i64, cy as i64];
         let step = [d[0].signum() as i64, d[1].signum() as i64];
         let boundary = |c: i64, s: i64| (c + i64::from(s > 0)) as f32 * CAST_CELL - 0.5;
-        let mut t_next = [0, 1].map(|i| {
+        let next = |i: usize| {
             if d[i] == 0.0 {
                 f32::INFINITY
             } else {
                 (boundary(cell[i], step[i]) - o[i]) * inv[i]
             }
-        });
-        let t_delta = [0, 1].map(|i| (CAST_CELL * inv[i]).abs());
+        };
+        let mut t_next = [next(0), next(1)];
+        let t_delta = [(CAST_CELL * inv[0]).abs(), (CAST_CELL * inv[1]).abs()];
         loop {
             if cell[0] < 0
                 || cell[1] < 0
