@@ -85,14 +85,7 @@ pub fn sees(scene: &Scene, eye: [f32; 3], id: u32) -> bool {
     let Some(o) = scene.object(id) else {
         return false;
     };
-    let b = &o.bounds;
-    let c = b.centre();
-    let (mx, my) = (0.3 * (b.max[0] - b.min[0]), 0.3 * (b.max[1] - b.min[1]));
-    let mut targets = vec![c, [c[0], c[1], b.max[2] - 0.02]];
-    for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)] {
-        targets.push([c[0] + sx * mx, c[1] + sy * my, c[2]]);
-    }
-    targets.iter().any(|t| {
+    o.bounds.sight_points().iter().any(|t| {
         let d = [t[0] - eye[0], t[1] - eye[1], t[2] - eye[2]];
         scene.cast(eye, d, 1.5).is_some_and(|h| h.id == id)
     })

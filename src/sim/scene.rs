@@ -120,6 +120,25 @@ impl Box3 {
         std::array::from_fn(|i| 0.5 * (self.min[i] + self.max[i]))
     }
 
+    /// The points a line of sight aims at: the centre, the top, and a point near each corner
+    /// of the footprint (at the centre's height).
+    pub fn sight_points(&self) -> [[f32; 3]; 6] {
+        let c = self.centre();
+        let (mx, my) = (
+            0.3 * (self.max[0] - self.min[0]),
+            0.3 * (self.max[1] - self.min[1]),
+        );
+        let corner = |sx: f32, sy: f32| [c[0] + sx * mx, c[1] + sy * my, c[2]];
+        [
+            c,
+            [c[0], c[1], self.max[2] - 0.02],
+            corner(-1.0, -1.0),
+            corner(1.0, -1.0),
+            corner(-1.0, 1.0),
+            corner(1.0, 1.0),
+        ]
+    }
+
     /// Where the ray `o + t d` enters the box, with the axis of the face it enters through.
     fn enter(&self, o: [f32; 3], inv: [f32; 3]) -> Option<(f32, usize)> {
         let (mut t0, mut t1, mut axis) = (0.0f32, f32::INFINITY, 0);
@@ -769,17 +788,11 @@ fn screen(stand: &Box3) -> Box3 {
     s
 }
 
-/// Whether a box not yet in the scene would be in sight from eye height at `at`: a ray to its
-/// centre, its top or a point near a footprint corner reaches it before anything in the scene.
+/// Whether a box not yet in the scene would be in sight from eye height at `at`: a ray to one
+/// of its sight points reaches it before anything in the scene.
 fn in_sight(scene: &Scene, at: [f32; 2], b: &Box3) -> bool {
     let eye = [at[0], at[1], EYE_HEIGHT];
-    let c = b.centre();
-    let (mx, my) = (0.3 * (b.max[0] - b.min[0]), 0.3 * (b.max[1] - b.min[1]));
-    let mut targets = vec![c, [c[0], c[1], b.max[2] - 0.02]];
-    for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)] {
-        targets.push([c[0] + sx * mx, c[1] + sy * my, c[2]]);
-    }
-    targets.iter().any(|t| {
+    b.sight_points().iter().any(|t| {
         let d = [t[0] - eye[0], t[1] - eye[1], t[2] - eye[2]];
         let Some((enter, _)) = b.enter(eye, d.map(|v| 1.0 / v)) else {
             return false;
