@@ -67,15 +67,10 @@ fn made(kind: &str) -> Vec<u8> {
                 .expect("observe");
             memory.save(&path).expect("save");
         } else {
-            record_episode(
-                &mut sim,
-                &episodes[0],
-                &mut p,
-                memory,
-                0.1,
-                &path,
-                &mut |_, _| Ok(glam::sim::Action::TurnLeft),
-            )
+            let map = glam::data::MapConfig::new(32, 0.1, config.rig.max_depth);
+            record_episode(&mut sim, &episodes[0], &map, &path, &mut |_, _| {
+                Ok(glam::sim::Action::TurnLeft)
+            })
             .expect("record");
         }
     }

@@ -4,8 +4,10 @@
 
 use std::path::PathBuf;
 
-use glam::data::{record_expert, samples, RecordedStep, Recorder, Recording, SliceConfig};
-use glam::memory::{Memory, StepTokens};
+use glam::data::{
+    record_expert, samples, Encoding, MapConfig, RecordedStep, Recorder, Recording, SliceConfig,
+};
+use glam::memory::{map_tokens, Memory, StepTokens};
 use glam::nav::Perception;
 use glam::sim::{
     generate, Action, Environment, Homes, Pose, SimConfig, Simulator, Split, SyntheticFeatures,
@@ -22,28 +24,20 @@ fn small() -> SimConfig {
     c
 }
 
+/// The recorded map of the small tests: D_f 8, 0.1 m voxels, 0.2 m tokens.
+fn map_config() -> MapConfig {
+    MapConfig {
+        token_size: 0.2,
+        ..MapConfig::new(8, 0.1, 10.0)
+    }
+}
+
 /// Records the expert on one val episode; returns the file and the episode's step count.
 fn recording(name: &str) -> (PathBuf, Simulator, glam::sim::Episode) {
     let ep = generate(Split::Val, Homes::Easy, 1, 21, 0.88).remove(0);
     let mut sim = Simulator::new(small());
-    sim.reset(&ep).unwrap();
-    let mut service = SyntheticFeatures::new(8, 1);
-    service.set_scene(sim.scene().unwrap());
-    let mut perception = Perception {
-        service: Box::new(service),
-        max_range: 10.0,
-        mask_stride: 4,
-    };
     let path = tmp(name);
-    record_expert(
-        &mut sim,
-        &ep,
-        &mut perception,
-        Memory::new(0.1, 8, 0.5, 3, 1.0),
-        0.2,
-        &path,
-    )
-    .unwrap();
+    record_expert(&mut sim, &ep, &map_config(), &path).unwrap();
     (path, sim, ep)
 }
 
@@ -83,16 +77,20 @@ fn a_recording_reads_back_whole_and_replays_to_the_same_poses() {
     }
     assert_eq!(rec.steps[rec.steps.len() - 2].action, Some(Action::Stop));
 
-    // Python's mcap package reads the same file: topics, schemas, counts, and depth values.
+    // Python's mcap package reads the same file, decoding the protobuf messages from the
+    // schemas the file carries: topics, schemas, counts, depth values, and the map's points.
     let have = std::process::Command::new("python3")
-        .args(["-c", "import mcap"])
+        .args(["-c", "import mcap, mcap_protobuf"])
         .status();
     if !have.is_ok_and(|s| s.success()) {
         assert!(
             std::env::var_os("CI").is_none(),
-            "CI must install Python's mcap package"
+            "CI must install Python's mcap and mcap-protobuf-support packages"
         );
-        eprintln!("skipped the Python check: no `mcap` package (pip install mcap)");
+        eprintln!(
+            "skipped the Python check: no `mcap` or `mcap_protobuf` package \
+             (pip install mcap mcap-protobuf-support)"
+        );
         return;
     }
     let out = std::process::Command::new("python3")
@@ -127,7 +125,15 @@ fn a_recording_reads_back_whole_and_replays_to_the_same_poses() {
         }
     }
     assert_eq!(v["topics"]["/robot/pose"]["schema"], "foxglove.PoseInFrame");
-    assert_eq!(v["topics"]["/map/tokens"]["schema"], "foxglove.PointCloud");
+    assert_eq!(
+        v["topics"]["/map/new_tokens"]["schema"],
+        "foxglove.PointCloud"
+    );
+    assert_eq!(v["topics"]["/camera/front/depth"]["encoding"], "protobuf");
+    let last = rec.steps.last().unwrap().tokens.centers.len() as u64;
+    assert_eq!(v["last_step_tokens"].as_u64(), Some(last));
+    // Tokens can go (a voxel seen through later), so at least as many were ever new.
+    assert!(v["new_token_points"].as_u64().unwrap() >= last);
     assert_eq!(v["topics"]["/robot/action"]["count"].as_u64(), Some(n - 1));
     assert_eq!(
         v["topics"]["/tf"]["count"].as_u64(),
@@ -376,91 +382,134 @@ fn an_agent_can_be_recorded_too() {
         }),
     );
     agent.reset(&ep.goal).unwrap();
-    let mut perception = Perception {
-        service: Box::new(scene_features()),
-        max_range: 10.0,
-        mask_stride: 4,
-    };
     let path = tmp("frontier.mcap");
     let mut actions = vec![];
-    let steps = record_episode(
-        &mut sim,
-        &ep,
-        &mut perception,
-        Memory::new(0.1, 8, 0.5, 3, 1.0),
-        0.2,
-        &path,
-        &mut |_, obs| {
-            let a = agent.act(obs)?;
-            actions.push(a);
-            Ok(a)
-        },
-    )
-    .unwrap();
+    let steps = record_episode(&mut sim, &ep, &map_config(), &path, &mut |_, obs| {
+        let a = agent.act(obs)?;
+        actions.push(a);
+        Ok(a)
+    })
+    .unwrap()
+    .steps;
     let rec = Recording::read(&path).unwrap();
     assert_eq!(rec.steps.len() as u32, steps);
     let recorded: Vec<Action> = rec.steps.iter().filter_map(|s| s.action).collect();
     assert_eq!(recorded, actions);
 }
 
-/// A copy of the recording at `from` in `to`, each message passed through `edit` (topic, step).
+/// A copy of the recording at `from` in `to`, each message's bytes passed through `edit`
+/// (topic, step); a message it returns false for is left out.
 fn rewrite(
     from: &std::path::Path,
     to: &std::path::Path,
-    edit: impl Fn(&str, u32, &mut serde_json::Value),
+    edit: impl Fn(&str, u32, &mut Vec<u8>) -> bool,
 ) {
     let bytes = std::fs::read(from).unwrap();
     let mut out = Recorder::create(to).unwrap();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
-        let mut v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
         let schema = m.channel.schema.as_ref().map_or("", |s| s.name.as_str());
-        edit(&m.channel.topic, m.sequence, &mut v);
-        out.write(&m.channel.topic, schema, m.sequence, &v).unwrap();
+        let encoding = match m.channel.message_encoding.as_str() {
+            "json" => Encoding::Json,
+            _ => Encoding::Protobuf,
+        };
+        let mut data = m.data.to_vec();
+        if edit(&m.channel.topic, m.sequence, &mut data) {
+            out.write_bytes(&m.channel.topic, schema, encoding, m.sequence, &data)
+                .unwrap();
+        }
     }
     out.finish().unwrap();
 }
 
 #[test]
-fn steps_whose_tokens_differ_in_width_or_size_are_an_error_that_names_the_step() {
-    use base64::Engine;
-    let (good, _, _) = recording("widths.mcap");
-    let b64 = base64::engine::general_purpose::STANDARD;
-    // Step 1's tokens keep one feature value of eight: 16-byte points instead of 44.
-    let narrow = tmp("narrow.mcap");
-    rewrite(&good, &narrow, |topic, step, v| {
-        if topic == glam::data::topics::TOKENS && step == 1 {
-            let stride = v["point_stride"].as_u64().unwrap() as usize;
-            let data = b64.decode(v["data"].as_str().unwrap()).unwrap();
-            let kept: Vec<u8> = data
-                .chunks_exact(stride)
-                .flat_map(|p| p[..16].to_vec())
-                .collect();
-            v["point_stride"] = 16.into();
-            v["data"] = b64.encode(kept).into();
+fn a_frame_changed_or_missing_after_recording_is_an_error_that_names_the_topic_and_step() {
+    use glam::data::foxglove::{Message, RawImage};
+    let (good, _, _) = recording("frames.mcap");
+    // One depth pixel of step 2's front view a centimetre further: the map no longer rebuilds.
+    let changed = tmp("changed.mcap");
+    rewrite(&good, &changed, |topic, step, data| {
+        if topic == "/camera/front/depth" && step == 2 {
+            let mut img = RawImage::decode(&data[..]).unwrap();
+            let i = (0..img.data.len() / 4)
+                .find(|i| img.data[4 * i..4 * i + 4] != [0; 4])
+                .unwrap();
+            let d = f32::from_le_bytes(img.data[4 * i..4 * i + 4].try_into().unwrap()) + 0.01;
+            img.data[4 * i..4 * i + 4].copy_from_slice(&d.to_le_bytes());
+            *data = img.encode_to_vec();
         }
+        true
     });
-    let msg = Recording::read(&narrow).unwrap_err().to_string();
+    let msg = Recording::read(&changed).unwrap_err().to_string();
     assert!(
-        msg.contains("narrow.mcap")
-            && msg.contains("step 1: point_stride 16 (D_f 1), earlier steps have D_f 8"),
+        msg.contains("changed.mcap")
+            && msg.contains("/map/check")
+            && msg.contains("step 2: the map rebuilt from the recorded frames"),
         "{msg}"
     );
-    let sizes = tmp("sizes.mcap");
-    rewrite(&good, &sizes, |topic, step, v| {
-        if topic == glam::data::topics::TOKENS && step == 2 {
-            v["token_size"] = 1e-30.into();
-        }
+    let dropped = tmp("dropped.mcap");
+    rewrite(&good, &dropped, |topic, step, _| {
+        !(topic == "/camera/left/semantics" && step == 1)
     });
-    let msg = Recording::read(&sizes).unwrap_err().to_string();
-    assert!(msg.contains("step 2: token_size 1e-30"), "{msg}");
+    let msg = Recording::read(&dropped).unwrap_err().to_string();
+    assert!(
+        msg.contains("dropped.mcap: topic /camera/left/semantics: step 1: missing"),
+        "{msg}"
+    );
     // The copy itself reads back as the original does.
     let same = tmp("same.mcap");
-    rewrite(&good, &same, |_, _, _| {});
-    assert_eq!(
-        Recording::read(&same).unwrap().steps.len(),
-        Recording::read(&good).unwrap().steps.len()
+    rewrite(&good, &same, |_, _, _| true);
+    assert_eq!(Recording::read(&same).unwrap(), {
+        let mut r = Recording::read(&good).unwrap();
+        r.path = same.clone();
+        r
+    });
+}
+
+/// A hard episode at the simulator's own size (four 128 x 128 views): its recording is at most
+/// 150 KB a step, and every step's map read back is, bit for bit, the memory that an agent's
+/// perception builds from the live simulator's observations.
+#[test]
+fn a_hard_episode_records_in_at_most_150_kb_a_step_and_reads_back_to_the_simulators_maps() {
+    let ep = generate(Split::Val, Homes::Hard, 1, 5, 0.88).remove(0);
+    let config = SimConfig::default();
+    let map = MapConfig::new(32, 0.1, config.rig.max_depth);
+    let path = tmp("hard.mcap");
+    let mut sim = Simulator::new(config);
+    let done = record_expert(&mut sim, &ep, &map, &path).unwrap();
+    let per_step = done.bytes as f64 / f64::from(done.steps);
+    println!(
+        "{}: {} steps, {:.1} KB per step",
+        ep.id,
+        done.steps,
+        per_step / 1e3
     );
+    assert!(done.steps > 20, "a search, not a glance");
+    assert!(per_step <= 150e3, "{per_step} bytes per step");
+    let rec = Recording::read(&path).unwrap();
+    assert_eq!(rec.steps.len() as u32, done.steps);
+    // The live side: the recorded actions in a fresh simulator, its observations fused into a
+    // memory by a perception set up here.
+    let mut live = Simulator::new(config);
+    let mut obs = live.reset(&ep).unwrap();
+    let mut service = SyntheticFeatures::new(32, 1);
+    service.set_scene(live.scene().unwrap());
+    let mut perception = Perception {
+        service: Box::new(service),
+        max_range: live.config.rig.max_depth,
+        mask_stride: 4,
+    };
+    let mut memory = Memory::new(0.1, 32, 0.5, 3, 1.0);
+    for (t, s) in rec.steps.iter().enumerate() {
+        perception
+            .update(&mut memory, &obs, t as u64, &mut Default::default())
+            .unwrap();
+        let want = map_tokens(&memory.voxels, 0.1);
+        assert!(s.tokens == want, "step {t}: the map read back differs");
+        if let Some(a) = s.action {
+            obs = live.step(a).unwrap();
+        }
+    }
 }
 
 #[test]

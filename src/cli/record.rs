@@ -6,11 +6,9 @@ use std::path::PathBuf;
 
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::data::{record_episode, record_expert, slice, DataError, SliceConfig};
-use crate::memory::Memory;
+use crate::data::{record_episode, record_expert, slice, DataError, MapConfig, SliceConfig};
 use crate::model::{Glam, GlamConfig};
-use crate::nav::Perception;
-use crate::sim::{Environment, EpisodeSet, SimConfig, Simulator, SyntheticFeatures};
+use crate::sim::{EpisodeSet, SimConfig, Simulator};
 
 #[derive(clap::Args)]
 pub struct RecordArgs {
@@ -74,22 +72,14 @@ pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
     let set = EpisodeSet::load(&args.episodes)?;
     std::fs::create_dir_all(&args.out)?;
     let mut sim = Simulator::new(SimConfig::default());
+    let map = MapConfig::new(cfg.d_f, cfg.voxel_size, sim.config.rig.max_depth);
     let progress = bar(set.episodes.len(), "record");
-    let mut steps = 0;
+    let (mut steps, mut bytes) = (0, 0);
     for ep in &set.episodes {
         progress.set_message(ep.id.clone());
-        let mut service = SyntheticFeatures::new(cfg.d_f, 1);
-        sim.reset(ep)?;
-        service.set_scene(sim.scene().expect("reset"));
-        let mut perception = Perception {
-            service: Box::new(service),
-            max_range: sim.config.rig.max_depth,
-            mask_stride: 4,
-        };
-        let memory = Memory::new(cfg.voxel_size, cfg.d_f, 0.5, 3, 1.0);
         let path = args.out.join(format!("{}.mcap", ep.id));
-        steps += if args.agent == "expert" {
-            record_expert(&mut sim, ep, &mut perception, memory, cfg.voxel_size, &path)?
+        let done = if args.agent == "expert" {
+            record_expert(&mut sim, ep, &map, &path)?
         } else {
             let mut agent = super::eval::make_agent(&args.agent, &glam, &sim.config, &sim)?;
             crate::nav::Agent::reset(&mut agent, &ep.goal)?;
@@ -98,22 +88,17 @@ pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
              -> Result<crate::sim::Action, DataError> {
                 Ok(crate::nav::Agent::act(&mut agent, obs)?)
             };
-            record_episode(
-                &mut sim,
-                ep,
-                &mut perception,
-                memory,
-                cfg.voxel_size,
-                &path,
-                &mut act,
-            )?
+            record_episode(&mut sim, ep, &map, &path, &mut act)?
         };
+        steps += u64::from(done.steps);
+        bytes += done.bytes;
         progress.inc(1);
     }
     progress.finish_and_clear();
     println!(
-        "recorded {} episodes ({steps} steps) to {}",
+        "recorded {} episodes ({steps} steps, {:.1} KB per step) to {}",
         set.episodes.len(),
+        bytes as f64 / steps.max(1) as f64 / 1e3,
         args.out.display()
     );
     Ok(())

@@ -1,8 +1,10 @@
-//! The data path: episodes recorded as MCAP (Foxglove schemas where they exist), recordings
-//! read back, and sliced into multi-timescale prediction samples in the layout `glam predict`
-//! reads.
+//! The data path: episodes recorded as MCAP (Foxglove schemas in protobuf where they exist),
+//! recordings read back (their maps rebuilt from their frames), and sliced into multi-timescale
+//! prediction samples in the layout `glam predict` reads.
 
+pub mod foxglove;
 mod framing;
+mod map;
 mod read;
 mod record;
 mod score;
@@ -11,8 +13,9 @@ pub mod topics;
 
 use std::path::{Path, PathBuf};
 
+pub use map::{digest, MapConfig};
 pub use read::{RecordedStep, Recording};
-pub use record::{record_episode, record_expert, Recorder};
+pub use record::{record_episode, record_expert, Encoding, Recorded, Recorder};
 pub use score::{part, score_shards, shard_files, ScoreRow, ScoreSummary};
 pub use slice::{samples, slice, SliceConfig, SliceOutcome, SliceStats, SlicedSample};
 

@@ -8,6 +8,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use nalgebra::Point3;
+use rayon::prelude::*;
 
 use crate::memory::{frame_coords, TokenHistory};
 use crate::model::{select_tokens, GlamBatch, GlamConfig, Sample, Targets};
@@ -180,50 +181,56 @@ pub fn slice(
         batch.targets = Some(vec![]);
         Ok(())
     };
-    for (i, path) in recordings.iter().enumerate() {
-        progress(i, recordings.len());
-        let rec = match Recording::read(path) {
-            Ok(r) => r,
-            Err(e) => {
-                failed.push((path.clone(), e.to_string()));
-                continue;
-            }
-        };
-        let split = rec.episode.split.name();
-        let goal = tokenize(&rec.episode.goal)?;
-        let st = stats.entry(split.into()).or_default();
-        scenes
-            .entry(split.into())
-            .or_default()
-            .insert(rec.episode.scene_seed);
-        st.episodes += 1;
-        st.steps += rec.steps.len();
-        for &interval in &cfg.intervals {
-            let key = (split.to_string(), interval);
-            let (batch, count) = pending.entry(key.clone()).or_insert_with(|| {
-                let b = GlamBatch {
-                    samples: vec![],
-                    query_coords: vec![],
-                    targets: Some(vec![]),
-                    queries: cfg.q,
-                };
-                (b, 0)
-            });
-            let s = samples(&rec, cfg, interval, &goal)?;
-            *st.per_interval.entry(interval).or_default() += s.len();
-            st.samples += s.len();
-            for (sample, queries, targets) in s {
-                if split == "train" {
-                    for w in &targets.target_waypoints {
-                        dx.push(w[0].abs());
-                        dy.push(w[1].abs());
-                    }
+    // Reading rebuilds each step's map from the frames, the costly part: a window of
+    // recordings is read in parallel, then sliced in order.
+    let window = rayon::current_num_threads().max(1);
+    for (w, paths) in recordings.chunks(window).enumerate() {
+        progress(w * window, recordings.len());
+        let read: Vec<_> = paths.par_iter().map(|p| Recording::read(p)).collect();
+        for (path, rec) in paths.iter().zip(read) {
+            let rec = match rec {
+                Ok(r) => r,
+                Err(e) => {
+                    failed.push((path.clone(), e.to_string()));
+                    continue;
                 }
-                batch.samples.push(sample);
-                batch.query_coords.push(queries);
-                batch.targets.get_or_insert_with(Vec::new).push(targets);
-                if batch.samples.len() == cfg.shard_size {
-                    flush(&key, batch, count, st)?;
+            };
+            let split = rec.episode.split.name();
+            let goal = tokenize(&rec.episode.goal)?;
+            let st = stats.entry(split.into()).or_default();
+            scenes
+                .entry(split.into())
+                .or_default()
+                .insert(rec.episode.scene_seed);
+            st.episodes += 1;
+            st.steps += rec.steps.len();
+            for &interval in &cfg.intervals {
+                let key = (split.to_string(), interval);
+                let (batch, count) = pending.entry(key.clone()).or_insert_with(|| {
+                    let b = GlamBatch {
+                        samples: vec![],
+                        query_coords: vec![],
+                        targets: Some(vec![]),
+                        queries: cfg.q,
+                    };
+                    (b, 0)
+                });
+                let s = samples(&rec, cfg, interval, &goal)?;
+                *st.per_interval.entry(interval).or_default() += s.len();
+                st.samples += s.len();
+                for (sample, queries, targets) in s {
+                    if split == "train" {
+                        for w in &targets.target_waypoints {
+                            dx.push(w[0].abs());
+                            dy.push(w[1].abs());
+                        }
+                    }
+                    batch.samples.push(sample);
+                    batch.query_coords.push(queries);
+                    batch.targets.get_or_insert_with(Vec::new).push(targets);
+                    if batch.samples.len() == cfg.shard_size {
+                        flush(&key, batch, count, st)?;
+                    }
                 }
             }
         }

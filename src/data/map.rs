@@ -1,0 +1,71 @@
+//! The map a recording derives: how its perception is set up (written once, at step 0), and a
+//! per-step check of the map tokens. A recording stores the frames, not the map: the map's
+//! features change at every voxel a step sees (a running mean), about 8,000 tokens of D_f
+//! floats a step in hard homes, over a megabyte; the frames that made them compress to a
+//! tenth of that. Reading rebuilds each step's map from the frames with the same perception,
+//! and the check says whether it is the one the recorder had, bit for bit.
+
+use crate::memory::{map_tokens, Memory, StepTokens};
+use crate::nav::Perception;
+use crate::sim::{Scene, SyntheticFeatures};
+
+/// The perception that made a recording's map: the simulator's synthetic features of the
+/// episode's scene, fused into a fresh memory.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MapConfig {
+    pub d_f: usize,
+    pub voxel_size: f32,
+    /// The side of a map token's voxel.
+    pub token_size: f32,
+    pub max_range: f32,
+    /// Every how many mask pixels one is back-projected for a detection.
+    pub mask_stride: usize,
+    /// The camera views in the order they are fused (the sums are not associative).
+    pub views: Vec<String>,
+}
+
+impl MapConfig {
+    /// A map whose tokens are its voxels, as the engine's agents make it: detections sampled
+    /// every 4 mask pixels, the views taken from the recording's first observation.
+    pub fn new(d_f: usize, voxel_size: f32, max_range: f32) -> Self {
+        Self {
+            d_f,
+            voxel_size,
+            token_size: voxel_size,
+            max_range,
+            mask_stride: 4,
+            views: vec![],
+        }
+    }
+
+    /// The recorder's perception of `scene`, the same for the reader.
+    pub fn perception(&self, scene: &Scene) -> Perception {
+        let mut service = SyntheticFeatures::new(self.d_f, 1);
+        service.set_scene(scene);
+        Perception {
+            service: Box::new(service),
+            max_range: self.max_range,
+            mask_stride: self.mask_stride,
+        }
+    }
+
+    pub fn memory(&self) -> Memory {
+        Memory::new(self.voxel_size, self.d_f, 0.5, 3, 1.0)
+    }
+
+    pub fn tokens(&self, memory: &Memory) -> StepTokens {
+        map_tokens(&memory.voxels, self.token_size)
+    }
+}
+
+/// FNV-1a over the tokens' centres and features, little-endian f32 bits: equal digests mean
+/// equal maps, to the bit, with all but certainty.
+pub fn digest(tokens: &StepTokens) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for x in tokens.centers.iter().flatten().chain(&tokens.features) {
+        for b in x.to_le_bytes() {
+            h = (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    format!("{h:016x}")
+}
