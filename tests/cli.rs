@@ -327,8 +327,17 @@ fn eval_default_run_prints_the_metrics_table_and_writes_results() {
             ])
             .arg(&out),
     );
-    assert!(two.contains("frontier vs oracle: both succeed"), "{two}");
-    assert!(out.join("paired.json").exists());
+    assert!(
+        two.contains("| a vs b | both succeed | only a | only b | neither | McNemar p |")
+            && two.contains("| frontier vs oracle | "),
+        "{two}"
+    );
+    let pairs: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("paired.json")).unwrap()).unwrap();
+    let p = &pairs[0];
+    let counts = ["both_succeed", "only_a", "only_b", "neither"].map(|k| p[k].as_u64().unwrap());
+    assert_eq!(counts.iter().sum::<u64>(), 2);
+    assert!((0.0..=1.0).contains(&p["mcnemar_p"].as_f64().unwrap()));
     let bad = glam()
         .args(["eval", "--agent", "random", "--count", "1", "--out"])
         .arg(&out)
@@ -339,6 +348,78 @@ fn eval_default_run_prints_the_metrics_table_and_writes_results() {
         !bad.status.success()
             && err.contains("unknown agent \"random\"")
             && err.contains("frontier"),
+        "{err}"
+    );
+}
+
+/// The lines of an `episodes.jsonl` without their wall-time fields, which differ run to run.
+fn results_without_times(path: &std::path::Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+            v.as_object_mut()
+                .unwrap()
+                .retain(|k, _| !k.ends_with("ms_per_step"));
+            v
+        })
+        .collect()
+}
+
+#[test]
+fn an_interrupted_eval_resumes_to_the_results_of_an_uninterrupted_one() {
+    let args = [
+        "eval", "--agent", "frontier", "--count", "5", "--seed", "3", "--out",
+    ];
+    let whole = temp("eval-whole");
+    run_ok(glam().args(args).arg(&whole));
+    // The interrupted run: two episodes finished and a third half written when it stopped.
+    let cut = temp("eval-cut");
+    std::fs::create_dir_all(cut.join("frontier")).unwrap();
+    let log = std::fs::read_to_string(whole.join("frontier/progress.jsonl")).unwrap();
+    let lines: Vec<&str> = log.lines().collect();
+    assert_eq!(lines.len(), 5);
+    let torn = format!(
+        "{}\n{}\n{}",
+        lines[0],
+        lines[1],
+        &lines[2][..lines[2].len() / 2]
+    );
+    std::fs::write(cut.join("frontier/progress.jsonl"), torn).unwrap();
+    run_ok(glam().args(args).arg(&cut).arg("--resume"));
+    let resumed = std::fs::read_to_string(cut.join("frontier/progress.jsonl")).unwrap();
+    assert_eq!(
+        resumed.lines().count(),
+        5,
+        "the two kept, three run: {resumed}"
+    );
+    assert_eq!(&resumed.lines().take(2).collect::<Vec<_>>(), &lines[..2]);
+    assert_eq!(
+        results_without_times(&cut.join("frontier/episodes.jsonl")),
+        results_without_times(&whole.join("frontier/episodes.jsonl"))
+    );
+    // A log of other episodes is an error naming the file and the episode, not a silent mix.
+    let other = temp("eval-other");
+    std::fs::create_dir_all(other.join("frontier")).unwrap();
+    std::fs::copy(
+        whole.join("frontier/progress.jsonl"),
+        other.join("frontier/progress.jsonl"),
+    )
+    .unwrap();
+    let bad = glam()
+        .args([
+            "eval", "--agent", "frontier", "--count", "5", "--seed", "4", "--out",
+        ])
+        .arg(&other)
+        .arg("--resume")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        !bad.status.success()
+            && err.contains("progress.jsonl: line 1: episode val-3-")
+            && err.contains("is not in this run's episodes"),
         "{err}"
     );
 }

@@ -44,7 +44,15 @@ fn with_the_oracle_waypoint_the_agent_succeeds_on_val_episodes() {
         };
         Ok(agent(sim, Box::new(oracle)))
     };
-    let results = run(make, &episodes, small_views(), 2, &|_| {}, &|_, _, _| {}).unwrap();
+    let results = run(
+        make,
+        &episodes,
+        small_views(),
+        2,
+        &|_| Ok(()),
+        &|_, _, _| {},
+    )
+    .unwrap();
     for r in &results {
         assert!(r.metrics.success, "{:?}", r.metrics);
     }
@@ -63,7 +71,7 @@ fn the_agent_never_stops_without_the_goal_in_view() {
         ..DetectorConfig::default()
     };
     blind.max_steps = 120;
-    for r in run(make, &episodes[..2], blind, 2, &|_| {}, &|_, _, _| {}).unwrap() {
+    for r in run(make, &episodes[..2], blind, 2, &|_| Ok(()), &|_, _, _| {}).unwrap() {
         assert!(
             r.metrics.timeout && !r.metrics.false_stop,
             "{:?}",
@@ -77,7 +85,7 @@ fn the_agent_never_stops_without_the_goal_in_view() {
         false_positive_rate: 0.2,
         min_pixels: 10,
     };
-    for r in run(make, &episodes, flaky, 2, &|_| {}, &|_, _, _| {}).unwrap() {
+    for r in run(make, &episodes, flaky, 2, &|_| Ok(()), &|_, _, _| {}).unwrap() {
         assert!(!r.metrics.false_stop, "{:?}", r.metrics);
     }
 }
@@ -108,4 +116,55 @@ fn asked_where_a_seen_object_is_the_agent_goes_back_to_it_from_the_saved_memory(
         demo.back.geodesic_distance
     );
     assert!(Memory::load(&file).is_ok());
+}
+
+#[test]
+fn the_exact_mcnemar_test_matches_its_binomial_closed_form() {
+    use glam::eval::mcnemar_exact;
+    // 5 discordant episodes all one way: 2 * (1/2)^5.
+    assert!((mcnemar_exact(5, 0) - 0.0625).abs() < 1e-12);
+    assert_eq!(mcnemar_exact(0, 5), mcnemar_exact(5, 0));
+    // 3 against 7: 2 * (C(10,0) + C(10,1) + C(10,2) + C(10,3)) / 2^10 = 352 / 1024.
+    assert!((mcnemar_exact(3, 7) - 352.0 / 1024.0).abs() < 1e-12);
+    // Ties, and nothing discordant, are no evidence; thousands of episodes do not overflow.
+    assert_eq!(mcnemar_exact(6, 6), 1.0);
+    assert_eq!(mcnemar_exact(0, 0), 1.0);
+    let p = mcnemar_exact(950, 1050);
+    // The normal approximation with continuity correction: z = (|b - c| - 1) / sqrt(b + c).
+    let z: f64 = 99.0 / 2000f64.sqrt();
+    let normal_tail = 0.5 * erfc(z / std::f64::consts::SQRT_2);
+    assert!(
+        p > 0.0 && (p / (2.0 * normal_tail) - 1.0).abs() < 0.05,
+        "{p} against {}",
+        2.0 * normal_tail
+    );
+}
+
+/// erfc by Abramowitz and Stegun 7.1.26 (good to 1.5e-7, for x >= 0).
+fn erfc(x: f64) -> f64 {
+    let t = 1.0 / (1.0 + 0.3275911 * x);
+    let poly = t
+        * (0.254829592
+            + t * (-0.284496736 + t * (1.421413741 + t * (-1.453152027 + t * 1.061405429))));
+    poly * (-x * x).exp()
+}
+
+#[test]
+fn the_paired_bootstrap_interval_agrees_with_the_normal_one_on_many_episodes() {
+    use glam::eval::bootstrap_mean;
+    // Constant differences: no spread, the interval is the point.
+    let e = bootstrap_mean(&[0.25; 50], 2000, 7);
+    assert_eq!((e.mean, e.ci95), (0.25, [0.25, 0.25]));
+    // 400 differences from a fixed generator: the bootstrap's 95% interval is within 10% of
+    // mean -+ 1.96 s / sqrt(n), and a seed gives the same interval again.
+    let mut rng = glam::tensor::random::SplitMix::named(3, "differences");
+    let v: Vec<f32> = (0..400).map(|_| 0.05 + 0.3 * rng.normal()).collect();
+    let normal = glam::sim::Estimate::of(&v);
+    let boot = bootstrap_mean(&v, 10_000, 1);
+    assert_eq!(boot.mean, normal.mean);
+    for k in 0..2 {
+        let (hb, hn) = (boot.ci95[k] - boot.mean, normal.ci95[k] - normal.mean);
+        assert!((hb / hn - 1.0).abs() < 0.1, "{boot:?} against {normal:?}");
+    }
+    assert_eq!(bootstrap_mean(&v, 10_000, 1), boot);
 }

@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
 use super::BackendChoice;
-use crate::eval::{paired, run, write};
+use crate::eval::{paired, run, write, Paired, ProgressLog};
 use crate::model::Glam;
 use crate::nav::{build_agent, memory_sizes, NavAgent, NavError};
 use crate::sim::{
@@ -45,6 +45,10 @@ pub struct Args {
     pictures: usize,
     #[arg(long, value_enum, env = "GLAM_BACKEND", default_value = "auto")]
     backend: BackendChoice,
+    /// Continue an interrupted run in --out: the episodes each agent's `progress.jsonl` holds
+    /// are not run again (same episodes, agents and model as the first run).
+    #[arg(long)]
+    resume: bool,
 }
 
 /// The agent `kind` for the episode `sim` was just reset to, with the synthetic feature service
@@ -109,11 +113,18 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
     for kind in &kinds {
         let dir = args.out.join(kind);
         std::fs::create_dir_all(&dir)?;
+        let (log, done) = ProgressLog::open(&dir, &episodes, args.resume)?;
+        let todo: Vec<_> = episodes
+            .iter()
+            .filter(|e| !done.contains_key(&e.id))
+            .cloned()
+            .collect();
         let make = |sim: &Simulator| make_agent(kind, &glam, &config, sim);
-        let bar = super::record::bar(episodes.len(), kind);
-        let successes = AtomicUsize::new(0);
+        let bar = super::record::bar(todo.len(), kind);
+        let successes = AtomicUsize::new(done.values().filter(|r| r.metrics.success).count());
         let resources = GpuResources::new(glam.as_deref().and_then(Glam::gpu), &dir)?;
         let progress = |r: &crate::eval::EpisodeResult| {
+            log.append(r)?;
             let won = successes.fetch_add(usize::from(r.metrics.success), Ordering::Relaxed)
                 + usize::from(r.metrics.success);
             bar.inc(1);
@@ -122,6 +133,7 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
                 "{won} succeeded, last {} ({:.1} ms/step)",
                 r.metrics.episode, r.metrics.ms_per_step
             ));
+            Ok(())
         };
         let first: Vec<&str> = episodes
             .iter()
@@ -157,8 +169,16 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
                 eprintln!("warning: {e}");
             }
         };
-        let results = run(&make, &episodes, config, workers, &progress, &keep)?;
+        let mut ran = run(&make, &todo, config, workers, &progress, &keep)?.into_iter();
         bar.finish_and_clear();
+        // In episode order: what the earlier run finished, and what this one ran.
+        let results: Vec<_> = episodes
+            .iter()
+            .map(|e| match done.get(&e.id) {
+                Some(r) => r.clone(),
+                None => ran.next().expect("one result per episode run"),
+            })
+            .collect();
         resources.finish()?;
         let summary = write(&dir, kind, &results)?;
         all.push((kind.clone(), summary, results));
@@ -177,12 +197,8 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
         .skip(1)
         .map(|(k, _, r)| paired(&all[0].0, &all[0].2, k, r))
         .collect();
-    for p in &pairs {
-        println!(
-            "{} vs {}: both succeed {}, only {} {}, only {} {}, neither {}; SPL difference on common successes {:.3} [{:.3}, {:.3}]",
-            p.a, p.b, p.both_succeed, p.a, p.only_a, p.b, p.only_b, p.neither,
-            p.spl_difference_common.mean, p.spl_difference_common.ci95[0], p.spl_difference_common.ci95[1]
-        );
+    if !pairs.is_empty() {
+        println!("\n{}", Paired::table(&pairs));
     }
     if !pairs.is_empty() {
         std::fs::write(

@@ -3,8 +3,12 @@
 //! simulator, runtime per step by part, summaries with 95% intervals, and paired comparisons.
 
 mod demo;
+mod progress;
+mod stats;
 
 pub use demo::{return_demo, Demo};
+pub use progress::ProgressLog;
+pub use stats::{bootstrap_mean, mcnemar_exact, BOOTSTRAP_RESAMPLES};
 
 use std::path::Path;
 use std::time::Instant;
@@ -21,6 +25,8 @@ use crate::sim::{
 pub enum EvalError {
     #[error(transparent)]
     Sim(#[from] SimError),
+    #[error("{0}")]
+    Progress(String),
     #[error("episode {episode}: {source}")]
     Agent {
         episode: String,
@@ -29,7 +35,7 @@ pub enum EvalError {
 }
 
 /// One episode's outcome for one agent.
-#[derive(Clone, Debug, serde::Serialize)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct EpisodeResult {
     #[serde(flatten)]
     pub metrics: EpisodeMetrics,
@@ -89,13 +95,13 @@ pub fn run_episode(
 }
 
 /// Runs every episode on `workers` threads; results come in episode order. `progress` is told
-/// of each finished episode.
+/// of each finished episode (an error from it ends the run).
 pub fn run(
     make: &MakeAgent,
     episodes: &[Episode],
     config: SimConfig,
     workers: usize,
-    progress: &(dyn Fn(&EpisodeResult) + Sync),
+    progress: &(dyn Fn(&EpisodeResult) -> Result<(), EvalError> + Sync),
     keep: &(dyn Fn(&Episode, &NavAgent, &Simulator) + Sync),
 ) -> Result<Vec<EpisodeResult>, EvalError> {
     let pool = rayon::ThreadPoolBuilder::new()
@@ -110,7 +116,7 @@ pub fn run(
             .par_iter()
             .map(|ep| {
                 let r = run_episode(make, ep, config, keep)?;
-                progress(&r);
+                progress(&r)?;
                 Ok(r)
             })
             .collect()
@@ -156,39 +162,68 @@ pub struct Paired {
     pub only_a: usize,
     pub only_b: usize,
     pub neither: usize,
-    /// SPL of a minus SPL of b on the episodes both succeed in.
-    pub spl_difference_common: Estimate,
-    /// Over all episodes.
+    /// The exact McNemar test's two-sided p-value on `only_a` against `only_b`.
+    pub mcnemar_p: f64,
+    /// SPL of a minus SPL of b over all episodes, with its paired bootstrap 95% interval.
     pub spl_difference: Estimate,
+    /// The same on the episodes both succeed in.
+    pub spl_difference_common: Estimate,
 }
 
+/// `a`'s results against `b`'s, episode by episode (both in the same episode order).
 pub fn paired(a: &str, ra: &[EpisodeResult], b: &str, rb: &[EpisodeResult]) -> Paired {
-    let mut p = Paired {
-        a: a.into(),
-        b: b.into(),
-        episodes: ra.len().min(rb.len()),
-        both_succeed: 0,
-        only_a: 0,
-        only_b: 0,
-        neither: 0,
-        spl_difference_common: Estimate::default(),
-        spl_difference: Estimate::default(),
-    };
-    let (mut common, mut all) = (vec![], vec![]);
+    let (mut counts, mut common, mut all) = ([0usize; 4], vec![], vec![]);
     for (x, y) in ra.iter().zip(rb) {
         let (x, y) = (&x.metrics, &y.metrics);
-        match (x.success, y.success) {
+        debug_assert_eq!(x.episode, y.episode);
+        let d = x.spl - y.spl;
+        counts[match (x.success, y.success) {
             (true, true) => {
-                p.both_succeed += 1;
-                common.push(x.spl - y.spl);
+                common.push(d);
+                0
             }
-            (true, false) => p.only_a += 1,
-            (false, true) => p.only_b += 1,
-            (false, false) => p.neither += 1,
-        }
-        all.push(x.spl - y.spl);
+            (true, false) => 1,
+            (false, true) => 2,
+            (false, false) => 3,
+        }] += 1;
+        all.push(d);
     }
-    p.spl_difference_common = Estimate::of(&common);
-    p.spl_difference = Estimate::of(&all);
-    p
+    let [both_succeed, only_a, only_b, neither] = counts;
+    Paired {
+        a: a.into(),
+        b: b.into(),
+        episodes: all.len(),
+        both_succeed,
+        only_a,
+        only_b,
+        neither,
+        mcnemar_p: mcnemar_exact(only_a, only_b),
+        spl_difference: bootstrap_mean(&all, BOOTSTRAP_RESAMPLES, 0),
+        spl_difference_common: bootstrap_mean(&common, BOOTSTRAP_RESAMPLES, 1),
+    }
+}
+
+impl Paired {
+    /// The table of pairs, as `glam eval` prints it.
+    pub fn table(pairs: &[Paired]) -> String {
+        let mut t = String::from(
+            "| a vs b | both succeed | only a | only b | neither | McNemar p | SPL a - b [95% paired bootstrap] | on common successes |\n|---|---|---|---|---|---|---|---|",
+        );
+        for p in pairs {
+            let e = |e: &Estimate| format!("{:+.3} [{:+.3}, {:+.3}]", e.mean, e.ci95[0], e.ci95[1]);
+            t += &format!(
+                "\n| {} vs {} | {} | {} | {} | {} | {:.3} | {} | {} |",
+                p.a,
+                p.b,
+                p.both_succeed,
+                p.only_a,
+                p.only_b,
+                p.neither,
+                p.mcnemar_p,
+                e(&p.spl_difference),
+                e(&p.spl_difference_common)
+            );
+        }
+        t
+    }
 }

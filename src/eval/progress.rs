@@ -1,0 +1,79 @@
+//! What a run has finished, kept as it goes: one JSON line per episode in `progress.jsonl`, in
+//! the order episodes finish, so that an interrupted run can be resumed. Episodes are run
+//! independently and deterministically, so a resumed run's results are the uninterrupted run's.
+
+use std::collections::HashMap;
+use std::fs::{File, OpenOptions};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use crate::sim::Episode;
+
+use super::{EpisodeResult, EvalError};
+
+pub struct ProgressLog {
+    path: PathBuf,
+    file: Mutex<File>,
+}
+
+impl ProgressLog {
+    /// The log in `dir`: on `resume`, with the results it already holds for `episodes` (a last
+    /// line cut short by the interruption is dropped); otherwise empty.
+    pub fn open(
+        dir: &Path,
+        episodes: &[Episode],
+        resume: bool,
+    ) -> Result<(Self, HashMap<String, EpisodeResult>), EvalError> {
+        let path = dir.join("progress.jsonl");
+        let err =
+            |e: &dyn std::fmt::Display| EvalError::Progress(format!("{}: {e}", path.display()));
+        let mut done = HashMap::new();
+        let mut kept = String::new();
+        if resume && path.exists() {
+            let text = std::fs::read_to_string(&path).map_err(|e| err(&e))?;
+            for (i, line) in text.split_inclusive('\n').enumerate() {
+                // Only the last line can lack its newline: the one being written when the run
+                // was stopped.
+                if !line.ends_with('\n') {
+                    break;
+                }
+                let r = serde_json::from_str::<EpisodeResult>(line.trim_end())
+                    .map_err(|e| err(&format!("line {}: {e}", i + 1)))?;
+                if !episodes.iter().any(|e| e.id == r.metrics.episode) {
+                    return Err(err(&format!(
+                        "line {}: episode {} is not in this run's episodes",
+                        i + 1,
+                        r.metrics.episode
+                    )));
+                }
+                kept.push_str(line);
+                done.insert(r.metrics.episode.clone(), r);
+            }
+        }
+        std::fs::create_dir_all(dir).map_err(|e| err(&e))?;
+        std::fs::write(&path, kept).map_err(|e| err(&e))?;
+        let file = OpenOptions::new()
+            .append(true)
+            .open(&path)
+            .map_err(|e| err(&e))?;
+        Ok((
+            Self {
+                path,
+                file: Mutex::new(file),
+            },
+            done,
+        ))
+    }
+
+    /// Adds one finished episode, written through at once.
+    pub fn append(&self, r: &EpisodeResult) -> Result<(), EvalError> {
+        let err = |e: &dyn std::fmt::Display| {
+            EvalError::Progress(format!("{}: {e}", self.path.display()))
+        };
+        let line = serde_json::to_string(r).map_err(|e| err(&e))? + "\n";
+        let mut f = self.file.lock().unwrap_or_else(|p| p.into_inner());
+        f.write_all(line.as_bytes()).map_err(|e| err(&e))?;
+        f.flush().map_err(|e| err(&e))
+    }
+}
