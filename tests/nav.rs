@@ -168,3 +168,46 @@ fn the_paired_bootstrap_interval_agrees_with_the_normal_one_on_many_episodes() {
     }
     assert_eq!(bootstrap_mean(&v, 10_000, 1), boot);
 }
+
+/// One hard val episode of the calibration set (`docs/results/hard200-calibration`), run by
+/// the frontier agent as `glam eval` builds it, at the simulator's own size.
+fn frontier_on(episode: &str) -> glam::sim::EpisodeMetrics {
+    let ep: glam::sim::Episode = serde_json::from_str(episode).unwrap();
+    let make: &MakeAgent = &|sim: &Simulator| {
+        let mut service = SyntheticFeatures::new(32, 1);
+        service.set_scene(sim.scene().unwrap());
+        let max_range = sim.config.rig.max_depth;
+        glam::nav::build_agent("frontier", &None, Box::new(service), max_range, Some(sim))
+    };
+    glam::eval::run_episode(make, &ep, SimConfig::default(), &|_, _, _| {})
+        .unwrap()
+        .metrics
+}
+
+#[test]
+fn a_goal_whose_detection_comes_and_goes_with_the_view_is_approached_not_turned_at() {
+    // The chair is detected from one heading and taken for a sofa from the next, so the
+    // landmark's confidence halved and doubled at every turn: the agent, 0.2 m from a success
+    // place, switched between approaching it and exploring, turning on the spot for 470 steps.
+    // A verified goal now stays the target while the memory keeps it.
+    let m = frontier_on(
+        r#"{"id": "val-hard-2026-34", "split": "val", "scene_seed": 1050321, "homes": "hard", "start": [11.325, 4.875, -2.2992187], "goal": "chair", "goal_instances": [22, 23, 26, 29, 32, 34, 44], "geodesic_distance": 4.387133}"#,
+    );
+    assert!(m.success && m.steps < 100, "{m:?}");
+}
+
+#[test]
+fn a_collision_neither_seals_the_agent_in_nor_repeats_hundreds_of_times() {
+    // Started against furniture the map shows as free: the point the first collision blocked,
+    // inflated by the robot's radius, covered the robot's own cell and closed every way out
+    // for good (500 steps without moving).
+    let m = frontier_on(
+        r#"{"id": "val-hard-2026-58", "split": "val", "scene_seed": 1044827, "homes": "hard", "start": [11.675, 3.025, 1.502291], "goal": "bed", "goal_instances": [16, 18, 28, 38, 45], "geodesic_distance": 4.0623074}"#,
+    );
+    assert!(m.success && m.path_length > 1.0, "{m:?}");
+    // Here the same blocked forward step was taken 336 times.
+    let m = frontier_on(
+        r#"{"id": "val-hard-2026-176", "split": "val", "scene_seed": 1008300, "homes": "hard", "start": [13.375, 1.575, 1.8044026], "goal": "tv", "goal_instances": [29], "geodesic_distance": 11.002987}"#,
+    );
+    assert!(m.success && m.collisions <= 10, "{m:?}");
+}

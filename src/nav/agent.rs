@@ -29,6 +29,9 @@ pub struct AgentConfig {
     pub radius: f32,
     pub min_frontier_cells: usize,
     pub eye_height: f32,
+    /// A point a forward step collided at stays blocked for this many steps, then is tried
+    /// again: a block inflated by the robot's radius can close the only way out.
+    pub blocked_steps: u64,
 }
 
 impl Default for AgentConfig {
@@ -43,6 +46,7 @@ impl Default for AgentConfig {
             radius: 0.18,
             min_frontier_cells: 4,
             eye_height: 0.88,
+            blocked_steps: 40,
         }
     }
 }
@@ -59,9 +63,14 @@ pub struct NavAgent {
     goal: String,
     goal_feature: Vec<f32>,
     subgoal: Option<[f32; 2]>,
+    /// The goal landmark once verified: kept while the memory keeps it, so that a confidence
+    /// dipping under the threshold at one missed view does not flip the agent between
+    /// approaching and exploring at every step.
+    verified: Option<u64>,
     since_plan: u32,
     excluded: Vec<[f32; 2]>,
-    blocked: Vec<[f32; 2]>,
+    /// Points forward steps collided at, with the step.
+    blocked: Vec<([f32; 2], u64)>,
     visited: Vec<[f32; 2]>,
     /// Subgoals visited so far (for pictures).
     pub subgoals: Vec<[f32; 2]>,
@@ -99,6 +108,7 @@ impl NavAgent {
             goal: String::new(),
             goal_feature: vec![],
             subgoal: None,
+            verified: None,
             since_plan: 0,
             excluded: vec![],
             blocked: vec![],
@@ -135,17 +145,25 @@ impl NavAgent {
             self.config.radius,
             &self.visited,
         );
-        for b in &self.blocked {
+        for (b, _) in &self.blocked {
             g.block(*b);
         }
         g
     }
 
-    /// The verified goal landmark nearest the robot.
-    fn target(&self, pose: &Pose) -> Option<Landmark> {
-        self.memory
-            .landmarks
-            .landmarks
+    /// The verified goal landmark: the one verified before while the memory keeps it with half
+    /// the verification confidence or more, else the nearest that passes verification now.
+    fn target(&mut self, pose: &Pose) -> Option<Landmark> {
+        let landmarks = &self.memory.landmarks.landmarks;
+        let keep = 0.5 * self.config.verify_confidence;
+        if let Some(l) = self.verified.and_then(|id| {
+            landmarks
+                .iter()
+                .find(|l| l.id == id && l.confidence >= keep)
+        }) {
+            return Some(l.clone());
+        }
+        let l = landmarks
             .iter()
             .filter(|l| {
                 l.category == self.goal
@@ -153,7 +171,9 @@ impl NavAgent {
                     && l.observations >= self.config.verify_observations
             })
             .min_by(|a, b| to_extent(a, pose.x, pose.y).total_cmp(&to_extent(b, pose.x, pose.y)))
-            .cloned()
+            .cloned();
+        self.verified = l.as_ref().map(|l| l.id);
+        l
     }
 
     /// Passable cells from which to see `l` within the stop radius, nearest the robot first.
@@ -236,6 +256,7 @@ impl Agent for NavAgent {
         self.goal = goal.to_string();
         self.goal_feature = self.perception.service.text_feature(goal)?;
         self.subgoal = None;
+        self.verified = None;
         self.since_plan = 0;
         self.excluded.clear();
         self.blocked.clear();
@@ -284,9 +305,12 @@ impl NavAgent {
             self.perception
                 .update(&mut self.memory, obs, self.step, &mut self.timings)?;
         if obs.collided {
-            self.blocked.push(self.controller.collided(&pose));
+            self.blocked
+                .push((self.controller.collided(&pose), self.step));
             self.since_plan = self.config.replan_every;
         }
+        let (now, keep) = (self.step, self.config.blocked_steps);
+        self.blocked.retain(|&(_, at)| now - at < keep);
         self.visited.push([pose.x, pose.y]);
         if self.explorer.needs_history()
             && self.step % u64::from(self.config.history_every.max(1)) == 1
@@ -303,7 +327,8 @@ impl NavAgent {
         // Verification: go to a verified goal landmark; STOP only with it in view and near.
         if let Some(l) = self.target(&pose) {
             if to_extent(&l, pose.x, pose.y) <= self.config.stop_radius {
-                if self.in_view(&detections, &l) {
+                // STOP on what is verified now, not on what was.
+                if self.in_view(&detections, &l) && l.confidence >= self.config.verify_confidence {
                     return Ok(Action::Stop);
                 }
                 // Near but not seeing it (a missed detection): look again a few times.

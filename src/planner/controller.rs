@@ -68,7 +68,9 @@ impl Controller for PathFollower {
     }
 
     fn collided(&mut self, pose: &Pose) -> [f32; 2] {
-        let a = 0.5 * self.forward;
+        // Beyond the robot's own cell once inflated by its radius: a block on the robot's own
+        // cell would close every way out.
+        let a = 1.5 * self.forward;
         [pose.x + a * pose.yaw.cos(), pose.y + a * pose.yaw.sin()]
     }
 
