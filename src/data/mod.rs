@@ -13,7 +13,7 @@ pub mod topics;
 
 use std::path::{Path, PathBuf};
 
-pub use map::{digest, MapConfig};
+pub use map::MapConfig;
 pub use read::{RecordedStep, Recording};
 pub use record::{record_episode, record_expert, Encoding, Recorded, Recorder};
 pub use score::{part, score_shards, shard_files, ScoreRow, ScoreSummary};

@@ -6,6 +6,7 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
+use base64::Engine;
 use serde_json::{json, Value};
 
 use crate::memory::StepTokens;
@@ -283,7 +284,6 @@ impl Recorder {
                 image("semantics", "mono16", 2, sem)?;
             }
         }
-        use base64::Engine;
         let dets: Vec<Value> = obs.detections.iter().map(|d| {
             let px: Vec<u8> = d.pixels.iter().flat_map(|p| p.to_le_bytes()).collect();
             let px = base64::engine::general_purpose::STANDARD.encode(px);

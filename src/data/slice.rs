@@ -15,6 +15,9 @@ use crate::model::{select_tokens, GlamBatch, GlamConfig, Sample, Targets};
 
 use super::{DataError, Recording};
 
+/// The most recordings read at once.
+const MAX_READ_WINDOW: usize = 4;
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct SliceConfig {
     pub h: usize,
@@ -182,8 +185,9 @@ pub fn slice(
         Ok(())
     };
     // Reading rebuilds each step's map from the frames, the costly part: a window of
-    // recordings is read in parallel, then sliced in order.
-    let window = rayon::current_num_threads().max(1);
+    // recordings is read in parallel, then sliced in order. A recording read holds every
+    // step's map (a long one, gigabytes), so the window stays small however many cores.
+    let window = rayon::current_num_threads().clamp(1, MAX_READ_WINDOW);
     for (w, paths) in recordings.chunks(window).enumerate() {
         progress(w * window, recordings.len());
         let read: Vec<_> = paths.par_iter().map(|p| Recording::read(p)).collect();

@@ -24,6 +24,8 @@ pub struct AgentConfig {
     pub verify_confidence: f32,
     /// ... and this many observations.
     pub verify_observations: u32,
+    /// A verified landmark stays the target while its confidence is at least this.
+    pub keep_confidence: f32,
     /// The robot's body height band (m) for the planning grid.
     pub body: [f32; 2],
     pub radius: f32,
@@ -42,6 +44,7 @@ impl Default for AgentConfig {
             stop_radius: 0.95,
             verify_confidence: 0.5,
             verify_observations: 2,
+            keep_confidence: 0.25,
             body: [0.1, 1.5],
             radius: 0.18,
             min_frontier_cells: 4,
@@ -151,11 +154,11 @@ impl NavAgent {
         g
     }
 
-    /// The verified goal landmark: the one verified before while the memory keeps it with half
-    /// the verification confidence or more, else the nearest that passes verification now.
+    /// The verified goal landmark: the one verified before while the memory keeps it with
+    /// `keep_confidence` or more, else the nearest that passes verification now.
     fn target(&mut self, pose: &Pose) -> Option<Landmark> {
         let landmarks = &self.memory.landmarks.landmarks;
-        let keep = 0.5 * self.config.verify_confidence;
+        let keep = self.config.keep_confidence;
         if let Some(l) = self.verified.and_then(|id| {
             landmarks
                 .iter()
