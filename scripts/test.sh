@@ -9,5 +9,5 @@ cargo build --release --bin glam
 VENV=${GLAM_TEST_VENV:-target/python-venv}
 [ -x "$VENV/bin/python" ] || python3 -m venv "$VENV"
 # One target folder for both crates: the engine's release build is reused by the extension's.
-CARGO_TARGET_DIR="$PWD/target" "$VENV/bin/python" -m pip install --quiet ./python numpy pytest
+CARGO_TARGET_DIR="$PWD/target" "$VENV/bin/python" -m pip install --quiet ./python numpy pytest gymnasium
 "$VENV/bin/python" -m pytest -q python/tests

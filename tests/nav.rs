@@ -5,7 +5,10 @@
 use glam::eval::{run, MakeAgent};
 use glam::memory::{Memory, TokenHistory};
 use glam::nav::{AgentConfig, Explorer, NavAgent, NearestFrontier, OracleExplorer, Perception};
-use glam::sim::{generate, DetectorConfig, Homes, SimConfig, Simulator, Split, SyntheticFeatures};
+use glam::sim::{
+    generate, Box3, DetectorConfig, Homes, Object, Scene, SimConfig, Simulator, Split,
+    SyntheticFeatures,
+};
 
 fn agent(sim: &Simulator, explorer: Box<dyn Explorer>) -> NavAgent {
     let mut service = SyntheticFeatures::new(16, 1);
@@ -210,4 +213,129 @@ fn a_collision_neither_seals_the_agent_in_nor_repeats_hundreds_of_times() {
         r#"{"id": "val-hard-2026-176", "split": "val", "scene_seed": 1008300, "homes": "hard", "start": [13.375, 1.575, 1.8044026], "goal": "tv", "goal_instances": [29], "geodesic_distance": 11.002987}"#,
     );
     assert!(m.success && m.collisions <= 10, "{m:?}");
+}
+
+/// A scripted scene: a room of `size` with `walls` inside it and `objects` (category, box),
+/// numbered as the scene numbers them; the frontier agent runs one episode in it from `start` to the goal
+/// `goal` (all instances of that category), as `glam eval` builds the agent.
+fn scripted(
+    homes: Homes,
+    size: [f32; 2],
+    walls: &[([f32; 3], [f32; 3])],
+    objects: &[(&'static str, [f32; 3], [f32; 3])],
+    start: [f32; 3],
+    goal: &str,
+) -> (glam::sim::EpisodeMetrics, Vec<glam::nav::Mode>) {
+    let mut scene = Scene::empty_room(size);
+    scene.homes = homes;
+    let mut walls_all = scene.walls.clone();
+    walls_all.extend(walls.iter().map(|&(min, max)| Box3 { min, max }));
+    let objects: Vec<Object> = objects
+        .iter()
+        .enumerate()
+        .map(|(i, &(category, min, max))| Object {
+            id: 16 + i as u32,
+            category,
+            bounds: Box3 { min, max },
+            room: 0,
+        })
+        .collect();
+    let instances = objects
+        .iter()
+        .filter(|o| o.category == goal)
+        .map(|o| o.id)
+        .collect();
+    let scene = Scene::from_parts(size, scene.rooms.clone(), walls_all, objects);
+    let mut scene = scene;
+    scene.homes = homes;
+    let sim = Simulator::with_scene(SimConfig::default(), scene);
+    let ep = glam::sim::Episode {
+        id: "scripted".into(),
+        split: Split::Val,
+        scene_seed: 0,
+        homes,
+        start,
+        goal: goal.into(),
+        goal_instances: instances,
+        geodesic_distance: 1.0,
+    };
+    let mut service = SyntheticFeatures::new(32, 1);
+    let mut sim = sim;
+    let mut obs = glam::sim::Environment::reset(&mut sim, &ep)
+        .map_err(|e| e.to_string())
+        .unwrap();
+    service.set_scene(sim.scene().unwrap());
+    let mut agent =
+        glam::nav::build_agent("frontier", &None, Box::new(service), 10.0, Some(&sim)).unwrap();
+    glam::nav::Agent::reset(&mut agent, goal).unwrap();
+    let mut modes = vec![];
+    while !obs.done {
+        let a = glam::nav::Agent::act(&mut agent, &obs).unwrap();
+        modes.push(agent.state().mode);
+        obs = glam::sim::Environment::step(&mut sim, a).unwrap();
+    }
+    (glam::sim::Environment::metrics(&sim), modes)
+}
+
+#[test]
+fn two_goal_instances_seen_as_one_are_stopped_at_by_their_surface_not_their_box() {
+    // Two chairs corner to corner fuse into one landmark whose box holds two empty corners;
+    // from the top-left, 0.9 m from the box is 1.1 m from either chair. Stopping by the box
+    // was a false stop there; by the nearest point seen on the chairs it is a success.
+    let (m, modes) = scripted(
+        Homes::Easy,
+        [6.0, 6.0],
+        &[],
+        &[
+            ("chair", [2.7, 2.7, 0.0], [3.0, 3.0, 0.9]),
+            ("chair", [3.0, 3.0, 0.0], [3.3, 3.3, 0.9]),
+        ],
+        [1.0, 5.0, -std::f32::consts::FRAC_PI_4],
+        "chair",
+    );
+    assert!(m.success && !m.false_stop, "{m:?} {modes:?}");
+}
+
+#[test]
+fn an_obstacle_the_map_shows_as_free_is_learned_from_its_collisions_not_retried() {
+    // A shelf across the near door, above the robot's body band: the map shows the door free,
+    // the simulator blocks it, and grazing rays leave gaps in the long wall beside the way
+    // round. Blocking one point per collision, forgotten after 40 steps, the agent bumped 22
+    // times (7 at the door, coming back to it) and took 373 steps; a collision now blocks
+    // the robot's width, for longer each time it comes back, a forward step that collided is
+    // not taken again from that pose and heading, and no step is taken that the map shows
+    // ends against an obstacle.
+    let (m, modes) = scripted(
+        Homes::Easy,
+        [10.0, 12.0],
+        &[
+            ([4.95, 0.0, 0.0], [5.05, 0.6, 2.6]),
+            ([4.95, 1.6, 0.0], [5.05, 10.6, 2.6]),
+            ([4.6, 0.6, 1.6], [5.4, 1.6, 2.0]),
+        ],
+        &[("toilet", [8.8, 0.8, 0.0], [9.3, 1.3, 0.5])],
+        [1.0, 1.1, 0.0],
+        "toilet",
+    );
+    assert!(
+        m.success && m.collisions <= 12 && m.steps < 300,
+        "{m:?} {modes:?}"
+    );
+}
+
+#[test]
+fn with_no_frontier_left_the_agent_goes_closer_to_what_it_saw_only_from_afar() {
+    // A room seen whole from its centre: no frontier is left at once, and the toilet in a
+    // corner is too small at 4 m for the detector (of hard homes) to see. The agent turned on
+    // the spot until the budget ran out; it now goes to the space seen only from afar.
+    let (m, modes) = scripted(
+        Homes::Hard,
+        [7.0, 7.0],
+        &[],
+        &[("toilet", [6.5, 6.5, 0.0], [6.9, 6.9, 0.4])],
+        [3.5, 3.5, 0.0],
+        "toilet",
+    );
+    assert!(m.success, "{m:?}");
+    assert!(modes.contains(&glam::nav::Mode::Revisit), "{modes:?}");
 }

@@ -107,7 +107,7 @@ fn walk(sim: &mut Simulator, grid: &mut PlanGrid, goal: [f32; 2], steps: usize) 
         let obs = sim.step(follower.next_action(&pose, &path)).unwrap();
         if obs.collided {
             collisions += 1;
-            grid.block(follower.collided(&pose));
+            grid.block(&[follower.collided(&pose)]);
         }
     }
     (false, collisions)

@@ -8,16 +8,52 @@
 
     agent = glam.NavAgent("models/glam-tiny", {"agent": "glam"})   # habitat.Agent interface
     agent.reset(); action = agent.act(observations)
+    agent.config(); agent.state(); agent.timings()   # settings, mode and subgoal, ms per step
 
     sim = glam.Sim(split="val", count=4, seed=0)    # the episodes `glam eval` runs
     hard = glam.Sim(split="val", count=4, seed=0, homes="hard")   # or the hard homes
     obs = sim.reset(0); obs = sim.step("move_forward"); sim.metrics()
+    sim.categories()                 # instance id -> category of the current scene
+
+    env = glam.SimEnv(split="val", count=4)       # a gymnasium.Env (needs gymnasium)
+    obs, info = env.reset(seed=0); obs, reward, terminated, truncated, info = env.step(0)
 
     m = glam.Memory(voxel_size=0.1, d_f=32); m.observe(observations, step=0)
     m.save("memory.bin"); glam.Memory.load("memory.bin"); m.render("memory.png")
 
 Engine errors raise ValueError (bad values, shapes, files), TypeError (wrong dtype) or
 KeyError (a missing observation key), with the engine's message naming the array.
+
+NavAgent config
+---------------
+`glam.NavAgent(model_dir, config)`: `config` is a dict of these keys, all optional. An unknown
+key, a value of the wrong type or out of its domain raises ValueError naming the key.
+`agent.config()` returns the effective values (the defaults are glam::nav::AgentConfig's).
+
+| key | type, domain | default | meaning |
+|---|---|---|---|
+| agent | str | glam | glam, glam-waypoints, glam-map (these need model_dir), frontier, vlfm, retrieval |
+| backend | str | auto | cpu, gpu or auto: where the model runs |
+| max_range | float > 0 | 10.0 | metres of depth fused into the memory |
+| replan_every | int >= 1 | 10 | ask the explorer for a new subgoal at least this often (steps) |
+| history_every | int >= 1 | 5 | record map tokens into the model's history every this many steps |
+| stop_radius | float > 0 | 0.95 | STOP within this distance (m) of the nearest point seen on the verified goal, with it in view |
+| verify_confidence | float in [0, 1] | 0.5 | a goal landmark counts as verified from this confidence ... |
+| verify_observations | int >= 1 | 2 | ... and this many observations |
+| keep_confidence | float in [0, 1] | 0.25 | a verified landmark stays the target while its confidence is at least this |
+| body | [low, high], 0 <= low < high | [0.1, 1.5] | the robot's height band (m): what is in it blocks the planning grid |
+| radius | float >= 0 | 0.18 | the robot's radius (m), by which obstacles are inflated |
+| min_frontier_cells | int >= 1 | 4 | frontiers of fewer cells are ignored |
+| eye_height | float > 0 | 0.88 | the camera height (m) from which viewpoints of the goal are checked for line of sight |
+| blocked_steps | int >= 0 | 40 | what a forward step collided with stays blocked this many steps (0: never), twice as long when it comes back |
+| turn_limit | int >= 1 | 12 | turns in a row without moving after which the spot is given up |
+| revisit_distance | float >= 0 | 2.0 | with no frontier left, places this far (m) from everywhere stood on are gone to |
+
+`agent.state()` (after a step): `mode` (start, explore, approach, revisit, look or stop),
+`subgoal` ([x, y] or None), `verified` (None, or the goal landmark: id, category, centroid,
+confidence, observations), `frontiers` ([x, y] each, from the latest replanning).
+`agent.timings()`: features_ms, memory_ms, predictor_ms, planner_ms (ms per step, averaged
+over the episode's steps so far) and `steps`.
 
 Observations (what `NavAgent.act` and `Memory.observe` take, and `Sim` returns)
 -----------------------------------------------------------------------------
@@ -29,15 +65,17 @@ V views (the built-in rig has four: front, left, back, right), each H x W pixels
 | depth | float32 [V, H, W] | metres along the camera's optical axis (z), 0 or NaN where nothing was measured |
 | intrinsics | float32 [V, 4] | fx, fy, cx, cy in pixels |
 | camera_to_robot | float32 [V, 4, 4] | each camera's pose in the robot frame (row-major homogeneous). Robot frame: x forward, y left, z up, origin on the floor under the robot. Camera frame: OpenCV, x right, y down, z forward |
-| features | float32 [V, ceil(H/s), ceil(W/s), D_f] | visual features per cell of s x s pixels (s = feature_stride), from the deployment's encoder |
+| features | float32 [V, ceil(H/s), ceil(W/s), D_f] | visual features per cell of s x s pixels (s = feature_stride), from the deployment's encoder; copied once per step into the engine (which keeps its own), a memcpy per view when the array is C-contiguous |
 | feature_stride | int (default 1) | s: 1 for per-pixel features, 14 or 16 for a ViT's patches |
-| detections | list of dicts (optional) | {"view": int, "category": str, "confidence": float, and "mask": bool [H, W] or "pixels": row-major pixel indices} |
-| goal | str | the goal category (NavAgent only) |
+| detections | list of dicts (optional) | {"view": int, "category": str, "confidence": float, and "mask": bool [H, W] or "pixels": row-major pixel indices}; a category names the goal when it equals the goal ignoring case (equal, or equal after Unicode lowercasing: "Chair" is the goal "chair") |
+| goal | str | the goal category (NavAgent only), matched to detections ignoring case as above; the text itself is what the model's tokenizer reads |
 | goal_feature | float32 [D_f] | the goal text's feature from the same encoder (NavAgent only) |
 | collided | bool (optional) | the last forward step was blocked |
+| step | int >= 0 (optional, default 0) | the observation's index in the episode: 0 after a reset, one more per action, as `Sim` returns it; the agent counts its own steps and does not need it |
 | rgb | uint8 [V, H, W, 3] (optional) | colour images (the agent does not need them) |
 
-`Sim` also returns `step`, `done` and `instances` (uint32 [V, H, W], the simulator's object ids).
+`Sim` also returns `done` and `instances` (uint32 [V, H, W], the simulator's instance ids; 0 is
+nothing, `sim.categories()` names the others). Its detections' categories are lowercase.
 
 A pixel (u, v) with depth z sees the camera-frame point ((u - cx) z / fx, (v - cy) z / fy, z);
 the world point is robot_to_world * camera_to_robot * that point, where robot_to_world is the
@@ -50,8 +88,40 @@ z (forward) to robot x, camera x (right) to robot -y and camera y (down) to robo
 With the robot at pose (2, 1, pi/2) (facing +y), a pixel at the image centre with depth 3 m is
 the camera point (0, 0, 3), the robot point (3, 0, 0.88) and the world point (2, 4, 0.88).
 
-Actions are Habitat's names: "move_forward", "turn_left", "turn_right", "stop".
+Actions are Habitat's names: "move_forward", "turn_left", "turn_right", "stop" (`glam.ACTIONS`,
+in this order).
+
+gymnasium
+---------
+`glam.SimEnv(sim=None, **sim_args)` is the built-in simulator as a `gymnasium.Env` (`sim_args`
+are `glam.Sim`'s). Only `glam.SimEnv` needs gymnasium, imported when it is first used: `import
+glam` works without it.
+
+- action_space: Discrete(4), the index into glam.ACTIONS (0 move_forward, 1 turn_left,
+  2 turn_right, 3 stop); an action name is taken too.
+- observation_space: a Dict of Box spaces of the observation dict's arrays at the rig's shapes
+  (`sim.rig()`): pose, depth, rgb, instances, intrinsics, camera_to_robot, features (stride 1),
+  goal_feature. The dict's other keys (goal, detections, collided, step, feature_stride, done)
+  come in `info`, so `agent.act({**obs, **info})` takes what the env gives.
+- reset(seed=None, options=None) -> (obs, info): episode `options["episode"]` if given, else one
+  drawn from the env's np_random (seeded by `seed`); info["episode"] is its index.
+- step(action) -> (obs, reward, terminated, truncated, info): terminated after STOP, truncated
+  when the step budget (`sim.max_steps`) is spent; reward 1.0 on a successful STOP, else 0.0;
+  info["metrics"] is `sim.metrics()`.
 """
 from ._glam import Context, Memory, NavAgent, Predictor, Sim, __version__
 
-__all__ = ["Predictor", "Context", "Memory", "NavAgent", "Sim", "__version__"]
+#: The actions, in the order of `SimEnv`'s action indices.
+ACTIONS = ("move_forward", "turn_left", "turn_right", "stop")
+
+# Not SimEnv: `from glam import *` would then need gymnasium.
+__all__ = ["Predictor", "Context", "Memory", "NavAgent", "Sim", "ACTIONS", "__version__"]
+
+
+def __getattr__(name: str):
+    # SimEnv is imported on first use: it needs gymnasium, which `import glam` does not.
+    if name == "SimEnv":
+        from .env import SimEnv
+
+        return SimEnv
+    raise AttributeError(f"module 'glam' has no attribute {name!r}")

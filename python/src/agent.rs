@@ -6,13 +6,33 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use glam::memory::ProvidedFeatures;
-use glam::nav::{build_agent, memory_sizes, Agent, NavAgent as Engine};
+use glam::nav::{build_agent, memory_sizes, Agent, AgentConfig, NavAgent as Engine, Timings};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBool, PyDict};
 
 use crate::arrays::value_error;
 use crate::observation::{action_name, parse};
+
+/// The config keys that choose the agent and its perception.
+const KEYS: [&str; 3] = ["agent", "backend", "max_range"];
+
+/// The config keys of `glam::nav::AgentConfig`'s fields, in its order.
+const SETTINGS: [&str; 13] = [
+    "replan_every",
+    "history_every",
+    "stop_radius",
+    "verify_confidence",
+    "verify_observations",
+    "keep_confidence",
+    "body",
+    "radius",
+    "min_frontier_cells",
+    "eye_height",
+    "blocked_steps",
+    "turn_limit",
+    "revisit_distance",
+];
 
 #[pyclass(module = "glam._glam", unsendable)]
 pub struct NavAgent {
@@ -20,57 +40,201 @@ pub struct NavAgent {
     features: ProvidedFeatures,
     d_f: usize,
     goal: Option<String>,
+    kind: String,
+    backend: String,
+    /// Steps of the current episode, and the engine's timings when it began: the engine sums
+    /// its timings over the agent's life, `timings()` averages them over the episode.
+    steps: u64,
+    start: Timings,
+}
+
+/// `v` as a number for `key`: a ValueError naming the key for anything else (a bool included,
+/// which Python would otherwise take as 0 or 1).
+fn number<'py, T: for<'a> FromPyObject<'a, 'py>>(key: &str, v: &Bound<'py, PyAny>) -> PyResult<T> {
+    let bad = || PyValueError::new_err(format!("config: {key}: expected a number, found {v:?}"));
+    if v.is_instance_of::<PyBool>() {
+        return Err(bad());
+    }
+    v.extract::<T>().map_err(|_| bad())
+}
+
+/// A count for `key`, at least `min`.
+fn count<T: TryFrom<u64>>(key: &str, v: &Bound<'_, PyAny>, min: u64) -> PyResult<T> {
+    let n: u64 = number(key, v).map_err(|_| {
+        PyValueError::new_err(format!(
+            "config: {key}: expected an integer >= {min}, found {v:?}"
+        ))
+    })?;
+    if n < min {
+        return Err(PyValueError::new_err(format!(
+            "config: {key}: {n}, expected an integer >= {min}"
+        )));
+    }
+    T::try_from(n).map_err(|_| PyValueError::new_err(format!("config: {key}: {n} is too large")))
+}
+
+/// A finite real for `key` that `ok` accepts (`what` says which).
+fn real(key: &str, v: &Bound<'_, PyAny>, ok: fn(f32) -> bool, what: &str) -> PyResult<f32> {
+    let x = number::<f64>(key, v)? as f32;
+    if !x.is_finite() || !ok(x) {
+        return Err(PyValueError::new_err(format!(
+            "config: {key}: {x}, expected {what}"
+        )));
+    }
+    Ok(x)
+}
+
+fn positive(x: f32) -> bool {
+    x > 0.0
+}
+
+fn non_negative(x: f32) -> bool {
+    x >= 0.0
+}
+
+fn unit(x: f32) -> bool {
+    (0.0..=1.0).contains(&x)
+}
+
+/// The body's height band: [low, high] metres, 0 <= low < high.
+fn band(v: &Bound<'_, PyAny>) -> PyResult<[f32; 2]> {
+    let bad = || {
+        PyValueError::new_err(format!(
+            "config: body: expected [low, high] metres with 0 <= low < high, found {v:?}"
+        ))
+    };
+    let xs: Vec<f64> = v.extract().map_err(|_| bad())?;
+    match xs[..] {
+        [lo, hi] if lo >= 0.0 && lo < hi && hi.is_finite() => Ok([lo as f32, hi as f32]),
+        _ => Err(bad()),
+    }
+}
+
+/// Sets the agent setting `key` (one of SETTINGS) from `v`, checked for its domain.
+fn set(c: &mut AgentConfig, key: &str, v: &Bound<'_, PyAny>) -> PyResult<()> {
+    match key {
+        "replan_every" => c.replan_every = count(key, v, 1)?,
+        "history_every" => c.history_every = count(key, v, 1)?,
+        "stop_radius" => c.stop_radius = real(key, v, positive, "> 0 metres")?,
+        "verify_confidence" => c.verify_confidence = real(key, v, unit, "a value in [0, 1]")?,
+        "verify_observations" => c.verify_observations = count(key, v, 1)?,
+        "keep_confidence" => c.keep_confidence = real(key, v, unit, "a value in [0, 1]")?,
+        "body" => c.body = band(v)?,
+        "radius" => c.radius = real(key, v, non_negative, ">= 0 metres")?,
+        "min_frontier_cells" => c.min_frontier_cells = count(key, v, 1)?,
+        "eye_height" => c.eye_height = real(key, v, positive, "> 0 metres")?,
+        // 0 is allowed: what a step collided with is then never kept blocked.
+        "blocked_steps" => c.blocked_steps = count(key, v, 0)?,
+        "turn_limit" => c.turn_limit = count(key, v, 1)?,
+        "revisit_distance" => c.revisit_distance = real(key, v, non_negative, ">= 0 metres")?,
+        _ => unreachable!("set() is called with SETTINGS only"),
+    }
+    Ok(())
+}
+
+/// `x` as the Python float of its shortest decimal form (0.95, not 0.949999988), so that a
+/// setting reads back as it was written.
+fn short(x: f32) -> f64 {
+    x.to_string().parse().unwrap_or(f64::from(x))
+}
+
+/// The settings as the dict `config()` returns, keyed as SETTINGS.
+fn settings<'py>(d: &Bound<'py, PyDict>, c: &AgentConfig) -> PyResult<()> {
+    d.set_item("replan_every", c.replan_every)?;
+    d.set_item("history_every", c.history_every)?;
+    d.set_item("stop_radius", short(c.stop_radius))?;
+    d.set_item("verify_confidence", short(c.verify_confidence))?;
+    d.set_item("verify_observations", c.verify_observations)?;
+    d.set_item("keep_confidence", short(c.keep_confidence))?;
+    d.set_item("body", c.body.map(short).to_vec())?;
+    d.set_item("radius", short(c.radius))?;
+    d.set_item("min_frontier_cells", c.min_frontier_cells)?;
+    d.set_item("eye_height", short(c.eye_height))?;
+    d.set_item("blocked_steps", c.blocked_steps)?;
+    d.set_item("turn_limit", c.turn_limit)?;
+    d.set_item("revisit_distance", short(c.revisit_distance))?;
+    Ok(())
+}
+
+/// The config's unknown keys refused, naming the key and the accepted ones.
+fn check_keys(config: &Bound<'_, PyDict>) -> PyResult<()> {
+    for k in config.keys() {
+        let k: String = k
+            .extract()
+            .map_err(|_| PyValueError::new_err(format!("config: key {k:?} is not a string")))?;
+        if !KEYS.contains(&k.as_str()) && !SETTINGS.contains(&k.as_str()) {
+            return Err(PyValueError::new_err(format!(
+                "config: unknown key {k:?} (expected {}, {})",
+                KEYS.join(", "),
+                SETTINGS.join(", ")
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// `config[key]` as text, or `default`.
+fn text(config: Option<&Bound<'_, PyDict>>, key: &str, default: &str) -> PyResult<String> {
+    match config.map(|c| c.get_item(key)).transpose()?.flatten() {
+        Some(v) => v
+            .extract()
+            .map_err(|_| PyValueError::new_err(format!("config: {key}: expected a string"))),
+        None => Ok(default.into()),
+    }
 }
 
 #[pymethods]
 impl NavAgent {
-    /// `config`: `agent` ('glam', 'glam-waypoints', 'glam-map' or 'frontier'; default 'glam'),
-    /// `backend` ('cpu', 'gpu', 'auto'; default 'auto'), `max_range` (metres of depth used;
-    /// default 10). `model_dir` may be None for the frontier agent (D_f = 32 then).
+    /// `config`: `agent` (one of glam::nav::AGENTS but the oracle; default 'glam'), `backend`
+    /// ('cpu', 'gpu', 'auto'; default 'auto'), `max_range` (metres of depth used; default 10),
+    /// and any setting of glam::nav::AgentConfig by its name (see the package's docstring).
+    /// `model_dir` may be None for the agents without a model (D_f = 32 then).
     #[new]
     #[pyo3(signature = (model_dir = None, config = None))]
     fn new(model_dir: Option<PathBuf>, config: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let get = |key: &str| -> PyResult<Option<Bound<'_, PyAny>>> {
-            match config {
-                Some(c) => Ok(c.get_item(key)?),
-                None => Ok(None),
-            }
-        };
         if let Some(c) = config {
-            for k in c.keys() {
-                let k: String = k.extract()?;
-                if !["agent", "backend", "max_range"].contains(&k.as_str()) {
-                    return Err(PyValueError::new_err(format!(
-                        "config: unknown key {k:?} (expected agent, backend, max_range)"
-                    )));
-                }
-            }
+            check_keys(c)?;
         }
-        let kind: String = get("agent")?
-            .map(|v| v.extract())
+        let kind = text(config, "agent", "glam")?;
+        let backend = text(config, "backend", "auto")?;
+        // Checked here too: without a model nothing else reads it.
+        if !["cpu", "gpu", "auto"].contains(&backend.as_str()) {
+            return Err(PyValueError::new_err(format!(
+                "config: backend {backend:?}: expected 'cpu', 'gpu' or 'auto'"
+            )));
+        }
+        let max_range = match config
+            .map(|c| c.get_item("max_range"))
             .transpose()?
-            .unwrap_or_else(|| "glam".into());
-        let backend: String = get("backend")?
-            .map(|v| v.extract())
-            .transpose()?
-            .unwrap_or_else(|| "auto".into());
-        let max_range: f32 = get("max_range")?
-            .map(|v| v.extract())
-            .transpose()?
-            .unwrap_or(10.0);
+            .flatten()
+        {
+            Some(v) => real("max_range", &v, positive, "> 0 metres")?,
+            None => 10.0,
+        };
         let glam = match &model_dir {
             Some(dir) => Some(Arc::new(crate::predictor::load(dir, &backend)?.0)),
             None => None,
         };
         let (d_f, ..) = memory_sizes(glam.as_deref());
         let features = ProvidedFeatures::new(d_f);
-        let agent = build_agent(&kind, &glam, Box::new(features.clone()), max_range, None)
+        let mut agent = build_agent(&kind, &glam, Box::new(features.clone()), max_range, None)
             .map_err(value_error)?;
+        if let Some(c) = config {
+            for key in SETTINGS {
+                if let Some(v) = c.get_item(key)? {
+                    set(&mut agent.config, key, &v)?;
+                }
+            }
+        }
         Ok(Self {
             agent,
             features,
             d_f,
             goal: None,
+            kind,
+            backend,
+            steps: 0,
+            start: Timings::default(),
         })
     }
 
@@ -88,9 +252,11 @@ impl NavAgent {
         })?;
         match &self.goal {
             Some(g) if *g == goal => {}
-            Some(g) => return Err(PyValueError::new_err(format!(
+            Some(g) => {
+                return Err(PyValueError::new_err(format!(
                 "goal: {goal:?}, but this episode's goal is {g:?} (call reset() between episodes)"
-            ))),
+            )))
+            }
             None => {
                 let feature = p.goal_feature.ok_or_else(|| {
                     PyValueError::new_err(
@@ -100,11 +266,68 @@ impl NavAgent {
                 self.features.give_goal(feature).map_err(value_error)?;
                 self.agent.reset(&goal).map_err(value_error)?;
                 self.goal = Some(goal);
+                (self.steps, self.start) = (0, self.agent.timings());
             }
         }
         self.features.give_frames(p.features).map_err(value_error)?;
         let action = self.agent.act(&p.obs).map_err(value_error)?;
+        self.steps += 1;
         Ok(action_name(action))
+    }
+
+    /// The effective settings: `agent`, `backend`, `max_range` and every AgentConfig field.
+    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item("agent", &self.kind)?;
+        d.set_item("backend", &self.backend)?;
+        d.set_item("max_range", short(self.agent.perception.max_range))?;
+        settings(&d, &self.agent.config)?;
+        Ok(d)
+    }
+
+    /// Milliseconds per step by part (features_ms, memory_ms, predictor_ms, planner_ms), averaged
+    /// over the current episode's steps, and `steps`; all 0 before the first step.
+    fn timings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let (now, n) = (self.agent.timings(), self.steps.max(1) as f64);
+        let d = PyDict::new(py);
+        let parts = [
+            ("features_ms", now.features_ms - self.start.features_ms),
+            ("memory_ms", now.memory_ms - self.start.memory_ms),
+            ("predictor_ms", now.predictor_ms - self.start.predictor_ms),
+            ("planner_ms", now.planner_ms - self.start.planner_ms),
+        ];
+        for (name, total) in parts {
+            d.set_item(name, if self.steps == 0 { 0.0 } else { total / n })?;
+        }
+        d.set_item("steps", self.steps)?;
+        Ok(d)
+    }
+
+    /// The agent after its latest step: `mode`, `subgoal` ([x, y] or None), `verified` (the goal
+    /// landmark as a dict, or None) and `frontiers` ([x, y] each).
+    fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let s = self.agent.state();
+        let d = PyDict::new(py);
+        // The mode's name is its serde name, as the engine's logs write it.
+        let mode = serde_json::to_value(s.mode).map_err(value_error)?;
+        d.set_item("mode", mode.as_str().unwrap_or_default())?;
+        d.set_item("subgoal", s.subgoal.map(|p| p.to_vec()))?;
+        let verified = match &s.verified {
+            Some(l) => {
+                let v = PyDict::new(py);
+                v.set_item("id", l.id)?;
+                v.set_item("category", &l.category)?;
+                v.set_item("centroid", l.centroid.to_vec())?;
+                v.set_item("confidence", l.confidence)?;
+                v.set_item("observations", l.observations)?;
+                Some(v)
+            }
+            None => None,
+        };
+        d.set_item("verified", verified)?;
+        let frontiers: Vec<Vec<f32>> = s.frontiers.iter().map(|p| p.to_vec()).collect();
+        d.set_item("frontiers", frontiers)?;
+        Ok(d)
     }
 
     /// The agent's memory, saved to `path` (load it with `glam.Memory.load`).

@@ -81,6 +81,37 @@ pub fn f32s(
     Ok((a.shape().to_vec(), a.as_array().iter().copied().collect()))
 }
 
+/// A float32 array of `shape`, checked, split along its first axis (the views) into one owned
+/// vector each, as the engine's frames and feature maps hold them. That is the one copy of the
+/// values: a C-contiguous array is read in place and copied view by view (a memcpy each), any
+/// other layout element by element.
+pub fn f32_views(
+    name: &str,
+    obj: &Bound<'_, PyAny>,
+    shape: &[Option<usize>],
+) -> PyResult<(Vec<usize>, Vec<Vec<f32>>)> {
+    let a = obj
+        .extract::<PyReadonlyArrayDyn<f32>>()
+        .map_err(|_| PyTypeError::new_err(format!("{name}: expected a numpy float32 array")))?;
+    check_shape(name, a.shape(), shape)?;
+    let dims = a.shape().to_vec();
+    let (n, size) = (dims[0], dims[1..].iter().product::<usize>());
+    // Not `as_slice()` alone: it takes a Fortran-ordered array too, whose memory is not in the
+    // row-major order the engine reads.
+    let slice = a.is_c_contiguous().then(|| a.as_slice().ok()).flatten();
+    let views = match slice {
+        Some(s) => (0..n)
+            .map(|i| s[i * size..(i + 1) * size].to_vec())
+            .collect(),
+        None => a
+            .as_array()
+            .outer_iter()
+            .map(|v| v.iter().copied().collect())
+            .collect(),
+    };
+    Ok((dims, views))
+}
+
 /// Checks `got` against `want`, where `None` takes any size.
 pub fn check_shape(name: &str, got: &[usize], want: &[Option<usize>]) -> PyResult<()> {
     let fits =

@@ -9,7 +9,7 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use crate::arrays::{array, f32s, need};
+use crate::arrays::{array, f32_views, f32s, need};
 
 /// View names in the order of the four cameras of the rig.
 const VIEWS: [&str; 4] = ["front", "left", "back", "right"];
@@ -80,7 +80,7 @@ pub fn parse(d: &Bound<'_, PyDict>, d_f: usize) -> PyResult<Parsed> {
     if !pose.x.is_finite() || !pose.y.is_finite() || !pose.yaw.is_finite() {
         return Err(PyValueError::new_err(format!("pose: not finite: {pose:?}")));
     }
-    let (ds, depth) = f32s(
+    let (ds, mut depth) = f32_views(
         "depth",
         &need(d, "depth", "[V, H, W] metres")?,
         &[None, None, None],
@@ -108,7 +108,9 @@ pub fn parse(d: &Bound<'_, PyDict>, d_f: usize) -> PyResult<Parsed> {
         return Err(PyValueError::new_err("feature_stride: must be >= 1"));
     }
     let (fh, fw) = (h.div_ceil(stride), w.div_ceil(stride));
-    let (_, feats) = f32s(
+    // One copy of the features, straight into the maps the engine takes (it takes owned
+    // vectors: `ProvidedFeatures::give_frames`).
+    let (_, feats) = f32_views(
         "features",
         &need(
             d,
@@ -147,20 +149,16 @@ pub fn parse(d: &Bound<'_, PyDict>, d_f: usize) -> PyResult<Parsed> {
                 width: w,
                 height: h,
             },
-            depth: depth[i * px..(i + 1) * px].to_vec(),
+            depth: std::mem::take(&mut depth[i]),
             rgb: rgb
                 .as_ref()
                 .map_or_else(Vec::new, |r| r[i * px * 3..(i + 1) * px * 3].to_vec()),
             instances: None,
         });
     }
-    let cell = fh * fw * d_f;
-    let features = (0..v)
-        .map(|i| FeatureMap {
-            stride,
-            d_f,
-            data: feats[i * cell..(i + 1) * cell].to_vec(),
-        })
+    let features = feats
+        .into_iter()
+        .map(|data| FeatureMap { stride, d_f, data })
         .collect();
     let mut detections = vec![];
     if let Some(list) = optional(d, "detections")? {
@@ -228,7 +226,9 @@ pub fn parse(d: &Bound<'_, PyDict>, d_f: usize) -> PyResult<Parsed> {
     Ok(Parsed {
         obs: Observation {
             step: match optional(d, "step")? {
-                Some(s) => s.extract()?,
+                Some(s) => s.extract().map_err(|_| {
+                    PyValueError::new_err(format!("step: expected an integer >= 0, found {s:?}"))
+                })?,
                 None => 0,
             },
             robot_to_world: pose.robot_to_world(),

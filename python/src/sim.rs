@@ -5,8 +5,8 @@ use std::path::PathBuf;
 
 use glam::memory::FeatureService;
 use glam::sim::{
-    generate, Environment, Episode, EpisodeSet, Homes, Observation, SimConfig, Simulator, Split,
-    SyntheticFeatures,
+    generate, Environment, Episode, EpisodeSet, Homes, Observation, Scene, SimConfig, Simulator,
+    Split, SyntheticFeatures, ROOM_SURFACES, VIEW_NAMES,
 };
 use pyo3::exceptions::{PyIndexError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -44,6 +44,26 @@ impl Sim {
         self.done = obs.done;
         to_dict(py, obs, &features, goal, feature)
     }
+}
+
+/// Instance ids below the first object's (`FIRST_OBJECT` = 16 in glam::sim's scene, not
+/// exported) are the shared surfaces: floor, ceiling, wall.
+const SURFACE_IDS: std::ops::Range<u32> = 1..16;
+
+/// Every instance id the scene's images can hold, with its class: the shared surfaces, each
+/// room's own floor and walls (hard homes), the objects.
+fn id_classes(scene: &Scene) -> Vec<(u32, &'static str)> {
+    let rooms = if scene.homes.is_easy() {
+        0
+    } else {
+        scene.rooms.len() as u32
+    };
+    SURFACE_IDS
+        .chain(ROOM_SURFACES..ROOM_SURFACES + 2 * rooms)
+        .chain(scene.objects.iter().map(|o| o.id))
+        .map(|id| (id, scene.class_of(id)))
+        .filter(|(_, c)| *c != "nothing")
+        .collect()
 }
 
 #[pymethods]
@@ -138,6 +158,41 @@ impl Sim {
         }
         let obs = self.sim.step(parse_action(action)?).map_err(value_error)?;
         self.observe(py, &obs)
+    }
+
+    /// The current scene's category table: instance id (as in `instances`) -> category name
+    /// (an object's category, or 'floor', 'ceiling', 'wall', and in hard homes the rooms' own
+    /// surfaces such as 'kitchen floor').
+    fn categories<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let scene = self
+            .sim
+            .scene()
+            .ok_or_else(|| PyRuntimeError::new_err("Sim: call reset(i) first"))?;
+        let d = PyDict::new(py);
+        for (id, class) in id_classes(scene) {
+            d.set_item(id, class)?;
+        }
+        Ok(d)
+    }
+
+    /// The cameras: width, height (pixels), hfov (degrees), camera_height, max_depth (metres)
+    /// and views (how many cameras, in the order front, left, back, right).
+    fn rig<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let mut rig = serde_json::to_value(self.sim.config.rig).map_err(value_error)?;
+        rig["views"] = VIEW_NAMES.len().into();
+        json_to_py(py, &rig)
+    }
+
+    /// The width of the features (D_f).
+    #[getter]
+    fn d_f(&self) -> usize {
+        self.d_f
+    }
+
+    /// An episode's budget of steps: it ends (a timeout) after this many without a STOP.
+    #[getter]
+    fn max_steps(&self) -> u32 {
+        self.sim.config.max_steps
     }
 
     /// The episode's metrics so far, computed by the simulator (as in `episodes.jsonl`).

@@ -8,6 +8,7 @@ import os
 import struct
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -225,3 +226,241 @@ def test_the_external_simulator_example_runs():
 
     result = gym_adapter.main(max_steps=40)
     assert result["steps"] >= 1 and set(result["actions"]) <= {"move_forward", "turn_left", "turn_right", "stop"}
+
+
+# --- NavAgent settings, state and timings; goal matching; Sim's categories; gymnasium ----------
+
+SIX = glam.Sim(split="val", count=6, seed=11)  # episode 5 is a chair 10 steps away for frontier
+
+
+def drive(sim: glam.Sim, i: int, agent: glam.NavAgent, edit=lambda obs: obs, limit: int = 10**6):
+    """Runs episode `i` of `sim` with `agent` (each observation passed through `edit`) until it is
+    over or `limit` actions were taken; returns the actions and the seconds spent in act()."""
+    obs, actions, wall = sim.reset(i), [], 0.0
+    while not obs["done"] and len(actions) < limit:
+        obs = edit(obs)
+        t = time.perf_counter()
+        actions.append(agent.act(obs))
+        wall += time.perf_counter() - t
+        obs = sim.step(actions[-1])
+    return actions, wall
+
+
+def documented_config() -> dict:
+    """The rows of the docstring's NavAgent config table: key -> default, as written there."""
+    doc = glam.__doc__.split("NavAgent config")[1].split("Observations (what")[0]
+    rows = [line.split("|")[1:-1] for line in doc.splitlines() if line.startswith("| ")]
+    out = {}
+    for key, _, default, _ in rows[1:]:  # rows[0] is the header
+        key, default = key.strip(), default.strip()
+        out[key] = json.loads(default) if default[0] in "0123456789[" else default
+    return out
+
+
+def test_nav_agent_config_defaults_are_the_documented_ones():
+    want = documented_config()
+    assert len(want) == 16 and "revisit_distance" in want
+    got = glam.NavAgent(None, {"agent": "frontier"}).config()
+    assert set(got) == set(want)
+    assert got["agent"] == "frontier" and want["agent"] == "glam"
+    for key in set(want) - {"agent"}:
+        assert got[key] == want[key], (key, got[key], want[key])
+    assert glam.NavAgent(str(MODEL), {"backend": "cpu"}).config()["agent"] == "glam"
+
+
+def test_nav_agent_takes_every_agent_setting_and_checks_it():
+    changed = {"replan_every": 3, "history_every": 2, "stop_radius": 1.25, "verify_confidence": 0.75,
+               "verify_observations": 4, "keep_confidence": 0.5, "body": [0.2, 1.25], "radius": 0.25,
+               "min_frontier_cells": 8, "eye_height": 1.0, "blocked_steps": 0, "turn_limit": 6,
+               "revisit_distance": 3.5, "max_range": 5.0}
+    defaults = glam.NavAgent(None, {"agent": "frontier"}).config()
+    assert all(defaults[k] != v for k, v in changed.items())  # each one is a change
+    for kind in ("frontier", "vlfm", "retrieval"):
+        got = glam.NavAgent(None, dict(changed, agent=kind)).config()
+        assert got == dict(defaults, **changed, agent=kind)
+    bad = [("stop_radius", "far"), ("stop_radius", -1.0), ("stop_radius", float("nan")), ("radius", -0.1),
+           ("verify_confidence", 1.5), ("keep_confidence", -0.1), ("replan_every", 0), ("replan_every", 2.5),
+           ("replan_every", True), ("history_every", -1), ("verify_observations", 0), ("turn_limit", 0),
+           ("min_frontier_cells", 0), ("blocked_steps", -1), ("body", [1.5, 0.1]), ("body", [0.1]),
+           ("body", "tall"), ("eye_height", 0), ("revisit_distance", -2.0), ("max_range", 0.0),
+           ("agent", 3), ("backend", "tpu"), ("turn_limit", 2**40)]
+    for key, value in bad:
+        with pytest.raises(ValueError, match=f"config: {key}"):
+            glam.NavAgent(None, {"agent": "frontier", key: value})
+    with pytest.raises(ValueError, match="unknown key .stop_radus..*stop_radius.*revisit_distance"):
+        glam.NavAgent(None, {"agent": "frontier", "stop_radus": 2.0})
+
+
+def test_agent_settings_change_when_it_stops():
+    by_default, _ = drive(SIX, 5, glam.NavAgent(None, {"agent": "frontier"}))
+    ok = SIX.metrics()
+    assert by_default[-1] == "stop" and ok["success"]
+    # A huge stop radius with any detection verified: STOP at the first sight of a chair, from afar.
+    eager, _ = drive(SIX, 5, glam.NavAgent(None, {"agent": "frontier", "stop_radius": 3.0,
+                                                  "verify_confidence": 0.0, "verify_observations": 1}))
+    early = SIX.metrics()
+    assert eager[-1] == "stop" and len(eager) < len(by_default)
+    assert early["false_stop"] and early["distance_to_goal"] > ok["distance_to_goal"]
+    # Never verified: no STOP at all, within ten times the steps the default took.
+    never, _ = drive(SIX, 5, glam.NavAgent(None, {"agent": "frontier", "verify_observations": 10**6}),
+                     limit=10 * len(by_default))
+    assert len(never) == 10 * len(by_default) and "stop" not in never
+
+
+@pytest.mark.parametrize("kind", ["frontier", "retrieval"])
+def test_the_goal_matches_detections_ignoring_case(kind):
+    goal = SIX.episode(5)["goal"]
+    assert goal == goal.lower() != goal.upper()
+    runs = {}
+    for g in (goal, goal.upper(), goal.title(), "sofa"):
+        actions, _ = drive(SIX, 5, glam.NavAgent(None, {"agent": kind}), edit=lambda obs: dict(obs, goal=g))
+        runs[g] = (actions, SIX.metrics())
+    assert runs[goal][0][-1] == "stop" and runs[goal][1]["success"]
+    assert runs[goal.upper()] == runs[goal] and runs[goal.title()] == runs[goal]
+    # The control: another category (the goal feature kept) is not the goal.
+    assert runs["sofa"][0] != runs[goal][0]
+
+
+def test_the_step_key_is_optional():
+    obs = SIX.reset(5)
+    with_step, without = glam.NavAgent(None, {"agent": "frontier"}), glam.NavAgent(None, {"agent": "frontier"})
+    for _ in range(8):
+        a = with_step.act(obs)
+        assert without.act({k: v for k, v in obs.items() if k != "step"}) == a
+        obs = SIX.step(a)
+    assert obs["step"] == 8
+    with pytest.raises(ValueError, match="step"):
+        without.act(dict(obs, step=-1))
+
+
+@pytest.mark.parametrize("model", [None, MODEL])
+def test_state_and_timings_after_an_episode_that_stops(model):
+    kind = "frontier" if model is None else "glam"
+    agent = glam.NavAgent(model and str(model), {"agent": kind, "backend": "cpu"})
+    assert agent.state() == {"mode": "start", "subgoal": None, "verified": None, "frontiers": []}
+    assert agent.timings()["steps"] == 0
+    actions, wall = drive(SIX, 5, agent)
+    assert actions[-1] == "stop"
+    state, config = agent.state(), agent.config()
+    assert state["mode"] == "stop"
+    landmark = state["verified"]
+    assert landmark["category"] == SIX.episode(5)["goal"]
+    assert landmark["confidence"] >= config["verify_confidence"]
+    assert landmark["observations"] >= config["verify_observations"]
+    assert len(landmark["centroid"]) == 3 and isinstance(landmark["id"], int)
+    t = agent.timings()
+    assert t["steps"] == len(actions)
+    parts = ("features_ms", "memory_ms", "predictor_ms", "planner_ms")
+    assert all(t[p] >= 0 for p in parts) and t["memory_ms"] > 0
+    assert sum(t[p] for p in parts) * t["steps"] <= wall * 1e3
+    # Only GLaM runs a predictor.
+    assert (t["predictor_ms"] > 0) == (model is not None)
+    # A new episode averages over its own steps only.
+    agent.reset()
+    drive(SIX, 5, agent, limit=3)
+    assert agent.timings()["steps"] == 3 and agent.state()["mode"] != "stop"
+
+
+def test_state_modes_and_subgoals_along_an_episode():
+    agent = glam.NavAgent(None, {"agent": "frontier"})
+    obs, modes = SIX.reset(0), []
+    while not obs["done"]:
+        obs = SIX.step(agent.act(obs))
+        s = agent.state()
+        modes.append(s["mode"])
+        if s["mode"] == "explore":
+            assert s["subgoal"] is not None and len(s["subgoal"]) == 2
+    assert set(modes) <= {"explore", "approach", "revisit", "look", "stop"}
+    assert modes[0] == "explore" and modes[-1] == "stop" and "approach" in modes
+
+
+@pytest.mark.parametrize("homes", ["easy", "hard"])
+def test_sim_categories_name_every_instance_seen(homes):
+    sim = glam.Sim(split="val", count=1, seed=4, homes=homes)
+    with pytest.raises(RuntimeError, match="reset"):
+        sim.categories()
+    obs = sim.reset(0)
+    table, ep = sim.categories(), sim.episode(0)
+    seen = set()
+    for action in ["turn_left"] * 12:
+        seen |= set(np.unique(obs["instances"]).tolist()) - {0}
+        obs = sim.step(action)
+    assert seen and seen <= set(table)
+    assert all(table[i] == ep["goal"] for i in ep["goal_instances"])
+    assert table[1] == "floor" and table[3] == "wall"
+    # Detections of the simulator are of what their pixels show (easy homes: no confusions).
+    if homes == "easy":
+        for det in obs["detections"]:
+            ids = obs["instances"][det["view"]].ravel()[det["pixels"]]
+            assert det["category"] in {table[int(i)] for i in ids}
+    else:
+        assert any(" floor" in table[i] for i in seen)  # the rooms' own surfaces
+
+
+def test_import_glam_does_not_need_gymnasium():
+    # gymnasium made unimportable (a None in sys.modules): glam imports, SimEnv says what it needs.
+    code = """import sys
+sys.modules['gymnasium'] = None
+import glam
+glam.Sim(split='val', count=1).reset(0)
+try:
+    glam.SimEnv
+except ImportError as e:
+    print(e)
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "glam.SimEnv needs gymnasium (pip install gymnasium)"
+
+
+def test_sim_env_is_a_gymnasium_env():
+    import warnings
+
+    import gymnasium
+    from gymnasium.utils.env_checker import check_env
+
+    env = glam.SimEnv(split="val", count=6, seed=11)
+    assert isinstance(env, gymnasium.Env) and env.action_space == gymnasium.spaces.Discrete(4)
+    assert env.observation_space["depth"].shape == (4, 128, 128)
+    assert env.observation_space["features"].shape == (4, 128, 128, 32)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, skip_render_check=True)
+    assert not caught, [str(w.message) for w in caught]
+    # An episode through the env is the same as through the Sim (and glam.ACTIONS is its order).
+    obs, info = env.reset(options={"episode": 5})
+    agent, actions, rewards = glam.NavAgent(None, {"agent": "frontier"}), [], []
+    terminated = truncated = False
+    while not (terminated or truncated):
+        assert obs in env.observation_space
+        actions.append(agent.act({**obs, **info}))
+        obs, reward, terminated, truncated, info = env.step(glam.ACTIONS.index(actions[-1]))
+        rewards.append(reward)
+    direct, _ = drive(SIX, 5, glam.NavAgent(None, {"agent": "frontier"}))
+    assert actions == direct and info["metrics"] == SIX.metrics()
+    assert terminated and not truncated and rewards == [0.0] * (len(actions) - 1) + [1.0]
+    # The step budget spent without STOP is a truncation, not a termination.
+    env.reset(seed=3)
+    for _ in range(env.sim.max_steps):
+        _, reward, terminated, truncated, info = env.step("turn_left")
+        assert not terminated and reward == 0.0
+    assert truncated and info["metrics"]["timeout"] and info["metrics"]["steps"] == env.sim.max_steps
+
+
+def test_features_of_any_numpy_layout_are_read_alike(tmp_path):
+    """C-contiguous features are copied view by view, other layouts element by element: the same
+    memory either way."""
+    obs = SIX.reset(5)
+    agents = [glam.NavAgent(None, {"agent": "frontier"}) for _ in range(3)]
+    layouts = [lambda a: a, np.asfortranarray, lambda a: np.repeat(a, 2, axis=-1)[..., ::2]]
+    for _ in range(6):
+        kept = obs["features"].copy()
+        acts = {agent.act(dict(obs, features=layout(obs["features"]), depth=layout(obs["depth"])))
+                for agent, layout in zip(agents, layouts)}
+        assert len(acts) == 1 and np.array_equal(obs["features"], kept)
+        obs = SIX.step(acts.pop())
+    files = []
+    for k, agent in enumerate(agents):
+        agent.save_memory(str(tmp_path / f"m{k}.bin"))
+        files.append((tmp_path / f"m{k}.bin").read_bytes())
+    assert files[0] == files[1] == files[2]

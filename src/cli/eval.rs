@@ -18,7 +18,9 @@ use crate::sim::{
 #[derive(clap::Args)]
 pub struct Args {
     /// Agents, comma-separated: glam (both outputs), glam-waypoints and glam-map (one output
-    /// each), frontier (nearest frontier), oracle (the geodesic way to the goal).
+    /// each), frontier (nearest frontier), vlfm (frontiers by a value map, VLFM-style),
+    /// retrieval (remembered candidates best-first, BSC-Nav-style), oracle (the geodesic way to
+    /// the goal).
     #[arg(long, default_value = "glam")]
     agent: String,
     #[arg(long, default_value = "models/glam-tiny")]

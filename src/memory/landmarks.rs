@@ -3,6 +3,17 @@
 //! but were not seen lose confidence and are dropped after repeated misses, so a moved object
 //! does not stay forever.
 
+use std::collections::BTreeMap;
+
+/// The cell size (m) of a landmark's surface points.
+pub const SURFACE_CELL: f32 = 0.05;
+
+/// Whether a detection's or landmark's category names the goal: equal ignoring case, so that
+/// "Chair" from one detector matches the goal "chair".
+pub fn same_category(a: &str, b: &str) -> bool {
+    a == b || a.to_lowercase() == b.to_lowercase()
+}
+
 /// One detection of an observation, its mask's points already back-projected to the world.
 #[derive(Clone, Debug)]
 pub struct Detection {
@@ -21,6 +32,11 @@ pub struct Landmark {
     pub centroid: [f32; 3],
     /// Axis-aligned bounds `[min, max]` of every point seen.
     pub extent: [[f32; 3]; 2],
+    /// Points seen on it, in the floor plane: the first in each 5 cm cell. Each is a point of
+    /// the object, so the object is no farther than the nearest of them; its box (the extent)
+    /// can be, when it holds space the object does not (two instances fused, a shape seen from
+    /// one side).
+    pub surface: BTreeMap<[i32; 2], [f32; 2]>,
     pub feature: Vec<f32>,
     pub confidence: f32,
     pub observations: u32,
@@ -61,6 +77,35 @@ fn mean_point(points: &[[f32; 3]]) -> Option<[f32; 3]> {
         (0..3).for_each(|i| s[i] += f64::from(p[i]));
     }
     Some(s.map(|v| (v / n) as f32))
+}
+
+fn add_surface(surface: &mut BTreeMap<[i32; 2], [f32; 2]>, points: &[[f32; 3]]) {
+    for p in points {
+        let key = [p[0], p[1]].map(|v| (v / SURFACE_CELL).floor() as i32);
+        surface.entry(key).or_insert([p[0], p[1]]);
+    }
+}
+
+impl Landmark {
+    /// Distance in the floor plane from (x, y) to the nearest point seen on it.
+    pub fn surface_distance(&self, x: f32, y: f32) -> f32 {
+        self.surface
+            .values()
+            .map(|p| (p[0] - x).hypot(p[1] - y))
+            .fold(f32::INFINITY, f32::min)
+    }
+
+    /// The nearest point seen on it, in the floor plane, from (x, y).
+    pub fn nearest_surface(&self, x: f32, y: f32) -> Option<[f32; 2]> {
+        self.surface
+            .values()
+            .min_by(|a, b| {
+                (a[0] - x)
+                    .hypot(a[1] - y)
+                    .total_cmp(&(b[0] - x).hypot(b[1] - y))
+            })
+            .copied()
+    }
 }
 
 fn distance(a: [f32; 3], b: [f32; 3]) -> f32 {
@@ -122,6 +167,7 @@ impl LandmarkMemory {
                         l.extent[0][i] = l.extent[0][i].min(ext[0][i]);
                         l.extent[1][i] = l.extent[1][i].max(ext[1][i]);
                     }
+                    add_surface(&mut l.surface, &d.points);
                     l.feature
                         .iter_mut()
                         .zip(&d.feature)
@@ -136,11 +182,14 @@ impl LandmarkMemory {
                 None => {
                     let id = self.next_id;
                     self.next_id += 1;
+                    let mut surface = BTreeMap::new();
+                    add_surface(&mut surface, &d.points);
                     self.landmarks.push(Landmark {
                         id,
                         category: d.category.clone(),
                         centroid,
                         extent: ext,
+                        surface,
                         feature: d.feature.clone(),
                         confidence: d.confidence,
                         observations: 1,

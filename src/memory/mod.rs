@@ -19,7 +19,7 @@ pub use camera::{back_project, Cloud, DepthView, Features, Intrinsics};
 pub use error::MemoryError;
 pub use features::{CameraFrame, FeatureMap, FeatureService, ProvidedFeatures};
 pub use fusion::{Fusion, Segments};
-pub use landmarks::{Detection, Landmark, LandmarkMemory, LandmarkUpdate};
+pub use landmarks::{same_category, Detection, Landmark, LandmarkMemory, LandmarkUpdate};
 pub use places::{line_of_sight, Place, PlaceGraph};
 pub use retrieval::{retrieve, Candidate, Retrieval};
 pub use tokens::{frame_coords, map_tokens, MapInputs, StepTokens, TokenHistory};

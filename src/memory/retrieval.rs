@@ -1,9 +1,9 @@
 //! Retrieval of a goal from memory: the landmarks and voxels most relevant to it (a category
-//! match first, then similarity of features to the goal's text feature), clustered into
+//! match first (ignoring case), then similarity of features to the goal's text feature), clustered into
 //! candidate places, each with a score.
 
 use super::places::dist;
-use super::{LandmarkMemory, Memory, Occupancy};
+use super::{same_category, LandmarkMemory, Memory, Occupancy};
 
 fn cosine(a: &[f32], b: &[f32]) -> f32 {
     let dot: f32 = a.iter().zip(b).map(|(x, y)| x * y).sum();
@@ -28,7 +28,7 @@ pub fn retrieve(
         .landmarks
         .iter()
         .filter_map(|l| {
-            if l.category == category {
+            if same_category(&l.category, category) {
                 Some((l.id, 1.0 + l.confidence))
             } else {
                 goal_feature.map(|g| (l.id, l.confidence * cosine(&l.feature, g)))
@@ -92,7 +92,7 @@ impl Memory {
         }
         let mut found: Vec<(f32, [f32; 3], Finding)> = vec![];
         for l in &self.landmarks.landmarks {
-            let score = if l.category == category {
+            let score = if same_category(&l.category, category) {
                 1.0 + l.confidence
             } else {
                 match goal_feature {

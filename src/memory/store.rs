@@ -8,7 +8,7 @@ use std::path::Path;
 use super::{Landmark, LandmarkMemory, Memory, MemoryError, Place, PlaceGraph, Voxel, VoxelMap};
 
 const MAGIC: &[u8; 8] = b"GLAMMEM\0";
-const VERSION: u32 = 2;
+const VERSION: u32 = 3;
 
 #[derive(Default)]
 struct Writer(Vec<u8>);
@@ -138,6 +138,11 @@ impl Memory {
             w.point(m.centroid);
             w.point(m.extent[0]);
             w.point(m.extent[1]);
+            w.u64(m.surface.len() as u64);
+            for (k, p) in &m.surface {
+                k.iter().for_each(|&c| w.u32(c as u32));
+                p.iter().for_each(|&x| w.f32(x));
+            }
             w.f32s(&m.feature);
             w.f32(m.confidence);
             w.u32(m.observations);
@@ -225,6 +230,12 @@ impl Memory {
                 category: r.str()?,
                 centroid: r.point()?,
                 extent: [r.point()?, r.point()?],
+                surface: (0..r.len()?)
+                    .map(|_| {
+                        let k = [r.u32()? as i32, r.u32()? as i32];
+                        Ok((k, [r.f32()?, r.f32()?]))
+                    })
+                    .collect::<Result<_, String>>()?,
                 feature: r.f32s()?,
                 confidence: r.f32()?,
                 observations: r.u32()?,

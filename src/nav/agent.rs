@@ -3,12 +3,15 @@
 
 use std::time::Instant;
 
-use crate::memory::{map_tokens, Detection, Landmark, Memory, Occupancy, TokenHistory};
+use crate::memory::{
+    map_tokens, same_category, Detection, Landmark, Memory, Occupancy, TokenHistory,
+};
 use crate::planner::{frontiers, AStar, Controller, GlobalPlanner, PathFollower, PlanGrid};
 use crate::sim::{Action, Observation, Pose};
 
 use super::explore::{ExploreContext, Explorer};
 use super::perception::Perception;
+use super::revisit::least_recently_observed;
 use super::{Agent, NavError, Timings};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -17,8 +20,8 @@ pub struct AgentConfig {
     pub replan_every: u32,
     /// Record map tokens into the history every this many steps.
     pub history_every: u32,
-    /// STOP within this distance (m) of the goal's extent, with the goal in view. The extent
-    /// holds only points seen on the object, so the object itself is no farther.
+    /// STOP within this distance (m) of the nearest point seen on the goal, with the goal in
+    /// view: a point of the object, so the object itself is no farther.
     pub stop_radius: f32,
     /// A landmark of the goal category counts as verified from this confidence...
     pub verify_confidence: f32,
@@ -31,9 +34,16 @@ pub struct AgentConfig {
     pub radius: f32,
     pub min_frontier_cells: usize,
     pub eye_height: f32,
-    /// A point a forward step collided at stays blocked for this many steps, then is tried
-    /// again: a block inflated by the robot's radius can close the only way out.
+    /// What a forward step collided with stays blocked for this many steps, then is tried
+    /// again (a block inflated by the robot's radius can close the only way out); twice as
+    /// long each time a collision comes back within half a metre of an earlier one.
     pub blocked_steps: u64,
+    /// Turns in a row without a step forward after which the place the robot turns on is given
+    /// up as a viewpoint and a subgoal, so that it moves.
+    pub turn_limit: u32,
+    /// With no frontier left, places at least this far (m) from everywhere the robot stood on
+    /// are gone to, least recently observed first.
+    pub revisit_distance: f32,
 }
 
 impl Default for AgentConfig {
@@ -50,8 +60,64 @@ impl Default for AgentConfig {
             min_frontier_cells: 4,
             eye_height: 0.88,
             blocked_steps: 40,
+            turn_limit: 12,
+            revisit_distance: 2.0,
         }
     }
+}
+
+/// What the agent is doing at a step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// No step yet.
+    #[default]
+    Start,
+    /// Going to the explorer's subgoal.
+    Explore,
+    /// Going to (or looking again for) the verified goal landmark.
+    Approach,
+    /// No frontier left: going closer to a goal detection not verified, or to space seen only
+    /// from afar.
+    Revisit,
+    /// Nothing to go to: turning on the spot, in case a detection comes right.
+    Look,
+    Stop,
+}
+
+/// The agent's state after its latest step, for a caller to show or log.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct AgentState {
+    pub mode: Mode,
+    /// Where it is going (the explorer's subgoal, or the fallback's place).
+    pub subgoal: Option<[f32; 2]>,
+    /// The verified goal landmark.
+    pub verified: Option<Landmark>,
+    /// The frontier targets found at the latest replanning.
+    pub frontiers: Vec<[f32; 2]>,
+}
+
+/// What a forward step collided with: the point a step and a half ahead (beyond the robot's
+/// own cell once inflated by its radius), or, where collisions come back, the robot's width
+/// across its heading there; for `steps` steps from step `at`.
+#[derive(Clone, Debug)]
+struct Block {
+    point: [f32; 2],
+    wide: Option<[[f32; 2]; 2]>,
+    at: u64,
+    steps: u64,
+}
+
+/// A pose's cell (5 cm) and heading (one of 12), where a forward step collided.
+type Bump = [i32; 3];
+
+fn bump(pose: &Pose) -> Bump {
+    let sector = std::f32::consts::TAU / 12.0;
+    [
+        (pose.x / 0.05).floor() as i32,
+        (pose.y / 0.05).floor() as i32,
+        (pose.yaw / sector).round().rem_euclid(12.0) as i32,
+    ]
 }
 
 pub struct NavAgent {
@@ -72,22 +138,23 @@ pub struct NavAgent {
     verified: Option<u64>,
     since_plan: u32,
     excluded: Vec<[f32; 2]>,
-    /// Points forward steps collided at, with the step.
-    blocked: Vec<([f32; 2], u64)>,
+    /// What forward steps collided with: where, since which step, for how many steps.
+    blocked: Vec<Block>,
+    /// Poses and headings a forward step collided from: not stepped forward from again.
+    bumps: std::collections::HashSet<Bump>,
+    /// Turns in a row.
+    turns: u32,
+    /// Goal landmarks not verified that the fallback went close to.
+    revisited: Vec<u64>,
+    state: AgentState,
+    /// The subgoal is the fallback's, not the explorer's.
+    revisiting: bool,
     visited: Vec<[f32; 2]>,
     /// Subgoals visited so far (for pictures).
     pub subgoals: Vec<[f32; 2]>,
     waited: u32,
     step: u64,
     timings: Timings,
-}
-
-/// Distance in the floor plane from (x, y) to a landmark's extent.
-fn to_extent(l: &Landmark, x: f32, y: f32) -> f32 {
-    let [lo, hi] = l.extent;
-    let dx = (lo[0] - x).max(x - hi[0]).max(0.0);
-    let dy = (lo[1] - y).max(y - hi[1]).max(0.0);
-    dx.hypot(dy)
 }
 
 impl NavAgent {
@@ -115,6 +182,11 @@ impl NavAgent {
             since_plan: 0,
             excluded: vec![],
             blocked: vec![],
+            bumps: Default::default(),
+            turns: 0,
+            revisited: vec![],
+            state: AgentState::default(),
+            revisiting: false,
             visited: vec![],
             subgoals: vec![],
             waited: 0,
@@ -148,9 +220,14 @@ impl NavAgent {
             self.config.radius,
             &self.visited,
         );
-        for (b, _) in &self.blocked {
-            g.block(*b);
-        }
+        let now = self.step;
+        let points: Vec<[f32; 2]> = self
+            .blocked
+            .iter()
+            .filter(|b| now - b.at < b.steps)
+            .flat_map(|b| std::iter::once(b.point).chain(b.wide.into_iter().flatten()))
+            .collect();
+        g.block(&points);
         g
     }
 
@@ -168,24 +245,33 @@ impl NavAgent {
         }
         let l = landmarks
             .iter()
-            .filter(|l| {
-                l.category == self.goal
-                    && l.confidence >= self.config.verify_confidence
-                    && l.observations >= self.config.verify_observations
+            .filter(|l| self.verifies(l))
+            .min_by(|a, b| {
+                a.surface_distance(pose.x, pose.y)
+                    .total_cmp(&b.surface_distance(pose.x, pose.y))
             })
-            .min_by(|a, b| to_extent(a, pose.x, pose.y).total_cmp(&to_extent(b, pose.x, pose.y)))
             .cloned();
         self.verified = l.as_ref().map(|l| l.id);
         l
     }
 
-    /// Passable cells from which to see `l` within the stop radius, nearest the robot first.
+    fn verifies(&self, l: &Landmark) -> bool {
+        same_category(&l.category, &self.goal)
+            && l.confidence >= self.config.verify_confidence
+            && l.observations >= self.config.verify_observations
+    }
+
+    /// Passable cells from which to see `l` within the stop radius, nearest the robot first,
+    /// none given up on before.
     fn approaches(&self, grid: &PlanGrid, l: &Landmark, pose: &Pose) -> Vec<[f32; 2]> {
         let eye = self.config.eye_height;
         let mut out: Vec<([f32; 2], f32)> = (0..grid.w * grid.h)
             .filter(|&i| grid.passable(i))
             .map(|i| grid.centre(i))
-            .filter(|p| (0.2..=self.config.stop_radius - 0.1).contains(&to_extent(l, p[0], p[1])))
+            .filter(|p| {
+                (0.2..=self.config.stop_radius - 0.1).contains(&l.surface_distance(p[0], p[1]))
+                    && !self.is_excluded(*p)
+            })
             .map(|p| (p, (p[0] - pose.x).hypot(p[1] - pose.y)))
             .collect();
         out.sort_by(|a, b| a.1.total_cmp(&b.1));
@@ -194,6 +280,12 @@ impl NavAgent {
             .filter(|p| self.sees(l, [p[0], p[1], eye]))
             .take(5)
             .collect()
+    }
+
+    fn is_excluded(&self, p: [f32; 2]) -> bool {
+        self.excluded
+            .iter()
+            .any(|e| (e[0] - p[0]).hypot(e[1] - p[1]) < 0.3)
     }
 
     /// Whether the memory shows nothing in the way from `eye` to `l`: no occupied voxel on the
@@ -221,7 +313,8 @@ impl NavAgent {
             let c = d.points.iter().fold([0.0f32; 3], |a, p| {
                 [a[0] + p[0] / n, a[1] + p[1] / n, a[2] + p[2] / n]
             });
-            d.category == l.category && (c[0] - l.centroid[0]).hypot(c[1] - l.centroid[1]) < 0.75
+            same_category(&d.category, &l.category)
+                && (c[0] - l.centroid[0]).hypot(c[1] - l.centroid[1]) < 0.75
         })
     }
 
@@ -236,16 +329,82 @@ impl NavAgent {
         path
     }
 
-    fn drive(&mut self, pose: &Pose, path: &[[f32; 2]]) -> Action {
+    /// The controller's action along `path`. Stuck (on the way to a subgoal or to a goal's
+    /// viewpoint alike), the path's end is given up; a forward step that collided from this
+    /// pose and heading before is not tried again: its point is blocked afresh and the path
+    /// re-planned.
+    fn drive(&mut self, grid: &PlanGrid, pose: &Pose, path: &[[f32; 2]]) -> Action {
         let a = self.controller.next_action(pose, path);
         if self.controller.stuck() {
+            self.excluded.extend(path.last());
             if let Some(s) = self.subgoal.take() {
                 self.excluded.push(s);
             }
             self.controller = PathFollower::default();
             return Action::TurnLeft;
         }
+        if a == Action::Forward && self.bumps.contains(&bump(pose)) {
+            self.block_ahead(pose, false);
+            return Action::TurnLeft;
+        }
+        if a == Action::Forward
+            && self.turns < 2
+            && self.clearance(grid, pose, 0.0) <= self.config.radius
+        {
+            // The step would end too near an obstacle (the robot steps straight, the path may
+            // bend): turn to the side with the clearer step, twice at most, since the path
+            // may need the step.
+            let turn = self.controller.turn;
+            return if self.clearance(grid, pose, turn) >= self.clearance(grid, pose, -turn) {
+                Action::TurnLeft
+            } else {
+                Action::TurnRight
+            };
+        }
         a
+    }
+
+    /// The clearance (m) the map shows where a forward step at `yaw + turn` would end.
+    fn clearance(&self, grid: &PlanGrid, pose: &Pose, turn: f32) -> f32 {
+        let (f, yaw) = (self.controller.forward, pose.yaw + turn);
+        let at = [pose.x + f * yaw.cos(), pose.y + f * yaw.sin()];
+        grid.index(at).map_or(0.0, |i| grid.clearance[i])
+    }
+
+    /// Blocks what is ahead of `pose`: after a collision that comes back within half a metre
+    /// of an earlier one, the robot's width for twice as long as that one; after a first, its
+    /// point; for a step known to collide, its point unless it is blocked already. (A first
+    /// collision blocking the width can close the only way out of a tight start.)
+    fn block_ahead(&mut self, pose: &Pose, collided: bool) {
+        let c = self.controller.collided(pose);
+        let near = |b: &&Block, d: f32| (b.point[0] - c[0]).hypot(b.point[1] - c[1]) < d;
+        let now = self.step;
+        let r = self.config.radius;
+        let (s, k) = (-pose.yaw.sin() * r, pose.yaw.cos() * r);
+        let width = [[c[0] - s, c[1] - k], [c[0] + s, c[1] + k]];
+        let (steps, wide) = match self.blocked.iter().rev().find(|b| near(b, 0.5)) {
+            Some(b) if collided => (2 * b.steps, Some(width)),
+            Some(b) if near(&b, 0.1) && now - b.at < b.steps => return,
+            _ => (self.config.blocked_steps, None),
+        };
+        self.blocked.push(Block {
+            point: c,
+            wide,
+            at: now,
+            steps,
+        });
+        self.since_plan = self.config.replan_every;
+    }
+
+    /// Goes along a path planned to `to`; None when `to` cannot be reached (it is excluded).
+    fn go(&mut self, grid: &PlanGrid, pose: &Pose, to: [f32; 2]) -> Option<Action> {
+        let path = self.plan(grid, pose, to)?;
+        Some(self.drive(grid, pose, &path))
+    }
+
+    /// The agent's state after its latest step.
+    pub fn state(&self) -> &AgentState {
+        &self.state
     }
 }
 
@@ -263,6 +422,12 @@ impl Agent for NavAgent {
         self.since_plan = 0;
         self.excluded.clear();
         self.blocked.clear();
+        self.bumps.clear();
+        self.turns = 0;
+        self.revisited.clear();
+        self.state = AgentState::default();
+        self.revisiting = false;
+        self.explorer.reset();
         self.visited.clear();
         self.subgoals.clear();
         self.waited = 0;
@@ -302,18 +467,32 @@ impl NavAgent {
     }
 
     fn step_once(&mut self, obs: &Observation) -> Result<Action, NavError> {
+        let (mode, action) = self.decide(obs)?;
+        self.state.mode = mode;
+        match action {
+            Action::Forward => self.turns = 0,
+            Action::TurnLeft | Action::TurnRight => self.turns += 1,
+            Action::Stop => {}
+        }
+        Ok(action)
+    }
+
+    fn decide(&mut self, obs: &Observation) -> Result<(Mode, Action), NavError> {
         let pose = obs.pose;
         self.step += 1;
-        let detections =
-            self.perception
-                .update(&mut self.memory, obs, self.step, &mut self.timings)?;
+        let (explorer, goal_feature) = (&mut self.explorer, &self.goal_feature);
+        let max_range = self.perception.max_range;
+        let detections = self.perception.update_with(
+            &mut self.memory,
+            obs,
+            self.step,
+            &mut self.timings,
+            |views| explorer.observe(views, &obs.robot_to_world, goal_feature, max_range),
+        )?;
         if obs.collided {
-            self.blocked
-                .push((self.controller.collided(&pose), self.step));
-            self.since_plan = self.config.replan_every;
+            self.bumps.insert(bump(&pose));
+            self.block_ahead(&pose, true);
         }
-        let (now, keep) = (self.step, self.config.blocked_steps);
-        self.blocked.retain(|&(_, at)| now - at < keep);
         self.visited.push([pose.x, pose.y]);
         if self.explorer.needs_history()
             && self.step % u64::from(self.config.history_every.max(1)) == 1
@@ -327,24 +506,39 @@ impl NavAgent {
         let grid = self.grid();
         self.timings.planner_ms += t.elapsed().as_secs_f64() * 1e3;
 
+        // Turning on one spot for a full turn and more: give the spot up, as a viewpoint of
+        // the goal and as a subgoal, so the robot moves.
+        if self.turns >= self.config.turn_limit {
+            self.excluded.push([pose.x, pose.y]);
+            self.excluded.extend(self.subgoal.take());
+            (self.turns, self.since_plan) = (0, self.config.replan_every);
+        }
+
         // Verification: go to a verified goal landmark; STOP only with it in view and near.
-        if let Some(l) = self.target(&pose) {
-            if to_extent(&l, pose.x, pose.y) <= self.config.stop_radius {
+        let target = self.target(&pose);
+        self.state.verified.clone_from(&target);
+        if let Some(l) = target {
+            let d = l.surface_distance(pose.x, pose.y);
+            let seen = self.in_view(&detections, &l);
+            if d <= self.config.stop_radius {
                 // STOP on what is verified now, not on what was.
-                if self.in_view(&detections, &l) && l.confidence >= self.config.verify_confidence {
-                    return Ok(Action::Stop);
+                if seen && l.confidence >= self.config.verify_confidence {
+                    return Ok((Mode::Stop, Action::Stop));
                 }
                 // Near but not seeing it (a missed detection): look again a few times.
                 self.waited += 1;
                 if self.waited <= 6 {
-                    return Ok(Action::TurnLeft);
+                    return Ok((Mode::Approach, Action::TurnLeft));
                 }
             } else {
                 self.waited = 0;
+                if let Some(a) = self.final_approach(&grid, &pose, &l, seen, d) {
+                    return Ok((Mode::Approach, a));
+                }
             }
             for to in self.approaches(&grid, &l, &pose) {
-                if let Some(path) = self.plan(&grid, &pose, to) {
-                    return Ok(self.drive(&pose, &path));
+                if let Some(a) = self.go(&grid, &pose, to) {
+                    return Ok((Mode::Approach, a));
                 }
             }
         }
@@ -358,6 +552,7 @@ impl NavAgent {
             let t = Instant::now();
             let found = frontiers(&grid, self.config.min_frontier_cells);
             self.timings.planner_ms += t.elapsed().as_secs_f64() * 1e3;
+            self.state.frontiers = found.iter().map(|f| f.target).collect();
             let ctx = ExploreContext {
                 grid: &grid,
                 frontiers: &found,
@@ -369,23 +564,99 @@ impl NavAgent {
                 planner: &self.planner,
                 excluded: &self.excluded,
             };
-            self.subgoal = self.explorer.subgoal(&ctx)?;
+            let explored = self.explorer.subgoal(&ctx)?;
+            let revisiting = self.revisiting && self.subgoal.is_some();
+            self.subgoal = match explored {
+                Some(s) => Some(s),
+                // A place gone back to is kept until reached: its column is observed afresh on
+                // the way, and choosing again would send the robot elsewhere each time.
+                None if revisiting && !reached => self.subgoal,
+                None => self.revisit(&grid, &pose),
+            };
+            self.revisiting = explored.is_none() && self.subgoal.is_some();
             self.since_plan = 0;
             if let Some(s) = self.subgoal {
                 self.subgoals.push(s);
             }
         }
-        let Some(to) = self.subgoal else {
-            // Nothing left to explore and no goal verified: look around (a missed detection may
-            // come right, a new frontier open up); STOP only ever comes with the goal in view.
-            return Ok(Action::TurnLeft);
+        self.state.subgoal = self.subgoal;
+        let mode = if self.revisiting {
+            Mode::Revisit
+        } else {
+            Mode::Explore
         };
-        match self.plan(&grid, &pose, to) {
-            Some(path) => Ok(self.drive(&pose, &path)),
+        let Some(to) = self.subgoal else {
+            // Nothing left to go to and no goal verified: look around (a missed detection may
+            // come right, a new frontier open up); STOP only ever comes with the goal in view.
+            return Ok((Mode::Look, Action::TurnLeft));
+        };
+        match self.go(&grid, &pose, to) {
+            Some(a) => Ok((mode, a)),
             None => {
                 self.subgoal = None;
-                Ok(Action::TurnLeft)
+                Ok((mode, Action::TurnLeft))
             }
         }
+    }
+
+    /// With the goal in view just beyond the stop radius: straight at its nearest point seen,
+    /// while the step ahead is passable.
+    fn final_approach(
+        &mut self,
+        grid: &PlanGrid,
+        pose: &Pose,
+        l: &Landmark,
+        seen: bool,
+        d: f32,
+    ) -> Option<Action> {
+        if !seen || d > self.config.stop_radius + 0.5 {
+            return None;
+        }
+        let p = l.nearest_surface(pose.x, pose.y)?;
+        let step = self.controller.forward;
+        let (dx, dy) = ((p[0] - pose.x) / d, (p[1] - pose.y) / d);
+        let ahead = [pose.x + step * dx, pose.y + step * dy];
+        if !grid.index(ahead).is_some_and(|i| grid.passable(i)) {
+            return None;
+        }
+        Some(self.drive(grid, pose, &[[pose.x, pose.y], p]))
+    }
+
+    /// Where to go with no frontier left: closer to a goal detection that is not verified
+    /// (nearest first), then to the space seen only from afar.
+    fn revisit(&mut self, grid: &PlanGrid, pose: &Pose) -> Option<[f32; 2]> {
+        let mut pending: Vec<Landmark> = self
+            .memory
+            .landmarks
+            .landmarks
+            .iter()
+            .filter(|l| {
+                same_category(&l.category, &self.goal)
+                    && !self.verifies(l)
+                    && !self.revisited.contains(&l.id)
+            })
+            .cloned()
+            .collect();
+        pending.sort_by(|a, b| {
+            a.surface_distance(pose.x, pose.y)
+                .total_cmp(&b.surface_distance(pose.x, pose.y))
+        });
+        for l in pending {
+            let first = self.approaches(grid, &l, pose).into_iter().next();
+            if first.is_none() || l.surface_distance(pose.x, pose.y) <= self.config.stop_radius {
+                // Seen from near enough (or from nowhere known): going there again adds nothing.
+                self.revisited.push(l.id);
+                continue;
+            }
+            return first;
+        }
+        least_recently_observed(
+            grid,
+            &self.memory,
+            &self.visited,
+            &self.excluded,
+            [pose.x, pose.y],
+            self.config.revisit_distance,
+        )
     }
 }

@@ -9,11 +9,11 @@ use crate::sim::Simulator;
 
 use super::{
     AgentConfig, Explorer, GlamExplorer, GlamOutputs, NavAgent, NavError, NearestFrontier,
-    OracleExplorer, Perception,
+    OracleExplorer, Perception, RetrievalExplorer, ValueFrontier,
 };
 
 /// The agents [`build_agent`] knows.
-pub const AGENTS: &str = "glam, glam-waypoints, glam-map, frontier, oracle";
+pub const AGENTS: &str = "glam, glam-waypoints, glam-map, frontier, vlfm, retrieval, oracle";
 
 /// The memory's sizes for a model (D_f, H, N, token voxel), or the defaults without one.
 pub fn memory_sizes(glam: Option<&Glam>) -> (usize, usize, usize, f32) {
@@ -37,6 +37,8 @@ fn explorer(
         "glam-waypoints" => model(GlamOutputs::Waypoints),
         "glam-map" => model(GlamOutputs::Map),
         "frontier" => Ok(Box::new(NearestFrontier)),
+        "vlfm" => Ok(Box::<ValueFrontier>::default()),
+        "retrieval" => Ok(Box::<RetrievalExplorer>::default()),
         "oracle" => match sim.and_then(|s| s.goal().zip(s.grid())) {
             Some((goal, grid)) => Ok(Box::new(OracleExplorer {
                 goal: goal.clone(),

@@ -5,7 +5,9 @@
 
 use std::sync::Arc;
 
-use crate::memory::{Memory, TokenHistory};
+use nalgebra::Isometry3;
+
+use crate::memory::{DepthView, Memory, TokenHistory};
 use crate::model::{Glam, Sample};
 use crate::planner::{AStar, Frontier, GlobalPlanner, PlanGrid};
 use crate::sim::{GoalMap, NavGrid, Pose};
@@ -57,6 +59,17 @@ pub trait Explorer: Send {
     fn name(&self) -> String;
     /// A subgoal (world x, y), or None when nothing is left to explore.
     fn subgoal(&mut self, ctx: &ExploreContext) -> Result<Option<[f32; 2]>, NavError>;
+    /// Forgets the episode.
+    fn reset(&mut self) {}
+    /// Sees each observation's views, with their features, as perception fuses them.
+    fn observe(
+        &mut self,
+        _views: &[DepthView],
+        _robot_to_world: &Isometry3<f32>,
+        _goal_feature: &[f32],
+        _max_range: f32,
+    ) {
+    }
     /// Whether it reads the map-token history (so the agent keeps one).
     fn needs_history(&self) -> bool {
         false
@@ -112,7 +125,7 @@ impl GlamExplorer {
     }
 }
 
-fn cosine(a: &[f32], b: &[f32]) -> f32 {
+pub(super) fn cosine(a: &[f32], b: &[f32]) -> f32 {
     let d: f32 = a.iter().zip(b).map(|(x, y)| x * y).sum();
     let n = (a.iter().map(|x| x * x).sum::<f32>() * b.iter().map(|x| x * x).sum::<f32>()).sqrt();
     if n > 0.0 {

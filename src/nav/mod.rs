@@ -7,13 +7,18 @@ mod agent;
 mod build;
 mod explore;
 mod perception;
+mod retrieval;
+mod revisit;
+mod value_map;
 
-pub use agent::{AgentConfig, NavAgent};
+pub use agent::{AgentConfig, AgentState, Mode, NavAgent};
 pub use build::{build_agent, memory_sizes, AGENTS};
 pub use explore::{
     ExploreContext, Explorer, GlamExplorer, GlamOutputs, NearestFrontier, OracleExplorer,
 };
 pub use perception::Perception;
+pub use retrieval::RetrievalExplorer;
+pub use value_map::{ValueFrontier, ValueMap};
 
 use crate::sim::{Action, Observation};
 

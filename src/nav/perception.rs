@@ -4,7 +4,7 @@
 
 use std::time::Instant;
 
-use crate::memory::{Detection, FeatureService, Memory, MemoryError};
+use crate::memory::{DepthView, Detection, FeatureService, Memory, MemoryError};
 use crate::sim::Observation;
 
 use super::Timings;
@@ -25,6 +25,19 @@ impl Perception {
         obs: &Observation,
         step: u64,
         timings: &mut Timings,
+    ) -> Result<Vec<Detection>, MemoryError> {
+        self.update_with(memory, obs, step, timings, |_| {})
+    }
+
+    /// [`Self::update`], showing `on_views` the observation's views (with their features) as
+    /// they are fused.
+    pub fn update_with(
+        &mut self,
+        memory: &mut Memory,
+        obs: &Observation,
+        step: u64,
+        timings: &mut Timings,
+        on_views: impl FnOnce(&[DepthView]),
     ) -> Result<Vec<Detection>, MemoryError> {
         let t = Instant::now();
         let features = obs
@@ -71,6 +84,7 @@ impl Perception {
                 confidence: det.confidence,
             });
         }
+        on_views(&views);
         memory.observe(
             &views,
             &detections,

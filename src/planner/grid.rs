@@ -125,10 +125,16 @@ impl PlanGrid {
         self.cells[i] != Cell::Occupied && self.clearance[i] > self.radius
     }
 
-    /// Marks the cell at `p` occupied (a collision there) and updates the clearances.
-    pub fn block(&mut self, p: [f32; 2]) {
-        if let Some(i) = self.index(p) {
-            self.cells[i] = Cell::Occupied;
+    /// Marks the cells at `points` occupied (collisions there) and updates the clearances.
+    pub fn block(&mut self, points: &[[f32; 2]]) {
+        let mut changed = false;
+        for &p in points {
+            if let Some(i) = self.index(p) {
+                self.cells[i] = Cell::Occupied;
+                changed = true;
+            }
+        }
+        if changed {
             self.update_clearance();
         }
     }
