@@ -1,4 +1,4 @@
-//! GLaM Nav: the loop of DESIGN.md section 5 assembled from parts. Perception fuses real
+//! GLaM Nav: the loop (docs/nav.md) assembled from parts. Perception fuses real
 //! observations into the memory; verification sends the robot to a goal landmark it has seen
 //! and stops only with the goal in view; otherwise an exploration policy (GLaM, nearest
 //! frontier, the ablations, an oracle) picks a subgoal that the planner and controller reach.
