@@ -172,8 +172,9 @@ fn the_paired_bootstrap_interval_agrees_with_the_normal_one_on_many_episodes() {
     assert_eq!(bootstrap_mean(&v, 10_000, 1), boot);
 }
 
-/// One hard val episode of the calibration set (`docs/results/hard200-calibration`), run by
-/// the frontier agent as `glam eval` builds it, at the simulator's own size.
+/// One episode (a hard val episode of the calibration set, `docs/results/hard200-calibration`,
+/// unless it says otherwise), run by the frontier agent as `glam eval` builds it, at the
+/// simulator's own size.
 fn frontier_on(episode: &str) -> glam::sim::EpisodeMetrics {
     let ep: glam::sim::Episode = serde_json::from_str(episode).unwrap();
     let make: &MakeAgent = &|sim: &Simulator| {
@@ -213,6 +214,18 @@ fn a_collision_neither_seals_the_agent_in_nor_repeats_hundreds_of_times() {
         r#"{"id": "val-hard-2026-176", "split": "val", "scene_seed": 1008300, "homes": "hard", "start": [13.375, 1.575, 1.8044026], "goal": "tv", "goal_instances": [29], "geodesic_distance": 11.002987}"#,
     );
     assert!(m.success && m.collisions <= 10, "{m:?}");
+}
+
+#[test]
+fn a_robot_the_inflated_map_closes_in_walks_out_the_way_it_came() {
+    // Easy val episode 158 of the fresh-seed run (`docs/results/val500`): after a collision
+    // the map, its obstacles a voxel nearer than they are and inflated by the robot's radius,
+    // left no passable cell around the robot, and it turned on the spot for 400 steps. The
+    // cells it stood on are now passable whatever their clearance.
+    let m = frontier_on(
+        r#"{"id": "val-2027-158", "split": "val", "scene_seed": 1090374, "start": [2.675, 5.425, 0.86439204], "goal": "tv", "goal_instances": [25], "geodesic_distance": 7.0221562}"#,
+    );
+    assert!(m.success, "{m:?}");
 }
 
 /// A scripted scene: a room of `size` with `walls` inside it and `objects` (category, box),

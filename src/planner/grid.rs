@@ -24,6 +24,10 @@ pub struct PlanGrid {
     /// Per cell, metres to the nearest occupied cell (capped at `4 * radius`).
     pub clearance: Vec<f32>,
     pub radius: f32,
+    /// Per cell, whether the robot stood there: passable unless occupied, whatever the
+    /// clearance. The map's voxels put an obstacle up to a voxel nearer than it is, and the
+    /// inflation could close a narrow way the robot came in by, leaving it nothing to plan to.
+    pub walked: Vec<bool>,
 }
 
 impl PlanGrid {
@@ -41,6 +45,7 @@ impl PlanGrid {
             cell,
             w,
             h,
+            walked: vec![false; cells.len()],
             cells,
             clearance: vec![],
             radius,
@@ -93,6 +98,7 @@ impl PlanGrid {
             cell,
             w,
             h,
+            walked: vec![false; cells.len()],
             cells,
             clearance: vec![],
             radius,
@@ -100,6 +106,7 @@ impl PlanGrid {
         for p in visited {
             if let Some(i) = g.index(*p) {
                 g.cells[i] = Cell::Free;
+                g.walked[i] = true;
             }
         }
         g.update_clearance();
@@ -120,9 +127,10 @@ impl PlanGrid {
         ]
     }
 
-    /// Whether the robot's centre may be in cell `i`: not within the radius of an obstacle.
+    /// Whether the robot's centre may be in cell `i`: not within the radius of an obstacle, or
+    /// where the robot stood.
     pub fn passable(&self, i: usize) -> bool {
-        self.cells[i] != Cell::Occupied && self.clearance[i] > self.radius
+        self.cells[i] != Cell::Occupied && (self.clearance[i] > self.radius || self.walked[i])
     }
 
     /// Marks the cells at `points` occupied (collisions there) and updates the clearances.
