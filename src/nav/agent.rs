@@ -383,7 +383,7 @@ impl NavAgent {
         let (s, k) = (-pose.yaw.sin() * r, pose.yaw.cos() * r);
         let width = [[c[0] - s, c[1] - k], [c[0] + s, c[1] + k]];
         let (steps, wide) = match self.blocked.iter().rev().find(|b| near(b, 0.5)) {
-            Some(b) if collided => (2 * b.steps, Some(width)),
+            Some(b) if collided => (b.steps.saturating_mul(2), Some(width)),
             Some(b) if near(&b, 0.1) && now - b.at < b.steps => return,
             _ => (self.config.blocked_steps, None),
         };
