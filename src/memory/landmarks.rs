@@ -11,7 +11,12 @@ pub const SURFACE_CELL: f32 = 0.05;
 /// Whether a detection's or landmark's category names the goal: equal ignoring case, so that
 /// "Chair" from one detector matches the goal "chair".
 pub fn same_category(a: &str, b: &str) -> bool {
-    a == b || a.to_lowercase() == b.to_lowercase()
+    // Compared char by char, lowercased as they come: it runs per landmark and detection at
+    // every step, and needs no lowercased copies.
+    a == b
+        || a.chars()
+            .flat_map(char::to_lowercase)
+            .eq(b.chars().flat_map(char::to_lowercase))
 }
 
 /// One detection of an observation, its mask's points already back-projected to the world.
@@ -89,10 +94,17 @@ fn add_surface(surface: &mut BTreeMap<[i32; 2], [f32; 2]>, points: &[[f32; 3]]) 
 impl Landmark {
     /// Distance in the floor plane from (x, y) to the nearest point seen on it.
     pub fn surface_distance(&self, x: f32, y: f32) -> f32 {
-        self.surface
-            .values()
-            .map(|p| (p[0] - x).hypot(p[1] - y))
-            .fold(f32::INFINITY, f32::min)
+        self.nearest_surface(x, y)
+            .map_or(f32::INFINITY, |p| (p[0] - x).hypot(p[1] - y))
+    }
+
+    /// Distance in the floor plane from (x, y) to its extent: no more than the distance to the
+    /// nearest point seen on it, since every point seen is inside the extent.
+    pub fn extent_distance(&self, x: f32, y: f32) -> f32 {
+        let [lo, hi] = self.extent;
+        let dx = (lo[0] - x).max(x - hi[0]).max(0.0);
+        let dy = (lo[1] - y).max(y - hi[1]).max(0.0);
+        dx.hypot(dy)
     }
 
     /// The nearest point seen on it, in the floor plane, from (x, y).
@@ -217,5 +229,29 @@ impl LandmarkMemory {
             .collect();
         self.landmarks.retain(|l| l.missed < limit);
         update
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::same_category;
+
+    #[test]
+    fn categories_match_ignoring_case_as_lowercased_text_does() {
+        for (a, b) in [
+            ("chair", "Chair"),
+            ("TV", "tv"),
+            ("Étagère", "étagère"),
+            ("ß", "ß"),
+        ] {
+            assert_eq!(
+                same_category(a, b),
+                a.to_lowercase() == b.to_lowercase(),
+                "{a} {b}"
+            );
+            assert!(same_category(a, b), "{a} {b}");
+        }
+        assert!(!same_category("chair", "chairs"));
+        assert!(!same_category("sofa", "chair"));
     }
 }

@@ -269,7 +269,11 @@ impl NavAgent {
             .filter(|&i| grid.passable(i))
             .map(|i| grid.centre(i))
             .filter(|p| {
-                (0.2..=self.config.stop_radius - 0.1).contains(&l.surface_distance(p[0], p[1]))
+                // The extent bounds the surface distance from below and costs no scan of the
+                // surface points: it rules out most cells of the grid first.
+                let reach = self.config.stop_radius - 0.1;
+                l.extent_distance(p[0], p[1]) <= reach
+                    && (0.2..=reach).contains(&l.surface_distance(p[0], p[1]))
                     && !self.is_excluded(*p)
             })
             .map(|p| (p, (p[0] - pose.x).hypot(p[1] - pose.y)))
