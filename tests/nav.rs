@@ -4,10 +4,12 @@
 
 use glam::eval::{run, MakeAgent};
 use glam::memory::{Memory, TokenHistory};
-use glam::nav::{AgentConfig, Explorer, NavAgent, NearestFrontier, OracleExplorer, Perception};
+use glam::nav::{
+    AgentConfig, Explorer, Mode, NavAgent, NearestFrontier, OracleExplorer, Perception,
+};
 use glam::sim::{
-    generate, Box3, DetectorConfig, Homes, Object, Scene, SimConfig, Simulator, Split,
-    SyntheticFeatures,
+    generate, Box3, DetectorConfig, Environment, EpisodeMetrics, Homes, Object, Room, RoomType,
+    Scene, SimConfig, Simulator, Split, SyntheticFeatures,
 };
 
 fn agent(sim: &Simulator, explorer: Box<dyn Explorer>) -> NavAgent {
@@ -172,20 +174,81 @@ fn the_paired_bootstrap_interval_agrees_with_the_normal_one_on_many_episodes() {
     assert_eq!(bootstrap_mean(&v, 10_000, 1), boot);
 }
 
-/// One episode (a hard val episode of the calibration set, `docs/results/hard200-calibration`,
-/// unless it says otherwise), run by the frontier agent as `glam eval` builds it, at the
-/// simulator's own size.
-fn frontier_on(episode: &str) -> glam::sim::EpisodeMetrics {
+/// The scene a hard episode of the tests ran in, as the generator made it then
+/// (`tests/fixtures/scenes/<episode>.json`): the hard homes have been re-calibrated since, and
+/// a failure a test reproduces lives in its home.
+fn fixture_scene(episode: &str) -> Scene {
+    /// An object: id, category, its box's corners, its room.
+    type ObjectRow = (u32, String, [f32; 3], [f32; 3], usize);
+    #[derive(serde::Deserialize)]
+    struct SceneFile {
+        seed: u64,
+        size: [f32; 2],
+        rooms: Vec<(RoomType, [f32; 2], [f32; 2])>,
+        walls: Vec<([f32; 3], [f32; 3])>,
+        objects: Vec<ObjectRow>,
+    }
+    let path = format!(
+        "{}/tests/fixtures/scenes/{episode}.json",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let f: SceneFile = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let rooms = f
+        .rooms
+        .into_iter()
+        .map(|(kind, min, max)| Room { kind, min, max })
+        .collect();
+    let walls = f
+        .walls
+        .into_iter()
+        .map(|(min, max)| Box3 { min, max })
+        .collect();
+    let objects = f
+        .objects
+        .into_iter()
+        .map(|(id, category, min, max, room)| Object {
+            id,
+            // A scene's categories are static names; a test can leak its few.
+            category: Box::leak(category.into_boxed_str()),
+            bounds: Box3 { min, max },
+            room,
+        })
+        .collect();
+    let mut scene = Scene::from_parts(f.size, rooms, walls, objects);
+    (scene.seed, scene.homes) = (f.seed, Homes::Hard);
+    scene
+}
+
+/// One episode run by the frontier agent as `glam eval` builds it, at the simulator's own
+/// size: the metrics and the mode of each step.
+fn frontier_in(mut sim: Simulator, ep: &glam::sim::Episode) -> (EpisodeMetrics, Vec<Mode>) {
+    let mut obs = Environment::reset(&mut sim, ep).unwrap();
+    let mut service = SyntheticFeatures::new(32, 1);
+    service.set_scene(sim.scene().unwrap());
+    let max_range = sim.config.rig.max_depth;
+    let mut agent =
+        glam::nav::build_agent("frontier", &None, Box::new(service), max_range, Some(&sim))
+            .unwrap();
+    glam::nav::Agent::reset(&mut agent, &ep.goal).unwrap();
+    let mut modes = vec![];
+    while !obs.done {
+        let a = glam::nav::Agent::act(&mut agent, &obs).unwrap();
+        modes.push(agent.state().mode);
+        obs = Environment::step(&mut sim, a).unwrap();
+    }
+    (Environment::metrics(&sim), modes)
+}
+
+/// One episode (a hard val episode of the first calibration set,
+/// `docs/results/hard200-calibration`, in its fixture scene, unless it says otherwise), run by
+/// the frontier agent.
+fn frontier_on(episode: &str) -> EpisodeMetrics {
     let ep: glam::sim::Episode = serde_json::from_str(episode).unwrap();
-    let make: &MakeAgent = &|sim: &Simulator| {
-        let mut service = SyntheticFeatures::new(32, 1);
-        service.set_scene(sim.scene().unwrap());
-        let max_range = sim.config.rig.max_depth;
-        glam::nav::build_agent("frontier", &None, Box::new(service), max_range, Some(sim))
+    let sim = match ep.homes {
+        Homes::Hard => Simulator::with_scene(SimConfig::default(), fixture_scene(&ep.id)),
+        Homes::Easy => Simulator::new(SimConfig::default()),
     };
-    glam::eval::run_episode(make, &ep, SimConfig::default(), &|_, _, _| {})
-        .unwrap()
-        .metrics
+    frontier_in(sim, &ep).0
 }
 
 #[test]
@@ -217,6 +280,18 @@ fn a_collision_neither_seals_the_agent_in_nor_repeats_hundreds_of_times() {
 }
 
 #[test]
+fn a_false_detection_seen_twice_from_the_start_is_not_stopped_at() {
+    // A patch of wall by the start was taken for a sofa in two views as the robot turned (the
+    // hard detector's false detections persist at a place): two observations, confidence
+    // 0.82, and a STOP at the second step, 4.1 m from the nearest sofa. STOP now needs the
+    // goal's label from two places (`nav/votes.rs`).
+    let m = frontier_on(
+        r#"{"id": "val-hard-2026-132", "split": "val", "scene_seed": 1043433, "homes": "hard", "start": [4.275, 0.425, 2.242482], "goal": "sofa", "goal_instances": [23, 27], "geodesic_distance": 4.148423}"#,
+    );
+    assert!(m.success && !m.false_stop, "{m:?}");
+}
+
+#[test]
 fn a_robot_the_inflated_map_closes_in_walks_out_the_way_it_came() {
     // Easy val episode 158 of the fresh-seed run (`docs/results/val500`): after a collision
     // the map, its obstacles a voxel nearer than they are and inflated by the robot's radius,
@@ -238,7 +313,7 @@ fn scripted(
     objects: &[(&'static str, [f32; 3], [f32; 3])],
     start: [f32; 3],
     goal: &str,
-) -> (glam::sim::EpisodeMetrics, Vec<glam::nav::Mode>) {
+) -> (EpisodeMetrics, Vec<Mode>) {
     let mut scene = Scene::empty_room(size);
     scene.homes = homes;
     let mut walls_all = scene.walls.clone();
@@ -272,22 +347,7 @@ fn scripted(
         goal_instances: instances,
         geodesic_distance: 1.0,
     };
-    let mut service = SyntheticFeatures::new(32, 1);
-    let mut sim = sim;
-    let mut obs = glam::sim::Environment::reset(&mut sim, &ep)
-        .map_err(|e| e.to_string())
-        .unwrap();
-    service.set_scene(sim.scene().unwrap());
-    let mut agent =
-        glam::nav::build_agent("frontier", &None, Box::new(service), 10.0, Some(&sim)).unwrap();
-    glam::nav::Agent::reset(&mut agent, goal).unwrap();
-    let mut modes = vec![];
-    while !obs.done {
-        let a = glam::nav::Agent::act(&mut agent, &obs).unwrap();
-        modes.push(agent.state().mode);
-        obs = glam::sim::Environment::step(&mut sim, a).unwrap();
-    }
-    (glam::sim::Environment::metrics(&sim), modes)
+    frontier_in(sim, &ep)
 }
 
 #[test]

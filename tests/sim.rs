@@ -417,13 +417,13 @@ fn summaries_are_means_with_normal_95_percent_intervals() {
 }
 
 #[test]
-fn hard_homes_have_8_to_16_connected_rooms_over_90_to_250_square_metres() {
+fn hard_homes_have_10_to_22_connected_rooms_over_160_to_360_square_metres() {
     for seed in 1_000_000..1_000_030 {
         let scene = Scene::generate(seed, Homes::Hard);
         assert_eq!(scene, Scene::generate(seed, Homes::Hard), "seed {seed}");
         let area = scene.size[0] * scene.size[1];
-        assert!((8..=16).contains(&scene.rooms.len()), "seed {seed}");
-        assert!((90.0..=250.0).contains(&area), "seed {seed}: {area} m²");
+        assert!((10..=22).contains(&scene.rooms.len()), "seed {seed}");
+        assert!((160.0..=360.0).contains(&area), "seed {seed}: {area} m²");
         assert!(scene.rooms.iter().any(|r| r.kind == RoomType::Corridor));
         assert!(scene.rooms.iter().any(|r| r.kind == RoomType::Bathroom));
         // Every room can be walked into from every other: distances from one free cell reach

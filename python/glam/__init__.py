@@ -39,7 +39,7 @@ key, a value of the wrong type or out of its domain raises ValueError naming the
 | history_every | int >= 1 | 5 | record map tokens into the model's history every this many steps |
 | stop_radius | float > 0 | 0.95 | STOP within this distance (m) of the nearest point seen on the verified goal, with it in view |
 | verify_confidence | float in [0, 1] | 0.5 | a goal landmark counts as verified from this confidence ... |
-| verify_observations | int >= 1 | 2 | ... and this many observations |
+| verify_observations | int >= 1 | 2 | ... and this many observations; STOP needs the goal's label from this many viewpoints |
 | keep_confidence | float in [0, 1] | 0.25 | a verified landmark stays the target while its confidence is at least this |
 | body | [low, high], 0 <= low < high | [0.1, 1.5] | the robot's height band (m): what is in it blocks the planning grid |
 | radius | float >= 0 | 0.18 | the robot's radius (m), by which obstacles are inflated |

@@ -107,6 +107,25 @@ impl Landmark {
         dx.hypot(dy)
     }
 
+    /// The share of `points` within a surface cell of a point seen on it, in the floor plane.
+    /// Points are sampled, at most 64 of them, since this runs per detection and step.
+    pub fn covers(&self, points: &[[f32; 3]]) -> f32 {
+        let stride = points.len().div_ceil(64).max(1);
+        let (mut near, mut n) = (0usize, 0usize);
+        for p in points.iter().step_by(stride) {
+            let [x, y] = [p[0], p[1]].map(|v| (v / SURFACE_CELL).floor() as i32);
+            n += 1;
+            let hit =
+                (-1..=1).any(|dx| (-1..=1).any(|dy| self.surface.contains_key(&[x + dx, y + dy])));
+            near += usize::from(hit);
+        }
+        if n == 0 {
+            0.0
+        } else {
+            near as f32 / n as f32
+        }
+    }
+
     /// The nearest point seen on it, in the floor plane, from (x, y).
     pub fn nearest_surface(&self, x: f32, y: f32) -> Option<[f32; 2]> {
         self.surface
@@ -234,7 +253,28 @@ impl LandmarkMemory {
 
 #[cfg(test)]
 mod tests {
-    use super::same_category;
+    use super::{same_category, Detection, LandmarkMemory};
+
+    #[test]
+    fn a_landmark_covers_points_within_a_surface_cell_of_its_own() {
+        let line: Vec<[f32; 3]> = (0..20).map(|i| [1.0 + 0.05 * i as f32, 2.0, 0.5]).collect();
+        let mut m = LandmarkMemory::new(0.75, 0.8, 8);
+        let d = Detection {
+            category: "sofa".into(),
+            points: line.clone(),
+            feature: vec![],
+            confidence: 0.9,
+        };
+        m.observe(&[d], |_| false, 1);
+        let l = &m.landmarks[0];
+        let shifted =
+            |dy: f32| -> Vec<[f32; 3]> { line.iter().map(|p| [p[0], p[1] + dy, 1.2]).collect() };
+        assert_eq!(l.covers(&shifted(0.03)), 1.0);
+        assert_eq!(l.covers(&shifted(1.0)), 0.0);
+        let half: Vec<[f32; 3]> = shifted(0.0).into_iter().chain(shifted(-1.0)).collect();
+        assert_eq!(l.covers(&half), 0.5);
+        assert_eq!(l.covers(&[]), 0.0);
+    }
 
     #[test]
     fn categories_match_ignoring_case_as_lowercased_text_does() {

@@ -12,6 +12,7 @@ use crate::sim::{Action, Observation, Pose};
 use super::explore::{ExploreContext, Explorer};
 use super::perception::Perception;
 use super::revisit::least_recently_observed;
+use super::votes::{self, LabelVotes};
 use super::{Agent, NavError, Timings};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -25,7 +26,9 @@ pub struct AgentConfig {
     pub stop_radius: f32,
     /// A landmark of the goal category counts as verified from this confidence...
     pub verify_confidence: f32,
-    /// ... and this many observations.
+    /// ... and this many observations; it is not verified while the place is seen as
+    /// something else from as many viewpoints as it is seen as the goal (`nav/votes.rs`), and
+    /// STOP needs the goal's label from this many viewpoints.
     pub verify_observations: u32,
     /// A verified landmark stays the target while its confidence is at least this.
     pub keep_confidence: f32,
@@ -136,6 +139,7 @@ pub struct NavAgent {
     /// dipping under the threshold at one missed view does not flip the agent between
     /// approaching and exploring at every step.
     verified: Option<u64>,
+    votes: LabelVotes,
     since_plan: u32,
     excluded: Vec<[f32; 2]>,
     /// What forward steps collided with: where, since which step, for how many steps.
@@ -179,6 +183,7 @@ impl NavAgent {
             goal_feature: vec![],
             subgoal: None,
             verified: None,
+            votes: LabelVotes::default(),
             since_plan: 0,
             excluded: vec![],
             blocked: vec![],
@@ -237,9 +242,9 @@ impl NavAgent {
         let landmarks = &self.memory.landmarks.landmarks;
         let keep = self.config.keep_confidence;
         if let Some(l) = self.verified.and_then(|id| {
-            landmarks
-                .iter()
-                .find(|l| l.id == id && l.confidence >= keep)
+            landmarks.iter().find(|l| {
+                l.id == id && l.confidence >= keep && !self.votes.tally(id).contradicted()
+            })
         }) {
             return Some(l.clone());
         }
@@ -259,6 +264,7 @@ impl NavAgent {
         same_category(&l.category, &self.goal)
             && l.confidence >= self.config.verify_confidence
             && l.observations >= self.config.verify_observations
+            && !self.votes.tally(l.id).contradicted()
     }
 
     /// Passable cells from which to see `l` within the stop radius, nearest the robot first,
@@ -312,14 +318,9 @@ impl NavAgent {
     }
 
     fn in_view(&self, detections: &[Detection], l: &Landmark) -> bool {
-        detections.iter().any(|d| {
-            let n = d.points.len() as f32;
-            let c = d.points.iter().fold([0.0f32; 3], |a, p| {
-                [a[0] + p[0] / n, a[1] + p[1] / n, a[2] + p[2] / n]
-            });
-            same_category(&d.category, &l.category)
-                && (c[0] - l.centroid[0]).hypot(c[1] - l.centroid[1]) < 0.75
-        })
+        detections
+            .iter()
+            .any(|d| same_category(&d.category, &l.category) && votes::at(d, l))
     }
 
     /// The path to `to`, or None (and `to` excluded) when it cannot be reached.
@@ -423,6 +424,7 @@ impl Agent for NavAgent {
         self.goal_feature = self.perception.service.text_feature(goal)?;
         self.subgoal = None;
         self.verified = None;
+        self.votes.clear();
         self.since_plan = 0;
         self.excluded.clear();
         self.blocked.clear();
@@ -498,6 +500,12 @@ impl NavAgent {
             self.block_ahead(&pose, true);
         }
         self.visited.push([pose.x, pose.y]);
+        self.votes.record(
+            &pose,
+            &self.memory.landmarks.landmarks,
+            &detections,
+            &self.goal,
+        );
         if self.explorer.needs_history()
             && self.step % u64::from(self.config.history_every.max(1)) == 1
         {
@@ -527,12 +535,18 @@ impl NavAgent {
             if d <= self.config.stop_radius {
                 // STOP on what is verified now, not on what was.
                 if seen && l.confidence >= self.config.verify_confidence {
-                    return Ok((Mode::Stop, Action::Stop));
-                }
-                // Near but not seeing it (a missed detection): look again a few times.
-                self.waited += 1;
-                if self.waited <= 6 {
-                    return Ok((Mode::Approach, Action::TurnLeft));
+                    if self.votes.tally(l.id).goal >= self.config.verify_observations as usize {
+                        return Ok((Mode::Stop, Action::Stop));
+                    }
+                    // Seen as the goal from one viewpoint only (where a confusion would
+                    // persist): look from another before stopping.
+                    self.excluded.push([pose.x, pose.y]);
+                } else {
+                    // Near but not seeing it (a missed detection): look again a few times.
+                    self.waited += 1;
+                    if self.waited <= 6 {
+                        return Ok((Mode::Approach, Action::TurnLeft));
+                    }
                 }
             } else {
                 self.waited = 0;

@@ -10,6 +10,7 @@ mod perception;
 mod retrieval;
 mod revisit;
 mod value_map;
+mod votes;
 
 pub use agent::{AgentConfig, AgentState, Mode, NavAgent};
 pub use build::{build_agent, memory_sizes, AGENTS};
