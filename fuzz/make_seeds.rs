@@ -68,7 +68,7 @@ fn made(kind: &str) -> Vec<u8> {
             memory.save(&path).expect("save");
         } else {
             let map = glam::data::MapConfig::new(32, 0.1, config.rig.max_depth);
-            record_episode(&mut sim, &episodes[0], &map, &path, &mut |_, _| {
+            record_episode(&mut sim, &episodes[0], &map, &path, None, &mut |_, _| {
                 Ok(glam::sim::Action::TurnLeft)
             })
             .expect("record");

@@ -224,6 +224,7 @@ fn scripted() -> Recording {
                 centers: vec![[5.0, 1.0, 0.5]],
                 features: vec![t as f32],
             },
+            expert: None,
         })
         .collect();
     Recording {
@@ -353,23 +354,16 @@ fn scoring_reproduces_the_reference_losses_and_parts_concatenate_to_the_whole() 
     assert_eq!(parts, whole);
 }
 
-#[test]
-fn an_agent_can_be_recorded_too() {
-    use glam::data::record_episode;
+/// The frontier agent of the small tests, on the goal of `sim`'s episode `ep` (reset already).
+fn frontier_agent(sim: &Simulator, ep: &glam::sim::Episode) -> glam::nav::NavAgent {
     use glam::memory::TokenHistory;
     use glam::nav::{Agent, AgentConfig, NavAgent, NearestFrontier};
-    let ep = generate(Split::Val, Homes::Easy, 1, 22, 0.88).remove(0);
-    let mut sim = Simulator::new(small());
-    sim.reset(&ep).unwrap();
-    let scene_features = || {
-        let mut s = SyntheticFeatures::new(8, 1);
-        s.set_scene(sim.scene().unwrap());
-        s
-    };
+    let mut service = SyntheticFeatures::new(8, 1);
+    service.set_scene(sim.scene().unwrap());
     let mut agent = NavAgent::new(
         AgentConfig::default(),
         Perception {
-            service: Box::new(scene_features()),
+            service: Box::new(service),
             max_range: 10.0,
             mask_stride: 4,
         },
@@ -382,9 +376,20 @@ fn an_agent_can_be_recorded_too() {
         }),
     );
     agent.reset(&ep.goal).unwrap();
+    agent
+}
+
+#[test]
+fn an_agent_can_be_recorded_too() {
+    use glam::data::record_episode;
+    use glam::nav::Agent;
+    let ep = generate(Split::Val, Homes::Easy, 1, 22, 0.88).remove(0);
+    let mut sim = Simulator::new(small());
+    sim.reset(&ep).unwrap();
+    let mut agent = frontier_agent(&sim, &ep);
     let path = tmp("frontier.mcap");
     let mut actions = vec![];
-    let steps = record_episode(&mut sim, &ep, &map_config(), &path, &mut |_, obs| {
+    let steps = record_episode(&mut sim, &ep, &map_config(), &path, None, &mut |_, obs| {
         let a = agent.act(obs)?;
         actions.push(a);
         Ok(a)
@@ -537,5 +542,111 @@ fn chunks_nested_in_chunks_are_an_error_not_a_stack_overflow() {
     assert!(
         msg.contains("nested.mcap") && msg.contains("a Chunk record inside a chunk"),
         "{msg}"
+    );
+}
+
+#[test]
+fn an_agents_states_relabelled_with_the_experts_walk_slice_to_the_experts_waypoints() {
+    use glam::data::record_episode;
+    use glam::nav::Agent;
+    use glam::sim::{expert_action, GoalMap, NavGrid};
+    let cfg = SliceConfig {
+        h: 2,
+        n: 8,
+        f: 4,
+        q: 4,
+        d_f: 8,
+        intervals: vec![1, 2, 4, 8],
+        max_abs_coord: 128,
+        shard_size: 64,
+    };
+    let ep = generate(Split::Val, Homes::Easy, 1, 23, 0.88).remove(0);
+    let mut sim = Simulator::new(small());
+    // The expert, relabelled: its walk from each pose it stood on is the way it went on, so
+    // the waypoints from the walks are those of the recorded trajectory.
+    let expert = tmp("expert-relabelled.mcap");
+    record_episode(
+        &mut sim,
+        &ep,
+        &map_config(),
+        &expert,
+        Some(32),
+        &mut |sim, _| Ok(expert_action(sim)),
+    )
+    .unwrap();
+    let rec = Recording::read(&expert).unwrap();
+    assert!(rec
+        .steps
+        .iter()
+        .all(|s| s.expert.as_ref().is_some_and(|w| w.len() == 32)));
+    let mut plain = rec.clone();
+    plain.steps.iter_mut().for_each(|s| s.expert = None);
+    let waypoints = |r: &Recording, d: usize| -> Vec<Vec<[f32; 3]>> {
+        samples(r, &cfg, d, &[3])
+            .unwrap()
+            .into_iter()
+            .map(|(_, _, t)| t.target_waypoints)
+            .collect()
+    };
+    // (Interval 8 needs a walk of 40 steps and more; this one is shorter.)
+    for d in [1, 2, 4] {
+        let (a, b) = (waypoints(&rec, d), waypoints(&plain, d));
+        assert!(!a.is_empty(), "interval {d}");
+        for (wa, wb) in a.iter().flatten().zip(b.iter().flatten()) {
+            assert!(
+                (0..3).all(|i| (wa[i] - wb[i]).abs() < 1e-5),
+                "interval {d}: {wa:?} {wb:?}"
+            );
+        }
+    }
+
+    // The frontier agent, relabelled: every pose of each walk is no farther from the goal than
+    // the state it labels, and the slicer's waypoints are the walk's, not the agent's own way.
+    let ep = generate(Split::Val, Homes::Easy, 1, 24, 0.88).remove(0);
+    sim.reset(&ep).unwrap();
+    let mut agent = frontier_agent(&sim, &ep);
+    let learner = tmp("frontier-relabelled.mcap");
+    record_episode(
+        &mut sim,
+        &ep,
+        &map_config(),
+        &learner,
+        Some(32),
+        &mut |_, obs| Ok(agent.act(obs)?),
+    )
+    .unwrap();
+    let rec = Recording::read(&learner).unwrap();
+    let scene = sim.scene().unwrap();
+    let grid = NavGrid::new(scene);
+    let goal = GoalMap::new(scene, &grid, &ep.goal_instances, 0.88);
+    for s in &rec.steps {
+        let walk = s.expert.as_ref().unwrap();
+        let d0 = goal.distance_at(&grid, s.pose.x, s.pose.y);
+        for p in walk {
+            assert!(goal.distance_at(&grid, p.x, p.y) <= d0 + 1e-3);
+        }
+    }
+    let mut plain = rec.clone();
+    plain.steps.iter_mut().for_each(|s| s.expert = None);
+    let (a, b) = (waypoints(&rec, 4), waypoints(&plain, 4));
+    assert_eq!(a.len(), b.len());
+    assert!(a != b, "the agent went the expert's way throughout");
+
+    // The two kinds are never sliced into one data set.
+    let out = tmp("sliced-mixed");
+    let _ = std::fs::remove_dir_all(&out);
+    let (plain_expert, _, _) = recording("plain-expert.mcap");
+    let err = glam::data::slice(
+        &[plain_expert, learner],
+        &cfg,
+        &|_| Ok(vec![3]),
+        &out,
+        &|_, _| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("frontier-relabelled.mcap") && err.contains("--relabel"),
+        "{err}"
     );
 }

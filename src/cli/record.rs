@@ -23,6 +23,10 @@ pub struct RecordArgs {
     /// The model whose sizes (D_f, token voxel) the derived map features take.
     #[arg(long, default_value = "models/glam-tiny")]
     model: PathBuf,
+    /// Label an agent's own states with the expert's walk from each (DAgger): the slicer takes
+    /// its waypoints from there. Such recordings are a data set of their own.
+    #[arg(long)]
+    relabel: bool,
     #[arg(long)]
     out: PathBuf,
 }
@@ -63,6 +67,11 @@ pub(crate) fn bar(n: usize, what: &str) -> ProgressBar {
 
 pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
     let cfg = GlamConfig::from_file(&args.model.join("glam.json"))?;
+    if args.relabel && args.agent == "expert" {
+        return Err("--relabel labels an agent's states with the expert's walk; the expert's own recording has it already".into());
+    }
+    // Long enough for the model's F waypoints at the slicer's largest default interval.
+    let relabel = args.relabel.then_some(cfg.f * 8);
     let kinds = vec![args.agent.clone()];
     let glam = if args.agent == "expert" {
         None
@@ -88,7 +97,7 @@ pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
              -> Result<crate::sim::Action, DataError> {
                 Ok(crate::nav::Agent::act(&mut agent, obs)?)
             };
-            record_episode(&mut sim, ep, &map, &path, &mut act)?
+            record_episode(&mut sim, ep, &map, &path, relabel, &mut act)?
         };
         steps += u64::from(done.steps);
         bytes += done.bytes;

@@ -23,6 +23,9 @@ pub struct RecordedStep {
     /// None at the last step.
     pub action: Option<Action>,
     pub tokens: StepTokens,
+    /// The expert's walk from this pose, in a recording made with `--relabel`: the pose after
+    /// each of its next actions (empty where no walk reaches the goal).
+    pub expert: Option<Vec<Pose>>,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -66,6 +69,7 @@ impl Recording {
         let mut poses = BTreeMap::new();
         let mut actions = BTreeMap::new();
         let mut checks = BTreeMap::new();
+        let mut walks = BTreeMap::new();
         let mut frames: BTreeMap<(usize, String), FrameParts> = BTreeMap::new();
         super::framing::check(&bytes)
             .map_err(|e| DataError::file(path, format!("corrupt or truncated: {e}")))?;
@@ -135,6 +139,31 @@ impl Recording {
                             .to_string(),
                     };
                     checks.insert(step, check);
+                }
+                (topics::EXPERT_WALK, _) => {
+                    let v = json()?;
+                    let poses = v["poses"]
+                        .as_array()
+                        .ok_or_else(|| err("no poses".into()))?
+                        .iter()
+                        .enumerate()
+                        .map(|(k, p)| {
+                            let num = |i: usize| {
+                                p[i].as_f64()
+                                    .map(|x| x as f32)
+                                    .filter(|x| x.is_finite())
+                                    .ok_or_else(|| {
+                                        err(format!("poses[{k}][{i}] is not a finite f32"))
+                                    })
+                            };
+                            Ok(Pose {
+                                x: num(0)?,
+                                y: num(1)?,
+                                yaw: num(2)?,
+                            })
+                        })
+                        .collect::<Result<Vec<_>, DataError>>()?;
+                    walks.insert(step, poses);
                 }
                 (_, Some((view, kind @ ("depth" | "semantics" | "calibration")))) => {
                     let parts = frames.entry((step, view.to_string())).or_default();
@@ -215,6 +244,7 @@ impl Recording {
                 pose,
                 action,
                 tokens,
+                expert: walks.remove(&s),
             });
         }
         Ok(Self {

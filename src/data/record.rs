@@ -11,7 +11,7 @@ use serde_json::{json, Value};
 
 use crate::memory::StepTokens;
 use crate::planner::{frontiers, PlanGrid};
-use crate::sim::{expert_action, Environment, Episode, Observation, Pose, Simulator};
+use crate::sim::{expert_action, expert_walk, Environment, Episode, Observation, Pose, Simulator};
 
 use super::foxglove::{self as fg, Message};
 use super::map::{digest, MapConfig};
@@ -364,19 +364,22 @@ pub fn record_expert(
     map: &MapConfig,
     path: &Path,
 ) -> Result<Recorded, DataError> {
-    record_episode(sim, episode, map, path, &mut |sim, _| {
+    record_episode(sim, episode, map, path, None, &mut |sim, _| {
         Ok(expert_action(sim))
     })
 }
 
 /// Records `episode` into `path` with `act` choosing each action (from the simulator, for the
 /// expert, or from the observation, for an agent). The map is the one `map`'s perception builds
-/// from the frames in a fresh memory, as an agent's is.
+/// from the frames in a fresh memory, as an agent's is. With `relabel`, each step also gets the
+/// poses of the expert's walk from there over that many actions ([`expert_walk`]), so that an
+/// agent's own states can be labelled with the expert's waypoints.
 pub fn record_episode(
     sim: &mut Simulator,
     episode: &Episode,
     map: &MapConfig,
     path: &Path,
+    relabel: Option<usize>,
     act: &mut dyn FnMut(&Simulator, &Observation) -> Result<crate::sim::Action, DataError>,
 ) -> Result<Recorded, DataError> {
     let mut rec = Recorder::create(path)?;
@@ -422,6 +425,18 @@ pub fn record_episode(
             .copied()
             .collect();
         rec.observation(&obs, &tokens, &new, &grid)?;
+        if let Some(horizon) = relabel {
+            let poses: Vec<[f32; 3]> = expert_walk(sim, horizon)
+                .iter()
+                .map(|p| [p.x, p.y, p.yaw])
+                .collect();
+            rec.write(
+                topics::EXPERT_WALK,
+                "glam.ExpertWalk",
+                obs.step,
+                &json!({ "step": obs.step, "poses": poses }),
+            )?;
+        }
         if obs.done {
             break;
         }

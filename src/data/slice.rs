@@ -100,6 +100,7 @@ pub fn samples(
         let mut target_map = vec![0.0f32; f * q * d];
         let mut target_mask = vec![false; f * q];
         let mut waypoints = vec![[0.0f32; 3]; f];
+        let mut waypoint_mask = vec![true; f];
         for (k, waypoint) in waypoints.iter_mut().enumerate() {
             let future = &rec.steps[t + (k + 1) * interval];
             let coords = frame_coords(&future.tokens.centers, &to_robot, rec.token_size);
@@ -117,7 +118,26 @@ pub fn samples(
                 target_map[at * d..(at + 1) * d]
                     .copy_from_slice(&future.tokens.features[i * d..(i + 1) * d]);
             }
-            let p = future.pose;
+            // The pose reached after (k + 1) intervals: the recording's own, or, in a
+            // relabelled one, the expert's from this step's pose.
+            let ahead = (k + 1) * interval;
+            let p = match &rec.steps[t].expert {
+                None => future.pose,
+                Some(walk) if walk.is_empty() => {
+                    waypoint_mask[k] = false;
+                    continue;
+                }
+                Some(walk) => *walk.get(ahead - 1).ok_or_else(|| {
+                    DataError::file(
+                        &rec.path,
+                        format!(
+                            "step {t}: its expert walk covers {} actions, interval {interval} \
+                             needs {ahead}",
+                            walk.len()
+                        ),
+                    )
+                })?,
+            };
             let rel = to_robot * Point3::new(p.x, p.y, 0.0);
             *waypoint = [rel.x, rel.y, crate::sim::wrap(p.yaw - now.yaw)];
         }
@@ -135,7 +155,7 @@ pub fn samples(
                 target_map,
                 target_mask,
                 target_waypoints: waypoints,
-                waypoint_mask: vec![true; f],
+                waypoint_mask,
             },
         ));
     }
@@ -149,10 +169,19 @@ pub struct SliceOutcome {
     pub failed: Vec<(PathBuf, String)>,
 }
 
+fn kind_name(relabelled: bool) -> &'static str {
+    if relabelled {
+        "relabelled by the expert"
+    } else {
+        "recorded"
+    }
+}
+
 /// Slices every recording into shards under `out/<split>/interval-<d>/`, and writes
 /// `out/manifest.json` with the counts per split and the waypoint scales `s_x`, `s_y` from the
 /// training split (the 99th percentile of |dx| and |dy|). A recording that cannot be read is
-/// skipped and listed as failed; the rest is sliced.
+/// skipped and listed as failed; the rest is sliced. The recordings of one run are all
+/// expert-made or all relabelled (`glam record --relabel`), and the manifest says which.
 pub fn slice(
     recordings: &[PathBuf],
     cfg: &SliceConfig,
@@ -165,6 +194,9 @@ pub fn slice(
     let mut scenes: BTreeMap<String, std::collections::BTreeSet<u64>> = BTreeMap::new();
     let mut pending: BTreeMap<(String, usize), (GlamBatch, usize)> = BTreeMap::new();
     let (mut dx, mut dy) = (vec![], vec![]);
+    // Learner-visited states relabelled by the expert are a data set of their own: one run
+    // slices recordings of one kind, so they never merge into an expert manifest.
+    let mut relabelled: Option<(bool, PathBuf)> = None;
     let flush = |key: &(String, usize),
                  batch: &mut GlamBatch,
                  count: &mut usize,
@@ -199,6 +231,24 @@ pub fn slice(
                     continue;
                 }
             };
+            let kind = rec.steps.iter().any(|s| s.expert.is_some());
+            match &relabelled {
+                Some((k, first)) if *k != kind => {
+                    return Err(DataError::file(
+                        path,
+                        format!(
+                            "its waypoints are {} but those of {} are {}: slice expert \
+                             recordings and relabelled agent recordings (`glam record \
+                             --relabel`) apart",
+                            kind_name(kind),
+                            first.display(),
+                            kind_name(*k)
+                        ),
+                    ));
+                }
+                Some(_) => {}
+                None => relabelled = Some((kind, path.clone())),
+            }
             let split = rec.episode.split.name();
             let goal = tokenize(&rec.episode.goal)?;
             let st = stats.entry(split.into()).or_default();
@@ -224,7 +274,12 @@ pub fn slice(
                 st.samples += s.len();
                 for (sample, queries, targets) in s {
                     if split == "train" {
-                        for w in &targets.target_waypoints {
+                        for (w, _) in targets
+                            .target_waypoints
+                            .iter()
+                            .zip(&targets.waypoint_mask)
+                            .filter(|(_, &m)| m)
+                        {
                             dx.push(w[0].abs());
                             dy.push(w[1].abs());
                         }
@@ -269,6 +324,7 @@ pub fn slice(
     let manifest = serde_json::json!({
         "history": cfg.h, "horizon": cfg.f, "queries": cfg.q, "tokens": cfg.n, "d_f": cfg.d_f,
         "intervals": cfg.intervals, "splits": stats, "waypoint_scales": scales,
+        "waypoints": kind_name(relabelled.is_some_and(|(k, _)| k)),
         "failed_recordings": failed_json,
     });
     let path = out.join("manifest.json");

@@ -18,6 +18,7 @@
 //! | `/map/check` | `glam.MapCheck` | the pose as f32 bits, and the map tokens' count and digest after this step's update |
 //! | `/map/new_tokens` | `foxglove.PointCloud` | the centres of the map tokens first seen at this step (in Foxglove, a decay time shows the map grow) |
 //! | `/exploration/frontiers` | `glam.Frontiers` | the frontiers met at this step, tied to the map update of the same step |
+//! | `/expert/walk` | `glam.ExpertWalk` | in an agent's recording made with `--relabel`: the poses the expert's shortest walk from this step's pose reaches after each of its next actions (DAgger's labels) |
 //!
 //! The map's features are not written: reading rebuilds them from the frames
 //! ([`super::map`]).
@@ -33,6 +34,7 @@ pub const MAP_CONFIG: &str = "/map/config";
 pub const MAP_CHECK: &str = "/map/check";
 pub const NEW_TOKENS: &str = "/map/new_tokens";
 pub const FRONTIERS: &str = "/exploration/frontiers";
+pub const EXPERT_WALK: &str = "/expert/walk";
 
 /// The topic of one camera's `kind` of message (`depth`, `rgb`, `semantics`, `calibration`).
 pub fn camera(view: &str, kind: &str) -> String {
@@ -82,6 +84,9 @@ pub fn schema(name: &str) -> String {
         ),
         "glam.Frontiers" => object(
             r#""step":{"type":"integer"},"frontiers":{"type":"array","items":{"type":"object","properties":{"centroid":{"type":"array"},"target":{"type":"array"},"cells":{"type":"integer"}}}}"#.into(),
+        ),
+        "glam.ExpertWalk" => object(
+            r#""step":{"type":"integer"},"poses":{"type":"array","items":{"type":"array","items":{"type":"number"}}}"#.into(),
         ),
         _ => r#"{"type":"object"}"#.into(),
     }

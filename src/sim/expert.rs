@@ -38,14 +38,19 @@ pub(super) struct Body {
     pub turn: f32,
 }
 
-impl Default for Body {
-    /// The simulator's default agent, which episodes are generated for.
-    fn default() -> Self {
-        let c = SimConfig::default();
+impl Body {
+    fn of(c: &SimConfig) -> Self {
         Self {
             forward: c.forward,
             turn: c.turn_degrees.to_radians(),
         }
+    }
+}
+
+impl Default for Body {
+    /// The simulator's default agent, which episodes are generated for.
+    fn default() -> Self {
+        Self::of(&SimConfig::default())
     }
 }
 
@@ -54,10 +59,7 @@ pub fn expert_action(sim: &Simulator) -> Action {
     let (Some(pose), Some(goal), Some(grid)) = (sim.pose(), sim.goal(), sim.grid()) else {
         return Action::Stop;
     };
-    let body = Body {
-        forward: sim.config.forward,
-        turn: sim.config.turn_degrees.to_radians(),
-    };
+    let body = Body::of(&sim.config);
     let mut plan = sim.expert_plan();
     if plan.steps.get(plan.next).is_none_or(|(p, _)| *p != pose) {
         *plan = Plan {
@@ -73,6 +75,24 @@ pub fn expert_action(sim: &Simulator) -> Action {
         // No walk reaches the goal: the episode ends here.
         None => Action::Stop,
     }
+}
+
+/// The poses the expert's shortest walk from `sim`'s current pose reaches after each of its
+/// next `horizon` actions, the last held from its STOP on; empty when no walk reaches the goal.
+/// These label a state the expert did not visit (DAgger: an agent's own trajectory with the
+/// expert's waypoints).
+pub fn expert_walk(sim: &Simulator, horizon: usize) -> Vec<Pose> {
+    let (Some(pose), Some(goal), Some(grid)) = (sim.pose(), sim.goal(), sim.grid()) else {
+        return vec![];
+    };
+    let body = Body::of(&sim.config);
+    let walk = shortest_walk(grid, goal, body, pose);
+    let Some(&(end, _)) = walk.last() else {
+        return vec![];
+    };
+    (1..=horizon)
+        .map(|k| walk.get(k).map_or(end, |&(p, _)| p))
+        .collect()
 }
 
 /// The shortest walk from `start` to a success place of `goal`, ending in STOP; empty if the

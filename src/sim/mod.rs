@@ -25,7 +25,7 @@ pub use detector::{detect, DetectorConfig, ViewDetection};
 pub(crate) use env::wrap;
 pub use env::{Environment, Observation, SimConfig, Simulator};
 pub use episode::{generate, sees, Episode, EpisodeSet, GoalMap, Split, SUCCESS_DISTANCE};
-pub use expert::expert_action;
+pub use expert::{expert_action, expert_walk};
 pub use features::SyntheticFeatures;
 pub use grid::{NavGrid, AGENT_RADIUS, CELL};
 pub use metrics::{write_results, EpisodeMetrics, Estimate, Summary};
