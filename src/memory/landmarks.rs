@@ -72,16 +72,19 @@ pub struct LandmarkMemory {
     pub(crate) next_id: u64,
 }
 
-fn mean_point(points: &[[f32; 3]]) -> Option<[f32; 3]> {
-    if points.is_empty() {
-        return None;
+impl Detection {
+    /// The mean of its points; None without points.
+    pub fn centroid(&self) -> Option<[f32; 3]> {
+        if self.points.is_empty() {
+            return None;
+        }
+        let n = self.points.len() as f64;
+        let mut s = [0.0f64; 3];
+        for p in &self.points {
+            (0..3).for_each(|i| s[i] += f64::from(p[i]));
+        }
+        Some(s.map(|v| (v / n) as f32))
     }
-    let n = points.len() as f64;
-    let mut s = [0.0f64; 3];
-    for p in points {
-        (0..3).for_each(|i| s[i] += f64::from(p[i]));
-    }
-    Some(s.map(|v| (v / n) as f32))
 }
 
 fn add_surface(surface: &mut BTreeMap<[i32; 2], [f32; 2]>, points: &[[f32; 3]]) {
@@ -170,7 +173,7 @@ impl LandmarkMemory {
         let mut update = LandmarkUpdate::default();
         let mut seen = Vec::new();
         for d in detections {
-            let Some(centroid) = mean_point(&d.points) else {
+            let Some(centroid) = d.centroid() else {
                 continue;
             };
             let mut ext = [[f32::INFINITY; 3], [f32::NEG_INFINITY; 3]];

@@ -44,18 +44,9 @@ impl Tally {
     }
 }
 
-fn centroid(points: &[[f32; 3]]) -> Option<[f32; 2]> {
-    let n = points.len() as f32;
-    (!points.is_empty()).then(|| {
-        points
-            .iter()
-            .fold([0.0; 2], |a, p| [a[0] + p[0] / n, a[1] + p[1] / n])
-    })
-}
-
 /// Whether `d` is at the place of `l`: its centroid within [`SAME_PLACE`] of the landmark's.
 pub fn at(d: &Detection, l: &Landmark) -> bool {
-    centroid(&d.points)
+    d.centroid()
         .is_some_and(|c| (c[0] - l.centroid[0]).hypot(c[1] - l.centroid[1]) < SAME_PLACE)
 }
 
