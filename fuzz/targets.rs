@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use glam::data::{samples, Recording, SliceConfig};
+use glam::data::{samples, QuerySampling, Recording, SliceConfig};
 use glam::memory::{map_tokens, Memory, TokenHistory};
 use glam::model::{Glam, GlamBatch, GlamConfig};
 use glam::sim::EpisodeSet;
@@ -85,6 +85,8 @@ fn recording(file: &Path) -> Result<(), String> {
         intervals: vec![1],
         max_abs_coord: 128,
         shard_size: 4,
+        // The selection with the more paths: it takes both the unseen and the nearest tokens.
+        queries: QuerySampling::Unseen,
     };
     samples(&rec, &cfg, 1, &[1, 2])
         .map(|_| ())

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""A training run stopped after an epoch and resumed from its checkpoint ends with exactly the
+"""A training run stopped at a checkpoint and resumed from its checkpoint ends with exactly the
 weights of the same run uninterrupted (python/glam_ref/train.py). Needs scripts/requirements.txt
 and a `glam slice` folder with train and val splits:
 
@@ -30,12 +30,12 @@ def main() -> None:
     torch.set_num_threads(2)
     train = take(load_split(samples, "train"), slice(0, 48))
     val = take(load_split(samples, "val"), slice(0, 16))
-    settings = TrainSettings(epochs=2, batch=16, warmup_steps=2)
+    settings = TrainSettings(steps=6, eval_every=3, batch=16, warmup_steps=2, map_loss="standardised")
     quiet = lambda msg: None  # noqa: E731
     with tempfile.TemporaryDirectory() as a, tempfile.TemporaryDirectory() as b:
         whole = fresh(base)
         train_world_model(whole, train, val, settings, Path(a), quiet)
-        # The same run stopped after epoch 0 (a one-epoch budget is spent), then resumed.
+        # The same run stopped at its first checkpoint (step 3: the time budget is spent), then resumed.
         part = fresh(base)
         stop = TrainSettings(**{**settings.__dict__, "max_minutes": 0.0})
         train_world_model(part, train, val, stop, Path(b), quiet)

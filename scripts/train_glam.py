@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """Train GLaM on sliced simulator episodes and export a model directory (run by scripts/train_glam.sh).
 
-    python scripts/train_glam.py --base DIR --samples DIR --work DIR --out DIR [--epochs 6] [--max-minutes 90]
+    python scripts/train_glam.py --base DIR --samples DIR --work DIR --out DIR [--steps 6000] [--max-minutes 90]
+        [--map-loss mse|standardised|cosine] [--hidden 128 --layers 4]
 
---base holds the architecture (config.json, glam.json with s_x, s_y written by `glam slice
+--base holds the architecture (config.json, which --hidden and --layers resize, glam.json with s_x, s_y written by `glam slice
 --write-scales`, tokenizer.json); --samples is a `glam slice` folder with train and val splits.
 Writes into --work: coder.json, checkpoint.pt, history.json, training.log, curves.png,
 predictor_eval.json (held-out losses against two trivial predictors), and into --out the model
@@ -28,17 +29,33 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "python"))
 from glam_ref.config import GlamConfig  # noqa: E402
 from glam_ref.export import load_model_dir, save_model_dir  # noqa: E402
 from glam_ref.model import GlamModel, predict_batch  # noqa: E402
-from glam_ref.train import (CoderSettings, TrainSettings, batch_forward, batch_losses, count,  # noqa: E402
-                            load_split, plot_curves, pretrain_waypoint_coder, take, train_world_model)
+from glam_ref.train import (MAP_LOSSES, CoderSettings, TrainSettings, batch_forward, batch_losses,  # noqa: E402
+                            centred_cosine, count, load_split, mean_target_feature, plot_curves, pretrain_waypoint_coder, take, train_world_model)
 from glam_ref.waypoint import normalize  # noqa: E402
 
 
-def init_heads(model: GlamModel, seed: int) -> None:
-    """The learned vectors start as small random draws (zeros would make every query alike)."""
+def init_heads(model: GlamModel, seed: int, mean_feature: torch.Tensor) -> None:
+    """The learned vectors start as small random draws (zeros would make every query alike);
+    the map head starts at the mean training feature, which the features differ little from."""
     gen = torch.Generator().manual_seed(seed)
     with torch.no_grad():
         for p in (model.hist_embed, model.query_v, model.query_w):
             p.copy_(0.02 * torch.randn(p.shape, generator=gen))
+        model.map_head.bias.copy_(mean_feature)
+
+
+def resized(config, hidden: int | None, layers: int | None):
+    """The backbone config at another width or depth: the MLP twice the width, and the layer
+    pattern of the base (its last layer type, full attention, every fourth layer) over the depth."""
+    if hidden is not None:
+        config.hidden_size = hidden
+        config.intermediate_size = 2 * hidden
+    if layers is not None:
+        config.num_hidden_layers = layers
+        if getattr(config, "layer_types", None) is not None:
+            config.layer_types = ["full_attention" if (i + 1) % 4 == 0 else "linear_attention"
+                                  for i in range(layers)]
+    return config
 
 
 def interval(lo: float, hi: float) -> list[float]:
@@ -60,14 +77,14 @@ def predictor_eval(model: GlamModel, train: dict, val: dict, batch: int) -> dict
     the mean training target feature everywhere for the map, and one constant forward waypoint
     (the mean training dx, no sideways motion, no turn) for every horizon step."""
     cfg = model.cfg
-    tmask = train["target_mask"].bool()
-    mean_feature = train["target_map"][tmask].double().mean(0).float()
+    mean_feature = mean_target_feature(train)
     wmask = train["waypoint_mask"].bool()
     forward = float(train["target_waypoints"][wmask][:, 0].double().mean())
     const_wp = torch.tensor([forward, 0.0, 0.0])
     const_latent = model.waypoint_encoder(normalize(const_wp, cfg.s_x, cfg.s_y))
     rows = {"glam": {"map": [], "waypoint": []}, "baseline": {"map": [], "waypoint": []}}
     has = {"map": [], "waypoint": []}
+    centred = []
     for i in range(0, count(val), batch):
         b = take(val, slice(i, i + batch))
         out = batch_forward(model, b)
@@ -79,8 +96,11 @@ def predictor_eval(model: GlamModel, train: dict, val: dict, batch: int) -> dict
                 rows[name][term].append(losses[term])
         for term in ("map", "waypoint"):
             has[term].append(losses[f"has_{term}"])
+        # The trivial predictor departs from the mean feature nowhere, so it has no such cosine.
+        centred.append(centred_cosine(out, b, mean_feature))
     report = {"samples": count(val), "mean_training_feature_norm": float(mean_feature.norm()),
               "constant_waypoint": const_wp.tolist()}
+    report["map_centred_cosine"] = mean_ci(torch.cat(centred))
     for term, label in (("map", "map loss (mean training feature)"),
                         ("waypoint", "waypoint loss (constant forward waypoint)")):
         keep = torch.cat(has[term])
@@ -94,9 +114,16 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", required=True, type=Path)
     ap.add_argument("--samples", required=True, type=Path)
+    ap.add_argument("--extra-samples", type=Path,
+                    help="a second `glam slice` folder (learner states relabelled by the expert) "
+                         "whose train split is added to the expert's; val stays the expert's")
     ap.add_argument("--work", required=True, type=Path)
     ap.add_argument("--out", required=True, type=Path)
-    ap.add_argument("--epochs", type=int, default=TrainSettings.epochs)
+    ap.add_argument("--steps", type=int, default=TrainSettings.steps, help="optimiser steps")
+    ap.add_argument("--eval-every", type=int, default=TrainSettings.eval_every)
+    ap.add_argument("--map-loss", choices=MAP_LOSSES, default=TrainSettings.map_loss)
+    ap.add_argument("--hidden", type=int, help="backbone width (default: the base config's)")
+    ap.add_argument("--layers", type=int, help="backbone depth (default: the base config's)")
     ap.add_argument("--batch", type=int, default=TrainSettings.batch)
     ap.add_argument("--lr", type=float, default=TrainSettings.lr)
     ap.add_argument("--query-subset", type=int, default=TrainSettings.query_subset)
@@ -122,14 +149,24 @@ def main() -> None:
     for split, s in manifest["splits"].items():
         log(f"| {split} | {s['scenes']} | {s['episodes']} | {s['steps']} | {s['samples']} |")
     train, val = load_split(args.samples, "train"), load_split(args.samples, "val")
+    if args.extra_samples is not None:
+        extra = json.loads((args.extra_samples / "manifest.json").read_text())
+        for split, s in extra["splits"].items():
+            log(f"| {split} ({extra['waypoints']}) | {s['scenes']} | {s['episodes']} | {s['steps']} | {s['samples']} |")
+        more = load_split(args.extra_samples, "train")
+        train = {k: torch.cat([train[k], more[k]]) for k in train}
     cfg = GlamConfig.load(args.base / "glam.json")
     # The weights trained with are the ones the exported glam.json gives `glam score`.
     cfg.lambda_v = cfg.lambda_v if args.lambda_v is None else args.lambda_v
     cfg.lambda_w = cfg.lambda_w if args.lambda_w is None else args.lambda_w
     log(f"s_x {cfg.s_x:.4f}, s_y {cfg.s_y:.4f} (from the training split), "
         f"lambda_v {cfg.lambda_v}, lambda_w {cfg.lambda_w}")
-    model = GlamModel(AutoConfig.from_pretrained(args.base), cfg).float()
-    init_heads(model, args.seed)
+    backbone = resized(AutoConfig.from_pretrained(args.base), args.hidden, args.layers)
+    model = GlamModel(backbone, cfg).float()
+    mean_feature = mean_target_feature(train)
+    init_heads(model, args.seed, mean_feature)
+    log(f"backbone: hidden {backbone.hidden_size}, {backbone.num_hidden_layers} layers, "
+        f"{sum(p.numel() for p in model.parameters()) / 1e6:.2f} M parameters")
 
     coder_path = args.work / "coder.pt"
     if coder_path.exists():
@@ -144,8 +181,9 @@ def main() -> None:
         coder = pretrain_waypoint_coder(model, train, CoderSettings(seed=args.seed), log)
         torch.save({"encoder": model.waypoint_encoder.state_dict(), "decoder": model.waypoint_decoder.state_dict(),
                     "history": coder}, coder_path)
-    settings = TrainSettings(epochs=args.epochs, batch=args.batch, lr=args.lr, query_subset=args.query_subset,
-                             max_minutes=args.max_minutes, seed=args.seed)
+    settings = TrainSettings(steps=args.steps, eval_every=args.eval_every, batch=args.batch, lr=args.lr,
+                             query_subset=args.query_subset, max_minutes=args.max_minutes, seed=args.seed,
+                             map_loss=args.map_loss)
     log(f"settings: {json.dumps(asdict(settings))}")
     history = train_world_model(model, train, val, settings, args.work, log)
     plot_curves(coder, history, args.work / "curves.png")
@@ -160,14 +198,22 @@ def main() -> None:
     save_file({k: v.contiguous() for k, v in ref.items()}, args.out / "example.ref.safetensors")
 
     report = predictor_eval(exported, train, val, settings.batch * 4)
-    report["manifest"] = {split: {k: s[k] for k in ("scenes", "episodes", "steps", "samples")}
+    report["manifest"] = {split: {k: s[k] for k in ("scenes", "episodes", "steps", "samples", "per_interval")}
                           for split, s in manifest["splits"].items()}
+    if args.extra_samples is not None:
+        report["extra_manifest"] = {split: {k: s[k] for k in ("scenes", "episodes", "steps", "samples", "per_interval")}
+                                    for split, s in extra["splits"].items()}
+    report["queries_at"] = manifest.get("queries_at", "nearest")
+    report["settings"] = asdict(settings)
     report["history"] = history
     (args.work / "predictor_eval.json").write_text(json.dumps(report, indent=2) + "\n")
     for term in ("map", "waypoint"):
         r = report[term]
         log(f"val {term} loss: glam {r['glam']['mean']:.4f} {r['glam']['ci95']}, "
             f"{r['baseline']} {r['trivial']['mean']:.4f} {r['trivial']['ci95']}")
+    c = report["map_centred_cosine"]
+    log(f"val map, cosine of the prediction's and the target's departures from the mean feature: "
+        f"{c['mean']:.4f} {c['ci95']}")
     log(f"model written to {args.out}")
 
 

@@ -3,16 +3,21 @@
 # from the training split, the waypoint coder, the world model, a model directory.
 #
 #   scripts/train_glam.sh [WORK] [OUT]          (defaults: runs/train, models/glam-tiny)
-#   TRAIN_EPISODES=30 VAL_EPISODES=8 HOMES=easy EPOCHS=8 MAX_MINUTES=90 LAMBDA_V=100 PYTHON=python3 scripts/train_glam.sh
+#   HOMES=hard TRAIN_EPISODES=940 VAL_EPISODES=100 QUERIES=unseen STEPS=6000 MAP_LOSS=mse \
+#     LAMBDA_V=100 HIDDEN=128 LAYERS=4 MAX_MINUTES=150 PYTHON=python3 scripts/train_glam.sh
 #
 # HOMES: the episodes' homes, easy or hard (`glam sim episodes --homes`).
+# QUERIES: which future tokens a sample asks about (`glam slice --queries`).
+# MAP_LOSS, LAMBDA_V: how the map term is measured and weighed (python/glam_ref/train.py).
+# HIDDEN, LAYERS: the backbone's width and depth (default: models/glam-tiny's).
+# LEARNER_MODEL=DIR: also run GLaM Nav with that model on the first LEARNER_EPISODES training
+#   episodes, label its states with the expert's walks (`glam record --relabel`), slice them as
+#   a data set of their own (WORK/learner-samples) and train on both.
 #
-# LAMBDA_V: the map features of this simulator are unit vectors that differ little from one
-# voxel to the next, so their MSE is about 1e-3 of the waypoint latents'; 100 lets both count.
-#
-# The architecture comes from models/glam-tiny (config.json, glam.json, tokenizer.json); the
-# trained weights then replace that directory's (or OUT's). Needs scripts/requirements.txt.
-# Recordings are deleted once sliced (about 3 MB per step); KEEP_RECORDINGS=1 keeps them.
+# Every stage resumes: episodes are regenerated (deterministic), recordings already made are
+# kept (`glam record --resume`), a finished slicing (its manifest) is kept, and training
+# continues from its last checkpoint. The architecture's tokenizer and glam.json come from
+# models/glam-tiny. Needs scripts/requirements.txt.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 WORK=${1:-runs/train}
@@ -23,20 +28,52 @@ cargo build --release --quiet
 mkdir -p "$WORK/base"
 # The weights are copied only because `glam slice` loads a whole model (for its sizes and tokenizer).
 for f in config.json glam.json tokenizer.json model.safetensors glam.safetensors; do cp models/glam-tiny/$f "$WORK/base/"; done
-"$GLAM" sim episodes --split train --homes "${HOMES:-easy}" --count "${TRAIN_EPISODES:-30}" --seed 0 --out "$WORK/episodes-train.json"
-"$GLAM" sim episodes --split val --homes "${HOMES:-easy}" --count "${VAL_EPISODES:-8}" --seed 1 --out "$WORK/episodes-val.json"
-rm -rf "$WORK/recordings" "$WORK/samples"
+"$GLAM" sim episodes --split train --homes "${HOMES:-hard}" --count "${TRAIN_EPISODES:-940}" --seed 0 --out "$WORK/episodes-train.json" > /dev/null
+"$GLAM" sim episodes --split val --homes "${HOMES:-hard}" --count "${VAL_EPISODES:-100}" --seed 1 --out "$WORK/episodes-val.json" > /dev/null
 for split in train val; do
-  "$GLAM" record --episodes "$WORK/episodes-$split.json" --agent expert --model "$WORK/base" --out "$WORK/recordings"
+  "$GLAM" record --episodes "$WORK/episodes-$split.json" --agent expert --model "$WORK/base" --out "$WORK/recordings" --resume
 done
-"$GLAM" slice --recordings "$WORK/recordings" --model "$WORK/base" --out "$WORK/samples" --write-scales "$WORK/base"
-[ "${KEEP_RECORDINGS:-0}" = 1 ] || rm -rf "$WORK/recordings"
-"$PYTHON" scripts/train_glam.py --base "$WORK/base" --samples "$WORK/samples" --work "$WORK" --out "$WORK/model" \
-  --epochs "${EPOCHS:-8}" --max-minutes "${MAX_MINUTES:-90}" --lambda-v "${LAMBDA_V:-100}"
+
+# slice RECORDINGS OUT [--write-scales DIR]: skipped when OUT holds a finished slicing.
+slice() {
+  local rec=$1 out=$2
+  shift 2
+  if [ -f "$out/manifest.json" ]; then
+    echo "kept $out (its manifest is there)"
+  else
+    rm -rf "$out"
+    "$GLAM" slice --recordings "$rec" --model "$WORK/base" --queries "${QUERIES:-unseen}" --out "$out" "$@"
+  fi
+}
+slice "$WORK/recordings" "$WORK/samples" --write-scales "$WORK/base"
+# A kept slicing wrote its scales before; write them again into the fresh base copy.
+"$PYTHON" - "$WORK/samples/manifest.json" "$WORK/base/glam.json" <<'EOF'
+import json, sys
+scales = json.load(open(sys.argv[1]))["waypoint_scales"]
+cfg = json.load(open(sys.argv[2]))
+cfg["s_x"], cfg["s_y"] = scales["s_x"], scales["s_y"]
+open(sys.argv[2], "w").write(json.dumps(cfg, indent=2) + "\n")
+EOF
+extra=()
+if [ -n "${LEARNER_MODEL:-}" ]; then
+  "$PYTHON" -c "import json,sys; s=json.load(open(sys.argv[1])); s['episodes']=s['episodes'][:int(sys.argv[3])]; json.dump(s, open(sys.argv[2],'w'))" \
+    "$WORK/episodes-train.json" "$WORK/episodes-learner.json" "${LEARNER_EPISODES:-200}"
+  "$GLAM" record --episodes "$WORK/episodes-learner.json" --agent glam --model "$LEARNER_MODEL" --relabel \
+    --out "$WORK/learner-recordings" --resume
+  slice "$WORK/learner-recordings" "$WORK/learner-samples"
+  extra=(--extra-samples "$WORK/learner-samples")
+fi
+size=()
+[ -n "${HIDDEN:-}" ] && size+=(--hidden "$HIDDEN")
+[ -n "${LAYERS:-}" ] && size+=(--layers "$LAYERS")
+"$PYTHON" scripts/train_glam.py --base "$WORK/base" --samples "$WORK/samples" "${extra[@]}" --work "$WORK" \
+  --out "$WORK/model" "${size[@]}" --steps "${STEPS:-6000}" --max-minutes "${MAX_MINUTES:-150}" \
+  --map-loss "${MAP_LOSS:-mse}" --lambda-v "${LAMBDA_V:-100}"
 rm -rf "$OUT"
 cp -r "$WORK/model" "$OUT"
 # The model travels with how it was made.
 mkdir -p "$OUT/training"
 cp "$WORK/training.log" "$WORK/curves.png" "$WORK/history.json" "$WORK/predictor_eval.json" \
   "$WORK/samples/manifest.json" "$OUT/training/"
+[ -n "${LEARNER_MODEL:-}" ] && cp "$WORK/learner-samples/manifest.json" "$OUT/training/learner-manifest.json"
 echo "trained model in $OUT; log, curves and held-out losses in $WORK"

@@ -5,7 +5,8 @@
 use std::path::PathBuf;
 
 use glam::data::{
-    record_expert, samples, Encoding, MapConfig, RecordedStep, Recorder, Recording, SliceConfig,
+    record_expert, samples, Encoding, MapConfig, QuerySampling, RecordedStep, Recorder, Recording,
+    SliceConfig,
 };
 use glam::memory::{map_tokens, Memory, StepTokens};
 use glam::nav::Perception;
@@ -181,6 +182,7 @@ fn a_truncated_recording_is_an_error_that_names_the_file_and_slicing_goes_on() {
         intervals: vec![1, 2],
         max_abs_coord: 128,
         shard_size: 5,
+        queries: QuerySampling::Nearest,
     };
     let out = tmp("sliced");
     let _ = std::fs::remove_dir_all(&out);
@@ -248,6 +250,7 @@ fn slicing_gives_closed_form_counts_and_robot_frame_waypoints_within_the_episode
         intervals: vec![1, 3],
         max_abs_coord: 128,
         shard_size: 8,
+        queries: QuerySampling::Nearest,
     };
     for d in [1usize, 3] {
         let s = samples(&rec, &cfg, d, &[7, 8]).unwrap();
@@ -288,6 +291,78 @@ fn slicing_gives_closed_form_counts_and_robot_frame_waypoints_within_the_episode
                 assert_eq!(queries[k * 3], q);
             }
             assert_eq!(sample.goal_ids, vec![7, 8]);
+        }
+    }
+}
+
+/// A robot driving along x (yaw 0) whose map gains one token a step: step t holds tokens
+/// 0..=t, token i at (0.5 i + 0.25, 1, 0.5) with feature i.
+fn growing() -> Recording {
+    let mut rec = scripted();
+    for (t, step) in rec.steps.iter_mut().enumerate() {
+        step.pose = Pose {
+            x: 0.3 * t as f32 + 0.07,
+            y: 0.0,
+            yaw: 0.0,
+        };
+        step.tokens = StepTokens {
+            centers: (0..=t).map(|i| [0.5 * i as f32 + 0.25, 1.0, 0.5]).collect(),
+            features: (0..=t).map(|i| i as f32).collect(),
+        };
+    }
+    rec
+}
+
+#[test]
+fn unseen_queries_take_the_future_tokens_the_present_map_lacks_first_then_the_nearest() {
+    let rec = growing();
+    let (q, d) = (3usize, 2usize);
+    let cfg = SliceConfig {
+        h: 2,
+        n: 4,
+        f: 2,
+        q,
+        d_f: 1,
+        intervals: vec![d],
+        max_abs_coord: 128,
+        shard_size: 8,
+        queries: QuerySampling::Unseen,
+    };
+    let s = samples(&rec, &cfg, d, &[7]).unwrap();
+    assert_eq!(s.len(), 20 - d - 2 * d);
+    for (i, (_, queries, targets)) in s.iter().enumerate() {
+        let t = d + i;
+        let rx = 0.3 * t as f32 + 0.07;
+        // Nearest by token-voxel coords in the robot frame, as the model orders tokens.
+        let coords = |j: usize| {
+            [(0.5 * j as f32 + 0.25 - rx) / 0.2, 1.0 / 0.2, 0.5 / 0.2].map(|v| v.floor() as i32)
+        };
+        let nearest = |mut ids: Vec<usize>, take: usize| {
+            ids.sort_by_key(|&j| {
+                let c = coords(j);
+                (c.iter().map(|v| i64::from(*v).pow(2)).sum::<i64>(), c, j)
+            });
+            ids.truncate(take);
+            ids.sort_unstable();
+            ids
+        };
+        for k in 0..2 {
+            let u = t + (k + 1) * d;
+            let got: Vec<usize> = (0..q)
+                .filter(|&j| targets.target_mask[k * q + j])
+                .map(|j| targets.target_map[k * q + j] as usize)
+                .collect();
+            assert_eq!(got.len(), q, "t {t}: the future map has more than Q tokens");
+            let fresh = nearest((t + 1..=u).collect(), q);
+            let old = nearest((0..=t).collect(), q - fresh.len());
+            let mut head = got[..fresh.len()].to_vec();
+            head.sort_unstable();
+            let mut tail = got[fresh.len()..].to_vec();
+            tail.sort_unstable();
+            assert_eq!((head, tail), (fresh, old), "t {t} k {k}");
+            for j in 0..q {
+                assert_eq!(queries[k * q + j], coords(got[j]), "t {t} k {k} slot {j}");
+            }
         }
     }
 }
@@ -559,6 +634,7 @@ fn an_agents_states_relabelled_with_the_experts_walk_slice_to_the_experts_waypoi
         intervals: vec![1, 2, 4, 8],
         max_abs_coord: 128,
         shard_size: 64,
+        queries: QuerySampling::Nearest,
     };
     let ep = generate(Split::Val, Homes::Easy, 1, 23, 0.88).remove(0);
     let mut sim = Simulator::new(small());

@@ -146,17 +146,28 @@ fn glam_with_the_gpus_default_f16_weights_matches_the_reference_within_f16_round
     check("glam-qwen3", Where::GpuDefault);
 }
 
-/// The trained model shipped in models/glam-tiny on held-out val samples, against the outputs of
-/// the PyTorch model it was exported from (scripts/train_glam.py writes both files).
+/// Every trained model shipped under models/ (those with held-out examples: glam-tiny and the
+/// larger ones) on held-out val samples, against the outputs of the PyTorch model it was
+/// exported from (scripts/train_glam.py writes both files).
 #[test]
-fn the_shipped_trained_model_matches_its_pytorch_outputs() {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/glam-tiny");
-    let (input, reference) = (
-        dir.join("example.in.safetensors"),
-        dir.join("example.ref.safetensors"),
-    );
-    for on in [Where::Cpu, Where::GpuF32] {
-        check_files("glam-tiny", &dir, &input, &reference, TOL_TRAINED, on);
+fn the_shipped_trained_models_match_their_pytorch_outputs() {
+    let models = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models");
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(&models)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|d| d.join("example.ref.safetensors").exists())
+        .collect();
+    dirs.sort();
+    assert!(dirs.iter().any(|d| d.ends_with("glam-tiny")), "{dirs:?}");
+    for dir in dirs {
+        let name = dir.file_name().unwrap().to_string_lossy().to_string();
+        let (input, reference) = (
+            dir.join("example.in.safetensors"),
+            dir.join("example.ref.safetensors"),
+        );
+        for on in [Where::Cpu, Where::GpuF32] {
+            check_files(&name, &dir, &input, &reference, TOL_TRAINED, on);
+        }
     }
 }
 

@@ -48,6 +48,8 @@ key, a value of the wrong type or out of its domain raises ValueError naming the
 | blocked_steps | int >= 0 | 40 | what a forward step collided with stays blocked this many steps (0: never), twice as long when it comes back |
 | turn_limit | int >= 1 | 12 | turns in a row without moving after which the spot is given up |
 | revisit_distance | float >= 0 | 2.0 | with no frontier left, places this far (m) from everywhere stood on are gone to |
+| waypoint_weight | float >= 0 | 0.25 | glam's frontier score: less this per metre from the last predicted waypoint ... |
+| path_weight | float >= 0 | 0.0 | ... and this per metre of path to the frontier |
 
 `agent.state()` (after a step): `mode` (start, explore, approach, revisit, look or stop),
 `subgoal` ([x, y] or None), `verified` (None, or the goal landmark: id, category, centroid,

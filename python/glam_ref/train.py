@@ -3,8 +3,8 @@
 Two stages. First the waypoint encoder phi and decoder rho are pretrained together on the
 reconstruction of normalised training waypoints and frozen. Then the world model (backbone,
 input projections, history embedding, queries, heads) is trained with the masked losses of
-paper eq. 5, with AdamW, linear warm-up then cosine decay, gradient clipping, a seed, a
-checkpoint each epoch and resume from it, and a validation loss each epoch.
+paper eq. 5, with AdamW, linear warm-up then cosine decay, gradient clipping, a seed, and a
+budget of optimiser steps with a checkpoint (resumed from) and a validation loss every so many.
 
 Queries are read exactly as `GlamModel.predict` and the Rust engine read them: the context runs
 once with a cache, then every query token is fed alone with that cache (here the cache is
@@ -109,10 +109,42 @@ def masked_mse_rows(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor
     return (m * err).sum(1) / (d * total.clamp(min=1)), total > 0
 
 
-def batch_losses(model: GlamModel, out: dict, batch: dict) -> dict:
+def masked_cosine_rows(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor):
+    """Per-sample masked mean of 1 - cos(pred, target) over rows, and whether each is defined."""
+    d = pred.shape[-1]
+    m = mask.reshape(mask.shape[0], -1).to(pred.dtype)
+    cos = torch.nn.functional.cosine_similarity(pred.reshape(pred.shape[0], -1, d),
+                                                target.reshape(target.shape[0], -1, d), dim=-1)
+    total = m.sum(1)
+    return (m * (1.0 - cos)).sum(1) / total.clamp(min=1), total > 0
+
+
+# How the map term compares a predicted feature with its target. The simulator's features are
+# unit vectors that differ little between voxels, so a plain MSE is about 1e-3 of the waypoint
+# term; "standardised" divides each dimension's error by the training targets' spread there
+# (the scale the features differ on), "cosine" compares directions, as the explorer does.
+MAP_LOSSES = ("mse", "standardised", "cosine")
+
+
+def feature_spread(train: dict) -> torch.Tensor:
+    """Per-dimension standard deviation `[D_f]` of the valid training map targets."""
+    rows = train["target_map"][train["target_mask"].bool()].double()
+    return rows.std(0).clamp(min=1e-6).float()
+
+
+def batch_losses(model: GlamModel, out: dict, batch: dict, map_loss: str = "mse",
+                 spread: torch.Tensor | None = None) -> dict:
     """Per-sample map and waypoint losses `[B]` and their flags; L = lambda_v L_map + lambda_w L_wp."""
     cfg = model.cfg
-    lmap, has_map = masked_mse_rows(out["future_map"], batch["target_map"].float(), batch["target_mask"])
+    pred, target = out["future_map"], batch["target_map"].float()
+    if map_loss == "mse":
+        lmap, has_map = masked_mse_rows(pred, target, batch["target_mask"])
+    elif map_loss == "standardised":
+        lmap, has_map = masked_mse_rows(pred / spread, target / spread, batch["target_mask"])
+    elif map_loss == "cosine":
+        lmap, has_map = masked_cosine_rows(pred, target, batch["target_mask"])
+    else:
+        raise ValueError(f"map loss {map_loss!r}: expected one of {MAP_LOSSES}")
     with torch.no_grad():
         latent = model.waypoint_encoder(normalize(batch["target_waypoints"].float(), cfg.s_x, cfg.s_y))
     lwp, has_wp = masked_mse_rows(out["waypoint_latents"], latent, batch["waypoint_mask"])
@@ -171,7 +203,10 @@ def pretrain_waypoint_coder(model: GlamModel, train: dict, settings: CoderSettin
 # ---- stage 2: the world model --------------------------------------------------------------
 @dataclass
 class TrainSettings:
-    epochs: int = 6
+    # The budget is in optimiser steps, so that the schedule, the checkpoints and a resumed run
+    # are the same on any machine; max_minutes only stops a run early, at a checkpoint.
+    steps: int = 6000
+    eval_every: int = 500
     batch: int = 16
     lr: float = 1e-3
     weight_decay: float = 0.01
@@ -179,6 +214,7 @@ class TrainSettings:
     clip: float = 1.0
     seed: int = 0
     max_minutes: float = 90.0
+    map_loss: str = "mse"
     # Visual queries per horizon step read in each training step (all when None), drawn afresh
     # per batch. Queries never see one another, so dropping some changes nothing for the others;
     # the map loss is then a sample of the full masked mean, at a quarter of the reading cost.
@@ -206,34 +242,69 @@ def lr_factor(step: int, total: int, warmup: int) -> float:
 
 
 @torch.no_grad()
-def evaluate(model: GlamModel, data: dict, batch: int) -> dict:
-    """Mean map, waypoint and total losses over the samples that have each target."""
+def evaluate(model: GlamModel, data: dict, batch: int, map_loss: str = "mse",
+             spread: torch.Tensor | None = None, mean_feature: torch.Tensor | None = None) -> dict:
+    """Mean map, waypoint and total losses (the training objective's terms) over the samples that
+    have each target; and, the same whatever the objective, the plain masked MSE of the map
+    (`map_mse`) and, given the mean training feature, the mean cosine of the prediction's and the
+    target's departures from it (`map_centred_cosine`)."""
     model.eval()
-    sums = {"map": 0.0, "waypoint": 0.0}
-    counts = {"map": 0, "waypoint": 0}
+    sums = {"map": 0.0, "waypoint": 0.0, "map_mse": 0.0}
+    counts = {"map": 0, "waypoint": 0, "map_mse": 0}
+    cos_sum, cos_n = 0.0, 0
     for i in range(0, count(data), batch):
         b = take(data, slice(i, i + batch))
-        losses = batch_losses(model, batch_forward(model, b), b)
+        out = batch_forward(model, b)
+        losses = batch_losses(model, out, b, map_loss, spread)
+        losses["map_mse"], losses["has_map_mse"] = masked_mse_rows(out["future_map"], b["target_map"].float(),
+                                                                   b["target_mask"])
         for name in sums:
             has = losses[f"has_{name}"]
             sums[name] += float(losses[name][has].sum())
             counts[name] += int(has.sum())
+        if mean_feature is not None:
+            cos = centred_cosine(out, b, mean_feature)
+            cos_sum, cos_n = cos_sum + float(cos.sum()), cos_n + cos.numel()
     means = {name: sums[name] / max(1, counts[name]) for name in sums}
     means["loss"] = model.cfg.lambda_v * means["map"] + model.cfg.lambda_w * means["waypoint"]
+    if mean_feature is not None:
+        means["map_centred_cosine"] = cos_sum / max(1, cos_n)
     return means
+
+
+def centred_cosine(out: dict, batch: dict, mean_feature: torch.Tensor) -> torch.Tensor:
+    """Per valid query, the cosine of the prediction's and the target's departures from the mean
+    training feature: the part of a feature that tells one object from another."""
+    m = batch["target_mask"].bool()
+    return torch.nn.functional.cosine_similarity(out["future_map"][m] - mean_feature,
+                                                 batch["target_map"][m].float() - mean_feature, dim=-1)
+
+
+def mean_target_feature(train: dict) -> torch.Tensor:
+    """The mean `[D_f]` of the valid training map targets."""
+    return train["target_map"][train["target_mask"].bool()].double().mean(0).float()
+
+
+def batch_order(n: int, batch: int, seed: int, step: int) -> torch.Tensor:
+    """The sample indices of optimiser step `step`: epochs of seeded permutations, cut in
+    batches (the last batch of an epoch may be short), so a resumed run sees the same batches."""
+    per_epoch = math.ceil(n / batch)
+    epoch, i = divmod(step, per_epoch)
+    perm = torch.randperm(n, generator=torch.Generator().manual_seed(seed * 1000 + epoch))
+    return perm[i * batch:(i + 1) * batch]
 
 
 def train_world_model(model: GlamModel, train: dict, val: dict, settings: TrainSettings, out: Path,
                       log=print) -> list[dict]:
-    """Trains with checkpoints in `out/checkpoint.pt` (resumed from when present) and a history
-    of per-epoch train and val losses in `out/history.json`."""
+    """Trains for `settings.steps` optimiser steps, with a val loss and a checkpoint in
+    `out/checkpoint.pt` every `eval_every` steps (resumed from when present) and their history in
+    `out/history.json`."""
     out.mkdir(parents=True, exist_ok=True)
     params = world_parameters(model)
     opt = torch.optim.AdamW(params, lr=settings.lr, weight_decay=settings.weight_decay)
     n = count(train)
-    per_epoch = math.ceil(n / settings.batch)
-    total = per_epoch * settings.epochs
-    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: lr_factor(s, total, settings.warmup_steps))
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: lr_factor(s, settings.steps, settings.warmup_steps))
+    spread, mean_feature = feature_spread(train), mean_target_feature(train)
     ckpt = out / "checkpoint.pt"
     history, start = [], 0
     if ckpt.exists():
@@ -243,44 +314,52 @@ def train_world_model(model: GlamModel, train: dict, val: dict, settings: TrainS
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
         sched.load_state_dict(state["scheduler"])
-        history, start = state["history"], state["epoch"] + 1
-        log(f"resumed from {ckpt} after epoch {state['epoch']}")
+        history, start = state["history"], state["step"]
+        log(f"resumed from {ckpt} at step {start}")
     began = time.time()
-    for epoch in range(start, settings.epochs):
+    run = {"map": 0.0, "waypoint": 0.0, "loss": 0.0, "batches": 0}
+    t0 = time.time()
+    model.train()
+    for step in range(start, settings.steps):
+        gen = torch.Generator().manual_seed(settings.seed * 1_000_003 + step)
+        idx = batch_order(n, settings.batch, settings.seed, step)
+        b = query_sample(take(train, idx), settings.query_subset, gen)
+        losses = batch_losses(model, batch_forward(model, b), b, settings.map_loss, spread)
+        loss = objective(model, losses)
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(params, settings.clip)
+        opt.step()
+        sched.step()
+        run["loss"] += loss.item()
+        for name in ("map", "waypoint"):
+            has = losses[f"has_{name}"]
+            run[name] += losses[name][has].mean().item() if bool(has.any()) else 0.0
+        run["batches"] += 1
+        if step % 50 == 0:
+            rate = run["batches"] * settings.batch / (time.time() - t0)
+            log(f"step {step}/{settings.steps} (epoch {step * settings.batch / n:.2f}): loss {loss.item():.4f} "
+                f"lr {sched.get_last_lr()[0]:.2e} ({rate:.1f} samples/s)")
+        done = step + 1
+        if done % settings.eval_every and done != settings.steps:
+            continue
+        k = run.pop("batches")
+        row = {"step": done, "epoch": done * settings.batch / n, "train": {name: v / k for name, v in run.items()},
+               "val": evaluate(model, val, settings.batch * 4, settings.map_loss, spread, mean_feature),
+               "seconds": time.time() - t0}
         model.train()
-        gen = torch.Generator().manual_seed(settings.seed * 1000 + epoch)
-        perm = torch.randperm(n, generator=gen)
+        history.append(row)
+        v = row["val"]
+        log(f"step {done}: train loss {row['train']['loss']:.4f}, val loss {v['loss']:.4f} "
+            f"(map {v['map']:.4f}, waypoint {v['waypoint']:.4f}; map mse {v['map_mse']:.3e}, "
+            f"centred cosine {v['map_centred_cosine']:.4f}), {row['seconds']:.0f} s")
+        torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
+                    "step": done, "history": history, "settings": asdict(settings)}, ckpt)
+        (out / "history.json").write_text(json.dumps(history, indent=2) + "\n")
         run = {"map": 0.0, "waypoint": 0.0, "loss": 0.0, "batches": 0}
         t0 = time.time()
-        for step, i in enumerate(range(0, n, settings.batch)):
-            b = query_sample(take(train, perm[i:i + settings.batch]), settings.query_subset, gen)
-            losses = batch_losses(model, batch_forward(model, b), b)
-            loss = objective(model, losses)
-            opt.zero_grad()
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(params, settings.clip)
-            opt.step()
-            sched.step()
-            run["loss"] += loss.item()
-            run["map"] += losses["map"][losses["has_map"]].mean().item() if bool(losses["has_map"].any()) else 0.0
-            run["waypoint"] += (losses["waypoint"][losses["has_waypoint"]].mean().item()
-                                if bool(losses["has_waypoint"].any()) else 0.0)
-            run["batches"] += 1
-            if step % 50 == 0:
-                rate = (step + 1) * settings.batch / (time.time() - t0)
-                log(f"epoch {epoch} step {step}/{per_epoch}: loss {loss.item():.4f} "
-                    f"lr {sched.get_last_lr()[0]:.2e} ({rate:.1f} samples/s)")
-        k = run.pop("batches")
-        row = {"epoch": epoch, "train": {name: v / k for name, v in run.items()},
-               "val": evaluate(model, val, settings.batch * 4), "seconds": time.time() - t0}
-        history.append(row)
-        log(f"epoch {epoch}: train loss {row['train']['loss']:.4f}, val loss {row['val']['loss']:.4f} "
-            f"(map {row['val']['map']:.4f}, waypoint {row['val']['waypoint']:.4f}), {row['seconds']:.0f} s")
-        torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
-                    "epoch": epoch, "history": history, "settings": asdict(settings)}, ckpt)
-        (out / "history.json").write_text(json.dumps(history, indent=2) + "\n")
-        if (time.time() - began) / 60 > settings.max_minutes and epoch + 1 < settings.epochs:
-            log(f"stopping after epoch {epoch}: the time budget of {settings.max_minutes} min is spent")
+        if (time.time() - began) / 60 > settings.max_minutes and done < settings.steps:
+            log(f"stopping at step {done}: the time budget of {settings.max_minutes} min is spent")
             break
     model.eval()
     return history
@@ -296,11 +375,11 @@ def plot_curves(coder: list[dict], history: list[dict], path: Path) -> None:
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
     axes[0].semilogy([r["epoch"] for r in coder], [r["reconstruction_mse"] for r in coder])
     axes[0].set(title="waypoint coder", xlabel="epoch", ylabel="reconstruction MSE")
-    epochs = [r["epoch"] for r in history]
+    steps = [r["step"] for r in history]
     for ax, name in zip(axes[1:], ("map", "waypoint")):
-        ax.plot(epochs, [r["train"][name] for r in history], "o-", label="train")
-        ax.plot(epochs, [r["val"][name] for r in history], "s-", label="val")
-        ax.set(title=f"{name} loss", xlabel="epoch", ylabel="masked MSE")
+        ax.plot(steps, [r["train"][name] for r in history], "o-", label="train")
+        ax.plot(steps, [r["val"][name] for r in history], "s-", label="val")
+        ax.set(title=f"{name} loss", xlabel="optimiser step", ylabel="training objective")
         ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=100)

@@ -18,7 +18,7 @@ use crate::observation::{action_name, parse};
 const KEYS: [&str; 3] = ["agent", "backend", "max_range"];
 
 /// The config keys of `glam::nav::AgentConfig`'s fields, in its order.
-const SETTINGS: [&str; 13] = [
+const SETTINGS: [&str; 15] = [
     "replan_every",
     "history_every",
     "stop_radius",
@@ -32,6 +32,8 @@ const SETTINGS: [&str; 13] = [
     "blocked_steps",
     "turn_limit",
     "revisit_distance",
+    "waypoint_weight",
+    "path_weight",
 ];
 
 #[pyclass(module = "glam._glam", unsendable)]
@@ -127,6 +129,8 @@ fn set(c: &mut AgentConfig, key: &str, v: &Bound<'_, PyAny>) -> PyResult<()> {
         "blocked_steps" => c.blocked_steps = count(key, v, 0)?,
         "turn_limit" => c.turn_limit = count(key, v, 1)?,
         "revisit_distance" => c.revisit_distance = real(key, v, non_negative, ">= 0 metres")?,
+        "waypoint_weight" => c.waypoint_weight = real(key, v, non_negative, ">= 0 per metre")?,
+        "path_weight" => c.path_weight = real(key, v, non_negative, ">= 0 per metre")?,
         _ => unreachable!("set() is called with SETTINGS only"),
     }
     Ok(())
@@ -153,6 +157,8 @@ fn settings<'py>(d: &Bound<'py, PyDict>, c: &AgentConfig) -> PyResult<()> {
     d.set_item("blocked_steps", c.blocked_steps)?;
     d.set_item("turn_limit", c.turn_limit)?;
     d.set_item("revisit_distance", short(c.revisit_distance))?;
+    d.set_item("waypoint_weight", short(c.waypoint_weight))?;
+    d.set_item("path_weight", short(c.path_weight))?;
     Ok(())
 }
 

@@ -39,7 +39,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
     };
     std::fs::create_dir_all(&args.out)?;
     let config = SimConfig::default();
-    let make = |sim: &Simulator| make_agent(&args.agent, &glam, &config, sim);
+    let make = |sim: &Simulator| make_agent(&args.agent, &glam, &config, sim, &Default::default());
     let file = args.out.join("memory.bin");
     let mut last = None;
     for ep in episodes.iter().skip(args.episode) {

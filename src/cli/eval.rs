@@ -10,7 +10,7 @@ use std::sync::Arc;
 use super::BackendChoice;
 use crate::eval::{paired, run, write, Paired, ProgressLog};
 use crate::model::Glam;
-use crate::nav::{build_agent, memory_sizes, NavAgent, NavError};
+use crate::nav::{build_agent, memory_sizes, AgentConfig, NavAgent, NavError};
 use crate::sim::{
     episode_png, generate, EpisodeSet, Homes, SimConfig, Simulator, Split, SyntheticFeatures,
 };
@@ -51,28 +51,61 @@ pub struct Args {
     /// are not run again (same episodes, agents and model as the first run).
     #[arg(long)]
     resume: bool,
+    #[command(flatten)]
+    tuning: Tuning,
+}
+
+/// Settings of the agents that a run changes from their defaults (`nav::AgentConfig`).
+#[derive(clap::Args, Clone, Copy, Debug, Default)]
+pub struct Tuning {
+    /// Map tokens into GLaM's history every this many steps.
+    #[arg(long)]
+    history_every: Option<u32>,
+    /// GLaM's frontier score: less this per metre from the last predicted waypoint.
+    #[arg(long)]
+    waypoint_weight: Option<f32>,
+    /// GLaM's frontier score: less this per metre of path to the frontier.
+    #[arg(long)]
+    path_weight: Option<f32>,
+}
+
+impl Tuning {
+    fn apply(&self, c: &mut AgentConfig) {
+        if let Some(v) = self.history_every {
+            c.history_every = v.max(1);
+        }
+        if let Some(v) = self.waypoint_weight {
+            c.waypoint_weight = v;
+        }
+        if let Some(v) = self.path_weight {
+            c.path_weight = v;
+        }
+    }
 }
 
 /// The agent `kind` for the episode `sim` was just reset to, with the synthetic feature service
-/// of its scene.
+/// of its scene and `tuning`'s settings.
 pub(crate) fn make_agent(
     kind: &str,
     glam: &Option<Arc<Glam>>,
     config: &SimConfig,
     sim: &Simulator,
+    tuning: &Tuning,
 ) -> Result<NavAgent, NavError> {
     let (d_f, ..) = memory_sizes(glam.as_deref());
     let mut service = SyntheticFeatures::new(d_f, 1);
     if let Some(scene) = sim.scene() {
         service.set_scene(scene);
     }
-    build_agent(
+    let mut agent = build_agent(
         kind,
         glam,
         Box::new(service),
         config.rig.max_depth,
         Some(sim),
-    )
+    )?;
+    tuning.apply(&mut agent.config);
+    Ok(agent)
 }
 
 /// The model, loaded onto the chosen backend, when one of `kinds` needs it.
@@ -115,13 +148,20 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
     for kind in &kinds {
         let dir = args.out.join(kind);
         std::fs::create_dir_all(&dir)?;
+        // The settings the agent ran with, beside its results.
+        let mut settings = AgentConfig::default();
+        args.tuning.apply(&mut settings);
+        std::fs::write(
+            dir.join("settings.json"),
+            serde_json::to_string_pretty(&settings)? + "\n",
+        )?;
         let (log, done) = ProgressLog::open(&dir, &episodes, args.resume)?;
         let todo: Vec<_> = episodes
             .iter()
             .filter(|e| !done.contains_key(&e.id))
             .cloned()
             .collect();
-        let make = |sim: &Simulator| make_agent(kind, &glam, &config, sim);
+        let make = |sim: &Simulator| make_agent(kind, &glam, &config, sim, &args.tuning);
         let bar = super::record::bar(todo.len(), kind);
         let successes = AtomicUsize::new(done.values().filter(|r| r.metrics.success).count());
         let resources = GpuResources::new(glam.as_deref().and_then(Glam::gpu), &dir)?;

@@ -5,8 +5,11 @@ use std::error::Error;
 use std::path::PathBuf;
 
 use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
 
-use crate::data::{record_episode, record_expert, slice, DataError, MapConfig, SliceConfig};
+use crate::data::{
+    record_episode, record_expert, slice, DataError, MapConfig, QuerySampling, SliceConfig,
+};
 use crate::model::{Glam, GlamConfig};
 use crate::sim::{EpisodeSet, SimConfig, Simulator};
 
@@ -27,6 +30,11 @@ pub struct RecordArgs {
     /// its waypoints from there. Such recordings are a data set of their own.
     #[arg(long)]
     relabel: bool,
+    /// Keep the recordings already in OUT and record only the episodes that have none.
+    #[arg(long)]
+    resume: bool,
+    #[command(flatten)]
+    tuning: super::eval::Tuning,
     #[arg(long)]
     out: PathBuf,
 }
@@ -46,6 +54,10 @@ pub struct SliceArgs {
     history: Option<usize>,
     #[arg(long, default_value_t = 256)]
     shard_size: usize,
+    /// Which future tokens become the queries: the nearest, or first those the history's last
+    /// step has not seen (where the explorer asks).
+    #[arg(long, value_enum, default_value_t = QuerySampling::default())]
+    queries: QuerySampling,
     /// Write the waypoint scales s_x, s_y estimated on the training split into this model
     /// directory's glam.json.
     #[arg(long)]
@@ -80,35 +92,58 @@ pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
     };
     let set = EpisodeSet::load(&args.episodes)?;
     std::fs::create_dir_all(&args.out)?;
-    let mut sim = Simulator::new(SimConfig::default());
-    let map = MapConfig::new(cfg.d_f, cfg.voxel_size, sim.config.rig.max_depth);
-    let progress = bar(set.episodes.len(), "record");
-    let (mut steps, mut bytes) = (0, 0);
-    for ep in &set.episodes {
-        progress.set_message(ep.id.clone());
-        let path = args.out.join(format!("{}.mcap", ep.id));
-        let done = if args.agent == "expert" {
-            record_expert(&mut sim, ep, &map, &path)?
-        } else {
-            let mut agent = super::eval::make_agent(&args.agent, &glam, &sim.config, &sim)?;
-            crate::nav::Agent::reset(&mut agent, &ep.goal)?;
-            let mut act = |_: &Simulator,
-                           obs: &crate::sim::Observation|
-             -> Result<crate::sim::Action, DataError> {
-                Ok(crate::nav::Agent::act(&mut agent, obs)?)
+    let sim_config = SimConfig::default();
+    let map = MapConfig::new(cfg.d_f, cfg.voxel_size, sim_config.rig.max_depth);
+    let final_path = |id: &str| args.out.join(format!("{id}.mcap"));
+    let todo: Vec<_> = set
+        .episodes
+        .iter()
+        .filter(|ep| !(args.resume && final_path(&ep.id).exists()))
+        .collect();
+    let progress = bar(todo.len(), "record");
+    // One simulator per episode, episodes over the cores. A recording is written under a
+    // temporary name and renamed once whole, so an interrupted run leaves no file that
+    // `--resume` would take for finished.
+    let done: Vec<_> = todo
+        .par_iter()
+        .map(|ep| -> Result<_, Box<dyn Error + Send + Sync>> {
+            let mut sim = Simulator::new(sim_config);
+            let path = final_path(&ep.id);
+            let partial = path.with_extension("mcap.partial");
+            let done = if args.agent == "expert" {
+                record_expert(&mut sim, ep, &map, &partial)?
+            } else {
+                let mut agent =
+                    super::eval::make_agent(&args.agent, &glam, &sim.config, &sim, &args.tuning)
+                        .map_err(|e| e.to_string())?;
+                crate::nav::Agent::reset(&mut agent, &ep.goal)?;
+                let mut act = |_: &Simulator,
+                               obs: &crate::sim::Observation|
+                 -> Result<crate::sim::Action, DataError> {
+                    Ok(crate::nav::Agent::act(&mut agent, obs)?)
+                };
+                record_episode(&mut sim, ep, &map, &partial, relabel, &mut act)?
             };
-            record_episode(&mut sim, ep, &map, &path, relabel, &mut act)?
-        };
-        steps += u64::from(done.steps);
-        bytes += done.bytes;
-        progress.inc(1);
-    }
+            std::fs::rename(&partial, &path).map_err(|e| format!("{}: {e}", path.display()))?;
+            progress.inc(1);
+            Ok(done)
+        })
+        .collect::<Result<_, _>>()
+        .map_err(|e| -> Box<dyn Error> { e.to_string().into() })?;
     progress.finish_and_clear();
+    let steps: u64 = done.iter().map(|d| u64::from(d.steps)).sum();
+    let bytes: u64 = done.iter().map(|d| d.bytes).sum();
+    let kept = set.episodes.len() - todo.len();
     println!(
-        "recorded {} episodes ({steps} steps, {:.1} KB per step) to {}",
-        set.episodes.len(),
+        "recorded {} episodes ({steps} steps, {:.1} KB per step) to {}{}",
+        todo.len(),
         bytes as f64 / steps.max(1) as f64 / 1e3,
-        args.out.display()
+        args.out.display(),
+        if kept > 0 {
+            format!("; {kept} were there already (--resume)")
+        } else {
+            String::new()
+        }
     );
     Ok(())
 }
@@ -122,6 +157,7 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
         }
     }
     cfg.shard_size = args.shard_size.max(1);
+    cfg.queries = args.queries;
     let mut files: Vec<PathBuf> = std::fs::read_dir(&args.recordings)
         .map_err(|e| format!("{}: {e}", args.recordings.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))

@@ -17,7 +17,9 @@ pub use map::MapConfig;
 pub use read::{RecordedStep, Recording};
 pub use record::{record_episode, record_expert, Encoding, Recorded, Recorder};
 pub use score::{part, score_shards, shard_files, ScoreRow, ScoreSummary};
-pub use slice::{samples, slice, SliceConfig, SliceOutcome, SliceStats, SlicedSample};
+pub use slice::{
+    samples, slice, QuerySampling, SliceConfig, SliceOutcome, SliceStats, SlicedSample,
+};
 
 #[derive(Debug, thiserror::Error)]
 pub enum DataError {

@@ -1,10 +1,10 @@
 //! Slicing recordings into prediction samples (DESIGN.md section 2, paper section 4.2): at step
 //! t and interval d, the history is the map tokens of steps t - (H-1) d, ..., t in the robot
 //! frame at t; the targets are, for k = 1..F, the tokens of step t + k d at their coords in
-//! that frame (the Q nearest, as queries, with a mask) and the robot's pose at t + k d as
+//! that frame (Q of them, as queries, with a mask: see [`QuerySampling`]) and the robot's pose at t + k d as
 //! `(dx, dy, dtheta)` in that frame. A sample never crosses its recording's ends.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashSet};
 use std::path::{Path, PathBuf};
 
 use nalgebra::Point3;
@@ -30,6 +30,29 @@ pub struct SliceConfig {
     pub max_abs_coord: i32,
     /// Samples per shard.
     pub shard_size: usize,
+    pub queries: QuerySampling,
+}
+
+/// Which of a future step's tokens become a sample's Q queries. The explorer asks about
+/// space the robot has not seen, at the frontiers; the nearest tokens are mostly what the
+/// history already holds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum QuerySampling {
+    /// The tokens of step t + k d nearest the robot at t.
+    #[default]
+    Nearest,
+    /// The tokens of step t + k d that step t's map does not hold, nearest first; then, for
+    /// the slots left, the nearest of those it holds.
+    Unseen,
+}
+
+impl QuerySampling {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Nearest => "nearest",
+            Self::Unseen => "unseen",
+        }
+    }
 }
 
 impl SliceConfig {
@@ -43,6 +66,7 @@ impl SliceConfig {
             intervals,
             max_abs_coord: cfg.max_abs_coord,
             shard_size: 256,
+            queries: QuerySampling::default(),
         }
     }
 }
@@ -94,6 +118,15 @@ pub fn samples(
         for k in (0..h).rev() {
             history.push(rec.steps[t - k * interval].tokens.clone());
         }
+        let seen_now: HashSet<[u32; 3]> = match cfg.queries {
+            QuerySampling::Nearest => HashSet::new(),
+            QuerySampling::Unseen => rec.steps[t]
+                .tokens
+                .centers
+                .iter()
+                .map(|c| c.map(f32::to_bits))
+                .collect(),
+        };
         let mut inputs = history.assemble(&to_world);
         inputs.drop_beyond(cfg.max_abs_coord);
         let mut queries = vec![[0i32; 3]; f * q];
@@ -111,7 +144,23 @@ pub fn samples(
                         .all(|v| v.unsigned_abs() <= cfg.max_abs_coord.unsigned_abs())
                 })
                 .collect();
-            for (slot, &i) in select_tokens(&coords, &valid, Some(q)).iter().enumerate() {
+            let chosen = match cfg.queries {
+                QuerySampling::Nearest => select_tokens(&coords, &valid, Some(q)),
+                QuerySampling::Unseen => {
+                    let new: Vec<bool> = future
+                        .tokens
+                        .centers
+                        .iter()
+                        .zip(&valid)
+                        .map(|(c, &v)| v && !seen_now.contains(&c.map(f32::to_bits)))
+                        .collect();
+                    let mut chosen = select_tokens(&coords, &new, Some(q));
+                    let old: Vec<bool> = valid.iter().zip(&new).map(|(&v, &n)| v && !n).collect();
+                    chosen.extend(select_tokens(&coords, &old, Some(q - chosen.len())));
+                    chosen
+                }
+            };
+            for (slot, &i) in chosen.iter().enumerate() {
                 let at = k * q + slot;
                 queries[at] = coords[i];
                 target_mask[at] = true;
@@ -325,6 +374,7 @@ pub fn slice(
         "history": cfg.h, "horizon": cfg.f, "queries": cfg.q, "tokens": cfg.n, "d_f": cfg.d_f,
         "intervals": cfg.intervals, "splits": stats, "waypoint_scales": scales,
         "waypoints": kind_name(relabelled.is_some_and(|(k, _)| k)),
+        "queries_at": cfg.queries.name(),
         "failed_recordings": failed_json,
     });
     let path = out.join("manifest.json");

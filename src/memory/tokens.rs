@@ -3,13 +3,13 @@
 //! in the current robot frame when a sample is assembled, ordered and truncated to N by
 //! `model::select_tokens` (DESIGN.md section 2), padded with a validity mask.
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::VecDeque;
 
 use nalgebra::{Isometry3, Point3};
 
 use crate::model::select_tokens;
 
-use super::{Occupancy, VoxelMap};
+use super::{Occupancy, Voxel, VoxelMap};
 
 /// One history step's tokens: token-voxel centres in the world frame and their features.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -22,24 +22,31 @@ pub struct StepTokens {
 /// Coarsens the occupied voxels of `map` into token voxels of `token_size` metres.
 pub fn map_tokens(map: &VoxelMap, token_size: f32) -> StepTokens {
     let d = map.d_f;
-    let mut acc: BTreeMap<[i32; 3], (Vec<f64>, u64)> = BTreeMap::new();
-    for (key, v) in map.iter() {
-        if map.occupancy(*key) != Occupancy::Occupied || v.count == 0 {
-            continue;
-        }
-        let center = key.map(|k| (k as f32 + 0.5) * map.voxel_size);
-        let tk = center.map(|c| (c / token_size).floor() as i32);
-        let e = acc.entry(tk).or_insert_with(|| (vec![0.0; d], 0));
-        for (s, &f) in e.0.iter_mut().zip(&v.feature) {
+    let token_key = |key: &[i32; 3]| {
+        key.map(|k| (((k as f32 + 0.5) * map.voxel_size) / token_size).floor() as i32)
+    };
+    // Tokens in key order, and a token's voxels summed in key order, so that a map gives the
+    // same tokens to the bit on every run; only the occupied voxels are sorted.
+    let mut occupied: Vec<([i32; 3], &[i32; 3], &Voxel)> = map
+        .iter_unordered()
+        .filter(|(key, v)| v.count > 0 && map.occupancy(**key) == Occupancy::Occupied)
+        .map(|(key, v)| (token_key(key), key, v))
+        .collect();
+    occupied.sort_unstable_by_key(|&(tk, key, _)| (tk, *key));
+    let mut out = StepTokens::default();
+    let (mut sum, mut n) = (vec![0.0f64; d], 0u64);
+    for (i, &(tk, _, v)) in occupied.iter().enumerate() {
+        for (s, &f) in sum.iter_mut().zip(&v.feature) {
             *s += f64::from(f) * v.count as f64;
         }
-        e.1 += v.count;
-    }
-    let mut out = StepTokens::default();
-    for (tk, (sum, n)) in acc {
-        out.centers.push(tk.map(|k| (k as f32 + 0.5) * token_size));
-        out.features
-            .extend(sum.iter().map(|s| (s / n as f64) as f32));
+        n += v.count;
+        if occupied.get(i + 1).is_none_or(|next| next.0 != tk) {
+            out.centers.push(tk.map(|k| (k as f32 + 0.5) * token_size));
+            out.features
+                .extend(sum.iter().map(|s| (s / n as f64) as f32));
+            sum.fill(0.0);
+            n = 0;
+        }
     }
     out
 }

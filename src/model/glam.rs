@@ -90,8 +90,16 @@ pub fn select_tokens(coords: &[[i32; 3]], valid: &[bool], limit: Option<usize>) 
         let [x, y, z] = coords[i].map(|v| u64::from(v.unsigned_abs()));
         (x * x + y * y + z * z, coords[i], i)
     };
-    slots.sort_by_key(|&i| key(i));
-    slots.truncate(limit.unwrap_or(usize::MAX));
+    // Keys are unique (they hold the slot), so taking the nearest first and sorting only them
+    // gives the order a full sort would.
+    if let Some(n) = limit.filter(|&n| n < slots.len()) {
+        if n == 0 {
+            return vec![];
+        }
+        slots.select_nth_unstable_by_key(n - 1, |&i| key(i));
+        slots.truncate(n);
+    }
+    slots.sort_unstable_by_key(|&i| key(i));
     slots
 }
 

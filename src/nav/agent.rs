@@ -15,7 +15,7 @@ use super::revisit::least_recently_observed;
 use super::votes::{self, LabelVotes};
 use super::{Agent, NavError, Timings};
 
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct AgentConfig {
     /// Ask the explorer for a new subgoal at least this often (steps).
     pub replan_every: u32,
@@ -47,6 +47,11 @@ pub struct AgentConfig {
     /// With no frontier left, places at least this far (m) from everywhere the robot stood on
     /// are gone to, least recently observed first.
     pub revisit_distance: f32,
+    /// GLaM's frontier score (`nav/explore.rs`, docs/nav.md): the predicted map's best cosine
+    /// to the goal, less this much per metre from the last predicted waypoint...
+    pub waypoint_weight: f32,
+    /// ... and this much per metre of path to the frontier.
+    pub path_weight: f32,
 }
 
 impl Default for AgentConfig {
@@ -65,6 +70,8 @@ impl Default for AgentConfig {
             blocked_steps: 40,
             turn_limit: 12,
             revisit_distance: 2.0,
+            waypoint_weight: 0.25,
+            path_weight: 0.0,
         }
     }
 }
@@ -581,6 +588,7 @@ impl NavAgent {
                 goal_feature: &self.goal_feature,
                 planner: &self.planner,
                 excluded: &self.excluded,
+                score_weights: [self.config.waypoint_weight, self.config.path_weight],
             };
             let explored = self.explorer.subgoal(&ctx)?;
             let revisiting = self.revisiting && self.subgoal.is_some();

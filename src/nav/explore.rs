@@ -26,6 +26,9 @@ pub struct ExploreContext<'a> {
     pub planner: &'a AStar,
     /// Subgoals that failed (unreachable, or the robot got stuck): not to be picked again.
     pub excluded: &'a [[f32; 2]],
+    /// A learned explorer's weights per metre: from its predicted waypoint, and of path
+    /// (`AgentConfig::waypoint_weight`, `path_weight`).
+    pub score_weights: [f32; 2],
 }
 
 impl ExploreContext<'_> {
@@ -106,7 +109,8 @@ pub enum GlamOutputs {
 /// GLaM as the exploration policy: the sample is the memory's token history, the goal and the
 /// pose; the queries are the reachable frontiers (the nearest Q of them). A frontier scores the
 /// best cosine between the goal's text feature and GLaM's predicted features there over the
-/// horizon, less a quarter per metre it lies from the last predicted waypoint.
+/// horizon, less `waypoint_weight` per metre it lies from the last predicted waypoint and
+/// `path_weight` per metre of path to it (`ExploreContext::score_weights`).
 pub struct GlamExplorer {
     pub glam: Arc<Glam>,
     pub outputs: GlamOutputs,
@@ -210,8 +214,11 @@ impl Explorer for GlamExplorer {
         let wp =
             to_world * nalgebra::Point3::new(pred.waypoints[last], pred.waypoints[last + 1], 0.0);
         let from_wp = |f: &Frontier| (f.target[0] - wp.x).hypot(f.target[1] - wp.y);
+        let [per_wp, per_path] = ctx.score_weights;
         let score = |j: usize| match self.outputs {
-            GlamOutputs::Both => map_score(j) - 0.25 * from_wp(shown[j].0),
+            GlamOutputs::Both => {
+                map_score(j) - per_wp * from_wp(shown[j].0) - per_path * shown[j].1
+            }
             GlamOutputs::Map => map_score(j),
             GlamOutputs::Waypoints => -from_wp(shown[j].0),
         };
