@@ -121,6 +121,8 @@ def main() -> None:
     ap.add_argument("--out", required=True, type=Path)
     ap.add_argument("--steps", type=int, default=TrainSettings.steps, help="optimiser steps")
     ap.add_argument("--eval-every", type=int, default=TrainSettings.eval_every)
+    ap.add_argument("--val-samples", type=int, default=2000,
+                    help="val samples (evenly spaced) of the loss at each checkpoint; the final report takes all")
     ap.add_argument("--map-loss", choices=MAP_LOSSES, default=TrainSettings.map_loss)
     ap.add_argument("--hidden", type=int, help="backbone width (default: the base config's)")
     ap.add_argument("--layers", type=int, help="backbone depth (default: the base config's)")
@@ -185,7 +187,8 @@ def main() -> None:
                              query_subset=args.query_subset, max_minutes=args.max_minutes, seed=args.seed,
                              map_loss=args.map_loss)
     log(f"settings: {json.dumps(asdict(settings))}")
-    history = train_world_model(model, train, val, settings, args.work, log)
+    every = take(val, torch.linspace(0, count(val) - 1, min(args.val_samples, count(val))).long())
+    history = train_world_model(model, train, every, settings, args.work, log)
     plot_curves(coder, history, args.work / "curves.png")
 
     save_model_dir(model, args.out)

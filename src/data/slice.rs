@@ -4,13 +4,13 @@
 //! that frame (Q of them, as queries, with a mask: see [`QuerySampling`]) and the robot's pose at t + k d as
 //! `(dx, dy, dtheta)` in that frame. A sample never crosses its recording's ends.
 
-use std::collections::{BTreeMap, HashSet};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use nalgebra::Point3;
 use rayon::prelude::*;
 
-use crate::memory::{frame_coords, TokenHistory};
+use crate::memory::{assemble, frame_coords, StepTokens};
 use crate::model::{select_tokens, GlamBatch, GlamConfig, Sample, Targets};
 
 use super::{DataError, Recording};
@@ -106,109 +106,121 @@ pub fn samples(
     let (h, f, q, d) = (cfg.h, cfg.f, cfg.q, cfg.d_f);
     let len = rec.steps.len();
     let first = (h - 1) * interval;
-    let mut out = vec![];
-    for t in first..len {
-        if t + f * interval >= len {
-            break;
-        }
-        let now = rec.steps[t].pose;
-        let to_world = now.robot_to_world();
-        let to_robot = to_world.inverse();
-        let mut history = TokenHistory::new(h, cfg.n, rec.token_size, d);
-        for k in (0..h).rev() {
-            history.push(rec.steps[t - k * interval].tokens.clone());
-        }
-        let seen_now: HashSet<[u32; 3]> = match cfg.queries {
-            QuerySampling::Nearest => HashSet::new(),
-            QuerySampling::Unseen => rec.steps[t]
-                .tokens
-                .centers
-                .iter()
-                .map(|c| c.map(f32::to_bits))
-                .collect(),
-        };
-        let mut inputs = history.assemble(&to_world);
-        inputs.drop_beyond(cfg.max_abs_coord);
-        let mut queries = vec![[0i32; 3]; f * q];
-        let mut target_map = vec![0.0f32; f * q * d];
-        let mut target_mask = vec![false; f * q];
-        let mut waypoints = vec![[0.0f32; 3]; f];
-        let mut waypoint_mask = vec![true; f];
-        for (k, waypoint) in waypoints.iter_mut().enumerate() {
-            let future = &rec.steps[t + (k + 1) * interval];
-            let coords = frame_coords(&future.tokens.centers, &to_robot, rec.token_size);
-            let valid: Vec<bool> = coords
-                .iter()
-                .map(|c| {
-                    c.iter()
-                        .all(|v| v.unsigned_abs() <= cfg.max_abs_coord.unsigned_abs())
-                })
+    // For unseen queries, each step's token centres, sorted, to look future tokens up in.
+    let seen: Vec<Vec<[u32; 3]>> = match cfg.queries {
+        QuerySampling::Nearest => vec![],
+        QuerySampling::Unseen => rec
+            .steps
+            .par_iter()
+            .map(|s| {
+                let mut bits: Vec<[u32; 3]> = s
+                    .tokens
+                    .centers
+                    .iter()
+                    .map(|c| c.map(f32::to_bits))
+                    .collect();
+                bits.sort_unstable();
+                bits
+            })
+            .collect(),
+    };
+    // The steps cut in parallel (a step's sample reads the recording only), kept in order.
+    let last = len.saturating_sub(f * interval);
+    (first..last.max(first))
+        .into_par_iter()
+        .map(|t| {
+            let now = rec.steps[t].pose;
+            let to_world = now.robot_to_world();
+            let to_robot = to_world.inverse();
+            let steps: Vec<&StepTokens> = (0..h)
+                .rev()
+                .map(|k| &rec.steps[t - k * interval].tokens)
                 .collect();
-            let chosen = match cfg.queries {
-                QuerySampling::Nearest => select_tokens(&coords, &valid, Some(q)),
-                QuerySampling::Unseen => {
-                    let new: Vec<bool> = future
-                        .tokens
-                        .centers
-                        .iter()
-                        .zip(&valid)
-                        .map(|(c, &v)| v && !seen_now.contains(&c.map(f32::to_bits)))
-                        .collect();
-                    let mut chosen = select_tokens(&coords, &new, Some(q));
-                    let old: Vec<bool> = valid.iter().zip(&new).map(|(&v, &n)| v && !n).collect();
-                    chosen.extend(select_tokens(&coords, &old, Some(q - chosen.len())));
-                    chosen
+            let mut inputs = assemble(&steps, h, cfg.n, rec.token_size, d, &to_world);
+            inputs.drop_beyond(cfg.max_abs_coord);
+            let mut queries = vec![[0i32; 3]; f * q];
+            let mut target_map = vec![0.0f32; f * q * d];
+            let mut target_mask = vec![false; f * q];
+            let mut waypoints = vec![[0.0f32; 3]; f];
+            let mut waypoint_mask = vec![true; f];
+            for (k, waypoint) in waypoints.iter_mut().enumerate() {
+                let future = &rec.steps[t + (k + 1) * interval];
+                let coords = frame_coords(&future.tokens.centers, &to_robot, rec.token_size);
+                let valid: Vec<bool> = coords
+                    .iter()
+                    .map(|c| {
+                        c.iter()
+                            .all(|v| v.unsigned_abs() <= cfg.max_abs_coord.unsigned_abs())
+                    })
+                    .collect();
+                let chosen = match cfg.queries {
+                    QuerySampling::Nearest => select_tokens(&coords, &valid, Some(q)),
+                    QuerySampling::Unseen => {
+                        let new: Vec<bool> = future
+                            .tokens
+                            .centers
+                            .iter()
+                            .zip(&valid)
+                            .map(|(c, &v)| {
+                                v && seen[t].binary_search(&c.map(f32::to_bits)).is_err()
+                            })
+                            .collect();
+                        let mut chosen = select_tokens(&coords, &new, Some(q));
+                        let old: Vec<bool> =
+                            valid.iter().zip(&new).map(|(&v, &n)| v && !n).collect();
+                        chosen.extend(select_tokens(&coords, &old, Some(q - chosen.len())));
+                        chosen
+                    }
+                };
+                for (slot, &i) in chosen.iter().enumerate() {
+                    let at = k * q + slot;
+                    queries[at] = coords[i];
+                    target_mask[at] = true;
+                    target_map[at * d..(at + 1) * d]
+                        .copy_from_slice(&future.tokens.features[i * d..(i + 1) * d]);
                 }
-            };
-            for (slot, &i) in chosen.iter().enumerate() {
-                let at = k * q + slot;
-                queries[at] = coords[i];
-                target_mask[at] = true;
-                target_map[at * d..(at + 1) * d]
-                    .copy_from_slice(&future.tokens.features[i * d..(i + 1) * d]);
-            }
-            // The pose reached after (k + 1) intervals: the recording's own, or, in a
-            // relabelled one, the expert's from this step's pose.
-            let ahead = (k + 1) * interval;
-            let p = match &rec.steps[t].expert {
-                None => future.pose,
-                Some(walk) if walk.is_empty() => {
-                    waypoint_mask[k] = false;
-                    continue;
-                }
-                Some(walk) => *walk.get(ahead - 1).ok_or_else(|| {
-                    DataError::file(
-                        &rec.path,
-                        format!(
-                            "step {t}: its expert walk covers {} actions, interval {interval} \
+                // The pose reached after (k + 1) intervals: the recording's own, or, in a
+                // relabelled one, the expert's from this step's pose.
+                let ahead = (k + 1) * interval;
+                let p = match &rec.steps[t].expert {
+                    None => future.pose,
+                    Some(walk) if walk.is_empty() => {
+                        waypoint_mask[k] = false;
+                        continue;
+                    }
+                    Some(walk) => *walk.get(ahead - 1).ok_or_else(|| {
+                        DataError::file(
+                            &rec.path,
+                            format!(
+                                "step {t}: its expert walk covers {} actions, interval {interval} \
                              needs {ahead}",
-                            walk.len()
-                        ),
-                    )
-                })?,
-            };
-            let rel = to_robot * Point3::new(p.x, p.y, 0.0);
-            *waypoint = [rel.x, rel.y, crate::sim::wrap(p.yaw - now.yaw)];
-        }
-        out.push((
-            Sample {
-                map_features: inputs.features,
-                map_coords: inputs.coords,
-                map_mask: inputs.mask,
-                goal_mask: vec![true; goal_ids.len()],
-                goal_ids: goal_ids.to_vec(),
-                pose: [now.x, now.y, now.yaw.sin(), now.yaw.cos()],
-            },
-            queries,
-            Targets {
-                target_map,
-                target_mask,
-                target_waypoints: waypoints,
-                waypoint_mask,
-            },
-        ));
-    }
-    Ok(out)
+                                walk.len()
+                            ),
+                        )
+                    })?,
+                };
+                let rel = to_robot * Point3::new(p.x, p.y, 0.0);
+                *waypoint = [rel.x, rel.y, crate::sim::wrap(p.yaw - now.yaw)];
+            }
+            Ok((
+                Sample {
+                    map_features: inputs.features,
+                    map_coords: inputs.coords,
+                    map_mask: inputs.mask,
+                    goal_mask: vec![true; goal_ids.len()],
+                    goal_ids: goal_ids.to_vec(),
+                    pose: [now.x, now.y, now.yaw.sin(), now.yaw.cos()],
+                },
+                queries,
+                Targets {
+                    target_map,
+                    target_mask,
+                    target_waypoints: waypoints,
+                    waypoint_mask,
+                },
+            ))
+        })
+        .collect()
 }
 
 /// What slicing did: the counts per split, and the recordings that could not be read.

@@ -116,29 +116,48 @@ impl TokenHistory {
         }
     }
 
-    /// The map inputs in the frame of a robot at `robot_to_world`: slot `h*N + i` is token i of
-    /// step h (h = 0 the oldest; steps not yet recorded are all padding), coords are token-voxel
-    /// indices in the robot frame, each step cut to its N nearest tokens.
+    /// The map inputs in the frame of a robot at `robot_to_world` ([`assemble`]).
     pub fn assemble(&self, robot_to_world: &Isometry3<f32>) -> MapInputs {
-        let (h, n, d) = (self.h, self.n, self.d_f);
-        let mut out = MapInputs {
-            features: vec![0.0; h * n * d],
-            coords: vec![[0; 3]; h * n],
-            mask: vec![false; h * n],
-        };
-        let world_to_robot = robot_to_world.inverse();
-        let first = h - self.steps.len();
-        for (s, step) in self.steps.iter().enumerate() {
-            let coords = frame_coords(&step.centers, &world_to_robot, self.token_size);
-            let order = select_tokens(&coords, &vec![true; coords.len()], Some(n));
-            for (slot, &t) in order.iter().enumerate() {
-                let at = (first + s) * n + slot;
-                out.coords[at] = coords[t];
-                out.mask[at] = true;
-                out.features[at * d..(at + 1) * d]
-                    .copy_from_slice(&step.features[t * d..(t + 1) * d]);
-            }
-        }
-        out
+        let steps: Vec<&StepTokens> = self.steps.iter().collect();
+        assemble(
+            &steps,
+            self.h,
+            self.n,
+            self.token_size,
+            self.d_f,
+            robot_to_world,
+        )
     }
+}
+
+/// GLaM's map inputs from the last of H steps' tokens (oldest first; fewer than H when the
+/// history is young), in the frame of a robot at `robot_to_world`: slot `h*N + i` is token i
+/// of step h (h = 0 the oldest; steps not yet recorded are all padding), coords are token-voxel
+/// indices in the robot frame, each step cut to its N nearest tokens.
+pub fn assemble(
+    steps: &[&StepTokens],
+    h: usize,
+    n: usize,
+    token_size: f32,
+    d: usize,
+    robot_to_world: &Isometry3<f32>,
+) -> MapInputs {
+    let mut out = MapInputs {
+        features: vec![0.0; h * n * d],
+        coords: vec![[0; 3]; h * n],
+        mask: vec![false; h * n],
+    };
+    let world_to_robot = robot_to_world.inverse();
+    let first = h - steps.len();
+    for (s, step) in steps.iter().enumerate() {
+        let coords = frame_coords(&step.centers, &world_to_robot, token_size);
+        let order = select_tokens(&coords, &vec![true; coords.len()], Some(n));
+        for (slot, &t) in order.iter().enumerate() {
+            let at = (first + s) * n + slot;
+            out.coords[at] = coords[t];
+            out.mask[at] = true;
+            out.features[at * d..(at + 1) * d].copy_from_slice(&step.features[t * d..(t + 1) * d]);
+        }
+    }
+    out
 }
