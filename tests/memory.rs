@@ -848,3 +848,49 @@ fn non_finite_features_or_poses_are_reported_and_leave_the_memory_unchanged() {
         "{msg}"
     );
 }
+
+/// The nearest tokens in a robot's frame, found by transforming only the points near enough,
+/// are those of transforming every point and sorting, on random clouds (on a lattice, so that
+/// many points tie), frames, limits and predicates.
+#[test]
+fn the_nearest_tokens_in_a_frame_are_those_of_a_full_sort() {
+    use glam::memory::{frame_coords, nearest_in_frame};
+    use glam::model::select_tokens;
+    use glam::tensor::random::uniform;
+    for seed in 0..60u64 {
+        let n = 1 + (seed as usize * 37) % 400;
+        let u = uniform(seed, "points", n * 3, 1.0);
+        let size = [0.1f32, 0.25][seed as usize % 2];
+        // Half the clouds on the token lattice's centres, the others anywhere.
+        let centers: Vec<[f32; 3]> = u
+            .chunks(3)
+            .map(|p| {
+                let c = [p[0] * 8.0, p[1] * 8.0, p[2] * 2.0];
+                if seed % 2 == 0 {
+                    c.map(|v| ((v / size).floor() + 0.5) * size)
+                } else {
+                    c
+                }
+            })
+            .collect();
+        let g = uniform(seed, "frame", 3, 1.0);
+        let frame = Isometry3::from_parts(
+            Translation3::new(g[0] * 5.0, g[1] * 5.0, 0.0),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), g[2] * 3.2),
+        );
+        let limit = [1usize, 16, 64, 500][seed as usize % 4];
+        let keep_index = |i: usize| seed % 3 != 0 || i % 3 != 1;
+        let bound = [4i32, 128][seed as usize % 2];
+        let keep_coords = |c: [i32; 3]| c.iter().all(|v| v.abs() <= bound);
+        let coords = frame_coords(&centers, &frame, size);
+        let valid: Vec<bool> = (0..n)
+            .map(|i| keep_index(i) && keep_coords(coords[i]))
+            .collect();
+        let want: Vec<(usize, [i32; 3])> = select_tokens(&coords, &valid, Some(limit))
+            .into_iter()
+            .map(|i| (i, coords[i]))
+            .collect();
+        let got = nearest_in_frame(&centers, &frame, size, limit, keep_index, keep_coords);
+        assert_eq!(got, want, "seed {seed}: {n} points, limit {limit}");
+    }
+}

@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use nalgebra::Point3;
 use rayon::prelude::*;
 
-use crate::memory::{assemble, frame_coords, StepTokens};
-use crate::model::{select_tokens, GlamBatch, GlamConfig, Sample, Targets};
+use crate::memory::{assemble, nearest_in_frame, StepTokens};
+use crate::model::{GlamBatch, GlamConfig, Sample, Targets};
 
 use super::{DataError, Recording};
 
@@ -106,23 +106,37 @@ pub fn samples(
     let (h, f, q, d) = (cfg.h, cfg.f, cfg.q, cfg.d_f);
     let len = rec.steps.len();
     let first = (h - 1) * interval;
-    // For unseen queries, each step's token centres, sorted, to look future tokens up in.
-    let seen: Vec<Vec<[u32; 3]>> = match cfg.queries {
+    // For unseen queries, each step's token centres with their indices, sorted, so that which
+    // of a future step's tokens a step lacks is one merge of the two.
+    let sorted: Vec<Vec<([u32; 3], usize)>> = match cfg.queries {
         QuerySampling::Nearest => vec![],
         QuerySampling::Unseen => rec
             .steps
             .par_iter()
             .map(|s| {
-                let mut bits: Vec<[u32; 3]> = s
+                let mut bits: Vec<([u32; 3], usize)> = s
                     .tokens
                     .centers
                     .iter()
-                    .map(|c| c.map(f32::to_bits))
+                    .enumerate()
+                    .map(|(i, c)| (c.map(f32::to_bits), i))
                     .collect();
                 bits.sort_unstable();
                 bits
             })
             .collect(),
+    };
+    let unseen = |t: usize, u: usize| {
+        let (now, later) = (&sorted[t], &sorted[u]);
+        let mut new = vec![true; later.len()];
+        let mut j = 0;
+        for &(key, i) in later {
+            while j < now.len() && now[j].0 < key {
+                j += 1;
+            }
+            new[i] = now.get(j).is_none_or(|n| n.0 != key);
+        }
+        new
     };
     // The steps cut in parallel (a step's sample reads the recording only), kept in order.
     let last = len.saturating_sub(f * interval);
@@ -145,36 +159,26 @@ pub fn samples(
             let mut waypoint_mask = vec![true; f];
             for (k, waypoint) in waypoints.iter_mut().enumerate() {
                 let future = &rec.steps[t + (k + 1) * interval];
-                let coords = frame_coords(&future.tokens.centers, &to_robot, rec.token_size);
-                let valid: Vec<bool> = coords
-                    .iter()
-                    .map(|c| {
-                        c.iter()
-                            .all(|v| v.unsigned_abs() <= cfg.max_abs_coord.unsigned_abs())
-                    })
-                    .collect();
+                let centers = &future.tokens.centers;
+                let inside = |c: [i32; 3]| {
+                    c.iter()
+                        .all(|v| v.unsigned_abs() <= cfg.max_abs_coord.unsigned_abs())
+                };
+                let nearest = |keep: &dyn Fn(usize) -> bool, limit: usize| {
+                    nearest_in_frame(centers, &to_robot, rec.token_size, limit, keep, inside)
+                };
                 let chosen = match cfg.queries {
-                    QuerySampling::Nearest => select_tokens(&coords, &valid, Some(q)),
+                    QuerySampling::Nearest => nearest(&|_| true, q),
                     QuerySampling::Unseen => {
-                        let new: Vec<bool> = future
-                            .tokens
-                            .centers
-                            .iter()
-                            .zip(&valid)
-                            .map(|(c, &v)| {
-                                v && seen[t].binary_search(&c.map(f32::to_bits)).is_err()
-                            })
-                            .collect();
-                        let mut chosen = select_tokens(&coords, &new, Some(q));
-                        let old: Vec<bool> =
-                            valid.iter().zip(&new).map(|(&v, &n)| v && !n).collect();
-                        chosen.extend(select_tokens(&coords, &old, Some(q - chosen.len())));
+                        let new = unseen(t, t + (k + 1) * interval);
+                        let mut chosen = nearest(&|i| new[i], q);
+                        chosen.extend(nearest(&|i| !new[i], q - chosen.len()));
                         chosen
                     }
                 };
-                for (slot, &i) in chosen.iter().enumerate() {
+                for (slot, &(i, c)) in chosen.iter().enumerate() {
                     let at = k * q + slot;
-                    queries[at] = coords[i];
+                    queries[at] = c;
                     target_mask[at] = true;
                     target_map[at * d..(at + 1) * d]
                         .copy_from_slice(&future.tokens.features[i * d..(i + 1) * d]);

@@ -22,7 +22,9 @@ pub use fusion::{Fusion, Segments};
 pub use landmarks::{same_category, Detection, Landmark, LandmarkMemory, LandmarkUpdate};
 pub use places::{line_of_sight, Place, PlaceGraph};
 pub use retrieval::{retrieve, Candidate, Retrieval};
-pub use tokens::{assemble, frame_coords, map_tokens, MapInputs, StepTokens, TokenHistory};
+pub use tokens::{
+    assemble, frame_coords, map_tokens, nearest_in_frame, MapInputs, StepTokens, TokenHistory,
+};
 pub use voxels::{Occupancy, Voxel, VoxelMap};
 
 /// The whole memory: voxels, landmarks and the place graph, saved and loaded together.

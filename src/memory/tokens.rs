@@ -66,6 +66,67 @@ pub fn frame_coords(
         .collect()
 }
 
+/// The `limit` nearest of the world points `centers` that `keep_index` and then `keep_coords`
+/// (on their token-voxel coords in the frame `world_to_frame` maps into) keep, in the order of
+/// [`select_tokens`] on those coords, with the coords. The same as transforming every point and
+/// selecting, but only the points near enough to be among the nearest are transformed: floored
+/// coords are within sqrt(3) voxels of the exact ones, so none of the nearest lies farther from
+/// the frame's origin than the limit-th nearest point plus 2 sqrt(3) voxels.
+pub fn nearest_in_frame(
+    centers: &[[f32; 3]],
+    world_to_frame: &Isometry3<f32>,
+    token_size: f32,
+    limit: usize,
+    keep_index: impl Fn(usize) -> bool,
+    keep_coords: impl Fn([i32; 3]) -> bool,
+) -> Vec<(usize, [i32; 3])> {
+    if limit == 0 {
+        return vec![];
+    }
+    let kept: Vec<usize> = (0..centers.len()).filter(|&i| keep_index(i)).collect();
+    let select = |ids: &[usize]| {
+        let coords = frame_coords(
+            &ids.iter().map(|&i| centers[i]).collect::<Vec<_>>(),
+            world_to_frame,
+            token_size,
+        );
+        let valid: Vec<bool> = coords.iter().map(|&c| keep_coords(c)).collect();
+        let order = select_tokens(&coords, &valid, Some(limit));
+        let all_valid = valid.iter().all(|&v| v);
+        (
+            order
+                .iter()
+                .map(|&j| (ids[j], coords[j]))
+                .collect::<Vec<_>>(),
+            all_valid,
+        )
+    };
+    if kept.len() <= limit {
+        return select(&kept).0;
+    }
+    let o = world_to_frame.inverse() * Point3::origin();
+    let dist: Vec<f32> = kept
+        .iter()
+        .map(|&i| (Point3::from(centers[i]) - o).norm())
+        .collect();
+    let mut sorted = dist.clone();
+    let r = *sorted.select_nth_unstable_by(limit - 1, f32::total_cmp).1;
+    // Rounding of the transform, far below a voxel.
+    let slack = 1e-4 * (1.0 + r + o.coords.norm());
+    let reach = r + 2.0 * 3f32.sqrt() * token_size + slack;
+    let near: Vec<usize> = kept
+        .iter()
+        .zip(&dist)
+        .filter(|(_, &d)| d <= reach)
+        .map(|(&i, _)| i)
+        .collect();
+    match select(&near) {
+        // A point dropped for its coords may leave a farther one among the nearest.
+        (chosen, true) => chosen,
+        _ => select(&kept).0,
+    }
+}
+
 /// The last H steps of tokens, and their assembly into GLaM's map inputs.
 #[derive(Clone, Debug)]
 pub struct TokenHistory {
@@ -150,11 +211,17 @@ pub fn assemble(
     let world_to_robot = robot_to_world.inverse();
     let first = h - steps.len();
     for (s, step) in steps.iter().enumerate() {
-        let coords = frame_coords(&step.centers, &world_to_robot, token_size);
-        let order = select_tokens(&coords, &vec![true; coords.len()], Some(n));
-        for (slot, &t) in order.iter().enumerate() {
+        let nearest = nearest_in_frame(
+            &step.centers,
+            &world_to_robot,
+            token_size,
+            n,
+            |_| true,
+            |_| true,
+        );
+        for (slot, &(t, c)) in nearest.iter().enumerate() {
             let at = (first + s) * n + slot;
-            out.coords[at] = coords[t];
+            out.coords[at] = c;
             out.mask[at] = true;
             out.features[at * d..(at + 1) * d].copy_from_slice(&step.features[t * d..(t + 1) * d]);
         }
