@@ -34,19 +34,19 @@ for split in train val; do
   "$GLAM" record --episodes "$WORK/episodes-$split.json" --agent expert --model "$WORK/base" --out "$WORK/recordings" --resume
 done
 
-# slice RECORDINGS OUT [--write-scales DIR]: skipped when OUT holds a finished slicing.
+# slice RECORDINGS OUT: skipped when OUT holds a finished slicing.
 slice() {
   local rec=$1 out=$2
-  shift 2
   if [ -f "$out/manifest.json" ]; then
     echo "kept $out (its manifest is there)"
   else
     rm -rf "$out"
-    "$GLAM" slice --recordings "$rec" --model "$WORK/base" --queries "${QUERIES:-unseen}" --out "$out" "$@"
+    "$GLAM" slice --recordings "$rec" --model "$WORK/base" --queries "${QUERIES:-unseen}" --out "$out"
   fi
 }
-slice "$WORK/recordings" "$WORK/samples" --write-scales "$WORK/base"
-# A kept slicing wrote its scales before; write them again into the fresh base copy.
+slice "$WORK/recordings" "$WORK/samples"
+# The waypoint scales of the training split, from the manifest (a kept slicing's too), into the
+# fresh base copy.
 "$PYTHON" - "$WORK/samples/manifest.json" "$WORK/base/glam.json" <<'EOF'
 import json, sys
 scales = json.load(open(sys.argv[1]))["waypoint_scales"]

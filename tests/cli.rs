@@ -422,4 +422,77 @@ fn an_interrupted_eval_resumes_to_the_results_of_an_uninterrupted_one() {
             && err.contains("is not in this run's episodes"),
         "{err}"
     );
+    // Resuming with other agent settings is an error naming the settings file.
+    let tuned = glam()
+        .args(args)
+        .arg(&whole)
+        .args(["--resume", "--path-weight", "0.5"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&tuned.stderr);
+    assert!(
+        !tuned.status.success()
+            && err.contains("frontier/settings.json: --resume with other settings")
+            && err.contains("\"path_weight\": 0.5"),
+        "{err}"
+    );
+}
+
+/// `glam record --agent` records the agent as `glam eval` runs it: each episode's recording
+/// holds as many actions as the evaluation took steps (the agent sees the episode's scene from
+/// its first step), and a rerun with `--resume` records nothing again.
+#[test]
+fn an_agent_recorded_takes_the_steps_it_takes_in_eval() {
+    let dir = temp("record-agent");
+    std::fs::create_dir_all(&dir).unwrap();
+    let episodes = dir.join("episodes.json");
+    run_ok(
+        glam()
+            .args([
+                "sim", "episodes", "--split", "val", "--count", "2", "--seed", "22", "--out",
+            ])
+            .arg(&episodes),
+    );
+    let rec = dir.join("recordings");
+    run_ok(
+        glam()
+            .args(["record", "--agent", "frontier", "--episodes"])
+            .arg(&episodes)
+            .arg("--out")
+            .arg(&rec),
+    );
+    let ev = dir.join("eval");
+    run_ok(
+        glam()
+            .args([
+                "eval",
+                "--agent",
+                "frontier",
+                "--pictures",
+                "0",
+                "--episodes",
+            ])
+            .arg(&episodes)
+            .arg("--out")
+            .arg(&ev),
+    );
+    let log = std::fs::read_to_string(ev.join("frontier/progress.jsonl")).unwrap();
+    for line in log.lines() {
+        let r: serde_json::Value = serde_json::from_str(line).unwrap();
+        let id = r["episode"].as_str().unwrap();
+        let recorded = glam::data::Recording::read(&rec.join(format!("{id}.mcap"))).unwrap();
+        let actions = recorded.steps.iter().filter(|s| s.action.is_some()).count();
+        assert_eq!(actions as u64, r["steps"].as_u64().unwrap(), "{id}");
+    }
+    let again = run_ok(
+        glam()
+            .args(["record", "--agent", "frontier", "--resume", "--episodes"])
+            .arg(&episodes)
+            .arg("--out")
+            .arg(&rec),
+    );
+    assert!(
+        again.contains("recorded 0 episodes") && again.contains("2 were there already"),
+        "{again}"
+    );
 }

@@ -14,6 +14,7 @@ zeroed before every Gated DeltaNet layer and masked in attention, so they change
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 import time
@@ -285,13 +286,17 @@ def mean_target_feature(train: dict) -> torch.Tensor:
     return train["target_map"][train["target_mask"].bool()].double().mean(0).float()
 
 
+@functools.lru_cache(maxsize=1)
+def epoch_permutation(n: int, seed: int, epoch: int) -> torch.Tensor:
+    """The seeded order of the training samples in one epoch (made once per epoch)."""
+    return torch.randperm(n, generator=torch.Generator().manual_seed(seed * 1000 + epoch))
+
+
 def batch_order(n: int, batch: int, seed: int, step: int) -> torch.Tensor:
     """The sample indices of optimiser step `step`: epochs of seeded permutations, cut in
     batches (the last batch of an epoch may be short), so a resumed run sees the same batches."""
-    per_epoch = math.ceil(n / batch)
-    epoch, i = divmod(step, per_epoch)
-    perm = torch.randperm(n, generator=torch.Generator().manual_seed(seed * 1000 + epoch))
-    return perm[i * batch:(i + 1) * batch]
+    epoch, i = divmod(step, math.ceil(n / batch))
+    return epoch_permutation(n, seed, epoch)[i * batch:(i + 1) * batch]
 
 
 def train_world_model(model: GlamModel, train: dict, val: dict, settings: TrainSettings, out: Path,
@@ -311,6 +316,8 @@ def train_world_model(model: GlamModel, train: dict, val: dict, settings: TrainS
         state = torch.load(ckpt, weights_only=False)
         if state["settings"] != asdict(settings):
             raise ValueError(f"{ckpt}: made with settings {state['settings']}, not {asdict(settings)}")
+        if state["train_samples"] != n:
+            raise ValueError(f"{ckpt}: made on {state['train_samples']} training samples, not {n}")
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
         sched.load_state_dict(state["scheduler"])
@@ -354,7 +361,7 @@ def train_world_model(model: GlamModel, train: dict, val: dict, settings: TrainS
             f"(map {v['map']:.4f}, waypoint {v['waypoint']:.4f}; map mse {v['map_mse']:.3e}, "
             f"centred cosine {v['map_centred_cosine']:.4f}), {row['seconds']:.0f} s")
         torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
-                    "step": done, "history": history, "settings": asdict(settings)}, ckpt)
+                    "step": done, "history": history, "settings": asdict(settings), "train_samples": n}, ckpt)
         (out / "history.json").write_text(json.dumps(history, indent=2) + "\n")
         run = {"map": 0.0, "waypoint": 0.0, "loss": 0.0, "batches": 0}
         t0 = time.time()

@@ -59,20 +59,28 @@ pub struct Args {
 #[derive(clap::Args, Clone, Copy, Debug, Default)]
 pub struct Tuning {
     /// Map tokens into GLaM's history every this many steps.
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     history_every: Option<u32>,
     /// GLaM's frontier score: less this per metre from the last predicted waypoint.
-    #[arg(long)]
+    #[arg(long, value_parser = per_metre)]
     waypoint_weight: Option<f32>,
     /// GLaM's frontier score: less this per metre of path to the frontier.
-    #[arg(long)]
+    #[arg(long, value_parser = per_metre)]
     path_weight: Option<f32>,
+}
+
+/// A weight per metre: finite and not negative.
+fn per_metre(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!("{s:?}: expected a finite weight >= 0 per metre")),
+    }
 }
 
 impl Tuning {
     fn apply(&self, c: &mut AgentConfig) {
         if let Some(v) = self.history_every {
-            c.history_every = v.max(1);
+            c.history_every = v;
         }
         if let Some(v) = self.waypoint_weight {
             c.waypoint_weight = v;
@@ -148,13 +156,23 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
     for kind in &kinds {
         let dir = args.out.join(kind);
         std::fs::create_dir_all(&dir)?;
-        // The settings the agent ran with, beside its results.
+        // The settings the agent ran with, beside its results; a resumed run keeps them.
         let mut settings = AgentConfig::default();
         args.tuning.apply(&mut settings);
-        std::fs::write(
-            dir.join("settings.json"),
-            serde_json::to_string_pretty(&settings)? + "\n",
-        )?;
+        let settings = serde_json::to_string_pretty(&settings)? + "\n";
+        let settings_path = dir.join("settings.json");
+        if args.resume {
+            if let Ok(before) = std::fs::read_to_string(&settings_path) {
+                if before != settings {
+                    return Err(format!(
+                        "{}: --resume with other settings than the run's (theirs:\n{before}ours:\n{settings})",
+                        settings_path.display()
+                    )
+                    .into());
+                }
+            }
+        }
+        std::fs::write(&settings_path, settings)?;
         let (log, done) = ProgressLog::open(&dir, &episodes, args.resume)?;
         let todo: Vec<_> = episodes
             .iter()

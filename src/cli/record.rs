@@ -113,14 +113,27 @@ pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
             let done = if args.agent == "expert" {
                 record_expert(&mut sim, ep, &map, &partial)?
             } else {
-                let mut agent =
-                    super::eval::make_agent(&args.agent, &glam, &sim.config, &sim, &args.tuning)
-                        .map_err(|e| e.to_string())?;
-                crate::nav::Agent::reset(&mut agent, &ep.goal)?;
-                let mut act = |_: &Simulator,
+                // Made at the first step, once the recorder has reset the simulator to the
+                // episode: the agent's features are those of the episode's scene.
+                let mut agent = None;
+                let mut act = |sim: &Simulator,
                                obs: &crate::sim::Observation|
                  -> Result<crate::sim::Action, DataError> {
-                    Ok(crate::nav::Agent::act(&mut agent, obs)?)
+                    let agent = match &mut agent {
+                        Some(a) => a,
+                        None => {
+                            let mut a = super::eval::make_agent(
+                                &args.agent,
+                                &glam,
+                                &sim.config,
+                                sim,
+                                &args.tuning,
+                            )?;
+                            crate::nav::Agent::reset(&mut a, &ep.goal)?;
+                            agent.insert(a)
+                        }
+                    };
+                    Ok(crate::nav::Agent::act(agent, obs)?)
                 };
                 record_episode(&mut sim, ep, &map, &partial, relabel, &mut act)?
             };
@@ -129,7 +142,7 @@ pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
             Ok(done)
         })
         .collect::<Result<_, _>>()
-        .map_err(|e| -> Box<dyn Error> { e.to_string().into() })?;
+        .map_err(|e| e as Box<dyn Error>)?;
     progress.finish_and_clear();
     let steps: u64 = done.iter().map(|d| u64::from(d.steps)).sum();
     let bytes: u64 = done.iter().map(|d| d.bytes).sum();

@@ -1,8 +1,8 @@
 //! Slicing recordings into prediction samples (DESIGN.md section 2, paper section 4.2): at step
 //! t and interval d, the history is the map tokens of steps t - (H-1) d, ..., t in the robot
 //! frame at t; the targets are, for k = 1..F, the tokens of step t + k d at their coords in
-//! that frame (Q of them, as queries, with a mask: see [`QuerySampling`]) and the robot's pose at t + k d as
-//! `(dx, dy, dtheta)` in that frame. A sample never crosses its recording's ends.
+//! that frame (Q of them, as queries, with a mask: see [`QuerySampling`]) and the robot's pose
+//! at t + k d as `(dx, dy, dtheta)` in that frame. A sample never crosses its recording's ends.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -36,7 +36,8 @@ pub struct SliceConfig {
 /// Which of a future step's tokens become a sample's Q queries. The explorer asks about
 /// space the robot has not seen, at the frontiers; the nearest tokens are mostly what the
 /// history already holds.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
 pub enum QuerySampling {
     /// The tokens of step t + k d nearest the robot at t.
     #[default]
@@ -44,15 +45,6 @@ pub enum QuerySampling {
     /// The tokens of step t + k d that step t's map does not hold, nearest first; then, for
     /// the slots left, the nearest of those it holds.
     Unseen,
-}
-
-impl QuerySampling {
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Nearest => "nearest",
-            Self::Unseen => "unseen",
-        }
-    }
 }
 
 impl SliceConfig {
@@ -390,7 +382,7 @@ pub fn slice(
         "history": cfg.h, "horizon": cfg.f, "queries": cfg.q, "tokens": cfg.n, "d_f": cfg.d_f,
         "intervals": cfg.intervals, "splits": stats, "waypoint_scales": scales,
         "waypoints": kind_name(relabelled.is_some_and(|(k, _)| k)),
-        "queries_at": cfg.queries.name(),
+        "queries_at": cfg.queries,
         "failed_recordings": failed_json,
     });
     let path = out.join("manifest.json");
