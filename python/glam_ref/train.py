@@ -166,10 +166,14 @@ def objective(model: GlamModel, losses: dict) -> torch.Tensor:
 # ---- stage 1: the waypoint coder -----------------------------------------------------------
 @dataclass
 class CoderSettings:
-    epochs: int = 300
+    # A budget in optimiser steps, not epochs: the coder is a small MLP over 2-D points that
+    # converges long before an epoch of a large data set (300 epochs of the hard-homes waypoints
+    # would be 15 minutes of a 2-core CPU for a loss already at 1e-6).
+    steps: int = 20_000
     lr: float = 3e-3
     batch: int = 512
     seed: int = 0
+    log_every: int = 500
 
 
 def pretrain_waypoint_coder(model: GlamModel, train: dict, settings: CoderSettings, log=print) -> list[dict]:
@@ -180,22 +184,26 @@ def pretrain_waypoint_coder(model: GlamModel, train: dict, settings: CoderSettin
     gen = torch.Generator().manual_seed(settings.seed)
     params = list(model.waypoint_encoder.parameters()) + list(model.waypoint_decoder.parameters())
     opt = torch.optim.Adam(params, lr=settings.lr)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, settings.epochs)
-    history = []
-    for epoch in range(settings.epochs):
-        perm = torch.randperm(u.shape[0], generator=gen)
-        total = 0.0
-        for i in range(0, u.shape[0], settings.batch):
-            x = u[perm[i:i + settings.batch]]
-            loss = ((model.waypoint_decoder(model.waypoint_encoder(x)) - x) ** 2).mean()
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            total += loss.item() * x.shape[0]
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, settings.steps)
+    history, total, seen, perm, at = [], 0.0, 0, torch.randperm(u.shape[0], generator=gen), 0
+    for step in range(settings.steps):
+        if at >= u.shape[0]:
+            perm, at = torch.randperm(u.shape[0], generator=gen), 0
+        x = u[perm[at:at + settings.batch]]
+        at += settings.batch
+        loss = ((model.waypoint_decoder(model.waypoint_encoder(x)) - x) ** 2).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
         sched.step()
-        history.append({"epoch": epoch, "reconstruction_mse": total / u.shape[0]})
-        if epoch % 50 == 0 or epoch == settings.epochs - 1:
-            log(f"coder epoch {epoch}: reconstruction mse {history[-1]['reconstruction_mse']:.3e}")
+        total, seen = total + loss.item() * x.shape[0], seen + x.shape[0]
+        if (step + 1) % settings.log_every == 0 or step + 1 == settings.steps:
+            history.append({"step": step + 1, "epoch": (step + 1) * settings.batch / u.shape[0],
+                            "reconstruction_mse": total / seen})
+            total, seen = 0.0, 0
+            if len(history) % 10 == 1 or step + 1 == settings.steps:
+                log(f"coder step {step + 1}/{settings.steps} (epoch {history[-1]['epoch']:.1f}): "
+                    f"reconstruction mse {history[-1]['reconstruction_mse']:.3e}")
     for p in params:
         p.requires_grad_(False)
     return history
@@ -380,8 +388,8 @@ def plot_curves(coder: list[dict], history: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
-    axes[0].semilogy([r["epoch"] for r in coder], [r["reconstruction_mse"] for r in coder])
-    axes[0].set(title="waypoint coder", xlabel="epoch", ylabel="reconstruction MSE")
+    axes[0].semilogy([r["step"] for r in coder], [r["reconstruction_mse"] for r in coder])
+    axes[0].set(title="waypoint coder", xlabel="optimiser step", ylabel="reconstruction MSE")
     steps = [r["step"] for r in history]
     for ax, name in zip(axes[1:], ("map", "waypoint")):
         ax.plot(steps, [r["train"][name] for r in history], "o-", label="train")

@@ -187,10 +187,26 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
         eprintln!("skipped {}: {e}", p.display());
     }
     let stats = &outcome.splits;
-    println!("| split | scenes | episodes | steps | samples | shards |\n|---|---|---|---|---|---|");
+    // The manifest as the paper reports it: samples per split and per interval.
+    let intervals: std::collections::BTreeSet<usize> = stats
+        .values()
+        .flat_map(|s| s.per_interval.keys().copied())
+        .collect();
+    let columns: String = intervals
+        .iter()
+        .map(|k| format!(" interval {k} |"))
+        .collect();
+    println!(
+        "| split | scenes | episodes | steps | samples |{columns} shards |\n|---|---|---|---|---|{}---|",
+        "---|".repeat(intervals.len())
+    );
     for (split, s) in stats {
+        let cells: String = intervals
+            .iter()
+            .map(|k| format!(" {} |", s.per_interval.get(k).copied().unwrap_or(0)))
+            .collect();
         println!(
-            "| {split} | {} | {} | {} | {} | {} |",
+            "| {split} | {} | {} | {} | {} |{cells} {} |",
             s.scenes,
             s.episodes,
             s.steps,
