@@ -25,6 +25,7 @@ import torch
 from safetensors.torch import load_file
 
 from .model import SAMPLE_KEYS, TARGET_KEYS, GlamModel
+from .query_read import read_queries
 from .waypoint import normalize
 
 KEYS = SAMPLE_KEYS + TARGET_KEYS
@@ -76,25 +77,14 @@ def batch_forward(model: GlamModel, batch: dict) -> dict:
         positions[:, b, tmax - t:] = lay.positions
         mask[b, tmax - t:] = 1
     out = model.backbone(inputs_embeds=embeds, position_ids=positions, attention_mask=mask, use_cache=True)
-    cache = out.past_key_values
 
     toks, poss = [], []
     for s, lay in zip(samples, lays):
         vis, vis_pos, wq, wq_pos = model.query_tokens(s, lay)
         toks.append(torch.cat([vis, wq]))
         poss.append(torch.cat([vis_pos, wq_pos], dim=1))
-    m = toks[0].shape[0]
     f, qn = batch["query_coords"].shape[1], batch["query_coords"].shape[2]
-    cache.reorder_cache(torch.arange(nb).repeat_interleave(m))
-    for layer in cache.layers:
-        if hasattr(layer, "recurrent_states"):
-            # The read state is thrown away; copying it into the cache in place would overwrite a
-            # tensor that autograd kept for the backward pass.
-            layer.update_recurrent_state = lambda states, state_idx=0, **kw: states
-    qmask = torch.cat([mask.repeat_interleave(m, dim=0), torch.ones(nb * m, 1, dtype=torch.long)], dim=1)
-    read = model.backbone(inputs_embeds=torch.cat(toks)[:, None], position_ids=torch.cat(poss, dim=1)[:, :, None],
-                          attention_mask=qmask, past_key_values=cache, use_cache=True)
-    h = read.last_hidden_state[:, 0].reshape(nb, m, hidden)
+    h = read_queries(model, out.past_key_values, torch.stack(toks), torch.stack(poss, dim=1), mask)
     return {
         "future_map": model.map_head(h[:, : f * qn]).reshape(nb, f, qn, -1),
         "waypoint_latents": model.waypoint_head(h[:, f * qn:]),
