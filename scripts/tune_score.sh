@@ -6,7 +6,8 @@
 #
 # WP is --waypoint-weight, PATH --path-weight (per metre), EVERY --history-every (steps). Each
 # setting runs `glam eval --agent glam` (resumable) into OUT/wp-WP_path-PATH_every-EVERY, the
-# nearest-frontier agent runs once into OUT/frontier, and OUT/table.md gathers their summaries.
+# nearest-frontier agent runs once into OUT/frontier, and `glam compare` pairs each setting with
+# it (OUT/table.md, OUT/paired.json).
 set -euo pipefail
 [ $# -ge 4 ] || { sed -n 2,10p "$0"; exit 2; }
 model=$1 episodes=$2 out=$3
@@ -24,17 +25,4 @@ for setting in "$@"; do
     --out "$dir" > "$dir.txt"
   runs+=("$dir/glam")
 done
-python3 - "$out/table.md" "${runs[@]}" <<'EOF'
-import json, sys
-from pathlib import Path
-
-rows = ["| run | episodes | success | SPL | false stops | timeouts | steps |", "|---|---|---|---|---|---|---|"]
-for run in map(Path, sys.argv[2:]):
-    s = json.loads((run / "summary.json").read_text())
-    ci = lambda k: f"{s[k]:.3f} [{s[k + '_ci95'][0]:.3f}, {s[k + '_ci95'][1]:.3f}]"
-    name = run.name if run.name == "frontier" else run.parent.name
-    rows.append(f"| {name} | {s['episodes']} | {ci('success_rate')} | {ci('spl')} | "
-                f"{s['false_stop_rate']:.3f} | {s['timeout_rate']:.3f} | {s['steps']:.1f} |")
-Path(sys.argv[1]).write_text("\n".join(rows) + "\n")
-print("\n".join(rows))
-EOF
+"$glam" compare "${runs[@]}" --out "$out/paired.json" | tee "$out/table.md"

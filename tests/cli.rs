@@ -496,3 +496,81 @@ fn an_agent_recorded_takes_the_steps_it_takes_in_eval() {
         "{again}"
     );
 }
+
+#[test]
+fn compare_pairs_finished_runs_as_eval_pairs_its_agents() {
+    let out = temp("compare");
+    run_ok(
+        glam()
+            .args([
+                "eval",
+                "--agent",
+                "frontier,oracle",
+                "--count",
+                "4",
+                "--seed",
+                "3",
+                "--pictures",
+                "0",
+                "--out",
+            ])
+            .arg(&out),
+    );
+    let pairs = out.join("pairs.json");
+    run_ok(
+        glam()
+            .arg("compare")
+            .arg(out.join("frontier"))
+            .arg(out.join("oracle"))
+            .arg("--out")
+            .arg(&pairs),
+    );
+    let read = |p: &std::path::Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    };
+    let (ours, eval) = (
+        read(&pairs)[0].clone(),
+        read(&out.join("paired.json"))[0].clone(),
+    );
+    for key in [
+        "episodes",
+        "both_succeed",
+        "only_a",
+        "only_b",
+        "neither",
+        "mcnemar_p",
+        "spl_difference",
+        "spl_difference_common",
+    ] {
+        assert_eq!(ours[key], eval[key], "{key}");
+    }
+    // A run not finished is paired on the episodes it holds, and says so.
+    let part = out.join("part");
+    std::fs::create_dir_all(&part).unwrap();
+    let log = std::fs::read_to_string(out.join("oracle/progress.jsonl")).unwrap();
+    std::fs::write(
+        part.join("progress.jsonl"),
+        log.lines()
+            .take(2)
+            .map(|l| format!("{l}\n"))
+            .collect::<String>(),
+    )
+    .unwrap();
+    let shown = run_ok(glam().arg("compare").arg(out.join("frontier")).arg(&part));
+    assert!(
+        shown.contains("2 of its 4 episodes are in every run"),
+        "{shown}"
+    );
+    // A folder without results is an error that names it.
+    let bad = glam()
+        .arg("compare")
+        .arg(out.join("frontier"))
+        .arg(out.join("nothing"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        !bad.status.success() && err.contains("nothing: holds neither episodes.jsonl"),
+        "{err}"
+    );
+}

@@ -3,6 +3,7 @@
 mod ask;
 mod backbone;
 mod bench;
+mod compare;
 mod demo;
 mod devices;
 mod eval;
@@ -51,6 +52,8 @@ enum Command {
     Sim(sim::Args),
     /// Run agents (GLaM Nav, baselines, ablations) on simulator episodes and compare them.
     Eval(eval::Args),
+    /// Compare finished eval runs on their shared episodes: metrics and paired statistics.
+    Compare(compare::Args),
     /// Explore to a goal, answer where a seen object is, and go back to it from memory.
     Demo(demo::Args),
     /// Record episodes (the expert acting) as MCAP files, one per episode.
@@ -175,6 +178,7 @@ pub fn main() -> ExitCode {
         Command::Ask(args) => ask::run(args),
         Command::Sim(args) => sim::run(args),
         Command::Eval(args) => eval::run_cmd(args),
+        Command::Compare(args) => compare::run(args),
         Command::Demo(args) => demo::run(args),
         Command::Record(args) => record::record(args),
         Command::Slice(args) => record::slice_cmd(args),

@@ -7,7 +7,7 @@ mod progress;
 mod stats;
 
 pub use demo::{return_demo, Demo};
-pub use progress::ProgressLog;
+pub use progress::{read_results, ProgressLog};
 pub use stats::{bootstrap_mean, mcnemar_exact, BOOTSTRAP_RESAMPLES};
 
 use std::path::Path;

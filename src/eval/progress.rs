@@ -32,24 +32,16 @@ impl ProgressLog {
         let mut kept = String::new();
         if resume && path.exists() {
             let text = std::fs::read_to_string(&path).map_err(|e| err(&e))?;
-            for (i, line) in text.split_inclusive('\n').enumerate() {
-                // Only the last line can lack its newline: the one being written when the run
-                // was stopped.
-                if !line.ends_with('\n') {
-                    break;
-                }
-                let r = serde_json::from_str::<EpisodeResult>(line.trim_end())
-                    .map_err(|e| err(&format!("line {}: {e}", i + 1)))?;
+            for (line, r) in parse(&path, &text)? {
                 if !episodes.iter().any(|e| e.id == r.metrics.episode) {
                     return Err(err(&format!(
-                        "line {}: episode {} is not in this run's episodes",
-                        i + 1,
+                        "line {line}: episode {} is not in this run's episodes",
                         r.metrics.episode
                     )));
                 }
-                kept.push_str(line);
                 done.insert(r.metrics.episode.clone(), r);
             }
+            kept = complete_lines(&text).to_string();
         }
         std::fs::create_dir_all(dir).map_err(|e| err(&e))?;
         std::fs::write(&path, kept).map_err(|e| err(&e))?;
@@ -76,4 +68,43 @@ impl ProgressLog {
         f.write_all(line.as_bytes()).map_err(|e| err(&e))?;
         f.flush().map_err(|e| err(&e))
     }
+}
+
+/// The text up to its last newline: a line without one is the one being written when a run was
+/// stopped.
+fn complete_lines(text: &str) -> &str {
+    &text[..text.rfind('\n').map_or(0, |i| i + 1)]
+}
+
+/// The results of a log's complete lines, with their line numbers.
+fn parse(path: &Path, text: &str) -> Result<Vec<(usize, EpisodeResult)>, EvalError> {
+    complete_lines(text)
+        .lines()
+        .enumerate()
+        .map(|(i, line)| {
+            serde_json::from_str::<EpisodeResult>(line)
+                .map(|r| (i + 1, r))
+                .map_err(|e| {
+                    EvalError::Progress(format!("{}: line {}: {e}", path.display(), i + 1))
+                })
+        })
+        .collect()
+}
+
+/// An agent's results in `dir` (`OUT/AGENT` of `glam eval`): its `episodes.jsonl` when the run
+/// finished, else what its `progress.jsonl` holds.
+pub fn read_results(dir: &Path) -> Result<Vec<EpisodeResult>, EvalError> {
+    let path = ["episodes.jsonl", "progress.jsonl"]
+        .iter()
+        .map(|f| dir.join(f))
+        .find(|p| p.exists())
+        .ok_or_else(|| {
+            EvalError::Progress(format!(
+                "{}: holds neither episodes.jsonl nor progress.jsonl (an agent's folder of `glam eval`)",
+                dir.display()
+            ))
+        })?;
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| EvalError::Progress(format!("{}: {e}", path.display())))?;
+    Ok(parse(&path, &text)?.into_iter().map(|(_, r)| r).collect())
 }
