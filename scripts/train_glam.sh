@@ -3,8 +3,8 @@
 # from the training split, the waypoint coder, the world model, a model directory.
 #
 #   scripts/train_glam.sh [WORK] [OUT]          (defaults: runs/train, models/glam-tiny)
-#   HOMES=hard TRAIN_EPISODES=940 VAL_EPISODES=100 QUERIES=unseen STEPS=6000 MAP_LOSS=mse \
-#     LAMBDA_V=100 HIDDEN=128 LAYERS=4 MAX_MINUTES=150 PYTHON=python3 scripts/train_glam.sh
+#   HOMES=hard TRAIN_EPISODES=940 VAL_EPISODES=100 QUERIES=unseen STEPS=4000 MAP_LOSS=standardised \
+#     LAMBDA_V=1 HIDDEN=128 LAYERS=4 MAX_MINUTES=150 PYTHON=python3 scripts/train_glam.sh
 #
 # HOMES: the episodes' homes, easy or hard (`glam sim episodes --homes`).
 # QUERIES: which future tokens a sample asks about (`glam slice --queries`).
@@ -67,8 +67,8 @@ size=()
 [ -n "${HIDDEN:-}" ] && size+=(--hidden "$HIDDEN")
 [ -n "${LAYERS:-}" ] && size+=(--layers "$LAYERS")
 "$PYTHON" scripts/train_glam.py --base "$WORK/base" --samples "$WORK/samples" "${extra[@]}" --work "$WORK" \
-  --out "$WORK/model" "${size[@]}" --steps "${STEPS:-6000}" --max-minutes "${MAX_MINUTES:-150}" \
-  --map-loss "${MAP_LOSS:-mse}" --lambda-v "${LAMBDA_V:-100}"
+  --out "$WORK/model" "${size[@]}" --steps "${STEPS:-4000}" --max-minutes "${MAX_MINUTES:-150}" \
+  --map-loss "${MAP_LOSS:-standardised}" --lambda-v "${LAMBDA_V:-1}"
 rm -rf "$OUT"
 cp -r "$WORK/model" "$OUT"
 # The model travels with how it was made.
