@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Two map losses at one budget (1500 steps of batch 16, tiny size), the same data, seed and coder.
 set -euo pipefail
-cd /work/main
+cd "$(dirname "$0")/../../.."   # the repository root
 run() {
   local name=$1; shift
   mkdir -p runs/hard/$name
