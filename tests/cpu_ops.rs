@@ -369,7 +369,8 @@ fn chunked_delta_rule_matches_recurrence() {
 
 #[test]
 fn delta_step_matches_closed_form_read() {
-    // o = e^g S^T q + delta (k . q), delta = beta (v - e^g S^T k): the read of DESIGN.md §2.
+    // o = e^g S^T q + delta (k . q), delta = beta (v - e^g S^T k): the query read of
+    // docs/design.md section 2.
     let (dk, dv) = (12, 9);
     let (q, k, v, g, beta) = head_inputs(5, 1, dk, dv);
     let s0 = uniform(6, "s", dk * dv, 1.0);

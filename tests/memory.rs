@@ -1,6 +1,6 @@
 //! The memory against closed-form cases: known planes seen from known poses give known points
 //! and voxels, fused features are exact means, rays free what they cross, tokens are ordered,
-//! cut and padded as DESIGN.md says, and a saved memory loads back identical.
+//! cut and padded as docs/design.md section 2 says, and a saved memory loads back identical.
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 

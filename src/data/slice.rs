@@ -1,5 +1,5 @@
-//! Slicing recordings into prediction samples (DESIGN.md section 2, paper section 4.2): at step
-//! t and interval d, the history is the map tokens of steps t - (H-1) d, ..., t in the robot
+//! Slicing recordings into prediction samples (docs/design.md section 2, paper section 4.2): at
+//! step t and interval d, the history is the map tokens of steps t - (H-1) d, ..., t in the robot
 //! frame at t; the targets are, for k = 1..F, the tokens of step t + k d at their coords in
 //! that frame (Q of them, as queries, with a mask: see [`QuerySampling`]) and the robot's pose
 //! at t + k d as `(dx, dy, dtheta)` in that frame. A sample never crosses its recording's ends.

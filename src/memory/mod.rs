@@ -1,4 +1,4 @@
-//! The spatiotemporal memory (DESIGN.md section 5, steps 2-4): depth back-projection, voxel
+//! The spatiotemporal memory (docs/design.md section 5, steps 2-4): depth back-projection, voxel
 //! fusion into a sparse voxel map with occupancy, landmarks, the place graph, spatial questions,
 //! map tokens for GLaM, and save/load.
 

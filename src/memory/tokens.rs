@@ -1,7 +1,7 @@
 //! Map tokens for GLaM: the occupied voxels coarsened to the token voxel size (feature: the mean
 //! of all points in the token voxel), kept for H history steps in the world frame and expressed
 //! in the current robot frame when a sample is assembled, ordered and truncated to N by
-//! `model::select_tokens` (DESIGN.md section 2), padded with a validity mask.
+//! `model::select_tokens` (docs/design.md section 2), padded with a validity mask.
 
 use std::collections::VecDeque;
 

@@ -18,7 +18,7 @@ use super::waypoint::WaypointCoder;
 use super::{Backbone, ContextCache, Family, GlamConfig, GpuBackbone, ModelError, Weights};
 use super::{GlamBatch, GlamOutput};
 
-/// One prediction sample (DESIGN.md section 2), as the library takes it.
+/// One prediction sample (docs/design.md section 2), as the library takes it.
 #[derive(Clone, Debug)]
 pub struct Sample {
     /// `[H*N, D_f]`: slot `h*N + i` is token i of history step h (h = 0 the oldest).

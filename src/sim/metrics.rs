@@ -1,4 +1,4 @@
-//! Per-episode metrics as DESIGN.md section 6 defines them, computed by the environment, and
+//! Per-episode metrics as docs/design.md section 6 defines them, computed by the environment, and
 //! their summary over a set with 95% intervals; written as `episodes.jsonl` and `summary.json`
 //! (the format of every command that runs episodes).
 

@@ -1,7 +1,7 @@
 //! A built-in ObjectNav simulator behind the [`Environment`] trait: procedural apartments and
 //! offices, four RGB-D views with instance ids and synthetic features, a simulated detector,
 //! Habitat's agent (radius 0.18 m, forward 0.25 m, turns of 30 degrees, STOP, no sliding, 500
-//! steps), episodes with geodesic distances, the metrics of DESIGN.md section 6, and the
+//! steps), episodes with geodesic distances, the metrics of docs/design.md section 6, and the
 //! shortest-path expert.
 
 mod detector;

@@ -216,8 +216,8 @@ pub fn chunked(x: &HeadInputs, dims: HeadDims, state: &mut [f32], out: &mut [f32
     }
 }
 
-/// The query read of DESIGN.md section 2: each of `M` tokens takes one step from the same state
-/// `S [dk, dv]`, alone, and the state is left unchanged:
+/// The query read of docs/design.md section 2: each of `M` tokens takes one step from the same
+/// state `S [dk, dv]`, alone, and the state is left unchanged:
 /// `o_i = e^g_i Sᵀ q_i + delta_i (k_i · q_i)`, `delta_i = beta_i (v_i - e^g_i Sᵀ k_i)`.
 /// `q, k: [M, dk]`, `v, out: [M, dv]`, `g, beta: [M]`. The two products with `S` are GEMMs
 /// shared by all tokens.
