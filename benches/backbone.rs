@@ -12,10 +12,10 @@ use std::time::Instant;
 #[global_allocator]
 static ALLOC: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
-use glam::backend::cpu::matmul::{matmul, Mat};
-use glam::model::{Backbone, BackboneConfig, BackboneInput, Tokens, Weights};
-use glam::tensor::random::uniform;
-use glam::tensor::{Tensor, WeightDtype};
+use glam_engine::backend::cpu::matmul::{matmul, Mat};
+use glam_engine::model::{Backbone, BackboneConfig, BackboneInput, Tokens, Weights};
+use glam_engine::tensor::random::uniform;
+use glam_engine::tensor::{Tensor, WeightDtype};
 
 fn env(name: &str, default: &str) -> String {
     std::env::var(name).unwrap_or_else(|_| default.to_string())

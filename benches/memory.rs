@@ -12,10 +12,9 @@ use std::time::Instant;
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
-use glam::memory::{
-    back_project, map_tokens, Cloud, DepthView, Features, Fusion, Intrinsics, VoxelMap,
-};
-use glam::tensor::random::uniform;
+use glam_engine::memory::{back_project, map_tokens, Cloud, DepthView, Features, Fusion, VoxelMap};
+use glam_engine::robot::Intrinsics;
+use glam_engine::tensor::random::uniform;
 
 const W: usize = 640;
 const H: usize = 480;

@@ -6,9 +6,9 @@
 
 use std::time::Instant;
 
-use glam::memory::FeatureService;
-use glam::sim::{
-    expert_action, generate, Environment, Homes, SimConfig, Simulator, Split, SyntheticFeatures,
+use glam_engine::robot::{Environment, FeatureService};
+use glam_engine::sim::{
+    expert_action, generate, Homes, SimConfig, Simulator, Split, SyntheticFeatures,
 };
 
 fn median(mut v: Vec<f64>) -> f64 {

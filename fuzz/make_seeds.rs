@@ -1,8 +1,8 @@
 //! The seeds that the engine writes itself (fuzz/seeds/), made anew by `--make-seeds`. A seed
 //! that changes leaves its target's corpus undecodable (fuzz/corpus.rs): fuzz that target again.
 
-use glam::memory::Memory;
-use glam::sim::EpisodeSet;
+use glam_engine::memory::Memory;
+use glam_engine::sim::EpisodeSet;
 
 use crate::targets::{root, scratch, seed_file, TARGETS};
 
@@ -21,11 +21,10 @@ pub fn write() -> Result<(), String> {
 /// A file of the engine's own making: one episode set, a memory after a few steps, a
 /// three-step recording with small views.
 fn made(kind: &str) -> Vec<u8> {
-    use glam::data::record_episode;
-    use glam::nav::Perception;
-    use glam::sim::{
-        generate, Environment, Homes, Rig, SimConfig, Simulator, Split, SyntheticFeatures,
-    };
+    use glam_engine::data::record_episode;
+    use glam_engine::nav::Perception;
+    use glam_engine::robot::Environment;
+    use glam_engine::sim::{generate, Homes, Rig, SimConfig, Simulator, Split, SyntheticFeatures};
     let dir = scratch(&format!("seed-{kind}"));
     let config = SimConfig {
         rig: Rig {
@@ -67,9 +66,9 @@ fn made(kind: &str) -> Vec<u8> {
                 .expect("observe");
             memory.save(&path).expect("save");
         } else {
-            let map = glam::data::MapConfig::new(32, 0.1, config.rig.max_depth);
+            let map = glam_engine::data::MapConfig::new(32, 0.1, config.rig.max_depth);
             record_episode(&mut sim, &episodes[0], &map, &path, None, &mut |_, _| {
-                Ok(glam::sim::Action::TurnLeft)
+                Ok(glam_engine::robot::Action::TurnLeft)
             })
             .expect("record");
         }

@@ -4,10 +4,10 @@
 
 use std::path::{Path, PathBuf};
 
-use glam::data::{samples, QuerySampling, Recording, SliceConfig};
-use glam::memory::{map_tokens, Memory, TokenHistory};
-use glam::model::{Glam, GlamBatch, GlamConfig};
-use glam::sim::EpisodeSet;
+use glam_engine::data::{samples, QuerySampling, Recording, SliceConfig};
+use glam_engine::memory::{map_tokens, Memory, TokenHistory};
+use glam_engine::model::{Glam, GlamBatch, GlamConfig};
+use glam_engine::sim::EpisodeSet;
 
 /// One target: its name, the file it writes the input to (under a scratch folder), and the
 /// parser it calls on that file.

@@ -10,5 +10,6 @@ pub mod model;
 pub mod nav;
 pub(crate) mod picture;
 pub mod planner;
+pub mod robot;
 pub mod sim;
 pub mod tensor;

@@ -8,9 +8,9 @@ mod common;
 use common::{case, model_dir, rel_err};
 use std::sync::Arc;
 
-use glam::backend::gpu::Gpu;
-use glam::model::{Backbone, BackboneInput, GpuBackbone};
-use glam::tensor::read_tensors;
+use glam_engine::backend::gpu::Gpu;
+use glam_engine::model::{Backbone, BackboneInput, GpuBackbone};
+use glam_engine::tensor::read_tensors;
 
 /// The bound of the issue for f32 checkpoints.
 const F32_TOL: f64 = 1e-5;

@@ -4,8 +4,8 @@
 mod common;
 
 use common::model_dir;
-use glam::model::{Backbone, BackboneInput};
-use glam::tensor::IntTensor;
+use glam_engine::model::{Backbone, BackboneInput};
+use glam_engine::tensor::IntTensor;
 
 /// How far one computation may differ from itself at another batch or sequence shape: the f32
 /// GEMM blocks its sums by the number of rows, and its kernels by the CPU, so rows agree to
@@ -13,7 +13,7 @@ use glam::tensor::IntTensor;
 const ROUNDING: f64 = 1e-5;
 
 fn ids(seed: u64, n: usize, vocab: usize) -> Vec<i64> {
-    glam::tensor::random::uniform(seed, "ids", n, 1.0)
+    glam_engine::tensor::random::uniform(seed, "ids", n, 1.0)
         .iter()
         .map(|u| ((u + 1.0) * 0.5 * vocab as f32) as i64 % vocab as i64)
         .collect()
@@ -116,9 +116,9 @@ fn a_batch_equals_its_rows_one_by_one_and_repeats_bit_identically() {
 /// taking its last position; queries read together equal queries read one at a time.
 #[test]
 fn query_read_equals_the_query_appended_to_the_context() {
-    use glam::model::Tokens;
-    use glam::tensor::random::uniform;
-    use glam::tensor::Tensor;
+    use glam_engine::model::Tokens;
+    use glam_engine::tensor::random::uniform;
+    use glam_engine::tensor::Tensor;
     for name in ["qwen3-tiny", "qwen3_5-tiny"] {
         let mut model = Backbone::load(&model_dir(name)).unwrap();
         if model.config.mrope_section.is_none() {

@@ -6,8 +6,8 @@ mod common;
 use std::fs;
 
 use common::{case, model_dir, scratch_copy};
-use glam::model::{Backbone, BackboneInput, ModelError};
-use glam::tensor::{IntTensor, OutTensor};
+use glam_engine::model::{Backbone, BackboneInput, ModelError};
+use glam_engine::tensor::{IntTensor, OutTensor};
 
 fn load_err(dir: &std::path::Path) -> String {
     match Backbone::load(dir) {
@@ -195,7 +195,7 @@ fn a_tokenizer_pads_and_truncates_only_when_asked_as_transformers_does() {
     let tiny = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/glam-tiny");
     let dir = common::scratch_copy_of(&tiny, "tokenizer");
     let goal = "find the chair in the kitchen";
-    let plain = glam::model::Glam::load(&dir)
+    let plain = glam_engine::model::Glam::load(&dir)
         .unwrap()
         .tokenize(goal)
         .unwrap();
@@ -212,7 +212,7 @@ fn a_tokenizer_pads_and_truncates_only_when_asked_as_transformers_does() {
         "direction": "Right", "max_length": 1, "strategy": "LongestFirst", "stride": 0
     });
     fs::write(&path, serde_json::to_string(&json).unwrap()).unwrap();
-    let glam = glam::model::Glam::load(&dir).unwrap();
+    let glam = glam_engine::model::Glam::load(&dir).unwrap();
     assert_eq!(glam.tokenize(goal).unwrap(), plain);
 }
 
@@ -222,8 +222,8 @@ fn input_file_with_unknown_tensor_is_an_error() {
         "glam-test-{}-extra.safetensors",
         std::process::id()
     ));
-    let ids = glam::tensor::Tensor::new(&[1, 2], vec![1.0, 2.0]);
-    glam::tensor::write_tensors(
+    let ids = glam_engine::tensor::Tensor::new(&[1, 2], vec![1.0, 2.0]);
+    glam_engine::tensor::write_tensors(
         &path,
         &[
             ("input_ids".into(), OutTensor::F32(&ids)),
@@ -237,7 +237,8 @@ fn input_file_with_unknown_tensor_is_an_error() {
         "{msg}"
     );
     // f32 ids are refused by dtype, naming the tensor.
-    glam::tensor::write_tensors(&path, &[("input_ids".into(), OutTensor::F32(&ids))]).unwrap();
+    glam_engine::tensor::write_tensors(&path, &[("input_ids".into(), OutTensor::F32(&ids))])
+        .unwrap();
     let msg = BackboneInput::from_file(&path).unwrap_err().to_string();
     assert!(
         msg.contains("input_ids") && msg.contains("dtype F32"),
@@ -274,11 +275,11 @@ fn f16_and_mixed_dtype_files_load_exactly() {
         ("c", TensorView::new(Dtype::F32, vec![6], &f32s).unwrap()),
     ];
     safetensors::serialize_to_file(views, None, &path).unwrap();
-    let ckpt = glam::tensor::Checkpoint::open_file(&path).unwrap();
+    let ckpt = glam_engine::tensor::Checkpoint::open_file(&path).unwrap();
     for (name, dtype, bytes) in [
-        ("a", glam::tensor::WeightDtype::F16, 12),
-        ("b", glam::tensor::WeightDtype::BF16, 12),
-        ("c", glam::tensor::WeightDtype::F32, 24),
+        ("a", glam_engine::tensor::WeightDtype::F16, 12),
+        ("b", glam_engine::tensor::WeightDtype::BF16, 12),
+        ("c", glam_engine::tensor::WeightDtype::F32, 24),
     ] {
         let w = ckpt.get(name).unwrap();
         assert_eq!(
@@ -302,7 +303,7 @@ fn glam_json_sizes_and_scales_are_checked_with_the_field_named() {
             j[k] = v.clone();
         }
         fs::write(&path, j.to_string()).unwrap();
-        glam::model::GlamConfig::from_file(&path)
+        glam_engine::model::GlamConfig::from_file(&path)
             .unwrap_err()
             .to_string()
     };

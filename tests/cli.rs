@@ -6,7 +6,7 @@ mod common;
 use std::process::Command;
 
 use common::{case, model_dir, rel_err};
-use glam::tensor::read_tensors;
+use glam_engine::tensor::read_tensors;
 
 /// A path in the temporary folder, unique to this test process.
 fn temp(name: &str) -> std::path::PathBuf {
@@ -181,7 +181,7 @@ fn bench_and_devices_run() {
 
 #[test]
 fn memory_files_render_answer_and_summarise() {
-    use glam::memory::{Detection, Memory};
+    use glam_engine::memory::{Detection, Memory};
     let mut memory = Memory::new(0.1, 1, 0.5, 3, 1.0);
     let det = |c: &str, x: f32| Detection {
         category: c.into(),
@@ -346,7 +346,7 @@ fn eval_default_run_prints_the_metrics_table_and_writes_results() {
     let err = String::from_utf8_lossy(&bad.stderr);
     assert!(
         !bad.status.success()
-            && err.contains("unknown agent \"random\"")
+            && err.contains("invalid value 'random' for '--agent")
             && err.contains("frontier"),
         "{err}"
     );
@@ -480,7 +480,7 @@ fn an_agent_recorded_takes_the_steps_it_takes_in_eval() {
     for line in log.lines() {
         let r: serde_json::Value = serde_json::from_str(line).unwrap();
         let id = r["episode"].as_str().unwrap();
-        let recorded = glam::data::Recording::read(&rec.join(format!("{id}.mcap"))).unwrap();
+        let recorded = glam_engine::data::Recording::read(&rec.join(format!("{id}.mcap"))).unwrap();
         let actions = recorded.steps.iter().filter(|s| s.action.is_some()).count();
         assert_eq!(actions as u64, r["steps"].as_u64().unwrap(), "{id}");
     }

@@ -1,15 +1,15 @@
 //! CPU kernels against plain closed-form implementations in f64, on random shapes that are not
 //! multiples of the block sizes. Seeds are fixed; each failure prints the op and its shape.
 
-use glam::backend::cpu::activation::exp;
-use glam::backend::cpu::attention::{causal_attention, AttentionDims};
-use glam::backend::cpu::conv::causal_conv1d_silu;
-use glam::backend::cpu::delta_rule::{chunked, recurrent, step, HeadDims, HeadInputs};
-use glam::backend::cpu::matmul::{linear, matmul, Mat};
-use glam::backend::cpu::norm::{gated_rms_norm, l2_norm, rms_norm};
-use glam::backend::cpu::rope::{apply_rope, frequency_rows, inv_freq, rope_tables};
-use glam::tensor::random::uniform;
-use glam::tensor::{Weight, WeightDtype};
+use glam_engine::backend::cpu::activation::exp;
+use glam_engine::backend::cpu::attention::{causal_attention, AttentionDims};
+use glam_engine::backend::cpu::conv::causal_conv1d_silu;
+use glam_engine::backend::cpu::delta_rule::{chunked, recurrent, step, HeadDims, HeadInputs};
+use glam_engine::backend::cpu::matmul::{linear, matmul, Mat};
+use glam_engine::backend::cpu::norm::{gated_rms_norm, l2_norm, rms_norm};
+use glam_engine::backend::cpu::rope::{apply_rope, frequency_rows, inv_freq, rope_tables};
+use glam_engine::tensor::random::uniform;
+use glam_engine::tensor::{Weight, WeightDtype};
 
 fn rel(out: &[f32], want: &[f64]) -> f64 {
     assert_eq!(out.len(), want.len());

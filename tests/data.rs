@@ -4,15 +4,14 @@
 
 use std::path::PathBuf;
 
-use glam::data::{
+use glam_engine::data::{
     record_expert, samples, Encoding, MapConfig, QuerySampling, RecordedStep, Recorder, Recording,
     SliceConfig,
 };
-use glam::memory::{map_tokens, Memory, StepTokens};
-use glam::nav::Perception;
-use glam::sim::{
-    generate, Action, Environment, Homes, Pose, SimConfig, Simulator, Split, SyntheticFeatures,
-};
+use glam_engine::memory::{map_tokens, Memory, StepTokens};
+use glam_engine::nav::Perception;
+use glam_engine::robot::{Action, Environment, Pose};
+use glam_engine::sim::{generate, Homes, SimConfig, Simulator, Split, SyntheticFeatures};
 
 fn tmp(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name)
@@ -34,7 +33,7 @@ fn map_config() -> MapConfig {
 }
 
 /// Records the expert on one val episode; returns the file and the episode's step count.
-fn recording(name: &str) -> (PathBuf, Simulator, glam::sim::Episode) {
+fn recording(name: &str) -> (PathBuf, Simulator, glam_engine::sim::Episode) {
     let ep = generate(Split::Val, Homes::Easy, 1, 21, 0.88).remove(0);
     let mut sim = Simulator::new(small());
     let path = tmp(name);
@@ -186,7 +185,7 @@ fn a_truncated_recording_is_an_error_that_names_the_file_and_slicing_goes_on() {
     };
     let out = tmp("sliced");
     let _ = std::fs::remove_dir_all(&out);
-    let done = glam::data::slice(
+    let done = glam_engine::data::slice(
         &[good.clone(), path.clone()],
         &cfg,
         &|_| Ok(vec![3, 4]),
@@ -371,9 +370,9 @@ mod common;
 
 #[test]
 fn scoring_reproduces_the_reference_losses_and_parts_concatenate_to_the_whole() {
-    use glam::data::{part, score_shards, shard_files, ScoreRow};
-    use glam::model::Glam;
-    use glam::tensor::read_tensors;
+    use glam_engine::data::{part, score_shards, shard_files, ScoreRow};
+    use glam_engine::model::Glam;
+    use glam_engine::tensor::read_tensors;
     let glam = Glam::load(&common::model_dir("glam-qwen3_5")).unwrap();
     let case = common::fixtures().join("glam_cases");
     let dir = tmp("shards");
@@ -430,9 +429,9 @@ fn scoring_reproduces_the_reference_losses_and_parts_concatenate_to_the_whole() 
 }
 
 /// The frontier agent of the small tests, on the goal of `sim`'s episode `ep` (reset already).
-fn frontier_agent(sim: &Simulator, ep: &glam::sim::Episode) -> glam::nav::NavAgent {
-    use glam::memory::TokenHistory;
-    use glam::nav::{Agent, AgentConfig, NavAgent, NearestFrontier};
+fn frontier_agent(sim: &Simulator, ep: &glam_engine::sim::Episode) -> glam_engine::nav::NavAgent {
+    use glam_engine::memory::TokenHistory;
+    use glam_engine::nav::{Agent, AgentConfig, NavAgent, NearestFrontier};
     let mut service = SyntheticFeatures::new(8, 1);
     service.set_scene(sim.scene().unwrap());
     let mut agent = NavAgent::new(
@@ -456,8 +455,8 @@ fn frontier_agent(sim: &Simulator, ep: &glam::sim::Episode) -> glam::nav::NavAge
 
 #[test]
 fn an_agent_can_be_recorded_too() {
-    use glam::data::record_episode;
-    use glam::nav::Agent;
+    use glam_engine::data::record_episode;
+    use glam_engine::nav::Agent;
     let ep = generate(Split::Val, Homes::Easy, 1, 22, 0.88).remove(0);
     let mut sim = Simulator::new(small());
     sim.reset(&ep).unwrap();
@@ -504,7 +503,7 @@ fn rewrite(
 
 #[test]
 fn a_frame_changed_or_missing_after_recording_is_an_error_that_names_the_topic_and_step() {
-    use glam::data::foxglove::{Message, RawImage};
+    use glam_engine::data::foxglove::{Message, RawImage};
     let (good, _, _) = recording("frames.mcap");
     // One depth pixel of step 2's front view a centimetre further: the map no longer rebuilds.
     let changed = tmp("changed.mcap");
@@ -622,9 +621,9 @@ fn chunks_nested_in_chunks_are_an_error_not_a_stack_overflow() {
 
 #[test]
 fn an_agents_states_relabelled_with_the_experts_walk_slice_to_the_experts_waypoints() {
-    use glam::data::record_episode;
-    use glam::nav::Agent;
-    use glam::sim::{expert_action, GoalMap, NavGrid};
+    use glam_engine::data::record_episode;
+    use glam_engine::nav::Agent;
+    use glam_engine::sim::{expert_action, GoalMap, NavGrid};
     let cfg = SliceConfig {
         h: 2,
         n: 8,
@@ -712,7 +711,7 @@ fn an_agents_states_relabelled_with_the_experts_walk_slice_to_the_experts_waypoi
     let out = tmp("sliced-mixed");
     let _ = std::fs::remove_dir_all(&out);
     let (plain_expert, _, _) = recording("plain-expert.mcap");
-    let err = glam::data::slice(
+    let err = glam_engine::data::slice(
         &[plain_expert, learner],
         &cfg,
         &|_| Ok(vec![3]),

@@ -5,8 +5,8 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use glam::model::{select_tokens, Glam, GlamBatch, GlamOutput};
-use glam::tensor::read_tensors;
+use glam_engine::model::{select_tokens, Glam, GlamBatch, GlamOutput};
+use glam_engine::tensor::read_tensors;
 
 const TOL: f64 = 1e-5;
 /// The trained model: its weights are no longer small random draws, so outputs are larger and
@@ -43,7 +43,7 @@ fn check_files(model: &str, dir: &Path, input: &Path, reference: &Path, tol: f64
     let mut glam = Glam::load(dir).unwrap_or_else(|e| panic!("{model}: {e}"));
     let mut tol = tol;
     if on != Where::Cpu {
-        match glam::backend::gpu::Gpu::new(true) {
+        match glam_engine::backend::gpu::Gpu::new(true) {
             Ok(mut g) => {
                 if on == Where::GpuF32 {
                     g.set_f16_weights(false);

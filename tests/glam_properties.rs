@@ -4,10 +4,10 @@ mod common;
 
 use std::path::PathBuf;
 
-use glam::model::{Glam, GlamBatch, ModelError, Sample, Targets};
+use glam_engine::model::{Glam, GlamBatch, ModelError, Sample, Targets};
 
 /// The visual prediction `[D_f]` at query `i` of a prediction.
-fn at(p: &glam::model::Prediction, i: usize, d_f: usize) -> &[f32] {
+fn at(p: &glam_engine::model::Prediction, i: usize, d_f: usize) -> &[f32] {
     &p.future_map[i * d_f..(i + 1) * d_f]
 }
 
@@ -83,8 +83,8 @@ fn a_query_does_not_depend_on_the_other_queries() {
         "waypoint latents",
     );
     // More queries than one pass takes: read in passes, each query still answered as alone.
-    let many = glam::model::READ_QUERIES * 2 + 37;
-    let mut rng = glam::tensor::random::SplitMix(5);
+    let many = glam_engine::model::READ_QUERIES * 2 + 37;
+    let mut rng = glam_engine::tensor::random::SplitMix(5);
     let wide: Vec<[i32; 3]> = (0..f * many)
         .map(|_| [0; 3].map(|_| rng.range(-30.0, 30.0) as i32))
         .collect();
@@ -144,7 +144,7 @@ fn samples_without_targets_are_reported_as_such() {
 
 #[test]
 fn masked_mse_and_waypoint_errors_match_closed_form() {
-    use glam::model::masked_mse;
+    use glam_engine::model::masked_mse;
     let pred = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
     let target = [1.0, 0.0, 0.0, 0.0, 5.0, 9.0];
     // Rows 0 and 2 valid: (0 + 4 + 0 + 9) / (2 * 2).
@@ -199,7 +199,7 @@ fn bad_samples_name_the_tensor() {
 
 #[test]
 fn bad_input_files_name_file_and_tensor() {
-    use glam::tensor::{read_tensors, write_tensors, OutTensor, Tensor};
+    use glam_engine::tensor::{read_tensors, write_tensors, OutTensor, Tensor};
     let (glam, _) = common::glam_tiny();
     let src =
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/glam-tiny/example.in.safetensors");
@@ -241,7 +241,7 @@ fn bad_input_files_name_file_and_tensor() {
 fn one_model_predicts_from_many_threads_as_from_one() {
     fn shared<T: Send + Sync>() {}
     shared::<Glam>();
-    shared::<glam::memory::Memory>();
+    shared::<glam_engine::memory::Memory>();
     let (glam, batch) = common::glam_tiny();
     let alone = glam
         .predict_batch(&batch.samples, &batch.query_coords)

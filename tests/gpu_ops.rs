@@ -3,10 +3,10 @@
 //! untouched. Without a GPU adapter (not even a software one) each test says so and returns.
 //! CI runs these on the software Vulkan driver (llvmpipe).
 
-use glam::backend::cpu;
-use glam::backend::gpu::matmul::{GpuWeight, WeightStorage};
-use glam::backend::gpu::{self, Gpu, GpuBuffer, GUARD_WORD};
-use glam::tensor::random::uniform;
+use glam_engine::backend::cpu;
+use glam_engine::backend::gpu::matmul::{GpuWeight, WeightStorage};
+use glam_engine::backend::gpu::{self, Gpu, GpuBuffer, GUARD_WORD};
+use glam_engine::tensor::random::uniform;
 
 const GUARD: usize = 16;
 
@@ -70,7 +70,7 @@ fn linear_matches_cpu() {
         let w = uniform(2, "w", n * k, 0.5);
         let bias = uniform(3, "b", n, 1.0);
         let mut want = vec![0.0f32; m * n];
-        let weight = glam::tensor::Weight::from_f32("w", &[n, k], &w);
+        let weight = glam_engine::tensor::Weight::from_f32("w", &[n, k], &w);
         cpu::matmul::linear(&x, m, &weight, with_bias.then_some(&bias[..]), &mut want);
         let (gx, gb) = (gpu.upload(&x), gpu.upload(&bias));
         let w32 = GpuWeight::upload(&gpu, &w, n, k, WeightStorage::F32);
@@ -119,7 +119,7 @@ fn linear_with_weights_split_across_bindings_matches_cpu() {
         let w = uniform(5, "w", n * k, 0.5);
         let bias = uniform(6, "b", n, 1.0);
         let mut want = vec![0.0f32; m * n];
-        let weight = glam::tensor::Weight::from_f32("w", &[n, k], &w);
+        let weight = glam_engine::tensor::Weight::from_f32("w", &[n, k], &w);
         cpu::matmul::linear(&x, m, &weight, Some(&bias[..]), &mut want);
         let (gx, gb) = (gpu.upload(&x), gpu.upload(&bias));
         let mut storages = vec![(WeightStorage::F32, TOL)];
@@ -647,7 +647,7 @@ fn silu_and_layer_norm_match_cpu() {
 
 #[test]
 fn voxel_fusion_matches_cpu() {
-    use glam::memory::{Cloud, Fusion};
+    use glam_engine::memory::{Cloud, Fusion};
     let Some(gpu) = device() else { return };
     let (n, d_f) = (5000, 13);
     // Points in a 1 m cube at 0.1 m voxels: many points per voxel, some voxels with one.

@@ -6,8 +6,8 @@ mod common;
 
 use std::sync::Arc;
 
-use glam::backend::gpu::{Gpu, GpuStats};
-use glam::model::{Glam, Prediction, Sample};
+use glam_engine::backend::gpu::{Gpu, GpuStats};
+use glam_engine::model::{Glam, Prediction, Sample};
 
 /// Relative error of f32 weights on the GPU against the CPU (the parity tests' bound).
 const TOL: f64 = 1e-5;
@@ -16,7 +16,7 @@ fn device() -> Option<Arc<Gpu>> {
     opened(Gpu::new(true))
 }
 
-fn opened(gpu: Result<Gpu, glam::backend::gpu::GpuError>) -> Option<Arc<Gpu>> {
+fn opened(gpu: Result<Gpu, glam_engine::backend::gpu::GpuError>) -> Option<Arc<Gpu>> {
     match gpu {
         Ok(mut g) => {
             g.set_f16_weights(false);

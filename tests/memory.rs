@@ -4,10 +4,11 @@
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
-use glam::memory::{
-    back_project, map_tokens, Cloud, DepthView, Features, Intrinsics, Occupancy, StepTokens,
-    TokenHistory, VoxelMap,
+use glam_engine::memory::{
+    back_project, map_tokens, Cloud, DepthView, Features, Occupancy, StepTokens, TokenHistory,
+    VoxelMap,
 };
+use glam_engine::robot::Intrinsics;
 
 const K: Intrinsics = Intrinsics {
     fx: 50.0,
@@ -130,7 +131,7 @@ fn crosses(a: [f32; 3], b: [f32; 3], k: [i32; 3], size: f64) -> bool {
 
 #[test]
 fn rays_free_exactly_the_voxels_their_segment_crosses() {
-    use glam::tensor::random::uniform;
+    use glam_engine::tensor::random::uniform;
     let r = uniform(21, "rays", 300 * 6, 1.0);
     let size = 0.1f32;
     for c in r.chunks(6) {
@@ -260,7 +261,7 @@ fn tokens_are_coarsened_ordered_cut_and_padded() {
 
 #[test]
 fn save_then_load_is_identical_and_bad_files_are_errors() {
-    use glam::memory::{LandmarkMemory, Memory, PlaceGraph};
+    use glam_engine::memory::{LandmarkMemory, Memory, PlaceGraph};
     let mut voxels = VoxelMap::new(0.1, 3);
     let n = 200;
     let points: Vec<[f32; 3]> = (0..n)
@@ -344,10 +345,10 @@ fn detection(
     at: [f32; 3],
     feature: f32,
     confidence: f32,
-) -> glam::memory::Detection {
+) -> glam_engine::memory::Detection {
     // Two points symmetric about `at`, so the centroid is `at`.
     let points = vec![[at[0] - 0.1, at[1], at[2]], [at[0] + 0.1, at[1], at[2]]];
-    glam::memory::Detection {
+    glam_engine::memory::Detection {
         category: category.into(),
         points,
         feature: vec![feature],
@@ -357,7 +358,7 @@ fn detection(
 
 #[test]
 fn landmarks_are_added_fused_and_forgotten() {
-    use glam::memory::LandmarkMemory;
+    use glam_engine::memory::LandmarkMemory;
     let mut mem = LandmarkMemory::new(0.5, 0.5, 2);
     let everywhere = |_: [f32; 3]| true;
     let u = mem.observe(
@@ -416,7 +417,7 @@ fn landmarks_are_added_fused_and_forgotten() {
 
 #[test]
 fn places_every_spacing_with_consecutive_and_visible_edges() {
-    use glam::memory::PlaceGraph;
+    use glam_engine::memory::PlaceGraph;
     let mut map = VoxelMap::new(0.1, 1);
     // A wall of occupied voxels at y = 1.0 between the corridor y = 0 and a place at y = 2.
     let wall: Vec<[f32; 3]> = (0..40)
@@ -457,9 +458,9 @@ fn places_every_spacing_with_consecutive_and_visible_edges() {
 
 #[test]
 fn spatial_questions_are_answered_from_memory() {
-    use glam::memory::questions::{last_seen, next_to};
-    use glam::memory::retrieve;
-    use glam::memory::LandmarkMemory;
+    use glam_engine::memory::questions::{last_seen, next_to};
+    use glam_engine::memory::retrieve;
+    use glam_engine::memory::LandmarkMemory;
     let mut mem = LandmarkMemory::new(0.5, 0.5, 3);
     let all = |_: [f32; 3]| true;
     mem.observe(
@@ -494,7 +495,7 @@ fn spatial_questions_are_answered_from_memory() {
 
 #[test]
 fn the_memory_renders_to_a_top_down_png() {
-    use glam::memory::{LandmarkMemory, Memory, PlaceGraph};
+    use glam_engine::memory::{LandmarkMemory, Memory, PlaceGraph};
     let mut voxels = VoxelMap::new(0.1, 1);
     // A room: walls on two sides seen from the middle, so the floor between is free.
     let mut points = vec![];
@@ -569,7 +570,7 @@ fn the_memory_renders_to_a_top_down_png() {
 
 #[test]
 fn an_observation_updates_voxels_landmarks_and_places() {
-    use glam::memory::Memory;
+    use glam_engine::memory::Memory;
     // One forward camera (optical axis along robot +x) seeing a wall 2 m ahead; a chair is
     // detected in front of it.
     let k = Intrinsics {
@@ -647,7 +648,7 @@ fn an_observation_updates_voxels_landmarks_and_places() {
 
 /// A view of random depth (some invalid) and random features on `stride`-pixel cells.
 fn random_view(seed: u64, stride: usize) -> (Vec<f32>, Vec<f32>) {
-    use glam::tensor::random::uniform;
+    use glam_engine::tensor::random::uniform;
     let depth: Vec<f32> = uniform(seed, "depth", K.width * K.height, 1.0)
         .iter()
         .enumerate()
@@ -746,7 +747,7 @@ fn views_fuse_as_their_back_projected_points_and_patch_features_as_their_pixels(
 
 #[test]
 fn retrieval_clusters_landmarks_and_voxels_into_scored_candidate_places() {
-    use glam::memory::{LandmarkMemory, Memory, PlaceGraph, Retrieval};
+    use glam_engine::memory::{LandmarkMemory, Memory, PlaceGraph, Retrieval};
     let mut voxels = VoxelMap::new(0.1, 2);
     // A patch of voxels whose feature is the goal's direction, around (3.05, 0.05), seen from
     // (3.05, -1); and a voxel with an orthogonal feature, which is not relevant.
@@ -803,7 +804,7 @@ fn retrieval_clusters_landmarks_and_voxels_into_scored_candidate_places() {
 
 #[test]
 fn non_finite_features_or_poses_are_reported_and_leave_the_memory_unchanged() {
-    use glam::memory::Memory;
+    use glam_engine::memory::Memory;
     let (depth, mut features) = random_view(9, 2);
     features[(3 * K.width.div_ceil(2) + 4) * 5 + 2] = f32::NAN;
     let view = DepthView {
@@ -854,9 +855,9 @@ fn non_finite_features_or_poses_are_reported_and_leave_the_memory_unchanged() {
 /// many points tie), frames, limits and predicates.
 #[test]
 fn the_nearest_tokens_in_a_frame_are_those_of_a_full_sort() {
-    use glam::memory::{frame_coords, nearest_in_frame};
-    use glam::model::select_tokens;
-    use glam::tensor::random::uniform;
+    use glam_engine::memory::{frame_coords, nearest_in_frame};
+    use glam_engine::model::select_tokens;
+    use glam_engine::tensor::random::uniform;
     for seed in 0..60u64 {
         let n = 1 + (seed as usize * 37) % 400;
         let u = uniform(seed, "points", n * 3, 1.0);

@@ -2,14 +2,15 @@
 //! episodes, and it never calls STOP without the goal in view, even with a detector that misses
 //! everything or half of what it sees.
 
-use glam::eval::{run, MakeAgent};
-use glam::memory::{Memory, TokenHistory};
-use glam::nav::{
+use glam_engine::eval::{run, MakeAgent};
+use glam_engine::memory::{Memory, TokenHistory};
+use glam_engine::nav::{
     AgentConfig, Explorer, Mode, NavAgent, NearestFrontier, OracleExplorer, Perception,
 };
-use glam::sim::{
-    generate, Box3, DetectorConfig, Environment, EpisodeMetrics, Homes, Object, Room, RoomType,
-    Scene, SimConfig, Simulator, Split, SyntheticFeatures,
+use glam_engine::robot::Environment;
+use glam_engine::sim::{
+    generate, Box3, DetectorConfig, EpisodeMetrics, Homes, Object, Room, RoomType, Scene,
+    SimConfig, Simulator, Split, SyntheticFeatures,
 };
 
 fn agent(sim: &Simulator, explorer: Box<dyn Explorer>) -> NavAgent {
@@ -97,7 +98,7 @@ fn the_agent_never_stops_without_the_goal_in_view() {
 
 #[test]
 fn asked_where_a_seen_object_is_the_agent_goes_back_to_it_from_the_saved_memory() {
-    use glam::eval::return_demo;
+    use glam_engine::eval::return_demo;
     let make: &MakeAgent = &|sim: &Simulator| Ok(agent(sim, Box::new(NearestFrontier)));
     let file = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("demo-memory.bin");
     // The first of these episodes in which another goal object was seen on the way.
@@ -125,7 +126,7 @@ fn asked_where_a_seen_object_is_the_agent_goes_back_to_it_from_the_saved_memory(
 
 #[test]
 fn the_exact_mcnemar_test_matches_its_binomial_closed_form() {
-    use glam::eval::mcnemar_exact;
+    use glam_engine::eval::mcnemar_exact;
     // 5 discordant episodes all one way: 2 * (1/2)^5.
     assert!((mcnemar_exact(5, 0) - 0.0625).abs() < 1e-12);
     assert_eq!(mcnemar_exact(0, 5), mcnemar_exact(5, 0));
@@ -156,15 +157,15 @@ fn erfc(x: f64) -> f64 {
 
 #[test]
 fn the_paired_bootstrap_interval_agrees_with_the_normal_one_on_many_episodes() {
-    use glam::eval::bootstrap_mean;
+    use glam_engine::eval::bootstrap_mean;
     // Constant differences: no spread, the interval is the point.
     let e = bootstrap_mean(&[0.25; 50], 2000, 7);
     assert_eq!((e.mean, e.ci95), (0.25, [0.25, 0.25]));
     // 400 differences from a fixed generator: the bootstrap's 95% interval is within 10% of
     // mean -+ 1.96 s / sqrt(n), and a seed gives the same interval again.
-    let mut rng = glam::tensor::random::SplitMix::named(3, "differences");
+    let mut rng = glam_engine::tensor::random::SplitMix::named(3, "differences");
     let v: Vec<f32> = (0..400).map(|_| 0.05 + 0.3 * rng.normal()).collect();
-    let normal = glam::sim::Estimate::of(&v);
+    let normal = glam_engine::sim::Estimate::of(&v);
     let boot = bootstrap_mean(&v, 10_000, 1);
     assert_eq!(boot.mean, normal.mean);
     for k in 0..2 {
@@ -221,29 +222,34 @@ fn fixture_scene(episode: &str) -> Scene {
 
 /// One episode run by the frontier agent as `glam eval` builds it, at the simulator's own
 /// size: the metrics and the mode of each step.
-fn frontier_in(mut sim: Simulator, ep: &glam::sim::Episode) -> (EpisodeMetrics, Vec<Mode>) {
+fn frontier_in(mut sim: Simulator, ep: &glam_engine::sim::Episode) -> (EpisodeMetrics, Vec<Mode>) {
     let mut obs = Environment::reset(&mut sim, ep).unwrap();
     let mut service = SyntheticFeatures::new(32, 1);
     service.set_scene(sim.scene().unwrap());
     let max_range = sim.config.rig.max_depth;
-    let mut agent =
-        glam::nav::build_agent("frontier", &None, Box::new(service), max_range, Some(&sim))
-            .unwrap();
-    glam::nav::Agent::reset(&mut agent, &ep.goal).unwrap();
+    let mut agent = glam_engine::nav::build_agent(
+        glam_engine::nav::AgentKind::Frontier,
+        &None,
+        Box::new(service),
+        max_range,
+        Some(&sim),
+    )
+    .unwrap();
+    glam_engine::nav::Agent::reset(&mut agent, &ep.goal).unwrap();
     let mut modes = vec![];
     while !obs.done {
-        let a = glam::nav::Agent::act(&mut agent, &obs).unwrap();
+        let a = glam_engine::nav::Agent::act(&mut agent, &obs).unwrap();
         modes.push(agent.state().mode);
         obs = Environment::step(&mut sim, a).unwrap();
     }
-    (Environment::metrics(&sim), modes)
+    (sim.metrics(), modes)
 }
 
 /// One episode (a hard val episode of the first calibration set,
 /// `docs/results/hard200-calibration`, in its fixture scene, unless it says otherwise), run by
 /// the frontier agent.
 fn frontier_on(episode: &str) -> EpisodeMetrics {
-    let ep: glam::sim::Episode = serde_json::from_str(episode).unwrap();
+    let ep: glam_engine::sim::Episode = serde_json::from_str(episode).unwrap();
     let sim = match ep.homes {
         Homes::Hard => Simulator::with_scene(SimConfig::default(), fixture_scene(&ep.id)),
         Homes::Easy => Simulator::new(SimConfig::default()),
@@ -337,7 +343,7 @@ fn scripted(
     let mut scene = scene;
     scene.homes = homes;
     let sim = Simulator::with_scene(SimConfig::default(), scene);
-    let ep = glam::sim::Episode {
+    let ep = glam_engine::sim::Episode {
         id: "scripted".into(),
         split: Split::Val,
         scene_seed: 0,
@@ -410,5 +416,8 @@ fn with_no_frontier_left_the_agent_goes_closer_to_what_it_saw_only_from_afar() {
         "toilet",
     );
     assert!(m.success, "{m:?}");
-    assert!(modes.contains(&glam::nav::Mode::Revisit), "{modes:?}");
+    assert!(
+        modes.contains(&glam_engine::nav::Mode::Revisit),
+        "{modes:?}"
+    );
 }

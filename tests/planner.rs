@@ -2,8 +2,11 @@
 //! scripted maps, and the controller in the simulator (reaching a goal, recovering from a
 //! collision the map did not predict).
 
-use glam::planner::{frontiers, AStar, Cell, Controller, GlobalPlanner, PathFollower, PlanGrid};
-use glam::sim::{Box3, Environment, Episode, Homes, Scene, SimConfig, Simulator, Split};
+use glam_engine::planner::{
+    frontiers, AStar, Cell, Controller, GlobalPlanner, PathFollower, PlanGrid,
+};
+use glam_engine::robot::Environment;
+use glam_engine::sim::{Box3, Episode, Homes, Scene, SimConfig, Simulator, Split};
 
 fn length(path: &[[f32; 2]]) -> f32 {
     path.windows(2)

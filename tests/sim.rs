@@ -2,11 +2,11 @@
 //! view, collisions without sliding, geodesic distances on known layouts, the success and SPL
 //! definitions on scripted episodes, and the expert on 400 easy and hard episodes.
 
-use glam::memory::FeatureService;
-use glam::sim::{
-    expert_action, generate, goal_probability, Action, Box3, DetectorConfig, Environment, Episode,
-    EpisodeSet, GoalMap, Homes, NavGrid, Object, Pose, Rig, RoomType, Scene, SimConfig, Simulator,
-    Split, SyntheticFeatures, CONFUSIONS, GOAL_CATEGORIES,
+use glam_engine::robot::{Action, Environment, FeatureService, Pose};
+use glam_engine::sim::{
+    expert_action, generate, goal_probability, Box3, DetectorConfig, Episode, EpisodeSet, GoalMap,
+    Homes, NavGrid, Object, Rig, RoomType, Scene, SimConfig, Simulator, Split, SyntheticFeatures,
+    CONFUSIONS, GOAL_CATEGORIES,
 };
 
 const PI: f32 = std::f32::consts::PI;
@@ -375,8 +375,8 @@ fn features_point_at_their_category_and_the_detector_reports_what_is_in_view() {
         false_positive_rate: 0.0,
         min_pixels: 20,
     };
-    let mut rng = glam::tensor::random::SplitMix(1);
-    let d = glam::sim::detect(&scene, &pose, &frames, &config, &mut rng);
+    let mut rng = glam_engine::tensor::random::SplitMix(1);
+    let d = glam_engine::sim::detect(&scene, &pose, &frames, &config, &mut rng);
     assert_eq!(d.len(), 1, "{d:?}");
     assert_eq!(
         (d[0].view, d[0].category.as_str(), d[0].instance),
@@ -388,7 +388,7 @@ fn features_point_at_their_category_and_the_detector_reports_what_is_in_view() {
 
 #[test]
 fn summaries_are_means_with_normal_95_percent_intervals() {
-    use glam::sim::{EpisodeMetrics, Summary};
+    use glam_engine::sim::{EpisodeMetrics, Summary};
     let ep = |success: bool, spl: f32, collisions: u32| EpisodeMetrics {
         success,
         spl,
@@ -512,7 +512,7 @@ fn hard_home_surfaces_lean_towards_their_room_types_goals_at_the_documented_leve
     let surfaces: Vec<u32> = ids
         .iter()
         .copied()
-        .filter(|&i| i >= glam::sim::ROOM_SURFACES)
+        .filter(|&i| i >= glam_engine::sim::ROOM_SURFACES)
         .collect();
     assert!(!surfaces.is_empty(), "no room surface in view");
     for &id in &surfaces {
@@ -521,7 +521,7 @@ fn hard_home_surfaces_lean_towards_their_room_types_goals_at_the_documented_leve
     let features = service.frame_features(&obs.frames[0]).unwrap();
     let i = ids
         .iter()
-        .position(|&i| i >= glam::sim::ROOM_SURFACES)
+        .position(|&i| i >= glam_engine::sim::ROOM_SURFACES)
         .unwrap();
     let want = service.hard_direction(scene.class_of(ids[i]));
     let got = &features.data[i * 64..(i + 1) * 64];
@@ -545,8 +545,8 @@ fn the_hard_detector_confuses_chairs_with_sofas_at_the_documented_rate() {
     let n = 3000;
     for seed in 0..n {
         scene.seed = seed;
-        let mut rng = glam::tensor::random::SplitMix(seed);
-        let mut d = glam::sim::detect(&scene, &pose, &frames, &config, &mut rng);
+        let mut rng = glam_engine::tensor::random::SplitMix(seed);
+        let mut d = glam_engine::sim::detect(&scene, &pose, &frames, &config, &mut rng);
         // False detections (on walls and floor) come at the hard detector's own rate.
         d.retain(|d| d.instance.is_some());
         assert!(d.len() <= 1 && d.iter().all(|d| d.instance == Some(16) && d.view == 0));

@@ -5,8 +5,10 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use glam::memory::ProvidedFeatures;
-use glam::nav::{build_agent, memory_sizes, Agent, AgentConfig, NavAgent as Engine, Timings};
+use glam_engine::nav::{
+    build_agent, memory_sizes, Agent, AgentConfig, AgentKind, NavAgent as Engine, Timings,
+};
+use glam_engine::robot::ProvidedFeatures;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict};
@@ -17,7 +19,7 @@ use crate::observation::{action_name, parse};
 /// The config keys that choose the agent and its perception.
 const KEYS: [&str; 3] = ["agent", "backend", "max_range"];
 
-/// The config keys of `glam::nav::AgentConfig`'s fields, in its order.
+/// The config keys of `glam_engine::nav::AgentConfig`'s fields, in its order.
 const SETTINGS: [&str; 15] = [
     "replan_every",
     "history_every",
@@ -191,9 +193,9 @@ fn text(config: Option<&Bound<'_, PyDict>>, key: &str, default: &str) -> PyResul
 
 #[pymethods]
 impl NavAgent {
-    /// `config`: `agent` (one of glam::nav::AGENTS but the oracle; default 'glam'), `backend`
+    /// `config`: `agent` (one of glam_engine::nav::AgentKind but the oracle; default 'glam'), `backend`
     /// ('cpu', 'gpu', 'auto'; default 'auto'), `max_range` (metres of depth used; default 10),
-    /// and any setting of glam::nav::AgentConfig by its name (see the package's docstring).
+    /// and any setting of glam_engine::nav::AgentConfig by its name (see the package's docstring).
     /// `model_dir` may be None for the agents without a model (D_f = 32 then).
     #[new]
     #[pyo3(signature = (model_dir = None, config = None))]
@@ -223,8 +225,15 @@ impl NavAgent {
         };
         let (d_f, ..) = memory_sizes(glam.as_deref());
         let features = ProvidedFeatures::new(d_f);
-        let mut agent = build_agent(&kind, &glam, Box::new(features.clone()), max_range, None)
-            .map_err(value_error)?;
+        let agent_kind: AgentKind = kind.parse().map_err(value_error)?;
+        let mut agent = build_agent(
+            agent_kind,
+            &glam,
+            Box::new(features.clone()),
+            max_range,
+            None,
+        )
+        .map_err(value_error)?;
         if let Some(c) = config {
             for key in SETTINGS {
                 if let Some(v) = c.get_item(key)? {

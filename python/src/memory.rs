@@ -4,11 +4,9 @@
 
 use std::path::PathBuf;
 
-use glam::memory::{
-    map_tokens, questions, Memory as Engine, ProvidedFeatures, Retrieval, TokenHistory,
-};
-use glam::nav::{Perception, Timings};
-use glam::sim::Pose;
+use glam_engine::memory::{map_tokens, questions, Memory as Engine, Retrieval, TokenHistory};
+use glam_engine::nav::{Perception, Timings};
+use glam_engine::robot::{Pose, ProvidedFeatures};
 use numpy::{IntoPyArray, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};

@@ -1,8 +1,9 @@
 //! The observation dict: what `Sim` returns and what `NavAgent.act` and `Memory.observe` take.
 //! Keys, shapes and frames are documented in python/glam/__init__.py.
 
-use glam::memory::{CameraFrame, FeatureMap, Intrinsics};
-use glam::sim::{Action, Observation, Pose, ViewDetection};
+use glam_engine::robot::{
+    Action, CameraFrame, FeatureMap, Intrinsics, Observation, Pose, ViewDetection,
+};
 use nalgebra::{Isometry3, Matrix3, Matrix4, Translation3, UnitQuaternion};
 use numpy::{IntoPyArray, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};

@@ -4,9 +4,9 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use glam::backend::gpu::Gpu;
-use glam::model::{Glam, GlamBatch, GlamContext, GlamOutput, Prediction};
-use glam::tensor::FileTensor;
+use glam_engine::backend::gpu::Gpu;
+use glam_engine::model::{Glam, GlamBatch, GlamContext, GlamOutput, Prediction};
+use glam_engine::tensor::FileTensor;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;

@@ -3,10 +3,10 @@
 
 use std::path::PathBuf;
 
-use glam::memory::FeatureService;
-use glam::sim::{
-    generate, Environment, Episode, EpisodeSet, Homes, Observation, Scene, SimConfig, Simulator,
-    Split, SyntheticFeatures, ROOM_SURFACES, VIEW_NAMES,
+use glam_engine::robot::{Environment, FeatureService, Observation};
+use glam_engine::sim::{
+    generate, Episode, EpisodeSet, Homes, Scene, SimConfig, Simulator, Split, SyntheticFeatures,
+    ROOM_SURFACES, VIEW_NAMES,
 };
 use pyo3::exceptions::{PyIndexError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -46,7 +46,7 @@ impl Sim {
     }
 }
 
-/// Instance ids below the first object's (`FIRST_OBJECT` = 16 in glam::sim's scene, not
+/// Instance ids below the first object's (`FIRST_OBJECT` = 16 in glam_engine::sim's scene, not
 /// exported) are the shared surfaces: floor, ceiling, wall.
 const SURFACE_IDS: std::ops::Range<u32> = 1..16;
 

@@ -7,13 +7,14 @@ use std::path::PathBuf;
 use super::eval::{load_model, make_agent};
 use super::BackendChoice;
 use crate::eval::return_demo;
+use crate::nav::AgentKind;
 use crate::sim::{generate, EpisodeSet, Homes, SimConfig, Simulator, Split, Summary};
 
 #[derive(clap::Args)]
 pub struct Args {
     /// The agent (as `glam eval --agent` names them).
-    #[arg(long, default_value = "glam")]
-    agent: String,
+    #[arg(long, value_enum, default_value = "glam")]
+    agent: AgentKind,
     #[arg(long, default_value = "models/glam-tiny")]
     model: PathBuf,
     /// An episode set; without one, val episodes of --seed.
@@ -31,15 +32,14 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
-    let kinds = vec![args.agent.clone()];
-    let glam = load_model(&kinds, &args.model, args.backend)?;
+    let glam = load_model(&[args.agent], &args.model, args.backend)?;
     let episodes = match &args.episodes {
         Some(p) => EpisodeSet::load(p)?.episodes,
         None => generate(Split::Val, Homes::Easy, args.episode + 8, args.seed, 0.88),
     };
     std::fs::create_dir_all(&args.out)?;
     let config = SimConfig::default();
-    let make = |sim: &Simulator| make_agent(&args.agent, &glam, &config, sim, &Default::default());
+    let make = |sim: &Simulator| make_agent(args.agent, &glam, &config, sim, &Default::default());
     let file = args.out.join("memory.bin");
     let mut last = None;
     for ep in episodes.iter().skip(args.episode) {
@@ -48,7 +48,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
                 println!("1. {} looked for a {}:", ep.id, ep.goal);
                 println!(
                     "{}",
-                    Summary::of(&args.agent, std::slice::from_ref(&d.first)).table()
+                    Summary::of(args.agent.name(), std::slice::from_ref(&d.first)).table()
                 );
                 println!(
                     "2. memory saved to {}; asked {:?}",
@@ -59,7 +59,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
                 println!("3. back to the {} from the saved memory:", d.back.goal);
                 println!(
                     "{}",
-                    Summary::of(&args.agent, std::slice::from_ref(&d.back_metrics)).table()
+                    Summary::of(args.agent.name(), std::slice::from_ref(&d.back_metrics)).table()
                 );
                 return Ok(());
             }

@@ -10,7 +10,7 @@ use std::sync::Arc;
 use super::BackendChoice;
 use crate::eval::{paired, run, write, Paired, ProgressLog};
 use crate::model::Glam;
-use crate::nav::{build_agent, memory_sizes, AgentConfig, NavAgent, NavError};
+use crate::nav::{build_agent, memory_sizes, AgentConfig, AgentKind, NavAgent, NavError};
 use crate::sim::{
     episode_png, generate, EpisodeSet, Homes, SimConfig, Simulator, Split, SyntheticFeatures,
 };
@@ -21,8 +21,8 @@ pub struct Args {
     /// each), frontier (nearest frontier), vlfm (frontiers by a value map, VLFM-style),
     /// retrieval (remembered candidates best-first, BSC-Nav-style), oracle (the geodesic way to
     /// the goal).
-    #[arg(long, default_value = "glam")]
-    agent: String,
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "glam")]
+    agent: Vec<AgentKind>,
     #[arg(long, default_value = "models/glam-tiny")]
     model: PathBuf,
     /// An episode set (`glam sim episodes`); without one, --count episodes of --split.
@@ -94,7 +94,7 @@ impl Tuning {
 /// The agent `kind` for the episode `sim` was just reset to, with the synthetic feature service
 /// of its scene and `tuning`'s settings.
 pub(crate) fn make_agent(
-    kind: &str,
+    kind: AgentKind,
     glam: &Option<Arc<Glam>>,
     config: &SimConfig,
     sim: &Simulator,
@@ -118,11 +118,11 @@ pub(crate) fn make_agent(
 
 /// The model, loaded onto the chosen backend, when one of `kinds` needs it.
 pub(crate) fn load_model(
-    kinds: &[String],
+    kinds: &[AgentKind],
     model: &std::path::Path,
     choice: BackendChoice,
 ) -> Result<Option<Arc<Glam>>, Box<dyn Error>> {
-    if !kinds.iter().any(|k| k.starts_with("glam")) {
+    if !kinds.iter().any(|k| k.needs_model()) {
         return Ok(None);
     }
     let backend = super::select_backend(choice)?;
@@ -132,12 +132,8 @@ pub(crate) fn load_model(
 }
 
 pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
-    let kinds: Vec<String> = args
-        .agent
-        .split(',')
-        .map(|s| s.trim().to_string())
-        .collect();
-    let glam = load_model(&kinds, &args.model, args.backend)?;
+    let kinds = &args.agent;
+    let glam = load_model(kinds, &args.model, args.backend)?;
     let episodes = match &args.episodes {
         Some(path) => EpisodeSet::load(path)?.episodes,
         None => generate(
@@ -153,8 +149,8 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let config = SimConfig::default();
     let mut all = vec![];
-    for kind in &kinds {
-        let dir = args.out.join(kind);
+    for &kind in kinds {
+        let dir = args.out.join(kind.name());
         std::fs::create_dir_all(&dir)?;
         // The settings the agent ran with, beside its results; a resumed run keeps them.
         let mut settings = AgentConfig::default();
@@ -180,7 +176,7 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
             .cloned()
             .collect();
         let make = |sim: &Simulator| make_agent(kind, &glam, &config, sim, &args.tuning);
-        let bar = super::record::bar(todo.len(), kind);
+        let bar = super::record::bar(todo.len(), kind.name());
         let successes = AtomicUsize::new(done.values().filter(|r| r.metrics.success).count());
         let resources = GpuResources::new(glam.as_deref().and_then(Glam::gpu), &dir)?;
         let progress = |r: &crate::eval::EpisodeResult| {
@@ -240,8 +236,8 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
             })
             .collect();
         resources.finish()?;
-        let summary = write(&dir, kind, &results)?;
-        all.push((kind.clone(), summary, results));
+        let summary = write(&dir, kind.name(), &results)?;
+        all.push((kind.name(), summary, results));
     }
     let mut table = String::new();
     for (i, (_, s, _)) in all.iter().enumerate() {
@@ -255,7 +251,7 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
     let pairs: Vec<_> = all
         .iter()
         .skip(1)
-        .map(|(k, _, r)| paired(&all[0].0, &all[0].2, k, r))
+        .map(|(k, _, r)| paired(all[0].0, &all[0].2, k, r))
         .collect();
     if !pairs.is_empty() {
         println!("\n{}", Paired::table(&pairs));

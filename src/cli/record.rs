@@ -11,6 +11,7 @@ use crate::data::{
     record_episode, record_expert, slice, DataError, MapConfig, QuerySampling, SliceConfig,
 };
 use crate::model::{Glam, GlamConfig};
+use crate::nav::AgentKind;
 use crate::sim::{EpisodeSet, SimConfig, Simulator};
 
 #[derive(clap::Args)]
@@ -18,9 +19,9 @@ pub struct RecordArgs {
     #[arg(long)]
     episodes: PathBuf,
     /// Who acts: the simulator's shortest-path expert, or an agent as `glam eval --agent` names
-    /// them (glam, glam-waypoints, glam-map, frontier, oracle).
+    /// them (glam, glam-waypoints, glam-map, frontier, vlfm, retrieval, oracle).
     #[arg(long, default_value = "expert")]
-    agent: String,
+    agent: Actor,
     #[arg(long, value_enum, env = "GLAM_BACKEND", default_value = "auto")]
     backend: super::BackendChoice,
     /// The model whose sizes (D_f, token voxel) the derived map features take.
@@ -77,18 +78,37 @@ pub(crate) fn bar(n: usize, what: &str) -> ProgressBar {
     b
 }
 
+/// Who acts in a recording.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Actor {
+    Expert,
+    Agent(AgentKind),
+}
+
+impl std::str::FromStr for Actor {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "expert" => Ok(Self::Expert),
+            s => s
+                .parse()
+                .map(Self::Agent)
+                .map_err(|e: crate::nav::NavError| format!("{e}, or expert")),
+        }
+    }
+}
+
 pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
     let cfg = GlamConfig::from_file(&args.model.join("glam.json"))?;
-    if args.relabel && args.agent == "expert" {
+    if args.relabel && args.agent == Actor::Expert {
         return Err("--relabel labels an agent's states with the expert's walk; the expert's own recording has it already".into());
     }
     // Long enough for the model's F waypoints at the slicer's largest default interval.
     let relabel = args.relabel.then_some(cfg.f * 8);
-    let kinds = vec![args.agent.clone()];
-    let glam = if args.agent == "expert" {
-        None
-    } else {
-        super::eval::load_model(&kinds, &args.model, args.backend)?
+    let glam = match args.agent {
+        Actor::Expert => None,
+        Actor::Agent(kind) => super::eval::load_model(&[kind], &args.model, args.backend)?,
     };
     let set = EpisodeSet::load(&args.episodes)?;
     std::fs::create_dir_all(&args.out)?;
@@ -110,20 +130,18 @@ pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
             let mut sim = Simulator::new(sim_config);
             let path = final_path(&ep.id);
             let partial = path.with_extension("mcap.partial");
-            let done = if args.agent == "expert" {
-                record_expert(&mut sim, ep, &map, &partial)?
-            } else {
+            let done = if let Actor::Agent(kind) = args.agent {
                 // Made at the first step, once the recorder has reset the simulator to the
                 // episode: the agent's features are those of the episode's scene.
                 let mut agent = None;
                 let mut act = |sim: &Simulator,
-                               obs: &crate::sim::Observation|
-                 -> Result<crate::sim::Action, DataError> {
+                               obs: &crate::robot::Observation|
+                 -> Result<crate::robot::Action, DataError> {
                     let agent = match &mut agent {
                         Some(a) => a,
                         None => {
                             let mut a = super::eval::make_agent(
-                                &args.agent,
+                                kind,
                                 &glam,
                                 &sim.config,
                                 sim,
@@ -136,6 +154,8 @@ pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
                     Ok(crate::nav::Agent::act(agent, obs)?)
                 };
                 record_episode(&mut sim, ep, &map, &partial, relabel, &mut act)?
+            } else {
+                record_expert(&mut sim, ep, &map, &partial)?
             };
             std::fs::rename(&partial, &path).map_err(|e| format!("{}: {e}", path.display()))?;
             progress.inc(1);

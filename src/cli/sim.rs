@@ -6,9 +6,10 @@ use std::path::PathBuf;
 
 use clap::Subcommand;
 
+use crate::robot::Environment;
 use crate::sim::{
-    episode_png, expert_action, generate, views_png, write_results, Environment, EpisodeSet, Homes,
-    Scene, SimConfig, Simulator, Split, Summary, GOAL_CATEGORIES, ROOM_TYPES,
+    episode_png, expert_action, generate, views_png, write_results, EpisodeSet, Homes, Scene,
+    SimConfig, Simulator, Split, Summary, GOAL_CATEGORIES, ROOM_TYPES,
 };
 
 #[derive(clap::Args)]

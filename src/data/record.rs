@@ -11,7 +11,8 @@ use serde_json::{json, Value};
 
 use crate::memory::StepTokens;
 use crate::planner::{frontiers, PlanGrid};
-use crate::sim::{expert_action, expert_walk, Environment, Episode, Observation, Pose, Simulator};
+use crate::robot::{Environment, Observation, Pose};
+use crate::sim::{expert_action, expert_walk, Episode, Simulator};
 
 use super::foxglove::{self as fg, Message};
 use super::map::{digest, MapConfig};
@@ -380,7 +381,7 @@ pub fn record_episode(
     map: &MapConfig,
     path: &Path,
     relabel: Option<usize>,
-    act: &mut dyn FnMut(&Simulator, &Observation) -> Result<crate::sim::Action, DataError>,
+    act: &mut dyn FnMut(&Simulator, &Observation) -> Result<crate::robot::Action, DataError>,
 ) -> Result<Recorded, DataError> {
     let mut rec = Recorder::create(path)?;
     rec.write(

@@ -5,7 +5,8 @@ use std::path::Path;
 
 use crate::memory::{questions, Memory};
 use crate::nav::{Agent, NavAgent, NavError};
-use crate::sim::{Environment, Episode, EpisodeMetrics, GoalMap, SimConfig, Simulator};
+use crate::robot::Environment;
+use crate::sim::{Episode, EpisodeMetrics, GoalMap, SimConfig, Simulator};
 
 use super::{EvalError, MakeAgent};
 

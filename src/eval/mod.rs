@@ -16,9 +16,9 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use crate::nav::{Agent, NavAgent, NavError};
+use crate::robot::Environment;
 use crate::sim::{
-    write_results, Environment, Episode, EpisodeMetrics, Estimate, SimConfig, SimError, Simulator,
-    Summary,
+    write_results, Episode, EpisodeMetrics, Estimate, SimConfig, SimError, Simulator, Summary,
 };
 
 #[derive(Debug, thiserror::Error)]

@@ -5,18 +5,9 @@
 
 use nalgebra::{Isometry3, Point3};
 
-use super::MemoryError;
+use crate::robot::{CameraFrame, FeatureMap, Intrinsics};
 
-/// Pinhole intrinsics of one camera.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Intrinsics {
-    pub fx: f32,
-    pub fy: f32,
-    pub cx: f32,
-    pub cy: f32,
-    pub width: usize,
-    pub height: usize,
-}
+use super::MemoryError;
 
 /// Per-pixel features stored on a grid of `stride`-pixel cells: pixel (u, v) has the feature of
 /// cell (u / stride, v / stride), `[ceil(height / stride), ceil(width / stride), D_f]`. A patch
@@ -44,6 +35,22 @@ pub struct DepthView<'a> {
     /// `[height, width]` metres; 0, NaN or beyond range is invalid.
     pub depth: &'a [f32],
     pub features: Features<'a>,
+}
+
+impl<'a> DepthView<'a> {
+    /// A camera frame's depth with the features a service gave for it.
+    pub fn of(frame: &'a CameraFrame, features: &'a FeatureMap) -> Self {
+        Self {
+            name: &frame.name,
+            intrinsics: frame.intrinsics,
+            camera_to_robot: frame.camera_to_robot,
+            depth: &frame.depth,
+            features: Features {
+                data: &features.data,
+                stride: features.stride,
+            },
+        }
+    }
 }
 
 /// One row of a view in the world frame, by coordinate: pixel u sees `(x[u], y[u], z[u])`,

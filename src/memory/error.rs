@@ -10,4 +10,6 @@ pub enum MemoryError {
     /// An input other than a view (a goal feature, a detection) that is not as expected.
     #[error("{0}")]
     Input(String),
+    #[error(transparent)]
+    Feature(#[from] crate::robot::FeatureError),
 }

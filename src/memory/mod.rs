@@ -4,7 +4,6 @@
 
 mod camera;
 mod error;
-mod features;
 mod fusion;
 mod landmarks;
 mod places;
@@ -15,9 +14,8 @@ mod store;
 mod tokens;
 mod voxels;
 
-pub use camera::{back_project, Cloud, DepthView, Features, Intrinsics};
+pub use camera::{back_project, Cloud, DepthView, Features};
 pub use error::MemoryError;
-pub use features::{CameraFrame, FeatureMap, FeatureService, ProvidedFeatures};
 pub use fusion::{Fusion, Segments};
 pub use landmarks::{same_category, Detection, Landmark, LandmarkMemory, LandmarkUpdate};
 pub use places::{line_of_sight, Place, PlaceGraph};

@@ -31,8 +31,8 @@ pub enum ModelError {
         name: String,
         reason: String,
     },
-    #[error("{0}")]
-    Gpu(String),
+    #[error(transparent)]
+    Gpu(#[from] crate::backend::gpu::GpuError),
     #[error("input '{name}': {reason}")]
     Input { name: String, reason: String },
 }

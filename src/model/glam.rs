@@ -109,8 +109,8 @@ pub fn select_tokens(coords: &[[i32; 3]], valid: &[bool], limit: Option<usize>) 
 /// queries from it as needed:
 ///
 /// ```
-/// use glam::model::{Glam, GlamBatch};
-/// # fn main() -> Result<(), glam::model::ModelError> {
+/// use glam_engine::model::{Glam, GlamBatch};
+/// # fn main() -> Result<(), glam_engine::model::ModelError> {
 /// let glam = Glam::load("models/glam-tiny".as_ref())?;
 /// let batch = GlamBatch::from_file("models/glam-tiny/example.in.safetensors".as_ref(), &glam.config, None)?;
 /// let sample = &batch.samples[0];
@@ -250,7 +250,7 @@ impl Glam {
             Err(ModelError::Gpu(e)) if self.fallback => {
                 eprintln!("warning: the GPU failed ({e}); computing on the CPU from now on");
                 let mut failure = self.gpu_failure.lock().unwrap_or_else(|p| p.into_inner());
-                failure.get_or_insert(e);
+                failure.get_or_insert(e.to_string());
                 drop(failure);
                 on_cpu()
             }

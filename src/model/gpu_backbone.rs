@@ -21,12 +21,6 @@ use super::mlp::Mlp;
 use super::norm::RmsNorm;
 use super::{Backbone, BackboneInput, BackboneOutput, ModelError, Tokens};
 
-impl From<GpuError> for ModelError {
-    fn from(e: GpuError) -> Self {
-        ModelError::Gpu(e.to_string())
-    }
-}
-
 pub(crate) struct GpuLinear {
     w: GpuWeight,
     b: Option<GpuBuffer>,

@@ -7,7 +7,7 @@ use crate::memory::{
     map_tokens, same_category, Detection, Landmark, Memory, Occupancy, TokenHistory,
 };
 use crate::planner::{frontiers, AStar, Controller, GlobalPlanner, PathFollower, PlanGrid};
-use crate::sim::{Action, Observation, Pose};
+use crate::robot::{Action, Observation, Pose};
 
 use super::explore::{ExploreContext, Explorer};
 use super::perception::Perception;

@@ -1,10 +1,11 @@
-//! Agents by name, assembled from parts: the feature service a caller brings (the simulator's,
+//! Agents by kind, assembled from parts: the feature service a caller brings (the simulator's,
 //! or features computed outside the engine), a fresh memory at the model's sizes, an explorer.
 
 use std::sync::Arc;
 
-use crate::memory::{FeatureService, Memory, TokenHistory};
+use crate::memory::{Memory, TokenHistory};
 use crate::model::Glam;
+use crate::robot::FeatureService;
 use crate::sim::Simulator;
 
 use super::{
@@ -12,8 +13,63 @@ use super::{
     OracleExplorer, Perception, RetrievalExplorer, ValueFrontier,
 };
 
-/// The agents [`build_agent`] knows.
-pub const AGENTS: &str = "glam, glam-waypoints, glam-map, frontier, vlfm, retrieval, oracle";
+/// The agents [`build_agent`] assembles: GLaM and its two one-output ablations, the baselines,
+/// and the oracle. Each is named on the command line, in run folders and in results as
+/// [`AgentKind::name`] gives it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum)]
+pub enum AgentKind {
+    /// GLaM's frontier score with both outputs: predicted map and waypoints.
+    Glam,
+    GlamWaypoints,
+    GlamMap,
+    /// The nearest frontier.
+    Frontier,
+    /// Frontiers by a value map, VLFM-style.
+    Vlfm,
+    /// Remembered candidates best-first, BSC-Nav-style.
+    Retrieval,
+    /// The geodesic way to the goal (the built-in simulator's).
+    Oracle,
+}
+
+impl AgentKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Glam => "glam",
+            Self::GlamWaypoints => "glam-waypoints",
+            Self::GlamMap => "glam-map",
+            Self::Frontier => "frontier",
+            Self::Vlfm => "vlfm",
+            Self::Retrieval => "retrieval",
+            Self::Oracle => "oracle",
+        }
+    }
+
+    pub fn needs_model(self) -> bool {
+        matches!(self, Self::Glam | Self::GlamWaypoints | Self::GlamMap)
+    }
+}
+
+impl std::fmt::Display for AgentKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for AgentKind {
+    type Err = NavError;
+
+    fn from_str(s: &str) -> Result<Self, NavError> {
+        let all = <Self as clap::ValueEnum>::value_variants();
+        all.iter().copied().find(|k| k.name() == s).ok_or_else(|| {
+            let names: Vec<_> = all.iter().map(|k| k.name()).collect();
+            NavError::Agent(format!(
+                "unknown agent {s:?}; the agents are {}",
+                names.join(", ")
+            ))
+        })
+    }
+}
 
 /// The memory's sizes for a model (D_f, H, N, token voxel), or the defaults without one.
 pub fn memory_sizes(glam: Option<&Glam>) -> (usize, usize, usize, f32) {
@@ -23,7 +79,7 @@ pub fn memory_sizes(glam: Option<&Glam>) -> (usize, usize, usize, f32) {
 }
 
 fn explorer(
-    kind: &str,
+    kind: AgentKind,
     glam: &Option<Arc<Glam>>,
     sim: Option<&Simulator>,
 ) -> Result<Box<dyn Explorer>, NavError> {
@@ -33,13 +89,13 @@ fn explorer(
             .ok_or_else(|| NavError::Agent(format!("agent {kind} needs a model")))
     };
     match kind {
-        "glam" => model(GlamOutputs::Both),
-        "glam-waypoints" => model(GlamOutputs::Waypoints),
-        "glam-map" => model(GlamOutputs::Map),
-        "frontier" => Ok(Box::new(NearestFrontier)),
-        "vlfm" => Ok(Box::<ValueFrontier>::default()),
-        "retrieval" => Ok(Box::<RetrievalExplorer>::default()),
-        "oracle" => match sim.and_then(|s| s.goal().zip(s.grid())) {
+        AgentKind::Glam => model(GlamOutputs::Both),
+        AgentKind::GlamWaypoints => model(GlamOutputs::Waypoints),
+        AgentKind::GlamMap => model(GlamOutputs::Map),
+        AgentKind::Frontier => Ok(Box::new(NearestFrontier)),
+        AgentKind::Vlfm => Ok(Box::<ValueFrontier>::default()),
+        AgentKind::Retrieval => Ok(Box::<RetrievalExplorer>::default()),
+        AgentKind::Oracle => match sim.and_then(|s| s.goal().zip(s.grid())) {
             Some((goal, grid)) => Ok(Box::new(OracleExplorer {
                 goal: goal.clone(),
                 grid: grid.clone(),
@@ -48,16 +104,13 @@ fn explorer(
                 "the oracle needs the built-in simulator, started on an episode".into(),
             )),
         },
-        other => Err(NavError::Agent(format!(
-            "unknown agent {other:?}; the agents are {AGENTS}"
-        ))),
     }
 }
 
 /// The agent `kind` with `service` for features, depth used up to `max_range` metres. `sim` is
 /// needed by the oracle only (it reads the simulator's geodesics).
 pub fn build_agent(
-    kind: &str,
+    kind: AgentKind,
     glam: &Option<Arc<Glam>>,
     service: Box<dyn FeatureService + Send>,
     max_range: f32,

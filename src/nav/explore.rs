@@ -10,7 +10,8 @@ use nalgebra::Isometry3;
 use crate::memory::{DepthView, Memory, TokenHistory};
 use crate::model::{Glam, Sample};
 use crate::planner::{AStar, Frontier, GlobalPlanner, PlanGrid};
-use crate::sim::{GoalMap, NavGrid, Pose};
+use crate::robot::Pose;
+use crate::sim::{GoalMap, NavGrid};
 
 use super::NavError;
 

@@ -13,7 +13,7 @@ mod value_map;
 mod votes;
 
 pub use agent::{AgentConfig, AgentState, Mode, NavAgent};
-pub use build::{build_agent, memory_sizes, AGENTS};
+pub use build::{build_agent, memory_sizes, AgentKind};
 pub use explore::{
     ExploreContext, Explorer, GlamExplorer, GlamOutputs, NearestFrontier, OracleExplorer,
 };
@@ -21,7 +21,7 @@ pub use perception::Perception;
 pub use retrieval::RetrievalExplorer;
 pub use value_map::{ValueFrontier, ValueMap};
 
-use crate::sim::{Action, Observation};
+use crate::robot::{Action, Observation};
 
 /// Wall time an agent spent, by part (ms, summed over the steps so far).
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -36,6 +36,8 @@ pub struct Timings {
 pub enum NavError {
     #[error(transparent)]
     Memory(#[from] crate::memory::MemoryError),
+    #[error(transparent)]
+    Feature(#[from] crate::robot::FeatureError),
     #[error(transparent)]
     Model(#[from] crate::model::ModelError),
     #[error("{0}")]

@@ -4,8 +4,8 @@
 
 use std::time::Instant;
 
-use crate::memory::{DepthView, Detection, FeatureService, Memory, MemoryError};
-use crate::sim::Observation;
+use crate::memory::{DepthView, Detection, Memory, MemoryError};
+use crate::robot::{FeatureService, Observation};
 
 use super::Timings;
 
@@ -51,7 +51,7 @@ impl Perception {
             .frames
             .iter()
             .zip(&features)
-            .map(|(f, feat)| f.depth_view(feat))
+            .map(|(f, feat)| DepthView::of(f, feat))
             .collect();
         let d = self.service.d_f();
         let mut detections = vec![];

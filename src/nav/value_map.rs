@@ -151,7 +151,8 @@ mod tests {
     use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion};
 
     use super::*;
-    use crate::memory::{Features, Intrinsics};
+    use crate::memory::Features;
+    use crate::robot::Intrinsics;
 
     /// A camera 1 m up looking along the robot's x axis, every pixel 2 m deep (so each column
     /// sees the floor out to 2 m along its ray), every pixel's feature `f`.

@@ -7,7 +7,7 @@
 use std::collections::{BTreeMap, HashMap};
 
 use crate::memory::{same_category, Detection, Landmark};
-use crate::sim::Pose;
+use crate::robot::Pose;
 
 /// A viewpoint: the robot's place in 1 m cells. Not the bearing and distance to the landmark,
 /// since its centroid moves as points fuse into it, so that one place would give several.

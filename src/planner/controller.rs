@@ -5,7 +5,7 @@
 
 use std::collections::VecDeque;
 
-use crate::sim::{Action, Pose};
+use crate::robot::{Action, Pose};
 
 /// Follows a path with the simulator's actions.
 pub trait Controller {

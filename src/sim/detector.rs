@@ -8,12 +8,11 @@
 //! `CONFUSIONS`, confidences of true and confused labels overlap, and an error persists while
 //! the object is seen from about the same place.
 
-use crate::memory::CameraFrame;
+use crate::robot::{CameraFrame, Pose, ViewDetection};
 use crate::tensor::random::SplitMix;
 
 use super::scene::{Object, Scene, FIRST_OBJECT, GOAL_CATEGORIES};
 use super::semantics::CONFUSIONS;
-use super::Pose;
 
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DetectorConfig {
@@ -71,18 +70,6 @@ impl Default for HardDetector {
             false_positive_rate: 0.01,
         }
     }
-}
-
-/// One detection in one view.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ViewDetection {
-    pub view: usize,
-    pub category: String,
-    /// Row-major pixel indices of the mask.
-    pub pixels: Vec<u32>,
-    pub confidence: f32,
-    /// The object it is of (None for a false detection); for evaluation, not for agents.
-    pub instance: Option<u32>,
 }
 
 /// The detections in `frames`, seen from `pose`.

@@ -1,44 +1,18 @@
-//! The environment trait, whose observations are what a real robot or an external simulator
-//! gives, and the built-in simulator behind it.
+//! The built-in simulator behind the robot interface's [`Environment`].
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, MutexGuard};
 
-use nalgebra::Isometry3;
-
-use crate::memory::CameraFrame;
+use crate::robot::{Action, Environment, Observation, Pose};
 use crate::tensor::random::SplitMix;
 
-use super::detector::{detect, DetectorConfig, ViewDetection};
+use super::detector::{detect, DetectorConfig};
 use super::episode::{sees, Episode, GoalMap};
 use super::expert::Plan;
 use super::grid::{NavGrid, CELL};
 use super::metrics::EpisodeMetrics;
 use super::views::Rig;
-use super::{Action, Homes, Pose, Scene, SimError};
-
-/// What the agent gets after a reset and after each action.
-#[derive(Clone, Debug)]
-pub struct Observation {
-    pub step: u32,
-    pub pose: Pose,
-    pub robot_to_world: Isometry3<f32>,
-    /// Front, left, back, right (empty when the simulator does not render).
-    pub frames: Vec<CameraFrame>,
-    pub detections: Vec<ViewDetection>,
-    /// The last action was a blocked forward.
-    pub collided: bool,
-    /// The episode is over (STOP, or the budget is spent).
-    pub done: bool,
-}
-
-/// An ObjectNav environment: the built-in simulator, or an adapter for a robot or Habitat.
-pub trait Environment {
-    fn reset(&mut self, episode: &Episode) -> Result<Observation, SimError>;
-    fn step(&mut self, action: Action) -> Result<Observation, SimError>;
-    /// The episode's metrics so far, computed by the environment, not the agent.
-    fn metrics(&self) -> EpisodeMetrics;
-}
+use super::{Homes, Scene, SimError};
 
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SimConfig {
@@ -179,9 +153,45 @@ impl Simulator {
             done: run.stopped || run.steps >= self.config.max_steps,
         }
     }
+
+    /// The episode's metrics so far (docs/design.md section 6), from what the simulator knows and
+    /// the agent does not.
+    pub fn metrics(&self) -> EpisodeMetrics {
+        let Some(run) = &self.run else {
+            return EpisodeMetrics::default();
+        };
+        let grid = &self.world().1;
+        let at_goal = grid
+            .cell(run.pose.x, run.pose.y)
+            .is_some_and(|c| run.goal.success[c]);
+        let success = run.stopped && at_goal;
+        let d0 = run.episode.geodesic_distance;
+        EpisodeMetrics {
+            episode: run.episode.id.clone(),
+            goal: run.episode.goal.clone(),
+            success,
+            spl: if success {
+                d0 / d0.max(run.path_length)
+            } else {
+                0.0
+            },
+            distance_to_goal: run.goal.distance_at(grid, run.pose.x, run.pose.y),
+            geodesic_distance: d0,
+            path_length: run.path_length,
+            path_to_first_target: run.first_target,
+            collisions: run.collisions,
+            steps: run.steps,
+            false_stop: run.stopped && !at_goal,
+            timeout: !run.stopped && run.steps >= self.config.max_steps,
+            ms_per_step: 0.0,
+        }
+    }
 }
 
 impl Environment for Simulator {
+    type Episode = Episode;
+    type Error = SimError;
+
     fn reset(&mut self, episode: &Episode) -> Result<Observation, SimError> {
         let err = |reason: String| SimError::Episode {
             episode: episode.id.clone(),
@@ -276,37 +286,6 @@ impl Environment for Simulator {
         }
         self.note_sight();
         Ok(self.observation(collided))
-    }
-
-    fn metrics(&self) -> EpisodeMetrics {
-        let Some(run) = &self.run else {
-            return EpisodeMetrics::default();
-        };
-        let grid = &self.world().1;
-        let at_goal = grid
-            .cell(run.pose.x, run.pose.y)
-            .is_some_and(|c| run.goal.success[c]);
-        let success = run.stopped && at_goal;
-        let d0 = run.episode.geodesic_distance;
-        EpisodeMetrics {
-            episode: run.episode.id.clone(),
-            goal: run.episode.goal.clone(),
-            success,
-            spl: if success {
-                d0 / d0.max(run.path_length)
-            } else {
-                0.0
-            },
-            distance_to_goal: run.goal.distance_at(grid, run.pose.x, run.pose.y),
-            geodesic_distance: d0,
-            path_length: run.path_length,
-            path_to_first_target: run.first_target,
-            collisions: run.collisions,
-            steps: run.steps,
-            false_stop: run.stopped && !at_goal,
-            timeout: !run.stopped && run.steps >= self.config.max_steps,
-            ms_per_step: 0.0,
-        }
     }
 }
 

@@ -8,7 +8,8 @@ use std::path::Path;
 use super::expert::{shortest_walk, Body};
 use super::grid::NavGrid;
 use super::scene::{Homes, Scene, GOAL_CATEGORIES};
-use super::{Pose, SimError};
+use super::SimError;
+use crate::robot::Pose;
 use crate::tensor::random::SplitMix;
 
 /// How near a goal instance a success place is (m).

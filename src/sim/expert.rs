@@ -15,7 +15,8 @@ use std::collections::{BinaryHeap, HashMap};
 use super::env::{forward_on, wrap};
 use super::episode::GoalMap;
 use super::grid::NavGrid;
-use super::{Action, Pose, SimConfig, Simulator};
+use super::{SimConfig, Simulator};
+use crate::robot::{Action, Pose};
 
 /// The most poses one search expands before it gives up.
 const MAX_EXPANDED: usize = 2_000_000;

@@ -10,7 +10,7 @@
 
 use std::collections::HashMap;
 
-use crate::memory::{CameraFrame, FeatureMap, FeatureService, MemoryError};
+use crate::robot::{CameraFrame, FeatureError, FeatureMap, FeatureService};
 use crate::tensor::random::SplitMix;
 
 use super::scene::{Homes, Scene, FIRST_OBJECT, GOAL_CATEGORIES, ROOM_SURFACES};
@@ -115,8 +115,8 @@ impl FeatureService for SyntheticFeatures {
         self.d_f
     }
 
-    fn frame_features(&mut self, frame: &CameraFrame) -> Result<FeatureMap, MemoryError> {
-        let err = |reason: &str| MemoryError::View {
+    fn frame_features(&mut self, frame: &CameraFrame) -> Result<FeatureMap, FeatureError> {
+        let err = |reason: &str| FeatureError::View {
             view: frame.name.clone(),
             reason: reason.into(),
         };
@@ -176,7 +176,7 @@ impl FeatureService for SyntheticFeatures {
 
     /// The direction of the goal category the text names (longest name first, so "tv_stand" is
     /// not "tv"); text naming none gets a direction of its own.
-    fn text_feature(&mut self, text: &str) -> Result<Vec<f32>, MemoryError> {
+    fn text_feature(&mut self, text: &str) -> Result<Vec<f32>, FeatureError> {
         let t = text.to_lowercase().replace('_', " ");
         let mut names: Vec<&str> = GOAL_CATEGORIES.to_vec();
         names.extend(["tv stand", "television"]);

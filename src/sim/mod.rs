@@ -1,4 +1,4 @@
-//! A built-in ObjectNav simulator behind the [`Environment`] trait: procedural apartments and
+//! A built-in ObjectNav simulator behind the robot interface ([`crate::robot::Environment`]): procedural apartments and
 //! offices, four RGB-D views with instance ids and synthetic features, a simulated detector,
 //! Habitat's agent (radius 0.18 m, forward 0.25 m, turns of 30 degrees, STOP, no sliding, 500
 //! steps), episodes with geodesic distances, the metrics of docs/design.md section 6, and the
@@ -19,11 +19,9 @@ mod views;
 
 use std::path::{Path, PathBuf};
 
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-
-pub use detector::{detect, DetectorConfig, ViewDetection};
+pub use detector::{detect, DetectorConfig};
 pub(crate) use env::wrap;
-pub use env::{Environment, Observation, SimConfig, Simulator};
+pub use env::{SimConfig, Simulator};
 pub use episode::{generate, sees, Episode, EpisodeSet, GoalMap, Split, SUCCESS_DISTANCE};
 pub use expert::{expert_action, expert_walk};
 pub use features::SyntheticFeatures;
@@ -35,33 +33,6 @@ pub use scene::{
 };
 pub use semantics::{affinity, goal_probability, CONFUSIONS, ROOM_TYPES};
 pub use views::{Rig, VIEW_NAMES};
-
-/// The robot on the floor plane: x, y (m) and yaw (radians, counter-clockwise from +x).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Pose {
-    pub x: f32,
-    pub y: f32,
-    pub yaw: f32,
-}
-
-impl Pose {
-    pub fn robot_to_world(&self) -> Isometry3<f32> {
-        Isometry3::from_parts(
-            Translation3::new(self.x, self.y, 0.0),
-            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), self.yaw),
-        )
-    }
-}
-
-/// The agent's discrete actions.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Action {
-    Forward,
-    TurnLeft,
-    TurnRight,
-    Stop,
-}
 
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {

@@ -4,8 +4,8 @@
 
 use std::path::Path;
 
-use crate::memory::CameraFrame;
 use crate::picture::{colour, Canvas};
+use crate::robot::CameraFrame;
 
 use super::grid::NavGrid;
 use super::scene::{Scene, FIRST_OBJECT};

@@ -4,11 +4,11 @@
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
-use crate::memory::{CameraFrame, Intrinsics};
 use crate::picture::colour;
+use crate::robot::{CameraFrame, Intrinsics, Pose};
 
 use super::scene::{CEILING, FLOOR, ROOM_SURFACES, WALL};
-use super::{Pose, Scene};
+use super::Scene;
 
 pub const VIEW_NAMES: [&str; 4] = ["front", "left", "back", "right"];
 

@@ -39,11 +39,11 @@ pub fn rel_err(out: &[f32], reference: &[f32], row: usize, keep: Option<&[bool]>
 }
 
 /// The shipped `models/glam-tiny` and its example input (four held-out samples).
-pub fn glam_tiny() -> (glam::model::Glam, glam::model::GlamBatch) {
+pub fn glam_tiny() -> (glam_engine::model::Glam, glam_engine::model::GlamBatch) {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/glam-tiny");
-    let glam = glam::model::Glam::load(&dir).unwrap();
+    let glam = glam_engine::model::Glam::load(&dir).unwrap();
     let input = dir.join("example.in.safetensors");
-    let batch = glam::model::GlamBatch::from_file(&input, &glam.config, None).unwrap();
+    let batch = glam_engine::model::GlamBatch::from_file(&input, &glam.config, None).unwrap();
     (glam, batch)
 }
 
