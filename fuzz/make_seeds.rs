@@ -1,7 +1,7 @@
 //! The seeds that the engine writes itself (fuzz/seeds/), made anew by `--make-seeds`. A seed
 //! that changes leaves its target's corpus undecodable (fuzz/corpus.rs): fuzz that target again.
 
-use glam_engine::memory::Memory;
+use glam_engine::memory::{Memory, MemoryConfig};
 use glam_engine::sim::EpisodeSet;
 
 use crate::targets::{root, scratch, seed_file, TARGETS};
@@ -60,7 +60,7 @@ fn made(kind: &str) -> Vec<u8> {
     } else {
         let obs = sim.reset(&episodes[0]).expect("reset");
         let mut p = perception(&sim);
-        let mut memory = Memory::new(0.1, 32, 0.5, 3, 1.0);
+        let mut memory = Memory::new(&MemoryConfig::default(), 32);
         if kind == "memory" {
             p.update(&mut memory, &obs, 0, &mut Default::default())
                 .expect("observe");

@@ -87,7 +87,7 @@ def qwen3_config() -> Qwen3Config:
 
 
 FIXTURE_GLAM = dict(d_f=12, n=30, h=3, f=2, q=5, d_w=16, d_a=8, s_x=2.0, s_y=1.5, lambda_v=1.0,
-                    lambda_w=0.5, voxel_size=0.1, max_abs_coord=64, token_order_version=1)
+                    lambda_w=0.5, token_size=0.1, max_abs_coord=64, token_order_version=1)
 
 
 # ---- inputs ----------------------------------------------------------------------------------
@@ -232,7 +232,7 @@ def shipped_tiny(gen, tok) -> None:
                          "mrope_section": [3, 3, 2], "mrope_interleaved": True},
     )
     cfg = GlamConfig(d_f=32, n=64, h=4, f=4, q=16, d_w=32, d_a=16, s_x=2.0, s_y=2.0, lambda_v=1.0,
-                     lambda_w=1.0, voxel_size=0.1, max_abs_coord=128, mrope_section=[3, 3, 2],
+                     lambda_w=1.0, token_size=0.1, max_abs_coord=128, mrope_section=[3, 3, 2],
                      token_order_version=1)
     model = build(bcfg, cfg, TINY, gen, tok, backbone_dtype=torch.bfloat16)
     batch = make_batch(

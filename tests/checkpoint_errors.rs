@@ -324,8 +324,8 @@ fn glam_json_sizes_and_scales_are_checked_with_the_field_named() {
             "values per sample",
         ),
         (
-            serde_json::json!({"voxel_size": 0.0}),
-            "voxel_size",
+            serde_json::json!({"token_size": 0.0}),
+            "token_size",
             "positive number, found 0",
         ),
         (
@@ -338,4 +338,24 @@ fn glam_json_sizes_and_scales_are_checked_with_the_field_named() {
         let msg = err(edit);
         assert!(msg.contains(field) && msg.contains(says), "{msg}");
     }
+}
+
+#[test]
+fn a_glam_json_of_the_older_name_voxel_size_reads_as_the_token_size() {
+    let src =
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/glam-tiny/glam.json");
+    let mut old: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(&src).unwrap()).unwrap();
+    let map = old.as_object_mut().unwrap();
+    let size = map
+        .remove("token_size")
+        .expect("the shipped glam.json names token_size");
+    map.insert("voxel_size".into(), serde_json::json!(0.2));
+    let path = std::env::temp_dir().join(format!("glam-test-{}-old.json", std::process::id()));
+    fs::write(&path, old.to_string()).unwrap();
+    let read = glam_engine::model::GlamConfig::from_file(&path).unwrap();
+    let shipped = glam_engine::model::GlamConfig::from_file(&src).unwrap();
+    assert_eq!(read.token_size, 0.2);
+    assert_eq!(shipped.token_size, size.as_f64().unwrap() as f32);
+    let _ = fs::remove_file(path);
 }

@@ -181,8 +181,8 @@ fn bench_and_devices_run() {
 
 #[test]
 fn memory_files_render_answer_and_summarise() {
-    use glam_engine::memory::{Detection, Memory};
-    let mut memory = Memory::new(0.1, 1, 0.5, 3, 1.0);
+    use glam_engine::memory::{Detection, Memory, MemoryConfig};
+    let mut memory = Memory::new(&MemoryConfig::default(), 1);
     let det = |c: &str, x: f32| Detection {
         category: c.into(),
         points: vec![[x, 0.0, 0.0]],
@@ -421,6 +421,24 @@ fn an_interrupted_eval_resumes_to_the_results_of_an_uninterrupted_one() {
             && err.contains("progress.jsonl: line 1: episode val-3-")
             && err.contains("is not in this run's episodes"),
         "{err}"
+    );
+    // A settings file from before a setting existed (here the grid's cell) resumes: the
+    // missing setting is its default, which the run had.
+    let path = whole.join("frontier/settings.json");
+    let mut older: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    assert!(older.as_object_mut().unwrap().remove("cell").is_some());
+    std::fs::write(&path, older.to_string()).unwrap();
+    let again = glam()
+        .args(args)
+        .arg(&whole)
+        .arg("--resume")
+        .output()
+        .unwrap();
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
     );
     // Resuming with other agent settings is an error naming the settings file.
     let tuned = glam()

@@ -8,7 +8,7 @@ use glam_engine::data::{
     record_expert, samples, Encoding, MapConfig, QuerySampling, RecordedStep, Recorder, Recording,
     SliceConfig,
 };
-use glam_engine::memory::{map_tokens, Memory, StepTokens};
+use glam_engine::memory::{map_tokens, Memory, MemoryConfig, StepTokens};
 use glam_engine::nav::Perception;
 use glam_engine::robot::{Action, Environment, Pose};
 use glam_engine::sim::{generate, Homes, SimConfig, Simulator, Split, SyntheticFeatures};
@@ -444,7 +444,7 @@ fn frontier_agent(sim: &Simulator, ep: &glam_engine::sim::Episode) -> glam_engin
         Box::new(NearestFrontier),
         Box::new(|| {
             (
-                Memory::new(0.1, 8, 0.5, 3, 1.0),
+                Memory::new(&MemoryConfig::default(), 8),
                 TokenHistory::new(2, 8, 0.1, 8),
             )
         }),
@@ -578,7 +578,7 @@ fn a_hard_episode_records_in_at_most_150_kb_a_step_and_reads_back_to_the_simulat
         max_range: live.config.rig.max_depth,
         mask_stride: 4,
     };
-    let mut memory = Memory::new(0.1, 32, 0.5, 3, 1.0);
+    let mut memory = Memory::new(&MemoryConfig::default(), 32);
     for (t, s) in rec.steps.iter().enumerate() {
         perception
             .update(&mut memory, &obs, t as u64, &mut Default::default())

@@ -5,8 +5,8 @@
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 use glam_engine::memory::{
-    back_project, map_tokens, Cloud, DepthView, Features, Occupancy, StepTokens, TokenHistory,
-    VoxelMap,
+    back_project, map_tokens, Cloud, DepthView, Features, MemoryConfig, Occupancy, StepTokens,
+    TokenHistory, VoxelMap,
 };
 use glam_engine::robot::Intrinsics;
 
@@ -595,7 +595,13 @@ fn an_observation_updates_voxels_landmarks_and_places() {
         depth: &depth,
         features: Features::per_pixel(&features),
     };
-    let mut memory = Memory::new(0.1, 1, 0.5, 2, 1.0);
+    let mut memory = Memory::new(
+        &MemoryConfig {
+            miss_limit: 2,
+            ..Default::default()
+        },
+        1,
+    );
     let chair = detection("chair", [1.5, 0.0, 0.0], 1.0, 0.8);
     let skipped = memory
         .observe(&[view], &[chair], &Isometry3::identity(), 1, 5.0)
@@ -817,7 +823,7 @@ fn non_finite_features_or_poses_are_reported_and_leave_the_memory_unchanged() {
             stride: 2,
         },
     };
-    let mut memory = Memory::new(0.1, 5, 0.5, 3, 1.0);
+    let mut memory = Memory::new(&MemoryConfig::default(), 5);
     let before = memory.clone();
     let msg = memory
         .observe(&[view], &[], &Isometry3::identity(), 1, 10.0)

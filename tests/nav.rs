@@ -3,7 +3,7 @@
 //! everything or half of what it sees.
 
 use glam_engine::eval::{run, MakeAgent};
-use glam_engine::memory::{Memory, TokenHistory};
+use glam_engine::memory::{Memory, MemoryConfig, TokenHistory};
 use glam_engine::nav::{
     AgentConfig, Explorer, Mode, NavAgent, NearestFrontier, OracleExplorer, Perception,
 };
@@ -26,7 +26,7 @@ fn agent(sim: &Simulator, explorer: Box<dyn Explorer>) -> NavAgent {
         explorer,
         Box::new(|| {
             (
-                Memory::new(0.1, 16, 0.5, 3, 1.0),
+                Memory::new(&MemoryConfig::default(), 16),
                 TokenHistory::new(2, 16, 0.1, 16),
             )
         }),

@@ -2,8 +2,9 @@
 //! scripted maps, and the controller in the simulator (reaching a goal, recovering from a
 //! collision the map did not predict).
 
+use glam_engine::memory::{Cloud, VoxelMap};
 use glam_engine::planner::{
-    frontiers, AStar, Cell, Controller, GlobalPlanner, PathFollower, PlanGrid,
+    frontiers, AStar, Cell, Controller, GlobalPlanner, GridConfig, PathFollower, PlanGrid,
 };
 use glam_engine::robot::Environment;
 use glam_engine::sim::{Box3, Episode, Homes, Scene, SimConfig, Simulator, Split};
@@ -64,6 +65,68 @@ fn inflation_blocks_the_cells_within_the_radius() {
     // Diagonally (2, 2) is 0.28 m away; the chamfer distance says 0.283.
     assert!(g.passable(12 * 21 + 12));
     assert!(!g.passable(11 * 21 + 11));
+}
+
+#[test]
+fn a_coarser_cell_is_occupied_when_any_voxel_column_in_it_is_and_free_when_any_is_seen() {
+    // Scattered hits in a 2 m box from a few eyes: obstacles in the body band, floor below it.
+    let mut seed = 7u64;
+    let mut next = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 40) as f32 / (1u64 << 24) as f32
+    };
+    let mut cloud = Cloud {
+        points: vec![],
+        features: vec![],
+        origins: vec![],
+        skipped: 0,
+    };
+    for i in 0..300 {
+        let z = if i % 3 == 0 { 0.05 } else { 0.2 + 1.2 * next() };
+        cloud.points.push([2.0 * next(), 2.0 * next(), z]);
+        cloud.features.push(1.0);
+        cloud
+            .origins
+            .push([[0.3, 0.3, 0.9], [1.7, 1.5, 0.9]][i % 2]);
+    }
+    let mut map = VoxelMap::new(0.1, 1);
+    let mut update = map.fusion();
+    update.add_cloud(&cloud).unwrap();
+    map.integrate(&update, 1);
+    let grid = |cell: f32| {
+        let config = GridConfig {
+            cell,
+            ..GridConfig::default()
+        };
+        PlanGrid::from_voxels(&map, [-0.4, -0.4], [2.4, 2.4], &config, &[])
+    };
+    let fine = grid(0.1);
+    assert!(fine.cells.contains(&Cell::Occupied) && fine.cells.contains(&Cell::Free));
+    for k in [2usize, 4] {
+        let coarse = grid(0.1 * k as f32);
+        assert_eq!(
+            (coarse.w, coarse.h),
+            (fine.w.div_ceil(k), fine.h.div_ceil(k))
+        );
+        for (i, &c) in coarse.cells.iter().enumerate() {
+            let (cx, cy) = (i % coarse.w, i / coarse.w);
+            let inside: Vec<Cell> = (0..k * k)
+                .map(|j| (cx * k + j % k, cy * k + j / k))
+                .filter(|&(x, y)| x < fine.w && y < fine.h)
+                .map(|(x, y)| fine.cells[y * fine.w + x])
+                .collect();
+            let want = if inside.contains(&Cell::Occupied) {
+                Cell::Occupied
+            } else if inside.contains(&Cell::Free) {
+                Cell::Free
+            } else {
+                Cell::Unknown
+            };
+            assert_eq!(c, want, "cell {cx}, {cy} of {} m", coarse.cell);
+        }
+    }
 }
 
 #[test]

@@ -41,6 +41,7 @@ key, a value of the wrong type or out of its domain raises ValueError naming the
 | verify_confidence | float in [0, 1] | 0.5 | a goal landmark counts as verified from this confidence ... |
 | verify_observations | int >= 1 | 2 | ... and this many observations; STOP needs the goal's label from this many viewpoints |
 | keep_confidence | float in [0, 1] | 0.25 | a verified landmark stays the target while its confidence is at least this |
+| cell | float > 0 | 0.1 | the planning grid's cell (m), onto which the memory's voxels are projected |
 | body | [low, high], 0 <= low < high | [0.1, 1.5] | the robot's height band (m): what is in it blocks the planning grid |
 | radius | float >= 0 | 0.18 | the robot's radius (m), by which obstacles are inflated |
 | min_frontier_cells | int >= 1 | 4 | frontiers of fewer cells are ignored |

@@ -20,7 +20,7 @@ class GlamConfig:
     s_y: float
     lambda_v: float
     lambda_w: float
-    voxel_size: float
+    token_size: float
     max_abs_coord: int
     mrope_section: list[int] | None = None
     token_order_version: int = 1
@@ -30,7 +30,7 @@ class GlamConfig:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise ValueError(f"glam.json: {name} must be a positive integer, found {v!r}")
-        for name in ("s_x", "s_y", "voxel_size"):
+        for name in ("s_x", "s_y", "token_size"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or isinstance(v, bool) or not v > 0:
                 raise ValueError(f"glam.json: {name} must be a positive number, found {v!r}")
@@ -53,6 +53,8 @@ class GlamConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> "GlamConfig":
+        if "voxel_size" in d and "token_size" not in d:  # the name before tokens had their own
+            d = {("token_size" if k == "voxel_size" else k): v for k, v in d.items()}
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(d) - names)
         if unknown:

@@ -20,13 +20,14 @@ use crate::observation::{action_name, parse};
 const KEYS: [&str; 3] = ["agent", "backend", "max_range"];
 
 /// The config keys of `glam_engine::nav::AgentConfig`'s fields, in its order.
-const SETTINGS: [&str; 15] = [
+const SETTINGS: [&str; 16] = [
     "replan_every",
     "history_every",
     "stop_radius",
     "verify_confidence",
     "verify_observations",
     "keep_confidence",
+    "cell",
     "body",
     "radius",
     "min_frontier_cells",
@@ -123,8 +124,9 @@ fn set(c: &mut AgentConfig, key: &str, v: &Bound<'_, PyAny>) -> PyResult<()> {
         "verify_confidence" => c.verify_confidence = real(key, v, unit, "a value in [0, 1]")?,
         "verify_observations" => c.verify_observations = count(key, v, 1)?,
         "keep_confidence" => c.keep_confidence = real(key, v, unit, "a value in [0, 1]")?,
-        "body" => c.body = band(v)?,
-        "radius" => c.radius = real(key, v, non_negative, ">= 0 metres")?,
+        "cell" => c.grid.cell = real(key, v, positive, "> 0 metres")?,
+        "body" => c.grid.body = band(v)?,
+        "radius" => c.grid.radius = real(key, v, non_negative, ">= 0 metres")?,
         "min_frontier_cells" => c.min_frontier_cells = count(key, v, 1)?,
         "eye_height" => c.eye_height = real(key, v, positive, "> 0 metres")?,
         // 0 is allowed: what a step collided with is then never kept blocked.
@@ -152,8 +154,9 @@ fn settings<'py>(d: &Bound<'py, PyDict>, c: &AgentConfig) -> PyResult<()> {
     d.set_item("verify_confidence", short(c.verify_confidence))?;
     d.set_item("verify_observations", c.verify_observations)?;
     d.set_item("keep_confidence", short(c.keep_confidence))?;
-    d.set_item("body", c.body.map(short).to_vec())?;
-    d.set_item("radius", short(c.radius))?;
+    d.set_item("cell", short(c.grid.cell))?;
+    d.set_item("body", c.grid.body.map(short).to_vec())?;
+    d.set_item("radius", short(c.grid.radius))?;
     d.set_item("min_frontier_cells", c.min_frontier_cells)?;
     d.set_item("eye_height", short(c.eye_height))?;
     d.set_item("blocked_steps", c.blocked_steps)?;

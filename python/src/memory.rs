@@ -4,7 +4,9 @@
 
 use std::path::PathBuf;
 
-use glam_engine::memory::{map_tokens, questions, Memory as Engine, Retrieval, TokenHistory};
+use glam_engine::memory::{
+    map_tokens, questions, Memory as Engine, MemoryConfig, Retrieval, TokenHistory,
+};
 use glam_engine::nav::{Perception, Timings};
 use glam_engine::robot::{Pose, ProvidedFeatures};
 use numpy::{IntoPyArray, PyArrayMethods};
@@ -45,20 +47,25 @@ fn answer<'py>(py: Python<'py>, a: questions::Answer) -> PyResult<Bound<'py, PyD
 impl Memory {
     /// An empty memory: voxels of `voxel_size` metres with `d_f` features, landmarks fused within
     /// `merge_distance` and dropped after `miss_limit` misses, places every `place_spacing` m.
+    /// What is not given is the engine's default (glam_engine::memory::MemoryConfig).
     #[new]
-    #[pyo3(signature = (voxel_size = 0.1, d_f = 32, merge_distance = 0.5, miss_limit = 3, place_spacing = 1.0, max_range = 10.0))]
+    #[pyo3(signature = (voxel_size = None, d_f = 32, merge_distance = None, miss_limit = None, place_spacing = None, max_range = 10.0))]
     fn new(
-        voxel_size: f32,
+        voxel_size: Option<f32>,
         d_f: usize,
-        merge_distance: f32,
-        miss_limit: u32,
-        place_spacing: f32,
+        merge_distance: Option<f32>,
+        miss_limit: Option<u32>,
+        place_spacing: Option<f32>,
         max_range: f32,
     ) -> Self {
-        wrap(
-            Engine::new(voxel_size, d_f, merge_distance, miss_limit, place_spacing),
-            max_range,
-        )
+        let d = MemoryConfig::default();
+        let config = MemoryConfig {
+            voxel_size: voxel_size.unwrap_or(d.voxel_size),
+            merge_distance: merge_distance.unwrap_or(d.merge_distance),
+            miss_limit: miss_limit.unwrap_or(d.miss_limit),
+            place_spacing: place_spacing.unwrap_or(d.place_spacing),
+        };
+        wrap(Engine::new(&config, d_f), max_range)
     }
 
     /// Fuses one observation dict (the keys of `NavAgent.act`; no goal needed) at update `step`.
@@ -137,18 +144,20 @@ impl Memory {
     }
 
     /// GLaM's map inputs now, for a robot at `pose` (x, y, yaw): the occupied voxels coarsened
-    /// into tokens of `token_size` metres, the N nearest, as one history step of H
+    /// into tokens of `token_size` metres (by default the voxel), the N nearest, as one history
+    /// step of H
     /// (`map_features [H*N, D_f]`, `map_coords [H*N, 3]`, `map_mask [H*N]`; older steps padded).
     /// The agent keeps a real history; this is one step of it.
-    #[pyo3(signature = (pose, h, n, token_size = 0.1))]
+    #[pyo3(signature = (pose, h, n, token_size = None))]
     fn map_tokens<'py>(
         &self,
         py: Python<'py>,
         pose: &Bound<'py, PyAny>,
         h: usize,
         n: usize,
-        token_size: f32,
+        token_size: Option<f32>,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let token_size = token_size.unwrap_or(self.memory.voxels.voxel_size);
         let (_, p) = f32s("pose", pose, &[Some(3)])?;
         let robot = Pose {
             x: p[0],

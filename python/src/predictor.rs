@@ -92,7 +92,7 @@ impl Predictor {
         self.backend.clone()
     }
 
-    /// The model's glam.json sizes: d_f, n, h, f, q, d_w, voxel_size, max_abs_coord.
+    /// The model's glam.json sizes: d_f, n, h, f, q, d_w, token_size, max_abs_coord.
     #[getter]
     fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let c = &self.glam.config;
@@ -103,7 +103,7 @@ impl Predictor {
         d.set_item("f", c.f)?;
         d.set_item("q", c.q)?;
         d.set_item("d_w", c.d_w)?;
-        d.set_item("voxel_size", c.voxel_size)?;
+        d.set_item("token_size", c.token_size)?;
         d.set_item("max_abs_coord", c.max_abs_coord)?;
         Ok(d)
     }

@@ -155,20 +155,24 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
         // The settings the agent ran with, beside its results; a resumed run keeps them.
         let mut settings = AgentConfig::default();
         args.tuning.apply(&mut settings);
-        let settings = serde_json::to_string_pretty(&settings)? + "\n";
+        let text = serde_json::to_string_pretty(&settings)? + "\n";
         let settings_path = dir.join("settings.json");
         if args.resume {
             if let Ok(before) = std::fs::read_to_string(&settings_path) {
-                if before != settings {
+                // Compared as values: a setting added since the run was made reads as its
+                // default, which is what the run had.
+                let theirs: AgentConfig = serde_json::from_str(&before)
+                    .map_err(|e| format!("{}: {e}", settings_path.display()))?;
+                if theirs != settings {
                     return Err(format!(
-                        "{}: --resume with other settings than the run's (theirs:\n{before}ours:\n{settings})",
+                        "{}: --resume with other settings than the run's (theirs:\n{before}ours:\n{text})",
                         settings_path.display()
                     )
                     .into());
                 }
             }
         }
-        std::fs::write(&settings_path, settings)?;
+        std::fs::write(&settings_path, text)?;
         let (log, done) = ProgressLog::open(&dir, &episodes, args.resume)?;
         let todo: Vec<_> = episodes
             .iter()
@@ -220,7 +224,7 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
             if let Err(e) = agent.memory.render(
                 &dir.join(format!("{}_memory.png", ep.id)),
                 50.0,
-                Some(agent.config.body),
+                Some(agent.config.grid.body),
             ) {
                 eprintln!("warning: {e}");
             }

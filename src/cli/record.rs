@@ -113,7 +113,7 @@ pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
     let set = EpisodeSet::load(&args.episodes)?;
     std::fs::create_dir_all(&args.out)?;
     let sim_config = SimConfig::default();
-    let map = MapConfig::new(cfg.d_f, cfg.voxel_size, sim_config.rig.max_depth);
+    let map = MapConfig::new(cfg.d_f, cfg.token_size, sim_config.rig.max_depth);
     let final_path = |id: &str| args.out.join(format!("{id}.mcap"));
     let todo: Vec<_> = set
         .episodes

@@ -5,7 +5,7 @@
 //! tenth of that. Reading rebuilds each step's map from the frames with the same perception,
 //! and the check says whether it is the one the recorder had, bit for bit.
 
-use crate::memory::{map_tokens, Memory, StepTokens};
+use crate::memory::{map_tokens, Memory, MemoryConfig, StepTokens};
 use crate::nav::Perception;
 use crate::sim::{Scene, SyntheticFeatures};
 
@@ -25,13 +25,14 @@ pub struct MapConfig {
 }
 
 impl MapConfig {
-    /// A map whose tokens are its voxels, as the engine's agents make it: detections sampled
-    /// every 4 mask pixels, the views taken from the recording's first observation.
-    pub fn new(d_f: usize, voxel_size: f32, max_range: f32) -> Self {
+    /// A map of the memory's default voxels cut into tokens of `token_size` (the model's), as
+    /// the engine's agents make it: detections sampled every 4 mask pixels, the views taken
+    /// from the recording's first observation.
+    pub fn new(d_f: usize, token_size: f32, max_range: f32) -> Self {
         Self {
             d_f,
-            voxel_size,
-            token_size: voxel_size,
+            voxel_size: MemoryConfig::default().voxel_size,
+            token_size,
             max_range,
             mask_stride: 4,
             views: vec![],
@@ -50,7 +51,11 @@ impl MapConfig {
     }
 
     pub fn memory(&self) -> Memory {
-        Memory::new(self.voxel_size, self.d_f, 0.5, 3, 1.0)
+        let config = MemoryConfig {
+            voxel_size: self.voxel_size,
+            ..MemoryConfig::default()
+        };
+        Memory::new(&config, self.d_f)
     }
 
     pub fn tokens(&self, memory: &Memory) -> StepTokens {

@@ -10,7 +10,7 @@ use base64::Engine;
 use serde_json::{json, Value};
 
 use crate::memory::StepTokens;
-use crate::planner::{frontiers, PlanGrid};
+use crate::planner::{frontiers, GridConfig, PlanGrid};
 use crate::robot::{Environment, Observation, Pose};
 use crate::sim::{expert_action, expert_walk, Episode, Simulator};
 
@@ -417,7 +417,7 @@ pub fn record_episode(
             &mut Default::default(),
         )?;
         visited.push([obs.pose.x, obs.pose.y]);
-        let grid = PlanGrid::from_voxels(&memory.voxels, lo, hi, [0.1, 1.5], 0.18, &visited);
+        let grid = PlanGrid::from_voxels(&memory.voxels, lo, hi, &GridConfig::default(), &visited);
         let tokens = map.tokens(&memory);
         let new: Vec<[f32; 3]> = tokens
             .centers

@@ -3,6 +3,7 @@
 //! map tokens for GLaM, and save/load.
 
 mod camera;
+mod config;
 mod error;
 mod fusion;
 mod landmarks;
@@ -15,6 +16,7 @@ mod tokens;
 mod voxels;
 
 pub use camera::{back_project, Cloud, DepthView, Features};
+pub use config::MemoryConfig;
 pub use error::MemoryError;
 pub use fusion::{Fusion, Segments};
 pub use landmarks::{same_category, Detection, Landmark, LandmarkMemory, LandmarkUpdate};
@@ -44,20 +46,12 @@ impl PartialEq for Memory {
 }
 
 impl Memory {
-    /// An empty memory: voxels of `voxel_size` with `d_f` features; landmarks fused within
-    /// `merge_distance` and dropped after `miss_limit` misses (confidence halved at each); places
-    /// every `place_spacing` metres.
-    pub fn new(
-        voxel_size: f32,
-        d_f: usize,
-        merge_distance: f32,
-        miss_limit: u32,
-        place_spacing: f32,
-    ) -> Self {
+    /// An empty memory of `config`'s sizes, its voxels holding `d_f` features.
+    pub fn new(config: &MemoryConfig, d_f: usize) -> Self {
         Self::from_parts(
-            VoxelMap::new(voxel_size, d_f),
-            LandmarkMemory::new(merge_distance, 0.5, miss_limit),
-            PlaceGraph::new(place_spacing),
+            VoxelMap::new(config.voxel_size, d_f),
+            LandmarkMemory::new(config.merge_distance, 0.5, config.miss_limit),
+            PlaceGraph::new(config.place_spacing),
         )
     }
 

@@ -32,8 +32,10 @@ pub struct GlamConfig {
     pub s_y: f32,
     pub lambda_v: f32,
     pub lambda_w: f32,
-    /// Metres per voxel.
-    pub voxel_size: f32,
+    /// Metres per side of a map token's voxel, the unit of its coordinates. Model directories
+    /// written before it had its own name call it `voxel_size`.
+    #[serde(alias = "voxel_size")]
+    pub token_size: f32,
     /// Largest accepted absolute voxel coordinate.
     pub max_abs_coord: i32,
     /// Multi-section RoPE split; required for a `qwen3` backbone.
@@ -99,7 +101,7 @@ impl GlamConfig {
         for (field, v) in [
             ("s_x", cfg.s_x),
             ("s_y", cfg.s_y),
-            ("voxel_size", cfg.voxel_size),
+            ("token_size", cfg.token_size),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(err(field, format!("must be a positive number, found {v}")));

@@ -6,7 +6,9 @@ use std::time::Instant;
 use crate::memory::{
     map_tokens, same_category, Detection, Landmark, Memory, Occupancy, TokenHistory,
 };
-use crate::planner::{frontiers, AStar, Controller, GlobalPlanner, PathFollower, PlanGrid};
+use crate::planner::{
+    frontiers, AStar, Controller, GlobalPlanner, GridConfig, PathFollower, PlanGrid,
+};
 use crate::robot::{Action, Observation, Pose};
 
 use super::explore::{ExploreContext, Explorer};
@@ -15,7 +17,8 @@ use super::revisit::least_recently_observed;
 use super::votes::{self, LabelVotes};
 use super::{Agent, NavError, Timings};
 
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct AgentConfig {
     /// Ask the explorer for a new subgoal at least this often (steps).
     pub replan_every: u32,
@@ -32,9 +35,9 @@ pub struct AgentConfig {
     pub verify_observations: u32,
     /// A verified landmark stays the target while its confidence is at least this.
     pub keep_confidence: f32,
-    /// The robot's body height band (m) for the planning grid.
-    pub body: [f32; 2],
-    pub radius: f32,
+    /// The planning grid's cell and the robot's body in it.
+    #[serde(flatten)]
+    pub grid: GridConfig,
     pub min_frontier_cells: usize,
     pub eye_height: f32,
     /// What a forward step collided with stays blocked for this many steps, then is tried
@@ -63,8 +66,7 @@ impl Default for AgentConfig {
             verify_confidence: 0.5,
             verify_observations: 2,
             keep_confidence: 0.25,
-            body: [0.1, 1.5],
-            radius: 0.18,
+            grid: GridConfig::default(),
             min_frontier_cells: 4,
             eye_height: 0.88,
             blocked_steps: 40,
@@ -228,8 +230,7 @@ impl NavAgent {
             &self.memory.voxels,
             lo,
             hi,
-            self.config.body,
-            self.config.radius,
+            &self.config.grid,
             &self.visited,
         );
         let now = self.step;
@@ -361,7 +362,7 @@ impl NavAgent {
         }
         if a == Action::Forward
             && self.turns < 2
-            && self.clearance(grid, pose, 0.0) <= self.config.radius
+            && self.clearance(grid, pose, 0.0) <= self.config.grid.radius
         {
             // The step would end too near an obstacle (the robot steps straight, the path may
             // bend): turn to the side with the clearer step, twice at most, since the path
@@ -391,7 +392,7 @@ impl NavAgent {
         let c = self.controller.collided(pose);
         let near = |b: &&Block, d: f32| (b.point[0] - c[0]).hypot(b.point[1] - c[1]) < d;
         let now = self.step;
-        let r = self.config.radius;
+        let r = self.config.grid.radius;
         let (s, k) = (-pose.yaw.sin() * r, pose.yaw.cos() * r);
         let width = [[c[0] - s, c[1] - k], [c[0] + s, c[1] + k]];
         let (steps, wide) = match self.blocked.iter().rev().find(|b| near(b, 0.5)) {

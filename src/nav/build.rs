@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use crate::memory::{Memory, TokenHistory};
+use crate::memory::{Memory, MemoryConfig, TokenHistory};
 use crate::model::Glam;
 use crate::robot::FeatureService;
 use crate::sim::Simulator;
@@ -71,10 +71,11 @@ impl std::str::FromStr for AgentKind {
     }
 }
 
-/// The memory's sizes for a model (D_f, H, N, token voxel), or the defaults without one.
+/// The memory's sizes for a model (D_f, H, N, token voxel), or the defaults without one (tokens
+/// of the memory's voxels).
 pub fn memory_sizes(glam: Option<&Glam>) -> (usize, usize, usize, f32) {
-    glam.map_or((32, 4, 64, 0.1), |g| {
-        (g.config.d_f, g.config.h, g.config.n, g.config.voxel_size)
+    glam.map_or((32, 4, 64, MemoryConfig::default().voxel_size), |g| {
+        (g.config.d_f, g.config.h, g.config.n, g.config.token_size)
     })
 }
 
@@ -116,7 +117,7 @@ pub fn build_agent(
     max_range: f32,
     sim: Option<&Simulator>,
 ) -> Result<NavAgent, NavError> {
-    let (d_f, h, n, vs) = memory_sizes(glam.as_deref());
+    let (d_f, h, n, token_size) = memory_sizes(glam.as_deref());
     if service.d_f() != d_f {
         return Err(NavError::Agent(format!(
             "the feature service gives D_f = {}, the model takes {d_f}",
@@ -130,8 +131,8 @@ pub fn build_agent(
     };
     let new_memory = Box::new(move || {
         (
-            Memory::new(vs, d_f, 0.5, 3, 1.0),
-            TokenHistory::new(h, n, vs, d_f),
+            Memory::new(&MemoryConfig::default(), d_f),
+            TokenHistory::new(h, n, token_size, d_f),
         )
     });
     Ok(NavAgent::new(

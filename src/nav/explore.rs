@@ -196,7 +196,7 @@ impl Explorer for GlamExplorer {
             .map(|j| {
                 let f = shown[j % shown.len()].0;
                 let p = to_robot * nalgebra::Point3::new(f.target[0], f.target[1], 0.5);
-                [p.x, p.y, p.z].map(|v| ((v / cfg.voxel_size).floor() as i32).clamp(-lim, lim))
+                [p.x, p.y, p.z].map(|v| ((v / cfg.token_size).floor() as i32).clamp(-lim, lim))
             })
             .collect();
         let queries: Vec<[i32; 3]> = (0..cfg.f).flat_map(|_| coords.clone()).collect();

@@ -13,6 +13,29 @@ pub enum Cell {
     Occupied,
 }
 
+/// The grid's geometry: its cell, and the robot's body, which decides what blocks a cell.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct GridConfig {
+    /// Metres per cell side; the memory's voxels are projected onto cells of this size, so it
+    /// may be coarser than a voxel.
+    pub cell: f32,
+    /// The robot's body height band (m): an occupied voxel in it blocks its cell.
+    pub body: [f32; 2],
+    /// The robot's radius (m): obstacles are inflated by it.
+    pub radius: f32,
+}
+
+impl Default for GridConfig {
+    fn default() -> Self {
+        Self {
+            cell: 0.1,
+            body: [0.1, 1.5],
+            radius: 0.18,
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct PlanGrid {
     /// World position of cell (0, 0)'s corner.
@@ -54,30 +77,26 @@ impl PlanGrid {
         g
     }
 
-    /// The memory's voxels projected over the box `lo..hi` (world x, y), cells of the voxel
-    /// size; `visited` are places the robot stood on, free whatever the voxels say.
+    /// The memory's voxels projected over the box `lo..hi` (world x, y) onto `config`'s cells;
+    /// `visited` are places the robot stood on, free whatever the voxels say.
     pub fn from_voxels(
         map: &VoxelMap,
         lo: [f32; 2],
         hi: [f32; 2],
-        body: [f32; 2],
-        radius: f32,
+        config: &GridConfig,
         visited: &[[f32; 2]],
     ) -> Self {
-        let cell = map.voxel_size;
+        let GridConfig { cell, body, radius } = *config;
+        let vs = map.voxel_size;
         let (w, h) = (
             ((hi[0] - lo[0]) / cell).ceil().max(1.0) as usize,
             ((hi[1] - lo[1]) / cell).ceil().max(1.0) as usize,
         );
         let mut cells = vec![Cell::Unknown; w * h];
-        let floor = (body[0] / cell).floor() as i32;
-        let (zb0, zb1) = (
-            (body[0] / cell).floor() as i32,
-            (body[1] / cell).floor() as i32,
-        );
+        let (zb0, zb1) = ((body[0] / vs).floor() as i32, (body[1] / vs).floor() as i32);
         for (k, _) in map.iter_unordered() {
-            let x = ((k[0] as f32 + 0.5) * cell - lo[0]) / cell;
-            let y = ((k[1] as f32 + 0.5) * cell - lo[1]) / cell;
+            let x = ((k[0] as f32 + 0.5) * vs - lo[0]) / cell;
+            let y = ((k[1] as f32 + 0.5) * vs - lo[1]) / cell;
             if x < 0.0 || y < 0.0 || x as usize >= w || y as usize >= h {
                 continue;
             }
@@ -89,7 +108,7 @@ impl PlanGrid {
                     Occupancy::Free if *c == Cell::Unknown => *c = Cell::Free,
                     _ => {}
                 }
-            } else if k[2] < floor && occ == Occupancy::Occupied && *c == Cell::Unknown {
+            } else if k[2] < zb0 && occ == Occupancy::Occupied && *c == Cell::Unknown {
                 *c = Cell::Free;
             }
         }

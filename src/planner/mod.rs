@@ -11,7 +11,7 @@ mod grid;
 pub use astar::AStar;
 pub use controller::{Controller, PathFollower};
 pub use frontier::{frontiers, Frontier};
-pub use grid::{Cell, PlanGrid};
+pub use grid::{Cell, GridConfig, PlanGrid};
 
 /// Finds a path over a grid.
 pub trait GlobalPlanner {
