@@ -9,7 +9,7 @@ use common::{case, model_dir, rel_err};
 use std::sync::Arc;
 
 use glam_engine::backend::gpu::Gpu;
-use glam_engine::model::{Backbone, BackboneInput, GpuBackbone};
+use glam_engine::model::{Backbone, BackboneInput};
 use glam_engine::tensor::read_tensors;
 
 /// The bound of the issue for f32 checkpoints.
@@ -39,15 +39,13 @@ fn check(model: &str, name: &str, tol: f64, backend: Backend) {
             _ => Gpu::new(true),
         } {
             // f32 weights: the fixtures' bound holds to f32 rounding.
-            Ok(mut gpu) => GpuBackbone::new(
-                Arc::new({
+            Ok(mut gpu) => backbone
+                .on(Arc::new({
                     gpu.set_f16_weights(false);
                     gpu
-                }),
-                backbone.clone(),
-            )
-            .forward(&input, true)
-            .unwrap(),
+                }))
+                .forward(&input, true, true)
+                .unwrap(),
             Err(e) => return skip_gpu(e),
         },
     };

@@ -136,15 +136,17 @@ fn query_read_equals_the_query_appended_to_the_context() {
         };
         let ctx_pos = [row(1, t), row(2, t), row(3, t)];
         let q_pos = [row(4, m), row(5, m), row(6, m)];
-        let (_, cache) = model.prefill(ctx.clone(), [&ctx_pos[0], &ctx_pos[1], &ctx_pos[2]]);
+        let cache = model
+            .prefill(&ctx, [&ctx_pos[0], &ctx_pos[1], &ctx_pos[2]])
+            .unwrap();
         let together = model
-            .read(&cache, queries.clone(), [&q_pos[0], &q_pos[1], &q_pos[2]])
+            .read(&cache, &queries, [&q_pos[0], &q_pos[1], &q_pos[2]])
             .unwrap();
         for i in 0..m {
             let alone = model
                 .read(
                     &cache,
-                    queries[i * h..(i + 1) * h].to_vec(),
+                    &queries[i * h..(i + 1) * h],
                     [&q_pos[0][i..=i], &q_pos[1][i..=i], &q_pos[2][i..=i]],
                 )
                 .unwrap();
@@ -179,10 +181,10 @@ fn a_cache_is_read_only_by_the_model_that_made_it() {
     let b = Backbone::load(&model_dir("qwen3_5-tiny")).unwrap();
     let h = a.config.hidden_size;
     let pos: Vec<i64> = (0..5).collect();
-    let (_, cache) = a.prefill(vec![0.5; 5 * h], [&pos, &pos, &pos]);
-    assert!(a.read(&cache, vec![0.1; h], [&[5], &[5], &[5]]).is_ok());
+    let cache = a.prefill(&vec![0.5; 5 * h], [&pos, &pos, &pos]).unwrap();
+    assert!(a.read(&cache, &vec![0.1; h], [&[5], &[5], &[5]]).is_ok());
     let msg = b
-        .read(&cache, vec![0.1; h], [&[5], &[5], &[5]])
+        .read(&cache, &vec![0.1; h], [&[5], &[5], &[5]])
         .unwrap_err()
         .to_string();
     assert!(msg.contains("made by another model"), "{msg}");

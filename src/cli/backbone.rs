@@ -4,7 +4,7 @@ use std::error::Error;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use crate::model::{Backbone, BackboneInput, GpuBackbone, ModelError};
+use crate::model::{Backbone, BackboneInput, ModelError};
 
 use super::BackendChoice;
 use crate::tensor::{write_tensors, IntTensor, OutTensor};
@@ -50,7 +50,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
     let t = Instant::now();
     let model = std::sync::Arc::new(Backbone::load(&args.model)?);
     let on_gpu = match &backend {
-        super::Selected::Gpu(g) => Some(GpuBackbone::new(g.clone(), model.clone())),
+        super::Selected::Gpu(g) => Some(model.on(g.clone())),
         super::Selected::Cpu => None,
     };
     let load_s = t.elapsed().as_secs_f64();
@@ -60,13 +60,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
     };
     let t = Instant::now();
     let result = match &on_gpu {
-        // The LM head stays on the CPU: it is not part of GLaM.
-        Some(g) => g.forward(&input, args.all_layers).map(|mut out| {
-            if args.logits {
-                out.logits = Some(model.logits(&out.last_hidden_state));
-            }
-            out
-        }),
+        Some(g) => g.forward(&input, args.all_layers, args.logits),
         None => model.forward(&input, args.all_layers, args.logits),
     };
     let out = result.map_err(|e| match (&args.input, e) {

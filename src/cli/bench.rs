@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
-use crate::model::{Backbone, BackboneConfig, GpuBackbone, Weights};
+use crate::model::{Backbone, BackboneConfig, Weights};
 use crate::tensor::random::uniform;
 use crate::tensor::WeightDtype;
 
@@ -74,7 +74,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
     let ctx_pos = [row(t, 3), row(t, 4), row(t, 5)];
     let q_pos = [row(q, 6), row(q, 7), row(q, 8)];
     let gpu = match &backend {
-        Selected::Gpu(g) => Some(GpuBackbone::new(g.clone(), backbone.clone())),
+        Selected::Gpu(g) => Some(backbone.on(g.clone())),
         Selected::Cpu => None,
     };
     let one = || -> Result<(f64, f64), Box<dyn Error>> {
@@ -82,7 +82,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
         let out = match &gpu {
             Some(g) => {
                 let cache = g.prefill(&ctx_embeds, [&ctx_pos[0], &ctx_pos[1], &ctx_pos[2]])?;
-                g.gpu().sync()?;
+                g.backend().sync()?;
                 let prefill = start.elapsed().as_secs_f64();
                 (
                     prefill,
@@ -90,12 +90,12 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
                 )
             }
             None => {
-                let (_, cache) =
-                    backbone.prefill(ctx_embeds.clone(), [&ctx_pos[0], &ctx_pos[1], &ctx_pos[2]]);
+                let cache =
+                    backbone.prefill(&ctx_embeds, [&ctx_pos[0], &ctx_pos[1], &ctx_pos[2]])?;
                 let prefill = start.elapsed().as_secs_f64();
                 (
                     prefill,
-                    backbone.read(&cache, q_embeds.clone(), [&q_pos[0], &q_pos[1], &q_pos[2]])?,
+                    backbone.read(&cache, &q_embeds, [&q_pos[0], &q_pos[1], &q_pos[2]])?,
                 )
             }
         };
@@ -108,7 +108,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
         let (s, _) = one()?;
         eprintln!("  warm-up {i}: {:.1} ms", s * 1e3);
     }
-    let stats = || gpu.as_ref().map(|g| g.gpu().stats());
+    let stats = || gpu.as_ref().map(|g| g.backend().stats());
     let before = stats();
     let (mut total, mut prefill) = (Vec::new(), Vec::new());
     for i in 0..args.runs {
@@ -133,7 +133,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
     );
     let device = gpu.as_ref().map_or(
         format!("cpu, {} threads", rayon::current_num_threads()),
-        |g| format!("gpu: {}", g.gpu().adapter.name),
+        |g| format!("gpu: {}", g.backend().adapter.name),
     );
     println!(
         "| backbone | device | T | Q | runs | p50 | p90 | p99 | prefill p50 | tokens/s at p50 |"

@@ -1,22 +1,22 @@
 //! Full causal self-attention: q/k RMSNorm per head, (partial) RoPE, GQA, and for Qwen3.5 the
 //! output gate, whose logits are interleaved with the queries per head in `q_proj`.
 
-use crate::backend::cpu::activation::sigmoid_gate;
-use crate::backend::cpu::attention::{attention_read, causal_attention, AttentionDims, ReadDims};
-use crate::backend::cpu::rope::apply_rope;
+use crate::backend::cpu::attention::{AttentionDims, ReadDims};
+use crate::backend::gpu::GpuError;
+use crate::backend::{Backend, Cpu};
 
 use super::backbone::{Context, LayerCache, Rope};
 use super::linear::Linear;
 use super::norm::RmsNorm;
 use super::{BackboneConfig, Family, ModelError, Weights};
 
-pub struct Attention {
-    pub(crate) q_proj: Linear,
-    pub(crate) k_proj: Linear,
-    pub(crate) v_proj: Linear,
-    pub(crate) o_proj: Linear,
-    pub(crate) q_norm: RmsNorm,
-    pub(crate) k_norm: RmsNorm,
+pub struct Attention<B: Backend = Cpu> {
+    pub(crate) q_proj: Linear<B>,
+    pub(crate) k_proj: Linear<B>,
+    pub(crate) v_proj: Linear<B>,
+    pub(crate) o_proj: Linear<B>,
+    pub(crate) q_norm: RmsNorm<B>,
+    pub(crate) k_norm: RmsNorm<B>,
     pub(crate) heads: usize,
     pub(crate) kv_heads: usize,
     pub(crate) head_dim: usize,
@@ -44,37 +44,56 @@ impl Attention {
         })
     }
 
+    pub(crate) fn on<B: Backend>(&self, b: &B) -> Attention<B> {
+        Attention {
+            q_proj: self.q_proj.on(b),
+            k_proj: self.k_proj.on(b),
+            v_proj: self.v_proj.on(b),
+            o_proj: self.o_proj.on(b),
+            q_norm: self.q_norm.on(b),
+            k_norm: self.k_norm.on(b),
+            heads: self.heads,
+            kv_heads: self.kv_heads,
+            head_dim: self.head_dim,
+            gated: self.gated,
+        }
+    }
+}
+
+struct Projected<T> {
+    q: T,
+    gate: Option<T>,
+    k: T,
+    v: T,
+}
+
+impl<B: Backend> Attention<B> {
     /// Steps shared by a forward and a query read: q (and gate) `[rows, heads, d]`, k, v
     /// `[rows, kv_heads, d]`, with per-head RMSNorm and RoPE applied to q and k.
-    fn project(&self, x: &[f32], rows: usize, rope: &Rope) -> Projected {
+    fn project(&self, b: &B, x: &B::Tensor, rows: usize, rope: &Rope<B>) -> Projected<B::Tensor> {
         let (heads, d) = (self.heads, self.head_dim);
-        let q_full = self.q_proj.forward(x, rows);
+        let q_full = self.q_proj.forward(b, x, rows);
         let (mut q, gate) = if self.gated {
-            let mut q = Vec::with_capacity(rows * heads * d);
-            let mut gate = Vec::with_capacity(rows * heads * d);
-            for head in q_full.chunks_exact(2 * d) {
-                q.extend_from_slice(&head[..d]);
-                gate.extend_from_slice(&head[d..]);
-            }
+            let (q, gate) = b.split_heads(&q_full, d);
             (q, Some(gate))
         } else {
             (q_full, None)
         };
-        let mut k = self.k_proj.forward(x, rows);
-        let v = self.v_proj.forward(x, rows);
-        self.q_norm.forward(&mut q);
-        self.k_norm.forward(&mut k);
-        apply_rope(&mut q, heads, d, rope.half, &rope.cos, &rope.sin);
-        apply_rope(&mut k, self.kv_heads, d, rope.half, &rope.cos, &rope.sin);
+        let mut k = self.k_proj.forward(b, x, rows);
+        let v = self.v_proj.forward(b, x, rows);
+        self.q_norm.forward(b, &mut q);
+        self.k_norm.forward(b, &mut k);
+        b.rope(&mut q, heads, d, rope.half, &rope.cos, &rope.sin);
+        b.rope(&mut k, self.kv_heads, d, rope.half, &rope.cos, &rope.sin);
         Projected { q, gate, k, v }
     }
 
     /// Output gate (Qwen3.5), then the output projection.
-    fn finish(&self, mut out: Vec<f32>, gate: Option<Vec<f32>>, rows: usize) -> Vec<f32> {
+    fn finish(&self, b: &B, mut out: B::Tensor, gate: Option<B::Tensor>, rows: usize) -> B::Tensor {
         if let Some(gate) = gate {
-            sigmoid_gate(&mut out, &gate);
+            b.sigmoid_gate(&mut out, &gate);
         }
-        self.o_proj.forward(&out, rows)
+        self.o_proj.forward(b, &out, rows)
     }
 
     fn scale(&self) -> f32 {
@@ -83,63 +102,49 @@ impl Attention {
 
     /// `x: [B*T, hidden] -> [B*T, hidden]`; with `ctx.capture`, also the keys and values a
     /// later query read attends to.
-    pub fn forward(&self, x: &[f32], ctx: &Context) -> (Vec<f32>, Option<LayerCache>) {
+    pub(crate) fn forward(
+        &self,
+        b: &B,
+        x: &B::Tensor,
+        ctx: &Context<B>,
+    ) -> Result<(B::Tensor, Option<LayerCache<B>>), GpuError> {
         let rows = ctx.batch * ctx.seq;
-        let (heads, d) = (self.heads, self.head_dim);
         // 1. Projections, norms and RoPE.
-        let Projected { q, gate, k, v } = self.project(x, rows, &ctx.rope);
+        let Projected { q, gate, k, v } = self.project(b, x, rows, &ctx.rope);
         // 2. Causal attention over valid keys.
         let dims = AttentionDims {
             batch: ctx.batch,
             seq: ctx.seq,
-            heads,
+            heads: self.heads,
             kv_heads: self.kv_heads,
-            head_dim: d,
+            head_dim: self.head_dim,
         };
-        let mut out = vec![0.0f32; rows * heads * d];
-        causal_attention(
-            &q,
-            &k,
-            &v,
-            ctx.valid.as_deref(),
-            dims,
-            self.scale(),
-            &mut out,
-        );
+        let out = b.causal_attention(&q, &k, &v, &ctx.key_valid, dims, self.scale())?;
         // 3. Gate and output projection.
         let cache = ctx.capture.then_some(LayerCache::Attention { k, v });
-        (self.finish(out, gate, rows), cache)
+        Ok((self.finish(b, out, gate, rows), cache))
     }
 
     /// Query read: each of the `rows` tokens of `x` attends to the cached context keys and to
     /// itself, as the single next token after the context.
-    pub fn read(
+    pub(crate) fn read(
         &self,
-        x: &[f32],
+        b: &B,
+        x: &B::Tensor,
         rows: usize,
-        rope: &Rope,
-        ctx_k: &[f32],
-        ctx_v: &[f32],
-    ) -> Vec<f32> {
-        let (heads, d) = (self.heads, self.head_dim);
-        let Projected { q, gate, k, v } = self.project(x, rows, rope);
-        let context = ctx_k.len() / (self.kv_heads * d);
+        rope: &Rope<B>,
+        ctx_k: &B::Tensor,
+        ctx_v: &B::Tensor,
+    ) -> Result<B::Tensor, GpuError> {
+        let Projected { q, gate, k, v } = self.project(b, x, rows, rope);
         let dims = ReadDims {
             queries: rows,
-            context,
-            heads,
+            context: b.len(ctx_k) / (self.kv_heads * self.head_dim),
+            heads: self.heads,
             kv_heads: self.kv_heads,
-            head_dim: d,
+            head_dim: self.head_dim,
         };
-        let mut out = vec![0.0f32; rows * heads * d];
-        attention_read(&q, &k, &v, ctx_k, ctx_v, dims, self.scale(), &mut out);
-        self.finish(out, gate, rows)
+        let out = b.attention_read(&q, &k, &v, ctx_k, ctx_v, dims, self.scale())?;
+        Ok(self.finish(b, out, gate, rows))
     }
-}
-
-struct Projected {
-    q: Vec<f32>,
-    gate: Option<Vec<f32>>,
-    k: Vec<f32>,
-    v: Vec<f32>,
 }

@@ -7,10 +7,14 @@
 //! | `qwen3_5` | `layer_types`: Gated DeltaNet or full attention | `(1 + w) * x_hat` | q/k norm, output gate, partial multi-section RoPE |
 
 use std::path::Path;
+use std::sync::Arc;
 
+use crate::backend::cpu::delta_rule::DeltaLayout;
 use crate::backend::cpu::embedding::embedding;
 use crate::backend::cpu::matmul::linear;
 use crate::backend::cpu::rope::{frequency_rows, inv_freq, rope_tables};
+use crate::backend::gpu::{self, GpuError};
+use crate::backend::{Backend, Cpu};
 use crate::tensor::{Checkpoint, Tensor, Weight};
 
 use super::attention::Attention;
@@ -22,50 +26,53 @@ use super::norm::RmsNorm;
 use super::{BackboneConfig, BackboneInput, LayerKind, ModelError, Tokens, Weights};
 
 /// RoPE tables `[tokens, half]` for the tokens of one call.
-pub(crate) struct Rope {
+pub(crate) struct Rope<B: Backend> {
     pub half: usize,
-    pub cos: Vec<f32>,
-    pub sin: Vec<f32>,
+    pub cos: B::Tensor,
+    pub sin: B::Tensor,
 }
 
-/// Per-call state every layer reads: sizes, key validity, RoPE tables, and whether to keep
-/// what a later query read needs.
-pub(crate) struct Context {
+/// Per-call state every layer reads: sizes, key validity, the padding mask of rows, RoPE
+/// tables, and whether to keep what a later query read needs.
+pub(crate) struct Context<B: Backend> {
     pub batch: usize,
     pub seq: usize,
-    pub valid: Option<Vec<bool>>,
-    pub rope: Rope,
+    pub key_valid: B::Flags,
+    /// `[B*T, hidden]`, 0 on padded tokens; none when every token is valid.
+    pub row_mask: Option<B::Tensor>,
+    pub rope: Rope<B>,
     pub capture: bool,
 }
 
 /// What one layer keeps of a context for query reading.
-pub(crate) enum LayerCache {
+pub(crate) enum LayerCache<B: Backend> {
     /// Keys (after norm and RoPE) and values, `[T, kv_heads, head_dim]`.
-    Attention { k: Vec<f32>, v: Vec<f32> },
+    Attention { k: B::Tensor, v: B::Tensor },
     /// The last `K - 1` conv inputs `[K - 1, conv_dim]` and the final state `[nv, dk, dv]`.
-    DeltaNet { window: Vec<f32>, state: Vec<f32> },
+    DeltaNet { window: B::Tensor, state: B::Tensor },
 }
 
-/// A processed context: every layer's cache. Queries read it without changing it, so any
-/// number of them can be answered, now or later, from one context forward.
-pub struct ContextCache {
-    pub(crate) layers: Vec<LayerCache>,
+/// A processed context, on the backend that made it: every layer's cache. Queries read it
+/// without changing it, so any number of them can be answered, now or later, from one context
+/// forward.
+pub struct ContextCache<B: Backend = Cpu> {
+    pub(crate) layers: Vec<LayerCache<B>>,
     /// The backbone instance that made it (see `MODEL_IDS`).
     model: u64,
     /// Tokens in the context.
     pub len: usize,
 }
 
-pub(crate) enum Mixer {
-    Attention(Attention),
-    GatedDeltaNet(GatedDeltaNet),
+pub(crate) enum Mixer<B: Backend> {
+    Attention(Attention<B>),
+    GatedDeltaNet(GatedDeltaNet<B>),
 }
 
-pub(crate) struct DecoderLayer {
-    pub(crate) input_layernorm: RmsNorm,
-    pub(crate) mixer: Mixer,
-    pub(crate) post_attention_layernorm: RmsNorm,
-    pub(crate) mlp: Mlp,
+pub(crate) struct DecoderLayer<B: Backend = Cpu> {
+    pub(crate) input_layernorm: RmsNorm<B>,
+    pub(crate) mixer: Mixer<B>,
+    pub(crate) post_attention_layernorm: RmsNorm<B>,
+    pub(crate) mlp: Mlp<B>,
 }
 
 impl DecoderLayer {
@@ -90,40 +97,71 @@ impl DecoderLayer {
         })
     }
 
+    fn on<B: Backend>(&self, b: &B) -> DecoderLayer<B> {
+        DecoderLayer {
+            input_layernorm: self.input_layernorm.on(b),
+            mixer: match &self.mixer {
+                Mixer::Attention(a) => Mixer::Attention(a.on(b)),
+                Mixer::GatedDeltaNet(d) => Mixer::GatedDeltaNet(d.on(b)),
+            },
+            post_attention_layernorm: self.post_attention_layernorm.on(b),
+            mlp: self.mlp.on(b),
+        }
+    }
+}
+
+impl<B: Backend> DecoderLayer<B> {
     /// `h = h + mixer(norm(h)); h = h + mlp(norm(h))`, in place on `[B*T, hidden]`.
-    fn forward(&self, h: &mut [f32], ctx: &Context) -> Option<LayerCache> {
+    fn forward(
+        &self,
+        b: &B,
+        h: &mut B::Tensor,
+        ctx: &Context<B>,
+    ) -> Result<Option<LayerCache<B>>, GpuError> {
         let mut cache = None;
-        self.residual(h, ctx.batch * ctx.seq, |x| {
+        self.residual(b, h, ctx.batch * ctx.seq, |x| {
             let (y, c) = match &self.mixer {
-                Mixer::Attention(a) => a.forward(x, ctx),
-                Mixer::GatedDeltaNet(d) => d.forward(x, ctx),
+                Mixer::Attention(a) => a.forward(b, x, ctx)?,
+                Mixer::GatedDeltaNet(d) => d.forward(b, x, ctx)?,
             };
             cache = c;
-            y
-        });
-        cache
+            Ok(y)
+        })?;
+        Ok(cache)
     }
 
     /// The same residual block for `rows` query tokens, each reading `cache` alone.
-    fn read(&self, h: &mut [f32], rows: usize, rope: &Rope, cache: &LayerCache) {
-        self.residual(h, rows, |x| match (&self.mixer, cache) {
-            (Mixer::Attention(a), LayerCache::Attention { k, v }) => a.read(x, rows, rope, k, v),
+    fn read(
+        &self,
+        b: &B,
+        h: &mut B::Tensor,
+        rows: usize,
+        rope: &Rope<B>,
+        cache: &LayerCache<B>,
+    ) -> Result<(), GpuError> {
+        self.residual(b, h, rows, |x| match (&self.mixer, cache) {
+            (Mixer::Attention(a), LayerCache::Attention { k, v }) => a.read(b, x, rows, rope, k, v),
             (Mixer::GatedDeltaNet(d), LayerCache::DeltaNet { window, state }) => {
-                d.read(x, rows, window, state)
+                d.read(b, x, rows, window, state)
             }
             _ => unreachable!("a cache is built by the same layer that reads it"),
-        });
+        })
     }
 
-    fn residual(&self, h: &mut [f32], rows: usize, mixer: impl FnOnce(&[f32]) -> Vec<f32>) {
-        let mut x = h.to_vec();
-        self.input_layernorm.forward(&mut x);
-        let y = mixer(&x);
-        h.iter_mut().zip(&y).for_each(|(a, b)| *a += b);
-        x.copy_from_slice(h);
-        self.post_attention_layernorm.forward(&mut x);
-        let y = self.mlp.forward(&x, rows);
-        h.iter_mut().zip(&y).for_each(|(a, b)| *a += b);
+    fn residual(
+        &self,
+        b: &B,
+        h: &mut B::Tensor,
+        rows: usize,
+        mixer: impl FnOnce(&B::Tensor) -> Result<B::Tensor, GpuError>,
+    ) -> Result<(), GpuError> {
+        let mut x = b.duplicate(h);
+        self.input_layernorm.forward(b, &mut x);
+        b.add(h, &mixer(&x)?);
+        let mut x = b.duplicate(h);
+        self.post_attention_layernorm.forward(b, &mut x);
+        b.add(h, &self.mlp.forward(b, &x, rows));
+        Ok(())
     }
 }
 
@@ -139,12 +177,15 @@ pub struct BackboneOutput {
     pub logits: Option<Tensor>,
 }
 
-/// A Qwen3 or Qwen3.5 text backbone on the CPU.
-pub struct Backbone {
+/// A Qwen3 or Qwen3.5 text backbone, its layers on backend `B` (the CPU unless moved with
+/// [`Backbone::on`]). Embeddings and the LM head stay on the host: the token table of a real
+/// model is the largest tensor it has, and GLaM reads neither from the device.
+pub struct Backbone<B: Backend = Cpu> {
     pub config: BackboneConfig,
+    backend: Arc<B>,
     pub(crate) embed_tokens: Weight,
-    pub(crate) layers: Vec<DecoderLayer>,
-    pub(crate) norm: RmsNorm,
+    pub(crate) layers: Vec<DecoderLayer<B>>,
+    pub(crate) norm: RmsNorm<B>,
     pub(crate) lm_head: Weight,
     pub(crate) inv_freq: Vec<f32>,
     pub(crate) freq_rows: Vec<usize>,
@@ -154,7 +195,11 @@ pub struct Backbone {
 }
 
 /// Identities of backbone instances, so a cache is only read by the model that made it.
-pub(crate) static MODEL_IDS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+static MODEL_IDS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+fn next_id() -> u64 {
+    MODEL_IDS.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+}
 
 impl Backbone {
     /// Loads `dir/config.json` and the checkpoint beside it.
@@ -198,13 +243,38 @@ impl Backbone {
             inv_freq: inv_freq(config.rope_theta, rot),
             freq_rows: frequency_rows(rot / 2, config.mrope_section),
             config,
+            backend: Arc::new(Cpu),
             embed_tokens,
             layers,
             norm,
             lm_head,
             weight_bytes: root.used_bytes(),
-            id: MODEL_IDS.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
+            id: next_id(),
         })
+    }
+
+    /// The same model with its layers on `backend` (their weights uploaded once), a model of
+    /// its own: its caches are read by it alone.
+    pub fn on<B: Backend>(&self, backend: Arc<B>) -> Backbone<B> {
+        Backbone {
+            config: self.config.clone(),
+            layers: self.layers.iter().map(|l| l.on(&*backend)).collect(),
+            norm: self.norm.on(&*backend),
+            backend,
+            embed_tokens: self.embed_tokens.clone(),
+            lm_head: self.lm_head.clone(),
+            inv_freq: self.inv_freq.clone(),
+            freq_rows: self.freq_rows.clone(),
+            weight_bytes: self.weight_bytes,
+            id: next_id(),
+        }
+    }
+}
+
+impl<B: Backend> Backbone<B> {
+    /// The backend the layers run on.
+    pub fn backend(&self) -> &B {
+        &self.backend
     }
 
     /// Bytes of checkpoint tensors the backbone reads, in their stored dtypes (half-precision
@@ -220,12 +290,12 @@ impl Backbone {
         self.config.mrope_section = Some(sections);
     }
 
-    pub(crate) fn rope(&self, positions: [&[i64]; 3]) -> Rope {
+    fn rope(&self, positions: [&[i64]; 3]) -> Rope<B> {
         let (cos, sin) = rope_tables(positions, &self.inv_freq, &self.freq_rows);
         Rope {
             half: self.inv_freq.len(),
-            cos,
-            sin,
+            cos: self.backend.input(&cos),
+            sin: self.backend.input(&sin),
         }
     }
 
@@ -236,32 +306,33 @@ impl Backbone {
         e
     }
 
-    /// Runs one context `[T, hidden]` (three position rows of T) causally and keeps what query
-    /// reading needs. Returns the final-normed hidden states and the cache.
-    pub fn prefill(&self, embeds: Vec<f32>, positions: [&[i64]; 3]) -> (Vec<f32>, ContextCache) {
+    /// Runs one context `[T, hidden]` (three position rows of T) causally and keeps, on the
+    /// backend, what query reading needs.
+    pub fn prefill(
+        &self,
+        embeds: &[f32],
+        positions: [&[i64]; 3],
+    ) -> Result<ContextCache<B>, ModelError> {
+        let b = &*self.backend;
         let seq = positions[0].len();
         let ctx = Context {
             batch: 1,
             seq,
-            valid: None,
+            key_valid: b.flags(&vec![true; seq]),
+            row_mask: None,
             rope: self.rope(positions),
             capture: true,
         };
-        let mut hidden = embeds;
-        let layers = self
-            .layers
-            .iter()
-            .filter_map(|l| l.forward(&mut hidden, &ctx))
-            .collect();
-        self.norm.forward(&mut hidden);
-        (
-            hidden,
-            ContextCache {
-                layers,
-                len: seq,
-                model: self.id,
-            },
-        )
+        let mut hidden = b.input(embeds);
+        let mut layers = Vec::with_capacity(self.layers.len());
+        for layer in &self.layers {
+            layers.extend(layer.forward(b, &mut hidden, &ctx)?);
+        }
+        Ok(ContextCache {
+            layers,
+            len: seq,
+            model: self.id,
+        })
     }
 
     /// Reads `[M, hidden]` query tokens (three position rows of M), each as the single next
@@ -269,27 +340,39 @@ impl Backbone {
     /// final-normed hidden states `[M, hidden]`.
     pub fn read(
         &self,
-        cache: &ContextCache,
-        embeds: Vec<f32>,
+        cache: &ContextCache<B>,
+        embeds: &[f32],
         positions: [&[i64]; 3],
     ) -> Result<Vec<f32>, ModelError> {
+        let hidden = self.read_hidden(cache, embeds, positions)?;
+        Ok(self.backend.download(&hidden)?)
+    }
+
+    /// [`Backbone::read`], its hidden states left on the backend.
+    pub(crate) fn read_hidden(
+        &self,
+        cache: &ContextCache<B>,
+        embeds: &[f32],
+        positions: [&[i64]; 3],
+    ) -> Result<B::Tensor, ModelError> {
         if cache.model != self.id {
             return Err(ModelError::input(
                 "context",
                 "the cache was made by another model; read it with the model that made it",
             ));
         }
+        let b = &*self.backend;
         let rows = positions[0].len();
         let rope = self.rope(positions);
-        let mut hidden = embeds;
+        let mut hidden = b.input(embeds);
         for (layer, c) in self.layers.iter().zip(&cache.layers) {
-            layer.read(&mut hidden, rows, &rope, c);
+            layer.read(b, &mut hidden, rows, &rope, c)?;
         }
-        self.norm.forward(&mut hidden);
+        self.norm.forward(b, &mut hidden);
         Ok(hidden)
     }
 
-    /// The LM head over final hidden states `[B, T, hidden]` -> `[B, T, vocab]`.
+    /// The LM head over final hidden states `[B, T, hidden]` -> `[B, T, vocab]`, on the host.
     pub fn logits(&self, hidden: &Tensor) -> Tensor {
         let (v, rows) = (
             self.config.vocab_size,
@@ -317,45 +400,122 @@ impl Backbone {
             positions,
         } = input.validate(&self.config)?;
         let h = self.config.hidden_size;
-        // 1. Embeddings [B*T, hidden].
-        let mut hidden = match &input.tokens {
+        // 1. Embeddings [B*T, hidden], on the host.
+        let embeds = match &input.tokens {
             Tokens::Ids(ids) => {
                 self.embed(&ids.data.iter().map(|&i| i as usize).collect::<Vec<_>>())
             }
             Tokens::Embeds(e) => e.data.clone(),
         };
-        // 2. RoPE tables for every token, shared by all attention layers.
-        let rope = self.rope([&positions[0], &positions[1], &positions[2]]);
-        let ctx = Context {
-            batch,
-            seq,
-            valid,
-            rope,
-            capture: false,
-        };
-        let shape = [batch, seq, h];
-        let mut hidden_states = Vec::new();
-        if all_layers {
-            hidden_states.push(Tensor::new(&shape, hidden.clone()));
-        }
-        // 3. The layers, then the final norm.
-        for (i, layer) in self.layers.iter().enumerate() {
-            layer.forward(&mut hidden, &ctx);
-            if all_layers && i + 1 < self.layers.len() {
-                hidden_states.push(Tensor::new(&shape, hidden.clone()));
+        // 2. Sequences are independent: a batch whose buffers would pass the device's binding
+        // limit runs as several calls.
+        let per = self.sequence_bytes(seq);
+        let fit = match self.backend.binding_limit() {
+            None => batch.max(1),
+            Some(limit) if limit < per => {
+                return Err(GpuError::Unsupported {
+                    op: "forward",
+                    reason: format!(
+                        "one sequence of {seq} tokens needs a buffer of {per} bytes, over the device's storage-binding limit of {limit} bytes"
+                    ),
+                }
+                .into())
             }
+            Some(limit) => (limit / per) as usize,
+        };
+        let (mut last, mut layers) = (Vec::with_capacity(batch * seq * h), Vec::<Vec<f32>>::new());
+        for b0 in (0..batch).step_by(fit) {
+            let r = b0 * seq..(b0 + fit).min(batch) * seq;
+            let (l, per_layer) = self.forward_rows(
+                &embeds[r.start * h..r.end * h],
+                valid.as_ref().map(|v| &v[r.clone()]),
+                std::array::from_fn(|i| &positions[i][r.clone()]),
+                seq,
+                all_layers,
+            )?;
+            last.extend(l);
+            layers.resize_with(per_layer.len(), Vec::new);
+            layers
+                .iter_mut()
+                .zip(per_layer)
+                .for_each(|(a, b)| a.extend(b));
         }
-        self.norm.forward(&mut hidden);
+        // 3. The hidden states as `transformers` numbers them, and the LM head when asked.
+        let shape = [batch, seq, h];
+        let last_hidden_state = Tensor::new(&shape, last);
+        let mut hidden_states = vec![];
         if all_layers {
-            hidden_states.push(Tensor::new(&shape, hidden.clone()));
+            hidden_states.push(Tensor::new(&shape, embeds));
+            hidden_states.extend(layers.into_iter().map(|l| Tensor::new(&shape, l)));
+            hidden_states.push(last_hidden_state.clone());
         }
-        // 4. The LM head, when asked.
-        let last_hidden_state = Tensor::new(&shape, hidden);
         let logits = logits.then(|| self.logits(&last_hidden_state));
         Ok(BackboneOutput {
             last_hidden_state,
             hidden_states,
             logits,
         })
+    }
+
+    /// The forward of whole sequences of `seq` tokens: the final-normed hidden states, and
+    /// with `all_layers` the output of every layer but the last.
+    fn forward_rows(
+        &self,
+        embeds: &[f32],
+        valid: Option<&[bool]>,
+        positions: [&[i64]; 3],
+        seq: usize,
+        all_layers: bool,
+    ) -> Result<(Vec<f32>, Vec<Vec<f32>>), ModelError> {
+        let b = &*self.backend;
+        let h = self.config.hidden_size;
+        let rows = positions[0].len();
+        let row_mask = valid.map(|v| {
+            b.input(
+                &v.iter()
+                    .flat_map(|&ok| std::iter::repeat_n(if ok { 1.0 } else { 0.0 }, h))
+                    .collect::<Vec<f32>>(),
+            )
+        });
+        let ctx = Context {
+            batch: rows / seq,
+            seq,
+            key_valid: b.flags(valid.unwrap_or(&vec![true; rows])),
+            row_mask,
+            rope: self.rope(positions),
+            capture: false,
+        };
+        let mut hidden = b.input(embeds);
+        let mut layers = Vec::new();
+        for (i, layer) in self.layers.iter().enumerate() {
+            layer.forward(b, &mut hidden, &ctx)?;
+            if all_layers && i + 1 < self.layers.len() {
+                layers.push(b.download(&hidden)?);
+            }
+        }
+        self.norm.forward(b, &mut hidden);
+        Ok((b.download(&hidden)?, layers))
+    }
+
+    /// The largest buffer the forward of one sequence of `seq` tokens makes, in bytes: a row of
+    /// the widest activation for each token, or the GPU delta rule's per-chunk buffers.
+    fn sequence_bytes(&self, seq: usize) -> u64 {
+        let c = &self.config;
+        let attention = c.num_attention_heads * c.head_dim * 2;
+        let mut width = c.hidden_size.max(c.intermediate_size).max(attention);
+        let mut scratch = 0;
+        if let Some(l) = &c.linear {
+            let layout = DeltaLayout {
+                nk: l.num_key_heads,
+                nv: l.num_value_heads,
+                dk: l.key_head_dim,
+                dv: l.value_head_dim,
+            };
+            // The input projection: q, k, v and the output gate z.
+            width = width.max(2 * layout.nk * layout.dk + 2 * layout.nv * layout.dv);
+            let state = layout.nv * layout.dk * layout.dv;
+            scratch = gpu::delta_rule::scratch_len(&layout, 1, seq).max(state);
+        }
+        (4 * (seq * width).max(scratch)) as u64
     }
 }

@@ -2,12 +2,10 @@
 //! `in_proj_qkv -> causal conv1d + SiLU -> L2-normed q, k -> gated delta rule -> w * norm(o) * silu(z) -> out_proj`,
 //! with `beta = sigmoid(b)` and `g = -exp(A_log) * softplus(a + dt_bias)`.
 
-use rayon::prelude::*;
-
-use crate::backend::cpu::activation::{sigmoid, softplus};
-use crate::backend::cpu::conv::{causal_conv1d_silu, causal_conv1d_silu_read};
-use crate::backend::cpu::delta_rule::{chunked, read, HeadDims, HeadInputs};
-use crate::backend::cpu::norm::{gated_rms_norm, l2_norm};
+use crate::backend::cpu::delta_rule::DeltaLayout;
+use crate::backend::cpu::norm::L2Groups;
+use crate::backend::gpu::GpuError;
+use crate::backend::{Backend, Cpu};
 
 use super::backbone::{Context, LayerCache};
 use super::linear::Linear;
@@ -16,18 +14,18 @@ use super::{BackboneConfig, LinearAttentionConfig, ModelError, Weights};
 /// The epsilon of the L2 normalisation of q and k (the value of the FLA kernels).
 const L2_EPS: f32 = 1e-6;
 
-pub struct GatedDeltaNet {
-    pub(crate) in_proj_qkv: Linear,
-    pub(crate) in_proj_z: Linear,
-    pub(crate) in_proj_b: Linear,
-    pub(crate) in_proj_a: Linear,
-    pub(crate) out_proj: Linear,
+pub struct GatedDeltaNet<B: Backend = Cpu> {
+    pub(crate) in_proj_qkv: Linear<B>,
+    pub(crate) in_proj_z: Linear<B>,
+    pub(crate) in_proj_b: Linear<B>,
+    pub(crate) in_proj_a: Linear<B>,
+    pub(crate) out_proj: Linear<B>,
     /// `[conv_dim, kernel]`.
-    pub(crate) conv_weight: Vec<f32>,
+    pub(crate) conv_weight: B::Tensor,
     /// `-exp(A_log)` per value head.
-    pub(crate) neg_a: Vec<f32>,
-    pub(crate) dt_bias: Vec<f32>,
-    pub(crate) norm_weight: Vec<f32>,
+    pub(crate) neg_a: B::Tensor,
+    pub(crate) dt_bias: B::Tensor,
+    pub(crate) norm_weight: B::Tensor,
     pub(crate) eps: f32,
     pub(crate) dims: LinearAttentionConfig,
 }
@@ -64,210 +62,137 @@ impl GatedDeltaNet {
         })
     }
 
-    fn conv_dim(&self) -> usize {
-        let d = &self.dims;
-        2 * d.num_key_heads * d.key_head_dim + d.num_value_heads * d.value_head_dim
-    }
-
-    /// Per token and value head: `beta = sigmoid(b)`, `g = -exp(A_log) softplus(a + dt_bias)`.
-    fn gates(&self, b: &[f32], a: &[f32]) -> (Vec<f32>, Vec<f32>) {
-        let nv = self.dims.num_value_heads;
-        let beta = b.iter().map(|&x| sigmoid(x)).collect();
-        let g = a
-            .chunks_exact(nv)
-            .flat_map(|row| {
-                row.iter()
-                    .zip(&self.dt_bias)
-                    .zip(&self.neg_a)
-                    .map(|((&a, &dt), &na)| na * softplus(a + dt))
-            })
-            .collect();
-        (beta, g)
-    }
-
-    /// Value head `h`'s inputs to the delta rule from the conv output `mixed [T, conv_dim]` and
-    /// the gates `[T, nv]` of one sequence: q, k (L2-normed, q scaled by dk^-1/2) of key head
-    /// `h / (nv / nk)`, v, g and beta of head `h`.
-    fn head(&self, mixed: &[f32], g: &[f32], beta: &[f32], h: usize) -> [Vec<f32>; 5] {
-        let LinearAttentionConfig {
-            key_head_dim: dk,
-            value_head_dim: dv,
-            num_key_heads: nk,
-            num_value_heads: nv,
-            ..
-        } = self.dims;
-        let (conv_dim, key_dim) = (self.conv_dim(), nk * dk);
-        let kh = h / (nv / nk);
-        let mut q = gather_columns(mixed, conv_dim, kh * dk, dk);
-        let mut k = gather_columns(mixed, conv_dim, key_dim + kh * dk, dk);
-        l2_norm(&mut q, dk, L2_EPS, (dk as f64).powf(-0.5) as f32);
-        l2_norm(&mut k, dk, L2_EPS, 1.0);
-        let v = gather_columns(mixed, conv_dim, 2 * key_dim + h * dv, dv);
-        [
-            q,
-            k,
-            v,
-            gather_columns(g, nv, h, 1),
-            gather_columns(beta, nv, h, 1),
-        ]
-    }
-
-    /// Gated RMSNorm of the per-head outputs `heads[b * nv + h] = [T, dv]`, then out_proj.
-    fn finish(&self, heads: Vec<Vec<f32>>, z: &[f32], seq: usize) -> Vec<f32> {
-        let (nv, dv) = (self.dims.num_value_heads, self.dims.value_head_dim);
-        let rows = heads.len() / nv * seq;
-        let mut core = vec![0.0f32; rows * nv * dv];
-        for (task, out) in heads.iter().enumerate() {
-            let (bi, h) = (task / nv, task % nv);
-            for (t, row) in out.chunks_exact(dv).enumerate() {
-                let off = ((bi * seq + t) * nv + h) * dv;
-                core[off..off + dv].copy_from_slice(row);
-            }
+    pub(crate) fn on<B: Backend>(&self, b: &B) -> GatedDeltaNet<B> {
+        GatedDeltaNet {
+            in_proj_qkv: self.in_proj_qkv.on(b),
+            in_proj_z: self.in_proj_z.on(b),
+            in_proj_b: self.in_proj_b.on(b),
+            in_proj_a: self.in_proj_a.on(b),
+            out_proj: self.out_proj.on(b),
+            conv_weight: b.upload(&self.conv_weight),
+            neg_a: b.upload(&self.neg_a),
+            dt_bias: b.upload(&self.dt_bias),
+            norm_weight: b.upload(&self.norm_weight),
+            eps: self.eps,
+            dims: self.dims.clone(),
         }
-        gated_rms_norm(&mut core, z, &self.norm_weight, self.eps);
-        self.out_proj.forward(&core, rows)
+    }
+}
+
+impl<B: Backend> GatedDeltaNet<B> {
+    fn layout(&self) -> DeltaLayout {
+        let d = &self.dims;
+        DeltaLayout {
+            nk: d.num_key_heads,
+            nv: d.num_value_heads,
+            dk: d.key_head_dim,
+            dv: d.value_head_dim,
+        }
+    }
+
+    fn conv_dim(&self) -> usize {
+        let DeltaLayout { nk, nv, dk, dv } = self.layout();
+        2 * nk * dk + nv * dv
+    }
+
+    /// Projections of `rows` tokens: qkv, z, and the gates beta, g.
+    fn project(&self, b: &B, x: &B::Tensor, rows: usize) -> [B::Tensor; 4] {
+        let qkv = self.in_proj_qkv.forward(b, x, rows);
+        let z = self.in_proj_z.forward(b, x, rows);
+        let mut beta = self.in_proj_b.forward(b, x, rows);
+        let a = self.in_proj_a.forward(b, x, rows);
+        let g = b.delta_gates(&mut beta, &a, &self.dt_bias, &self.neg_a);
+        [qkv, z, beta, g]
+    }
+
+    /// L2 norms of the q and k heads (q scaled by dk^-1/2) inside the conv output, in place.
+    fn normalize(&self, b: &B, mixed: &mut B::Tensor, rows: usize) {
+        let DeltaLayout { nk, dk, .. } = self.layout();
+        let groups = L2Groups {
+            rows,
+            stride: self.conv_dim(),
+            first: 0,
+            dim: dk,
+            groups: 2 * nk,
+            split: nk,
+            scale_a: (dk as f64).powf(-0.5) as f32,
+            scale_b: 1.0,
+        };
+        b.l2_norm(mixed, groups, L2_EPS);
+    }
+
+    /// Gated RMSNorm of the per-head outputs `[rows, nv, dv]`, then out_proj.
+    fn finish(&self, b: &B, mut core: B::Tensor, z: &B::Tensor, rows: usize) -> B::Tensor {
+        b.gated_rms_norm(&mut core, z, &self.norm_weight, self.eps);
+        self.out_proj.forward(b, &core, rows)
     }
 
     /// `x: [B*T, hidden] -> [B*T, hidden]`; with `ctx.capture` (one sequence), also the final
     /// state of every head and the last `K - 1` conv inputs, which a later query read continues.
-    pub fn forward(&self, x: &[f32], ctx: &Context) -> (Vec<f32>, Option<LayerCache>) {
-        let LinearAttentionConfig {
-            conv_kernel,
-            key_head_dim: dk,
-            value_head_dim: dv,
-            num_value_heads: nv,
-            ..
-        } = self.dims;
-        let (batch, seq) = (ctx.batch, ctx.seq);
-        let rows = batch * seq;
-        let hidden = x.len() / rows;
+    pub(crate) fn forward(
+        &self,
+        b: &B,
+        x: &B::Tensor,
+        ctx: &Context<B>,
+    ) -> Result<(B::Tensor, Option<LayerCache<B>>), GpuError> {
+        let (seq, rows, kernel) = (ctx.seq, ctx.batch * ctx.seq, self.dims.conv_kernel);
         let conv_dim = self.conv_dim();
         // 1. Padded tokens are zeroed so they leave the conv window and the state untouched.
         let masked;
-        let x = match &ctx.valid {
-            Some(valid) => {
-                let mut m = x.to_vec();
-                for (row, &ok) in m.chunks_exact_mut(hidden).zip(valid) {
-                    if !ok {
-                        row.fill(0.0);
-                    }
-                }
+        let x = match &ctx.row_mask {
+            Some(mask) => {
+                let mut m = b.duplicate(x);
+                b.zero_masked(&mut m, mask);
                 masked = m;
-                &masked[..]
+                &masked
             }
             None => x,
         };
-        // 2. Projections and the causal conv over each sequence.
-        let qkv = self.in_proj_qkv.forward(x, rows);
-        let z = self.in_proj_z.forward(x, rows);
-        let (beta, g) = self.gates(
-            &self.in_proj_b.forward(x, rows),
-            &self.in_proj_a.forward(x, rows),
-        );
-        let mut mixed = vec![0.0f32; rows * conv_dim];
-        for (seq_in, seq_out) in qkv
-            .chunks_exact(seq * conv_dim)
-            .zip(mixed.chunks_exact_mut(seq * conv_dim))
-        {
-            causal_conv1d_silu(seq_in, conv_dim, &self.conv_weight, conv_kernel, seq_out);
-        }
-        // 3. The chunked delta rule per (sequence, value head).
-        fn per_seq(v: &[f32], bi: usize, seq: usize, width: usize) -> &[f32] {
-            &v[bi * seq * width..(bi + 1) * seq * width]
-        }
-        let results: Vec<(Vec<f32>, Vec<f32>)> = (0..batch * nv)
-            .into_par_iter()
-            .map(|task| {
-                let (bi, h) = (task / nv, task % nv);
-                let [q, k, v, gh, bh] = self.head(
-                    per_seq(&mixed, bi, seq, conv_dim),
-                    per_seq(&g, bi, seq, nv),
-                    per_seq(&beta, bi, seq, nv),
-                    h,
-                );
-                let inputs = HeadInputs {
-                    q: &q,
-                    k: &k,
-                    v: &v,
-                    g: &gh,
-                    beta: &bh,
-                };
-                let mut state = vec![0.0f32; dk * dv];
-                let mut out = vec![0.0f32; seq * dv];
-                chunked(&inputs, HeadDims { seq, dk, dv }, &mut state, &mut out);
-                (out, state)
-            })
-            .collect();
-        let (heads, states): (Vec<_>, Vec<_>) = results.into_iter().unzip();
-        // 4. What a query read needs: the final states and the conv window (zeros before the start).
+        // 2. Projections, gates, the causal conv over each sequence, the q/k L2 norms.
+        let [qkv, z, beta, g] = self.project(b, x, rows);
+        let mut mixed = b.causal_conv1d_silu(&qkv, seq, conv_dim, &self.conv_weight, kernel);
+        self.normalize(b, &mut mixed, rows);
+        // 3. The delta rule per (sequence, value head).
+        let (state, core) = b.delta_prefill(&mixed, &g, &beta, self.layout(), ctx.batch, seq)?;
+        // 4. What a query read needs: the final states and the conv window (zeros before the
+        // start).
         let cache = ctx.capture.then(|| {
-            let keep = (conv_kernel - 1).min(seq);
-            let mut window = vec![0.0f32; (conv_kernel - 1) * conv_dim];
-            let skip = conv_kernel - 1 - keep;
-            window[skip * conv_dim..]
-                .copy_from_slice(&qkv[(seq - keep) * conv_dim..seq * conv_dim]);
-            LayerCache::DeltaNet {
-                window,
-                state: states.concat(),
-            }
+            let keep = (kernel - 1).min(seq);
+            let mut window = b.zeros((kernel - 1) * conv_dim);
+            b.copy_into(
+                &qkv,
+                (seq - keep) * conv_dim,
+                &mut window,
+                (kernel - 1 - keep) * conv_dim,
+                keep * conv_dim,
+            );
+            LayerCache::DeltaNet { window, state }
         });
         // 5. Gated RMSNorm per head, then the output projection.
-        (self.finish(heads, &z, seq), cache)
+        Ok((self.finish(b, core, &z, rows), cache))
     }
 
     /// Query read: each of the `rows` tokens of `x` takes one conv step after the cached window
     /// and one delta-rule step from the cached state, alone; the cache is not changed.
-    pub fn read(&self, x: &[f32], rows: usize, window: &[f32], state: &[f32]) -> Vec<f32> {
-        let LinearAttentionConfig {
-            conv_kernel,
-            key_head_dim: dk,
-            value_head_dim: dv,
-            num_value_heads: nv,
-            ..
-        } = self.dims;
-        let qkv = self.in_proj_qkv.forward(x, rows);
-        let z = self.in_proj_z.forward(x, rows);
-        let (beta, g) = self.gates(
-            &self.in_proj_b.forward(x, rows),
-            &self.in_proj_a.forward(x, rows),
-        );
-        let mixed = causal_conv1d_silu_read(
+    pub(crate) fn read(
+        &self,
+        b: &B,
+        x: &B::Tensor,
+        rows: usize,
+        window: &B::Tensor,
+        state: &B::Tensor,
+    ) -> Result<B::Tensor, GpuError> {
+        let [qkv, z, beta, g] = self.project(b, x, rows);
+        let conv_dim = self.conv_dim();
+        let mut mixed = b.causal_conv1d_silu_read(
             window,
             &qkv,
-            self.conv_dim(),
+            conv_dim,
             &self.conv_weight,
-            conv_kernel,
+            self.dims.conv_kernel,
         );
-        let heads: Vec<Vec<f32>> = (0..nv)
-            .into_par_iter()
-            .map(|h| {
-                let [q, k, v, gh, bh] = self.head(&mixed, &g, &beta, h);
-                let inputs = HeadInputs {
-                    q: &q,
-                    k: &k,
-                    v: &v,
-                    g: &gh,
-                    beta: &bh,
-                };
-                let mut out = vec![0.0f32; rows * dv];
-                read(
-                    &inputs,
-                    HeadDims { seq: rows, dk, dv },
-                    &state[h * dk * dv..(h + 1) * dk * dv],
-                    &mut out,
-                );
-                out
-            })
-            .collect();
-        self.finish(heads, &z, rows)
+        self.normalize(b, &mut mixed, rows);
+        let core = b.delta_read(&mixed, &g, &beta, self.layout(), rows, state)?;
+        Ok(self.finish(b, core, &z, rows))
     }
-}
-
-/// Columns `offset .. offset + width` of every row of a row-major matrix with `cols` columns.
-fn gather_columns(src: &[f32], cols: usize, offset: usize, width: usize) -> Vec<f32> {
-    let mut out = Vec::with_capacity(src.len() / cols * width);
-    for row in src.chunks_exact(cols) {
-        out.extend_from_slice(&row[offset..offset + width]);
-    }
-    out
 }

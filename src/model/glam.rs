@@ -7,15 +7,14 @@ use std::path::Path;
 use std::sync::Arc;
 
 use crate::backend::gpu::Gpu;
+use crate::backend::{Backend, Cpu};
 use crate::tensor::Checkpoint;
 
-use super::gpu_backbone::GpuContextCache;
-use super::gpu_glam::GpuHeads;
+use super::glam_heads::{HeadOutputs, Heads};
 use super::linear::Linear;
 use super::loss::{masked_mse, waypoint_errors, Scores, Targets};
 use super::tokenizer::GoalTokenizer;
-use super::waypoint::WaypointCoder;
-use super::{Backbone, ContextCache, Family, GlamConfig, GpuBackbone, ModelError, Weights};
+use super::{Backbone, ContextCache, Family, GlamConfig, ModelError, Weights};
 use super::{GlamBatch, GlamOutput};
 
 /// One prediction sample (docs/design.md section 2), as the library takes it.
@@ -50,7 +49,7 @@ pub struct Prediction {
 
 enum Cache {
     Cpu(ContextCache),
-    Gpu(GpuContextCache),
+    Gpu(ContextCache<Gpu>),
 }
 
 /// A sample's processed context: queries read it without changing it.
@@ -125,8 +124,9 @@ pub fn select_tokens(coords: &[[i32; 3]], valid: &[bool], limit: Option<usize>) 
 pub struct Glam {
     pub config: GlamConfig,
     pub backbone: Arc<Backbone>,
-    /// The backbone and the heads on a GPU, when [`Glam::use_gpu`] was called.
-    gpu: Option<(GpuBackbone, GpuHeads)>,
+    heads: Heads,
+    /// The same backbone and heads on a GPU, when [`Glam::use_gpu`] was called.
+    gpu: Option<(Backbone<Gpu>, Heads<Gpu>)>,
     /// Whether a failure of the GPU sends this and every later call to the CPU.
     fallback: bool,
     /// The GPU's failure that did so.
@@ -139,9 +139,6 @@ pub struct Glam {
     query_v: Vec<f32>,
     /// `[F, hidden]`.
     query_w: Vec<f32>,
-    map_head: Linear,
-    waypoint_head: Linear,
-    pub coder: WaypointCoder,
     tokenizer: Option<GoalTokenizer>,
 }
 
@@ -187,9 +184,7 @@ impl Glam {
             hist_embed: w.get_f32("hist_embed", &[c.h, hidden])?,
             query_v: w.get_f32("query_v", &[c.f, hidden])?,
             query_w: w.get_f32("query_w", &[c.f, hidden])?,
-            map_head: Linear::new(&w.pp("map_head"), c.d_f, hidden, true)?,
-            waypoint_head: Linear::new(&w.pp("waypoint_head"), c.d_w, hidden, true)?,
-            coder: WaypointCoder::new(c, &w)?,
+            heads: Heads::new(c, hidden, &w)?,
             tokenizer,
             config,
             backbone: Arc::new(backbone),
@@ -202,13 +197,13 @@ impl Glam {
     /// Runs on `gpu` from now on: the backbone, the heads and the waypoint coder (weights
     /// uploaded once).
     pub fn use_gpu(&mut self, gpu: Arc<Gpu>) {
-        let heads = GpuHeads::new(&gpu, &self.map_head, &self.waypoint_head, &self.coder);
-        self.gpu = Some((GpuBackbone::new(gpu, self.backbone.clone()), heads));
+        let heads = self.heads.on(&*gpu);
+        self.gpu = Some((self.backbone.on(gpu), heads));
     }
 
     /// The device the model runs on, if it was given one.
     pub fn gpu(&self) -> Option<&Gpu> {
-        self.gpu.as_ref().map(|(b, _)| b.gpu())
+        self.gpu.as_ref().map(|(b, _)| b.backend())
     }
 
     /// From now on a failure of the GPU (a lost device, memory run out, a refused dispatch) is
@@ -227,7 +222,7 @@ impl Glam {
     }
 
     /// The GPU, unless it has failed.
-    fn usable_gpu(&self) -> Option<&(GpuBackbone, GpuHeads)> {
+    fn usable_gpu(&self) -> Option<&(Backbone<Gpu>, Heads<Gpu>)> {
         self.gpu.as_ref().filter(|_| {
             self.gpu_failure
                 .lock()
@@ -240,7 +235,7 @@ impl Glam {
     /// recorded and `on_cpu` answers.
     fn either<T>(
         &self,
-        on_gpu: impl FnOnce(&GpuBackbone, &GpuHeads) -> Result<T, ModelError>,
+        on_gpu: impl FnOnce(&Backbone<Gpu>, &Heads<Gpu>) -> Result<T, ModelError>,
         on_cpu: impl FnOnce() -> Result<T, ModelError>,
     ) -> Result<T, ModelError> {
         let Some((g, heads)) = self.usable_gpu() else {
@@ -393,7 +388,7 @@ impl Glam {
         let mut embeds = self.backbone.embed(&goal);
         let mut pos: [Vec<i64>; 3] = std::array::from_fn(|_| (0..g).collect());
         // 2. The pose token at (G, G, G).
-        embeds.extend(self.pose_in.forward(&s.pose, 1));
+        embeds.extend(self.pose_in.forward(&Cpu, &s.pose.to_vec(), 1));
         pos.iter_mut().for_each(|r| r.push(g));
         // 3. Map tokens per history step, nearest first, at P0 + voxel index.
         for h in 0..c.h {
@@ -407,7 +402,7 @@ impl Glam {
                         .copied()
                 })
                 .collect();
-            let mut tokens = self.map_in.forward(&feats, order.len());
+            let mut tokens = self.map_in.forward(&Cpu, &feats, order.len());
             for tok in tokens.chunks_exact_mut(hidden) {
                 tok.iter_mut()
                     .zip(&self.hist_embed[h * hidden..(h + 1) * hidden])
@@ -422,16 +417,11 @@ impl Glam {
         }
         let replay =
             (self.fallback && self.usable_gpu().is_some()).then(|| (embeds.clone(), pos.clone()));
-        let cpu = |(embeds, pos): (Vec<f32>, [Vec<i64>; 3])| {
-            Cache::Cpu(self.backbone.prefill(embeds, [&pos[0], &pos[1], &pos[2]]).1)
-        };
-        let cache = match self.usable_gpu() {
-            None => cpu((embeds, pos)),
-            Some(_) => self.either(
-                |g, _| Ok(Cache::Gpu(g.prefill(&embeds, [&pos[0], &pos[1], &pos[2]])?)),
-                || Ok(cpu((embeds.clone(), pos.clone()))),
-            )?,
-        };
+        let at = [&pos[0][..], &pos[1][..], &pos[2][..]];
+        let cache = self.either(
+            |g, _| Ok(Cache::Gpu(g.prefill(&embeds, at)?)),
+            || Ok(Cache::Cpu(self.backbone.prefill(&embeds, at)?)),
+        )?;
         let replay = replay.filter(|_| matches!(cache, Cache::Gpu(_)));
         Ok(GlamContext { cache, p0, replay })
     }
@@ -508,28 +498,26 @@ impl Glam {
             pos.iter_mut().for_each(|r| r.push(ctx.p0 + f));
         }
         let pos = [&pos[0][..], &pos[1][..], &pos[2][..]];
-        let on_cpu = |cache: &ContextCache, embeds: Vec<f32>| -> Result<_, ModelError> {
-            let out = self.backbone.read(cache, embeds, pos)?;
-            let (visual, waypoint) = out.split_at(c.f * q * hidden);
-            let latents = self.waypoint_head.forward(waypoint, c.f);
-            let waypoints = self.coder.decode(&latents, c.f);
-            Ok((self.map_head.forward(visual, c.f * q), latents, waypoints))
-        };
-        let (future_map, waypoint_latents, waypoints) = match &ctx.cache {
-            Cache::Cpu(cache) => on_cpu(cache, embeds)?,
+        fn read_on<B: Backend>(
+            backbone: &Backbone<B>,
+            heads: &Heads<B>,
+            cache: &ContextCache<B>,
+            embeds: &[f32],
+            pos: [&[i64]; 3],
+            (visual, f): (usize, usize),
+        ) -> Result<HeadOutputs, ModelError> {
+            let hidden = backbone.read_hidden(cache, embeds, pos)?;
+            heads.forward(backbone.backend(), &hidden, visual, f)
+        }
+        let sizes = (c.f * q, c.f);
+        let out = match &ctx.cache {
+            Cache::Cpu(cache) => read_on(&self.backbone, &self.heads, cache, &embeds, pos, sizes)?,
             Cache::Gpu(cache) => self.either(
-                |g, heads| {
-                    let hidden = g.read_on_device(cache, &embeds, pos)?;
-                    let out = heads.forward(g.gpu(), &hidden, c.f * q, c.f)?;
-                    let waypoints = self.coder.to_waypoints(&out.u);
-                    Ok((out.future_map, out.waypoint_latents, waypoints))
-                },
+                |g, heads| read_on(g, heads, cache, &embeds, pos, sizes),
                 || match &ctx.replay {
                     Some((context, at)) => {
-                        let (_, cache) = self
-                            .backbone
-                            .prefill(context.clone(), [&at[0], &at[1], &at[2]]);
-                        on_cpu(&cache, embeds.clone())
+                        let cache = self.backbone.prefill(context, [&at[0], &at[1], &at[2]])?;
+                        read_on(&self.backbone, &self.heads, &cache, &embeds, pos, sizes)
                     }
                     None => Err(ModelError::input(
                         "context",
@@ -540,9 +528,9 @@ impl Glam {
         };
         Ok(Prediction {
             queries: q,
-            future_map,
-            waypoint_latents,
-            waypoints,
+            future_map: out.future_map,
+            waypoint_latents: out.waypoint_latents,
+            waypoints: out.waypoints,
         })
     }
 
@@ -598,11 +586,11 @@ impl Glam {
         let u: Vec<f32> = t
             .target_waypoints
             .iter()
-            .flat_map(|&w| self.coder.normalize(w))
+            .flat_map(|&w| self.heads.coder.normalize(w))
             .collect();
         let target_latents = self.either(
-            |g, heads| heads.encode(g.gpu(), &u),
-            || Ok(self.coder.encode(&u)),
+            |g, heads| heads.encode(g.backend(), &u),
+            || self.heads.encode(&Cpu, &u),
         )?;
         let loss_waypoint = masked_mse(
             &p.waypoint_latents,

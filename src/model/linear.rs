@@ -1,13 +1,13 @@
-//! `y = x Wᵀ + b` over a checkpoint weight of any dtype.
+//! `y = x Wᵀ + b` over a weight as its backend keeps it (a checkpoint weight of any dtype on
+//! the CPU).
 
-use crate::backend::cpu::matmul::linear;
-use crate::tensor::Weight;
+use crate::backend::{Backend, Cpu};
 
 use super::{ModelError, Weights};
 
-pub struct Linear {
-    pub weight: Weight,
-    pub(crate) bias: Option<Vec<f32>>,
+pub struct Linear<B: Backend = Cpu> {
+    pub weight: B::Weight,
+    pub(crate) bias: Option<B::Tensor>,
 }
 
 impl Linear {
@@ -23,14 +23,18 @@ impl Linear {
         })
     }
 
-    pub fn out_dim(&self) -> usize {
-        self.weight.shape[0]
+    /// The same layer on backend `b`.
+    pub(crate) fn on<B: Backend>(&self, b: &B) -> Linear<B> {
+        Linear {
+            weight: b.weight(&self.weight),
+            bias: self.bias.as_ref().map(|v| b.upload(v)),
+        }
     }
+}
 
+impl<B: Backend> Linear<B> {
     /// `x: [rows, in] -> [rows, out]`.
-    pub fn forward(&self, x: &[f32], rows: usize) -> Vec<f32> {
-        let mut y = vec![0.0f32; rows * self.out_dim()];
-        linear(x, rows, &self.weight, self.bias.as_deref(), &mut y);
-        y
+    pub fn forward(&self, b: &B, x: &B::Tensor, rows: usize) -> B::Tensor {
+        b.linear(x, rows, &self.weight, self.bias.as_ref())
     }
 }

@@ -1,14 +1,14 @@
 //! The SwiGLU MLP: `down(silu(gate(x)) * up(x))`.
 
-use crate::backend::cpu::activation::swiglu;
+use crate::backend::{Backend, Cpu};
 
 use super::linear::Linear;
 use super::{BackboneConfig, ModelError, Weights};
 
-pub struct Mlp {
-    pub(crate) gate_proj: Linear,
-    pub(crate) up_proj: Linear,
-    pub(crate) down_proj: Linear,
+pub struct Mlp<B: Backend = Cpu> {
+    pub(crate) gate_proj: Linear<B>,
+    pub(crate) up_proj: Linear<B>,
+    pub(crate) down_proj: Linear<B>,
 }
 
 impl Mlp {
@@ -21,11 +21,20 @@ impl Mlp {
         })
     }
 
+    pub(crate) fn on<B: Backend>(&self, b: &B) -> Mlp<B> {
+        Mlp {
+            gate_proj: self.gate_proj.on(b),
+            up_proj: self.up_proj.on(b),
+            down_proj: self.down_proj.on(b),
+        }
+    }
+}
+
+impl<B: Backend> Mlp<B> {
     /// `x: [rows, hidden] -> [rows, hidden]`.
-    pub fn forward(&self, x: &[f32], rows: usize) -> Vec<f32> {
-        let mut gate = self.gate_proj.forward(x, rows);
-        let up = self.up_proj.forward(x, rows);
-        swiglu(&mut gate, &up);
-        self.down_proj.forward(&gate, rows)
+    pub fn forward(&self, b: &B, x: &B::Tensor, rows: usize) -> B::Tensor {
+        let mut gate = self.gate_proj.forward(b, x, rows);
+        b.swiglu(&mut gate, &self.up_proj.forward(b, x, rows));
+        self.down_proj.forward(b, &gate, rows)
     }
 }

@@ -1,4 +1,5 @@
-//! Models: the Hugging Face configs, the Qwen3 / Qwen3.5 backbone, and GLaM on top.
+//! Models: the Hugging Face configs, the Qwen3 / Qwen3.5 backbone, and GLaM on top, each
+//! written once over `backend::Backend` (the CPU by default, a GPU with `Backbone::on`).
 
 mod attention;
 mod backbone;
@@ -8,9 +9,8 @@ mod error;
 mod gated_deltanet;
 mod glam;
 mod glam_config;
+mod glam_heads;
 mod glam_io;
-mod gpu_backbone;
-mod gpu_glam;
 mod input;
 mod linear;
 mod loss;
@@ -26,7 +26,6 @@ pub use error::ModelError;
 pub use glam::{select_tokens, Glam, GlamContext, Prediction, Sample, READ_QUERIES};
 pub use glam_config::GlamConfig;
 pub use glam_io::{GlamBatch, GlamOutput};
-pub use gpu_backbone::GpuBackbone;
 pub use input::{BackboneInput, Tokens};
 pub use loss::{masked_mse, Scores, Targets};
 pub use waypoint::WaypointCoder;

@@ -1,11 +1,11 @@
 //! RMSNorm as a layer: one parameterised struct for both families' forms.
 
-use crate::backend::cpu::norm::rms_norm;
+use crate::backend::{Backend, Cpu};
 
 use super::{ModelError, Weights};
 
-pub struct RmsNorm {
-    pub(crate) weight: Vec<f32>,
+pub struct RmsNorm<B: Backend = Cpu> {
+    pub(crate) weight: B::Tensor,
     pub(crate) eps: f32,
     /// 0 for `w * x_hat` (Qwen3), 1 for `(1 + w) * x_hat` (Qwen3.5).
     pub(crate) offset: f32,
@@ -20,8 +20,18 @@ impl RmsNorm {
         })
     }
 
+    pub(crate) fn on<B: Backend>(&self, b: &B) -> RmsNorm<B> {
+        RmsNorm {
+            weight: b.upload(&self.weight),
+            eps: self.eps,
+            offset: self.offset,
+        }
+    }
+}
+
+impl<B: Backend> RmsNorm<B> {
     /// Normalises each row of `weight.len()` features of `x` in place.
-    pub fn forward(&self, x: &mut [f32]) {
-        rms_norm(x, &self.weight, self.eps, self.offset);
+    pub fn forward(&self, b: &B, x: &mut B::Tensor) {
+        b.rms_norm(x, &self.weight, self.eps, self.offset);
     }
 }

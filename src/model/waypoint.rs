@@ -2,22 +2,21 @@
 //! encoder `phi: Linear(4, d_a) -> SiLU -> Linear(d_a, D_w) -> LayerNorm`, decoder
 //! `rho: Linear(D_w, d_a) -> SiLU -> Linear(d_a, 4)`.
 
-use crate::backend::cpu::activation::silu_inplace;
-use crate::backend::cpu::norm::layer_norm;
+use crate::backend::{Backend, Cpu};
 
 use super::linear::Linear;
 use super::{GlamConfig, ModelError, Weights};
 
 /// `nn.LayerNorm`'s default epsilon.
-pub(crate) const LAYER_NORM_EPS: f32 = 1e-5;
+const LAYER_NORM_EPS: f32 = 1e-5;
 
-pub struct WaypointCoder {
-    pub(crate) enc_in: Linear,
-    pub(crate) enc_out: Linear,
-    pub(crate) enc_norm_weight: Vec<f32>,
-    pub(crate) enc_norm_bias: Vec<f32>,
-    pub(crate) dec_in: Linear,
-    pub(crate) dec_out: Linear,
+pub struct WaypointCoder<B: Backend = Cpu> {
+    enc_in: Linear<B>,
+    enc_out: Linear<B>,
+    enc_norm_weight: B::Tensor,
+    enc_norm_bias: B::Tensor,
+    dec_in: Linear<B>,
+    dec_out: Linear<B>,
     s_x: f32,
     s_y: f32,
 }
@@ -38,6 +37,21 @@ impl WaypointCoder {
         })
     }
 
+    pub(crate) fn on<B: Backend>(&self, b: &B) -> WaypointCoder<B> {
+        WaypointCoder {
+            enc_in: self.enc_in.on(b),
+            enc_out: self.enc_out.on(b),
+            enc_norm_weight: b.upload(&self.enc_norm_weight),
+            enc_norm_bias: b.upload(&self.enc_norm_bias),
+            dec_in: self.dec_in.on(b),
+            dec_out: self.dec_out.on(b),
+            s_x: self.s_x,
+            s_y: self.s_y,
+        }
+    }
+}
+
+impl<B: Backend> WaypointCoder<B> {
     /// `u` of a robot-centric waypoint `(dx, dy, dθ)`.
     pub fn normalize(&self, wp: [f32; 3]) -> [f32; 4] {
         [
@@ -49,12 +63,11 @@ impl WaypointCoder {
     }
 
     /// `phi(u)` for rows of `u [n, 4]` -> `[n, D_w]`.
-    pub fn encode(&self, u: &[f32]) -> Vec<f32> {
-        let n = u.len() / 4;
-        let mut hdn = self.enc_in.forward(u, n);
-        silu_inplace(&mut hdn);
-        let mut e = self.enc_out.forward(&hdn, n);
-        layer_norm(
+    pub fn encode(&self, b: &B, u: &B::Tensor, n: usize) -> B::Tensor {
+        let mut h = self.enc_in.forward(b, u, n);
+        b.silu(&mut h);
+        let mut e = self.enc_out.forward(b, &h, n);
+        b.layer_norm(
             &mut e,
             &self.enc_norm_weight,
             &self.enc_norm_bias,
@@ -63,18 +76,15 @@ impl WaypointCoder {
         e
     }
 
-    /// Decoded `u [n, 4]` to waypoints `[n, 3]`: `(u0 s_x, u1 s_y, atan2(u2, u3))`.
-    pub(crate) fn to_waypoints(&self, u: &[f32]) -> Vec<f32> {
-        u.chunks_exact(4)
-            .flat_map(|u| [u[0] * self.s_x, u[1] * self.s_y, u[2].atan2(u[3])])
-            .collect()
+    /// `rho(e)` for rows of latents `[n, D_w]`: the decoded `u [n, 4]`.
+    pub fn decode(&self, b: &B, latents: &B::Tensor, n: usize) -> B::Tensor {
+        let mut h = self.dec_in.forward(b, latents, n);
+        b.silu(&mut h);
+        self.dec_out.forward(b, &h, n)
     }
 
-    /// `rho(e)` for rows of latents `[n, D_w]`, decoded to waypoints `[n, 3]` = `(u0 s_x, u1 s_y, atan2(u2, u3))`.
-    pub fn decode(&self, latents: &[f32], n: usize) -> Vec<f32> {
-        let mut hdn = self.dec_in.forward(latents, n);
-        silu_inplace(&mut hdn);
-        let u = self.dec_out.forward(&hdn, n);
+    /// Decoded `u [n, 4]` to waypoints `[n, 3]`: `(u0 s_x, u1 s_y, atan2(u2, u3))`.
+    pub fn to_waypoints(&self, u: &[f32]) -> Vec<f32> {
         u.chunks_exact(4)
             .flat_map(|u| [u[0] * self.s_x, u[1] * self.s_y, u[2].atan2(u[3])])
             .collect()

@@ -13,6 +13,16 @@ use super::matmul::{matmul, Mat};
 /// Tokens per chunk of the chunked form (the value `transformers` uses).
 pub const CHUNK: usize = 64;
 
+/// Where the heads sit in the conv output rows `[*, conv_dim]`: q then k (`nk * dk` each, already
+/// L2-normed), then v (`nv * dv`).
+#[derive(Clone, Copy, Debug)]
+pub struct DeltaLayout {
+    pub nk: usize,
+    pub nv: usize,
+    pub dk: usize,
+    pub dv: usize,
+}
+
 /// Sizes of one head.
 #[derive(Clone, Copy, Debug)]
 pub struct HeadDims {

@@ -7,4 +7,7 @@ pub mod delta_rule;
 pub mod embedding;
 pub mod matmul;
 pub mod norm;
+mod ops;
 pub mod rope;
+
+pub use ops::Cpu;

@@ -50,6 +50,35 @@ fn gated_row(row: &mut [f32], z: &[f32], weight: &[f32], eps: f32) {
     }
 }
 
+/// Groups of columns to L2-normalise inside each row of a matrix.
+#[derive(Clone, Copy, Debug)]
+pub struct L2Groups {
+    pub rows: usize,
+    /// Row stride of the matrix.
+    pub stride: usize,
+    /// Column of the first group.
+    pub first: usize,
+    pub dim: usize,
+    pub groups: usize,
+    /// Groups before `split` are scaled by `scale_a`, the rest by `scale_b`.
+    pub split: usize,
+    pub scale_a: f32,
+    pub scale_b: f32,
+}
+
+/// [`l2_norm`] of each group of columns `g` names, in place.
+pub fn l2_norm_groups(x: &mut [f32], g: L2Groups, eps: f32) {
+    x[..g.rows * g.stride]
+        .par_chunks_exact_mut(g.stride)
+        .for_each(|row| {
+            for i in 0..g.groups {
+                let scale = if i < g.split { g.scale_a } else { g.scale_b };
+                let at = g.first + i * g.dim;
+                l2_norm(&mut row[at..at + g.dim], g.dim, eps, scale);
+            }
+        });
+}
+
 /// In place over rows of `dim`: `x = x / sqrt(sum(x^2) + eps) * scale`. Runs on the calling
 /// thread: it is applied per attention head, inside tasks that are already parallel.
 #[multiversion(targets = "simd")]

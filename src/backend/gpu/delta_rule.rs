@@ -4,6 +4,7 @@
 
 use super::device::{groups_1d, GpuBuffer, GpuError, Shader};
 use super::Gpu;
+pub use crate::backend::cpu::delta_rule::DeltaLayout;
 
 const GATES: Shader = Shader {
     name: "delta_gates",
@@ -48,16 +49,6 @@ pub fn gates(
         &[a, dt_bias, neg_a, b, g],
         groups_1d(b.len, 256),
     );
-}
-
-/// Where the heads sit in the conv output rows `[*, conv_dim]`: q then k (`nk * dk` each, already
-/// L2-normed), then v (`nv * dv`).
-#[derive(Clone, Copy, Debug)]
-pub struct DeltaLayout {
-    pub nk: usize,
-    pub nv: usize,
-    pub dk: usize,
-    pub dv: usize,
 }
 
 #[repr(C)]

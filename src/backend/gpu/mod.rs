@@ -10,6 +10,7 @@ mod device;
 pub mod fusion;
 pub mod matmul;
 pub mod norm;
+mod ops;
 mod profile;
 pub mod rope;
 

@@ -1,6 +1,8 @@
 //! RMSNorm on the GPU (shaders/rms_norm.wgsl).
 
 use super::device::{groups_1d, GpuBuffer, Shader};
+pub use crate::backend::cpu::norm::L2Groups;
+
 use super::Gpu;
 
 const SHADER: Shader = Shader {
@@ -70,22 +72,6 @@ pub fn gated_rms_norm(gpu: &Gpu, x: &GpuBuffer, z: &GpuBuffer, weight: &GpuBuffe
         &[weight, z, x],
         groups_1d(rows, 64),
     );
-}
-
-/// Groups of columns to L2-normalise inside each row of a matrix.
-#[derive(Clone, Copy, Debug)]
-pub struct L2Groups {
-    pub rows: usize,
-    /// Row stride of the matrix.
-    pub stride: usize,
-    /// Column of the first group.
-    pub first: usize,
-    pub dim: usize,
-    pub groups: usize,
-    /// Groups before `split` are scaled by `scale_a`, the rest by `scale_b`.
-    pub split: usize,
-    pub scale_a: f32,
-    pub scale_b: f32,
 }
 
 #[repr(C)]
