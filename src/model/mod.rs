@@ -1,32 +1,20 @@
-//! Models: the Hugging Face configs, the Qwen3 / Qwen3.5 backbone, and GLaM on top, each
-//! written once over `backend::Backend` (the CPU by default, a GPU with `Backbone::on`).
+//! Models: the Qwen3 / Qwen3.5 backbones (`qwen/`) and GLaM on top (`glam/`), each written once
+//! over `backend::Backend` (the CPU by default, a GPU with `Backbone::on`); `linear.rs` is the
+//! layer both use, `weights.rs` how checkpoint tensors are found.
 
-mod attention;
-mod backbone;
-mod config;
-mod cost;
 mod error;
-mod gated_deltanet;
 mod glam;
-mod glam_config;
-mod glam_heads;
-mod glam_io;
-mod input;
 mod linear;
-mod loss;
-mod mlp;
-mod norm;
-mod tokenizer;
-mod waypoint;
+mod qwen;
 mod weights;
 
-pub use backbone::{Backbone, BackboneOutput, ContextCache};
-pub use config::{BackboneConfig, Family, LayerKind, LinearAttentionConfig};
 pub use error::ModelError;
-pub use glam::{select_tokens, Glam, GlamContext, Prediction, Sample, READ_QUERIES};
-pub use glam_config::GlamConfig;
-pub use glam_io::{GlamBatch, GlamOutput};
-pub use input::{BackboneInput, Tokens};
-pub use loss::{masked_mse, Scores, Targets};
-pub use waypoint::WaypointCoder;
+pub use glam::{
+    masked_mse, select_tokens, Glam, GlamBatch, GlamConfig, GlamContext, GlamOutput, Prediction,
+    Sample, Scores, Targets, WaypointCoder, READ_QUERIES,
+};
+pub use qwen::{
+    Backbone, BackboneConfig, BackboneInput, BackboneOutput, ContextCache, Family, LayerKind,
+    LinearAttentionConfig, Tokens,
+};
 pub use weights::Weights;

@@ -3,7 +3,7 @@
 
 use crate::backend::cpu::delta_rule::CHUNK;
 
-use super::{BackboneConfig, Family, LayerKind};
+use crate::model::{BackboneConfig, Family, LayerKind};
 
 impl BackboneConfig {
     /// FLOPs (multiply and add counted apart) of a forward over `batch` sequences of `seq`

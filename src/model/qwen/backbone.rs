@@ -23,7 +23,7 @@ use super::gated_deltanet::GatedDeltaNet;
 use super::input::Batch;
 use super::mlp::Mlp;
 use super::norm::RmsNorm;
-use super::{BackboneConfig, BackboneInput, LayerKind, ModelError, Tokens, Weights};
+use crate::model::{BackboneConfig, BackboneInput, LayerKind, ModelError, Tokens, Weights};
 
 /// RoPE tables `[tokens, half]` for the tokens of one call.
 pub(crate) struct Rope<B: Backend> {

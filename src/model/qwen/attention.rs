@@ -6,9 +6,9 @@ use crate::backend::gpu::GpuError;
 use crate::backend::{Backend, Cpu};
 
 use super::backbone::{Context, LayerCache, Rope};
-use super::linear::Linear;
 use super::norm::RmsNorm;
-use super::{BackboneConfig, Family, ModelError, Weights};
+use crate::model::linear::Linear;
+use crate::model::{BackboneConfig, Family, ModelError, Weights};
 
 pub struct Attention<B: Backend = Cpu> {
     pub(crate) q_proj: Linear<B>,

@@ -4,8 +4,8 @@
 
 use crate::backend::{Backend, Cpu};
 
-use super::linear::Linear;
-use super::{GlamConfig, ModelError, Weights};
+use crate::model::linear::Linear;
+use crate::model::{GlamConfig, ModelError, Weights};
 
 /// `nn.LayerNorm`'s default epsilon.
 const LAYER_NORM_EPS: f32 = 1e-5;

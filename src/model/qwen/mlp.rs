@@ -2,8 +2,8 @@
 
 use crate::backend::{Backend, Cpu};
 
-use super::linear::Linear;
-use super::{BackboneConfig, ModelError, Weights};
+use crate::model::linear::Linear;
+use crate::model::{BackboneConfig, ModelError, Weights};
 
 pub struct Mlp<B: Backend = Cpu> {
     pub(crate) gate_proj: Linear<B>,

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use crate::tensor::{read_tensors, write_tensors, FileTensor, OutTensor, Tensor};
 
-use super::{GlamConfig, ModelError, Prediction, Sample, Scores, Targets};
+use crate::model::{GlamConfig, ModelError, Prediction, Sample, Scores, Targets};
 
 const NAMES: [&str; 11] = [
     "map_features",

@@ -4,9 +4,9 @@
 
 use crate::backend::{Backend, Cpu};
 
-use super::linear::Linear;
 use super::waypoint::WaypointCoder;
-use super::{GlamConfig, ModelError, Weights};
+use crate::model::linear::Linear;
+use crate::model::{GlamConfig, ModelError, Weights};
 
 pub(crate) struct Heads<B: Backend = Cpu> {
     map_head: Linear<B>,

@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use super::ModelError;
+use crate::model::ModelError;
 
 pub struct GoalTokenizer {
     path: PathBuf,

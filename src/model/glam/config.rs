@@ -4,7 +4,7 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-use super::ModelError;
+use crate::model::ModelError;
 
 /// The most values one sample's map input or future targets may hold (1 GiB of f32).
 const MAX_SAMPLE_VALUES: usize = 1 << 28;
@@ -76,12 +76,12 @@ impl GlamConfig {
             ("d_w", cfg.d_w),
             ("d_a", cfg.d_a),
         ] {
-            if v == 0 || v > super::config::MAX_SIZE {
+            if v == 0 || v > crate::model::qwen::MAX_SIZE {
                 return Err(err(
                     field,
                     format!(
                         "must be a positive integer up to {}, found {v}",
-                        super::config::MAX_SIZE
+                        crate::model::qwen::MAX_SIZE
                     ),
                 ));
             }

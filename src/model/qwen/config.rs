@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde_json::Value;
 
-use super::ModelError;
+use crate::model::ModelError;
 
 /// The backbone families; they differ in norms, attention gating and mixers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

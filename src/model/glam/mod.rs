@@ -10,12 +10,23 @@ use crate::backend::gpu::Gpu;
 use crate::backend::{Backend, Cpu};
 use crate::tensor::Checkpoint;
 
-use super::glam_heads::{HeadOutputs, Heads};
+mod config;
+mod heads;
+mod io;
+mod loss;
+mod tokenizer;
+mod waypoint;
+
+pub use config::GlamConfig;
+pub use io::{GlamBatch, GlamOutput};
+pub use loss::{masked_mse, Scores, Targets};
+pub use waypoint::WaypointCoder;
+
 use super::linear::Linear;
-use super::loss::{masked_mse, waypoint_errors, Scores, Targets};
-use super::tokenizer::GoalTokenizer;
-use super::{Backbone, ContextCache, Family, GlamConfig, ModelError, Weights};
-use super::{GlamBatch, GlamOutput};
+use super::{Backbone, ContextCache, Family, ModelError, Weights};
+use heads::{HeadOutputs, Heads};
+use loss::waypoint_errors;
+use tokenizer::GoalTokenizer;
 
 /// One prediction sample (docs/design.md section 2), as the library takes it.
 #[derive(Clone, Debug)]
@@ -151,7 +162,7 @@ impl Glam {
         let config = GlamConfig::from_file(&glam_json)?;
         match (config.mrope_section, backbone.config.family) {
             (Some(s), _) => {
-                let s = super::config::check_sections(s, backbone.config.rotary_dim()).map_err(
+                let s = super::qwen::check_sections(s, backbone.config.rotary_dim()).map_err(
                     |reason| ModelError::Config {
                         path: glam_json.clone(),
                         field: "mrope_section".into(),

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use crate::tensor::{read_tensors, FileTensor, IntTensor, Tensor};
 
-use super::{BackboneConfig, ModelError};
+use crate::model::{BackboneConfig, ModelError};
 
 /// The tokens of a batch `[B, T]`: ids into the embedding table, or embeddings themselves.
 #[derive(Clone, Debug)]

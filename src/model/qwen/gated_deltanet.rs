@@ -8,8 +8,8 @@ use crate::backend::gpu::GpuError;
 use crate::backend::{Backend, Cpu};
 
 use super::backbone::{Context, LayerCache};
-use super::linear::Linear;
-use super::{BackboneConfig, LinearAttentionConfig, ModelError, Weights};
+use crate::model::linear::Linear;
+use crate::model::{BackboneConfig, LinearAttentionConfig, ModelError, Weights};
 
 /// The epsilon of the L2 normalisation of q and k (the value of the FLA kernels).
 const L2_EPS: f32 = 1e-6;

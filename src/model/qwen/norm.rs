@@ -2,7 +2,7 @@
 
 use crate::backend::{Backend, Cpu};
 
-use super::{ModelError, Weights};
+use crate::model::{ModelError, Weights};
 
 pub struct RmsNorm<B: Backend = Cpu> {
     pub(crate) weight: B::Tensor,
