@@ -697,3 +697,79 @@ fn more_dispatches_than_uniform_slots_between_read_backs() {
     }
     check(&gpu, "add x 5000", &a, &vec![5000.0; n], 0.0);
 }
+
+/// The memory of an expert's walk through a hard home, its features fused on the GPU
+/// (`Memory::fuse_on`), against the same walk fused on the CPU: the same voxels with the same
+/// counts, updates and last sightings (so the same occupancy), and features within 1e-5. The
+/// features come on a grid of 4 x 4 pixel patches, so that runs of pixels share a feature (the
+/// CPU adds a run as one product, the kernel point by point).
+#[test]
+fn a_memory_fused_on_the_gpu_is_the_cpus_to_rounding() {
+    use glam_engine::memory::{Memory, MemoryConfig};
+    use glam_engine::nav::Perception;
+    use glam_engine::robot::Environment;
+    use glam_engine::sim::{
+        expert_action, generate, Homes, SimConfig, Simulator, Split, SyntheticFeatures,
+    };
+    let Some(gpu) = device() else { return };
+    let gpu = std::sync::Arc::new(gpu);
+    let ep = generate(Split::Val, Homes::Hard, 1, 11, 0.88).remove(0);
+    let mut sim = Simulator::new(SimConfig::default());
+    let mut obs = sim.reset(&ep).unwrap();
+    let perception = || {
+        let mut service = SyntheticFeatures::new(32, 4);
+        service.set_scene(sim.scene().unwrap());
+        Perception {
+            service: Box::new(service),
+            max_range: sim.config.rig.max_depth,
+            mask_stride: 4,
+        }
+    };
+    let (mut on_cpu, mut on_gpu) = (perception(), perception());
+    let mut cpu = Memory::new(&MemoryConfig::default(), 32);
+    let mut fused = Memory::new(&MemoryConfig::default(), 32);
+    fused.fuse_on(gpu);
+    for step in 0..12u64 {
+        on_cpu
+            .update(&mut cpu, &obs, step, &mut Default::default())
+            .unwrap();
+        on_gpu
+            .update(&mut fused, &obs, step, &mut Default::default())
+            .unwrap();
+        obs = sim.step(expert_action(&sim)).unwrap();
+    }
+    assert_eq!(cpu.voxels.len(), fused.voxels.len(), "voxels");
+    let mut worst = 0.0f64;
+    for (k, v) in cpu.voxels.iter() {
+        let g = fused
+            .voxels
+            .get(*k)
+            .unwrap_or_else(|| panic!("voxel {k:?} missing"));
+        assert_eq!(
+            (v.count, v.hit_updates, v.free_updates, v.last_seen),
+            (g.count, g.hit_updates, g.free_updates, g.last_seen),
+            "voxel {k:?}"
+        );
+        assert_eq!(v.feature.len(), g.feature.len(), "voxel {k:?}");
+        let norm = v
+            .feature
+            .iter()
+            .map(|x| f64::from(*x).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let diff = v
+            .feature
+            .iter()
+            .zip(&g.feature)
+            .map(|(a, b)| f64::from(a - b).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        worst = worst.max(diff / norm.max(1e-12));
+    }
+    assert!(cpu.voxels.len() > 1000, "{} voxels", cpu.voxels.len());
+    println!(
+        "{} voxels, worst feature error {worst:.2e}",
+        cpu.voxels.len()
+    );
+    assert!(worst < 1e-5, "worst relative feature error {worst:.2e}");
+}

@@ -233,6 +233,7 @@ fn frontier_in(mut sim: Simulator, ep: &glam_engine::sim::Episode) -> (EpisodeMe
         Box::new(service),
         max_range,
         Some(&sim),
+        None,
     )
     .unwrap();
     glam_engine::nav::Agent::reset(&mut agent, &ep.goal).unwrap();

@@ -235,6 +235,7 @@ impl NavAgent {
             Box::new(features.clone()),
             max_range,
             None,
+            None,
         )
         .map_err(value_error)?;
         if let Some(c) = config {

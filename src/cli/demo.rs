@@ -32,14 +32,14 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
-    let glam = load_model(&[args.agent], &args.model, args.backend)?;
+    let loaded = load_model(&[args.agent], &args.model, args.backend)?;
     let episodes = match &args.episodes {
         Some(p) => EpisodeSet::load(p)?.episodes,
         None => generate(Split::Val, Homes::Easy, args.episode + 8, args.seed, 0.88),
     };
     std::fs::create_dir_all(&args.out)?;
     let config = SimConfig::default();
-    let make = |sim: &Simulator| make_agent(args.agent, &glam, &config, sim, &Default::default());
+    let make = |sim: &Simulator| make_agent(args.agent, &loaded, &config, sim, &Default::default());
     let file = args.out.join("memory.bin");
     let mut last = None;
     for ep in episodes.iter().skip(args.episode) {

@@ -95,11 +95,12 @@ impl Tuning {
 /// of its scene and `tuning`'s settings.
 pub(crate) fn make_agent(
     kind: AgentKind,
-    glam: &Option<Arc<Glam>>,
+    loaded: &Loaded,
     config: &SimConfig,
     sim: &Simulator,
     tuning: &Tuning,
 ) -> Result<NavAgent, NavError> {
+    let glam = &loaded.glam;
     let (d_f, ..) = memory_sizes(glam.as_deref());
     let mut service = SyntheticFeatures::new(d_f, 1);
     if let Some(scene) = sim.scene() {
@@ -111,29 +112,72 @@ pub(crate) fn make_agent(
         Box::new(service),
         config.rig.max_depth,
         Some(sim),
+        loaded.fusion.clone(),
     )?;
     tuning.apply(&mut agent.config);
     Ok(agent)
 }
 
-/// The model, loaded onto the chosen backend, when one of `kinds` needs it.
+/// What the agents of a command run with: the model when one of them needs it, on the chosen
+/// backend, and under `--backend gpu` the GPU their memories fuse on.
+pub(crate) struct Loaded {
+    pub glam: Option<Arc<Glam>>,
+    pub fusion: Option<Arc<crate::backend::gpu::Gpu>>,
+    backend: Option<super::Selected>,
+}
+
+impl Loaded {
+    /// No model and no GPU (the expert, the baselines on the CPU).
+    pub fn nothing() -> Self {
+        Self {
+            glam: None,
+            fusion: None,
+            backend: None,
+        }
+    }
+
+    /// With `--profile`, the GPU time per op of everything the command ran there.
+    pub fn report(&self) {
+        if let Some(b) = &self.backend {
+            b.report();
+        }
+    }
+}
+
+/// The model, loaded onto the chosen backend, when one of `kinds` needs it; the GPU for the
+/// memories' fusion when the backend is `gpu` (under `auto` the memories stay on the CPU: a
+/// failure there could not fall back).
 pub(crate) fn load_model(
     kinds: &[AgentKind],
     model: &std::path::Path,
     choice: BackendChoice,
-) -> Result<Option<Arc<Glam>>, Box<dyn Error>> {
-    if !kinds.iter().any(|k| k.needs_model()) {
-        return Ok(None);
+) -> Result<Loaded, Box<dyn Error>> {
+    let needs = kinds.iter().any(|k| k.needs_model());
+    if !needs && !matches!(choice, BackendChoice::Gpu) {
+        return Ok(Loaded::nothing());
     }
     let backend = super::select_backend(choice)?;
-    let mut g = Glam::load(model)?;
-    backend.place(&mut g, choice);
-    Ok(Some(Arc::new(g)))
+    let glam = if needs {
+        let mut g = Glam::load(model)?;
+        backend.place(&mut g, choice);
+        Some(Arc::new(g))
+    } else {
+        None
+    };
+    let fusion = match (&backend, choice) {
+        (super::Selected::Gpu(g), BackendChoice::Gpu) => Some(g.clone()),
+        _ => None,
+    };
+    Ok(Loaded {
+        glam,
+        fusion,
+        backend: Some(backend),
+    })
 }
 
 pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
     let kinds = &args.agent;
-    let glam = load_model(kinds, &args.model, args.backend)?;
+    let loaded = load_model(kinds, &args.model, args.backend)?;
     let episodes = match &args.episodes {
         Some(path) => EpisodeSet::load(path)?.episodes,
         None => generate(
@@ -179,10 +223,10 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
             .filter(|e| !done.contains_key(&e.id))
             .cloned()
             .collect();
-        let make = |sim: &Simulator| make_agent(kind, &glam, &config, sim, &args.tuning);
+        let make = |sim: &Simulator| make_agent(kind, &loaded, &config, sim, &args.tuning);
         let bar = super::record::bar(todo.len(), kind.name());
         let successes = AtomicUsize::new(done.values().filter(|r| r.metrics.success).count());
-        let resources = GpuResources::new(glam.as_deref().and_then(Glam::gpu), &dir)?;
+        let resources = GpuResources::new(loaded.glam.as_deref().and_then(Glam::gpu), &dir)?;
         let progress = |r: &crate::eval::EpisodeResult| {
             log.append(r)?;
             let won = successes.fetch_add(usize::from(r.metrics.success), Ordering::Relaxed)
@@ -267,6 +311,7 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
         )?;
     }
     println!("results and pictures in {}", args.out.display());
+    loaded.report();
     Ok(())
 }
 

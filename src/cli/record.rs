@@ -106,8 +106,8 @@ pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
     }
     // Long enough for the model's F waypoints at the slicer's largest default interval.
     let relabel = args.relabel.then_some(cfg.f * 8);
-    let glam = match args.agent {
-        Actor::Expert => None,
+    let loaded = match args.agent {
+        Actor::Expert => super::eval::Loaded::nothing(),
         Actor::Agent(kind) => super::eval::load_model(&[kind], &args.model, args.backend)?,
     };
     let set = EpisodeSet::load(&args.episodes)?;
@@ -142,7 +142,7 @@ pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
                         None => {
                             let mut a = super::eval::make_agent(
                                 kind,
-                                &glam,
+                                &loaded,
                                 &sim.config,
                                 sim,
                                 &args.tuning,

@@ -12,4 +12,7 @@ pub enum MemoryError {
     Input(String),
     #[error(transparent)]
     Feature(#[from] crate::robot::FeatureError),
+    /// The device that fuses the views failed.
+    #[error("voxel fusion on the GPU: {0}")]
+    Gpu(#[from] crate::backend::gpu::GpuError),
 }

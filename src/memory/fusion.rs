@@ -8,6 +8,10 @@
 //! voxel and a feature cell, and such a run of pixels adds its feature once, times its length,
 //! which agrees with adding its points one by one to rounding. The voxel of the run before, and
 //! of each column in the row above, answer most slot lookups without the hash map.
+//!
+//! With the sums deferred ([`Fusion::defer_sums`]), the update keeps each run's voxel, feature
+//! cell and length instead, and [`Fusion::sum_on`] makes the sums with the GPU kernel, point by
+//! point: the counts, the rays and so the occupancy are the same integers either way.
 
 use multiversion::multiversion;
 use nalgebra::Isometry3;
@@ -37,6 +41,17 @@ pub struct Fusion {
     rays: Vec<u64>,
     last_origin: Vec<u32>,
     last: Option<([i32; 3], u32)>,
+    /// With the sums deferred: the feature cells seen and the runs that point at them.
+    deferred: Option<Runs>,
+}
+
+/// What a device needs to make an update's sums: every view's feature cells `[cells, D_f]`, in
+/// the order the views were fused, and per run of points its slot, global cell and length, in
+/// point order.
+#[derive(Clone, Debug, Default)]
+struct Runs {
+    cells: Vec<f32>,
+    runs: Vec<[u32; 3]>,
 }
 
 /// Points grouped by voxel for the GPU kernel: the points of group s are
@@ -63,7 +78,38 @@ impl Fusion {
             rays: vec![],
             last_origin: vec![],
             last: None,
+            deferred: None,
         }
+    }
+
+    /// From now on, updates leave their feature sums to [`Fusion::sum_on`] (or make them here
+    /// again, with `false`).
+    pub fn defer_sums(&mut self, on: bool) {
+        self.deferred = on.then(Runs::default);
+    }
+
+    /// The sums of a deferred update, made on `gpu` by `shaders/voxel_fusion.wgsl`: each slot's
+    /// points added one by one in point order. Nothing to do when the sums are not deferred.
+    pub fn sum_on(&mut self, gpu: &crate::backend::gpu::Gpu) -> Result<(), MemoryError> {
+        let Some(d) = &self.deferred else {
+            return Ok(());
+        };
+        // A counting sort of the runs by slot, each run's cell repeated for its points.
+        let mut offsets = Vec::with_capacity(self.counts.len() + 1);
+        offsets.push(0u32);
+        for &c in &self.counts {
+            offsets.push(offsets[offsets.len() - 1] + c);
+        }
+        let mut cursor = offsets.clone();
+        let mut order = vec![0u32; offsets[offsets.len() - 1] as usize];
+        for &[slot, cell, n] in &d.runs {
+            let at = &mut cursor[slot as usize];
+            order[*at as usize..(*at + n) as usize].fill(cell);
+            *at += n;
+        }
+        self.sums =
+            crate::backend::gpu::fusion::sum_segments(gpu, &d.cells, self.d_f, &order, &offsets)?;
+        Ok(())
     }
 
     /// Empties the update for the next one, keeping its allocations.
@@ -77,6 +123,10 @@ impl Fusion {
         self.rays.clear();
         self.last_origin.clear();
         self.last = None;
+        if let Some(d) = &mut self.deferred {
+            d.cells.clear();
+            d.runs.clear();
+        }
     }
 
     /// Back-projects every valid pixel of `view` straight into its voxel.
@@ -94,7 +144,15 @@ impl Fusion {
             });
         }
         let origin = self.origin(view.origin(robot_to_world));
-        self.skipped += fuse_view(self, view, robot_to_world, max_range, origin)?;
+        let base = match &mut self.deferred {
+            Some(d) => {
+                let base = d.cells.len() / self.d_f.max(1);
+                d.cells.extend_from_slice(view.features.data);
+                base
+            }
+            None => 0,
+        };
+        self.skipped += fuse_view(self, view, robot_to_world, max_range, origin, base)?;
         Ok(())
     }
 
@@ -150,6 +208,14 @@ impl Fusion {
         }) {
             return Err(err(format!("point {i} or its origin is not finite")));
         }
+        let base = match &mut self.deferred {
+            Some(d) => {
+                let base = d.cells.len() / self.d_f.max(1);
+                d.cells.extend_from_slice(&cloud.features);
+                base
+            }
+            None => 0,
+        };
         for (i, (p, f)) in cloud
             .points
             .iter()
@@ -157,7 +223,9 @@ impl Fusion {
             .enumerate()
         {
             let origin = self.origin(cloud.origins[i]);
-            self.add(*p, f, origin);
+            let s = self.slot(self.key(*p));
+            self.count(s, origin, 1);
+            self.add_run(s, f, (base + i) as u32, 1);
         }
         self.skipped += cloud.skipped;
         Ok(())
@@ -216,13 +284,6 @@ impl Fusion {
         }
     }
 
-    #[inline(always)]
-    fn add(&mut self, p: [f32; 3], feature: &[f32], origin: u32) {
-        let s = self.slot(self.key(p));
-        self.count(s, origin, 1);
-        self.add_run(s, feature, 1);
-    }
-
     /// The slot of voxel `key`, made if the update has none yet.
     #[inline(always)]
     fn slot(&mut self, key: [i32; 3]) -> u32 {
@@ -255,10 +316,14 @@ impl Fusion {
         }
     }
 
-    /// Adds `n` points of one feature to a slot's sum, as one product (exactly the feature
-    /// when n = 1).
+    /// Adds `n` points of one feature (global cell `cell`) to a slot's sum, as one product
+    /// (exactly the feature when n = 1), or keeps the run for a device to sum.
     #[inline(always)]
-    fn add_run(&mut self, slot: u32, feature: &[f32], n: u32) {
+    fn add_run(&mut self, slot: u32, feature: &[f32], cell: u32, n: u32) {
+        if let Some(d) = &mut self.deferred {
+            d.runs.push([slot, cell, n]);
+            return;
+        }
         let (d, w) = (self.d_f, n as f32);
         let s = slot as usize;
         self.sums[s * d..(s + 1) * d]
@@ -297,6 +362,7 @@ fn fuse_view(
     robot_to_world: &Isometry3<f32>,
     max_range: f32,
     origin: u32,
+    cell_base: usize,
 ) -> Result<usize, MemoryError> {
     let (w, s) = (view.intrinsics.width, view.features.stride);
     let fw = w.div_ceil(s);
@@ -311,7 +377,7 @@ fn fuse_view(
         above: vec![None; w],
     };
     view.for_each_row(robot_to_world, max_range, f.d_f, |v, row| {
-        fuse_row(f, &mut rows, row, v / s * fw);
+        fuse_row(f, &mut rows, row, v / s * fw, cell_base);
     })
 }
 
@@ -333,7 +399,7 @@ struct Rows<'a> {
 /// the machine has. Neighbouring pixels mostly share a voxel and a feature cell: a run of such
 /// pixels is counted once and adds its feature once, times its length.
 #[multiversion(targets = "simd")]
-fn fuse_row(f: &mut Fusion, rows: &mut Rows, row: &Row, base: usize) {
+fn fuse_row(f: &mut Fusion, rows: &mut Rows, row: &Row, base: usize, cell_base: usize) {
     let (d, w, per_metre) = (f.d_f, rows.cols.len(), f.per_metre);
     if w == 0 {
         return;
@@ -374,7 +440,12 @@ fn fuse_row(f: &mut Fusion, rows: &mut Rows, row: &Row, base: usize) {
             rows.above[a..b].fill(Some((key, slot)));
             let (cell, n) = (base + cols[a], (b - a) as u32);
             f.count(slot, rows.origin, n);
-            f.add_run(slot, &rows.data[cell * d..(cell + 1) * d], n);
+            f.add_run(
+                slot,
+                &rows.data[cell * d..(cell + 1) * d],
+                (cell_base + cell) as u32,
+                n,
+            );
         }
         a = b;
     }

@@ -36,6 +36,9 @@ pub struct Memory {
     /// The last observation's fusion, emptied and reused by the next so that an update in the
     /// steady state allocates nothing for its points; not part of what the memory holds.
     update: Fusion,
+    /// The device that sums the features of each update, when there is one
+    /// ([`Memory::fuse_on`]).
+    gpu: Option<std::sync::Arc<crate::backend::gpu::Gpu>>,
 }
 
 impl PartialEq for Memory {
@@ -62,7 +65,17 @@ impl Memory {
             voxels,
             landmarks,
             places,
+            gpu: None,
         }
+    }
+
+    /// Fuses every later observation's features on `gpu` (`shaders/voxel_fusion.wgsl`): the
+    /// voxels, counts and rays are found here as before, the per-voxel sums made there. The
+    /// counts and occupancy are the CPU's exactly; the features agree to rounding (the kernel
+    /// adds a run of equal features point by point, the CPU as one product).
+    pub fn fuse_on(&mut self, gpu: std::sync::Arc<crate::backend::gpu::Gpu>) {
+        self.update.defer_sums(true);
+        self.gpu = Some(gpu);
     }
 
     /// One observation at update `step`: the views back-projected and fused into the voxels,
@@ -81,6 +94,9 @@ impl Memory {
         fusion.clear();
         for v in views {
             fusion.add_view(v, robot_to_world, max_range)?;
+        }
+        if let Some(gpu) = &self.gpu {
+            fusion.sum_on(gpu)?;
         }
         // Nothing non-finite goes into the memory.
         fusion.check_finite(views)?;

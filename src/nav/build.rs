@@ -3,6 +3,7 @@
 
 use std::sync::Arc;
 
+use crate::backend::gpu::Gpu;
 use crate::memory::{Memory, MemoryConfig, TokenHistory};
 use crate::model::Glam;
 use crate::robot::FeatureService;
@@ -109,13 +110,15 @@ fn explorer(
 }
 
 /// The agent `kind` with `service` for features, depth used up to `max_range` metres. `sim` is
-/// needed by the oracle only (it reads the simulator's geodesics).
+/// needed by the oracle only (it reads the simulator's geodesics); with `fusion`, its memory
+/// fuses the views' features on that GPU.
 pub fn build_agent(
     kind: AgentKind,
     glam: &Option<Arc<Glam>>,
     service: Box<dyn FeatureService + Send>,
     max_range: f32,
     sim: Option<&Simulator>,
+    fusion: Option<Arc<Gpu>>,
 ) -> Result<NavAgent, NavError> {
     let (d_f, h, n, token_size) = memory_sizes(glam.as_deref());
     if service.d_f() != d_f {
@@ -130,10 +133,11 @@ pub fn build_agent(
         mask_stride: 4,
     };
     let new_memory = Box::new(move || {
-        (
-            Memory::new(&MemoryConfig::default(), d_f),
-            TokenHistory::new(h, n, token_size, d_f),
-        )
+        let mut memory = Memory::new(&MemoryConfig::default(), d_f);
+        if let Some(gpu) = &fusion {
+            memory.fuse_on(gpu.clone());
+        }
+        (memory, TokenHistory::new(h, n, token_size, d_f))
     });
     Ok(NavAgent::new(
         AgentConfig::default(),

@@ -203,6 +203,12 @@ pub struct Gpu {
     max_binding: u64,
 }
 
+impl std::fmt::Debug for Gpu {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Gpu({})", self.adapter.name)
+    }
+}
+
 impl Gpu {
     /// Opens the best hardware adapter (discrete, then integrated, then virtual), or with
     /// `allow_software` also a CPU implementation such as llvmpipe.
