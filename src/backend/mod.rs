@@ -66,6 +66,7 @@ pub trait Backend: Send + Sync {
         w: &Self::Weight,
         bias: Option<&Self::Tensor>,
     ) -> Self::Tensor;
+    /// `a += b` over `a`'s values (`b` may hold more).
     fn add(&self, a: &mut Self::Tensor, b: &Self::Tensor);
     /// Elements where `mask` is 0 are set to 0 (padded tokens).
     fn zero_masked(&self, x: &mut Self::Tensor, mask: &Self::Tensor);

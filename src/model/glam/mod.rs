@@ -12,6 +12,7 @@ use crate::tensor::Checkpoint;
 
 mod config;
 mod heads;
+mod inputs;
 mod io;
 mod loss;
 mod tokenizer;
@@ -25,6 +26,7 @@ pub use waypoint::WaypointCoder;
 use super::linear::Linear;
 use super::{Backbone, ContextCache, Family, ModelError, Weights};
 use heads::{HeadOutputs, Heads};
+use inputs::{ContextInputs, MapInput};
 use loss::waypoint_errors;
 use tokenizer::GoalTokenizer;
 
@@ -58,6 +60,13 @@ pub struct Prediction {
     pub waypoints: Vec<f32>,
 }
 
+/// The model's parts on a GPU, the same weights as the CPU's.
+struct OnGpu {
+    backbone: Backbone<Gpu>,
+    input: MapInput<Gpu>,
+    heads: Heads<Gpu>,
+}
+
 enum Cache {
     Cpu(ContextCache),
     Gpu(ContextCache<Gpu>),
@@ -68,9 +77,9 @@ pub struct GlamContext {
     cache: Cache,
     /// The first text position after the pose token.
     p0: i64,
-    /// A context on a GPU that may fail keeps its token embeddings and positions, so that a
-    /// read can make it again on the CPU.
-    replay: Option<(Vec<f32>, [Vec<i64>; 3])>,
+    /// A context on a GPU that may fail keeps its inputs, so that a read can make it again on
+    /// the CPU.
+    replay: Option<ContextInputs>,
 }
 
 impl GlamContext {
@@ -136,16 +145,14 @@ pub struct Glam {
     pub config: GlamConfig,
     pub backbone: Arc<Backbone>,
     heads: Heads,
-    /// The same backbone and heads on a GPU, when [`Glam::use_gpu`] was called.
-    gpu: Option<(Backbone<Gpu>, Heads<Gpu>)>,
+    input: MapInput,
+    /// The same backbone, map input and heads on a GPU, when [`Glam::use_gpu`] was called.
+    gpu: Option<OnGpu>,
     /// Whether a failure of the GPU sends this and every later call to the CPU.
     fallback: bool,
     /// The GPU's failure that did so.
     gpu_failure: std::sync::Mutex<Option<String>>,
-    map_in: Linear,
     pose_in: Linear,
-    /// `[H, hidden]`.
-    hist_embed: Vec<f32>,
     /// `[F, hidden]`.
     query_v: Vec<f32>,
     /// `[F, hidden]`.
@@ -190,9 +197,8 @@ impl Glam {
             .then(|| GoalTokenizer::from_file(&tokenizer_path))
             .transpose()?;
         Ok(Self {
-            map_in: Linear::new(&w.pp("map_in"), hidden, c.d_f, true)?,
+            input: MapInput::new(c, hidden, &w)?,
             pose_in: Linear::new(&w.pp("pose_in"), hidden, 4, true)?,
-            hist_embed: w.get_f32("hist_embed", &[c.h, hidden])?,
             query_v: w.get_f32("query_v", &[c.f, hidden])?,
             query_w: w.get_f32("query_w", &[c.f, hidden])?,
             heads: Heads::new(c, hidden, &w)?,
@@ -208,13 +214,16 @@ impl Glam {
     /// Runs on `gpu` from now on: the backbone, the heads and the waypoint coder (weights
     /// uploaded once).
     pub fn use_gpu(&mut self, gpu: Arc<Gpu>) {
-        let heads = self.heads.on(&*gpu);
-        self.gpu = Some((self.backbone.on(gpu), heads));
+        self.gpu = Some(OnGpu {
+            input: self.input.on(&*gpu),
+            heads: self.heads.on(&*gpu),
+            backbone: self.backbone.on(gpu),
+        });
     }
 
     /// The device the model runs on, if it was given one.
     pub fn gpu(&self) -> Option<&Gpu> {
-        self.gpu.as_ref().map(|(b, _)| b.backend())
+        self.gpu.as_ref().map(|g| g.backbone.backend())
     }
 
     /// From now on a failure of the GPU (a lost device, memory run out, a refused dispatch) is
@@ -233,7 +242,7 @@ impl Glam {
     }
 
     /// The GPU, unless it has failed.
-    fn usable_gpu(&self) -> Option<&(Backbone<Gpu>, Heads<Gpu>)> {
+    fn usable_gpu(&self) -> Option<&OnGpu> {
         self.gpu.as_ref().filter(|_| {
             self.gpu_failure
                 .lock()
@@ -246,13 +255,13 @@ impl Glam {
     /// recorded and `on_cpu` answers.
     fn either<T>(
         &self,
-        on_gpu: impl FnOnce(&Backbone<Gpu>, &Heads<Gpu>) -> Result<T, ModelError>,
+        on_gpu: impl FnOnce(&OnGpu) -> Result<T, ModelError>,
         on_cpu: impl FnOnce() -> Result<T, ModelError>,
     ) -> Result<T, ModelError> {
-        let Some((g, heads)) = self.usable_gpu() else {
+        let Some(g) = self.usable_gpu() else {
             return on_cpu();
         };
-        match on_gpu(g, heads) {
+        match on_gpu(g) {
             Err(ModelError::Gpu(e)) if self.fallback => {
                 eprintln!("warning: the GPU failed ({e}); computing on the CPU from now on");
                 let mut failure = self.gpu_failure.lock().unwrap_or_else(|p| p.into_inner());
@@ -385,7 +394,7 @@ impl Glam {
     /// Cost: one backbone forward over the context.
     pub fn context(&self, s: &Sample) -> Result<GlamContext, ModelError> {
         self.validate(s)?;
-        let (c, hidden) = (&self.config, self.backbone.config.hidden_size);
+        let c = &self.config;
         // 1. Goal tokens at (p, p, p), padded ones dropped.
         let goal: Vec<usize> = s
             .goal_ids
@@ -396,12 +405,14 @@ impl Glam {
             .collect();
         let g = goal.len() as i64;
         let p0 = g + 1;
-        let mut embeds = self.backbone.embed(&goal);
+        let mut head = self.backbone.embed(&goal);
         let mut pos: [Vec<i64>; 3] = std::array::from_fn(|_| (0..g).collect());
         // 2. The pose token at (G, G, G).
-        embeds.extend(self.pose_in.forward(&Cpu, &s.pose.to_vec(), 1));
+        head.extend(self.pose_in.forward(&Cpu, &s.pose.to_vec(), 1));
         pos.iter_mut().for_each(|r| r.push(g));
-        // 3. Map tokens per history step, nearest first, at P0 + voxel index.
+        // 3. Map tokens per history step, nearest first, at P0 + voxel index; `map_in` and the
+        // step embedding make them on the backend that runs the context.
+        let mut steps = Vec::with_capacity(c.h);
         for h in 0..c.h {
             let step = h * c.n..(h + 1) * c.n;
             let order = select_tokens(&s.map_coords[step.clone()], &s.map_mask[step.clone()], None);
@@ -413,27 +424,22 @@ impl Glam {
                         .copied()
                 })
                 .collect();
-            let mut tokens = self.map_in.forward(&Cpu, &feats, order.len());
-            for tok in tokens.chunks_exact_mut(hidden) {
-                tok.iter_mut()
-                    .zip(&self.hist_embed[h * hidden..(h + 1) * hidden])
-                    .for_each(|(a, b)| *a += b);
-            }
-            embeds.extend(tokens);
+            steps.push((h, feats));
             for &i in &order {
                 for (r, v) in pos.iter_mut().zip(s.map_coords[h * c.n + i]) {
                     r.push(p0 + i64::from(v));
                 }
             }
         }
-        let replay =
-            (self.fallback && self.usable_gpu().is_some()).then(|| (embeds.clone(), pos.clone()));
-        let at = [&pos[0][..], &pos[1][..], &pos[2][..]];
+        let inputs = ContextInputs { head, steps, pos };
         let cache = self.either(
-            |g, _| Ok(Cache::Gpu(g.prefill(&embeds, at)?)),
-            || Ok(Cache::Cpu(self.backbone.prefill(&embeds, at)?)),
+            |g| Ok(Cache::Gpu(g.input.prefill(&g.backbone, &inputs, c.d_f)?)),
+            || {
+                let cache = self.input.prefill(&self.backbone, &inputs, c.d_f)?;
+                Ok(Cache::Cpu(cache))
+            },
         )?;
-        let replay = replay.filter(|_| matches!(cache, Cache::Gpu(_)));
+        let replay = (self.fallback && matches!(cache, Cache::Gpu(_))).then_some(inputs);
         Ok(GlamContext { cache, p0, replay })
     }
 
@@ -524,10 +530,10 @@ impl Glam {
         let out = match &ctx.cache {
             Cache::Cpu(cache) => read_on(&self.backbone, &self.heads, cache, &embeds, pos, sizes)?,
             Cache::Gpu(cache) => self.either(
-                |g, heads| read_on(g, heads, cache, &embeds, pos, sizes),
+                |g| read_on(&g.backbone, &g.heads, cache, &embeds, pos, sizes),
                 || match &ctx.replay {
-                    Some((context, at)) => {
-                        let cache = self.backbone.prefill(context, [&at[0], &at[1], &at[2]])?;
+                    Some(inputs) => {
+                        let cache = self.input.prefill(&self.backbone, inputs, c.d_f)?;
                         read_on(&self.backbone, &self.heads, &cache, &embeds, pos, sizes)
                     }
                     None => Err(ModelError::input(
@@ -600,7 +606,7 @@ impl Glam {
             .flat_map(|&w| self.heads.coder.normalize(w))
             .collect();
         let target_latents = self.either(
-            |g, heads| heads.encode(g.backend(), &u),
+            |g| g.heads.encode(g.backbone.backend(), &u),
             || self.heads.encode(&Cpu, &u),
         )?;
         let loss_waypoint = masked_mse(

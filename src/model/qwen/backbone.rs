@@ -313,6 +313,15 @@ impl<B: Backend> Backbone<B> {
         embeds: &[f32],
         positions: [&[i64]; 3],
     ) -> Result<ContextCache<B>, ModelError> {
+        self.prefill_embeds(self.backend.input(embeds), positions)
+    }
+
+    /// [`Backbone::prefill`] of embeddings already on the backend.
+    pub(crate) fn prefill_embeds(
+        &self,
+        mut hidden: B::Tensor,
+        positions: [&[i64]; 3],
+    ) -> Result<ContextCache<B>, ModelError> {
         let b = &*self.backend;
         let seq = positions[0].len();
         let ctx = Context {
@@ -323,7 +332,6 @@ impl<B: Backend> Backbone<B> {
             rope: self.rope(positions),
             capture: true,
         };
-        let mut hidden = b.input(embeds);
         let mut layers = Vec::with_capacity(self.layers.len());
         for layer in &self.layers {
             layers.extend(layer.forward(b, &mut hidden, &ctx)?);
