@@ -22,7 +22,7 @@ pub fn write() -> Result<(), String> {
 /// three-step recording with small views.
 fn made(kind: &str) -> Vec<u8> {
     use glam_engine::data::record_episode;
-    use glam_engine::nav::Perception;
+    use glam_engine::perception::Perception;
     use glam_engine::robot::Environment;
     use glam_engine::sim::{generate, Homes, Rig, SimConfig, Simulator, Split, SyntheticFeatures};
     let dir = scratch(&format!("seed-{kind}"));

@@ -5,9 +5,10 @@
 use std::path::{Path, PathBuf};
 
 use glam_engine::data::{samples, QuerySampling, Recording, SliceConfig};
-use glam_engine::memory::{map_tokens, Memory, TokenHistory};
+use glam_engine::memory::Memory;
 use glam_engine::model::{Glam, GlamBatch, GlamConfig};
 use glam_engine::sim::EpisodeSet;
+use glam_engine::tokens::{map_tokens, TokenHistory};
 
 /// One target: its name, the file it writes the input to (under a scratch folder), and the
 /// parser it calls on that file.

@@ -8,10 +8,11 @@ use glam_engine::data::{
     record_expert, samples, Encoding, MapConfig, QuerySampling, RecordedStep, Recorder, Recording,
     SliceConfig,
 };
-use glam_engine::memory::{map_tokens, Memory, MemoryConfig, StepTokens};
-use glam_engine::nav::Perception;
+use glam_engine::memory::{Memory, MemoryConfig};
+use glam_engine::perception::Perception;
 use glam_engine::robot::{Action, Environment, Pose};
 use glam_engine::sim::{generate, Homes, SimConfig, Simulator, Split, SyntheticFeatures};
+use glam_engine::tokens::{map_tokens, StepTokens};
 
 fn tmp(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name)
@@ -430,8 +431,8 @@ fn scoring_reproduces_the_reference_losses_and_parts_concatenate_to_the_whole() 
 
 /// The frontier agent of the small tests, on the goal of `sim`'s episode `ep` (reset already).
 fn frontier_agent(sim: &Simulator, ep: &glam_engine::sim::Episode) -> glam_engine::nav::NavAgent {
-    use glam_engine::memory::TokenHistory;
     use glam_engine::nav::{Agent, AgentConfig, NavAgent, NearestFrontier};
+    use glam_engine::tokens::TokenHistory;
     let mut service = SyntheticFeatures::new(8, 1);
     service.set_scene(sim.scene().unwrap());
     let mut agent = NavAgent::new(

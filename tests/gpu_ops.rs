@@ -706,7 +706,7 @@ fn more_dispatches_than_uniform_slots_between_read_backs() {
 #[test]
 fn a_memory_fused_on_the_gpu_is_the_cpus_to_rounding() {
     use glam_engine::memory::{Memory, MemoryConfig};
-    use glam_engine::nav::Perception;
+    use glam_engine::perception::Perception;
     use glam_engine::robot::Environment;
     use glam_engine::sim::{
         expert_action, generate, Homes, SimConfig, Simulator, Split, SyntheticFeatures,

@@ -5,10 +5,10 @@
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 use glam_engine::memory::{
-    back_project, map_tokens, Cloud, DepthView, Features, MemoryConfig, Occupancy, StepTokens,
-    TokenHistory, VoxelMap,
+    back_project, Cloud, DepthView, Features, MemoryConfig, Occupancy, VoxelMap,
 };
 use glam_engine::robot::Intrinsics;
+use glam_engine::tokens::{map_tokens, StepTokens, TokenHistory};
 
 const K: Intrinsics = Intrinsics {
     fx: 50.0,
@@ -861,9 +861,9 @@ fn non_finite_features_or_poses_are_reported_and_leave_the_memory_unchanged() {
 /// many points tie), frames, limits and predicates.
 #[test]
 fn the_nearest_tokens_in_a_frame_are_those_of_a_full_sort() {
-    use glam_engine::memory::{frame_coords, nearest_in_frame};
     use glam_engine::model::select_tokens;
     use glam_engine::tensor::random::uniform;
+    use glam_engine::tokens::{frame_coords, nearest_in_frame};
     for seed in 0..60u64 {
         let n = 1 + (seed as usize * 37) % 400;
         let u = uniform(seed, "points", n * 3, 1.0);

@@ -3,15 +3,15 @@
 //! everything or half of what it sees.
 
 use glam_engine::eval::{run, MakeAgent};
-use glam_engine::memory::{Memory, MemoryConfig, TokenHistory};
-use glam_engine::nav::{
-    AgentConfig, Explorer, Mode, NavAgent, NearestFrontier, OracleExplorer, Perception,
-};
+use glam_engine::memory::{Memory, MemoryConfig};
+use glam_engine::nav::{AgentConfig, Explorer, Mode, NavAgent, NearestFrontier, OracleExplorer};
+use glam_engine::perception::Perception;
 use glam_engine::robot::Environment;
 use glam_engine::sim::{
     generate, Box3, DetectorConfig, EpisodeMetrics, Homes, Object, Room, RoomType, Scene,
     SimConfig, Simulator, Split, SyntheticFeatures,
 };
+use glam_engine::tokens::TokenHistory;
 
 fn agent(sim: &Simulator, explorer: Box<dyn Explorer>) -> NavAgent {
     let mut service = SyntheticFeatures::new(16, 1);

@@ -4,11 +4,11 @@
 
 use std::path::PathBuf;
 
-use glam_engine::memory::{
-    map_tokens, questions, Memory as Engine, MemoryConfig, Retrieval, TokenHistory,
-};
-use glam_engine::nav::{Perception, Timings};
+use glam_engine::memory::{questions, Memory as Engine, MemoryConfig, Retrieval};
+use glam_engine::nav::Timings;
+use glam_engine::perception::Perception;
 use glam_engine::robot::{Pose, ProvidedFeatures};
+use glam_engine::tokens::{map_tokens, TokenHistory};
 use numpy::{IntoPyArray, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};

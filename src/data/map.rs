@@ -5,9 +5,10 @@
 //! tenth of that. Reading rebuilds each step's map from the frames with the same perception,
 //! and the check says whether it is the one the recorder had, bit for bit.
 
-use crate::memory::{map_tokens, Memory, MemoryConfig, StepTokens};
-use crate::nav::Perception;
+use crate::memory::{Memory, MemoryConfig};
+use crate::perception::Perception;
 use crate::sim::{Scene, SyntheticFeatures};
+use crate::tokens::{map_tokens, StepTokens};
 
 /// The perception that made a recording's map: the simulator's synthetic features of the
 /// episode's scene, fused into a fresh memory.

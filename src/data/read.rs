@@ -9,9 +9,9 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use serde_json::Value;
 
-use crate::memory::StepTokens;
 use crate::robot::{Action, CameraFrame, Intrinsics, Observation, Pose};
 use crate::sim::{Episode, Scene};
+use crate::tokens::StepTokens;
 
 use super::foxglove::{self as fg, Message};
 use super::map::{digest, MapConfig};

@@ -9,10 +9,10 @@ use std::path::{Path, PathBuf};
 use base64::Engine;
 use serde_json::{json, Value};
 
-use crate::memory::StepTokens;
 use crate::planner::{frontiers, GridConfig, PlanGrid};
 use crate::robot::{Environment, Observation, Pose};
 use crate::sim::{expert_action, expert_walk, Episode, Simulator};
+use crate::tokens::StepTokens;
 
 use super::foxglove::{self as fg, Message};
 use super::map::{digest, MapConfig};

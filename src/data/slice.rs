@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use nalgebra::Point3;
 use rayon::prelude::*;
 
-use crate::memory::{assemble, nearest_in_frame, StepTokens};
 use crate::model::{GlamBatch, GlamConfig, Sample, Targets};
+use crate::tokens::{assemble, nearest_in_frame, StepTokens};
 
 use super::{DataError, Recording};
 

@@ -12,7 +12,6 @@ pub mod questions;
 mod render;
 mod retrieval;
 mod store;
-mod tokens;
 mod voxels;
 
 pub use camera::{back_project, Cloud, DepthView, Features};
@@ -22,9 +21,6 @@ pub use fusion::{Fusion, Segments};
 pub use landmarks::{same_category, Detection, Landmark, LandmarkMemory, LandmarkUpdate};
 pub use places::{line_of_sight, Place, PlaceGraph};
 pub use retrieval::{retrieve, Candidate, Retrieval};
-pub use tokens::{
-    assemble, frame_coords, map_tokens, nearest_in_frame, MapInputs, StepTokens, TokenHistory,
-};
 pub use voxels::{Occupancy, Voxel, VoxelMap};
 
 /// The whole memory: voxels, landmarks and the place graph, saved and loaded together.

@@ -3,19 +3,18 @@
 
 use std::time::Instant;
 
-use crate::memory::{
-    map_tokens, same_category, Detection, Landmark, Memory, Occupancy, TokenHistory,
-};
+use crate::memory::{same_category, Detection, Landmark, Memory, Occupancy};
 use crate::planner::{
     frontiers, AStar, Controller, GlobalPlanner, GridConfig, PathFollower, PlanGrid,
 };
 use crate::robot::{Action, Observation, Pose};
+use crate::tokens::{map_tokens, TokenHistory};
 
 use super::explore::{ExploreContext, Explorer};
-use super::perception::Perception;
 use super::revisit::least_recently_observed;
 use super::votes::{self, LabelVotes};
 use super::{Agent, NavError, Timings};
+use crate::perception::Perception;
 
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]

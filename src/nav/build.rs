@@ -4,14 +4,16 @@
 use std::sync::Arc;
 
 use crate::backend::gpu::Gpu;
-use crate::memory::{Memory, MemoryConfig, TokenHistory};
+use crate::memory::{Memory, MemoryConfig};
 use crate::model::Glam;
+use crate::perception::Perception;
 use crate::robot::FeatureService;
 use crate::sim::Simulator;
+use crate::tokens::TokenHistory;
 
 use super::{
     AgentConfig, Explorer, GlamExplorer, GlamOutputs, NavAgent, NavError, NearestFrontier,
-    OracleExplorer, Perception, RetrievalExplorer, ValueFrontier,
+    OracleExplorer, RetrievalExplorer, ValueFrontier,
 };
 
 /// The agents [`build_agent`] assembles: GLaM and its two one-output ablations, the baselines,

@@ -7,11 +7,12 @@ use std::sync::Arc;
 
 use nalgebra::Isometry3;
 
-use crate::memory::{DepthView, Memory, TokenHistory};
+use crate::memory::{DepthView, Memory};
 use crate::model::{Glam, Sample};
 use crate::planner::{AStar, Frontier, GlobalPlanner, PlanGrid};
 use crate::robot::Pose;
 use crate::sim::{GoalMap, NavGrid};
+use crate::tokens::TokenHistory;
 
 use super::NavError;
 

@@ -6,7 +6,6 @@
 mod agent;
 mod build;
 mod explore;
-mod perception;
 mod retrieval;
 mod revisit;
 mod value_map;
@@ -17,7 +16,6 @@ pub use build::{build_agent, memory_sizes, AgentKind};
 pub use explore::{
     ExploreContext, Explorer, GlamExplorer, GlamOutputs, NearestFrontier, OracleExplorer,
 };
-pub use perception::Perception;
 pub use retrieval::RetrievalExplorer;
 pub use value_map::{ValueFrontier, ValueMap};
 

@@ -7,7 +7,7 @@ use std::time::Instant;
 use crate::memory::{DepthView, Detection, Memory, MemoryError};
 use crate::robot::{FeatureService, Observation};
 
-use super::Timings;
+use crate::nav::Timings;
 
 pub struct Perception {
     pub service: Box<dyn FeatureService + Send>,

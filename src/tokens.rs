@@ -9,7 +9,7 @@ use nalgebra::{Isometry3, Point3};
 
 use crate::model::select_tokens;
 
-use super::{Occupancy, Voxel, VoxelMap};
+use crate::memory::{Occupancy, Voxel, VoxelMap};
 
 /// One history step's tokens: token-voxel centres in the world frame and their features.
 #[derive(Clone, Debug, Default, PartialEq)]
