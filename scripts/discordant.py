@@ -69,6 +69,18 @@ def main() -> None:
             fmt = lambda v: "-" if v is None else f"{v:.2f}"
             lines.append(f"| {e} | {w[e]['goal']} | {winner} | {failure(l[e])} | {w[e]['geodesic_distance']:.1f} | "
                          f"{fmt(w[e]['path_to_first_target'])} | {fmt(l[e]['path_to_first_target'])} |")
+    for name, runs in ((na, a), (nb, b)):
+        ds = [r["decisions"] for r in runs.values() if r.get("decisions")]
+        if not ds:
+            continue
+        made, other = sum(d["made"] for d in ds), sum(d["not_nearest"] for d in ds)
+        nearer, farther = sum(d["nearer_goal"] for d in ds), sum(d["farther_from_goal"] for d in ds)
+        extra = [d["mean_extra_to_goal_m"] for d in ds if d["mean_extra_to_goal_m"] is not None]
+        lines += ["", f"{name}'s choices ({len(ds)} episodes): {made} among reachable frontiers, {other} "
+                  f"({other / max(made, 1):.0%}) not the nearest one; of those, {nearer} geodesically nearer the goal "
+                  f"than the nearest frontier and {farther} farther; per episode, the mean of chosen minus nearest "
+                  f"has median {statistics.median(extra):+.2f} m over the {len(extra)} episodes with any."
+                  if extra else f"{name}'s choices: {made}, all the nearest frontier."]
     text = "\n".join(lines) + "\n"
     print(text, end="")
     if args.out:

@@ -2,7 +2,7 @@
 //! episodes, and it never calls STOP without the goal in view, even with a detector that misses
 //! everything or half of what it sees.
 
-use glam_engine::eval::{run, MakeAgent};
+use glam_engine::eval::{run, EpisodeResult, MakeAgent};
 use glam_engine::memory::{Memory, MemoryConfig};
 use glam_engine::nav::{AgentConfig, Explorer, Mode, NavAgent, NearestFrontier, OracleExplorer};
 use glam_engine::perception::Perception;
@@ -33,6 +33,11 @@ fn agent(sim: &Simulator, explorer: Box<dyn Explorer>) -> NavAgent {
     )
 }
 
+/// Every episode with 64 x 64 views on two workers.
+fn run_small(make: &MakeAgent, episodes: &[glam_engine::sim::Episode]) -> Vec<EpisodeResult> {
+    run(make, episodes, small_views(), 2, &|_| Ok(()), &|_, _, _| {}).unwrap()
+}
+
 fn small_views() -> SimConfig {
     let mut c = SimConfig::default();
     c.rig.width = 64;
@@ -50,6 +55,26 @@ fn with_the_oracle_waypoint_the_agent_succeeds_on_val_episodes() {
         };
         Ok(agent(sim, Box::new(oracle)))
     };
+    let results = run_small(make, &episodes);
+    for r in &results {
+        assert!(r.metrics.success, "{:?}", r.metrics);
+    }
+    let spl = results.iter().map(|r| r.metrics.spl).sum::<f32>() / results.len() as f32;
+    assert!(spl > 0.6, "mean SPL {spl}");
+    // The decision log against the simulator's geodesics: the oracle's subgoals, 2 m along the
+    // shortest way, are nearer the goal than the nearest frontier more often than not.
+    let d: Vec<_> = results.iter().filter_map(|r| r.decisions).collect();
+    assert_eq!(d.len(), results.len());
+    let (nearer, farther) = d.iter().fold((0, 0), |(a, b), d| {
+        (a + d.nearer_goal, b + d.farther_from_goal)
+    });
+    assert!(nearer > 2 * farther, "nearer {nearer}, farther {farther}");
+}
+
+#[test]
+fn nearest_frontier_exploration_logs_every_choice_as_the_nearest() {
+    let episodes = generate(Split::Val, Homes::Easy, 3, 12, 0.88);
+    let make: &MakeAgent = &|sim: &Simulator| Ok(agent(sim, Box::new(NearestFrontier)));
     let results = run(
         make,
         &episodes,
@@ -60,10 +85,10 @@ fn with_the_oracle_waypoint_the_agent_succeeds_on_val_episodes() {
     )
     .unwrap();
     for r in &results {
-        assert!(r.metrics.success, "{:?}", r.metrics);
+        let d = r.decisions.expect("the simulator judges the choices");
+        assert!(d.made > 0 && d.not_nearest == 0, "{d:?}");
+        assert_eq!(d.mean_extra_to_goal_m, None);
     }
-    let spl = results.iter().map(|r| r.metrics.spl).sum::<f32>() / results.len() as f32;
-    assert!(spl > 0.6, "mean SPL {spl}");
 }
 
 #[test]

@@ -44,10 +44,67 @@ pub struct EpisodeResult {
     pub predictor_ms_per_step: f32,
     pub planner_ms_per_step: f32,
     pub simulator_ms_per_step: f32,
+    /// How the explorer's choices compare with the nearest frontier's (absent in runs made
+    /// before it was kept).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub decisions: Option<Decisions>,
     #[serde(skip)]
     pub path: Vec<[f32; 2]>,
     #[serde(skip)]
     pub subgoals: Vec<[f32; 2]>,
+}
+
+/// An episode's exploration choices judged by the simulator's geodesic distances to the goal,
+/// against the nearest reachable frontier at each choice (what nearest-frontier exploration
+/// would have taken).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Decisions {
+    /// Choices among reachable frontiers.
+    pub made: u32,
+    /// Of those, the ones other than the nearest frontier.
+    pub not_nearest: u32,
+    /// Of those (both ends on the simulator's grid), the ones geodesically nearer the goal
+    /// than the nearest frontier, and the ones farther.
+    pub nearer_goal: u32,
+    pub farther_from_goal: u32,
+    /// Their mean of the chosen subgoal's geodesic distance to the goal minus the nearest
+    /// frontier's (m); negative when the choices lead towards the goal.
+    pub mean_extra_to_goal_m: Option<f32>,
+}
+
+impl Decisions {
+    fn judge(decisions: &[crate::nav::Decision], sim: &Simulator) -> Option<Self> {
+        let (goal, grid) = sim.goal().zip(sim.grid())?;
+        let mut out = Self {
+            made: decisions.len() as u32,
+            ..Self::default()
+        };
+        let mut extra = vec![];
+        for d in decisions.iter().filter(|d| d.chosen != d.nearest) {
+            out.not_nearest += 1;
+            // A frontier's target lies at the edge of what the robot has seen, often on a cell
+            // the simulator's grid counts as blocked (a wall's margin): the nearest free cell
+            // within 0.3 m stands for it.
+            let at = |p: [f32; 2]| {
+                let steps = (-6..=6).map(|i| i as f32 * 0.05);
+                steps
+                    .clone()
+                    .flat_map(|dx| steps.clone().map(move |dy| (dx, dy)))
+                    .filter(|(dx, dy)| dx.hypot(*dy) <= 0.3)
+                    .map(|(dx, dy)| goal.distance_at(grid, p[0] + dx, p[1] + dy) + dx.hypot(dy))
+                    .fold(f32::INFINITY, f32::min)
+            };
+            let (c, n) = (at(d.chosen), at(d.nearest));
+            if c.is_finite() && n.is_finite() {
+                out.nearer_goal += u32::from(c < n);
+                out.farther_from_goal += u32::from(c > n);
+                extra.push(c - n);
+            }
+        }
+        out.mean_extra_to_goal_m =
+            (!extra.is_empty()).then(|| extra.iter().sum::<f32>() / extra.len() as f32);
+        Some(out)
+    }
 }
 
 /// Makes the agent for an episode, given the simulator just reset to it.
@@ -88,6 +145,7 @@ pub fn run_episode(
         predictor_ms_per_step: (t.predictor_ms / steps) as f32,
         planner_ms_per_step: (t.planner_ms / steps) as f32,
         simulator_ms_per_step: (sim_s * 1e3 / steps) as f32,
+        decisions: Decisions::judge(&agent.decisions, &sim),
         metrics,
         path: sim.path().to_vec(),
         subgoals: agent.subgoals.clone(),

@@ -77,6 +77,13 @@ impl Default for AgentConfig {
     }
 }
 
+/// One choice of the explorer: the subgoal it chose and the nearest reachable frontier.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Decision {
+    pub chosen: [f32; 2],
+    pub nearest: [f32; 2],
+}
+
 /// What the agent is doing at a step.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -164,6 +171,9 @@ pub struct NavAgent {
     visited: Vec<[f32; 2]>,
     /// Subgoals visited so far (for pictures).
     pub subgoals: Vec<[f32; 2]>,
+    /// Each choice the explorer made among reachable frontiers, beside the nearest one (what
+    /// nearest-frontier exploration would have chosen), for the evaluation to judge.
+    pub decisions: Vec<Decision>,
     waited: u32,
     step: u64,
     timings: Timings,
@@ -202,6 +212,7 @@ impl NavAgent {
             revisiting: false,
             visited: vec![],
             subgoals: vec![],
+            decisions: vec![],
             waited: 0,
             step: 0,
             timings: Timings::default(),
@@ -443,6 +454,7 @@ impl Agent for NavAgent {
         self.explorer.reset();
         self.visited.clear();
         self.subgoals.clear();
+        self.decisions.clear();
         self.waited = 0;
         self.step = 0;
         self.controller = PathFollower::default();
@@ -589,8 +601,15 @@ impl NavAgent {
                 planner: &self.planner,
                 excluded: &self.excluded,
                 score_weights: [self.config.waypoint_weight, self.config.path_weight],
+                reach: Default::default(),
             };
             let explored = self.explorer.subgoal(&ctx)?;
+            if let (Some(chosen), Some((nearest, _))) = (explored, ctx.reachable().first()) {
+                self.decisions.push(Decision {
+                    chosen,
+                    nearest: nearest.target,
+                });
+            }
             let revisiting = self.revisiting && self.subgoal.is_some();
             self.subgoal = match explored {
                 Some(s) => Some(s),

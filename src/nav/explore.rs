@@ -31,13 +31,20 @@ pub struct ExploreContext<'a> {
     /// A learned explorer's weights per metre: from its predicted waypoint, and of path
     /// (`AgentConfig::waypoint_weight`, `path_weight`).
     pub score_weights: [f32; 2],
+    /// [`ExploreContext::reachable`], planned once for the explorer and the agent's decision
+    /// log alike.
+    pub reach: std::cell::OnceCell<Vec<(&'a Frontier, f32)>>,
 }
 
-impl ExploreContext<'_> {
+impl<'a> ExploreContext<'a> {
     /// The frontiers the planner can reach, with their path lengths, nearest first.
-    pub fn reachable(&self) -> Vec<(&Frontier, f32)> {
+    pub fn reachable(&self) -> &[(&'a Frontier, f32)] {
+        self.reach.get_or_init(|| self.plan_reachable())
+    }
+
+    fn plan_reachable(&self) -> Vec<(&'a Frontier, f32)> {
         let from = [self.pose.x, self.pose.y];
-        let mut out: Vec<(&Frontier, f32)> = self
+        let mut out: Vec<(&'a Frontier, f32)> = self
             .frontiers
             .iter()
             .filter(|f| {

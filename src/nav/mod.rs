@@ -11,7 +11,7 @@ mod revisit;
 mod value_map;
 mod votes;
 
-pub use agent::{AgentConfig, AgentState, Mode, NavAgent};
+pub use agent::{AgentConfig, AgentState, Decision, Mode, NavAgent};
 pub use build::{build_agent, memory_sizes, AgentKind};
 pub use explore::{
     ExploreContext, Explorer, GlamExplorer, GlamOutputs, NearestFrontier, OracleExplorer,
