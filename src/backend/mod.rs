@@ -28,9 +28,6 @@ pub trait Backend: Send + Sync {
     /// Per-token flags (key validity) as the kernels read them.
     type Flags: Send + Sync;
 
-    /// What the profile and the errors call it.
-    fn name(&self) -> &'static str;
-
     /// A checkpoint weight made the device's (uploaded once).
     fn weight(&self, w: &Weight) -> Self::Weight;
     /// Values kept as long as the tensor (weights, norms).

@@ -20,10 +20,6 @@ impl Backend for Cpu {
     type Weight = Weight;
     type Flags = Option<Vec<bool>>;
 
-    fn name(&self) -> &'static str {
-        "cpu"
-    }
-
     fn weight(&self, w: &Weight) -> Weight {
         w.clone()
     }

@@ -16,10 +16,6 @@ impl Backend for Gpu {
     type Weight = GpuWeight;
     type Flags = GpuBuffer;
 
-    fn name(&self) -> &'static str {
-        "gpu"
-    }
-
     fn weight(&self, w: &Weight) -> GpuWeight {
         let storage = if self.f16_weights() {
             WeightStorage::F16
