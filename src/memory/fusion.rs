@@ -52,6 +52,11 @@ pub struct Fusion {
 struct Runs {
     cells: Vec<f32>,
     runs: Vec<[u32; 3]>,
+    /// The kernel's segments, kept from one update to the next: where each slot's points
+    /// start, a cursor per slot, and each point's cell grouped by slot.
+    offsets: Vec<u32>,
+    cursor: Vec<u32>,
+    order: Vec<u32>,
 }
 
 /// Points grouped by voxel for the GPU kernel: the points of group s are
@@ -91,24 +96,27 @@ impl Fusion {
     /// The sums of a deferred update, made on `gpu` by `shaders/voxel_fusion.wgsl`: each slot's
     /// points added one by one in point order. Nothing to do when the sums are not deferred.
     pub fn sum_on(&mut self, gpu: &crate::backend::gpu::Gpu) -> Result<(), MemoryError> {
-        let Some(d) = &self.deferred else {
+        let Some(d) = &mut self.deferred else {
             return Ok(());
         };
         // A counting sort of the runs by slot, each run's cell repeated for its points.
-        let mut offsets = Vec::with_capacity(self.counts.len() + 1);
-        offsets.push(0u32);
+        d.offsets.clear();
+        d.offsets.push(0u32);
         for &c in &self.counts {
-            offsets.push(offsets[offsets.len() - 1] + c);
+            d.offsets.push(d.offsets[d.offsets.len() - 1] + c);
         }
-        let mut cursor = offsets.clone();
-        let mut order = vec![0u32; offsets[offsets.len() - 1] as usize];
+        d.cursor.clone_from(&d.offsets);
+        d.order.clear();
+        d.order.resize(d.offsets[d.offsets.len() - 1] as usize, 0);
         for &[slot, cell, n] in &d.runs {
-            let at = &mut cursor[slot as usize];
-            order[*at as usize..(*at + n) as usize].fill(cell);
+            let at = &mut d.cursor[slot as usize];
+            d.order[*at as usize..(*at + n) as usize].fill(cell);
             *at += n;
         }
-        self.sums =
-            crate::backend::gpu::fusion::sum_segments(gpu, &d.cells, self.d_f, &order, &offsets)?;
+        let sums = crate::backend::gpu::fusion::sum_segments(
+            gpu, &d.cells, self.d_f, &d.order, &d.offsets,
+        )?;
+        self.sums.copy_from_slice(&sums);
         Ok(())
     }
 
