@@ -1,6 +1,6 @@
-// Causal grouped-query attention with a key mask (attention_core.wgsl is appended): one
-// workgroup per (query token, head). q, out: [B*T, heads, D]; k, v: [B*T, kv_heads, D];
-// key_valid: [B*T] (1 = valid). A query sees keys s <= t of its own sequence.
+// Causal grouped-query attention with a key mask (attention_core.wgsl and reduce_*.wgsl are
+// appended): one workgroup per (query token, head). q, out: [B*T, heads, D]; k, v:
+// [B*T, kv_heads, D]; key_valid: [B*T] (1 = valid). A query sees keys s <= t of its own sequence.
 
 struct Params {
     seq: u32,
@@ -34,7 +34,7 @@ fn value_at(c: vec3<u32>, j: u32, f: u32) -> f32 {
 }
 
 @compute @workgroup_size(64)
-fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+fn main(@builtin(workgroup_id) wg: vec3<u32>, lanes: Lanes) {
     let token = wg.x + wg.z * 65535u;
     let h = wg.y;
     if (token >= p.tokens) {
@@ -42,5 +42,5 @@ fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) l
     }
     let t = token % p.seq;
     let hk = h / (p.heads / p.kv_heads);
-    attend(lid, (token * p.heads + h) * p.head_dim, t, vec3<u32>(token - t, hk, 0u));
+    attend(lanes, (token * p.heads + h) * p.head_dim, t, vec3<u32>(token - t, hk, 0u));
 }

@@ -1,5 +1,5 @@
-// Query reading (attention_core.wgsl is appended): each of M query tokens attends to the T
-// cached context keys and to its own key, never to other queries; key index T stands for the
+// Query reading (attention_core.wgsl and reduce_*.wgsl are appended): each of M query tokens
+// attends to the T cached context keys and to its own key, never to other queries; key index T stands for the
 // query's own key. q, out: [M, heads, D]; k, v: [M, kv_heads, D] (the queries' own); ctx_k,
 // ctx_v: [T, kv_heads, D].
 
@@ -42,12 +42,12 @@ fn value_at(c: vec3<u32>, j: u32, f: u32) -> f32 {
 }
 
 @compute @workgroup_size(64)
-fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+fn main(@builtin(workgroup_id) wg: vec3<u32>, lanes: Lanes) {
     let token = wg.x + wg.z * 65535u;
     let h = wg.y;
     if (token >= p.queries) {
         return;
     }
     let hk = h / (p.heads / p.kv_heads);
-    attend(lid, (token * p.heads + h) * p.head_dim, p.context, vec3<u32>(token, hk, 0u));
+    attend(lanes, (token * p.heads + h) * p.head_dim, p.context, vec3<u32>(token, hk, 0u));
 }

@@ -7,7 +7,8 @@
 // stages one vec4 of each operand per thread; tiles inside the matrix load without masks, and
 // only edge tiles and the last partial slice mask their loads. `main` masks every scalar load,
 // so any m, n, k work. `thin` is for m <= 8 rows (a few query tokens): 8 output columns per
-// workgroup, 32 lanes splitting K, then a tree sum across the lanes.
+// workgroup, 32 lanes splitting K, then a sum across the lanes (`run_sum`, reduce_*.wgsl,
+// appended last).
 //
 // A weight too large for one binding comes in blocks of output rows, one dispatch each: this
 // block's n columns go to columns col0.. of C, whose rows are ldc long.
@@ -141,11 +142,14 @@ fn main_vec4(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id)
 
 const THIN_ROWS: u32 = 8u;
 const LANES: u32 = 32u;
-
-var<workgroup> partial: array<f32, 2048>; // [8 columns][THIN_ROWS][LANES]
+const RED: u32 = 256u;
 
 @compute @workgroup_size(32, 8)
-fn thin(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
+fn thin(
+    @builtin(workgroup_id) wg: vec3<u32>,
+    @builtin(local_invocation_id) lid: vec3<u32>,
+    lanes: Lanes,
+) {
     let lane = lid.x;
     let col = (wg.x + wg.y * 65535u) * 8u + lid.y;
     var acc: array<f32, 8>;
@@ -163,21 +167,11 @@ fn thin(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid:
             }
         }
     }
-    let base = lid.y * THIN_ROWS * LANES;
-    for (var r = 0u; r < THIN_ROWS; r++) {
-        partial[base + r * LANES + lane] = acc[r];
-    }
-    workgroupBarrier();
-    for (var s = LANES / 2u; s > 0u; s >>= 1u) {
-        if (lane < s) {
-            for (var r = 0u; r < THIN_ROWS; r++) {
-                partial[base + r * LANES + lane] += partial[base + r * LANES + lane + s];
-            }
+    // A column's 32 lanes are one run of consecutive invocations; lane r writes row r.
+    for (var r = 0u; r < min(p.m, THIN_ROWS); r++) {
+        let total = run_sum(lanes, acc[r], LANES);
+        if (lane == r && col < p.n) {
+            store(r, col, total);
         }
-        workgroupBarrier();
-    }
-    // Lane r writes row r.
-    if (lane < p.m && lane < THIN_ROWS && col < p.n) {
-        store(lane, col, partial[base + lane * LANES]);
     }
 }

@@ -151,7 +151,7 @@ fn glam_with_the_gpus_default_f16_weights_matches_the_reference_within_f16_round
 /// exported from (scripts/train_glam.py writes both files).
 #[test]
 fn the_shipped_trained_models_match_their_pytorch_outputs() {
-    let models = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models");
+    let models = common::root().join("models");
     let mut dirs: Vec<PathBuf> = std::fs::read_dir(&models)
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -211,8 +211,7 @@ fn goal_text_tokenizes_as_the_reference() {
     let (_, meta) = safetensors::SafeTensors::read_metadata(&bytes).unwrap();
     let phrases = meta.metadata().clone().expect("phrases in the metadata");
     let t = read_tensors(&path).unwrap();
-    let glam =
-        Glam::load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/glam-tiny")).unwrap();
+    let glam = Glam::load(&common::root().join("models/glam-tiny")).unwrap();
     let mut n = 0;
     for (key, phrase) in phrases.iter().filter(|(k, _)| k.starts_with("phrase.")) {
         let want = t[&format!("ids.{}", &key["phrase.".len()..])]

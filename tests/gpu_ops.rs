@@ -14,6 +14,20 @@ fn device() -> Option<Gpu> {
     Gpu::new(true).map_err(skip).ok()
 }
 
+/// The device once per build of the reducing kernels (norms, softmax, split-K): over subgroup
+/// operations where the adapter has them, then through workgroup memory.
+fn builds() -> Vec<Gpu> {
+    let Some(first) = device() else {
+        return Vec::new();
+    };
+    if !first.subgroups() {
+        return vec![first];
+    }
+    let mut second = device().expect("the adapter opened once");
+    second.set_subgroups(false);
+    vec![first, second]
+}
+
 fn skip(e: gpu::GpuError) {
     // CI sets GLAM_REQUIRE_GPU, so a missing driver fails there instead of skipping.
     assert!(
@@ -41,7 +55,12 @@ fn check(gpu: &Gpu, op: &str, buf: &GpuBuffer, want: &[f32], tol: f64) {
         .sum();
     let den: f64 = want.iter().map(|b| f64::from(*b).powi(2)).sum();
     let err = (num / den.max(1e-300)).sqrt();
-    println!("{op}: rel err {err:.2e}");
+    let build = if gpu.subgroups() {
+        "subgroups"
+    } else {
+        "workgroup"
+    };
+    println!("{op} [{build}]: rel err {err:.2e}");
     assert!(err <= tol, "{op}: rel err {err:.2e} > {tol:e}");
 }
 
@@ -50,51 +69,52 @@ const TOL: f64 = 1e-5;
 
 #[test]
 fn linear_matches_cpu() {
-    let Some(gpu) = device() else { return };
-    // Thin (m <= 8, split-K), tiled with vec4 loads (K % 4 == 0: whole interior tiles, edge
-    // tiles, a last partial K slice) and tiled with masked scalar loads (any K).
-    for &(m, n, k, with_bias) in &[
-        (1, 1, 1, false),
-        (7, 13, 5, true),
-        (3, 1024, 96, true),
-        (8, 1000, 256, true),
-        (5, 77, 99, true),
-        (9, 77, 100, false),
-        (128, 128, 64, true),
-        (130, 257, 64, false),
-        (200, 300, 132, true),
-        (65, 33, 129, true),
-        (70, 70, 30, false),
-    ] {
-        let x = uniform(1, "x", m * k, 1.0);
-        let w = uniform(2, "w", n * k, 0.5);
-        let bias = uniform(3, "b", n, 1.0);
-        let mut want = vec![0.0f32; m * n];
-        let weight = glam_engine::tensor::Weight::from_f32("w", &[n, k], &w);
-        cpu::matmul::linear(&x, m, &weight, with_bias.then_some(&bias[..]), &mut want);
-        let (gx, gb) = (gpu.upload(&x), gpu.upload(&bias));
-        let w32 = GpuWeight::upload(&gpu, &w, n, k, WeightStorage::F32);
-        let y = gpu.upload_guarded(&vec![0.0; m * n], GUARD);
-        gpu::matmul::linear(&gpu, &gx, m, &w32, with_bias.then_some(&gb), &y);
-        check(
-            &gpu,
-            &format!("linear(m={m}, n={n}, k={k}, bias={with_bias})"),
-            &y,
-            &want,
-            TOL,
-        );
-        // f16 weights: against the product with f32 weights, 1e-3 (f16 keeps 11 bits).
-        if gpu.has_f16() {
-            let w16 = GpuWeight::upload(&gpu, &w, n, k, WeightStorage::F16);
-            let y16 = gpu.upload_guarded(&vec![0.0; m * n], GUARD);
-            gpu::matmul::linear(&gpu, &gx, m, &w16, with_bias.then_some(&gb), &y16);
+    for gpu in builds() {
+        // Thin (m <= 8, split-K), tiled with vec4 loads (K % 4 == 0: whole interior tiles, edge
+        // tiles, a last partial K slice) and tiled with masked scalar loads (any K).
+        for &(m, n, k, with_bias) in &[
+            (1, 1, 1, false),
+            (7, 13, 5, true),
+            (3, 1024, 96, true),
+            (8, 1000, 256, true),
+            (5, 77, 99, true),
+            (9, 77, 100, false),
+            (128, 128, 64, true),
+            (130, 257, 64, false),
+            (200, 300, 132, true),
+            (65, 33, 129, true),
+            (70, 70, 30, false),
+        ] {
+            let x = uniform(1, "x", m * k, 1.0);
+            let w = uniform(2, "w", n * k, 0.5);
+            let bias = uniform(3, "b", n, 1.0);
+            let mut want = vec![0.0f32; m * n];
+            let weight = glam_engine::tensor::Weight::from_f32("w", &[n, k], &w);
+            cpu::matmul::linear(&x, m, &weight, with_bias.then_some(&bias[..]), &mut want);
+            let (gx, gb) = (gpu.upload(&x), gpu.upload(&bias));
+            let w32 = GpuWeight::upload(&gpu, &w, n, k, WeightStorage::F32);
+            let y = gpu.upload_guarded(&vec![0.0; m * n], GUARD);
+            gpu::matmul::linear(&gpu, &gx, m, &w32, with_bias.then_some(&gb), &y);
             check(
                 &gpu,
-                &format!("linear_f16(m={m}, n={n}, k={k}, bias={with_bias})"),
-                &y16,
+                &format!("linear(m={m}, n={n}, k={k}, bias={with_bias})"),
+                &y,
                 &want,
-                1e-3,
+                TOL,
             );
+            // f16 weights: against the product with f32 weights, 1e-3 (f16 keeps 11 bits).
+            if gpu.has_f16() {
+                let w16 = GpuWeight::upload(&gpu, &w, n, k, WeightStorage::F16);
+                let y16 = gpu.upload_guarded(&vec![0.0; m * n], GUARD);
+                gpu::matmul::linear(&gpu, &gx, m, &w16, with_bias.then_some(&gb), &y16);
+                check(
+                    &gpu,
+                    &format!("linear_f16(m={m}, n={n}, k={k}, bias={with_bias})"),
+                    &y16,
+                    &want,
+                    1e-3,
+                );
+            }
         }
     }
 }
@@ -159,21 +179,22 @@ fn linear_with_weights_split_across_bindings_matches_cpu() {
 
 #[test]
 fn rms_norm_matches_cpu() {
-    let Some(gpu) = device() else { return };
-    for &(rows, dim, offset) in &[(1, 7, 0.0), (70, 96, 1.0), (5, 1024, 0.0), (300, 48, 1.0)] {
-        let x = uniform(4, "x", rows * dim, 3.0);
-        let w = uniform(5, "w", dim, 1.0);
-        let mut want = x.clone();
-        cpu::norm::rms_norm(&mut want, &w, 1e-6, offset);
-        let gx = gpu.upload_guarded(&x, GUARD);
-        gpu::norm::rms_norm(&gpu, &gx, &gpu.upload(&w), 1e-6, offset);
-        check(
-            &gpu,
-            &format!("rms_norm(rows={rows}, dim={dim}, offset={offset})"),
-            &gx,
-            &want,
-            TOL,
-        );
+    for gpu in builds() {
+        for &(rows, dim, offset) in &[(1, 7, 0.0), (70, 96, 1.0), (5, 1024, 0.0), (300, 48, 1.0)] {
+            let x = uniform(4, "x", rows * dim, 3.0);
+            let w = uniform(5, "w", dim, 1.0);
+            let mut want = x.clone();
+            cpu::norm::rms_norm(&mut want, &w, 1e-6, offset);
+            let gx = gpu.upload_guarded(&x, GUARD);
+            gpu::norm::rms_norm(&gpu, &gx, &gpu.upload(&w), 1e-6, offset);
+            check(
+                &gpu,
+                &format!("rms_norm(rows={rows}, dim={dim}, offset={offset})"),
+                &gx,
+                &want,
+                TOL,
+            );
+        }
     }
 }
 
@@ -242,52 +263,53 @@ fn pointwise_ops_match_cpu() {
 
 #[test]
 fn attention_matches_cpu() {
-    let Some(gpu) = device() else { return };
-    for &(batch, seq, heads, kv, d) in &[
-        (1, 1, 2, 1, 8),
-        (2, 65, 4, 2, 16),
-        (1, 130, 3, 3, 24),
-        (1, 70, 4, 2, 256),
-    ] {
-        let q = uniform(9, "q", batch * seq * heads * d, 1.0);
-        let k = uniform(10, "k", batch * seq * kv * d, 1.0);
-        let v = uniform(11, "v", batch * seq * kv * d, 1.0);
-        // Left padding on the first sequence, right padding on the last.
-        let padded = |i: usize| {
-            (i < seq && i % seq < seq / 5)
-                || (batch > 1 && i / seq == batch - 1 && i % seq + 3 >= seq)
-        };
-        let valid: Vec<bool> = (0..batch * seq).map(|i| !padded(i)).collect();
-        let dims = cpu::attention::AttentionDims {
-            batch,
-            seq,
-            heads,
-            kv_heads: kv,
-            head_dim: d,
-        };
-        let scale = (d as f32).powf(-0.5);
-        let mut want = vec![0.0f32; q.len()];
-        cpu::attention::causal_attention(&q, &k, &v, Some(&valid), dims, scale, &mut want);
-        let mask: Vec<u32> = valid.iter().map(|&b| u32::from(b)).collect();
-        let out = gpu.upload_guarded(&vec![0.0; q.len()], GUARD);
-        gpu::attention::causal_attention(
-            &gpu,
-            &gpu.upload(&q),
-            &gpu.upload(&k),
-            &gpu.upload(&v),
-            &gpu.upload_u32(&mask),
-            dims,
-            scale,
-            &out,
-        )
-        .unwrap();
-        check(
-            &gpu,
-            &format!("attention(batch={batch}, seq={seq}, heads={heads}, kv={kv}, d={d})"),
-            &out,
-            &want,
-            TOL,
-        );
+    for gpu in builds() {
+        for &(batch, seq, heads, kv, d) in &[
+            (1, 1, 2, 1, 8),
+            (2, 65, 4, 2, 16),
+            (1, 130, 3, 3, 24),
+            (1, 70, 4, 2, 256),
+        ] {
+            let q = uniform(9, "q", batch * seq * heads * d, 1.0);
+            let k = uniform(10, "k", batch * seq * kv * d, 1.0);
+            let v = uniform(11, "v", batch * seq * kv * d, 1.0);
+            // Left padding on the first sequence, right padding on the last.
+            let padded = |i: usize| {
+                (i < seq && i % seq < seq / 5)
+                    || (batch > 1 && i / seq == batch - 1 && i % seq + 3 >= seq)
+            };
+            let valid: Vec<bool> = (0..batch * seq).map(|i| !padded(i)).collect();
+            let dims = cpu::attention::AttentionDims {
+                batch,
+                seq,
+                heads,
+                kv_heads: kv,
+                head_dim: d,
+            };
+            let scale = (d as f32).powf(-0.5);
+            let mut want = vec![0.0f32; q.len()];
+            cpu::attention::causal_attention(&q, &k, &v, Some(&valid), dims, scale, &mut want);
+            let mask: Vec<u32> = valid.iter().map(|&b| u32::from(b)).collect();
+            let out = gpu.upload_guarded(&vec![0.0; q.len()], GUARD);
+            gpu::attention::causal_attention(
+                &gpu,
+                &gpu.upload(&q),
+                &gpu.upload(&k),
+                &gpu.upload(&v),
+                &gpu.upload_u32(&mask),
+                dims,
+                scale,
+                &out,
+            )
+            .unwrap();
+            check(
+                &gpu,
+                &format!("attention(batch={batch}, seq={seq}, heads={heads}, kv={kv}, d={d})"),
+                &out,
+                &want,
+                TOL,
+            );
+        }
     }
 }
 
@@ -323,52 +345,56 @@ fn conv_matches_cpu() {
 
 #[test]
 fn gated_and_l2_norms_match_cpu() {
-    let Some(gpu) = device() else { return };
-    let (rows, dim) = (70, 24);
-    let x = uniform(14, "x", rows * dim, 3.0);
-    let z = uniform(15, "z", rows * dim, 4.0);
-    let w = uniform(16, "w", dim, 1.0);
-    let mut want = x.clone();
-    cpu::norm::gated_rms_norm(&mut want, &z, &w, 1e-6);
-    let gx = gpu.upload_guarded(&x, GUARD);
-    gpu::norm::gated_rms_norm(&gpu, &gx, &gpu.upload(&z), &gpu.upload(&w), 1e-6);
-    check(
-        &gpu,
-        &format!("gated_rms_norm(rows={rows}, dim={dim})"),
-        &gx,
-        &want,
-        TOL,
-    );
-
-    // Groups of 16 columns 5.. of rows 100 wide: 2 groups scaled by 0.25, then 3 by 1.
-    let (stride, first, d, groups) = (100, 5, 16, 5);
-    let m = uniform(17, "m", rows * stride, 2.0);
-    let mut want = m.clone();
-    for r in 0..rows {
-        for g in 0..groups {
-            let s = r * stride + first + g * d;
-            cpu::norm::l2_norm(&mut want[s..s + d], d, 1e-6, if g < 2 { 0.25 } else { 1.0 });
+    for gpu in builds() {
+        // Rows shorter than the workgroup, one head at Qwen3.5's sizes, and longer than two passes.
+        for &(rows, dim) in &[(70, 24), (300, 128), (3, 333)] {
+            let x = uniform(14, "x", rows * dim, 3.0);
+            let z = uniform(15, "z", rows * dim, 4.0);
+            let w = uniform(16, "w", dim, 1.0);
+            let mut want = x.clone();
+            cpu::norm::gated_rms_norm(&mut want, &z, &w, 1e-6);
+            let gx = gpu.upload_guarded(&x, GUARD);
+            gpu::norm::gated_rms_norm(&gpu, &gx, &gpu.upload(&z), &gpu.upload(&w), 1e-6);
+            check(
+                &gpu,
+                &format!("gated_rms_norm(rows={rows}, dim={dim})"),
+                &gx,
+                &want,
+                TOL,
+            );
         }
+        let rows = 70;
+
+        // Groups of 16 columns 5.. of rows 100 wide: 2 groups scaled by 0.25, then 3 by 1.
+        let (stride, first, d, groups) = (100, 5, 16, 5);
+        let m = uniform(17, "m", rows * stride, 2.0);
+        let mut want = m.clone();
+        for r in 0..rows {
+            for g in 0..groups {
+                let s = r * stride + first + g * d;
+                cpu::norm::l2_norm(&mut want[s..s + d], d, 1e-6, if g < 2 { 0.25 } else { 1.0 });
+            }
+        }
+        let gm = gpu.upload_guarded(&m, GUARD);
+        let spec = gpu::norm::L2Groups {
+            rows,
+            stride,
+            first,
+            dim: d,
+            groups,
+            split: 2,
+            scale_a: 0.25,
+            scale_b: 1.0,
+        };
+        gpu::norm::l2_norm(&gpu, &gm, spec, 1e-6);
+        check(
+            &gpu,
+            "l2_norm(rows=70, stride=100, dim=16, groups=5)",
+            &gm,
+            &want,
+            TOL,
+        );
     }
-    let gm = gpu.upload_guarded(&m, GUARD);
-    let spec = gpu::norm::L2Groups {
-        rows,
-        stride,
-        first,
-        dim: d,
-        groups,
-        split: 2,
-        scale_a: 0.25,
-        scale_b: 1.0,
-    };
-    gpu::norm::l2_norm(&gpu, &gm, spec, 1e-6);
-    check(
-        &gpu,
-        "l2_norm(rows=70, stride=100, dim=16, groups=5)",
-        &gm,
-        &want,
-        TOL,
-    );
 }
 
 #[test]
@@ -551,69 +577,70 @@ fn delta_rule_prefill_and_read_match_cpu() {
 
 #[test]
 fn query_reads_match_cpu() {
-    let Some(gpu) = device() else { return };
-    for &(m, t, heads, kv, d) in &[(1, 1, 2, 1, 8), (7, 70, 4, 2, 16), (65, 130, 3, 3, 256)] {
-        let q = uniform(26, "q", m * heads * d, 1.0);
-        let k = uniform(27, "k", m * kv * d, 1.0);
-        let v = uniform(28, "v", m * kv * d, 1.0);
-        let (ck, cv) = (
-            uniform(29, "ck", t * kv * d, 1.0),
-            uniform(30, "cv", t * kv * d, 1.0),
-        );
-        let dims = cpu::attention::ReadDims {
-            queries: m,
-            context: t,
-            heads,
-            kv_heads: kv,
-            head_dim: d,
-        };
-        let scale = (d as f32).powf(-0.5);
-        let mut want = vec![0.0f32; q.len()];
-        cpu::attention::attention_read(&q, &k, &v, &ck, &cv, dims, scale, &mut want);
-        let out = gpu.upload_guarded(&vec![0.0; q.len()], GUARD);
-        let up = |x: &[f32]| gpu.upload(x);
-        gpu::attention::attention_read(
+    for gpu in builds() {
+        for &(m, t, heads, kv, d) in &[(1, 1, 2, 1, 8), (7, 70, 4, 2, 16), (65, 130, 3, 3, 256)] {
+            let q = uniform(26, "q", m * heads * d, 1.0);
+            let k = uniform(27, "k", m * kv * d, 1.0);
+            let v = uniform(28, "v", m * kv * d, 1.0);
+            let (ck, cv) = (
+                uniform(29, "ck", t * kv * d, 1.0),
+                uniform(30, "cv", t * kv * d, 1.0),
+            );
+            let dims = cpu::attention::ReadDims {
+                queries: m,
+                context: t,
+                heads,
+                kv_heads: kv,
+                head_dim: d,
+            };
+            let scale = (d as f32).powf(-0.5);
+            let mut want = vec![0.0f32; q.len()];
+            cpu::attention::attention_read(&q, &k, &v, &ck, &cv, dims, scale, &mut want);
+            let out = gpu.upload_guarded(&vec![0.0; q.len()], GUARD);
+            let up = |x: &[f32]| gpu.upload(x);
+            gpu::attention::attention_read(
+                &gpu,
+                &up(&q),
+                &up(&k),
+                &up(&v),
+                &up(&ck),
+                &up(&cv),
+                dims,
+                scale,
+                &out,
+            )
+            .unwrap();
+            check(
+                &gpu,
+                &format!("attention_read(m={m}, context={t}, heads={heads}, kv={kv}, d={d})"),
+                &out,
+                &want,
+                TOL,
+            );
+        }
+        let (m, ch, kernel) = (9, 37, 4);
+        let window = uniform(31, "win", (kernel - 1) * ch, 1.0);
+        let x = uniform(32, "x", m * ch, 1.0);
+        let w = uniform(33, "w", ch * kernel, 1.0);
+        let want = cpu::conv::causal_conv1d_silu_read(&window, &x, ch, &w, kernel);
+        let out = gpu.upload_guarded(&vec![0.0; m * ch], GUARD);
+        gpu::conv::causal_conv1d_silu_read(
             &gpu,
-            &up(&q),
-            &up(&k),
-            &up(&v),
-            &up(&ck),
-            &up(&cv),
-            dims,
-            scale,
+            &gpu.upload(&window),
+            &gpu.upload(&x),
+            ch,
+            &gpu.upload(&w),
+            kernel,
             &out,
-        )
-        .unwrap();
+        );
         check(
             &gpu,
-            &format!("attention_read(m={m}, context={t}, heads={heads}, kv={kv}, d={d})"),
+            &format!("conv_read(m={m}, ch={ch}, k={kernel})"),
             &out,
             &want,
             TOL,
         );
     }
-    let (m, ch, kernel) = (9, 37, 4);
-    let window = uniform(31, "win", (kernel - 1) * ch, 1.0);
-    let x = uniform(32, "x", m * ch, 1.0);
-    let w = uniform(33, "w", ch * kernel, 1.0);
-    let want = cpu::conv::causal_conv1d_silu_read(&window, &x, ch, &w, kernel);
-    let out = gpu.upload_guarded(&vec![0.0; m * ch], GUARD);
-    gpu::conv::causal_conv1d_silu_read(
-        &gpu,
-        &gpu.upload(&window),
-        &gpu.upload(&x),
-        ch,
-        &gpu.upload(&w),
-        kernel,
-        &out,
-    );
-    check(
-        &gpu,
-        &format!("conv_read(m={m}, ch={ch}, k={kernel})"),
-        &out,
-        &want,
-        TOL,
-    );
 }
 
 #[test]

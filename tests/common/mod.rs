@@ -3,8 +3,16 @@
 
 use std::path::PathBuf;
 
+/// The checkout the tests read their fixtures and models from: `GLAM_ROOT` where a test binary
+/// runs away from the tree that built it (the GPU bundle, scripts/gpu_bundle.sh).
+pub fn root() -> PathBuf {
+    std::env::var_os("GLAM_ROOT")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")))
+}
+
 pub fn fixtures() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")
+    root().join("tests/fixtures")
 }
 
 pub fn model_dir(name: &str) -> PathBuf {
@@ -40,7 +48,7 @@ pub fn rel_err(out: &[f32], reference: &[f32], row: usize, keep: Option<&[bool]>
 
 /// The shipped `models/glam-tiny` and its example input (four held-out samples).
 pub fn glam_tiny() -> (glam_engine::model::Glam, glam_engine::model::GlamBatch) {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/glam-tiny");
+    let dir = root().join("models/glam-tiny");
     let glam = glam_engine::model::Glam::load(&dir).unwrap();
     let input = dir.join("example.in.safetensors");
     let batch = glam_engine::model::GlamBatch::from_file(&input, &glam.config, None).unwrap();

@@ -2,16 +2,14 @@
 
 use crate::backend::cpu::attention::{AttentionDims, ReadDims};
 
-use super::device::{GpuBuffer, GpuError, Shader};
+use super::device::{reducing, GpuBuffer, GpuError, Reducing, Shader};
 use super::Gpu;
 
-const SHADER: Shader = Shader {
-    name: "attention",
-    source: concat!(
-        include_str!("../../../shaders/attention.wgsl"),
-        include_str!("../../../shaders/attention_core.wgsl")
-    ),
-};
+const SHADER: Reducing = reducing!(
+    "attention",
+    "shaders/attention.wgsl",
+    "shaders/attention_core.wgsl"
+);
 /// Features per head the kernel holds: 4 per thread of 64.
 const MAX_HEAD_DIM: usize = 256;
 
@@ -61,7 +59,7 @@ pub fn causal_attention(
         tokens.div_ceil(65535) as u32,
     ];
     gpu.dispatch(
-        SHADER,
+        gpu.reducing(SHADER),
         "main",
         bytemuck::bytes_of(&params),
         &[q, k, v, key_valid, out],
@@ -100,13 +98,11 @@ pub fn split_heads(gpu: &Gpu, src: &GpuBuffer, d: usize, q: &GpuBuffer, gate: &G
     );
 }
 
-const READ: Shader = Shader {
-    name: "attention_read",
-    source: concat!(
-        include_str!("../../../shaders/attention_read.wgsl"),
-        include_str!("../../../shaders/attention_core.wgsl")
-    ),
-};
+const READ: Reducing = reducing!(
+    "attention_read",
+    "shaders/attention_read.wgsl",
+    "shaders/attention_core.wgsl"
+);
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -155,7 +151,7 @@ pub fn attention_read(
         dims.queries.div_ceil(65535) as u32,
     ];
     gpu.dispatch(
-        READ,
+        gpu.reducing(READ),
         "main",
         bytemuck::bytes_of(&params),
         &[q, k, v, ctx_k, ctx_v, out],

@@ -35,6 +35,10 @@ pub struct AdapterSummary {
     pub timestamps: bool,
     pub max_storage_binding: u64,
     pub max_workgroup_storage: u32,
+    /// The smallest and largest subgroup size, where the adapter has `SUBGROUP`.
+    pub subgroup_sizes: Option<(u32, u32)>,
+    /// The cooperative-matrix tiles (`m x n x k`) with f16 operands and f32 accumulation.
+    pub f16_matrix_tiles: Vec<(u32, u32, u32)>,
 }
 
 fn instance() -> wgpu::Instance {
@@ -44,7 +48,7 @@ fn instance() -> wgpu::Instance {
 fn summary(a: &wgpu::Adapter) -> AdapterSummary {
     let (info, f, l) = (a.get_info(), a.features(), a.limits());
     AdapterSummary {
-        name: info.name,
+        name: info.name.clone(),
         backend: format!("{:?}", info.backend),
         device_type: format!("{:?}", info.device_type),
         driver: format!("{} {}", info.driver, info.driver_info)
@@ -54,6 +58,21 @@ fn summary(a: &wgpu::Adapter) -> AdapterSummary {
         timestamps: f.contains(wgpu::Features::TIMESTAMP_QUERY),
         max_storage_binding: l.max_storage_buffer_binding_size,
         max_workgroup_storage: l.max_compute_workgroup_storage_size,
+        subgroup_sizes: f
+            .contains(wgpu::Features::SUBGROUP)
+            .then_some((info.subgroup_min_size, info.subgroup_max_size)),
+        f16_matrix_tiles: if f.contains(wgpu::Features::EXPERIMENTAL_COOPERATIVE_MATRIX) {
+            a.cooperative_matrix_properties()
+                .iter()
+                .filter(|c| {
+                    c.ab_type == wgpu::CooperativeScalarType::F16
+                        && c.cr_type == wgpu::CooperativeScalarType::F32
+                })
+                .map(|c| (c.m_size, c.n_size, c.k_size))
+                .collect()
+        } else {
+            Vec::new()
+        },
     }
 }
 
@@ -186,6 +205,39 @@ pub(crate) struct Shader {
     pub source: &'static str,
 }
 
+/// A kernel that reduces across its workgroup, built twice: over subgroup operations
+/// (shaders/reduce_subgroup.wgsl) for adapters with `SUBGROUP`, and through workgroup memory
+/// (shaders/reduce_workgroup.wgsl) for the others. [`Gpu::reducing`] picks one.
+#[derive(Clone, Copy)]
+pub(crate) struct Reducing {
+    pub subgroup: Shader,
+    pub workgroup: Shader,
+}
+
+/// A [`Reducing`] kernel from its name and WGSL files (paths from the crate root).
+macro_rules! reducing {
+    ($name:literal, $($file:literal),+) => {
+        $crate::backend::gpu::device::Reducing {
+            subgroup: $crate::backend::gpu::device::Shader {
+                name: concat!($name, "_sg"),
+                // After the kernel's files, whose `enable` directives must come first.
+                source: concat!(
+                    $(include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/", $file)),)+
+                    include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/shaders/reduce_subgroup.wgsl"))
+                ),
+            },
+            workgroup: $crate::backend::gpu::device::Shader {
+                name: $name,
+                source: concat!(
+                    $(include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/", $file)),)+
+                    include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/shaders/reduce_workgroup.wgsl"))
+                ),
+            },
+        }
+    };
+}
+pub(crate) use reducing;
+
 /// An open GPU device.
 pub struct Gpu {
     device: wgpu::Device,
@@ -199,6 +251,7 @@ pub struct Gpu {
     bind_groups: Mutex<HashMap<BindKey, wgpu::BindGroup>>,
     profiler: Mutex<Option<Profiler>>,
     f16_weights: bool,
+    subgroups: bool,
     /// The device's storage-binding limit, read once: every dispatch checks against it.
     max_binding: u64,
 }
@@ -238,10 +291,12 @@ impl Gpu {
             software_allowed: allow_software,
         })?;
         let summary = summary(&adapter);
-        // Timestamps and f16 shaders are asked for where the adapter has them (`--profile`, f16
-        // weights).
-        let timestamps =
-            adapter.features() & (wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::SHADER_F16);
+        // Timestamps, f16 shaders and subgroups are asked for where the adapter has them
+        // (`--profile`, f16 weights, the reductions of `Reducing` kernels).
+        let wanted = adapter.features()
+            & (wgpu::Features::TIMESTAMP_QUERY
+                | wgpu::Features::SHADER_F16
+                | wgpu::Features::SUBGROUP);
         let mut limits = adapter.limits();
         if let Some(bytes) = max_binding {
             limits.max_storage_buffer_binding_size =
@@ -249,7 +304,7 @@ impl Gpu {
         }
         let desc = wgpu::DeviceDescriptor {
             label: Some("glam"),
-            required_features: timestamps,
+            required_features: wanted,
             required_limits: limits,
             memory_hints: wgpu::MemoryHints::Performance,
             ..Default::default()
@@ -294,8 +349,11 @@ impl Gpu {
         });
         let f16_weights = device.features().contains(wgpu::Features::SHADER_F16)
             && !std::env::var("GLAM_GPU_WEIGHTS").is_ok_and(|v| v == "f32");
+        let subgroups = device.features().contains(wgpu::Features::SUBGROUP)
+            && !std::env::var("GLAM_GPU_SUBGROUPS").is_ok_and(|v| v == "0");
         Ok(Self {
             f16_weights,
+            subgroups,
             max_binding: device.limits().max_storage_buffer_binding_size,
             device,
             queue,
@@ -421,6 +479,27 @@ impl Gpu {
     /// adapter has it).
     pub fn set_f16_weights(&mut self, on: bool) {
         self.f16_weights = on && self.has_f16();
+    }
+
+    /// Whether `Reducing` kernels use subgroup operations: where the device has them, unless
+    /// `GLAM_GPU_SUBGROUPS=0`.
+    pub fn subgroups(&self) -> bool {
+        self.subgroups
+    }
+
+    /// Turns the subgroup builds off (or back on where the device has them), so that both
+    /// builds of each reducing kernel can be checked on one adapter.
+    pub fn set_subgroups(&mut self, on: bool) {
+        self.subgroups = on && self.device.features().contains(wgpu::Features::SUBGROUP);
+    }
+
+    /// The build of `kernel` this device runs.
+    pub(crate) fn reducing(&self, kernel: Reducing) -> Shader {
+        if self.subgroups {
+            kernel.subgroup
+        } else {
+            kernel.workgroup
+        }
     }
 
     /// f16 values (`len` of them), padded like every resident buffer to whole vec4s.

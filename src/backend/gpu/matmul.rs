@@ -3,23 +3,15 @@
 //! vec4 loads where K is a multiple of 4, masked scalar loads elsewhere, and a split-K kernel
 //! for thin products of at most 8 rows.
 
-use super::device::{groups_1d, GpuBuffer, Shader};
+use super::device::{groups_1d, reducing, GpuBuffer, Reducing};
 use super::Gpu;
 
-const SHADER: Shader = Shader {
-    name: "matmul",
-    source: concat!(
-        include_str!("../../../shaders/matmul.wgsl"),
-        include_str!("../../../shaders/matmul_core.wgsl")
-    ),
-};
-const SHADER_F16: Shader = Shader {
-    name: "matmul_f16",
-    source: concat!(
-        include_str!("../../../shaders/matmul_f16.wgsl"),
-        include_str!("../../../shaders/matmul_core.wgsl")
-    ),
-};
+const SHADER: Reducing = reducing!("matmul", "shaders/matmul.wgsl", "shaders/matmul_core.wgsl");
+const SHADER_F16: Reducing = reducing!(
+    "matmul_f16",
+    "shaders/matmul_f16.wgsl",
+    "shaders/matmul_core.wgsl"
+);
 const TILE: usize = 64;
 /// Rows up to which the `thin` kernel serves, and the output columns of one of its workgroups.
 const THIN_ROWS: usize = 8;
@@ -97,11 +89,11 @@ pub fn linear(
     bias: Option<&GpuBuffer>,
     y: &GpuBuffer,
 ) {
-    let shader = if w.storage == WeightStorage::F16 {
+    let shader = gpu.reducing(if w.storage == WeightStorage::F16 {
         SHADER_F16
     } else {
         SHADER
-    };
+    });
     // Without a bias any buffer fills the binding; the kernel does not read it.
     let bias_buf = bias.unwrap_or(x);
     for (b, block) in w.blocks.iter().enumerate() {

@@ -1,14 +1,11 @@
 //! RMSNorm on the GPU (shaders/rms_norm.wgsl).
 
-use super::device::{groups_1d, GpuBuffer, Shader};
+use super::device::{groups_1d, reducing, GpuBuffer, Reducing, Shader};
 pub use crate::backend::cpu::norm::L2Groups;
 
 use super::Gpu;
 
-const SHADER: Shader = Shader {
-    name: "rms_norm",
-    source: include_str!("../../../shaders/rms_norm.wgsl"),
-};
+const SHADER: Reducing = reducing!("rms_norm", "shaders/rms_norm.wgsl");
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -30,7 +27,7 @@ pub fn rms_norm(gpu: &Gpu, x: &GpuBuffer, weight: &GpuBuffer, eps: f32, offset: 
         offset,
     };
     gpu.dispatch(
-        SHADER,
+        gpu.reducing(SHADER),
         "main",
         bytemuck::bytes_of(&params),
         &[weight, x],
@@ -38,10 +35,7 @@ pub fn rms_norm(gpu: &Gpu, x: &GpuBuffer, weight: &GpuBuffer, eps: f32, offset: 
     );
 }
 
-const GATED: Shader = Shader {
-    name: "gated_rms_norm",
-    source: include_str!("../../../shaders/gated_rms_norm.wgsl"),
-};
+const GATED: Reducing = reducing!("gated_rms_norm", "shaders/gated_rms_norm.wgsl");
 const L2: Shader = Shader {
     name: "l2_norm",
     source: include_str!("../../../shaders/l2_norm.wgsl"),
@@ -66,11 +60,11 @@ pub fn gated_rms_norm(gpu: &Gpu, x: &GpuBuffer, z: &GpuBuffer, weight: &GpuBuffe
         pad: 0,
     };
     gpu.dispatch(
-        GATED,
+        gpu.reducing(GATED),
         "main",
         bytemuck::bytes_of(&params),
         &[weight, z, x],
-        groups_1d(rows, 64),
+        groups_1d(rows, 1),
     );
 }
 
