@@ -1,5 +1,5 @@
-// The online-softmax attention of one query token (one workgroup of 64 threads), shared by
-// attention.wgsl and attention_read.wgsl, which are prepended to it. They define `p` (with
+// The online-softmax attention of one query token (one workgroup of 64 threads), for
+// attention_read.wgsl, which is prepended to it. It defines `p` (with
 // `head_dim` and `scale`), `q`, `out`, and, for a query described by `c`, `key_ok(c, j)`,
 // `key_at(c, j, i)` and `value_at(c, j, f)` over its keys j = 0 ..= last.
 //

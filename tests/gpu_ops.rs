@@ -15,7 +15,8 @@ fn device() -> Option<Gpu> {
 }
 
 /// The device once per build of the reducing kernels (norms, softmax, split-K): over subgroup
-/// operations where the adapter has them, then through workgroup memory.
+/// operations where the adapter has them (and f16 products on its matrix units where it has
+/// those), then through workgroup memory (and the tiled GEMM).
 fn builds() -> Vec<Gpu> {
     let Some(first) = device() else {
         return Vec::new();
@@ -269,6 +270,9 @@ fn attention_matches_cpu() {
             (2, 65, 4, 2, 16),
             (1, 130, 3, 3, 24),
             (1, 70, 4, 2, 256),
+            // Blocks of 8 queries cut short, K slices of 32 features cut short.
+            (2, 7, 2, 2, 40),
+            (3, 33, 8, 2, 100),
         ] {
             let q = uniform(9, "q", batch * seq * heads * d, 1.0);
             let k = uniform(10, "k", batch * seq * kv * d, 1.0);
@@ -799,4 +803,22 @@ fn a_memory_fused_on_the_gpu_is_the_cpus_to_rounding() {
         cpu.voxels.len()
     );
     assert!(worst < 1e-5, "worst relative feature error {worst:.2e}");
+}
+
+/// The cooperative-matrix GEMM runs only where the adapter has matrix tiles (not on the software
+/// driver; the hardware check runs `linear_matches_cpu` on it). Here it is compiled to SPIR-V as
+/// the Vulkan backend would, so that a kernel that does not build fails on every machine.
+#[test]
+fn cooperative_matrix_gemm_compiles_to_spirv() {
+    let source = include_str!("../shaders/matmul_coop.wgsl");
+    let module = naga::front::wgsl::parse_str(source).expect("matmul_coop.wgsl parses");
+    let info = naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::all(),
+    )
+    .validate(&module)
+    .expect("matmul_coop.wgsl validates");
+    let spirv = naga::back::spv::write_vec(&module, &info, &Default::default(), None)
+        .expect("matmul_coop.wgsl compiles to SPIR-V");
+    assert!(!spirv.is_empty());
 }

@@ -37,6 +37,9 @@ pub struct Args {
     /// Also write the figures as JSON here.
     #[arg(long)]
     json: Option<PathBuf>,
+    /// Time the GPU's GEMM kernels alone at the --config's MLP shapes, with M = --tokens.
+    #[arg(long, requires = "config")]
+    gemm: bool,
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -46,6 +49,9 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
     if args.runs == 0 || args.tokens == 0 || args.queries == 0 {
         return Err("--runs, --tokens and --queries must be at least 1".into());
+    }
+    if let (true, Some(config)) = (args.gemm, &args.config) {
+        return super::bench_gemm::run(config, args.tokens, args.runs, args.json.as_deref());
     }
     let backend = super::select_backend(args.backend)?;
     let (backbone, source) = match (&args.model, &args.config) {

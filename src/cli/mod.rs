@@ -3,6 +3,7 @@
 mod ask;
 mod backbone;
 mod bench;
+mod bench_gemm;
 mod compare;
 mod demo;
 mod devices;

@@ -1,15 +1,18 @@
-//! Causal GQA attention with a key mask and an online softmax (shaders/attention.wgsl).
+//! Causal GQA attention with a key mask and an online softmax, over blocks of query tokens
+//! (shaders/attention.wgsl), and query reads, one query per workgroup
+//! (shaders/attention_read.wgsl).
 
 use crate::backend::cpu::attention::{AttentionDims, ReadDims};
 
 use super::device::{reducing, GpuBuffer, GpuError, Reducing, Shader};
 use super::Gpu;
 
-const SHADER: Reducing = reducing!(
-    "attention",
-    "shaders/attention.wgsl",
-    "shaders/attention_core.wgsl"
-);
+const SHADER: Shader = Shader {
+    name: "attention",
+    source: include_str!("../../../shaders/attention.wgsl"),
+};
+/// Query tokens per workgroup of shaders/attention.wgsl.
+const QUERY_BLOCK: usize = 8;
 /// Features per head the kernel holds: 4 per thread of 64.
 const MAX_HEAD_DIM: usize = 256;
 
@@ -53,13 +56,14 @@ pub fn causal_attention(
         tokens: tokens as u32,
         pad: [0; 2],
     };
+    let blocks = dims.batch * dims.seq.div_ceil(QUERY_BLOCK);
     let groups = [
-        tokens.min(65535) as u32,
+        blocks.min(65535) as u32,
         dims.heads as u32,
-        tokens.div_ceil(65535) as u32,
+        blocks.div_ceil(65535) as u32,
     ];
     gpu.dispatch(
-        gpu.reducing(SHADER),
+        SHADER,
         "main",
         bytemuck::bytes_of(&params),
         &[q, k, v, key_valid, out],

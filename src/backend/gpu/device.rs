@@ -252,6 +252,7 @@ pub struct Gpu {
     profiler: Mutex<Option<Profiler>>,
     f16_weights: bool,
     subgroups: bool,
+    matrix_tiles: bool,
     /// The device's storage-binding limit, read once: every dispatch checks against it.
     max_binding: u64,
 }
@@ -291,12 +292,14 @@ impl Gpu {
             software_allowed: allow_software,
         })?;
         let summary = summary(&adapter);
-        // Timestamps, f16 shaders and subgroups are asked for where the adapter has them
-        // (`--profile`, f16 weights, the reductions of `Reducing` kernels).
+        // Timestamps, f16 shaders, subgroups and matrix tiles are asked for where the adapter
+        // has them (`--profile`, f16 weights, the reductions of `Reducing` kernels, the
+        // cooperative-matrix GEMM).
         let wanted = adapter.features()
             & (wgpu::Features::TIMESTAMP_QUERY
                 | wgpu::Features::SHADER_F16
-                | wgpu::Features::SUBGROUP);
+                | wgpu::Features::SUBGROUP
+                | wgpu::Features::EXPERIMENTAL_COOPERATIVE_MATRIX);
         let mut limits = adapter.limits();
         if let Some(bytes) = max_binding {
             limits.max_storage_buffer_binding_size =
@@ -307,6 +310,10 @@ impl Gpu {
             required_features: wanted,
             required_limits: limits,
             memory_hints: wgpu::MemoryHints::Performance,
+            // SAFETY: the one experimental feature asked for, cooperative matrices, is used by
+            // shaders/matmul_coop.wgsl alone, on tile shapes the adapter lists, and is checked
+            // against the CPU by tests/gpu_ops.rs on the adapters that have it.
+            experimental_features: unsafe { wgpu::ExperimentalFeatures::enabled() },
             ..Default::default()
         };
         let (device, queue) =
@@ -351,9 +358,10 @@ impl Gpu {
             && !std::env::var("GLAM_GPU_WEIGHTS").is_ok_and(|v| v == "f32");
         let subgroups = device.features().contains(wgpu::Features::SUBGROUP)
             && !std::env::var("GLAM_GPU_SUBGROUPS").is_ok_and(|v| v == "0");
-        Ok(Self {
+        let mut gpu = Self {
             f16_weights,
             subgroups,
+            matrix_tiles: false,
             max_binding: device.limits().max_storage_buffer_binding_size,
             device,
             queue,
@@ -365,7 +373,9 @@ impl Gpu {
             bind_groups: Mutex::default(),
             profiler: Mutex::default(),
             uniforms: Mutex::new(uniforms),
-        })
+        };
+        gpu.set_matrix_tiles(!std::env::var("GLAM_GPU_COOPMAT").is_ok_and(|v| v == "0"));
+        Ok(gpu)
     }
 
     fn check(&self) -> Result<(), GpuError> {
@@ -491,6 +501,25 @@ impl Gpu {
     /// builds of each reducing kernel can be checked on one adapter.
     pub fn set_subgroups(&mut self, on: bool) {
         self.subgroups = on && self.device.features().contains(wgpu::Features::SUBGROUP);
+    }
+
+    /// Whether linear layers with f16 weights run on the matrix units
+    /// (shaders/matmul_coop.wgsl): where the adapter has 16 x 16 x 16 f16 -> f32 tiles,
+    /// subgroups of 32 and the subgroup builds are on, unless `GLAM_GPU_COOPMAT=0`.
+    pub fn matrix_tiles(&self) -> bool {
+        self.matrix_tiles && self.subgroups
+    }
+
+    /// Turns the matrix-unit GEMM off (or back on where the device has it), so that it can be
+    /// timed and checked against the tiled kernel on one adapter.
+    pub fn set_matrix_tiles(&mut self, on: bool) {
+        self.matrix_tiles = on
+            && self
+                .device
+                .features()
+                .contains(wgpu::Features::EXPERIMENTAL_COOPERATIVE_MATRIX)
+            && self.adapter.f16_matrix_tiles.contains(&(16, 16, 16))
+            && self.adapter.subgroup_sizes == Some((32, 32));
     }
 
     /// The build of `kernel` this device runs.

@@ -1,9 +1,10 @@
 //! `linear` on the GPU: `y[m, n] = x[m, k] · w[n, k]ᵀ (+ bias)` (shaders/matmul_core.wgsl,
 //! with shaders/matmul.wgsl or shaders/matmul_f16.wgsl for the weights' storage): tiles with
 //! vec4 loads where K is a multiple of 4, masked scalar loads elsewhere, and a split-K kernel
-//! for thin products of at most 8 rows.
+//! for thin products of at most 8 rows. With f16 weights on an adapter with matrix units
+//! ([`Gpu::matrix_tiles`]) products of more rows go to shaders/matmul_coop.wgsl.
 
-use super::device::{groups_1d, reducing, GpuBuffer, Reducing};
+use super::device::{groups_1d, reducing, GpuBuffer, Reducing, Shader};
 use super::Gpu;
 
 const SHADER: Reducing = reducing!("matmul", "shaders/matmul.wgsl", "shaders/matmul_core.wgsl");
@@ -12,6 +13,10 @@ const SHADER_F16: Reducing = reducing!(
     "shaders/matmul_f16.wgsl",
     "shaders/matmul_core.wgsl"
 );
+const COOP: Shader = Shader {
+    name: "matmul_coop",
+    source: include_str!("../../../shaders/matmul_coop.wgsl"),
+};
 const TILE: usize = 64;
 /// Rows up to which the `thin` kernel serves, and the output columns of one of its workgroups.
 const THIN_ROWS: usize = 8;
@@ -108,11 +113,14 @@ pub fn linear(
             col0: col0 as u32,
             pad: [0; 2],
         };
-        let (entry, groups) = if m <= THIN_ROWS {
-            ("thin", groups_1d(n, THIN_COLUMNS))
+        let tiles = [n.div_ceil(TILE) as u32, m.div_ceil(TILE) as u32, 1];
+        let (shader, entry, groups) = if m <= THIN_ROWS {
+            (shader, "thin", groups_1d(n, THIN_COLUMNS))
+        } else if w.storage == WeightStorage::F16 && gpu.matrix_tiles() {
+            (COOP, "main", tiles)
         } else {
-            let tiles = [n.div_ceil(TILE) as u32, m.div_ceil(TILE) as u32, 1];
             (
+                shader,
                 if w.k.is_multiple_of(4) {
                     "main_vec4"
                 } else {
