@@ -447,3 +447,46 @@ fn with_no_frontier_left_the_agent_goes_closer_to_what_it_saw_only_from_afar() {
         "{modes:?}"
     );
 }
+
+/// `RetrievalExplorer::then`: the remembered candidates first, then the explorer it is given.
+/// With the oracle after the candidates, more of the choices lead nearer the goal than with the
+/// baseline's nearest frontier, and every episode succeeds.
+#[test]
+fn retrieval_hands_over_to_the_explorer_it_is_given_when_no_candidate_is_left() {
+    use glam_engine::nav::RetrievalExplorer;
+    let episodes = generate(Split::Val, Homes::Easy, 6, 13, 0.88);
+    let oracle = |sim: &Simulator| OracleExplorer {
+        goal: sim.goal().unwrap().clone(),
+        grid: sim.grid().unwrap().clone(),
+    };
+    let nearer = |results: &[EpisodeResult]| -> u32 {
+        results
+            .iter()
+            .map(|r| {
+                r.decisions
+                    .expect("the simulator judges the choices")
+                    .nearer_goal
+            })
+            .sum()
+    };
+    let baseline = run_small(
+        &|sim: &Simulator| Ok(agent(sim, Box::<RetrievalExplorer>::default())),
+        &episodes,
+    );
+    let with_oracle = run_small(
+        &|sim: &Simulator| {
+            let then = RetrievalExplorer::then(Box::new(oracle(sim)));
+            assert_eq!(then.name(), "oracle-retrieval");
+            Ok(agent(sim, Box::new(then)))
+        },
+        &episodes,
+    );
+    for r in &with_oracle {
+        assert!(r.metrics.success, "{:?}", r.metrics);
+    }
+    let (a, b) = (nearer(&baseline), nearer(&with_oracle));
+    assert!(
+        b > a,
+        "choices nearer the goal: {a} with the nearest frontier, {b} with the oracle"
+    );
+}

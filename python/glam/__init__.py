@@ -32,7 +32,7 @@ key, a value of the wrong type or out of its domain raises ValueError naming the
 
 | key | type, domain | default | meaning |
 |---|---|---|---|
-| agent | str | glam | glam, glam-waypoints, glam-map (these need model_dir), frontier, vlfm, retrieval |
+| agent | str | glam | glam, glam-waypoints, glam-map, glam-retrieval (these need model_dir), frontier, vlfm, retrieval |
 | backend | str | auto | cpu, gpu or auto: where the model runs |
 | max_range | float > 0 | 10.0 | metres of depth fused into the memory |
 | replan_every | int >= 1 | 10 | ask the explorer for a new subgoal at least this often (steps) |

@@ -19,8 +19,8 @@ use crate::sim::{
 pub struct Args {
     /// Agents, comma-separated: glam (both outputs), glam-waypoints and glam-map (one output
     /// each), frontier (nearest frontier), vlfm (frontiers by a value map, VLFM-style),
-    /// retrieval (remembered candidates best-first, BSC-Nav-style), oracle (the geodesic way to
-    /// the goal).
+    /// retrieval (remembered candidates best-first, BSC-Nav-style), glam-retrieval (those
+    /// candidates, then GLaM's frontier score), oracle (the geodesic way to the goal).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "glam")]
     agent: Vec<AgentKind>,
     #[arg(long, default_value = "models/glam-tiny")]

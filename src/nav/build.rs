@@ -31,6 +31,8 @@ pub enum AgentKind {
     Vlfm,
     /// Remembered candidates best-first, BSC-Nav-style.
     Retrieval,
+    /// Remembered candidates best-first, then GLaM's frontier score with both outputs.
+    GlamRetrieval,
     /// The geodesic way to the goal (the built-in simulator's).
     Oracle,
 }
@@ -44,12 +46,16 @@ impl AgentKind {
             Self::Frontier => "frontier",
             Self::Vlfm => "vlfm",
             Self::Retrieval => "retrieval",
+            Self::GlamRetrieval => "glam-retrieval",
             Self::Oracle => "oracle",
         }
     }
 
     pub fn needs_model(self) -> bool {
-        matches!(self, Self::Glam | Self::GlamWaypoints | Self::GlamMap)
+        matches!(
+            self,
+            Self::Glam | Self::GlamWaypoints | Self::GlamMap | Self::GlamRetrieval
+        )
     }
 }
 
@@ -99,6 +105,9 @@ fn explorer(
         AgentKind::Frontier => Ok(Box::new(NearestFrontier)),
         AgentKind::Vlfm => Ok(Box::<ValueFrontier>::default()),
         AgentKind::Retrieval => Ok(Box::<RetrievalExplorer>::default()),
+        AgentKind::GlamRetrieval => {
+            Ok(Box::new(RetrievalExplorer::then(model(GlamOutputs::Both)?)))
+        }
         AgentKind::Oracle => match sim.and_then(|s| s.goal().zip(s.grid())) {
             Some((goal, grid)) => Ok(Box::new(OracleExplorer {
                 goal: goal.clone(),

@@ -1,7 +1,8 @@
 //! The BSC-Nav-style baseline (Ruan et al., 2025): candidate places for the goal retrieved from
 //! the memory (its landmarks of the goal's category, then landmarks and voxels whose features
-//! are like the goal's text feature, clustered), visited best-first; frontiers once every
-//! candidate has been visited.
+//! are like the goal's text feature, clustered), visited best-first; then another explorer
+//! once every candidate has been visited: the nearest frontier for the baseline, GLaM's
+//! frontier score for `glam-retrieval` (GLaM Nav with goal retrieval).
 //!
 //! Kept from the paper: retrieval from a landmark memory and a voxel memory of features, and
 //! visiting the retrieved places in order of score. Left out: its multimodal LLM verification
@@ -12,28 +13,71 @@
 use crate::memory::Retrieval;
 use crate::planner::GlobalPlanner;
 
-use super::explore::{ExploreContext, Explorer};
+use super::explore::{ExploreContext, Explorer, NearestFrontier};
 use super::NavError;
 
 /// A candidate counts as visited once the robot came this near it (m).
 const VISITED: f32 = 1.0;
 
-#[derive(Default)]
 pub struct RetrievalExplorer {
     pub retrieval: Retrieval,
+    /// Where to explore when no candidate is left.
+    then: Box<dyn Explorer>,
     /// Candidates gone to, and the one being gone to.
     visited: Vec<[f32; 2]>,
     current: Option<[f32; 2]>,
 }
 
+impl RetrievalExplorer {
+    /// Candidates first, then `then`.
+    pub fn then(then: Box<dyn Explorer>) -> Self {
+        Self {
+            retrieval: Retrieval::default(),
+            then,
+            visited: Vec::new(),
+            current: None,
+        }
+    }
+}
+
+/// The baseline: candidates, then the nearest frontier.
+impl Default for RetrievalExplorer {
+    fn default() -> Self {
+        Self::then(Box::new(NearestFrontier))
+    }
+}
+
 impl Explorer for RetrievalExplorer {
     fn name(&self) -> String {
-        "retrieval".into()
+        match self.then.name().as_str() {
+            "frontier" => "retrieval".into(),
+            then => format!("{then}-retrieval"),
+        }
     }
 
     fn reset(&mut self) {
         self.visited.clear();
         self.current = None;
+        self.then.reset();
+    }
+
+    fn observe(
+        &mut self,
+        views: &[crate::memory::DepthView],
+        robot_to_world: &nalgebra::Isometry3<f32>,
+        goal_feature: &[f32],
+        max_range: f32,
+    ) {
+        self.then
+            .observe(views, robot_to_world, goal_feature, max_range);
+    }
+
+    fn needs_history(&self) -> bool {
+        self.then.needs_history()
+    }
+
+    fn predictor_ms(&self) -> f64 {
+        self.then.predictor_ms()
     }
 
     fn subgoal(&mut self, ctx: &ExploreContext) -> Result<Option<[f32; 2]>, NavError> {
@@ -76,6 +120,6 @@ impl Explorer for RetrievalExplorer {
                 return Ok(Some(p));
             }
         }
-        Ok(ctx.reachable().first().map(|(f, _)| f.target))
+        self.then.subgoal(ctx)
     }
 }
