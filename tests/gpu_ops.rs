@@ -29,6 +29,20 @@ fn builds() -> Vec<Gpu> {
     vec![first, second]
 }
 
+/// Where the adapter has subgroups (llvmpipe does, in CI), both builds of the reducing kernels
+/// are what the tests below run, so that neither goes unchecked.
+#[test]
+fn both_builds_run_where_the_adapter_has_subgroups() {
+    let Some(gpu) = device() else { return };
+    let wanted = gpu.adapter.subgroup_sizes.is_some()
+        && !std::env::var("GLAM_GPU_SUBGROUPS").is_ok_and(|v| v == "0");
+    assert_eq!(gpu.subgroups(), wanted, "{:?}", gpu.adapter);
+    let builds = builds();
+    assert_eq!(builds.len(), if wanted { 2 } else { 1 });
+    assert!(!builds.last().unwrap().subgroups());
+    assert!(!builds.last().unwrap().matrix_tiles());
+}
+
 fn skip(e: gpu::GpuError) {
     // CI sets GLAM_REQUIRE_GPU, so a missing driver fails there instead of skipping.
     assert!(
