@@ -1,7 +1,7 @@
 // Causal grouped-query attention with a key mask, in one pass over the keys with an online
 // softmax and no score matrix in memory. A workgroup of 64 threads takes a block of BQ
 // consecutive query tokens of one sequence and one head, so that each key and value it loads
-// serves BQ queries (the per-query kernel of attention_core.wgsl loads them once per query).
+// serves BQ queries (attention_read.wgsl, one query per workgroup, loads them once per query).
 // q, out: [B*T, heads, D]; k, v: [B*T, kv_heads, D]; key_valid: [B*T] (1 = valid). A query sees
 // keys s <= t of its own sequence. D <= 256.
 //

@@ -1,7 +1,7 @@
 // Workgroup reductions with subgroup operations, appended to a kernel that declares
 // `const RED: u32` (its workgroup size, a power of two) and takes `Lanes` as an entry-point
 // argument. reduce_workgroup.wgsl defines the same functions without subgroups; the host picks
-// one build per adapter (backend/gpu/reduce.rs).
+// one build per adapter (`Reducing` in backend/gpu/device.rs).
 //
 // Assumes invocations form subgroups in order of their local index (lane = index mod size), as
 // every driver this was run on does; the GPU op tests check the results on each adapter.

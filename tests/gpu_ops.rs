@@ -70,10 +70,10 @@ fn check(gpu: &Gpu, op: &str, buf: &GpuBuffer, want: &[f32], tol: f64) {
         .sum();
     let den: f64 = want.iter().map(|b| f64::from(*b).powi(2)).sum();
     let err = (num / den.max(1e-300)).sqrt();
-    let build = if gpu.subgroups() {
-        "subgroups"
-    } else {
-        "workgroup"
+    let build = match (gpu.subgroups(), gpu.matrix_tiles()) {
+        (true, true) => "subgroups, matrix tiles",
+        (true, false) => "subgroups",
+        _ => "workgroup",
     };
     println!("{op} [{build}]: rel err {err:.2e}");
     assert!(err <= tol, "{op}: rel err {err:.2e} > {tol:e}");
@@ -117,7 +117,8 @@ fn linear_matches_cpu() {
                 &want,
                 TOL,
             );
-            // f16 weights: against the product with f32 weights, 1e-3 (f16 keeps 11 bits).
+            // f16 weights: against the product with f32 weights, 1e-3 (f16 keeps 11 bits; on
+            // matrix tiles the activations are rounded to f16 too).
             if gpu.has_f16() {
                 let w16 = GpuWeight::upload(&gpu, &w, n, k, WeightStorage::F16);
                 let y16 = gpu.upload_guarded(&vec![0.0; m * n], GUARD);

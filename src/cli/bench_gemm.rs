@@ -11,6 +11,8 @@ use crate::backend::gpu::Gpu;
 use crate::model::BackboneConfig;
 use crate::tensor::random::uniform;
 
+use super::bench::percentile;
+
 /// One kernel at one shape.
 struct Figure {
     kernel: &'static str,
@@ -19,11 +21,6 @@ struct Figure {
     k: usize,
     gflops: f64,
     max_rel_err: f64,
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 fn measure(
@@ -49,6 +46,7 @@ fn measure(
         gpu.sync()?;
         times.push(start.elapsed().as_secs_f64() / 10.0);
     }
+    times.sort_by(f64::total_cmp);
     let out = gpu.download(&y)?;
     let mut max_rel_err = 0.0f64;
     for &(i, j) in &[(0, 0), (m - 1, n - 1), (m / 2, n / 3), (m / 3, n / 2)] {
@@ -69,7 +67,7 @@ fn measure(
         m,
         n,
         k,
-        gflops: 2.0 * (m * n * k) as f64 / median(times) / 1e9,
+        gflops: 2.0 * (m * n * k) as f64 / percentile(&times, 0.5) / 1e9,
         max_rel_err,
     })
 }

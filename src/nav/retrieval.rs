@@ -23,6 +23,7 @@ pub struct RetrievalExplorer {
     pub retrieval: Retrieval,
     /// Where to explore when no candidate is left.
     then: Box<dyn Explorer>,
+    name: String,
     /// Candidates gone to, and the one being gone to.
     visited: Vec<[f32; 2]>,
     current: Option<[f32; 2]>,
@@ -33,6 +34,7 @@ impl RetrievalExplorer {
     pub fn then(then: Box<dyn Explorer>) -> Self {
         Self {
             retrieval: Retrieval::default(),
+            name: format!("{}-retrieval", then.name()),
             then,
             visited: Vec::new(),
             current: None,
@@ -43,16 +45,16 @@ impl RetrievalExplorer {
 /// The baseline: candidates, then the nearest frontier.
 impl Default for RetrievalExplorer {
     fn default() -> Self {
-        Self::then(Box::new(NearestFrontier))
+        Self {
+            name: "retrieval".into(),
+            ..Self::then(Box::new(NearestFrontier))
+        }
     }
 }
 
 impl Explorer for RetrievalExplorer {
     fn name(&self) -> String {
-        match self.then.name().as_str() {
-            "frontier" => "retrieval".into(),
-            then => format!("{then}-retrieval"),
-        }
+        self.name.clone()
     }
 
     fn reset(&mut self) {

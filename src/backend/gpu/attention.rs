@@ -102,11 +102,7 @@ pub fn split_heads(gpu: &Gpu, src: &GpuBuffer, d: usize, q: &GpuBuffer, gate: &G
     );
 }
 
-const READ: Reducing = reducing!(
-    "attention_read",
-    "shaders/attention_read.wgsl",
-    "shaders/attention_core.wgsl"
-);
+const READ: Reducing = reducing!("attention_read", "shaders/attention_read.wgsl");
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]

@@ -356,11 +356,9 @@ impl Gpu {
         });
         let f16_weights = device.features().contains(wgpu::Features::SHADER_F16)
             && !std::env::var("GLAM_GPU_WEIGHTS").is_ok_and(|v| v == "f32");
-        let subgroups = device.features().contains(wgpu::Features::SUBGROUP)
-            && !std::env::var("GLAM_GPU_SUBGROUPS").is_ok_and(|v| v == "0");
         let mut gpu = Self {
             f16_weights,
-            subgroups,
+            subgroups: false,
             matrix_tiles: false,
             max_binding: device.limits().max_storage_buffer_binding_size,
             device,
@@ -374,7 +372,9 @@ impl Gpu {
             profiler: Mutex::default(),
             uniforms: Mutex::new(uniforms),
         };
-        gpu.set_matrix_tiles(!std::env::var("GLAM_GPU_COOPMAT").is_ok_and(|v| v == "0"));
+        let off = |var: &str| std::env::var(var).is_ok_and(|v| v == "0");
+        gpu.set_subgroups(!off("GLAM_GPU_SUBGROUPS"));
+        gpu.set_matrix_tiles(!off("GLAM_GPU_COOPMAT"));
         Ok(gpu)
     }
 
