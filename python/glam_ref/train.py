@@ -321,7 +321,13 @@ def train_world_model(model: GlamModel, train: dict, val: dict, settings: TrainS
         sched.load_state_dict(state["scheduler"])
         history, start = state["history"], state["step"]
         log(f"resumed from {ckpt} at step {start}")
-    began = time.time()
+    # The time budget counts the minutes before a resume too (the checkpoints' own times), so that
+    # an interrupted run stops where an uninterrupted one would have.
+    spent = sum(row["seconds"] for row in history)
+    began = time.time() - spent
+    if start < settings.steps and spent / 60 > settings.max_minutes:
+        log(f"stopping at step {start}: the time budget of {settings.max_minutes} min was spent before the resume")
+        start = settings.steps
     run = {"map": 0.0, "waypoint": 0.0, "loss": 0.0, "batches": 0}
     t0 = time.time()
     model.train()
