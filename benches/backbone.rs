@@ -3,7 +3,8 @@
 //!
 //! `cargo bench --bench backbone` (defaults: Qwen3.5-0.8B, T = 1024, f32 weights, 5 runs).
 //! Environment: `GLAM_BENCH_CONFIG` (a config.json), `GLAM_BENCH_T`, `GLAM_BENCH_RUNS`,
-//! `GLAM_BENCH_DTYPE` (`f32` or `bf16`), `GLAM_BENCH_JSON` (write the results there).
+//! `GLAM_BENCH_DTYPE` (`f32` or `bf16` weights), `GLAM_BENCH_PRECISION` (`f32` or `bf16` products),
+//! `GLAM_BENCH_JSON` (write the results there).
 //! Compare with `python scripts/bench_transformers.py` on the same config, T and threads.
 
 use std::time::Instant;
@@ -12,7 +13,7 @@ use std::time::Instant;
 #[global_allocator]
 static ALLOC: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
-use glam_engine::backend::cpu::matmul::{matmul, Mat};
+use glam_engine::backend::cpu::matmul::{matmul, Mat, Precision};
 use glam_engine::model::{Backbone, BackboneConfig, BackboneInput, Tokens, Weights};
 use glam_engine::tensor::random::uniform;
 use glam_engine::tensor::{Tensor, WeightDtype};
@@ -90,10 +91,18 @@ fn main() {
         "bf16" => WeightDtype::BF16,
         _ => WeightDtype::F32,
     };
+    let precision = match env("GLAM_BENCH_PRECISION", "f32").as_str() {
+        "bf16" => Precision::Bf16,
+        _ => Precision::F32,
+    };
     let cfg = BackboneConfig::from_file(config_path.as_ref()).expect("config");
     let threads = rayon::current_num_threads();
     eprintln!("building {} with random {dtype:?} weights ...", config_path);
     let model = Backbone::new(cfg.clone(), &Weights::random(7, dtype)).expect("model");
+    let model = match precision {
+        Precision::F32 => model,
+        p => model.at_precision(p),
+    };
     let embeds = Tensor::new(
         &[1, seq, cfg.hidden_size],
         uniform(3, "inputs_embeds", seq * cfg.hidden_size, 1.0),
@@ -134,15 +143,16 @@ fn main() {
     let fraction = median(fractions);
     let json = serde_json::json!({
         "config": config_path, "model_type": cfg.model_type, "seq": seq, "threads": threads,
-        "weights": format!("{dtype:?}"), "weight_bytes": model.weight_bytes(), "runs": runs,
+        "weights": format!("{dtype:?}"), "precision": precision.name(), "weight_bytes": model.weight_bytes(), "runs": runs,
         "forward_s_median": fwd, "tokens_per_s": seq as f64 / fwd, "forward_gflop": flops / 1e9,
         "forward_gflops": gflops, "gemm_ceiling_gflops": ceiling, "fraction_of_ceiling": fraction,
     });
-    println!("| backbone | T | threads | weights | forward (median) | tokens/s | GFLOP/s | GEMM ceiling GFLOP/s | of ceiling |");
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("| backbone | T | threads | weights | products | forward (median) | tokens/s | GFLOP/s | GEMM ceiling GFLOP/s | of ceiling |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     println!(
-        "| {} | {seq} | {threads} | {dtype:?} | {fwd:.2} s | {:.1} | {gflops:.1} | {ceiling:.1} | {:.0}% |",
+        "| {} | {seq} | {threads} | {dtype:?} | {} | {fwd:.2} s | {:.1} | {gflops:.1} | {ceiling:.1} | {:.0}% |",
         cfg.model_type,
+        precision.name(),
         seq as f64 / fwd,
         100.0 * fraction
     );

@@ -2,7 +2,7 @@
 """PyTorch's matmul at a backbone's MLP shapes, the GEMM ceiling the engine's kernels are held to.
 
   python scripts/gemm_ceiling.py [--config models/qwen3_5-0.8b/config.json] [--tokens 1024]
-                                 [--device cuda] [--runs 10] [--json out.json]
+                                 [--device cuda] [--threads N] [--runs 10] [--json out.json]
 
 `[T, hidden] x [hidden, intermediate]` and `[T, intermediate] x [intermediate, hidden]`, in fp32
 (TF32 off) and bf16; median TFLOP/s of `runs` timings of 10 back-to-back products after warm-up.
@@ -21,9 +21,12 @@ def main():
     ap.add_argument("--config", default="models/qwen3_5-0.8b/config.json")
     ap.add_argument("--tokens", type=int, default=1024)
     ap.add_argument("--device", default="cuda")
+    ap.add_argument("--threads", type=int, help="CPU threads (default: torch's)")
     ap.add_argument("--runs", type=int, default=10)
     ap.add_argument("--json")
     args = ap.parse_args()
+    if args.threads:
+        torch.set_num_threads(args.threads)
     cfg = json.load(open(args.config))
     cfg = cfg.get("text_config", cfg)
     h, i, t = cfg["hidden_size"], cfg["intermediate_size"], args.tokens

@@ -6,17 +6,20 @@ one, by `safetensors` from the same state dict), and every case is a pair of fil
 
   cases/<model>.<case>.in.safetensors   inputs as `glam backbone` reads them
   cases/<model>.<case>.ref.safetensors  transformers' hidden_states.K, last_hidden_state, logits
+  cases/<model>.<case>.bf16.json        transformers' bf16 forward's error on each of those
 
 Run from the repository root with the pinned requirements of scripts/requirements.txt:
   python scripts/make_fixtures.py
 It also writes the small model shipped in models/qwen3_5-tiny/.
 """
+import copy
 import json
 import math
 import shutil
 from pathlib import Path
 
 import torch
+import transformers
 from safetensors.torch import load_file, save_file
 from transformers import (
     Qwen3Config,
@@ -62,22 +65,50 @@ def randomize(model: torch.nn.Module, gen: torch.Generator) -> None:
             draw_param(name, p, gen, qwen3_5 and "visual" not in name)
 
 
-def run_reference(model, text_model, inputs: dict) -> dict:
-    """transformers' outputs for one case: every hidden state, the last one, and the logits."""
+def outputs(model, text_model, inputs: dict) -> dict:
+    """Every hidden state, the last one (after the final norm), and the logits."""
     with torch.no_grad():
         out = model(**inputs, output_hidden_states=True)
-    ref = {f"hidden_states.{k}": h.contiguous() for k, h in enumerate(out.hidden_states)}
-    with torch.no_grad():
         base = text_model(**inputs)
-    ref["last_hidden_state"] = base.last_hidden_state.contiguous()
-    ref["logits"] = out.logits.contiguous()
-    return ref
+    got = {f"hidden_states.{k}": h.contiguous() for k, h in enumerate(out.hidden_states)}
+    got["last_hidden_state"] = base.last_hidden_state.contiguous()
+    got["logits"] = out.logits.contiguous()
+    return got
 
 
-def save_case(model_name: str, case: str, inputs: dict, ref: dict) -> None:
+def bf16_errors(model, text_model, inputs: dict, ref: dict) -> dict:
+    """transformers' own bf16 forward against its f32 one, on the same inputs: per tensor,
+    ||bf16 - f32|| / ||f32|| over the valid positions. The engine's bf16 path is held to this."""
+    name = next(n for n, m in model.named_modules() if m is text_model)
+    half = copy.deepcopy(model).to(torch.bfloat16)
+    cast = {k: v.to(torch.bfloat16) if v.is_floating_point() else v for k, v in inputs.items()}
+    got = outputs(half, half.get_submodule(name), cast)
+    mask = inputs.get("attention_mask")
+    errors = {}
+    for k, r in ref.items():
+        r, g = r.double(), got[k].double()
+        if mask is not None:
+            keep = mask.bool()
+            r, g = r[keep], g[keep]
+        errors[k] = ((g - r).norm() / r.norm()).item()
+    return errors
+
+
+def run_reference(model, text_model, inputs: dict) -> tuple[dict, dict]:
+    """transformers' outputs for one case, and its bf16 forward's error on them."""
+    ref = outputs(model, text_model, inputs)
+    return ref, bf16_errors(model, text_model, inputs, ref)
+
+
+def save_case(model_name: str, case: str, inputs: dict, reference: tuple[dict, dict]) -> None:
+    ref, errors = reference
     CASES.mkdir(parents=True, exist_ok=True)
     save_file({k: v.contiguous() for k, v in inputs.items()}, CASES / f"{model_name}.{case}.in.safetensors")
     save_file({k: v.float().contiguous() for k, v in ref.items()}, CASES / f"{model_name}.{case}.ref.safetensors")
+    record = {"reference": f"transformers {transformers.__version__} (torch {torch.__version__}) in bf16 "
+                           "against itself in f32, same weights and inputs; valid positions",
+              "rel_err": errors}
+    (CASES / f"{model_name}.{case}.bf16.json").write_text(json.dumps(record, indent=1) + "\n")
 
 
 def padded_mask(batch: int, seq: int, left: list, right: list) -> torch.Tensor:

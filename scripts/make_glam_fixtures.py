@@ -15,6 +15,7 @@ Writes
 The reference outputs are computed by `glam_ref` from the directory as written (reloaded), so they
 are exactly what the stored weights give. The self-checks of glam_ref.selfcheck run on every case.
 """
+import copy
 import json
 import math
 import shutil
@@ -29,11 +30,12 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "python"))
 sys.path.insert(0, str(ROOT / "scripts"))
 
+import transformers  # noqa: E402
 from transformers import Qwen3Config, Qwen3_5TextConfig  # noqa: E402
 
 from glam_ref.config import GlamConfig  # noqa: E402
 from glam_ref.export import load_model_dir, save_model_dir  # noqa: E402
-from glam_ref.model import GlamModel, predict_batch  # noqa: E402
+from glam_ref.model import SAMPLE_KEYS, GlamModel, predict_batch  # noqa: E402
 from glam_ref.selfcheck import run_all  # noqa: E402
 from glam_ref.tokenizer import build_tokenizer, encode  # noqa: E402
 from glam_ref.tokens import select_tokens  # noqa: E402
@@ -208,9 +210,28 @@ def write_case(name: str, model: GlamModel, batch: dict) -> None:
     CASES.mkdir(parents=True, exist_ok=True)
     save_file(batch, CASES / f"{name}.batch.in.safetensors")
     save_file({k: v.contiguous() for k, v in ref.items()}, CASES / f"{name}.batch.ref.safetensors")
+    record = {"reference": f"glam_ref on transformers {transformers.__version__} (torch {torch.__version__}) "
+                           "in bf16 against itself in f32, same weights and batch",
+              "rel_err": bf16_errors(model, batch, ref)}
+    (CASES / f"{name}.batch.bf16.json").write_text(json.dumps(record, indent=1) + "\n")
     run_all(model, batch, label=name)
     print(f"{name}: loss {ref['loss'].tolist()}, has_map {ref['has_map_target'].tolist()}, "
           f"has_wp {ref['has_waypoint_target'].tolist()}")
+
+
+def bf16_errors(model: GlamModel, batch: dict, ref: dict) -> dict:
+    """The reference's own bf16 forward against its f32 one: per prediction, ||bf16 - f32|| /
+    ||f32||. The engine's bf16 path is held to this."""
+    half = copy.deepcopy(model).to(torch.bfloat16)
+    cast = {k: v.to(torch.bfloat16) if v.is_floating_point() else v for k, v in batch.items()
+            if k in SAMPLE_KEYS}
+    with torch.no_grad():
+        got = predict_batch(half, cast)
+    errors = {}
+    for k in ["future_map", "waypoint_latents", "waypoints"]:
+        r, g = ref[k].double(), got[k].double()
+        errors[k] = ((g - r).norm() / r.norm()).item()
+    return errors
 
 
 def fixture_models(gen, tok) -> None:

@@ -5,9 +5,10 @@
 
 mod common;
 
-use common::{case, model_dir, rel_err};
+use common::{case, fixtures, model_dir, rel_err};
 use std::sync::Arc;
 
+use glam_engine::backend::cpu::Precision;
 use glam_engine::backend::gpu::Gpu;
 use glam_engine::model::{Backbone, BackboneInput};
 use glam_engine::tensor::read_tensors;
@@ -17,9 +18,15 @@ const F32_TOL: f64 = 1e-5;
 /// The bound for the bf16 checkpoint, against transformers on the same weights upcast to f32.
 const BF16_TOL: f64 = 1e-4;
 
+/// The CPU at `Precision::Bf16` may differ from transformers' f32 forward by at most this many
+/// times transformers' own bf16 forward does (the bound of the issue), tensor by tensor.
+const BF16_PATH_FACTOR: f64 = 1.5;
+
 #[derive(Clone, Copy, PartialEq)]
 enum Backend {
     Cpu,
+    /// The CPU with bf16 products: `tol` is then a factor on transformers' bf16 error.
+    CpuBf16,
     Gpu,
     /// The GPU with its storage-binding limit lowered to this many bytes, so that weights and
     /// batches take the paths that split them across bindings.
@@ -32,6 +39,10 @@ fn check(model: &str, name: &str, tol: f64, backend: Backend) {
     let input = BackboneInput::from_file(&case(model, name, "in")).unwrap();
     let out = match backend {
         Backend::Cpu => backbone.forward(&input, true, true).unwrap(),
+        Backend::CpuBf16 => backbone
+            .at_precision(Precision::Bf16)
+            .forward(&input, true, true)
+            .unwrap(),
         Backend::Gpu | Backend::GpuLimited(_) => match match backend {
             Backend::GpuLimited(bytes) => Gpu::with_max_binding(true, bytes).inspect(|g| {
                 assert_eq!(g.max_binding(), bytes, "the device took the lowered limit")
@@ -72,23 +83,52 @@ fn check(model: &str, name: &str, tol: f64, backend: Backend) {
     if let Some(logits) = &out.logits {
         compared.push(("logits".into(), &logits.data, backbone.config.vocab_size));
     }
+    let bf16_reference = (backend == Backend::CpuBf16).then(|| bf16_errors(model, name));
     for (tensor, data, row) in compared {
         let r = reference[&tensor].to_f32().unwrap();
         let err = rel_err(data, &r.data, row, keep.as_deref());
-        report.push(format!("  {tensor:<20} rel err {err:.2e}"));
-        if err > tol && first_bad.is_none() {
+        let bound = match &bf16_reference {
+            Some(torch) => {
+                let e = torch.get(&tensor).unwrap_or_else(|| {
+                    panic!("{model}.{name}: {tensor} has no transformers bf16 error")
+                });
+                tol * e
+            }
+            None => tol,
+        };
+        report.push(format!(
+            "  {tensor:<20} rel err {err:.2e} (bound {bound:.2e})"
+        ));
+        if err > bound && first_bad.is_none() {
             first_bad = Some(tensor);
         }
     }
     let report = report.join("\n");
     let device = match backend {
         Backend::Cpu => "",
+        Backend::CpuBf16 => " (cpu, bf16 products)",
         _ => " (gpu)",
     };
     println!("{model}.{name}{device}:\n{report}");
     if let Some(t) = first_bad {
-        panic!("{model}.{name}: first tensor over {tol:e} is {t}\n{report}");
+        panic!("{model}.{name}{device}: first tensor over its bound is {t}\n{report}");
     }
+}
+
+/// transformers' bf16 forward's relative error against its f32 one, per tensor, as
+/// scripts/make_fixtures.py recorded it next to the case.
+fn bf16_errors(model: &str, name: &str) -> std::collections::HashMap<String, f64> {
+    let path = fixtures()
+        .join("cases")
+        .join(format!("{model}.{name}.bf16.json"));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["rel_err"]
+        .as_object()
+        .unwrap_or_else(|| panic!("{}: no rel_err object", path.display()))
+        .iter()
+        .map(|(k, e)| (k.clone(), e.as_f64().unwrap()))
+        .collect()
 }
 
 #[test]
@@ -171,6 +211,41 @@ fn qwen3_5_text_bf16_with_f32_tensors() {
 #[test]
 fn qwen3_5_text_bf16_with_f32_tensors_gpu() {
     check("qwen3_5-text-bf16", "ids", BF16_TOL, Backend::Gpu);
+}
+
+#[test]
+fn qwen3_ids_bf16_products() {
+    check("qwen3-tiny", "ids", BF16_PATH_FACTOR, Backend::CpuBf16);
+}
+
+#[test]
+fn qwen3_padded_batch_bf16_products() {
+    check("qwen3-tiny", "padded", BF16_PATH_FACTOR, Backend::CpuBf16);
+}
+
+#[test]
+fn qwen3_5_embeds_bf16_products() {
+    check(
+        "qwen3_5-tiny",
+        "embeds_mrope",
+        BF16_PATH_FACTOR,
+        Backend::CpuBf16,
+    );
+}
+
+#[test]
+fn qwen3_5_padded_batch_bf16_products() {
+    check("qwen3_5-tiny", "padded", BF16_PATH_FACTOR, Backend::CpuBf16);
+}
+
+#[test]
+fn qwen3_5_text_bf16_checkpoint_bf16_products() {
+    check(
+        "qwen3_5-text-bf16",
+        "ids",
+        BF16_PATH_FACTOR,
+        Backend::CpuBf16,
+    );
 }
 
 /// No adapter: the GPU half is skipped, unless GLAM_REQUIRE_GPU says there must be one (CI).

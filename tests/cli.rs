@@ -3,10 +3,11 @@
 
 mod common;
 
+use std::collections::BTreeMap;
 use std::process::Command;
 
 use common::{case, model_dir, rel_err};
-use glam_engine::tensor::read_tensors;
+use glam_engine::tensor::{read_tensors, FileTensor};
 
 /// A path in the temporary folder, unique to this test process.
 fn temp(name: &str) -> std::path::PathBuf {
@@ -42,11 +43,15 @@ fn default_run_uses_the_shipped_model() {
     assert_eq!(t["last_hidden_state"].shape, vec![1, 64, 128]);
 }
 
-#[test]
-fn fixture_through_the_cli_matches_transformers() {
-    let out_file = temp("fixture.safetensors");
+/// `glam backbone` with `GLAM_PRECISION=precision` on the qwen3_5-tiny `embeds_mrope` case: its
+/// outputs, and transformers' f32 ones.
+fn embeds_case_through_the_cli(
+    precision: &str,
+) -> (BTreeMap<String, FileTensor>, BTreeMap<String, FileTensor>) {
+    let out_file = temp(&format!("fixture-{precision}.safetensors"));
     run_ok(
         glam()
+            .env("GLAM_PRECISION", precision)
             .args([
                 "--threads",
                 "2",
@@ -62,8 +67,15 @@ fn fixture_through_the_cli_matches_transformers() {
             .arg("--output")
             .arg(&out_file),
     );
-    let got = read_tensors(&out_file).unwrap();
-    let want = read_tensors(&case("qwen3_5-tiny", "embeds_mrope", "ref")).unwrap();
+    (
+        read_tensors(&out_file).unwrap(),
+        read_tensors(&case("qwen3_5-tiny", "embeds_mrope", "ref")).unwrap(),
+    )
+}
+
+#[test]
+fn fixture_through_the_cli_matches_transformers() {
+    let (got, want) = embeds_case_through_the_cli("f32");
     for k in 0..=4 {
         let name = format!("hidden_states.{k}");
         let err = rel_err(
@@ -141,6 +153,40 @@ fn predict_default_run_and_goal_text() {
             assert!(String::from_utf8_lossy(&gpu.stderr).contains("no GPU adapter"));
         }
     }
+}
+
+/// `GLAM_PRECISION=bf16` reaches the backbone: its layers differ from transformers' f32 ones, but
+/// by no more than 1.5 times transformers' own bf16 forward does. The GPU refuses it by name.
+#[test]
+fn precision_bf16_through_the_environment() {
+    let (got, want) = embeds_case_through_the_cli("bf16");
+    let errors_file = case("qwen3_5-tiny", "embeds_mrope", "in")
+        .with_file_name("qwen3_5-tiny.embeds_mrope.bf16.json");
+    let torch: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(errors_file).unwrap()).unwrap();
+    let name = "hidden_states.4";
+    let err = rel_err(
+        &got[name].to_f32().unwrap().data,
+        &want[name].to_f32().unwrap().data,
+        64,
+        None,
+    );
+    let bound = 1.5 * torch["rel_err"][name].as_f64().unwrap();
+    assert!(
+        err > 1e-5 && err <= bound,
+        "{name}: rel err {err:.2e}, bound {bound:.2e}"
+    );
+
+    let out = glam()
+        .args(["--precision", "bf16", "backbone", "--backend", "gpu"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("--precision bf16 is a CPU path"),
+        "{stderr}"
+    );
 }
 
 #[test]

@@ -129,6 +129,48 @@ fn linear_over_every_dtype_matches_naive() {
     }
 }
 
+/// At bf16 precision a linear layer is the product of the input and the weight both rounded to
+/// bf16 (to nearest even), accumulated in f32: checked against that in f64 for each stored
+/// dtype, and shown to differ from the f32 path by more than the bound.
+#[test]
+fn linear_with_bf16_products_matches_rounded_naive() {
+    let bf16 = |v: f32| f64::from(half::bf16::from_f32(v).to_f32());
+    let (m, n, k) = (19, 530, 83);
+    let x = uniform(7, "x", m * k, 1.0);
+    let w32 = uniform(8, "w", n * k, 0.2);
+    let bias = uniform(9, "bias", n, 1.0);
+    let rounded = |w: &[f32]| -> Vec<f64> { w.iter().map(|&v| bf16(v)).collect() };
+    let stored_f16: Vec<half::f16> = w32.iter().map(|&v| half::f16::from_f32(v)).collect();
+    let as_f16 = Weight::from_f16("w", &[n, k], &stored_f16);
+    for (dtype, w, want_w) in [
+        ("f32", Weight::from_f32("w", &[n, k], &w32), rounded(&w32)),
+        ("f16", as_f16.clone(), rounded(&as_f16.to_f32())),
+    ] {
+        let packed = w.for_bf16_products();
+        assert!(packed.bf16_products() && packed.dtype == WeightDtype::BF16);
+        let want: Vec<f64> = (0..m * n)
+            .map(|idx| {
+                let (i, j) = (idx / n, idx % n);
+                f64::from(bias[j])
+                    + (0..k)
+                        .map(|t| bf16(x[i * k + t]) * want_w[j * k + t])
+                        .sum::<f64>()
+            })
+            .collect();
+        let mut y = vec![0.0f32; m * n];
+        linear(&x, m, &packed, Some(&bias), &mut y);
+        let op = format!("linear(bf16 products of {dtype}, m={m}, n={n}, k={k})");
+        assert_close(&op, &y, &want, 1e-6);
+        let mut y32 = vec![0.0f32; m * n];
+        linear(&x, m, &w, Some(&bias), &mut y32);
+        let apart = rel(&y32, &want);
+        assert!(
+            apart > 1e-4,
+            "{op}: the f32 path is only {apart:.1e} from it"
+        );
+    }
+}
+
 #[test]
 fn norms_match_closed_form() {
     let (rows, dim) = (70, 96);

@@ -3,10 +3,12 @@
 
 mod common;
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use glam_engine::backend::cpu::Precision;
 use glam_engine::model::{select_tokens, Glam, GlamBatch, GlamOutput};
-use glam_engine::tensor::read_tensors;
+use glam_engine::tensor::{read_tensors, FileTensor};
 
 const TOL: f64 = 1e-5;
 /// The trained model: its weights are no longer small random draws, so outputs are larger and
@@ -14,6 +16,9 @@ const TOL: f64 = 1e-5;
 const TOL_TRAINED: f64 = 1e-4;
 /// With f16 weight storage (the GPU default where the adapter has it), per tensor and score.
 const TOL_F16: f64 = 5e-3;
+/// The CPU at `Precision::Bf16` may differ from the f32 reference by at most this many times the
+/// reference's own bf16 forward does (the bound of the precision issue).
+const BF16_PATH_FACTOR: f64 = 1.5;
 
 /// Where the model runs: the CPU, or the GPU with f32 weights or with its default storage.
 #[derive(Clone, Copy, PartialEq)]
@@ -38,6 +43,71 @@ fn check(model: &str, on: Where) {
     );
 }
 
+const PREDICTIONS: [&str; 3] = ["future_map", "waypoint_latents", "waypoints"];
+
+/// `glam`'s predictions and scores on the batch of `input`, as `glam predict` writes them.
+fn outputs(glam: &Glam, model: &str, input: &Path) -> BTreeMap<String, FileTensor> {
+    let batch = GlamBatch::from_file(input, &glam.config, None).unwrap();
+    let preds = glam
+        .predict_batch(&batch.samples, &batch.query_coords)
+        .unwrap();
+    let targets = batch.targets.as_ref().expect("the case has targets");
+    let scores = preds
+        .iter()
+        .zip(targets)
+        .map(|(p, t)| glam.score(p, t).unwrap())
+        .collect();
+    let out = GlamOutput::new(&glam.config, &preds, Some(scores));
+    let path = std::env::temp_dir().join(format!(
+        "glam-parity-{}-{model}-{}.safetensors",
+        std::process::id(),
+        glam.precision().name()
+    ));
+    out.write(&path).unwrap();
+    read_tensors(&path).unwrap()
+}
+
+fn prediction_error(
+    model: &str,
+    name: &str,
+    got: &BTreeMap<String, FileTensor>,
+    want: &BTreeMap<String, FileTensor>,
+) -> f64 {
+    let (g, w) = (got[name].to_f32().unwrap(), want[name].to_f32().unwrap());
+    assert_eq!(g.shape, w.shape, "{model}: {name} shape");
+    common::rel_err(&g.data, &w.data, *g.shape.last().unwrap(), None)
+}
+
+/// With bf16 products on the CPU, each prediction within `BF16_PATH_FACTOR` times the
+/// reference's own bf16 error (recorded by scripts/make_glam_fixtures.py next to the case).
+fn check_bf16(model: &str) {
+    let mut glam = Glam::load(&common::model_dir(model)).unwrap_or_else(|e| panic!("{model}: {e}"));
+    glam.set_precision(Precision::Bf16);
+    let got = outputs(
+        &glam,
+        model,
+        &glam_case(&format!("{model}.batch.in.safetensors")),
+    );
+    let want = read_tensors(&glam_case(&format!("{model}.batch.ref.safetensors"))).unwrap();
+    let path = glam_case(&format!("{model}.batch.bf16.json"));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let torch: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let mut report = vec![];
+    for name in PREDICTIONS {
+        let err = prediction_error(model, name, &got, &want);
+        let bound = BF16_PATH_FACTOR
+            * torch["rel_err"][name]
+                .as_f64()
+                .unwrap_or_else(|| panic!("{}: no rel_err.{name}", path.display()));
+        report.push(format!("{name} {err:.2e} (bound {bound:.2e})"));
+        assert!(
+            err <= bound,
+            "{model} (bf16 products): {name} rel err {err:.2e} > {bound:.2e}"
+        );
+    }
+    println!("{model} (bf16 products): {}", report.join(", "));
+}
+
 /// The model of `dir` on `input` against the reference outputs and scores in `reference`.
 fn check_files(model: &str, dir: &Path, input: &Path, reference: &Path, tol: f64, on: Where) {
     let mut glam = Glam::load(dir).unwrap_or_else(|e| panic!("{model}: {e}"));
@@ -55,29 +125,11 @@ fn check_files(model: &str, dir: &Path, input: &Path, reference: &Path, tol: f64
             Err(e) => return skip_gpu(e),
         }
     }
-    let batch = GlamBatch::from_file(input, &glam.config, None).unwrap();
-    let preds = glam
-        .predict_batch(&batch.samples, &batch.query_coords)
-        .unwrap();
-    let targets = batch.targets.as_ref().expect("the case has targets");
-    let scores = preds
-        .iter()
-        .zip(targets)
-        .map(|(p, t)| glam.score(p, t).unwrap())
-        .collect();
-    let out = GlamOutput::new(&glam.config, &preds, Some(scores));
-    let dir = std::env::temp_dir().join(format!(
-        "glam-parity-{}-{model}.safetensors",
-        std::process::id()
-    ));
-    out.write(&dir).unwrap();
-    let got = read_tensors(&dir).unwrap();
+    let got = outputs(&glam, model, input);
     let want = read_tensors(reference).unwrap();
     let mut report = vec![];
-    for name in ["future_map", "waypoint_latents", "waypoints"] {
-        let (g, w) = (got[name].to_f32().unwrap(), want[name].to_f32().unwrap());
-        assert_eq!(g.shape, w.shape, "{model}: {name} shape");
-        let err = common::rel_err(&g.data, &w.data, *g.shape.last().unwrap(), None);
+    for name in PREDICTIONS {
+        let err = prediction_error(model, name, &got, &want);
         report.push(format!("{name} {err:.2e}"));
         assert!(err <= tol, "{model}: {name} rel err {err:.2e} > {tol:e}");
     }
@@ -128,6 +180,16 @@ fn glam_on_qwen3_5_matches_the_reference() {
 #[test]
 fn glam_on_qwen3_matches_the_reference() {
     check("glam-qwen3", Where::Cpu);
+}
+
+#[test]
+fn glam_on_qwen3_5_with_bf16_products_within_the_references_bf16_error() {
+    check_bf16("glam-qwen3_5");
+}
+
+#[test]
+fn glam_on_qwen3_with_bf16_products_within_the_references_bf16_error() {
+    check_bf16("glam-qwen3");
 }
 
 #[test]

@@ -1,7 +1,7 @@
 """The GLaM engine from Python.
 
     import glam
-    p = glam.Predictor("models/glam-tiny", backend="auto")     # "cpu", "gpu" or "auto"
+    p = glam.Predictor("models/glam-tiny", backend="auto")     # "cpu", "gpu" or "auto"; precision="bf16"
     out = p.predict(inputs)          # dict of numpy arrays, the names of `glam predict`
     ctx = p.context(sample)          # one sample's context, run once ...
     more = ctx.read(query_coords)    # ... read with any number of query sets [F, Q, 3]
@@ -34,6 +34,7 @@ key, a value of the wrong type or out of its domain raises ValueError naming the
 |---|---|---|---|
 | agent | str | glam | glam, glam-waypoints, glam-map, glam-retrieval (these need model_dir), frontier, vlfm, retrieval |
 | backend | str | auto | cpu, gpu or auto: where the model runs |
+| precision | str | f32 | f32 or bf16: how the CPU path's linear layers multiply (bf16 is a CPU path: auto then picks the CPU) |
 | max_range | float > 0 | 10.0 | metres of depth fused into the memory |
 | replan_every | int >= 1 | 10 | ask the explorer for a new subgoal at least this often (steps) |
 | history_every | int >= 1 | 5 | record map tokens into the model's history every this many steps |

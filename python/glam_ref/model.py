@@ -189,8 +189,9 @@ class GlamModel(nn.Module):
     def context_embeddings(self, s: dict, lay: ContextLayout) -> torch.Tensor:
         """`[T, hidden]`: goal token embeddings, pose token, map tokens, in the layout's order."""
         goal = self.backbone.embed_tokens(lay.goal_ids)
-        pose = self.pose_in(s["pose"].float()[None])
-        feats = s["map_features"].float()[lay.map_slots]
+        dtype = self.pose_in.weight.dtype  # the model's: f32, or bf16 for its bf16 yardstick
+        pose = self.pose_in(s["pose"].to(dtype)[None])
+        feats = s["map_features"].to(dtype)[lay.map_slots]
         maps = self.map_in(feats) + self.hist_embed[lay.map_steps]
         return torch.cat([goal, pose, maps], dim=0)
 

@@ -17,7 +17,7 @@ use crate::arrays::value_error;
 use crate::observation::{action_name, parse};
 
 /// The config keys that choose the agent and its perception.
-const KEYS: [&str; 3] = ["agent", "backend", "max_range"];
+const KEYS: [&str; 4] = ["agent", "backend", "precision", "max_range"];
 
 /// The config keys of `glam_engine::nav::AgentConfig`'s fields, in its order.
 const SETTINGS: [&str; 16] = [
@@ -47,6 +47,7 @@ pub struct NavAgent {
     goal: Option<String>,
     kind: String,
     backend: String,
+    precision: String,
     /// Steps of the current episode, and the engine's timings when it began: the engine sums
     /// its timings over the agent's life, `timings()` averages them over the episode.
     steps: u64,
@@ -208,10 +209,16 @@ impl NavAgent {
         }
         let kind = text(config, "agent", "glam")?;
         let backend = text(config, "backend", "auto")?;
+        let precision = text(config, "precision", "f32")?;
         // Checked here too: without a model nothing else reads it.
         if !["cpu", "gpu", "auto"].contains(&backend.as_str()) {
             return Err(PyValueError::new_err(format!(
                 "config: backend {backend:?}: expected 'cpu', 'gpu' or 'auto'"
+            )));
+        }
+        if !["f32", "bf16"].contains(&precision.as_str()) {
+            return Err(PyValueError::new_err(format!(
+                "config: precision {precision:?}: expected 'f32' or 'bf16'"
             )));
         }
         let max_range = match config
@@ -223,7 +230,9 @@ impl NavAgent {
             None => 10.0,
         };
         let glam = match &model_dir {
-            Some(dir) => Some(Arc::new(crate::predictor::load(dir, &backend)?.0)),
+            Some(dir) => Some(Arc::new(
+                crate::predictor::load(dir, &backend, &precision)?.0,
+            )),
             None => None,
         };
         let (d_f, ..) = memory_sizes(glam.as_deref());
@@ -252,6 +261,7 @@ impl NavAgent {
             goal: None,
             kind,
             backend,
+            precision,
             steps: 0,
             start: Timings::default(),
         })
@@ -294,11 +304,12 @@ impl NavAgent {
         Ok(action_name(action))
     }
 
-    /// The effective settings: `agent`, `backend`, `max_range` and every AgentConfig field.
+    /// The effective settings: `agent`, `backend`, `precision`, `max_range` and every AgentConfig field.
     fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         d.set_item("agent", &self.kind)?;
         d.set_item("backend", &self.backend)?;
+        d.set_item("precision", &self.precision)?;
         d.set_item("max_range", short(self.agent.perception.max_range))?;
         settings(&d, &self.agent.config)?;
         Ok(d)

@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use glam_engine::backend::cpu::Precision;
 use glam_engine::backend::gpu::Gpu;
 use glam_engine::model::{Glam, GlamBatch, GlamContext, GlamOutput, Prediction};
 use glam_engine::tensor::FileTensor;
@@ -15,15 +16,31 @@ use safetensors::Dtype;
 use crate::arrays::{array, check_shape, out_dict, tensors, value_error};
 
 /// The model on the chosen backend: "cpu", "gpu" (any adapter, software ones too) or "auto"
-/// (a hardware GPU if there is one, else the CPU, also when the GPU fails later). Returns the
-/// model and the backend's name.
-pub fn load(model_dir: &Path, backend: &str) -> PyResult<(Glam, String)> {
-    let mut glam = Glam::load(model_dir).map_err(value_error)?;
-    let gpu = match backend {
-        "cpu" => None,
-        "gpu" => Some(Gpu::new(true).map_err(|e| value_error(format!("backend 'gpu': {e}")))?),
-        "auto" => Gpu::new(false).ok(),
+/// (a hardware GPU if there is one, else the CPU, also when the GPU fails later), at the CPU
+/// precision "f32" or "bf16" (a CPU path: "auto" then picks the CPU). Returns the model and the
+/// backend's name.
+pub fn load(model_dir: &Path, backend: &str, precision: &str) -> PyResult<(Glam, String)> {
+    let precision = match precision {
+        "f32" => Precision::F32,
+        "bf16" => Precision::Bf16,
         other => {
+            return Err(PyValueError::new_err(format!(
+                "precision {other:?}: expected 'f32' or 'bf16'"
+            )))
+        }
+    };
+    let mut glam = Glam::load(model_dir).map_err(value_error)?;
+    glam.set_precision(precision);
+    let gpu = match (backend, precision) {
+        ("cpu", _) | ("auto", Precision::Bf16) => None,
+        ("gpu", Precision::Bf16) => {
+            return Err(PyValueError::new_err(
+                "precision 'bf16' is a CPU path: use backend 'cpu' (the GPU computes in f32)",
+            ))
+        }
+        ("gpu", _) => Some(Gpu::new(true).map_err(|e| value_error(format!("backend 'gpu': {e}")))?),
+        ("auto", _) => Gpu::new(false).ok(),
+        (other, _) => {
             return Err(PyValueError::new_err(format!(
                 "backend {other:?}: expected 'cpu', 'gpu' or 'auto'"
             )))
@@ -77,9 +94,9 @@ impl Predictor {
 #[pymethods]
 impl Predictor {
     #[new]
-    #[pyo3(signature = (model_dir, backend = "auto"))]
-    fn new(model_dir: PathBuf, backend: &str) -> PyResult<Self> {
-        let (glam, backend) = load(&model_dir, backend)?;
+    #[pyo3(signature = (model_dir, backend = "auto", precision = "f32"))]
+    fn new(model_dir: PathBuf, backend: &str, precision: &str) -> PyResult<Self> {
+        let (glam, backend) = load(&model_dir, backend, precision)?;
         Ok(Self {
             glam: Arc::new(glam),
             backend,
@@ -90,6 +107,12 @@ impl Predictor {
     #[getter]
     fn backend(&self) -> String {
         self.backend.clone()
+    }
+
+    /// "f32" or "bf16": how the CPU path's linear layers multiply.
+    #[getter]
+    fn precision(&self) -> &'static str {
+        self.glam.precision().name()
     }
 
     /// The model's glam.json sizes: d_f, n, h, f, q, d_w, token_size, max_abs_coord.

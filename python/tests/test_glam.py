@@ -67,6 +67,25 @@ def test_predictions_equal_glam_predict_bit_for_bit(predictor, tmp_path):
         assert same_bits(scored[name], want[name]), name
 
 
+def test_bf16_products_equal_glam_predict_at_bf16_bit_for_bit(predictor, tmp_path):
+    inputs = read_safetensors(MODEL / "example.in.safetensors")
+    out_file = tmp_path / "bf16.safetensors"
+    run("predict", "--model", str(MODEL), "--backend", "cpu", "--precision", "bf16", "--output", str(out_file))
+    want = read_safetensors(out_file)
+    bf16 = glam.Predictor(str(MODEL), backend="auto", precision="bf16")
+    assert (bf16.backend, bf16.precision, predictor.precision) == ("cpu", "bf16", "f32")
+    got = bf16.predict(dict(inputs))
+    for name in ("future_map", "waypoint_latents", "waypoints"):
+        assert same_bits(got[name], want[name]), name
+    assert not same_bits(got["future_map"], predictor.predict(dict(inputs))["future_map"])
+    with pytest.raises(ValueError, match="precision"):
+        glam.Predictor(str(MODEL), backend="cpu", precision="fp8")
+    with pytest.raises(ValueError, match="bf16.*CPU path"):
+        glam.Predictor(str(MODEL), backend="gpu", precision="bf16")
+    with pytest.raises(ValueError, match="precision"):
+        glam.NavAgent(None, {"agent": "frontier", "precision": "f64"})
+
+
 def test_goal_text_replaces_the_goal_ids(predictor, tmp_path):
     inputs = read_safetensors(MODEL / "example.in.safetensors")
     out_file = tmp_path / "goal.safetensors"
@@ -259,7 +278,7 @@ def documented_config() -> dict:
 
 def test_nav_agent_config_defaults_are_the_documented_ones():
     want = documented_config()
-    assert len(want) == 19 and "revisit_distance" in want
+    assert len(want) == 20 and "revisit_distance" in want and want["precision"] == "f32"
     got = glam.NavAgent(None, {"agent": "frontier"}).config()
     assert set(got) == set(want)
     assert got["agent"] == "frontier" and want["agent"] == "glam"

@@ -48,7 +48,7 @@ fn builtin_input(vocab: usize) -> BackboneInput {
 pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
     let backend = super::select_backend(args.backend)?;
     let t = Instant::now();
-    let model = std::sync::Arc::new(Backbone::load(&args.model)?);
+    let model = std::sync::Arc::new(super::at_precision(Backbone::load(&args.model)?));
     let on_gpu = match &backend {
         super::Selected::Gpu(g) => Some(model.on(g.clone())),
         super::Selected::Cpu => None,

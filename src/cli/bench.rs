@@ -67,7 +67,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
         }
         (None, None) => return Err("give --model DIR, or --config FILE --random-weights".into()),
     };
-    let backbone = Arc::new(backbone);
+    let backbone = Arc::new(super::at_precision(backbone));
     let h = backbone.config.hidden_size;
     let (t, q) = (args.tokens, args.queries);
     let ctx_embeds = uniform(1, "context", t * h, 1.0);
@@ -139,7 +139,11 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
         percentile(&total, 0.99),
     );
     let device = gpu.as_ref().map_or(
-        format!("cpu, {} threads", rayon::current_num_threads()),
+        format!(
+            "cpu, {} threads, {}",
+            rayon::current_num_threads(),
+            backbone.backend().precision().name()
+        ),
         |g| format!("gpu: {}", g.backend().adapter.name),
     );
     println!(

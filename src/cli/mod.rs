@@ -18,6 +18,8 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+use crate::backend::cpu::Precision;
+
 #[derive(Parser)]
 #[command(
     name = "glam",
@@ -31,6 +33,16 @@ struct Cli {
     /// Print GPU time per op (timestamp queries), sorted by cost, when running on the GPU.
     #[arg(long, global = true)]
     profile: bool,
+    /// How the CPU's linear layers multiply: f32 (the reference), or bf16 activations by bf16
+    /// weights with f32 accumulation. bf16 is a CPU path: `auto` then picks the CPU.
+    #[arg(
+        long,
+        global = true,
+        value_enum,
+        env = "GLAM_PRECISION",
+        default_value = "f32"
+    )]
+    precision: Precision,
     #[command(subcommand)]
     command: Command,
 }
@@ -81,11 +93,28 @@ pub(crate) enum Selected {
 }
 
 static PROFILE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+/// `--precision`, set once before the command runs.
+static PRECISION: std::sync::OnceLock<Precision> = std::sync::OnceLock::new();
+
+fn precision() -> Precision {
+    PRECISION.get().copied().unwrap_or_default()
+}
+
+/// A backbone loaded for the CPU, at `--precision`.
+pub(crate) fn at_precision(model: crate::model::Backbone) -> crate::model::Backbone {
+    match precision() {
+        Precision::F32 => model,
+        p => model.at_precision(p),
+    }
+}
 
 impl Selected {
     /// Puts `glam` on the selected GPU. Under `auto` a failure of the GPU later is recorded on
     /// stderr and the model goes on on the CPU.
     pub(crate) fn place(&self, glam: &mut crate::model::Glam, choice: BackendChoice) {
+        if precision() != Precision::F32 {
+            glam.set_precision(precision());
+        }
         if let Selected::Gpu(g) = self {
             glam.use_gpu(g.clone());
             if matches!(choice, BackendChoice::Auto) {
@@ -139,21 +168,27 @@ fn select_backend(choice: BackendChoice) -> Result<Selected, Box<dyn std::error:
         }
         Ok(Selected::Gpu(std::sync::Arc::new(g)))
     };
-    match choice {
-        BackendChoice::Cpu => {
-            eprintln!("backend: cpu ({} threads)", rayon::current_num_threads());
-            Ok(Selected::Cpu)
+    let cpu = |why: String| {
+        let products = match precision() {
+            Precision::F32 => "",
+            Precision::Bf16 => ", bf16 products on the f32 GEMM",
+        };
+        eprintln!(
+            "backend: cpu ({why}{} threads{products})",
+            rayon::current_num_threads()
+        );
+        Ok(Selected::Cpu)
+    };
+    match (choice, precision()) {
+        (BackendChoice::Cpu, _) => cpu(String::new()),
+        (BackendChoice::Gpu, Precision::Bf16) => {
+            Err("--precision bf16 is a CPU path: use --backend cpu (the GPU computes in f32, with f16 or f32 weights)".into())
         }
-        BackendChoice::Gpu => gpu(Gpu::new(true).map_err(|e| format!("--backend gpu: {e}"))?),
-        BackendChoice::Auto => match Gpu::new(false) {
+        (BackendChoice::Auto, Precision::Bf16) => cpu("--precision bf16; ".into()),
+        (BackendChoice::Gpu, _) => gpu(Gpu::new(true).map_err(|e| format!("--backend gpu: {e}"))?),
+        (BackendChoice::Auto, _) => match Gpu::new(false) {
             Ok(g) => gpu(g),
-            Err(e) => {
-                eprintln!(
-                    "backend: cpu ({e}; {} threads)",
-                    rayon::current_num_threads()
-                );
-                Ok(Selected::Cpu)
-            }
+            Err(e) => cpu(format!("{e}; ")),
         },
     }
 }
@@ -161,6 +196,7 @@ fn select_backend(choice: BackendChoice) -> Result<Selected, Box<dyn std::error:
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     PROFILE.store(cli.profile, std::sync::atomic::Ordering::Relaxed);
+    PRECISION.get_or_init(|| cli.precision);
     if let Some(n) = cli.threads {
         if let Err(e) = rayon::ThreadPoolBuilder::new()
             .num_threads(n)

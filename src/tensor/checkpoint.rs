@@ -55,6 +55,9 @@ pub struct Weight {
     storage: Arc<Storage>,
     offset: usize,
     len: usize,
+    /// Packed for bf16 products (`Precision::Bf16`): a linear layer over this weight rounds its
+    /// input to bf16 too, and accumulates in f32.
+    bf16_products: bool,
 }
 
 impl std::fmt::Debug for Weight {
@@ -90,7 +93,28 @@ impl Weight {
             storage: Arc::new(Storage::Owned(words)),
             offset: 0,
             len: bytes.len(),
+            bf16_products: false,
         }
+    }
+
+    /// This weight packed for bf16 products, once, when a model is put at `Precision::Bf16`: a
+    /// bf16 tensor as it is (no detour through f32), any other rounded to bf16 (to nearest even).
+    pub fn for_bf16_products(&self) -> Self {
+        let mut packed = if self.dtype == WeightDtype::BF16 {
+            self.clone()
+        } else {
+            let values: Vec<bf16> = self.to_f32().into_iter().map(bf16::from_f32).collect();
+            let mut w = Self::from_bf16(&self.name, &self.shape, &values);
+            w.file = self.file.clone();
+            w
+        };
+        packed.bf16_products = true;
+        packed
+    }
+
+    /// Whether products with this weight round their other operand to bf16.
+    pub fn bf16_products(&self) -> bool {
+        self.bf16_products
     }
 
     pub fn numel(&self) -> usize {
@@ -294,6 +318,7 @@ fn load_file(path: &Path, tensors: &mut HashMap<String, Weight>) -> Result<(), T
             storage: storage.clone(),
             offset,
             len: view.data().len(),
+            bf16_products: false,
         };
         if !offset.is_multiple_of(dtype.size()) {
             copies.push((name, w));

@@ -1,6 +1,9 @@
 //! Matrix products on the `gemm` crate: the linear layers over checkpoint weights (widened from
 //! bf16/f16 one block of output rows at a time, so weights stay half-size in memory) and the
-//! small strided products inside attention and the delta rule.
+//! small strided products inside attention and the delta rule. At [`Precision::Bf16`] a linear
+//! layer's input is rounded to bf16 as well, which gives the products of bf16 matrix units (exact
+//! in f32) on the f32 GEMM: no bf16 kernel is built in yet, so this path is for accuracy, not
+//! speed.
 
 use gemm::Parallelism;
 use rayon::prelude::*;
@@ -32,6 +35,27 @@ impl<'a> Mat<'a> {
             data,
             rs: 1,
             cs: cols,
+        }
+    }
+}
+
+/// How the CPU's linear layers multiply. Everything outside them stays f32 at either.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Precision {
+    /// f32 activations by the weights as stored (half-precision ones widened exactly): the
+    /// reference of every parity bound.
+    #[default]
+    F32,
+    /// bf16 activations by bf16 weights (f32 ones rounded once, when the model is put at this
+    /// precision), accumulated in f32.
+    Bf16,
+}
+
+impl Precision {
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F32 => "f32",
+            Precision::Bf16 => "bf16",
         }
     }
 }
@@ -119,6 +143,13 @@ pub fn linear(x: &[f32], m: usize, w: &Weight, bias: Option<&[f32]>, y: &mut [f3
     let (n, k) = (w.shape[0], w.shape[1]);
     debug_assert_eq!(x.len(), m * k);
     debug_assert_eq!(y.len(), m * n);
+    let rounded;
+    let x = if w.bf16_products() {
+        rounded = round_to_bf16(x);
+        &rounded[..]
+    } else {
+        x
+    };
     let lhs = Mat::rows(x, k);
     if let Some(wf) = w.as_f32() {
         matmul(m, n, k, lhs, Mat::transposed(wf, k), y, n, false, true);
@@ -151,4 +182,17 @@ pub fn linear(x: &[f32], m: usize, w: &Weight, bias: Option<&[f32]>, y: &mut [f3
             }
         }
     }
+}
+
+/// `x` rounded to bf16 (to nearest even), kept as f32 values.
+fn round_to_bf16(x: &[f32]) -> Vec<f32> {
+    let mut out = vec![0.0f32; x.len()];
+    out.par_chunks_mut(WIDEN_TASK)
+        .zip(x.par_chunks(WIDEN_TASK))
+        .for_each(|(o, i)| {
+            for (o, &v) in o.iter_mut().zip(i) {
+                *o = half::bf16::from_f32(v).to_f32();
+            }
+        });
+    out
 }

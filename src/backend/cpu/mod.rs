@@ -10,4 +10,5 @@ pub mod norm;
 mod ops;
 pub mod rope;
 
+pub use matmul::Precision;
 pub use ops::Cpu;

@@ -1,19 +1,33 @@
 //! The CPU as a [`Backend`]: tensors are `Vec<f32>`, weights the checkpoint's own (any dtype,
-//! widened inside the GEMM), and each op is its reference kernel in this folder.
+//! widened inside the GEMM; packed for bf16 products at [`Precision::Bf16`]), and each op is
+//! its reference kernel in this folder.
 
 use rayon::prelude::*;
 
 use super::attention::{attention_read, causal_attention, AttentionDims, ReadDims};
 use super::delta_rule::{chunked, read, DeltaLayout, HeadDims, HeadInputs};
+use super::matmul::Precision;
 use super::norm::L2Groups;
 use super::{activation, conv, matmul, norm, rope};
 use crate::backend::gpu::GpuError;
 use crate::backend::Backend;
 use crate::tensor::Weight;
 
-/// The CPU backend (multi-threaded with rayon).
+/// The CPU backend (multi-threaded with rayon), at a precision of its linear layers.
 #[derive(Clone, Copy, Debug, Default)]
-pub struct Cpu;
+pub struct Cpu {
+    precision: Precision,
+}
+
+impl Cpu {
+    pub fn new(precision: Precision) -> Self {
+        Self { precision }
+    }
+
+    pub fn precision(&self) -> Precision {
+        self.precision
+    }
+}
 
 impl Backend for Cpu {
     type Tensor = Vec<f32>;
@@ -21,7 +35,10 @@ impl Backend for Cpu {
     type Flags = Option<Vec<bool>>;
 
     fn weight(&self, w: &Weight) -> Weight {
-        w.clone()
+        match self.precision {
+            Precision::F32 => w.clone(),
+            Precision::Bf16 => w.for_bf16_products(),
+        }
     }
 
     fn upload(&self, data: &[f32]) -> Vec<f32> {

@@ -6,6 +6,7 @@
 use std::path::Path;
 use std::sync::Arc;
 
+use crate::backend::cpu::Precision;
 use crate::backend::gpu::Gpu;
 use crate::backend::{Backend, Cpu};
 use crate::tensor::Checkpoint;
@@ -211,6 +212,22 @@ impl Glam {
         })
     }
 
+    /// Computes on the CPU at `precision` from now on: the linear layers of the backbone, the
+    /// map input, the heads and the pose input (their weights packed once, here). A GPU in use
+    /// keeps its own weights.
+    pub fn set_precision(&mut self, precision: Precision) {
+        let cpu = Cpu::new(precision);
+        self.backbone = Arc::new(self.backbone.at_precision(precision));
+        self.input = self.input.on(&cpu);
+        self.heads = self.heads.on(&cpu);
+        self.pose_in = self.pose_in.on(&cpu);
+    }
+
+    /// The precision of the CPU path.
+    pub fn precision(&self) -> Precision {
+        self.backbone.backend().precision()
+    }
+
     /// Runs on `gpu` from now on: the backbone, the heads and the waypoint coder (weights
     /// uploaded once).
     pub fn use_gpu(&mut self, gpu: Arc<Gpu>) {
@@ -408,7 +425,10 @@ impl Glam {
         let mut head = self.backbone.embed(&goal);
         let mut pos: [Vec<i64>; 3] = std::array::from_fn(|_| (0..g).collect());
         // 2. The pose token at (G, G, G).
-        head.extend(self.pose_in.forward(&Cpu, &s.pose.to_vec(), 1));
+        head.extend(
+            self.pose_in
+                .forward(self.backbone.backend(), &s.pose.to_vec(), 1),
+        );
         pos.iter_mut().for_each(|r| r.push(g));
         // 3. Map tokens per history step, nearest first, at P0 + voxel index; `map_in` and the
         // step embedding make them on the backend that runs the context.
@@ -607,7 +627,7 @@ impl Glam {
             .collect();
         let target_latents = self.either(
             |g| g.heads.encode(g.backbone.backend(), &u),
-            || self.heads.encode(&Cpu, &u),
+            || self.heads.encode(self.backbone.backend(), &u),
         )?;
         let loss_waypoint = masked_mse(
             &p.waypoint_latents,

@@ -11,7 +11,7 @@ use std::sync::Arc;
 
 use crate::backend::cpu::delta_rule::DeltaLayout;
 use crate::backend::cpu::embedding::embedding;
-use crate::backend::cpu::matmul::linear;
+use crate::backend::cpu::matmul::{linear, Precision};
 use crate::backend::cpu::rope::{frequency_rows, inv_freq, rope_tables};
 use crate::backend::gpu::{self, GpuError};
 use crate::backend::{Backend, Cpu};
@@ -243,7 +243,7 @@ impl Backbone {
             inv_freq: inv_freq(config.rope_theta, rot),
             freq_rows: frequency_rows(rot / 2, config.mrope_section),
             config,
-            backend: Arc::new(Cpu),
+            backend: Arc::new(Cpu::default()),
             embed_tokens,
             layers,
             norm,
@@ -251,6 +251,15 @@ impl Backbone {
             weight_bytes: root.used_bytes(),
             id: next_id(),
         })
+    }
+
+    /// The same model with its linear layers, the LM head included, at `precision` on the CPU
+    /// (their weights packed once, here), a model of its own.
+    pub fn at_precision(&self, precision: Precision) -> Self {
+        let cpu = Cpu::new(precision);
+        let mut model = self.on(Arc::new(cpu));
+        model.lm_head = cpu.weight(&self.lm_head);
+        model
     }
 
     /// The same model with its layers on `backend` (their weights uploaded once), a model of
