@@ -42,9 +42,13 @@ loader=$(dpkg -L libvulkan1 2>/dev/null | grep -E '/libvulkan\.so\.1\.[0-9.]+$' 
 cp "$loader" "$out/lib/libvulkan.so.1"
 # What the test binaries read, found through GLAM_ROOT (tests/common/mod.rs).
 cp -r tests/fixtures "$out/tests/"
-# The trained models (glam_parity checks every one) and the configs the benchmarks build.
+# The trained models (glam_parity checks every one present) and the configs the benchmarks
+# build. Not glam-hard-256: its 19 MB would break the limit, and it has glam-hard's shapes of
+# kernel at other widths; CI's software adapter checks it against PyTorch on every commit.
 mkdir -p "$out/models"
-cp -r models/glam-* models/qwen3_5-0.8b models/qwen3-0.6b "$out/models/"
+for m in models/glam-* models/qwen3_5-0.8b models/qwen3-0.6b; do
+  [ "$m" = models/glam-hard-256 ] || cp -r "$m" "$out/models/"
+done
 cp scripts/bench_transformers.py scripts/gemm_ceiling.py scripts/gpu_summary.py "$out/scripts/"
 cp scripts/gpu_check.sh "$out/"
 {
