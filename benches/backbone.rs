@@ -11,7 +11,7 @@ use std::time::Instant;
 
 // The allocator the `glam` binary uses, so the forward and the ceiling run as they do there.
 #[global_allocator]
-static ALLOC: mimalloc::MiMalloc = mimalloc::MiMalloc;
+static ALLOC: glam_engine::alloc::MiMalloc = glam_engine::alloc::MiMalloc;
 
 use glam_engine::backend::cpu::matmul::{matmul, Mat, Precision};
 use glam_engine::model::{Backbone, BackboneConfig, BackboneInput, Tokens, Weights};
@@ -82,6 +82,7 @@ impl Ceiling {
 }
 
 fn main() {
+    glam_engine::alloc::keep_freed_pages();
     let config_path = env("GLAM_BENCH_CONFIG", "models/qwen3_5-0.8b/config.json");
     let seq: usize = env("GLAM_BENCH_T", "1024").parse().expect("GLAM_BENCH_T");
     let runs: usize = env("GLAM_BENCH_RUNS", "5")

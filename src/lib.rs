@@ -1,6 +1,7 @@
 //! GLaM engine: a Rust inference engine for GLaM, a goal-conditioned latent world model over a
 //! robot's spatial memory, built on Qwen3 / Qwen3.5 backbones.
 
+pub mod alloc;
 pub mod backend;
 pub mod cli;
 pub mod data;

@@ -1,8 +1,8 @@
-// A retaining allocator: the forward allocates large activations per layer, and the system
-// allocator hands them back to the kernel each time (page faults cost up to 15% of a forward).
+// The forward allocates large activations per layer; src/alloc.rs says why freed pages are kept.
 #[global_allocator]
-static ALLOC: mimalloc::MiMalloc = mimalloc::MiMalloc;
+static ALLOC: glam_engine::alloc::MiMalloc = glam_engine::alloc::MiMalloc;
 
 fn main() -> std::process::ExitCode {
+    glam_engine::alloc::keep_freed_pages();
     glam_engine::cli::main()
 }

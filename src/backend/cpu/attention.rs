@@ -110,26 +110,58 @@ pub fn causal_attention(
 /// Softmax of `scale * row` over the keys query `t` may see (`s <= t`, valid); zeros when none.
 #[multiversion(targets = "simd")]
 fn softmax_row(row: &mut [f32], t: usize, valid: Option<&[bool]>, scale: f32) {
-    let mut max = f32::NEG_INFINITY;
-    for (s, x) in row.iter_mut().enumerate() {
-        if s > t || valid.is_some_and(|m| !m[s]) {
-            *x = f32::NEG_INFINITY;
-        } else {
-            *x *= scale;
-            max = max.max(*x);
-        }
+    let (seen, future) = row.split_at_mut((t + 1).min(row.len()));
+    future.fill(0.0);
+    match valid {
+        Some(mask) => seen.iter_mut().zip(mask).for_each(|(x, &ok)| {
+            *x = if ok { *x * scale } else { f32::NEG_INFINITY };
+        }),
+        None => seen.iter_mut().for_each(|x| *x *= scale),
     }
+    let max = max_of(seen);
     if max == f32::NEG_INFINITY {
-        row.fill(0.0);
+        seen.fill(0.0);
         return;
     }
-    let mut sum = 0.0f32;
-    for x in row.iter_mut() {
-        *x = exp(*x - max);
-        sum += *x;
+    let inv = 1.0 / exp_sum(seen, max);
+    seen.iter_mut().for_each(|x| *x *= inv);
+}
+
+/// Partial maxima and sums of the reductions below: one running value would be a chain of
+/// dependent operations, which no compiler may reorder into vector lanes by itself.
+const LANES: usize = 8;
+
+/// The largest element of `x`; `-inf` when empty.
+#[inline(always)]
+fn max_of(x: &[f32]) -> f32 {
+    let mut m = [f32::NEG_INFINITY; LANES];
+    let mut chunks = x.chunks_exact(LANES);
+    for c in &mut chunks {
+        for l in 0..LANES {
+            // A select, where `f32::max`'s NaN rule keeps the loop scalar; NaNs are skipped alike.
+            m[l] = if c[l] > m[l] { c[l] } else { m[l] };
+        }
     }
-    let inv = 1.0 / sum;
-    row.iter_mut().for_each(|x| *x *= inv);
+    chunks
+        .remainder()
+        .iter()
+        .chain(&m)
+        .fold(f32::NEG_INFINITY, |a, &b| a.max(b))
+}
+
+/// `x = e^(x - max)` in place; returns the sum of the new `x`. Two passes: the loop of `exp`
+/// alone is what the compiler vectorises.
+#[inline(always)]
+fn exp_sum(x: &mut [f32], max: f32) -> f32 {
+    x.iter_mut().for_each(|v| *v = exp(*v - max));
+    let mut s = [0.0f32; LANES];
+    let mut chunks = x.chunks_exact(LANES);
+    for c in &mut chunks {
+        for l in 0..LANES {
+            s[l] += c[l];
+        }
+    }
+    s.iter().sum::<f32>() + chunks.remainder().iter().sum::<f32>()
 }
 
 /// Sizes of a query read: `queries` tokens, each reading `context` cached keys alone.
@@ -243,19 +275,11 @@ pub fn attention_read(
 /// Softmax of `scale * [row, own]` in place over `row`; returns the weight of `own`.
 #[multiversion(targets = "simd")]
 fn softmax_with_own(row: &mut [f32], own: f32, scale: f32) -> f32 {
+    row.iter_mut().for_each(|x| *x *= scale);
     let own = own * scale;
-    let mut max = own;
-    for x in row.iter_mut() {
-        *x *= scale;
-        max = max.max(*x);
-    }
+    let max = max_of(row).max(own);
     let own = exp(own - max);
-    let mut sum = own;
-    for x in row.iter_mut() {
-        *x = exp(*x - max);
-        sum += *x;
-    }
-    let inv = 1.0 / sum;
+    let inv = 1.0 / (exp_sum(row, max) + own);
     row.iter_mut().for_each(|x| *x *= inv);
     own * inv
 }
