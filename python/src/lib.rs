@@ -12,8 +12,14 @@ mod sim;
 
 use pyo3::prelude::*;
 
+// The engine's allocator for its own allocations here too: the `glam` binary's, which keeps
+// freed activations' pages (glam_engine::alloc says why).
+#[global_allocator]
+static ALLOC: glam_engine::alloc::MiMalloc = glam_engine::alloc::MiMalloc;
+
 #[pymodule]
 fn _glam(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    glam_engine::alloc::keep_freed_pages();
     m.add_class::<predictor::Predictor>()?;
     m.add_class::<predictor::Context>()?;
     m.add_class::<memory::Memory>()?;
