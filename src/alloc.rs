@@ -1,9 +1,11 @@
 //! The allocator of the `glam` binary and the benchmarks: mimalloc, told to keep freed pages.
 //!
 //! A forward allocates its large activations afresh in every layer. Handed back to the kernel
-//! when freed, their pages come back zeroed at the next touch: on Qwen3-0.6B at T = 1024 that
-//! was 160,000 page faults and a tenth of the forward's CPU time. Kept, the process stays at the
-//! size of its largest forward, which the next forward reaches again anyway.
+//! when freed, their pages come back zeroed at the next touch: the kernel's page zeroing was 6%
+//! of a steady-state profile of Qwen3-0.6B at T = 1024, and `cargo bench --bench backbone` of
+//! that model (four forwards and the setup) took 142,323 page faults with mimalloc's default
+//! against 1,576 with this. Kept, the process stays at the size of its largest forward, which
+//! the next forward reaches again anyway.
 
 pub use mimalloc::MiMalloc;
 
