@@ -150,13 +150,13 @@ def main() -> None:
     log("|---|---|---|---|---|")
     for split, s in manifest["splits"].items():
         log(f"| {split} | {s['scenes']} | {s['episodes']} | {s['steps']} | {s['samples']} |")
-    train, val = load_split(args.samples, "train"), load_split(args.samples, "val")
+    train_dirs = [args.samples]
     if args.extra_samples is not None:
         extra = json.loads((args.extra_samples / "manifest.json").read_text())
         for split, s in extra["splits"].items():
             log(f"| {split} ({extra['waypoints']}) | {s['scenes']} | {s['episodes']} | {s['steps']} | {s['samples']} |")
-        more = load_split(args.extra_samples, "train")
-        train = {k: torch.cat([train[k], more[k]]) for k in train}
+        train_dirs.append(args.extra_samples)
+    train, val = load_split(train_dirs, "train"), load_split(args.samples, "val")
     cfg = GlamConfig.load(args.base / "glam.json")
     # The weights trained with are the ones the exported glam.json gives `glam score`.
     cfg.lambda_v = cfg.lambda_v if args.lambda_v is None else args.lambda_v

@@ -22,6 +22,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import torch
+from safetensors import safe_open
 from safetensors.torch import load_file
 
 from .model import SAMPLE_KEYS, TARGET_KEYS, GlamModel
@@ -32,23 +33,38 @@ KEYS = SAMPLE_KEYS + TARGET_KEYS
 
 
 # ---- data ----------------------------------------------------------------------------------
-def load_split(samples_dir: str | Path, split: str) -> dict:
-    """Every sample of one split of a `glam slice` folder, concatenated in manifest order."""
-    samples_dir = Path(samples_dir)
-    manifest = json.loads((samples_dir / "manifest.json").read_text())
-    if split not in manifest["splits"]:
-        raise ValueError(f"{samples_dir / 'manifest.json'}: no split {split!r} (has {sorted(manifest['splits'])})")
-    parts: dict[str, list] = {k: [] for k in KEYS}
-    for shard in manifest["splits"][split]["shards"]:
+def load_split(samples_dirs: str | Path | list, split: str) -> dict:
+    """Every sample of one split of one or more `glam slice` folders, concatenated in order."""
+    dirs = [samples_dirs] if isinstance(samples_dirs, (str, Path)) else samples_dirs
+    paths = []
+    for samples_dir in map(Path, dirs):
+        manifest = json.loads((samples_dir / "manifest.json").read_text())
+        if split not in manifest["splits"]:
+            raise ValueError(f"{samples_dir / 'manifest.json'}: no split {split!r} (has {sorted(manifest['splits'])})")
         # The manifest names shards as the slicer saw them; the layout <split>/interval-<d>/<shard>
         # finds them wherever the folder is now.
-        path = samples_dir.joinpath(*Path(shard).parts[-3:])
+        paths += [samples_dir.joinpath(*Path(shard).parts[-3:]) for shard in manifest["splits"][split]["shards"]]
+    rows = []
+    for path in paths:
+        with safe_open(path, "pt") as f:
+            missing = [k for k in KEYS if k not in f.keys()]
+            if missing:
+                raise ValueError(f"{path}: missing tensor {missing[0]}")
+            rows.append(f.get_slice(KEYS[0]).get_shape()[0])
+    # Filled shard by shard: holding every shard and their concatenation at once would take
+    # twice the split's size in memory, more than the machine has for the hard data with DAgger's.
+    first = load_file(paths[0])
+    out = {k: torch.empty((sum(rows), *first[k].shape[1:]), dtype=first[k].dtype) for k in KEYS}
+    start = 0
+    for path, n in zip(paths, rows):
         t = load_file(path)
         for k in KEYS:
-            if k not in t:
-                raise ValueError(f"{path}: missing tensor {k}")
-            parts[k].append(t[k])
-    return {k: torch.cat(v) for k, v in parts.items()}
+            if t[k].shape != (n, *out[k].shape[1:]) or t[k].dtype != out[k].dtype:
+                raise ValueError(f"{path}: tensor {k} is {t[k].dtype} {list(t[k].shape)}, expected "
+                                 f"{out[k].dtype} {[n, *out[k].shape[1:]]} like {paths[0]}")
+            out[k][start:start + n] = t[k]
+        start += n
+    return out
 
 
 def take(data: dict, idx) -> dict:
