@@ -133,10 +133,24 @@ def masked_cosine_rows(pred: torch.Tensor, target: torch.Tensor, mask: torch.Ten
 MAP_LOSSES = ("mse", "standardised", "cosine")
 
 
+def target_rows(data: dict, chunk: int = 4096):
+    """The valid map targets in float64, a chunk of samples at a time: selected all at once they
+    would take several times the targets' own memory."""
+    for i in range(0, count(data), chunk):
+        yield data["target_map"][i:i + chunk][data["target_mask"][i:i + chunk].bool()].double()
+
+
+def target_moments(train: dict) -> tuple[torch.Tensor, torch.Tensor]:
+    """The mean and the (unbiased) standard deviation `[D_f]` of the valid training map targets."""
+    n = sum(rows.shape[0] for rows in target_rows(train))
+    mean = sum(rows.sum(0) for rows in target_rows(train)) / n
+    var = sum(((rows - mean) ** 2).sum(0) for rows in target_rows(train)) / (n - 1)
+    return mean, var.sqrt()
+
+
 def feature_spread(train: dict) -> torch.Tensor:
     """Per-dimension standard deviation `[D_f]` of the valid training map targets."""
-    rows = train["target_map"][train["target_mask"].bool()].double()
-    return rows.std(0).clamp(min=1e-6).float()
+    return target_moments(train)[1].clamp(min=1e-6).float()
 
 
 def batch_losses(model: GlamModel, out: dict, batch: dict, map_loss: str = "mse",
@@ -297,7 +311,7 @@ def centred_cosine(out: dict, batch: dict, mean_feature: torch.Tensor) -> torch.
 
 def mean_target_feature(train: dict) -> torch.Tensor:
     """The mean `[D_f]` of the valid training map targets."""
-    return train["target_map"][train["target_mask"].bool()].double().mean(0).float()
+    return target_moments(train)[0].float()
 
 
 @functools.lru_cache(maxsize=1)
