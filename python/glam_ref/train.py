@@ -51,13 +51,15 @@ def load_split(samples_dirs: str | Path | list, split: str) -> dict:
             if missing:
                 raise ValueError(f"{path}: missing tensor {missing[0]}")
             rows.append(f.get_slice(KEYS[0]).get_shape()[0])
+    if not paths:
+        raise ValueError(f"{', '.join(map(str, dirs))}: split {split!r} has no shards")
     # Filled shard by shard: holding every shard and their concatenation at once would take
     # twice the split's size in memory, more than the machine has for the hard data with DAgger's.
-    first = load_file(paths[0])
-    out = {k: torch.empty((sum(rows), *first[k].shape[1:]), dtype=first[k].dtype) for k in KEYS}
-    start = 0
+    out, start = None, 0
     for path, n in zip(paths, rows):
         t = load_file(path)
+        if out is None:
+            out = {k: torch.empty((sum(rows), *t[k].shape[1:]), dtype=t[k].dtype) for k in KEYS}
         for k in KEYS:
             if t[k].shape != (n, *out[k].shape[1:]) or t[k].dtype != out[k].dtype:
                 raise ValueError(f"{path}: tensor {k} is {t[k].dtype} {list(t[k].shape)}, expected "
