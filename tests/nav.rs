@@ -8,7 +8,7 @@ use glam_engine::eval::{run, EpisodeResult, MakeAgent};
 use glam_engine::memory::{Memory, MemoryConfig};
 use glam_engine::nav::{
     build_agent, AgentConfig, AgentKind, AgentState, Explorer, Mode, NavAgent, NearestFrontier,
-    OracleExplorer, Rejection,
+    OracleExplorer, OracleGoals, Rejection,
 };
 
 use glam_engine::perception::Perception;
@@ -65,8 +65,7 @@ fn with_the_oracle_waypoint_the_agent_succeeds_on_val_episodes() {
     let episodes = generate(Split::Val, Homes::Easy, 8, 11, 0.88);
     let make: &MakeAgent = &|sim: &Simulator| {
         let oracle = OracleExplorer {
-            goal: sim.goal().unwrap().clone(),
-            grid: sim.grid().unwrap().clone(),
+            goals: OracleGoals::of(sim).unwrap(),
         };
         Ok(agent(sim, Box::new(oracle)))
     };
@@ -335,6 +334,29 @@ fn a_robot_between_two_headings_steps_instead_of_turning_back_and_forth() {
 }
 
 #[test]
+fn a_path_round_a_corner_is_followed_round_it_not_cut_across() {
+    // Two of the oracle's failures on docs/results/hard200-finish's episodes (round 2, in
+    // their fixture scenes). The path follower stepped at the path's point 0.4 m ahead, which
+    // cut the corner the path went round: at the start of val-hard-2029-131 the step clipped a
+    // wall the map showed a few centimetres farther off, the block put ahead after the
+    // collision closed the alcove's only way out, and the robot turned on the spot for 500
+    // steps, 35 m from the tv; in val-hard-2029-52 the same cut collided 0.05 m from a
+    // success place, and the robot turned back and forth there until the time ran out. The
+    // robot now steps only at path points its straight line reaches as clear of obstacles as
+    // the path itself.
+    let (m, _) = agent_on(
+        AgentKind::Oracle,
+        r#"{"id":"val-hard-2029-131","split":"val","scene_seed":1082681,"homes":"hard","start":[14.825,12.025001,2.7480977],"goal":"tv","goal_instances":[24],"geodesic_distance":35.23899}"#,
+    );
+    assert!(m.success, "{m:?}");
+    let (m, _) = agent_on(
+        AgentKind::Oracle,
+        r#"{"id":"val-hard-2029-52","split":"val","scene_seed":1026117,"homes":"hard","start":[16.875,7.775,-3.0479364],"goal":"plant","goal_instances":[35,53,61],"geodesic_distance":18.686869}"#,
+    );
+    assert!(m.success && m.collisions <= 1, "{m:?}");
+}
+
+#[test]
 fn the_oracle_reaches_every_goal_and_stops_only_there() {
     // Both ceilings go where the simulator's geodesics say and verify as every agent does.
     let episodes = generate(Split::Train, Homes::Hard, 6, 99, 0.88);
@@ -553,8 +575,7 @@ fn retrieval_hands_over_to_the_explorer_it_is_given_when_no_candidate_is_left() 
     use glam_engine::nav::RetrievalExplorer;
     let episodes = generate(Split::Val, Homes::Easy, 6, 13, 0.88);
     let oracle = |sim: &Simulator| OracleExplorer {
-        goal: sim.goal().unwrap().clone(),
-        grid: sim.grid().unwrap().clone(),
+        goals: OracleGoals::of(sim).unwrap(),
     };
     let nearer = |results: &[EpisodeResult]| -> u32 {
         results

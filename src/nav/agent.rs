@@ -462,6 +462,8 @@ impl NavAgent {
     /// pose and heading before is not tried again: its point is blocked afresh and the path
     /// re-planned.
     fn drive(&mut self, grid: &PlanGrid, pose: &Pose, path: &[[f32; 2]]) -> Action {
+        let c = &self.controller;
+        let path = grid.in_line([pose.x, pose.y], path, 0.5 * c.forward, c.lookahead);
         let a = self.controller.next_action(pose, path);
         if self.controller.stuck() {
             self.excluded.extend(path.last());

@@ -13,7 +13,7 @@ use crate::tokens::TokenHistory;
 
 use super::{
     AgentConfig, Explorer, GlamExplorer, GlamOutputs, NavAgent, NavError, NearestFrontier,
-    OracleExplorer, OracleFrontier, RetrievalExplorer, ValueFrontier,
+    OracleExplorer, OracleFrontier, OracleGoals, RetrievalExplorer, ValueFrontier,
 };
 
 /// The agents [`build_agent`] assembles: GLaM and its two one-output ablations, the baselines,
@@ -112,16 +112,15 @@ fn explorer(
             Ok(Box::new(RetrievalExplorer::then(model(GlamOutputs::Both)?)))
         }
         AgentKind::Oracle | AgentKind::OracleFrontier => {
-            let Some((goal, grid)) = sim.and_then(|s| s.goal().zip(s.grid())) else {
+            let Some(goals) = sim.and_then(OracleGoals::of) else {
                 return Err(NavError::Agent(format!(
                     "agent {kind} needs the built-in simulator, started on an episode"
                 )));
             };
-            let (goal, grid) = (goal.clone(), grid.clone());
             Ok(if kind == AgentKind::Oracle {
-                Box::new(OracleExplorer { goal, grid })
+                Box::new(OracleExplorer { goals })
             } else {
-                Box::new(OracleFrontier { goal, grid })
+                Box::new(OracleFrontier { goals })
             })
         }
     }

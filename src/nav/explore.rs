@@ -1,7 +1,7 @@
 //! Exploration policies: where to go next when the goal is not yet verified. Each picks a
 //! subgoal among what the planner can reach: the nearest frontier; GLaM's prediction (its
 //! waypoint and its predicted map features at the frontiers, or one of the two, the paper's
-//! ablations); or an oracle that knows the geodesic way to the goal (for testing the rest).
+//! ablations); the oracles, which know the goal, are in `nav/oracle.rs`.
 
 use std::sync::Arc;
 
@@ -11,7 +11,6 @@ use crate::memory::{DepthView, Memory};
 use crate::model::{Glam, Sample};
 use crate::planner::{AStar, Frontier, GlobalPlanner, PlanGrid};
 use crate::robot::Pose;
-use crate::sim::{GoalMap, NavGrid};
 use crate::tokens::TokenHistory;
 
 use super::check::cosine;
@@ -228,106 +227,5 @@ impl Explorer for GlamExplorer {
             .max_by(|&a, &b| score(a).total_cmp(&score(b)))
             .expect("at least one frontier");
         Ok(Some(shown[best].0.target))
-    }
-}
-
-/// An oracle: a point along the geodesic shortest path to the goal, from the simulator's own
-/// grid, 2 m ahead, or nearer when the agent's own map cannot plan that far; at the goal, the
-/// success place nearest the robot that gives another viewpoint. The agent still plans, moves,
-/// verifies and stops with its own memory and loop.
-pub struct OracleExplorer {
-    pub goal: GoalMap,
-    pub grid: NavGrid,
-}
-
-/// How far along the geodesic the oracle leads (m), in the order it tries them.
-const ORACLE_LEADS: [f32; 6] = [2.0, 1.5, 1.0, 3.0, 0.5, 4.0];
-
-impl OracleExplorer {
-    /// The cells of the geodesic path from `c`, with the length walked to each.
-    fn path(&self, mut c: usize, up_to: f32) -> Vec<(usize, f32)> {
-        let mut out = vec![(c, 0.0)];
-        let mut walked = 0.0;
-        while walked < up_to && self.goal.distance[c] > 0.0 {
-            let Some((n, step)) = self
-                .grid
-                .neighbours(c)
-                .min_by(|a, b| self.goal.distance[a.0].total_cmp(&self.goal.distance[b.0]))
-            else {
-                break;
-            };
-            if self.goal.distance[n] >= self.goal.distance[c] {
-                break;
-            }
-            (c, walked) = (n, walked + step);
-            out.push((c, walked));
-        }
-        out
-    }
-}
-
-impl Explorer for OracleExplorer {
-    fn name(&self) -> String {
-        "oracle".into()
-    }
-
-    fn subgoal(&mut self, ctx: &ExploreContext) -> Result<Option<[f32; 2]>, NavError> {
-        let here = [ctx.pose.x, ctx.pose.y];
-        let Some(c) = self.grid.cell(here[0], here[1]) else {
-            return Ok(None);
-        };
-        let open = |p: [f32; 2]| {
-            ctx.excluded
-                .iter()
-                .all(|e| (e[0] - p[0]).hypot(e[1] - p[1]) > 0.3)
-        };
-        let reaches = |p: [f32; 2]| ctx.planner.plan(ctx.grid, here, p).is_some();
-        if self.goal.distance[c] <= 0.0 {
-            // At the goal: another viewpoint of it, nearest first.
-            let mut places: Vec<([f32; 2], f32)> = (0..self.goal.success.len())
-                .filter(|&i| self.goal.success[i])
-                .map(|i| self.grid.centre(i))
-                .map(|p| (p, (p[0] - here[0]).hypot(p[1] - here[1])))
-                .filter(|&(p, d)| (0.5..3.0).contains(&d) && open(p))
-                .collect();
-            places.sort_by(|a, b| a.1.total_cmp(&b.1));
-            return Ok(places.into_iter().map(|(p, _)| p).find(|&p| reaches(p)));
-        }
-        let path = self.path(c, 4.0);
-        let at = |lead: f32| {
-            let i = path.partition_point(|&(_, w)| w < lead).min(path.len() - 1);
-            self.grid.centre(path[i].0)
-        };
-        let leads = ORACLE_LEADS.map(at);
-        // Where the agent's map cannot plan (an obstacle it shows a voxel too near, a way it
-        // has not seen), a shorter or longer lead along the same path.
-        Ok(leads
-            .iter()
-            .copied()
-            .find(|&p| open(p) && reaches(p))
-            .or(Some(leads[0])))
-    }
-}
-
-/// The best choice among frontiers: the reachable frontier geodesically nearest the goal, by
-/// the simulator's own distances. What any explorer that picks among frontiers (GLaM's, the
-/// value map's, the nearest) could at best choose, with the same loop around it.
-pub struct OracleFrontier {
-    pub goal: GoalMap,
-    pub grid: NavGrid,
-}
-
-impl Explorer for OracleFrontier {
-    fn name(&self) -> String {
-        "oracle-frontier".into()
-    }
-
-    fn subgoal(&mut self, ctx: &ExploreContext) -> Result<Option<[f32; 2]>, NavError> {
-        let to_goal = |f: &Frontier| self.goal.distance_near(&self.grid, f.target);
-        Ok(ctx
-            .reachable()
-            .iter()
-            .min_by(|a, b| to_goal(a.0).total_cmp(&to_goal(b.0)))
-            .map(|(f, _)| f.target))
     }
 }

@@ -7,6 +7,7 @@ mod agent;
 mod build;
 mod check;
 mod explore;
+mod oracle;
 mod retrieval;
 mod revisit;
 mod value_map;
@@ -15,10 +16,8 @@ mod votes;
 pub use agent::{AgentConfig, AgentState, Decision, Mode, NavAgent, Rejected, Rejection};
 pub use build::{build_agent, memory_sizes, AgentKind};
 pub use check::Check;
-pub use explore::{
-    ExploreContext, Explorer, GlamExplorer, GlamOutputs, NearestFrontier, OracleExplorer,
-    OracleFrontier,
-};
+pub use explore::{ExploreContext, Explorer, GlamExplorer, GlamOutputs, NearestFrontier};
+pub use oracle::{OracleExplorer, OracleFrontier, OracleGoals};
 pub use retrieval::RetrievalExplorer;
 pub use value_map::{ValueFrontier, ValueMap};
 pub use votes::Tally;

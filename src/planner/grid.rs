@@ -152,6 +152,49 @@ impl PlanGrid {
         self.cells[i] != Cell::Occupied && (self.clearance[i] > self.radius || self.walked[i])
     }
 
+    /// The part of `path` (cell centres from the robot at `from`) the robot can step straight
+    /// at: up to the first point, beyond the first one `near` or farther, whose straight line
+    /// from `from` crosses a cell that is not passable. Only points up to `reach` away are
+    /// looked at. Stepping at a point further along cuts the corner the path goes round, through
+    /// the margin the inflation keeps from the obstacle.
+    pub fn in_line<'a>(
+        &self,
+        from: [f32; 2],
+        path: &'a [[f32; 2]],
+        near: f32,
+        reach: f32,
+    ) -> &'a [[f32; 2]] {
+        let d = |p: &[f32; 2]| (p[0] - from[0]).hypot(p[1] - from[1]);
+        let mut stepped = false;
+        for (k, p) in path.iter().enumerate() {
+            if d(p) < near {
+                continue;
+            }
+            // The first point beyond `near` stays, so that the robot can move at all.
+            if stepped && !self.line_passable(from, *p) {
+                return &path[..k];
+            }
+            stepped = true;
+            if d(p) >= reach {
+                break;
+            }
+        }
+        path
+    }
+
+    /// Whether every cell the straight line from `a` to `b` passes, beyond the cell of `a`, is
+    /// passable.
+    fn line_passable(&self, a: [f32; 2], b: [f32; 2]) -> bool {
+        let n = ((b[0] - a[0]).hypot(b[1] - a[1]) / (0.5 * self.cell)).ceil() as usize;
+        let start = self.index(a);
+        (1..=n).all(|j| {
+            let t = j as f32 / n as f32;
+            let p = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+            self.index(p)
+                .is_some_and(|i| Some(i) == start || self.passable(i))
+        })
+    }
+
     /// Marks the cells at `points` occupied (collisions there) and updates the clearances.
     pub fn block(&mut self, points: &[[f32; 2]]) {
         let mut changed = false;
@@ -216,5 +259,64 @@ impl PlanGrid {
             }
         }
         self.clearance = d;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 3 m square of 0.1 m cells with a block filling x in [1, 3], y in [0, 0.9].
+    fn corner() -> PlanGrid {
+        let (w, h) = (30, 30);
+        let cells = (0..w * h)
+            .map(|i| {
+                if i % w >= 10 && i / w < 9 {
+                    Cell::Occupied
+                } else {
+                    Cell::Free
+                }
+            })
+            .collect();
+        PlanGrid::from_cells([0.0; 2], 0.1, w, h, cells, 0.18)
+    }
+
+    /// Distance from segment a-b to the block x in [1, 3], y in [0, 0.9], by dense sampling.
+    fn to_block(a: [f32; 2], b: [f32; 2]) -> f32 {
+        (0..=1000)
+            .map(|j| {
+                let t = j as f32 / 1000.0;
+                let p = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+                let dx = (1.0 - p[0]).max(0.0);
+                let dy = (p[1] - 0.9).max(0.0);
+                dx.hypot(dy)
+            })
+            .fold(f32::INFINITY, f32::min)
+    }
+
+    #[test]
+    fn a_path_round_a_corner_is_clipped_where_the_straight_line_would_cut_it() {
+        let g = corner();
+        // West along y = 1.25, above the block, then south beside its west face (x = 0.75).
+        let start = [1.55, 1.25];
+        let mut path: Vec<[f32; 2]> = (0..8).map(|i| [1.45 - 0.1 * i as f32, 1.25]).collect();
+        path.extend((1..8).map(|i| [0.75, 1.25 - 0.1 * i as f32]));
+        let kept = g.in_line(start, &path, 0.125, 2.0);
+        assert!(kept.len() < path.len(), "the corner was cut: {kept:?}");
+        // At the cells' resolution: a line is judged by the cells it crosses, each by its
+        // centre's clearance, half a cell's diagonal from the line at most.
+        let margin = g.radius - 0.1 * std::f32::consts::FRAC_1_SQRT_2;
+        for p in kept {
+            assert!(to_block(start, *p) >= margin, "{p:?} cuts the corner");
+        }
+        // The next point's line comes within the radius and a cell's diagonal of the block
+        // (the inflation's margin, at the cells' resolution): the clip is where the corner
+        // starts to be cut, not before.
+        let next = path[kept.len()];
+        assert!(to_block(start, next) < g.radius + 0.1 * std::f32::consts::SQRT_2);
+        // Nothing in the way: the whole path.
+        let open = [2.5, 2.5];
+        let straight: Vec<[f32; 2]> = (1..15).map(|i| [2.5 - 0.1 * i as f32, 2.5]).collect();
+        assert_eq!(g.in_line(open, &straight, 0.125, 2.0).len(), straight.len());
     }
 }

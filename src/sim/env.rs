@@ -91,6 +91,11 @@ impl Simulator {
         self.world.as_deref().map(|w| &w.1)
     }
 
+    /// The episode of the latest reset.
+    pub fn episode(&self) -> Option<&Episode> {
+        self.run.as_ref().map(|r| &r.episode)
+    }
+
     pub fn goal(&self) -> Option<&GoalMap> {
         self.run.as_ref().map(|r| &r.goal)
     }
