@@ -189,3 +189,57 @@ impl Explorer for OracleFrontier {
             .map(|(f, _)| f.target))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::Environment;
+    use crate::sim::{generate, Homes, SimConfig, Split};
+
+    /// The centre of instance `id`'s footprint.
+    fn centre(sim: &Simulator, id: u32) -> [f32; 2] {
+        let b = sim.scene().unwrap().object(id).unwrap().bounds;
+        [0.5 * (b.min[0] + b.max[0]), 0.5 * (b.min[1] + b.max[1])]
+    }
+
+    #[test]
+    fn an_instance_the_loop_rejected_is_given_up_for_the_others() {
+        // An episode whose first goal instance has another farther than the success distance.
+        let mut sim = Simulator::new(SimConfig::default());
+        let (ep, others) = generate(Split::Val, Homes::Easy, 40, 5, 0.88)
+            .into_iter()
+            .find_map(|ep| {
+                sim.reset(&ep).unwrap();
+                let at = centre(&sim, ep.goal_instances[0]);
+                let scene = sim.scene().unwrap();
+                let others: Vec<u32> = (ep.goal_instances[1..].iter().copied())
+                    .filter(|&id| {
+                        scene.object(id).unwrap().bounds.distance_2d(at[0], at[1])
+                            > SUCCESS_DISTANCE
+                    })
+                    .collect();
+                (!others.is_empty()).then_some((ep, others))
+            })
+            .expect("an episode with two goal instances apart");
+        sim.reset(&ep).unwrap();
+        let (scene, grid) = (sim.scene().unwrap(), sim.grid().unwrap());
+        let mut goals = OracleGoals::of(&sim).unwrap();
+        // Nothing rejected: the episode's own goal.
+        goals.give_up(&[]);
+        assert_eq!(goals.goal().distance, sim.goal().unwrap().distance);
+        // A candidate rejected on the first instance: the geodesics to the others alone, as
+        // the simulator makes them for those instances.
+        goals.give_up(&[centre(&sim, ep.goal_instances[0])]);
+        let expected = GoalMap::new(scene, grid, &others, sim.config.rig.camera_height);
+        assert_eq!(goals.goal().success, expected.success);
+        assert_eq!(goals.goal().distance, expected.distance);
+        // Every instance rejected: none is given up, so the oracle still has a goal.
+        let all: Vec<[f32; 2]> = ep
+            .goal_instances
+            .iter()
+            .map(|&id| centre(&sim, id))
+            .collect();
+        goals.give_up(&all);
+        assert_eq!(goals.goal().distance, expected.distance);
+    }
+}
