@@ -226,6 +226,7 @@ fn scripted() -> Recording {
                 centers: vec![[5.0, 1.0, 0.5]],
                 features: vec![t as f32],
             },
+            frontier: vec![],
             expert: None,
         })
         .collect();

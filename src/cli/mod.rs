@@ -13,6 +13,7 @@ mod predict;
 mod record;
 mod score;
 mod sim;
+mod tokens;
 
 use std::process::ExitCode;
 
@@ -75,6 +76,8 @@ enum Command {
     Slice(record::SliceArgs),
     /// Score sample shards: per-sample losses and waypoint errors, and their summary.
     Score(score::Args),
+    /// Map tokens: how much of the explored map each token policy reaches.
+    Tokens(tokens::Args),
 }
 
 /// Where a command computes.
@@ -220,6 +223,7 @@ pub fn main() -> ExitCode {
         Command::Record(args) => record::record(args),
         Command::Slice(args) => record::slice_cmd(args),
         Command::Score(args) => score::run(args),
+        Command::Tokens(args) => tokens::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -181,6 +181,17 @@ pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
     Ok(())
 }
 
+/// The `.mcap` files of a folder, sorted.
+pub(crate) fn recordings_in(dir: &std::path::Path) -> Result<Vec<PathBuf>, String> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| format!("{}: {e}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .collect();
+    files.sort();
+    Ok(files)
+}
+
 pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
     let glam = Glam::load(&args.model)?;
     let mut cfg = SliceConfig::from_model(&glam.config, args.intervals.clone());
@@ -191,12 +202,7 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
     }
     cfg.shard_size = args.shard_size.max(1);
     cfg.queries = args.queries;
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&args.recordings)
-        .map_err(|e| format!("{}: {e}", args.recordings.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
-        .collect();
-    files.sort();
+    let files = recordings_in(&args.recordings)?;
     let progress = bar(files.len(), "slice");
     let tokenize = |text: &str| glam.tokenize(text).map_err(DataError::from);
     let outcome = slice(&files, &cfg, &tokenize, &args.out, &|i, _| {

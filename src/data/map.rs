@@ -6,7 +6,9 @@
 //! and the check says whether it is the one the recorder had, bit for bit.
 
 use crate::memory::{Memory, MemoryConfig};
+use crate::nav::AgentConfig;
 use crate::perception::Perception;
+use crate::planner::{frontiers, PlanGrid};
 use crate::sim::{Scene, SyntheticFeatures};
 use crate::tokens::{map_tokens, StepTokens};
 
@@ -61,6 +63,18 @@ impl MapConfig {
 
     pub fn tokens(&self, memory: &Memory) -> StepTokens {
         map_tokens(&memory.voxels, self.token_size)
+    }
+
+    /// The frontier cells of an agent's planning grid over `memory`, the robot having stood on
+    /// `visited`: their centres (world x, y). The agent's grid also blocks where it collided,
+    /// which changes what is passable, not what is known.
+    pub fn frontier(&self, memory: &Memory, visited: &[[f32; 2]]) -> Vec<[f32; 2]> {
+        let agent = AgentConfig::default();
+        let grid = PlanGrid::around(&memory.voxels, &agent.grid, visited);
+        frontiers(&grid, agent.min_frontier_cells)
+            .iter()
+            .flat_map(|f| f.cells.iter().map(|&c| grid.centre(c)))
+            .collect()
     }
 }
 

@@ -24,6 +24,9 @@ pub struct RecordedStep {
     /// None at the last step.
     pub action: Option<Action>,
     pub tokens: StepTokens,
+    /// The planner's frontier cells after this step's update (world x, y of their centres),
+    /// as an agent's grid has them ([`MapConfig::frontier`]).
+    pub frontier: Vec<[f32; 2]>,
     /// The expert's walk from this pose, in a recording made with `--relabel`: the pose after
     /// each of its next actions (empty where no walk reaches the goal).
     pub expert: Option<Vec<Pose>>,
@@ -193,6 +196,7 @@ impl Recording {
         let mut perception = map.perception(&scene);
         let mut memory = map.memory();
         let mut steps = Vec::with_capacity(n);
+        let mut visited = Vec::with_capacity(n);
         for s in 0..n {
             let missing = |topic: &str| topic_err(topic, format!("step {s} missing"));
             let pose = *poses.get(&s).ok_or_else(|| missing(topics::POSE))?;
@@ -241,9 +245,11 @@ impl Recording {
                     ),
                 ));
             }
+            visited.push([check.pose.x, check.pose.y]);
             steps.push(RecordedStep {
                 pose,
                 action,
+                frontier: map.frontier(&memory, &visited),
                 tokens,
                 expert: walks.remove(&s),
             });

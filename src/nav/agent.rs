@@ -259,29 +259,7 @@ impl NavAgent {
     }
 
     fn grid(&self) -> PlanGrid {
-        let mut lo = [f32::INFINITY; 2];
-        let mut hi = [f32::NEG_INFINITY; 2];
-        let vs = self.memory.voxels.voxel_size;
-        for (k, _) in self.memory.voxels.iter_unordered() {
-            for a in 0..2 {
-                lo[a] = lo[a].min(k[a] as f32 * vs);
-                hi[a] = hi[a].max((k[a] + 1) as f32 * vs);
-            }
-        }
-        for p in &self.visited {
-            for a in 0..2 {
-                lo[a] = lo[a].min(p[a]);
-                hi[a] = hi[a].max(p[a]);
-            }
-        }
-        let (lo, hi) = ([lo[0] - 1.0, lo[1] - 1.0], [hi[0] + 1.0, hi[1] + 1.0]);
-        let mut g = PlanGrid::from_voxels(
-            &self.memory.voxels,
-            lo,
-            hi,
-            &self.config.grid,
-            &self.visited,
-        );
+        let mut g = PlanGrid::around(&self.memory.voxels, &self.config.grid, &self.visited);
         let now = self.step;
         let points: Vec<[f32; 2]> = self
             .blocked

@@ -132,6 +132,28 @@ impl PlanGrid {
         g
     }
 
+    /// [`Self::from_voxels`] over the box of the memory's voxels and the places the robot
+    /// stood on, with a metre's margin.
+    pub fn around(map: &VoxelMap, config: &GridConfig, visited: &[[f32; 2]]) -> Self {
+        let mut lo = [f32::INFINITY; 2];
+        let mut hi = [f32::NEG_INFINITY; 2];
+        let vs = map.voxel_size;
+        for (k, _) in map.iter_unordered() {
+            for a in 0..2 {
+                lo[a] = lo[a].min(k[a] as f32 * vs);
+                hi[a] = hi[a].max((k[a] + 1) as f32 * vs);
+            }
+        }
+        for p in visited {
+            for a in 0..2 {
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+            }
+        }
+        let (lo, hi) = ([lo[0] - 1.0, lo[1] - 1.0], [hi[0] + 1.0, hi[1] + 1.0]);
+        Self::from_voxels(map, lo, hi, config, visited)
+    }
+
     pub fn index(&self, p: [f32; 2]) -> Option<usize> {
         let x = ((p[0] - self.origin[0]) / self.cell).floor();
         let y = ((p[1] - self.origin[1]) / self.cell).floor();

@@ -3,6 +3,9 @@
 //! in the current robot frame when a sample is assembled, ordered and truncated to N by
 //! `model::select_tokens` (docs/design.md section 2), padded with a validity mask.
 
+pub mod lod;
+pub mod reach;
+
 use std::collections::VecDeque;
 
 use nalgebra::{Isometry3, Point3};
