@@ -29,7 +29,7 @@ CASES = [(ROOT / "tests/fixtures/glam-qwen3_5", ROOT / "tests/fixtures/glam_case
 def copied_cache_forward(model, batch: dict) -> dict:
     """The batch read through `transformers` as B*M one-token sequences over copies of the cache."""
     nb = batch["map_features"].shape[0]
-    samples = [{k: batch[k][b] for k in SAMPLE_KEYS} for b in range(nb)]
+    samples = [{k: batch[k][b] for k in SAMPLE_KEYS if k in batch} for b in range(nb)]
     lays = [model.layout(s) for s in samples]
     ctxs = [model.context_embeddings(s, lay) for s, lay in zip(samples, lays)]
     tmax = max(c.shape[0] for c in ctxs)

@@ -167,7 +167,7 @@ def make_batch(gen, cfg: GlamConfig, tok, phrases, masks, coord_range: int, pad_
     target_wp = torch.stack([dx, dy, dth], dim=-1).float()
     wmask = torch.tensor(waypoint_masks, dtype=torch.uint8)
 
-    return {
+    batch = {
         "map_features": feats.float().contiguous(),
         "map_coords": coords.contiguous(),
         "map_mask": mmask.contiguous(),
@@ -180,6 +180,15 @@ def make_batch(gen, cfg: GlamConfig, tok, phrases, masks, coord_range: int, pad_
         "target_waypoints": target_wp.contiguous(),
         "waypoint_mask": wmask.contiguous(),
     }
+    if cfg.levels is not None:
+        # Version 2: every level and both kinds; padded slots hold cells out of range, which must
+        # be ignored.
+        level = torch.randint(0, cfg.levels + 1, (nb, hn), generator=gen, dtype=torch.uint8)
+        kind = torch.randint(0, 2, (nb, hn), generator=gen, dtype=torch.uint8)
+        cells = torch.stack([level, kind], dim=-1)
+        cells[mmask == 0] = 200
+        batch["map_cells"] = cells.contiguous()
+    return batch
 
 
 def fixture_batch(gen, cfg, tok) -> dict:
@@ -242,6 +251,28 @@ def fixture_models(gen, tok) -> None:
     cfg = GlamConfig(**FIXTURE_GLAM, mrope_section=[3, 3, 2])
     model = build(qwen3_config(), cfg, FIX / "glam-qwen3", gen, tok)
     write_case("glam-qwen3", model, fixture_batch(gen, cfg, tok))
+
+
+V2 = FIX / "glam-qwen3_5-v2"
+
+
+def fixture_model_v2(tok) -> None:
+    """Version 2's map tokens (docs/glam-model.md, "Map tokens, version 2"): cells of levels
+    0..4 of both kinds, at coordinates across a 50 m home. Its own generator, so that the
+    version-1 fixtures stay as they were."""
+    gen = torch.Generator().manual_seed(20261222)
+    cfg = GlamConfig(**{**FIXTURE_GLAM, "max_abs_coord": 512, "token_order_version": 2, "levels": 4},
+                     mrope_section=None)
+    model = build(qwen3_5_config(), cfg, V2, gen, tok)
+    batch = make_batch(
+        gen, cfg, tok,
+        phrases=["find a chair", "Navigate to the toilet."],
+        masks=[[1, 1, 1, 0, 0], [1, 1, 1, 1, 1]],
+        coord_range=500, pad_fracs=[0.0, 0.3], empty_step=[None, 2],
+        target_masks=["random", "all"],
+        waypoint_masks=[[1, 1], [1, 0]],
+    )
+    write_case("glam-qwen3_5-v2", model, batch)
 
 
 def shipped_tiny(gen, tok) -> None:
@@ -335,12 +366,13 @@ def main():
     fixture_models(gen, tok)
     select_tokens_case(gen)
     tokenizer_case(tok)
+    fixture_model_v2(tok)
     # models/glam-tiny is the trained model of scripts/train_glam.sh; this writes its random
     # starting point (the architecture and tokenizer the training takes) only when asked.
     if "--untrained-tiny" in sys.argv:
         shipped_tiny(gen, tok)
 
-    files = [p for d in (FIX / "glam-qwen3_5", FIX / "glam-qwen3", CASES) for p in sorted(d.rglob("*"))
+    files = [p for d in (FIX / "glam-qwen3_5", FIX / "glam-qwen3", V2, CASES) for p in sorted(d.rglob("*"))
              if p.is_file()]
     total = sum(p.stat().st_size for p in files)
     for p in files:

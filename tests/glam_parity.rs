@@ -182,6 +182,17 @@ fn glam_on_qwen3_matches_the_reference() {
     check("glam-qwen3", Where::Cpu);
 }
 
+/// Version 2's map tokens: cells of every level and both kinds, coordinates across 50 m.
+#[test]
+fn glam_with_multi_resolution_map_tokens_matches_the_reference() {
+    check("glam-qwen3_5-v2", Where::Cpu);
+}
+
+#[test]
+fn glam_with_multi_resolution_map_tokens_matches_the_reference_on_the_gpu() {
+    check("glam-qwen3_5-v2", Where::GpuF32);
+}
+
 #[test]
 fn glam_on_qwen3_5_with_bf16_products_within_the_references_bf16_error() {
     check_bf16("glam-qwen3_5");

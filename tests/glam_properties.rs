@@ -198,6 +198,50 @@ fn bad_samples_name_the_tensor() {
 }
 
 #[test]
+fn cells_are_checked_against_the_token_order_version() {
+    let (glam, batch) = common::glam_tiny();
+    let (s, q) = (&batch.samples[0], &batch.query_coords[0]);
+    let mut bad = s.clone();
+    bad.map_cells = vec![[0, 0]; s.map_mask.len()];
+    assert!(input_err(&glam, &bad, q).starts_with("map_cells: given to a token_order_version 1"));
+
+    let dir = common::model_dir("glam-qwen3_5-v2");
+    let v2 = Glam::load(&dir).unwrap();
+    let input = common::fixtures().join("glam_cases/glam-qwen3_5-v2.batch.in.safetensors");
+    let batch = GlamBatch::from_file(&input, &v2.config, None).unwrap();
+    // Sample 1 pads about a third of its slots.
+    let (s, q) = (&batch.samples[1], &batch.query_coords[1]);
+    let mut bad = s.clone();
+    bad.map_cells.clear();
+    assert!(input_err(&v2, &bad, q).starts_with("map_cells: has 0 slots (H*N), expected 90"));
+    let mut bad = s.clone();
+    bad.map_cells[4] = [5, 0];
+    let msg = input_err(&v2, &bad, q);
+    assert!(
+        msg.starts_with("map_cells: slot 4 has (level, kind) [5, 0], expected level 0..=4"),
+        "{msg}"
+    );
+    let mut bad = s.clone();
+    bad.map_cells[4] = [1, 2];
+    assert!(input_err(&v2, &bad, q).starts_with("map_cells: slot 4 has (level, kind) [1, 2]"));
+    // A padded slot's cell is inert, as its feature and coords are.
+    let base = v2.predict(s, q).unwrap();
+    let mut padded = s.clone();
+    let i = padded
+        .map_mask
+        .iter()
+        .position(|m| !m)
+        .expect("the case pads slots");
+    padded.map_cells[i] = [255, 255];
+    assert_eq!(v2.predict(&padded, q).unwrap(), base);
+    // ... and a valid slot's cell is read: another level changes the prediction.
+    let mut other = s.clone();
+    let j = other.map_mask.iter().position(|&m| m).unwrap();
+    other.map_cells[j][0] = (other.map_cells[j][0] + 1) % 5;
+    assert_ne!(v2.predict(&other, q).unwrap(), base);
+}
+
+#[test]
 fn bad_input_files_name_file_and_tensor() {
     use glam_engine::tensor::{read_tensors, write_tensors, OutTensor, Tensor};
     let (glam, _) = common::glam_tiny();

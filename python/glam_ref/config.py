@@ -7,6 +7,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 
+# Kinds of version-2 map tokens (0 surface, 1 frontier), and the most levels a model may have.
+TOKEN_KINDS = 2
+MAX_LEVELS = 16
+
+
 @dataclass
 class GlamConfig:
     d_f: int
@@ -24,6 +29,7 @@ class GlamConfig:
     max_abs_coord: int
     mrope_section: list[int] | None = None
     token_order_version: int = 1
+    levels: int | None = None
 
     def __post_init__(self):
         for name in ("d_f", "n", "h", "f", "q", "d_w", "d_a", "max_abs_coord"):
@@ -45,11 +51,26 @@ class GlamConfig:
             if len(ms) != 3 or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in ms):
                 raise ValueError(f"glam.json: mrope_section must be three integers >= 0, found {self.mrope_section!r}")
             self.mrope_section = ms
-        if self.token_order_version != 1:
-            raise ValueError(f"glam.json: token_order_version {self.token_order_version!r} is not supported (only 1)")
+        if self.token_order_version == 1:
+            if self.levels is not None:
+                raise ValueError("glam.json: levels is for token_order_version 2; version 1 has none")
+        elif self.token_order_version == 2:
+            if not isinstance(self.levels, int) or isinstance(self.levels, bool) or not 0 <= self.levels <= MAX_LEVELS:
+                raise ValueError(f"glam.json: token_order_version 2 needs levels 0..={MAX_LEVELS}, found {self.levels!r}")
+        else:
+            raise ValueError(f"glam.json: token_order_version {self.token_order_version!r} is not supported (1 or 2)")
+
+    @property
+    def cell_channels(self) -> int:
+        """The one-hot channels map_in takes after a token's feature: level (levels + 1) and kind
+        (TOKEN_KINDS) in version 2, none in version 1."""
+        return 0 if self.levels is None else self.levels + 1 + TOKEN_KINDS
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        d = dataclasses.asdict(self)
+        if d["levels"] is None:  # version 1's glam.json, as it always was
+            del d["levels"]
+        return d
 
     @classmethod
     def from_dict(cls, d: dict) -> "GlamConfig":

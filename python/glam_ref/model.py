@@ -12,14 +12,14 @@ import torch
 from torch import nn
 from transformers import Qwen3Config, Qwen3Model, Qwen3_5Config, Qwen3_5TextConfig, Qwen3_5TextModel
 
-from .config import GlamConfig
+from .config import TOKEN_KINDS, GlamConfig
 from .tokens import ContextLayout, context_layout, visual_query_positions, waypoint_query_positions
 from .waypoint import decode, make_decoder, make_encoder
 
 # glam.safetensors names, without the "glam." prefix, and their shapes.
 def glam_tensor_shapes(cfg: GlamConfig, hidden: int) -> dict:
     return {
-        "map_in.weight": [hidden, cfg.d_f], "map_in.bias": [hidden],
+        "map_in.weight": [hidden, cfg.d_f + cfg.cell_channels], "map_in.bias": [hidden],
         "pose_in.weight": [hidden, 4], "pose_in.bias": [hidden],
         "hist_embed": [cfg.h, hidden],
         "query_v": [cfg.f, hidden],
@@ -104,7 +104,7 @@ class GlamModel(nn.Module):
                                   else self.backbone.rotary_emb.mrope_section)
 
         c = glam_config
-        self.map_in = nn.Linear(c.d_f, hidden)
+        self.map_in = nn.Linear(c.d_f + c.cell_channels, hidden)
         self.pose_in = nn.Linear(4, hidden)
         self.hist_embed = nn.Parameter(torch.zeros(c.h, hidden))
         self.query_v = nn.Parameter(torch.zeros(c.f, hidden))
@@ -156,6 +156,19 @@ class GlamModel(nn.Module):
         shape("map_features", [hn, c.d_f])
         shape("map_coords", [hn, 3])
         shape("map_mask", [hn])
+        if c.levels is None:
+            if s.get("map_cells") is not None:
+                raise ValueError("map_cells: given to a token_order_version 1 model, whose tokens have no cells")
+        else:
+            if s.get("map_cells") is None:
+                raise ValueError(f"map_cells: missing (expected shape [{hn}, 2]: a token_order_version 2 model)")
+            shape("map_cells", [hn, 2])
+            valid = s["map_mask"].to(torch.bool)
+            cells = s["map_cells"].to(torch.int64)[valid]
+            if cells.numel() and (int(cells.min()) < 0 or int(cells[:, 0].max()) > c.levels
+                                  or int(cells[:, 1].max()) >= TOKEN_KINDS):
+                raise ValueError(f"map_cells: a valid slot's (level, kind) is outside level 0..={c.levels}, "
+                                 f"kind 0..{TOKEN_KINDS - 1}")
         if s["goal_ids"].ndim != 1:
             raise ValueError(f"goal_ids: expected shape [G], found {list(s['goal_ids'].shape)}")
         g = s["goal_ids"].shape[0]
@@ -192,6 +205,12 @@ class GlamModel(nn.Module):
         dtype = self.pose_in.weight.dtype  # the model's: f32, or bf16 for its bf16 yardstick
         pose = self.pose_in(s["pose"].to(dtype)[None])
         feats = s["map_features"].to(dtype)[lay.map_slots]
+        if self.cfg.levels is not None:
+            # Version 2: the cell's one-hot level and kind after the feature.
+            cells = s["map_cells"].to(torch.int64)[lay.map_slots]
+            level = nn.functional.one_hot(cells[:, 0], self.cfg.levels + 1)
+            kind = nn.functional.one_hot(cells[:, 1], TOKEN_KINDS)
+            feats = torch.cat([feats, level.to(dtype), kind.to(dtype)], dim=1)
         maps = self.map_in(feats) + self.hist_embed[lay.map_steps]
         return torch.cat([goal, pose, maps], dim=0)
 
@@ -267,7 +286,7 @@ class GlamModel(nn.Module):
         return self.heads(vis_h, wp_h, f, qn)
 
 
-SAMPLE_KEYS = ("map_features", "map_coords", "map_mask", "goal_ids", "goal_mask", "pose", "query_coords")
+SAMPLE_KEYS = ("map_features", "map_coords", "map_mask", "map_cells", "goal_ids", "goal_mask", "pose", "query_coords")
 TARGET_KEYS = ("target_map", "target_mask", "target_waypoints", "waypoint_mask")
 
 

@@ -1,4 +1,5 @@
-"""Token order, policy version 1 (docs/glam-model.md, "Token order").
+"""Token order (docs/glam-model.md, "Token order"), both versions: a version-2 token differs in its
+inputs (its cell), not in its order or position rule.
 
 Everything here is index bookkeeping; the embeddings themselves are built in model.py.
 Positions are 3-row integer tensors `[3, T]` (rows x, y, z; text-like tokens use (p, p, p)).

@@ -30,6 +30,8 @@ from .query_read import read_queries
 from .waypoint import normalize
 
 KEYS = SAMPLE_KEYS + TARGET_KEYS
+# Only a version-2 model's samples have cells.
+OPTIONAL_KEYS = ("map_cells",)
 
 
 # ---- data ----------------------------------------------------------------------------------
@@ -44,12 +46,16 @@ def load_split(samples_dirs: str | Path | list, split: str) -> dict:
         # The manifest names shards as the slicer saw them; the layout <split>/interval-<d>/<shard>
         # finds them wherever the folder is now.
         paths += [samples_dir.joinpath(*Path(shard).parts[-3:]) for shard in manifest["splits"][split]["shards"]]
-    rows = []
+    rows, keys = [], None
     for path in paths:
         with safe_open(path, "pt") as f:
-            missing = [k for k in KEYS if k not in f.keys()]
+            missing = [k for k in KEYS if k not in f.keys() and k not in OPTIONAL_KEYS]
             if missing:
                 raise ValueError(f"{path}: missing tensor {missing[0]}")
+            has = [k for k in KEYS if k in f.keys()]
+            if keys is not None and has != keys:
+                raise ValueError(f"{path}: tensors {has}, expected {keys} like {paths[0]}")
+            keys = has
             rows.append(f.get_slice(KEYS[0]).get_shape()[0])
     if not paths:
         raise ValueError(f"{', '.join(map(str, dirs))}: split {split!r} has no shards")
@@ -59,8 +65,8 @@ def load_split(samples_dirs: str | Path | list, split: str) -> dict:
     for path, n in zip(paths, rows):
         t = load_file(path)
         if out is None:
-            out = {k: torch.empty((sum(rows), *t[k].shape[1:]), dtype=t[k].dtype) for k in KEYS}
-        for k in KEYS:
+            out = {k: torch.empty((sum(rows), *t[k].shape[1:]), dtype=t[k].dtype) for k in keys}
+        for k in keys:
             if t[k].shape != (n, *out[k].shape[1:]) or t[k].dtype != out[k].dtype:
                 raise ValueError(f"{path}: tensor {k} is {t[k].dtype} {list(t[k].shape)}, expected "
                                  f"{out[k].dtype} {[n, *out[k].shape[1:]]} like {paths[0]}")
@@ -81,7 +87,7 @@ def count(data: dict) -> int:
 def batch_forward(model: GlamModel, batch: dict) -> dict:
     """future_map [B, F, Q, D_f] and waypoint_latents [B, F, D_w] of a batch, with gradients."""
     nb = count(batch)
-    samples = [{k: batch[k][b] for k in SAMPLE_KEYS} for b in range(nb)]
+    samples = [{k: batch[k][b] for k in SAMPLE_KEYS if k in batch} for b in range(nb)]
     lays = [model.layout(s) for s in samples]
     ctxs = [model.context_embeddings(s, lay) for s, lay in zip(samples, lays)]
     tmax = max(c.shape[0] for c in ctxs)

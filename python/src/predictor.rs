@@ -115,7 +115,8 @@ impl Predictor {
         self.glam.precision().name()
     }
 
-    /// The model's glam.json sizes: d_f, n, h, f, q, d_w, token_size, max_abs_coord.
+    /// The model's glam.json sizes: d_f, n, h, f, q, d_w, token_size, max_abs_coord,
+    /// token_order_version and levels (None in version 1).
     #[getter]
     fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let c = &self.glam.config;
@@ -128,6 +129,8 @@ impl Predictor {
         d.set_item("d_w", c.d_w)?;
         d.set_item("token_size", c.token_size)?;
         d.set_item("max_abs_coord", c.max_abs_coord)?;
+        d.set_item("token_order_version", c.token_order_version)?;
+        d.set_item("levels", c.levels)?;
         Ok(d)
     }
 

@@ -203,6 +203,7 @@ pub fn samples(
                     map_features: inputs.features,
                     map_coords: inputs.coords,
                     map_mask: inputs.mask,
+                    map_cells: vec![],
                     goal_mask: vec![true; goal_ids.len()],
                     goal_ids: goal_ids.to_vec(),
                     pose: [now.x, now.y, now.yaw.sin(), now.yaw.cos()],

@@ -181,6 +181,7 @@ impl Explorer for GlamExplorer {
             map_features: inputs.features,
             map_coords: inputs.coords,
             map_mask: inputs.mask,
+            map_cells: vec![],
             goal_mask: vec![true; goal_ids.len()],
             goal_ids,
             pose: [

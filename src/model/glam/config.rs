@@ -41,10 +41,27 @@ pub struct GlamConfig {
     /// Multi-section RoPE split; required for a `qwen3` backbone.
     #[serde(default)]
     pub mrope_section: Option<[usize; 3]>,
+    /// 1: map tokens are token voxels; 2: cells of the multi-resolution cut, each with its
+    /// level and kind (docs/glam-model.md, "Map tokens, version 2").
     pub token_order_version: u32,
+    /// Version 2's coarsest level: a map token's level is 0 ..= `levels`.
+    #[serde(default)]
+    pub levels: Option<u8>,
 }
 
+/// Kinds of version-2 map tokens (surface, frontier).
+pub const TOKEN_KINDS: usize = 2;
+
+/// The most levels a version-2 model may have (cells up to `token_size * 2^16`).
+const MAX_LEVELS: u8 = 16;
+
 impl GlamConfig {
+    /// The one-hot channels `map_in` takes after a token's feature: its level (`levels + 1`)
+    /// and its kind ([`TOKEN_KINDS`]) in version 2, none in version 1.
+    pub fn cell_channels(&self) -> usize {
+        self.levels.map_or(0, |l| usize::from(l) + 1 + TOKEN_KINDS)
+    }
+
     pub fn from_file(path: &Path) -> Result<Self, ModelError> {
         let text =
             std::fs::read_to_string(path).map_err(|source| crate::tensor::TensorError::Io {
@@ -61,11 +78,27 @@ impl GlamConfig {
             field: field.into(),
             reason,
         };
-        if cfg.token_order_version != 1 {
-            return Err(err(
-                "token_order_version",
-                format!("{} is not supported (expected 1)", cfg.token_order_version),
-            ));
+        match (cfg.token_order_version, cfg.levels) {
+            (1, None) => {}
+            (1, Some(_)) => {
+                return Err(err(
+                    "levels",
+                    "is for token_order_version 2; version 1 has none".into(),
+                ))
+            }
+            (2, Some(l)) if l <= MAX_LEVELS => {}
+            (2, l) => {
+                return Err(err(
+                    "levels",
+                    format!("token_order_version 2 needs levels 0..={MAX_LEVELS}, found {l:?}"),
+                ))
+            }
+            (v, _) => {
+                return Err(err(
+                    "token_order_version",
+                    format!("{v} is not supported (expected 1 or 2)"),
+                ))
+            }
         }
         for (field, v) in [
             ("d_f", cfg.d_f),

@@ -8,10 +8,11 @@ use crate::tensor::{read_tensors, write_tensors, FileTensor, OutTensor, Tensor};
 
 use crate::model::{GlamConfig, ModelError, Prediction, Sample, Scores, Targets};
 
-const NAMES: [&str; 11] = [
+const NAMES: [&str; 12] = [
     "map_features",
     "map_coords",
     "map_mask",
+    "map_cells",
     "goal_ids",
     "goal_mask",
     "pose",
@@ -70,6 +71,23 @@ impl Reader {
             return Err(self.err(name, format!("values must be 0 or 1, found {x}")));
         }
         Ok(Some(v.data.iter().map(|&x| x == 1).collect()))
+    }
+
+    /// `[.., 2]` (level, kind) pairs, each a byte.
+    fn cells(&mut self, name: &str, shape: &[usize]) -> Result<Option<Vec<[u8; 2]>>, ModelError> {
+        let Some(t) = self.take(name, shape)? else {
+            return Ok(None);
+        };
+        let v = t.to_i64()?;
+        if let Some(x) = v.data.iter().find(|&&x| u8::try_from(x).is_err()) {
+            return Err(self.err(name, format!("values must be 0..=255, found {x}")));
+        }
+        Ok(Some(
+            v.data
+                .chunks_exact(2)
+                .map(|c| [c[0] as u8, c[1] as u8])
+                .collect(),
+        ))
     }
 
     fn coords(&mut self, name: &str, shape: &[usize]) -> Result<Vec<[i32; 3]>, ModelError> {
@@ -158,6 +176,23 @@ impl GlamBatch {
                 format!("missing (expected shape [{b}, {slots}])"),
             )
         })?;
+        let cells = match (r.cells("map_cells", &[b, slots, 2])?, cfg.levels) {
+            (None, Some(_)) => {
+                return Err(r.err(
+                    "map_cells",
+                    format!(
+                        "missing (expected shape [{b}, {slots}, 2]: a token_order_version 2 model)"
+                    ),
+                ))
+            }
+            (Some(_), None) => {
+                return Err(r.err(
+                    "map_cells",
+                    "given to a token_order_version 1 model, whose tokens have no cells".into(),
+                ))
+            }
+            (cells, _) => cells.unwrap_or_default(),
+        };
         let pose = r.need("pose", &[b, 4])?.to_f32()?;
         let queries = r.coords("query_coords", &[b, f, q, 3])?;
         let (goal_ids, goal_mask, g) = match goal {
@@ -215,6 +250,10 @@ impl GlamBatch {
                 map_features: features.data[s * slots * d..(s + 1) * slots * d].to_vec(),
                 map_coords: coords[s * slots..(s + 1) * slots].to_vec(),
                 map_mask: map_mask[s * slots..(s + 1) * slots].to_vec(),
+                map_cells: cells
+                    .get(s * slots..(s + 1) * slots)
+                    .unwrap_or_default()
+                    .to_vec(),
                 goal_ids: goal_ids[s * g..(s + 1) * g].to_vec(),
                 goal_mask: goal_mask[s * g..(s + 1) * g].to_vec(),
                 pose: [p[0], p[1], p[2], p[3]],
@@ -296,6 +335,11 @@ impl GlamBatch {
             .flat_map(|s| s.map_coords.iter().flatten().copied())
             .collect();
         let mask = flags(&mut self.samples.iter().flat_map(|s| s.map_mask.iter().copied()));
+        let cells: Vec<u8> = self
+            .samples
+            .iter()
+            .flat_map(|s| s.map_cells.iter().flatten().copied())
+            .collect();
         let mut ids = vec![0i64; b * g];
         let mut gmask = vec![0u8; b * g];
         for (i, s) in self.samples.iter().enumerate() {
@@ -328,6 +372,10 @@ impl GlamBatch {
                 OutTensor::I32(vec![b, f, q, 3], &queries),
             ),
         ];
+        // Only a version-2 batch has cells, every sample of it.
+        if !cells.is_empty() {
+            out.push(("map_cells".into(), OutTensor::U8(vec![b, slots, 2], &cells)));
+        }
         let t = self.targets.as_deref().unwrap_or(&[]);
         let target_map = Tensor::new(
             &[b, f, q, d],

@@ -40,6 +40,8 @@ pub struct Sample {
     pub map_coords: Vec<[i32; 3]>,
     /// `[H*N]`, true = valid slot.
     pub map_mask: Vec<bool>,
+    /// `[H*N]` (level, kind) of each slot's cell, for a version-2 model; empty for version 1.
+    pub map_cells: Vec<[u8; 2]>,
     /// `[G]` goal token ids.
     pub goal_ids: Vec<i64>,
     /// `[G]`, true = valid goal token.
@@ -340,6 +342,16 @@ impl Glam {
         )?;
         shape("map_coords", s.map_coords.len(), slots, "slots (H*N)")?;
         shape("map_mask", s.map_mask.len(), slots, "slots (H*N)")?;
+        match c.levels {
+            None if !s.map_cells.is_empty() => {
+                return Err(ModelError::input(
+                    "map_cells",
+                    "given to a token_order_version 1 model, whose tokens have no cells",
+                ))
+            }
+            None => {}
+            Some(_) => shape("map_cells", s.map_cells.len(), slots, "slots (H*N)")?,
+        }
         shape(
             "goal_mask",
             s.goal_mask.len(),
@@ -382,6 +394,21 @@ impl Glam {
             "map_coords",
             &valid.iter().map(|&i| s.map_coords[i]).collect::<Vec<_>>(),
         )?;
+        if let Some(levels) = c.levels {
+            if let Some(&i) = valid.iter().find(|&&i| {
+                let [level, kind] = s.map_cells[i];
+                level > levels || usize::from(kind) >= config::TOKEN_KINDS
+            }) {
+                return Err(ModelError::input(
+                    "map_cells",
+                    format!(
+                        "slot {i} has (level, kind) {:?}, expected level 0..={levels} and kind 0..{}",
+                        s.map_cells[i],
+                        config::TOKEN_KINDS
+                    ),
+                ));
+            }
+        }
         let goal = s.goal_mask.iter().filter(|&&m| m).count();
         let context = goal + 1 + valid.len();
         if let Some(max) = self
@@ -436,14 +463,18 @@ impl Glam {
         for h in 0..c.h {
             let step = h * c.n..(h + 1) * c.n;
             let order = select_tokens(&s.map_coords[step.clone()], &s.map_mask[step.clone()], None);
-            let feats: Vec<f32> = order
-                .iter()
-                .flat_map(|&i| {
-                    s.map_features[(h * c.n + i) * c.d_f..][..c.d_f]
-                        .iter()
-                        .copied()
-                })
-                .collect();
+            // Version 2: the feature, then the one-hot level and kind of the token's cell.
+            let width = c.d_f + c.cell_channels();
+            let mut feats = vec![0.0f32; order.len() * width];
+            for (row, &i) in feats.chunks_exact_mut(width).zip(&order) {
+                let slot = h * c.n + i;
+                row[..c.d_f].copy_from_slice(&s.map_features[slot * c.d_f..][..c.d_f]);
+                if let Some(levels) = c.levels {
+                    let [level, kind] = s.map_cells[slot];
+                    row[c.d_f + usize::from(level)] = 1.0;
+                    row[c.d_f + usize::from(levels) + 1 + usize::from(kind)] = 1.0;
+                }
+            }
             steps.push((h, feats));
             for &i in &order {
                 for (r, v) in pos.iter_mut().zip(s.map_coords[h * c.n + i]) {
@@ -453,9 +484,9 @@ impl Glam {
         }
         let inputs = ContextInputs { head, steps, pos };
         let cache = self.either(
-            |g| Ok(Cache::Gpu(g.input.prefill(&g.backbone, &inputs, c.d_f)?)),
+            |g| Ok(Cache::Gpu(g.input.prefill(&g.backbone, &inputs)?)),
             || {
-                let cache = self.input.prefill(&self.backbone, &inputs, c.d_f)?;
+                let cache = self.input.prefill(&self.backbone, &inputs)?;
                 Ok(Cache::Cpu(cache))
             },
         )?;
@@ -553,7 +584,7 @@ impl Glam {
                 |g| read_on(&g.backbone, &g.heads, cache, &embeds, pos, sizes),
                 || match &ctx.replay {
                     Some(inputs) => {
-                        let cache = self.input.prefill(&self.backbone, inputs, c.d_f)?;
+                        let cache = self.input.prefill(&self.backbone, inputs)?;
                         read_on(&self.backbone, &self.heads, &cache, &embeds, pos, sizes)
                     }
                     None => Err(ModelError::input(
