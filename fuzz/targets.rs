@@ -4,11 +4,12 @@
 
 use std::path::{Path, PathBuf};
 
-use glam_engine::data::{samples, QuerySampling, Recording, SliceConfig};
+use glam_engine::data::{samples, QuerySampling, Recording, SliceConfig, QUERY_RADIUS};
 use glam_engine::memory::Memory;
 use glam_engine::model::{Glam, GlamBatch, GlamConfig};
 use glam_engine::sim::EpisodeSet;
-use glam_engine::tokens::{map_tokens, TokenHistory};
+use glam_engine::tokens::lod::HistoryLayout;
+use glam_engine::tokens::{map_tokens, TokenHistory, TokenPolicy};
 
 /// One target: its name, the file it writes the input to (under a scratch folder), and the
 /// parser it calls on that file.
@@ -88,6 +89,12 @@ fn recording(file: &Path) -> Result<(), String> {
         shard_size: 4,
         // The selection with the more paths: it takes both the unseen and the nearest tokens.
         queries: QuerySampling::Unseen,
+        // Both kinds of history step: the cut now, the nearest voxels before.
+        policy: TokenPolicy::Cut {
+            levels: 3,
+            layout: HistoryLayout::NowPlusLocal,
+        },
+        query_radius: QUERY_RADIUS,
     };
     samples(&rec, &cfg, 1, &[1, 2])
         .map(|_| ())
@@ -100,7 +107,7 @@ fn memory(file: &Path) -> Result<(), String> {
     memory
         .render(&file.with_extension("png"), 10.0, Some([0.1, 1.5]))
         .map_err(|e| e.to_string())?;
-    let mut history = TokenHistory::new(1, 64, 0.2, memory.voxels.d_f);
+    let mut history = TokenHistory::new(1, 64, 0.2, memory.voxels.d_f, TokenPolicy::Nearest);
     history.push(map_tokens(&memory.voxels, 0.2));
     history.assemble(&nalgebra::Isometry3::identity());
     Ok(())

@@ -6,13 +6,15 @@ use std::path::PathBuf;
 
 use glam_engine::data::{
     record_expert, samples, Encoding, MapConfig, QuerySampling, RecordedStep, Recorder, Recording,
-    SliceConfig,
+    SliceConfig, QUERY_RADIUS,
 };
 use glam_engine::memory::{Memory, MemoryConfig};
+use glam_engine::nav::AgentConfig;
 use glam_engine::perception::Perception;
+use glam_engine::planner::map_frontier;
 use glam_engine::robot::{Action, Environment, Pose};
 use glam_engine::sim::{generate, Homes, SimConfig, Simulator, Split, SyntheticFeatures};
-use glam_engine::tokens::{map_tokens, StepTokens};
+use glam_engine::tokens::{map_tokens, StepTokens, TokenPolicy};
 
 fn tmp(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name)
@@ -183,6 +185,8 @@ fn a_truncated_recording_is_an_error_that_names_the_file_and_slicing_goes_on() {
         max_abs_coord: 128,
         shard_size: 5,
         queries: QuerySampling::Nearest,
+        policy: TokenPolicy::Nearest,
+        query_radius: QUERY_RADIUS,
     };
     let out = tmp("sliced");
     let _ = std::fs::remove_dir_all(&out);
@@ -225,8 +229,9 @@ fn scripted() -> Recording {
             tokens: StepTokens {
                 centers: vec![[5.0, 1.0, 0.5]],
                 features: vec![t as f32],
+                frontier: vec![],
             },
-            frontier: vec![],
+            frontier_targets: vec![],
             expert: None,
         })
         .collect();
@@ -252,6 +257,8 @@ fn slicing_gives_closed_form_counts_and_robot_frame_waypoints_within_the_episode
         max_abs_coord: 128,
         shard_size: 8,
         queries: QuerySampling::Nearest,
+        policy: TokenPolicy::Nearest,
+        query_radius: QUERY_RADIUS,
     };
     for d in [1usize, 3] {
         let s = samples(&rec, &cfg, d, &[7, 8]).unwrap();
@@ -309,9 +316,60 @@ fn growing() -> Recording {
         step.tokens = StepTokens {
             centers: (0..=t).map(|i| [0.5 * i as f32 + 0.25, 1.0, 0.5]).collect(),
             features: (0..=t).map(|i| i as f32).collect(),
+            frontier: vec![],
         };
     }
     rec
+}
+
+#[test]
+fn frontier_queries_ask_at_the_frontier_for_what_the_horizon_reveals_around_it() {
+    let mut rec = growing();
+    // One frontier target a step, 1.5 m ahead of the newest token.
+    for (t, step) in rec.steps.iter_mut().enumerate() {
+        step.frontier_targets = vec![[0.5 * (t + 3) as f32 + 0.25, 1.0]];
+    }
+    let (q, d) = (2usize, 2usize);
+    let cfg = SliceConfig {
+        h: 2,
+        n: 4,
+        f: 2,
+        q,
+        d_f: 1,
+        intervals: vec![d],
+        max_abs_coord: 128,
+        shard_size: 8,
+        queries: QuerySampling::Frontier,
+        policy: TokenPolicy::Nearest,
+        query_radius: 0.6,
+    };
+    let s = samples(&rec, &cfg, d, &[7]).unwrap();
+    assert!(!s.is_empty());
+    for (i, (sample, queries, targets)) in s.iter().enumerate() {
+        let t = d + i;
+        let x = sample.pose[0];
+        let target_x = 0.5 * (t + 3) as f32 + 0.25;
+        for k in 0..2 {
+            let u = t + (k + 1) * d;
+            // Tokens t+1..=u are new at u; those within 0.6 m of the target are t+2..=t+4.
+            let revealed: Vec<usize> = (t + 1..=u)
+                .filter(|&j| (t + 2..=t + 4).contains(&j))
+                .collect();
+            let at = k * q;
+            assert_eq!(
+                queries[at],
+                [((target_x - x) / 0.2).floor() as i32, 5, 2],
+                "t {t}: asked at the frontier target, 0.5 m up"
+            );
+            assert_eq!(targets.target_mask[at], !revealed.is_empty(), "t {t} k {k}");
+            if !revealed.is_empty() {
+                let mean = revealed.iter().sum::<usize>() as f32 / revealed.len() as f32;
+                assert!((targets.target_map[at] - mean).abs() < 1e-6, "t {t} k {k}");
+            }
+            // One frontier, so the second query slot is padding.
+            assert!(!targets.target_mask[at + 1]);
+        }
+    }
 }
 
 #[test]
@@ -328,6 +386,8 @@ fn unseen_queries_take_the_future_tokens_the_present_map_lacks_first_then_the_ne
         max_abs_coord: 128,
         shard_size: 8,
         queries: QuerySampling::Unseen,
+        policy: TokenPolicy::Nearest,
+        query_radius: QUERY_RADIUS,
     };
     let s = samples(&rec, &cfg, d, &[7]).unwrap();
     assert_eq!(s.len(), 20 - d - 2 * d);
@@ -447,7 +507,7 @@ fn frontier_agent(sim: &Simulator, ep: &glam_engine::sim::Episode) -> glam_engin
         Box::new(|| {
             (
                 Memory::new(&MemoryConfig::default(), 8),
-                TokenHistory::new(2, 8, 0.1, 8),
+                TokenHistory::new(2, 8, 0.1, 8, TokenPolicy::Nearest),
             )
         }),
     );
@@ -581,12 +641,29 @@ fn a_hard_episode_records_in_at_most_150_kb_a_step_and_reads_back_to_the_simulat
         mask_stride: 4,
     };
     let mut memory = Memory::new(&MemoryConfig::default(), 32);
+    let mut visited = vec![];
+    let agent = AgentConfig::default();
     for (t, s) in rec.steps.iter().enumerate() {
         perception
             .update(&mut memory, &obs, t as u64, &mut Default::default())
             .unwrap();
         let want = map_tokens(&memory.voxels, 0.1);
-        assert!(s.tokens == want, "step {t}: the map read back differs");
+        assert!(
+            s.tokens.centers == want.centers && s.tokens.features == want.features,
+            "step {t}: the map read back differs"
+        );
+        visited.push([obs.pose.x, obs.pose.y]);
+        let frontier = map_frontier(
+            &memory.voxels,
+            &visited,
+            &agent.grid,
+            agent.min_frontier_cells,
+        );
+        assert_eq!(s.tokens.frontier, frontier.cells, "step {t}: the frontier");
+        assert_eq!(
+            s.frontier_targets, frontier.targets,
+            "step {t}: the frontier's targets"
+        );
         if let Some(a) = s.action {
             obs = live.step(a).unwrap();
         }
@@ -636,6 +713,8 @@ fn an_agents_states_relabelled_with_the_experts_walk_slice_to_the_experts_waypoi
         max_abs_coord: 128,
         shard_size: 64,
         queries: QuerySampling::Nearest,
+        policy: TokenPolicy::Nearest,
+        query_radius: QUERY_RADIUS,
     };
     let ep = generate(Split::Val, Homes::Easy, 1, 23, 0.88).remove(0);
     let mut sim = Simulator::new(small());

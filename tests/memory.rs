@@ -8,7 +8,7 @@ use glam_engine::memory::{
     back_project, Cloud, DepthView, Features, MemoryConfig, Occupancy, VoxelMap,
 };
 use glam_engine::robot::Intrinsics;
-use glam_engine::tokens::{map_tokens, StepTokens, TokenHistory};
+use glam_engine::tokens::{map_tokens, StepTokens, TokenHistory, TokenPolicy};
 
 const K: Intrinsics = Intrinsics {
     fx: 50.0,
@@ -235,8 +235,9 @@ fn tokens_are_coarsened_ordered_cut_and_padded() {
     let far_first = StepTokens {
         centers: vec![[3.1, 0.1, 0.1], [-0.3, 0.1, 0.1], [1.1, 0.1, 0.1]],
         features: vec![30.0, -3.0, 11.0],
+        frontier: vec![],
     };
-    let mut hist = TokenHistory::new(3, 2, 0.2, 1);
+    let mut hist = TokenHistory::new(3, 2, 0.2, 1, TokenPolicy::Nearest);
     hist.push(step);
     hist.push(far_first);
     let inputs = hist.assemble(&Isometry3::identity());

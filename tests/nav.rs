@@ -17,7 +17,7 @@ use glam_engine::sim::{
     generate, Box3, DetectorConfig, EpisodeMetrics, Homes, Object, Room, RoomType, Scene,
     SimConfig, Simulator, Split, SyntheticFeatures,
 };
-use glam_engine::tokens::TokenHistory;
+use glam_engine::tokens::{TokenHistory, TokenPolicy};
 
 fn agent(sim: &Simulator, explorer: Box<dyn Explorer>) -> NavAgent {
     let mut service = SyntheticFeatures::new(16, 1);
@@ -33,7 +33,7 @@ fn agent(sim: &Simulator, explorer: Box<dyn Explorer>) -> NavAgent {
         Box::new(|| {
             (
                 Memory::new(&MemoryConfig::default(), 16),
-                TokenHistory::new(2, 16, 0.1, 16),
+                TokenHistory::new(2, 16, 0.1, 16, TokenPolicy::Nearest),
             )
         }),
     )

@@ -10,6 +10,8 @@ from pathlib import Path
 # Kinds of version-2 map tokens (0 surface, 1 frontier), and the most levels a model may have.
 TOKEN_KINDS = 2
 MAX_LEVELS = 16
+# How a version-2 sample's history steps are filled (the engine's tokens::lod::HistoryLayout).
+HISTORY_LAYOUTS = ("full", "now-plus-local")
 
 
 @dataclass
@@ -30,6 +32,7 @@ class GlamConfig:
     mrope_section: list[int] | None = None
     token_order_version: int = 1
     levels: int | None = None
+    history_layout: str | None = None  # version 2: "full" (the default) or "now-plus-local"
 
     def __post_init__(self):
         for name in ("d_f", "n", "h", "f", "q", "d_w", "d_a", "max_abs_coord"):
@@ -54,7 +57,11 @@ class GlamConfig:
         if self.token_order_version == 1:
             if self.levels is not None:
                 raise ValueError("glam.json: levels is for token_order_version 2; version 1 has none")
+            if self.history_layout is not None:
+                raise ValueError("glam.json: history_layout is for token_order_version 2; version 1 has none")
         elif self.token_order_version == 2:
+            if self.history_layout not in (None, *HISTORY_LAYOUTS):
+                raise ValueError(f"glam.json: history_layout must be one of {HISTORY_LAYOUTS}, found {self.history_layout!r}")
             if not isinstance(self.levels, int) or isinstance(self.levels, bool) or not 0 <= self.levels <= MAX_LEVELS:
                 raise ValueError(f"glam.json: token_order_version 2 needs levels 0..={MAX_LEVELS}, found {self.levels!r}")
         else:
@@ -68,8 +75,9 @@ class GlamConfig:
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
-        if d["levels"] is None:  # version 1's glam.json, as it always was
-            del d["levels"]
+        for name in ("levels", "history_layout"):  # version 1's glam.json, as it always was
+            if d[name] is None:
+                del d[name]
         return d
 
     @classmethod

@@ -8,7 +8,7 @@ use glam_engine::memory::{questions, Memory as Engine, MemoryConfig, Retrieval};
 use glam_engine::nav::Timings;
 use glam_engine::perception::Perception;
 use glam_engine::robot::{Pose, ProvidedFeatures};
-use glam_engine::tokens::{map_tokens, TokenHistory};
+use glam_engine::tokens::{map_tokens, TokenHistory, TokenPolicy};
 use numpy::{IntoPyArray, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -165,7 +165,7 @@ impl Memory {
             yaw: p[2],
         }
         .robot_to_world();
-        let mut history = TokenHistory::new(h, n, token_size, self.memory.voxels.d_f);
+        let mut history = TokenHistory::new(h, n, token_size, self.memory.voxels.d_f, TokenPolicy::Nearest);
         history.push(map_tokens(&self.memory.voxels, token_size));
         let inputs = history.assemble(&robot);
         let d = PyDict::new(py);

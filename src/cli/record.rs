@@ -9,8 +9,9 @@ use rayon::prelude::*;
 
 use crate::data::{
     record_episode, record_expert, slice, DataError, MapConfig, QuerySampling, SliceConfig,
+    QUERY_RADIUS,
 };
-use crate::model::{Glam, GlamConfig};
+use crate::model::{GlamConfig, GoalTokenizer};
 use crate::nav::AgentKind;
 use crate::sim::{EpisodeSet, SimConfig, Simulator};
 
@@ -59,6 +60,10 @@ pub struct SliceArgs {
     /// step has not seen (where the explorer asks).
     #[arg(long, value_enum, default_value_t = QuerySampling::default())]
     queries: QuerySampling,
+    /// With `--queries frontier`: how far from a frontier target (m) the newly seen token
+    /// voxels make its target.
+    #[arg(long, default_value_t = QUERY_RADIUS)]
+    query_radius: f32,
     /// Write the waypoint scales s_x, s_y estimated on the training split into this model
     /// directory's glam.json.
     #[arg(long)]
@@ -193,8 +198,10 @@ pub(crate) fn recordings_in(dir: &std::path::Path) -> Result<Vec<PathBuf>, Strin
 }
 
 pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
-    let glam = Glam::load(&args.model)?;
-    let mut cfg = SliceConfig::from_model(&glam.config, args.intervals.clone());
+    // Only the sizes and the tokenizer: the weights play no part in slicing.
+    let config = GlamConfig::from_file(&args.model.join("glam.json"))?;
+    let tokenizer = GoalTokenizer::from_file(&args.model.join("tokenizer.json"))?;
+    let mut cfg = SliceConfig::from_model(&config, args.intervals.clone());
     if let Some(h) = args.history {
         if h != cfg.h {
             return Err(format!("--history {h}: the model takes H = {}", cfg.h).into());
@@ -202,9 +209,10 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
     }
     cfg.shard_size = args.shard_size.max(1);
     cfg.queries = args.queries;
+    cfg.query_radius = args.query_radius;
     let files = recordings_in(&args.recordings)?;
     let progress = bar(files.len(), "slice");
-    let tokenize = |text: &str| glam.tokenize(text).map_err(DataError::from);
+    let tokenize = |text: &str| tokenizer.encode(text).map_err(DataError::from);
     let outcome = slice(&files, &cfg, &tokenize, &args.out, &|i, _| {
         progress.set_position(i as u64)
     })?;
@@ -223,7 +231,7 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
         .map(|k| format!(" interval {k} |"))
         .collect();
     println!(
-        "| split | scenes | episodes | steps | samples |{columns} shards |\n|---|---|---|---|---|{}---|",
+        "| split | scenes | episodes | steps | samples |{columns} shards | farthest token m (p10/50/90) | query m (p10/50/90) |\n|---|---|---|---|---|{}---|---|---|",
         "---|".repeat(intervals.len())
     );
     for (split, s) in stats {
@@ -231,13 +239,16 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
             .iter()
             .map(|k| format!(" {} |", s.per_interval.get(k).copied().unwrap_or(0)))
             .collect();
+        let q = |v: [f32; 3]| format!("{:.2} / {:.2} / {:.2}", v[0], v[1], v[2]);
         println!(
-            "| {split} | {} | {} | {} | {} |{cells} {} |",
+            "| {split} | {} | {} | {} | {} |{cells} {} | {} | {} |",
             s.scenes,
             s.episodes,
             s.steps,
             s.samples,
-            s.shards.len()
+            s.shards.len(),
+            q(s.farthest_token_m),
+            q(s.query_m)
         );
     }
     let manifest_path = args.out.join("manifest.json");

@@ -80,16 +80,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
                 let to_world = s.pose.robot_to_world();
                 policies
                     .iter()
-                    .map(|&p| {
-                        step_reach(
-                            &s.tokens,
-                            &s.frontier,
-                            &to_world,
-                            rec.token_size,
-                            rec.d_f,
-                            p,
-                        )
-                    })
+                    .map(|&p| step_reach(&s.tokens, &to_world, rec.token_size, rec.d_f, p))
                     .collect()
             })
             .collect();

@@ -8,7 +8,7 @@
 use crate::memory::{Memory, MemoryConfig};
 use crate::nav::AgentConfig;
 use crate::perception::Perception;
-use crate::planner::{frontiers, PlanGrid};
+use crate::planner::{map_frontier, MapFrontier};
 use crate::sim::{Scene, SyntheticFeatures};
 use crate::tokens::{map_tokens, StepTokens};
 
@@ -65,16 +65,16 @@ impl MapConfig {
         map_tokens(&memory.voxels, self.token_size)
     }
 
-    /// The frontier cells of an agent's planning grid over `memory`, the robot having stood on
-    /// `visited`: their centres (world x, y). The agent's grid also blocks where it collided,
-    /// which changes what is passable, not what is known.
-    pub fn frontier(&self, memory: &Memory, visited: &[[f32; 2]]) -> Vec<[f32; 2]> {
+    /// The frontier of an agent's planning grid over `memory`, the robot having stood on
+    /// `visited`, with the agent's default grid and cluster size.
+    pub fn frontier(&self, memory: &Memory, visited: &[[f32; 2]]) -> MapFrontier {
         let agent = AgentConfig::default();
-        let grid = PlanGrid::around(&memory.voxels, &agent.grid, visited);
-        frontiers(&grid, agent.min_frontier_cells)
-            .iter()
-            .flat_map(|f| f.cells.iter().map(|&c| grid.centre(c)))
-            .collect()
+        map_frontier(
+            &memory.voxels,
+            visited,
+            &agent.grid,
+            agent.min_frontier_cells,
+        )
     }
 }
 

@@ -19,6 +19,7 @@ pub use record::{record_episode, record_expert, Encoding, Recorded, Recorder};
 pub use score::{part, score_shards, shard_files, ScoreRow, ScoreSummary};
 pub use slice::{
     samples, slice, QuerySampling, SliceConfig, SliceOutcome, SliceStats, SlicedSample,
+    QUERY_RADIUS,
 };
 
 #[derive(Debug, thiserror::Error)]

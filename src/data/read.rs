@@ -23,10 +23,11 @@ pub struct RecordedStep {
     pub pose: Pose,
     /// None at the last step.
     pub action: Option<Action>,
+    /// The map tokens, with the frontier cells after this step's update as an agent's grid
+    /// has them ([`MapConfig::frontier`]).
     pub tokens: StepTokens,
-    /// The planner's frontier cells after this step's update (world x, y of their centres),
-    /// as an agent's grid has them ([`MapConfig::frontier`]).
-    pub frontier: Vec<[f32; 2]>,
+    /// That frontier's cluster targets, where an explorer sends the robot and asks GLaM.
+    pub frontier_targets: Vec<[f32; 2]>,
     /// The expert's walk from this pose, in a recording made with `--relabel`: the pose after
     /// each of its next actions (empty where no walk reaches the goal).
     pub expert: Option<Vec<Pose>>,
@@ -231,7 +232,7 @@ impl Recording {
                         format!("step {s}: rebuilding the map: {e}"),
                     )
                 })?;
-            let tokens = map.tokens(&memory);
+            let mut tokens = map.tokens(&memory);
             let got = digest(&tokens);
             if tokens.centers.len() != check.tokens || got != check.digest {
                 return Err(topic_err(
@@ -246,10 +247,12 @@ impl Recording {
                 ));
             }
             visited.push([check.pose.x, check.pose.y]);
+            let frontier = map.frontier(&memory, &visited);
+            tokens.frontier = frontier.cells;
             steps.push(RecordedStep {
                 pose,
                 action,
-                frontier: map.frontier(&memory, &visited),
+                frontier_targets: frontier.targets,
                 tokens,
                 expert: walks.remove(&s),
             });

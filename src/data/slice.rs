@@ -11,9 +11,13 @@ use nalgebra::Point3;
 use rayon::prelude::*;
 
 use crate::model::{GlamBatch, GlamConfig, Sample, Targets};
-use crate::tokens::{assemble, nearest_in_frame, StepTokens};
+use crate::tokens::{nearest_in_frame, query_coord, StepTokens, TokenPolicy};
 
 use super::{DataError, Recording};
+
+/// [`SliceConfig::query_radius`]'s default (m): about what the robot's cameras reveal beyond a
+/// frontier on reaching it.
+pub const QUERY_RADIUS: f32 = 1.0;
 
 /// The most recordings read at once.
 const MAX_READ_WINDOW: usize = 4;
@@ -31,6 +35,11 @@ pub struct SliceConfig {
     /// Samples per shard.
     pub shard_size: usize,
     pub queries: QuerySampling,
+    /// The model's map tokens.
+    pub policy: TokenPolicy,
+    /// [`QuerySampling::Frontier`]: how far from a frontier target (m, in the floor plane) the
+    /// newly seen token voxels make its target.
+    pub query_radius: f32,
 }
 
 /// Which of a future step's tokens become a sample's Q queries. The explorer asks about
@@ -45,6 +54,11 @@ pub enum QuerySampling {
     /// The tokens of step t + k d that step t's map does not hold, nearest first; then, for
     /// the slots left, the nearest of those it holds.
     Unseen,
+    /// Step t's frontier targets, nearest first, where an explorer sends the robot and asks
+    /// GLaM (at [`query_coord`]); each one's target the mean feature of the token voxels that
+    /// step t + k d holds and step t does not within `query_radius` of it, masked where there
+    /// are none.
+    Frontier,
 }
 
 impl SliceConfig {
@@ -59,6 +73,8 @@ impl SliceConfig {
             max_abs_coord: cfg.max_abs_coord,
             shard_size: 256,
             queries: QuerySampling::default(),
+            policy: cfg.token_policy(),
+            query_radius: QUERY_RADIUS,
         }
     }
 }
@@ -73,6 +89,21 @@ pub struct SliceStats {
     /// Samples per prediction interval.
     pub per_interval: BTreeMap<usize, usize>,
     pub shards: Vec<PathBuf>,
+    /// What the samples reach, in the floor plane from the robot (m, 10th, 50th and 90th
+    /// percentiles over samples): each sample's farthest valid map token, and every valid
+    /// query (one with a target).
+    pub farthest_token_m: [f32; 3],
+    pub query_m: [f32; 3],
+}
+
+/// The 10th, 50th and 90th percentiles (0 for none).
+fn deciles(mut v: Vec<f32>) -> [f32; 3] {
+    v.sort_by(f32::total_cmp);
+    [0.1, 0.5, 0.9].map(|p| {
+        v.get(((v.len().saturating_sub(1)) as f32 * p).round() as usize)
+            .copied()
+            .unwrap_or(0.0)
+    })
 }
 
 /// A sample with its query coords `[F*Q]` and targets.
@@ -102,7 +133,7 @@ pub fn samples(
     // of a future step's tokens a step lacks is one merge of the two.
     let sorted: Vec<Vec<([u32; 3], usize)>> = match cfg.queries {
         QuerySampling::Nearest => vec![],
-        QuerySampling::Unseen => rec
+        QuerySampling::Unseen | QuerySampling::Frontier => rec
             .steps
             .par_iter()
             .map(|s| {
@@ -142,7 +173,21 @@ pub fn samples(
                 .rev()
                 .map(|k| &rec.steps[t - k * interval].tokens)
                 .collect();
-            let mut inputs = assemble(&steps, h, cfg.n, rec.token_size, d, &to_world);
+            // Step t's frontier targets, nearest first, at most Q.
+            let targets_now: Vec<[f32; 2]> = {
+                let mut v = rec.steps[t].frontier_targets.clone();
+                let d2 = |p: &[f32; 2]| (p[0] - now.x).powi(2) + (p[1] - now.y).powi(2);
+                v.sort_by(|a, b| {
+                    d2(a)
+                        .total_cmp(&d2(b))
+                        .then(a.map(f32::to_bits).cmp(&b.map(f32::to_bits)))
+                });
+                v.truncate(q);
+                v
+            };
+            let mut inputs = cfg
+                .policy
+                .assemble(&steps, h, cfg.n, rec.token_size, d, &to_world);
             inputs.drop_beyond(cfg.max_abs_coord);
             let mut queries = vec![[0i32; 3]; f * q];
             let mut target_map = vec![0.0f32; f * q * d];
@@ -166,6 +211,38 @@ pub fn samples(
                         let mut chosen = nearest(&|i| new[i], q);
                         chosen.extend(nearest(&|i| !new[i], q - chosen.len()));
                         chosen
+                    }
+                    QuerySampling::Frontier => {
+                        let new = unseen(t, t + (k + 1) * interval);
+                        for (slot, &p) in targets_now.iter().enumerate() {
+                            let at = k * q + slot;
+                            queries[at] =
+                                query_coord(p, &to_robot, rec.token_size, cfg.max_abs_coord);
+                            let near = (0..centers.len()).filter(|&i| {
+                                new[i]
+                                    && (centers[i][0] - p[0]).hypot(centers[i][1] - p[1])
+                                        <= cfg.query_radius
+                            });
+                            let mut sum = vec![0.0f64; d];
+                            let mut count = 0usize;
+                            for i in near {
+                                count += 1;
+                                for (s, &v) in sum
+                                    .iter_mut()
+                                    .zip(&future.tokens.features[i * d..(i + 1) * d])
+                                {
+                                    *s += f64::from(v);
+                                }
+                            }
+                            if count > 0 {
+                                target_mask[at] = true;
+                                for (o, s) in target_map[at * d..(at + 1) * d].iter_mut().zip(&sum)
+                                {
+                                    *o = (s / count as f64) as f32;
+                                }
+                            }
+                        }
+                        vec![]
                     }
                 };
                 for (slot, &(i, c)) in chosen.iter().enumerate() {
@@ -203,7 +280,7 @@ pub fn samples(
                     map_features: inputs.features,
                     map_coords: inputs.coords,
                     map_mask: inputs.mask,
-                    map_cells: vec![],
+                    map_cells: inputs.cells,
                     goal_mask: vec![true; goal_ids.len()],
                     goal_ids: goal_ids.to_vec(),
                     pose: [now.x, now.y, now.yaw.sin(), now.yaw.cos()],
@@ -252,6 +329,8 @@ pub fn slice(
     let mut scenes: BTreeMap<String, std::collections::BTreeSet<u64>> = BTreeMap::new();
     let mut pending: BTreeMap<(String, usize), (GlamBatch, usize)> = BTreeMap::new();
     let (mut dx, mut dy) = (vec![], vec![]);
+    // Per split, each sample's farthest token and every valid query's distance (m).
+    let mut reach: BTreeMap<String, (Vec<f32>, Vec<f32>)> = BTreeMap::new();
     // Learner-visited states relabelled by the expert are a data set of their own: one run
     // slices recordings of one kind, so they never merge into an expert manifest.
     let mut relabelled: Option<(bool, PathBuf)> = None;
@@ -330,7 +409,26 @@ pub fn slice(
                 let s = samples(&rec, cfg, interval, &goal)?;
                 *st.per_interval.entry(interval).or_default() += s.len();
                 st.samples += s.len();
+                let (far, asked) = reach.entry(split.into()).or_default();
                 for (sample, queries, targets) in s {
+                    let ts = rec.token_size;
+                    let metres = |c: &[i32; 3]| (c[0] as f32).hypot(c[1] as f32) * ts;
+                    far.push(
+                        sample
+                            .map_coords
+                            .iter()
+                            .zip(&sample.map_mask)
+                            .filter(|(_, &m)| m)
+                            .map(|(c, _)| metres(c))
+                            .fold(0.0, f32::max),
+                    );
+                    asked.extend(
+                        queries
+                            .iter()
+                            .zip(&targets.target_mask)
+                            .filter(|(_, &m)| m)
+                            .map(|(c, _)| metres(c)),
+                    );
                     if split == "train" {
                         for (w, _) in targets
                             .target_waypoints
@@ -362,6 +460,12 @@ pub fn slice(
     for (split, set) in scenes {
         if let Some(st) = stats.get_mut(&split) {
             st.scenes = set.len();
+        }
+    }
+    for (split, (far, asked)) in reach {
+        if let Some(st) = stats.get_mut(&split) {
+            st.farthest_token_m = deciles(far);
+            st.query_m = deciles(asked);
         }
     }
     let p99 = |mut v: Vec<f32>| {

@@ -10,8 +10,8 @@ mod weights;
 
 pub use error::ModelError;
 pub use glam::{
-    masked_mse, select_tokens, Glam, GlamBatch, GlamConfig, GlamContext, GlamOutput, Prediction,
-    Sample, Scores, Targets, WaypointCoder, READ_QUERIES,
+    masked_mse, select_tokens, Glam, GlamBatch, GlamConfig, GlamContext, GlamOutput, GoalTokenizer,
+    Prediction, Sample, Scores, Targets, WaypointCoder, READ_QUERIES,
 };
 pub use qwen::{
     Backbone, BackboneConfig, BackboneInput, BackboneOutput, ContextCache, Family, LayerKind,

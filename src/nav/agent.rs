@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use crate::memory::{same_category, Detection, Landmark, Memory, Occupancy};
 use crate::planner::{
-    frontiers, AStar, Controller, GlobalPlanner, GridConfig, PathFollower, PlanGrid,
+    frontiers, map_frontier, AStar, Controller, GlobalPlanner, GridConfig, PathFollower, PlanGrid,
 };
 use crate::robot::{Action, Observation, Pose};
 use crate::tokens::{map_tokens, TokenHistory};
@@ -621,8 +621,20 @@ impl NavAgent {
             && self.step % u64::from(self.config.history_every.max(1)) == 1
         {
             let t = Instant::now();
-            self.history
-                .push(map_tokens(&self.memory.voxels, self.history.token_size));
+            let mut step = map_tokens(&self.memory.voxels, self.history.token_size);
+            if self.history.policy.needs_frontier() {
+                // As the recordings' reader has it (`MapConfig::frontier`): the grid without
+                // the blocks of collisions.
+                let c = &self.config;
+                step.frontier = map_frontier(
+                    &self.memory.voxels,
+                    &self.visited,
+                    &c.grid,
+                    c.min_frontier_cells,
+                )
+                .cells;
+            }
+            self.history.push(step);
             self.timings.memory_ms += t.elapsed().as_secs_f64() * 1e3;
         }
         let t = Instant::now();

@@ -138,6 +138,10 @@ pub fn build_agent(
     fusion: Option<Arc<Gpu>>,
 ) -> Result<NavAgent, NavError> {
     let (d_f, h, n, token_size) = memory_sizes(glam.as_deref());
+    let policy = glam
+        .as_ref()
+        .map(|g| g.config.token_policy())
+        .unwrap_or_default();
     if service.d_f() != d_f {
         return Err(NavError::Agent(format!(
             "the feature service gives D_f = {}, the model takes {d_f}",
@@ -154,7 +158,7 @@ pub fn build_agent(
         if let Some(gpu) = &fusion {
             memory.fuse_on(gpu.clone());
         }
-        (memory, TokenHistory::new(h, n, token_size, d_f))
+        (memory, TokenHistory::new(h, n, token_size, d_f, policy))
     });
     Ok(NavAgent::new(
         AgentConfig::default(),

@@ -11,7 +11,7 @@ use crate::memory::{DepthView, Memory};
 use crate::model::{Glam, Sample};
 use crate::planner::{AStar, Frontier, GlobalPlanner, PlanGrid};
 use crate::robot::Pose;
-use crate::tokens::TokenHistory;
+use crate::tokens::{query_coord, TokenHistory};
 
 use super::check::cosine;
 use super::NavError;
@@ -181,7 +181,7 @@ impl Explorer for GlamExplorer {
             map_features: inputs.features,
             map_coords: inputs.coords,
             map_mask: inputs.mask,
-            map_cells: vec![],
+            map_cells: inputs.cells,
             goal_mask: vec![true; goal_ids.len()],
             goal_ids,
             pose: [
@@ -195,9 +195,12 @@ impl Explorer for GlamExplorer {
         let shown: Vec<&(&Frontier, f32)> = reach.iter().take(cfg.q).collect();
         let coords: Vec<[i32; 3]> = (0..cfg.q)
             .map(|j| {
-                let f = shown[j % shown.len()].0;
-                let p = to_robot * nalgebra::Point3::new(f.target[0], f.target[1], 0.5);
-                [p.x, p.y, p.z].map(|v| ((v / cfg.token_size).floor() as i32).clamp(-lim, lim))
+                query_coord(
+                    shown[j % shown.len()].0.target,
+                    &to_robot,
+                    cfg.token_size,
+                    lim,
+                )
             })
             .collect();
         let queries: Vec<[i32; 3]> = (0..cfg.f).flat_map(|_| coords.clone()).collect();

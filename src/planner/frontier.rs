@@ -1,7 +1,9 @@
 //! Frontiers: free cells next to unknown ones, grouped into clusters (8-connected), each with
 //! its size and the member cell nearest its centroid (a place the robot can be sent to).
 
-use super::{Cell, PlanGrid};
+use crate::memory::VoxelMap;
+
+use super::{Cell, GridConfig, PlanGrid};
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Frontier {
@@ -70,4 +72,32 @@ pub fn frontiers(g: &PlanGrid, min_cells: usize) -> Vec<Frontier> {
         });
     }
     out
+}
+
+/// The frontier of a memory as an agent's grid has it (without the blocks its collisions
+/// leave, which change what is passable, not what is known).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MapFrontier {
+    /// The clusters' cells' centres (world x, y).
+    pub cells: Vec<[f32; 2]>,
+    /// The clusters' targets, in the order of [`frontiers`].
+    pub targets: Vec<[f32; 2]>,
+}
+
+/// [`frontiers`] of the grid over `map`, the robot having stood on `visited`.
+pub fn map_frontier(
+    map: &VoxelMap,
+    visited: &[[f32; 2]],
+    grid: &GridConfig,
+    min_cells: usize,
+) -> MapFrontier {
+    let g = PlanGrid::around(map, grid, visited);
+    let found = frontiers(&g, min_cells);
+    MapFrontier {
+        cells: found
+            .iter()
+            .flat_map(|f| f.cells.iter().map(|&c| g.centre(c)))
+            .collect(),
+        targets: found.iter().map(|f| f.target).collect(),
+    }
 }

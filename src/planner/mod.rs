@@ -10,7 +10,7 @@ mod grid;
 
 pub use astar::AStar;
 pub use controller::{Controller, PathFollower};
-pub use frontier::{frontiers, Frontier};
+pub use frontier::{frontiers, map_frontier, Frontier, MapFrontier};
 pub use grid::{Cell, GridConfig, PlanGrid};
 
 /// Finds a path over a grid.

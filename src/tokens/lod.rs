@@ -16,7 +16,9 @@ use std::collections::BinaryHeap;
 
 use rustc_hash::{FxHashMap, FxHashSet};
 
-use super::StepTokens;
+use nalgebra::{Isometry3, Point3};
+
+use super::{nearest_in_frame, MapInputs, StepTokens};
 
 /// What a token summarises.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize)]
@@ -136,11 +138,10 @@ fn key0(p: [f32; 3], token_size: f32) -> [i32; 3] {
     p.map(|v| (v / token_size).floor() as i32)
 }
 
-/// The cut of one step: its token voxels `step`, the frontier cells `frontier` (world x, y),
-/// for a robot at `robot` (world x, y).
+/// The cut of one step, its token voxels and frontier cells, for a robot at `robot` (world
+/// x, y).
 pub fn lod_tokens(
     step: &StepTokens,
-    frontier: &[[f32; 2]],
     robot: [f32; 2],
     token_size: f32,
     d_f: usize,
@@ -163,7 +164,7 @@ pub fn lod_tokens(
     for &k in &surfaces {
         mark(&mut cells, k, false);
     }
-    for p in frontier {
+    for p in &step.frontier {
         mark(
             &mut cells,
             key0([p[0], p[1], 0.5 * token_size], token_size),
@@ -275,18 +276,97 @@ pub fn lod_tokens(
     LodTokens { tokens, features }
 }
 
-/// The floor-plane columns (level-0 x, y keys) that hold any content: the explored floor.
-pub fn explored_columns(
-    step: &StepTokens,
-    frontier: &[[f32; 2]],
+/// How a version-2 sample's H history steps are filled.
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum HistoryLayout {
+    /// Every step the cut of that step's map.
+    #[default]
+    Full,
+    /// The newest step the cut of its map; the older ones their N nearest token voxels
+    /// (version 1's tokens, as level-0 surface cells): the whole map once, and how the robot's
+    /// surroundings changed.
+    NowPlusLocal,
+}
+
+/// GLaM's version-2 map inputs from the last of H steps (oldest first; fewer than H when the
+/// history is young), in the frame of a robot at `robot_to_world`: slot `h*N + i` is token i
+/// of step h, every step cut around the robot's place now. Coords are the cells' centres in
+/// token voxels of the robot frame.
+#[allow(clippy::too_many_arguments)]
+pub fn assemble_cut(
+    steps: &[&StepTokens],
+    h: usize,
+    n: usize,
+    levels: u8,
+    layout: HistoryLayout,
     token_size: f32,
-) -> Vec<[i32; 2]> {
+    d: usize,
+    robot_to_world: &Isometry3<f32>,
+) -> MapInputs {
+    let mut out = MapInputs::padding(h * n, d, true);
+    let world_to_robot = robot_to_world.inverse();
+    let o = robot_to_world.translation.vector;
+    let config = LodConfig { n, levels };
+    let first = h - steps.len();
+    for (s, step) in steps.iter().enumerate() {
+        let base = (first + s) * n;
+        let mut put = |slot: usize, coords: [i32; 3], cell: [u8; 2], feature: &[f32]| {
+            let at = base + slot;
+            out.coords[at] = coords;
+            out.mask[at] = true;
+            out.cells[at] = cell;
+            out.features[at * d..(at + 1) * d].copy_from_slice(feature);
+        };
+        if layout == HistoryLayout::NowPlusLocal && s + 1 < steps.len() {
+            let near = nearest_in_frame(
+                &step.centers,
+                &world_to_robot,
+                token_size,
+                n,
+                |_| true,
+                |_| true,
+            );
+            for (slot, &(t, c)) in near.iter().enumerate() {
+                let cell = [0, TokenKind::Surface as u8];
+                put(slot, c, cell, &step.features[t * d..(t + 1) * d]);
+            }
+            continue;
+        }
+        let cut = lod_tokens(step, [o.x, o.y], token_size, d, &config);
+        for (slot, t) in cut.tokens.iter().enumerate() {
+            let c = t.center(token_size);
+            let p = world_to_robot * Point3::new(c[0], c[1], c[2]);
+            let coords = [p.x, p.y, p.z].map(|v| (v / token_size).floor() as i32);
+            put(
+                slot,
+                coords,
+                [t.level, t.kind as u8],
+                &cut.features[slot * d..(slot + 1) * d],
+            );
+        }
+    }
+    out
+}
+
+/// The floor-plane columns (level-0 x, y keys) that hold any content: the explored floor.
+pub fn explored_columns(step: &StepTokens, token_size: f32) -> Vec<[i32; 2]> {
     let mut set: FxHashSet<[i32; 2]> = FxHashSet::default();
     for &c in &step.centers {
         let k = key0(c, token_size);
         set.insert([k[0], k[1]]);
     }
-    for p in frontier {
+    for p in &step.frontier {
         set.insert([p[0], p[1]].map(|v| (v / token_size).floor() as i32));
     }
     let mut out: Vec<[i32; 2]> = set.into_iter().collect();
@@ -304,12 +384,7 @@ mod tests {
 
     /// Distinct token voxels at random keys over `extent` token voxels in x and y (z 0..8),
     /// random features; and random frontier points.
-    fn scene(
-        seed: u64,
-        voxels: usize,
-        extent: i32,
-        frontier: usize,
-    ) -> (StepTokens, Vec<[f32; 2]>) {
+    fn scene(seed: u64, voxels: usize, extent: i32, frontier: usize) -> StepTokens {
         let mut rng = SplitMix(seed);
         let mut keys = FxHashSet::default();
         while keys.len() < voxels {
@@ -318,21 +393,22 @@ mod tests {
         }
         let mut keys: Vec<[i32; 3]> = keys.into_iter().collect();
         keys.sort_unstable();
-        let step = StepTokens {
-            centers: keys
-                .iter()
-                .map(|k| k.map(|v| (v as f32 + 0.5) * TS))
-                .collect(),
-            features: (0..keys.len() * D).map(|_| rng.uniform()).collect(),
-        };
+        let features = (0..keys.len() * D).map(|_| rng.uniform()).collect();
         let e = extent as f32 * TS;
-        let front = (0..frontier)
+        let frontier = (0..frontier)
             .map(|_| {
                 let mut at = || ((rng.range(-e, e) / TS).floor() + 0.5) * TS;
                 [at(), at()]
             })
             .collect();
-        (step, front)
+        StepTokens {
+            centers: keys
+                .iter()
+                .map(|k| k.map(|v| (v as f32 + 0.5) * TS))
+                .collect(),
+            features,
+            frontier,
+        }
     }
 
     /// Whether world point `p` lies inside the token's cell, by the cell's bounds in metres.
@@ -343,10 +419,9 @@ mod tests {
 
     #[test]
     fn a_budget_above_the_content_keeps_every_voxel_as_it_is() {
-        let (step, front) = scene(1, 300, 20, 40);
+        let step = scene(1, 300, 20, 40);
         let cut = lod_tokens(
             &step,
-            &front,
             [0.3, -0.2],
             TS,
             D,
@@ -374,7 +449,8 @@ mod tests {
             );
         }
         let frontier = cut.tokens.iter().filter(|t| t.kind == TokenKind::Frontier);
-        let mut cells: Vec<[i32; 2]> = front
+        let mut cells: Vec<[i32; 2]> = step
+            .frontier
             .iter()
             .map(|p| p.map(|v| (v / TS).floor() as i32))
             .collect();
@@ -386,15 +462,8 @@ mod tests {
     #[test]
     fn the_tokens_partition_the_map_within_the_budget_each_the_mean_of_its_voxels() {
         for (seed, n) in [(2, 40), (3, 97), (4, 256)] {
-            let (step, front) = scene(seed, 2_000, 60, 200);
-            let cut = lod_tokens(
-                &step,
-                &front,
-                [1.1, 0.4],
-                TS,
-                D,
-                &LodConfig { n, levels: 6 },
-            );
+            let step = scene(seed, 2_000, 60, 200);
+            let cut = lod_tokens(&step, [1.1, 0.4], TS, D, &LodConfig { n, levels: 6 });
             assert!(
                 cut.tokens.len() <= n,
                 "{} tokens for N = {n}",
@@ -426,7 +495,7 @@ mod tests {
                     .count();
                 assert_eq!(of, 1, "a voxel under {of} surface tokens (N = {n})");
             }
-            for p in &front {
+            for p in &step.frontier {
                 let floor = [p[0], p[1], 0.5 * TS];
                 let of = cut
                     .tokens
@@ -452,9 +521,10 @@ mod tests {
         let step = StepTokens {
             features: vec![1.0; centers.len() * D],
             centers,
+            frontier: vec![],
         };
         let robot = [5.05, 5.05];
-        let cut = lod_tokens(&step, &[], robot, TS, D, &LodConfig { n: 256, levels: 6 });
+        let cut = lod_tokens(&step, robot, TS, D, &LodConfig { n: 256, levels: 6 });
         let at = |p: [f32; 2]| {
             cut.tokens
                 .iter()
@@ -474,7 +544,7 @@ mod tests {
 
     #[test]
     fn only_the_nearest_coarsest_cells_when_they_alone_exceed_the_budget() {
-        let (step, front) = scene(5, 3_000, 400, 0);
+        let step = scene(5, 3_000, 400, 0);
         let roots: FxHashSet<[i32; 3]> = step
             .centers
             .iter()
@@ -482,7 +552,7 @@ mod tests {
             .collect();
         let n = roots.len() / 2;
         let robot = [0.0, 0.0];
-        let cut = lod_tokens(&step, &front, robot, TS, D, &LodConfig { n, levels: 3 });
+        let cut = lod_tokens(&step, robot, TS, D, &LodConfig { n, levels: 3 });
         assert_eq!(cut.tokens.len(), n);
         // A kept root may be split where that adds no token (its content in one child).
         let kept: FxHashSet<[i32; 3]> = cut
@@ -500,5 +570,47 @@ mod tests {
             .map(|&k| distance_to_cell(robot, k, 0.8))
             .fold(f32::INFINITY, f32::min);
         assert!(far <= dropped);
+    }
+
+    #[test]
+    fn a_sample_holds_each_steps_cut_or_its_nearest_voxels_at_robot_frame_coords() {
+        let (old, new) = (scene(6, 400, 30, 30), scene(7, 500, 30, 30));
+        let (x, y) = (1.0f32, 2.0f32);
+        let robot = Isometry3::translation(x, y, 0.0);
+        let (h, n) = (3, 40);
+        let steps = [&old, &new];
+        let full = assemble_cut(&steps, h, n, 4, HistoryLayout::Full, TS, D, &robot);
+        // Step 0 of H = 3 is not recorded yet: padding.
+        assert!(full.mask[..n].iter().all(|m| !m));
+        for (s, step) in steps.iter().enumerate() {
+            let cut = lod_tokens(step, [x, y], TS, D, &LodConfig { n, levels: 4 });
+            let base = (s + 1) * n;
+            assert_eq!(
+                full.mask[base..base + n].iter().filter(|m| **m).count(),
+                cut.tokens.len()
+            );
+            for (i, t) in cut.tokens.iter().enumerate() {
+                let c = t.center(TS);
+                let want = [c[0] - x, c[1] - y, c[2]].map(|v| (v / TS).floor() as i32);
+                assert_eq!(full.coords[base + i], want);
+                assert_eq!(full.cells[base + i], [t.level, t.kind as u8]);
+                assert_eq!(
+                    full.features[(base + i) * D..(base + i + 1) * D],
+                    cut.features[i * D..(i + 1) * D]
+                );
+            }
+        }
+        let local = assemble_cut(&steps, h, n, 4, HistoryLayout::NowPlusLocal, TS, D, &robot);
+        let v1 = super::super::assemble(&steps, h, n, TS, D, &robot);
+        let older = n..2 * n;
+        assert_eq!(local.coords[older.clone()], v1.coords[older.clone()]);
+        assert_eq!(local.mask[older.clone()], v1.mask[older.clone()]);
+        assert_eq!(
+            local.features[n * D..2 * n * D],
+            v1.features[n * D..2 * n * D]
+        );
+        assert!(local.cells[older].iter().all(|c| *c == [0, 0]));
+        assert_eq!(local.coords[2 * n..], full.coords[2 * n..]);
+        assert_eq!(local.cells[2 * n..], full.cells[2 * n..]);
     }
 }

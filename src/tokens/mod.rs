@@ -20,6 +20,9 @@ pub struct StepTokens {
     pub centers: Vec<[f32; 3]>,
     /// `[tokens, D_f]`.
     pub features: Vec<f32>,
+    /// The frontier cells at this step (world x, y), for version-2 tokens; empty where the
+    /// maker of the step did not ask for them.
+    pub frontier: Vec<[f32; 2]>,
 }
 
 /// Coarsens the occupied voxels of `map` into token voxels of `token_size` metres.
@@ -52,6 +55,18 @@ pub fn map_tokens(map: &VoxelMap, token_size: f32) -> StepTokens {
         }
     }
     out
+}
+
+/// The coords GLaM is asked about for a place on the floor (world x, y), as an explorer asks
+/// at a frontier: 0.5 m up, in token voxels of the robot frame, clamped to `max_abs_coord`.
+pub fn query_coord(
+    p: [f32; 2],
+    world_to_robot: &Isometry3<f32>,
+    token_size: f32,
+    max_abs_coord: i32,
+) -> [i32; 3] {
+    let q = world_to_robot * Point3::new(p[0], p[1], 0.5);
+    [q.x, q.y, q.z].map(|v| ((v / token_size).floor() as i32).clamp(-max_abs_coord, max_abs_coord))
 }
 
 /// Token-voxel indices, in the frame `world_to_frame` maps into, of world points.
@@ -130,6 +145,46 @@ pub fn nearest_in_frame(
     }
 }
 
+/// Which map tokens a model takes (its `token_order_version`, docs/glam-model.md).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TokenPolicy {
+    /// Version 1: each step's N nearest token voxels.
+    #[default]
+    Nearest,
+    /// Version 2: the multi-resolution cut of each step's map ([`lod`]).
+    Cut {
+        levels: u8,
+        layout: lod::HistoryLayout,
+    },
+}
+
+impl TokenPolicy {
+    /// Whether the steps' frontier cells are needed ([`StepTokens::frontier`]).
+    pub fn needs_frontier(&self) -> bool {
+        matches!(self, Self::Cut { .. })
+    }
+
+    /// The map inputs from the last of H steps' tokens (oldest first) in the frame of a robot
+    /// at `robot_to_world`: [`assemble`] or [`lod::assemble_cut`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn assemble(
+        &self,
+        steps: &[&StepTokens],
+        h: usize,
+        n: usize,
+        token_size: f32,
+        d: usize,
+        robot_to_world: &Isometry3<f32>,
+    ) -> MapInputs {
+        match *self {
+            Self::Nearest => assemble(steps, h, n, token_size, d, robot_to_world),
+            Self::Cut { levels, layout } => {
+                lod::assemble_cut(steps, h, n, levels, layout, token_size, d, robot_to_world)
+            }
+        }
+    }
+}
+
 /// The last H steps of tokens, and their assembly into GLaM's map inputs.
 #[derive(Clone, Debug)]
 pub struct TokenHistory {
@@ -137,18 +192,31 @@ pub struct TokenHistory {
     pub n: usize,
     pub token_size: f32,
     pub d_f: usize,
+    pub policy: TokenPolicy,
     steps: VecDeque<StepTokens>,
 }
 
-/// GLaM's map inputs of one sample: `[H*N, D_f]` features, `[H*N]` coords and mask.
+/// GLaM's map inputs of one sample: `[H*N, D_f]` features, `[H*N]` coords and mask, and for
+/// version 2 the `[H*N]` cells (level, kind); empty for version 1.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MapInputs {
     pub features: Vec<f32>,
     pub coords: Vec<[i32; 3]>,
     pub mask: Vec<bool>,
+    pub cells: Vec<[u8; 2]>,
 }
 
 impl MapInputs {
+    /// `slots` padded slots of `d` features, with cells where `cells` (version 2).
+    pub fn padding(slots: usize, d: usize, cells: bool) -> Self {
+        Self {
+            features: vec![0.0; slots * d],
+            coords: vec![[0; 3]; slots],
+            mask: vec![false; slots],
+            cells: if cells { vec![[0; 2]; slots] } else { vec![] },
+        }
+    }
+
     /// Turns slots whose coords exceed `limit` in any axis into padding (a model takes coords
     /// up to its `max_abs_coord`).
     pub fn drop_beyond(&mut self, limit: i32) {
@@ -162,12 +230,13 @@ impl MapInputs {
 }
 
 impl TokenHistory {
-    pub fn new(h: usize, n: usize, token_size: f32, d_f: usize) -> Self {
+    pub fn new(h: usize, n: usize, token_size: f32, d_f: usize, policy: TokenPolicy) -> Self {
         Self {
             h,
             n,
             token_size,
             d_f,
+            policy,
             steps: VecDeque::new(),
         }
     }
@@ -180,10 +249,10 @@ impl TokenHistory {
         }
     }
 
-    /// The map inputs in the frame of a robot at `robot_to_world` ([`assemble`]).
+    /// The map inputs in the frame of a robot at `robot_to_world` ([`TokenPolicy::assemble`]).
     pub fn assemble(&self, robot_to_world: &Isometry3<f32>) -> MapInputs {
         let steps: Vec<&StepTokens> = self.steps.iter().collect();
-        assemble(
+        self.policy.assemble(
             &steps,
             self.h,
             self.n,
@@ -206,11 +275,7 @@ pub fn assemble(
     d: usize,
     robot_to_world: &Isometry3<f32>,
 ) -> MapInputs {
-    let mut out = MapInputs {
-        features: vec![0.0; h * n * d],
-        coords: vec![[0; 3]; h * n],
-        mask: vec![false; h * n],
-    };
+    let mut out = MapInputs::padding(h * n, d, false);
     let world_to_robot = robot_to_world.inverse();
     let first = h - steps.len();
     for (s, step) in steps.iter().enumerate() {

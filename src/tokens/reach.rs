@@ -40,7 +40,6 @@ fn band(d: f32) -> usize {
 /// The reach of a step's tokens for a robot at `robot_to_world`.
 pub fn step_reach(
     step: &StepTokens,
-    frontier: &[[f32; 2]],
     robot_to_world: &Isometry3<f32>,
     token_size: f32,
     d_f: usize,
@@ -68,7 +67,7 @@ pub fn step_reach(
             })
             .collect()
         }
-        Policy::Lod(config) => lod_tokens(step, frontier, robot, token_size, d_f, &config)
+        Policy::Lod(config) => lod_tokens(step, robot, token_size, d_f, &config)
             .tokens
             .iter()
             .map(|t| (t.level, [t.key[0], t.key[1]], t.center(token_size)))
@@ -76,7 +75,7 @@ pub fn step_reach(
     };
     let under: FxHashSet<(u8, [i32; 2])> = cells.iter().map(|&(l, k, _)| (l, k)).collect();
     let levels: FxHashSet<u8> = cells.iter().map(|c| c.0).collect();
-    let explored = explored_columns(step, frontier, token_size);
+    let explored = explored_columns(step, token_size);
     let reached = explored
         .iter()
         .filter(|c| {
@@ -114,16 +113,16 @@ mod tests {
         let step = StepTokens {
             features: vec![0.5; centers.len()],
             centers,
+            frontier: vec![],
         };
         let robot = Isometry3::new(Vector3::new(2.0, 1.5, 0.0), Vector3::new(0.0, 0.0, 0.3));
-        let v1 = step_reach(&step, &[], &robot, ts, 1, Policy::Nearest { n: 120 });
+        let v1 = step_reach(&step, &robot, ts, 1, Policy::Nearest { n: 120 });
         assert_eq!(v1.tokens, 120);
         assert!((v1.floor_share - 120.0 / 1200.0).abs() < 1e-12);
         // 120 tokens cover a disc of about sqrt(120 / pi) voxels' radius.
         assert!(v1.farthest_m < 0.1 * (120.0f32 / std::f32::consts::PI).sqrt() + 0.15);
         let v2 = step_reach(
             &step,
-            &[],
             &robot,
             ts,
             1,

@@ -5,6 +5,8 @@ use std::path::Path;
 use serde::Deserialize;
 
 use crate::model::ModelError;
+use crate::tokens::lod::HistoryLayout;
+use crate::tokens::TokenPolicy;
 
 /// The most values one sample's map input or future targets may hold (1 GiB of f32).
 const MAX_SAMPLE_VALUES: usize = 1 << 28;
@@ -47,6 +49,10 @@ pub struct GlamConfig {
     /// Version 2's coarsest level: a map token's level is 0 ..= `levels`.
     #[serde(default)]
     pub levels: Option<u8>,
+    /// Version 2's history steps: each the cut of its map (the default), or the cut now and
+    /// the older steps' nearest token voxels.
+    #[serde(default)]
+    pub history_layout: Option<HistoryLayout>,
 }
 
 /// Kinds of version-2 map tokens (surface, frontier).
@@ -60,6 +66,17 @@ impl GlamConfig {
     /// and its kind ([`TOKEN_KINDS`]) in version 2, none in version 1.
     pub fn cell_channels(&self) -> usize {
         self.levels.map_or(0, |l| usize::from(l) + 1 + TOKEN_KINDS)
+    }
+
+    /// The map tokens the model takes.
+    pub fn token_policy(&self) -> TokenPolicy {
+        match self.levels {
+            None => TokenPolicy::Nearest,
+            Some(levels) => TokenPolicy::Cut {
+                levels,
+                layout: self.history_layout.unwrap_or_default(),
+            },
+        }
     }
 
     pub fn from_file(path: &Path) -> Result<Self, ModelError> {
@@ -79,13 +96,19 @@ impl GlamConfig {
             reason,
         };
         match (cfg.token_order_version, cfg.levels) {
-            (1, None) => {}
             (1, Some(_)) => {
                 return Err(err(
                     "levels",
                     "is for token_order_version 2; version 1 has none".into(),
                 ))
             }
+            (1, None) if cfg.history_layout.is_some() => {
+                return Err(err(
+                    "history_layout",
+                    "is for token_order_version 2; version 1 has none".into(),
+                ))
+            }
+            (1, None) => {}
             (2, Some(l)) if l <= MAX_LEVELS => {}
             (2, l) => {
                 return Err(err(

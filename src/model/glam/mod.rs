@@ -22,6 +22,7 @@ mod waypoint;
 pub use config::GlamConfig;
 pub use io::{GlamBatch, GlamOutput};
 pub use loss::{masked_mse, Scores, Targets};
+pub use tokenizer::GoalTokenizer;
 pub use waypoint::WaypointCoder;
 
 use super::linear::Linear;
@@ -29,7 +30,6 @@ use super::{Backbone, ContextCache, Family, ModelError, Weights};
 use heads::{HeadOutputs, Heads};
 use inputs::{ContextInputs, MapInput};
 use loss::waypoint_errors;
-use tokenizer::GoalTokenizer;
 
 /// One prediction sample (docs/design.md section 2), as the library takes it.
 #[derive(Clone, Debug)]
