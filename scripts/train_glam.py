@@ -30,7 +30,7 @@ from glam_ref.config import GlamConfig  # noqa: E402
 from glam_ref.export import load_model_dir, save_model_dir  # noqa: E402
 from glam_ref.model import GlamModel, predict_batch  # noqa: E402
 from glam_ref.train import (MAP_LOSSES, CoderSettings, TrainSettings, batch_forward, batch_losses,  # noqa: E402
-                            centred_cosine, count, load_split, mean_target_feature, plot_curves, pretrain_waypoint_coder, take, train_world_model)
+                            centred_cosine, copy_nearest, count, load_split, mean_target_feature, plot_curves, pretrain_waypoint_coder, take, train_world_model)
 from glam_ref.waypoint import normalize  # noqa: E402
 
 
@@ -75,14 +75,16 @@ def mean_ci(x: torch.Tensor) -> dict:
 def predictor_eval(model: GlamModel, train: dict, val: dict, batch: int) -> dict:
     """Held-out losses of the model and of two trivial predictors, per sample, with intervals:
     the mean training target feature everywhere for the map, and one constant forward waypoint
-    (the mean training dx, no sideways motion, no turn) for every horizon step."""
+    (the mean training dx, no sideways motion, no turn) for every horizon step; and, for the map,
+    the feature of the observed token nearest each query (copy-nearest)."""
     cfg = model.cfg
     mean_feature = mean_target_feature(train)
     wmask = train["waypoint_mask"].bool()
     forward = float(train["target_waypoints"][wmask][:, 0].double().mean())
     const_wp = torch.tensor([forward, 0.0, 0.0])
     const_latent = model.waypoint_encoder(normalize(const_wp, cfg.s_x, cfg.s_y))
-    rows = {"glam": {"map": [], "waypoint": []}, "baseline": {"map": [], "waypoint": []}}
+    rows = {"glam": {"map": [], "waypoint": []}, "baseline": {"map": [], "waypoint": []},
+            "copy_nearest": {"map": [], "waypoint": []}}
     has = {"map": [], "waypoint": []}
     centred = []
     for i in range(0, count(val), batch):
@@ -90,7 +92,8 @@ def predictor_eval(model: GlamModel, train: dict, val: dict, batch: int) -> dict
         out = batch_forward(model, b)
         trivial = {"future_map": mean_feature.expand_as(out["future_map"]),
                    "waypoint_latents": const_latent.expand_as(out["waypoint_latents"])}
-        for name, o in (("glam", out), ("baseline", trivial)):
+        copied = {"future_map": copy_nearest(b), "waypoint_latents": trivial["waypoint_latents"]}
+        for name, o in (("glam", out), ("baseline", trivial), ("copy_nearest", copied)):
             losses = batch_losses(model, o, b)
             for term in ("map", "waypoint"):
                 rows[name][term].append(losses[term])
@@ -107,6 +110,10 @@ def predictor_eval(model: GlamModel, train: dict, val: dict, batch: int) -> dict
         g, t = torch.cat(rows["glam"][term])[keep], torch.cat(rows["baseline"][term])[keep]
         report[term] = {"baseline": label, "glam": mean_ci(g), "trivial": mean_ci(t),
                         "glam_minus_trivial": mean_ci(g - t)}
+        if term == "map":
+            c = torch.cat(rows["copy_nearest"][term])[keep]
+            report[term]["copy_nearest"] = mean_ci(c)
+            report[term]["glam_minus_copy_nearest"] = mean_ci(g - c)
     return report
 
 
@@ -214,6 +221,8 @@ def main() -> None:
         r = report[term]
         log(f"val {term} loss: glam {r['glam']['mean']:.4f} {r['glam']['ci95']}, "
             f"{r['baseline']} {r['trivial']['mean']:.4f} {r['trivial']['ci95']}")
+    r = report["map"]["copy_nearest"]
+    log(f"val map loss, copy-nearest (the nearest observed token's feature): {r['mean']:.4f} {r['ci95']}")
     c = report["map_centred_cosine"]
     log(f"val map, cosine of the prediction's and the target's departures from the mean feature: "
         f"{c['mean']:.4f} {c['ci95']}")

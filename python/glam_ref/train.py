@@ -317,6 +317,22 @@ def centred_cosine(out: dict, batch: dict, mean_feature: torch.Tensor) -> torch.
                                                  batch["target_map"][m].float() - mean_feature, dim=-1)
 
 
+def copy_nearest(batch: dict) -> torch.Tensor:
+    """`[B, F, Q, D_f]`: at every query, the feature of the valid map token nearest it (squared
+    distance of coords, ties to the lower slot), any history step; zero where a sample has no
+    valid token. The lookup a world model must beat to add anything."""
+    coords = batch["map_coords"].float()  # [B, S, 3]
+    queries = batch["query_coords"].float()  # [B, F, Q, 3]
+    b, f, q, _ = queries.shape
+    d2 = torch.cdist(queries.reshape(b, f * q, 3), coords) ** 2  # [B, FQ, S]
+    d2 = d2.masked_fill(~batch["map_mask"].bool()[:, None, :], float("inf"))
+    nearest = d2.argmin(dim=-1)  # [B, FQ]
+    feats = torch.gather(batch["map_features"].float(), 1,
+                         nearest[..., None].expand(-1, -1, batch["map_features"].shape[-1]))
+    feats = feats * batch["map_mask"].bool().any(dim=1).float()[:, None, None]
+    return feats.reshape(b, f, q, -1)
+
+
 def mean_target_feature(train: dict) -> torch.Tensor:
     """The mean `[D_f]` of the valid training map targets."""
     return target_moments(train)[0].float()
