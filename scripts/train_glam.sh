@@ -8,6 +8,8 @@
 #
 # HOMES: the episodes' homes, easy or hard (`glam sim episodes --homes`).
 # QUERIES: which future tokens a sample asks about (`glam slice --queries`).
+# TOKENS: v1 (the N nearest token voxels) or v2 (the multi-resolution cut of the whole map, with
+#   N, H, LEVELS and LAYOUT: defaults 256, 2, 6, full; docs/glam-model.md).
 # MAP_LOSS, LAMBDA_V: how the map term is measured and weighed (python/glam_ref/train.py).
 # HIDDEN, LAYERS: the backbone's width and depth (default: models/glam-tiny's).
 # LEARNER_MODEL=DIR: also run GLaM Nav with that model on the first LEARNER_EPISODES training
@@ -26,8 +28,19 @@ PYTHON=${PYTHON:-python3}
 GLAM=target/release/glam
 cargo build --release --quiet
 mkdir -p "$WORK/base"
-# The weights are copied only because `glam slice` loads a whole model (for its sizes and tokenizer).
-for f in config.json glam.json tokenizer.json model.safetensors glam.safetensors; do cp models/glam-tiny/$f "$WORK/base/"; done
+# The architecture: the backbone's config, GLaM's sizes and the tokenizer (no weights: slicing
+# and recording take sizes only, and training starts from random ones).
+for f in config.json glam.json tokenizer.json; do cp models/glam-tiny/$f "$WORK/base/"; done
+if [ "${TOKENS:-v1}" = v2 ]; then
+  # Map tokens version 2 (docs/glam-model.md): the multi-resolution cut of the whole map.
+  "$PYTHON" - "$WORK/base/glam.json" "${N:-256}" "${H:-2}" "${LEVELS:-6}" "${LAYOUT:-full}" <<'EOF'
+import json, sys
+path, n, h, levels, layout = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4]), sys.argv[5]
+cfg = json.load(open(path))
+cfg.update(token_order_version=2, levels=levels, n=n, h=h, history_layout=layout, max_abs_coord=512)
+open(path, "w").write(json.dumps(cfg, indent=2) + "\n")
+EOF
+fi
 "$GLAM" sim episodes --split train --homes "${HOMES:-hard}" --count "${TRAIN_EPISODES:-940}" --seed 0 --out "$WORK/episodes-train.json" > /dev/null
 "$GLAM" sim episodes --split val --homes "${HOMES:-hard}" --count "${VAL_EPISODES:-100}" --seed 1 --out "$WORK/episodes-val.json" > /dev/null
 for split in train val; do
