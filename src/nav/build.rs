@@ -12,8 +12,9 @@ use crate::sim::Simulator;
 use crate::tokens::TokenHistory;
 
 use super::{
-    AgentConfig, Explorer, GlamExplorer, GlamOutputs, NavAgent, NavError, NearestFrontier,
-    OracleExplorer, OracleFrontier, OracleGoals, RetrievalExplorer, ValueFrontier,
+    oracle_map, AgentConfig, Explorer, GlamExplorer, GlamOutputs, NavAgent, NavError,
+    NearestFrontier, OracleExplorer, OracleFrontier, OracleGoals, OracleMap, RetrievalExplorer,
+    ValueFrontier,
 };
 
 /// The agents [`build_agent`] assembles: GLaM and its two one-output ablations, the baselines,
@@ -37,6 +38,9 @@ pub enum AgentKind {
     Oracle,
     /// The reachable frontier geodesically nearest the goal (the built-in simulator's).
     OracleFrontier,
+    /// GLaM Nav's map score with the truth for the predicted map, the waypoint term off (the
+    /// built-in simulator's scene, seen whole).
+    OracleMap,
 }
 
 impl AgentKind {
@@ -51,6 +55,7 @@ impl AgentKind {
             Self::GlamRetrieval => "glam-retrieval",
             Self::Oracle => "oracle",
             Self::OracleFrontier => "oracle-frontier",
+            Self::OracleMap => "oracle-map",
         }
     }
 
@@ -110,6 +115,17 @@ fn explorer(
         AgentKind::Retrieval => Ok(Box::<RetrievalExplorer>::default()),
         AgentKind::GlamRetrieval => {
             Ok(Box::new(RetrievalExplorer::then(model(GlamOutputs::Both)?)))
+        }
+        AgentKind::OracleMap => {
+            let (d_f, _, _, token_size) = memory_sizes(glam.as_deref());
+            let q = glam.as_ref().map_or(oracle_map::QUERIES, |g| g.config.q);
+            sim.and_then(|s| OracleMap::of(s, d_f, token_size, q))
+                .map(|o| Box::new(o) as Box<dyn Explorer>)
+                .ok_or_else(|| {
+                    NavError::Agent(format!(
+                        "agent {kind} needs the built-in simulator, started on an episode"
+                    ))
+                })
         }
         AgentKind::Oracle | AgentKind::OracleFrontier => {
             let Some(goals) = sim.and_then(OracleGoals::of) else {
