@@ -77,7 +77,10 @@ fn with_the_oracle_waypoint_the_agent_succeeds_on_val_episodes() {
     assert!(spl > 0.6, "mean SPL {spl}");
     // The decision log against the simulator's geodesics: the oracle's subgoals, 2 m along the
     // shortest way, are nearer the goal than the nearest frontier more often than not.
-    let d: Vec<_> = results.iter().filter_map(|r| r.decisions).collect();
+    let d: Vec<_> = results
+        .iter()
+        .filter_map(|r| r.decisions.as_ref())
+        .collect();
     assert_eq!(d.len(), results.len());
     let (nearer, farther) = d.iter().fold((0, 0), |(a, b), d| {
         (a + d.nearer_goal, b + d.farther_from_goal)
@@ -100,9 +103,19 @@ fn nearest_frontier_exploration_logs_every_choice_as_the_nearest() {
     )
     .unwrap();
     for r in &results {
-        let d = r.decisions.expect("the simulator judges the choices");
+        let d = r
+            .decisions
+            .as_ref()
+            .expect("the simulator judges the choices");
         assert!(d.made > 0 && d.not_nearest == 0, "{d:?}");
         assert_eq!(d.mean_extra_to_goal_m, None);
+        // Every choice is among at least one reachable frontier, and asks about at most Q.
+        let asked: u32 = d.asked_m_histogram.iter().sum();
+        assert!(
+            d.made <= asked && asked <= 16 * d.made,
+            "{asked} asked in {} choices",
+            d.made
+        );
     }
 }
 
@@ -582,6 +595,7 @@ fn retrieval_hands_over_to_the_explorer_it_is_given_when_no_candidate_is_left() 
             .iter()
             .map(|r| {
                 r.decisions
+                    .as_ref()
                     .expect("the simulator judges the choices")
                     .nearer_goal
             })

@@ -57,7 +57,7 @@ pub struct EpisodeResult {
 /// An episode's exploration choices judged by the simulator's geodesic distances to the goal,
 /// against the nearest reachable frontier at each choice (what nearest-frontier exploration
 /// would have taken).
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Decisions {
     /// Choices among reachable frontiers.
     pub made: u32,
@@ -70,7 +70,17 @@ pub struct Decisions {
     /// Their mean of the chosen subgoal's geodesic distance to the goal minus the nearest
     /// frontier's (m); negative when the choices lead towards the goal.
     pub mean_extra_to_goal_m: Option<f32>,
+    /// How far from the robot the frontiers an asking explorer asks about lie
+    /// ([`crate::nav::Decision::asked_m`]): counts in bins of [`ASKED_BIN_M`], the last one
+    /// open. Results written before it have none.
+    #[serde(default)]
+    pub asked_m_histogram: Vec<u32>,
 }
+
+/// The width (m) of [`Decisions::asked_m_histogram`]'s bins, of which there are
+/// [`ASKED_BINS`].
+pub const ASKED_BIN_M: f32 = 0.5;
+pub const ASKED_BINS: usize = 41;
 
 impl Decisions {
     fn judge(decisions: &[crate::nav::Decision], sim: &Simulator) -> Option<Self> {
@@ -80,6 +90,10 @@ impl Decisions {
             ..Self::default()
         };
         let mut extra = vec![];
+        out.asked_m_histogram = vec![0; ASKED_BINS];
+        for m in decisions.iter().flat_map(|d| &d.asked_m) {
+            out.asked_m_histogram[((m / ASKED_BIN_M) as usize).min(ASKED_BINS - 1)] += 1;
+        }
         for d in decisions.iter().filter(|d| d.chosen != d.nearest) {
             out.not_nearest += 1;
             let at = |p| goal.distance_near(grid, p);
@@ -285,6 +299,29 @@ pub fn summary_json(agent: &str, results: &[EpisodeResult]) -> (Summary, serde_j
         let e = Estimate::of(&results.iter().map(f).collect::<Vec<_>>());
         json[k] = e.mean.into();
         json[format!("{k}_ci95")] = serde_json::json!(e.ci95);
+    }
+    // Where an asking explorer asks, pooled over the episodes: the 10th, 50th and 90th
+    // percentiles, at their bins' centres.
+    let mut pooled = vec![0u64; ASKED_BINS];
+    for d in results.iter().filter_map(|r| r.decisions.as_ref()) {
+        for (p, &c) in pooled.iter_mut().zip(&d.asked_m_histogram) {
+            *p += u64::from(c);
+        }
+    }
+    let total: u64 = pooled.iter().sum();
+    if total > 0 {
+        let at = |q: f64| {
+            let mut seen = 0;
+            let bin = pooled
+                .iter()
+                .position(|&c| {
+                    seen += c;
+                    seen as f64 >= q * total as f64
+                })
+                .unwrap_or(ASKED_BINS - 1);
+            (bin as f32 + 0.5) * ASKED_BIN_M
+        };
+        json["asked_m"] = serde_json::json!([at(0.1), at(0.5), at(0.9)]);
     }
     (s, json)
 }

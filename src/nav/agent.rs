@@ -88,10 +88,13 @@ impl Default for AgentConfig {
 }
 
 /// One choice of the explorer: the subgoal it chose and the nearest reachable frontier.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Decision {
     pub chosen: [f32; 2],
     pub nearest: [f32; 2],
+    /// The floor-plane distances from the robot (m) of the reachable frontiers an explorer that
+    /// asks GLaM asks about: the nearest [`super::explore::QUERIES`] (by path).
+    pub asked_m: Vec<f32>,
 }
 
 /// What the agent is doing at a step.
@@ -705,9 +708,16 @@ impl NavAgent {
             };
             let explored = self.explorer.subgoal(&ctx)?;
             if let (Some(chosen), Some((nearest, _))) = (explored, ctx.reachable().first()) {
+                let asked_m = ctx
+                    .reachable()
+                    .iter()
+                    .take(super::explore::QUERIES)
+                    .map(|(f, _)| (f.target[0] - pose.x).hypot(f.target[1] - pose.y))
+                    .collect();
                 self.decisions.push(Decision {
                     chosen,
                     nearest: nearest.target,
+                    asked_m,
                 });
             }
             let revisiting = self.revisiting && self.subgoal.is_some();

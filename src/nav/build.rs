@@ -12,9 +12,8 @@ use crate::sim::Simulator;
 use crate::tokens::TokenHistory;
 
 use super::{
-    oracle_map, AgentConfig, Explorer, GlamExplorer, GlamOutputs, NavAgent, NavError,
-    NearestFrontier, OracleExplorer, OracleFrontier, OracleGoals, OracleMap, RetrievalExplorer,
-    ValueFrontier,
+    explore, AgentConfig, Explorer, GlamExplorer, GlamOutputs, NavAgent, NavError, NearestFrontier,
+    OracleExplorer, OracleFrontier, OracleGoals, OracleMap, RetrievalExplorer, ValueFrontier,
 };
 
 /// The agents [`build_agent`] assembles: GLaM and its two one-output ablations, the baselines,
@@ -118,7 +117,7 @@ fn explorer(
         }
         AgentKind::OracleMap => {
             let (d_f, _, _, token_size) = memory_sizes(glam.as_deref());
-            let q = glam.as_ref().map_or(oracle_map::QUERIES, |g| g.config.q);
+            let q = glam.as_ref().map_or(explore::QUERIES, |g| g.config.q);
             sim.and_then(|s| OracleMap::of(s, d_f, token_size, q))
                 .map(|o| Box::new(o) as Box<dyn Explorer>)
                 .ok_or_else(|| {

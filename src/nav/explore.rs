@@ -94,6 +94,10 @@ pub trait Explorer: Send {
     }
 }
 
+/// The frontiers an explorer asks GLaM about per decision where no model gives its Q: the
+/// shipped models' Q.
+pub const QUERIES: usize = 16;
+
 /// The nearest reachable frontier.
 pub struct NearestFrontier;
 

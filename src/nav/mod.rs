@@ -8,7 +8,7 @@ mod build;
 mod check;
 mod explore;
 mod oracle;
-pub mod oracle_map;
+mod oracle_map;
 mod retrieval;
 mod revisit;
 mod value_map;

@@ -21,8 +21,6 @@ use super::{ExploreContext, Explorer, NavError};
 
 /// Metres between the places the full map is seen from.
 pub const FULL_MAP_SPACING: f32 = 1.0;
-/// Frontiers asked about per decision without a model to take Q from (the shipped models' Q).
-pub const QUERIES: usize = 16;
 
 pub struct OracleMap {
     /// The scene's token voxels as the memory holds them once everything is seen.
