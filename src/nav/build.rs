@@ -12,8 +12,9 @@ use crate::sim::Simulator;
 use crate::tokens::TokenHistory;
 
 use super::{
-    explore, AgentConfig, Explorer, GlamExplorer, GlamOutputs, NavAgent, NavError, NearestFrontier,
-    OracleExplorer, OracleFrontier, OracleGoals, OracleMap, RetrievalExplorer, ValueFrontier,
+    explore, oracle_map::Revealed, AgentConfig, Explorer, GlamExplorer, GlamOutputs, NavAgent,
+    NavError, NearestFrontier, OracleExplorer, OracleFrontier, OracleGoals, OracleMap,
+    RetrievalExplorer, ValueFrontier,
 };
 
 /// The agents [`build_agent`] assembles: GLaM and its two one-output ablations, the baselines,
@@ -40,6 +41,8 @@ pub enum AgentKind {
     /// GLaM Nav's map score with the truth for the predicted map, the waypoint term off (the
     /// built-in simulator's scene, seen whole).
     OracleMap,
+    /// The same with the best cosine of any revealed voxel in place of the mean's.
+    OracleMapBest,
 }
 
 impl AgentKind {
@@ -55,6 +58,7 @@ impl AgentKind {
             Self::Oracle => "oracle",
             Self::OracleFrontier => "oracle-frontier",
             Self::OracleMap => "oracle-map",
+            Self::OracleMapBest => "oracle-map-best",
         }
     }
 
@@ -115,10 +119,15 @@ fn explorer(
         AgentKind::GlamRetrieval => {
             Ok(Box::new(RetrievalExplorer::then(model(GlamOutputs::Both)?)))
         }
-        AgentKind::OracleMap => {
+        AgentKind::OracleMap | AgentKind::OracleMapBest => {
             let (d_f, _, _, token_size) = memory_sizes(glam.as_deref());
             let q = glam.as_ref().map_or(explore::QUERIES, |g| g.config.q);
-            sim.and_then(|s| OracleMap::of(s, d_f, token_size, q))
+            let revealed = if kind == AgentKind::OracleMap {
+                Revealed::Mean
+            } else {
+                Revealed::Best
+            };
+            sim.and_then(|s| OracleMap::of(s, d_f, token_size, q, revealed))
                 .map(|o| Box::new(o) as Box<dyn Explorer>)
                 .ok_or_else(|| {
                     NavError::Agent(format!(

@@ -22,9 +22,21 @@ use super::{ExploreContext, Explorer, NavError};
 /// Metres between the places the full map is seen from.
 pub const FULL_MAP_SPACING: f32 = 1.0;
 
+/// How the revealed voxels near a frontier become its score.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Revealed {
+    /// The cosine of their mean feature with the goal's text: what a perfect predictor of the
+    /// slicer's frontier targets gives GLaM Nav's score.
+    Mean,
+    /// The best cosine of any one of them with the goal's text: whether something that looks
+    /// like the goal is there, which a mean over a metre of floor and walls dilutes.
+    Best,
+}
+
 pub struct OracleMap {
     /// The scene's token voxels as the memory holds them once everything is seen.
     pub full: StepTokens,
+    pub revealed: Revealed,
     pub token_size: f32,
     /// Frontiers asked about per decision (GLaM's Q).
     pub queries: usize,
@@ -37,7 +49,13 @@ fn key(c: [f32; 3], token_size: f32) -> [i32; 3] {
 
 impl OracleMap {
     /// The full map of the episode `sim` was reset on, at D_f `d_f` and `token_size`.
-    pub fn of(sim: &Simulator, d_f: usize, token_size: f32, queries: usize) -> Option<Self> {
+    pub fn of(
+        sim: &Simulator,
+        d_f: usize,
+        token_size: f32,
+        queries: usize,
+        revealed: Revealed,
+    ) -> Option<Self> {
         let (scene, grid) = (sim.scene()?, sim.grid()?);
         let map = MapConfig::new(d_f, token_size, sim.config.rig.max_depth);
         let mut perception = map.perception(scene);
@@ -68,39 +86,64 @@ impl OracleMap {
         }
         Some(Self {
             full: map_tokens(&memory.voxels, token_size),
+            revealed,
             token_size,
             queries,
         })
     }
 
-    /// The truth at a frontier target: the mean feature of the full map's token voxels within
-    /// the query radius that `held` (the memory's token voxels now) lacks.
-    fn revealed(&self, target: [f32; 2], held: &FxHashSet<[i32; 3]>, d: usize) -> Option<Vec<f32>> {
-        let mut sum = vec![0.0f64; d];
-        let mut n = 0usize;
-        for (i, c) in self.full.centers.iter().enumerate() {
-            if (c[0] - target[0]).hypot(c[1] - target[1]) > QUERY_RADIUS
-                || held.contains(&key(*c, self.token_size))
-            {
-                continue;
+    /// The full map's token voxels within the query radius of a frontier target that `held`
+    /// (the memory's token voxels now) lacks: what going there reveals.
+    fn revealed<'a>(
+        &'a self,
+        target: [f32; 2],
+        held: &'a FxHashSet<[i32; 3]>,
+        d: usize,
+    ) -> impl Iterator<Item = &'a [f32]> + 'a {
+        self.full
+            .centers
+            .iter()
+            .enumerate()
+            .filter(move |(_, c)| {
+                (c[0] - target[0]).hypot(c[1] - target[1]) <= QUERY_RADIUS
+                    && !held.contains(&key(**c, self.token_size))
+            })
+            .map(move |(i, _)| &self.full.features[i * d..(i + 1) * d])
+    }
+
+    /// A frontier target's score from what going there reveals; None where nothing is.
+    fn truth(&self, target: [f32; 2], held: &FxHashSet<[i32; 3]>, goal: &[f32]) -> Option<f32> {
+        let d = goal.len();
+        match self.revealed {
+            Revealed::Mean => {
+                let mut sum = vec![0.0f64; d];
+                let mut n = 0usize;
+                for f in self.revealed(target, held, d) {
+                    n += 1;
+                    sum.iter_mut().zip(f).for_each(|(s, &v)| *s += f64::from(v));
+                }
+                let mean: Vec<f32> = sum.iter().map(|s| (s / n.max(1) as f64) as f32).collect();
+                (n > 0).then(|| cosine(&mean, goal))
             }
-            n += 1;
-            for (s, &f) in sum.iter_mut().zip(&self.full.features[i * d..(i + 1) * d]) {
-                *s += f64::from(f);
-            }
+            Revealed::Best => self
+                .revealed(target, held, d)
+                .map(|f| cosine(f, goal))
+                .max_by(f32::total_cmp),
         }
-        (n > 0).then(|| sum.iter().map(|s| (s / n as f64) as f32).collect())
     }
 }
 
 impl Explorer for OracleMap {
     fn name(&self) -> String {
-        "oracle-map".into()
+        match self.revealed {
+            Revealed::Mean => "oracle-map",
+            Revealed::Best => "oracle-map-best",
+        }
+        .into()
     }
 
     fn subgoal(&mut self, ctx: &ExploreContext) -> Result<Option<[f32; 2]>, NavError> {
         let reach = ctx.reachable();
-        let d = ctx.goal_feature.len();
         let held: FxHashSet<[i32; 3]> = map_tokens(&ctx.memory.voxels, self.token_size)
             .centers
             .iter()
@@ -109,8 +152,8 @@ impl Explorer for OracleMap {
         let per_path = ctx.score_weights[1];
         let score = |(f, path): &(&crate::planner::Frontier, f32)| {
             let cos = self
-                .revealed(f.target, &held, d)
-                .map_or(-1.0, |t| cosine(&t, ctx.goal_feature));
+                .truth(f.target, &held, ctx.goal_feature)
+                .unwrap_or(-1.0);
             cos - per_path * path
         };
         Ok(reach
@@ -140,16 +183,28 @@ mod tests {
                 features,
                 frontier: vec![],
             },
+            revealed: Revealed::Mean,
             token_size: ts,
             queries: 4,
         };
         // The memory holds the first 25 voxels (x < 2.5 m).
         let held: FxHashSet<[i32; 3]> = centers[..25].iter().map(|&c| key(c, ts)).collect();
-        // Within 1 m of (2.0, 0): x in [1.0, 3.0]; not held: x in [2.5, 3.0], voxels 25..=29.
-        let t = oracle.revealed([2.0, 0.0], &held, 2).unwrap();
-        let want = (25..30).map(|i| 0.1 * i as f32 + 0.05).sum::<f32>() / 5.0;
-        assert!((t[0] - want).abs() < 1e-6 && t[1] == 1.0, "{t:?}");
+        // Within 1 m of (2.0, 0): x in [1.0, 3.0]; not held: x in [2.5, 3.0], voxels 25..=29,
+        // features [x, 1].
+        let goal = [1.0, 1.0];
+        let cos = |x: f32| (x + 1.0) / (2.0f32.sqrt() * (x * x + 1.0).sqrt());
+        let xs: Vec<f32> = (25..30).map(|i| 0.1 * i as f32 + 0.05).collect();
+        let mean = xs.iter().sum::<f32>() / 5.0;
+        let got = oracle.truth([2.0, 0.0], &held, &goal).unwrap();
+        assert!((got - cos(mean)).abs() < 1e-5, "{got} vs {}", cos(mean));
+        let best = OracleMap {
+            revealed: Revealed::Best,
+            ..oracle
+        };
+        // The cosine with [1, 1] falls as x grows past 1: the nearest revealed voxel is best.
+        let got = best.truth([2.0, 0.0], &held, &goal).unwrap();
+        assert!((got - cos(xs[0])).abs() < 1e-5, "{got} vs {}", cos(xs[0]));
         // Near x = 0.5 everything is held: nothing to reveal.
-        assert!(oracle.revealed([0.5, 0.0], &held, 2).is_none());
+        assert!(best.truth([0.5, 0.0], &held, &goal).is_none());
     }
 }
