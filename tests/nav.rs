@@ -666,3 +666,58 @@ fn a_look_alike_whose_features_are_not_the_goals_is_given_up_on_for_good() {
         }
     }
 }
+
+/// A version-2 model (tests/fixtures/glam-qwen3_5-v2) in the loop: the agent keeps the frontier
+/// cells with each history step, GLaM's samples hold the whole map cut into cells of several
+/// levels, and every prediction is accepted (coords within the model's 51 m, cells in range).
+#[test]
+fn a_version_2_model_explores_from_the_whole_map() {
+    let glam = std::sync::Arc::new(
+        glam_engine::model::Glam::load(&common::model_dir("glam-qwen3_5-v2")).unwrap(),
+    );
+    let ep = generate(Split::Val, Homes::Hard, 1, 31, 0.88).remove(0);
+    let mut sim = Simulator::new(small_views());
+    let mut obs = Environment::reset(&mut sim, &ep).unwrap();
+    let mut service = SyntheticFeatures::new(glam.config.d_f, 1);
+    service.set_scene(sim.scene().unwrap());
+    let range = sim.config.rig.max_depth;
+    let mut agent = build_agent(
+        AgentKind::Glam,
+        &Some(glam.clone()),
+        Box::new(service),
+        range,
+        Some(&sim),
+        None,
+    )
+    .unwrap();
+    glam_engine::nav::Agent::reset(&mut agent, &ep.goal).unwrap();
+    let mut farthest = 0.0f32;
+    let mut levels = std::collections::BTreeSet::new();
+    for _ in 0..120 {
+        if obs.done {
+            break;
+        }
+        let a = glam_engine::nav::Agent::act(&mut agent, &obs).unwrap();
+        let inputs = agent.history.assemble(&obs.pose.robot_to_world());
+        assert_eq!(inputs.cells.len(), inputs.mask.len());
+        for ((c, cell), _) in inputs
+            .coords
+            .iter()
+            .zip(&inputs.cells)
+            .zip(&inputs.mask)
+            .filter(|(_, m)| **m)
+        {
+            farthest = farthest.max((c[0] as f32).hypot(c[1] as f32) * glam.config.token_size);
+            levels.insert(cell[0]);
+        }
+        obs = Environment::step(&mut sim, a).unwrap();
+    }
+    assert!(!agent.decisions.is_empty(), "GLaM chose among frontiers");
+    assert!(
+        agent.explorer.predictor_ms() > 0.0,
+        "and predicted to do so"
+    );
+    assert!(farthest > 3.0, "the farthest token {farthest} m away");
+    // N = 30 and cells up to 1.6 m: the coarsest cells nearly fill the budget.
+    assert!(levels.len() >= 2, "cells of levels {levels:?}");
+}
