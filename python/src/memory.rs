@@ -165,7 +165,13 @@ impl Memory {
             yaw: p[2],
         }
         .robot_to_world();
-        let mut history = TokenHistory::new(h, n, token_size, self.memory.voxels.d_f, TokenPolicy::Nearest);
+        let mut history = TokenHistory::new(
+            h,
+            n,
+            token_size,
+            self.memory.voxels.d_f,
+            TokenPolicy::Nearest,
+        );
         history.push(map_tokens(&self.memory.voxels, token_size));
         let inputs = history.assemble(&robot);
         let d = PyDict::new(py);
