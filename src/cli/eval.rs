@@ -72,6 +72,9 @@ pub struct Tuning {
     /// GLaM's frontier score: less this per metre of path to the frontier.
     #[arg(long, value_parser = per_metre)]
     path_weight: Option<f32>,
+    /// How far from a frontier's target (m) what going there reveals is taken (`oracle-map`).
+    #[arg(long, value_parser = metres)]
+    query_radius: Option<f32>,
 }
 
 /// A weight per metre: finite and not negative.
@@ -79,6 +82,14 @@ fn per_metre(s: &str) -> Result<f32, String> {
     match s.parse::<f32>() {
         Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
         _ => Err(format!("{s:?}: expected a finite weight >= 0 per metre")),
+    }
+}
+
+/// A distance: finite and positive.
+fn metres(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("{s:?}: expected a finite distance > 0 in metres")),
     }
 }
 
@@ -92,6 +103,9 @@ impl Tuning {
         }
         if let Some(v) = self.path_weight {
             c.path_weight = v;
+        }
+        if let Some(v) = self.query_radius {
+            c.query_radius = v;
         }
     }
 }

@@ -62,6 +62,9 @@ pub struct AgentConfig {
     pub waypoint_weight: f32,
     /// ... and this much per metre of path to the frontier.
     pub path_weight: f32,
+    /// How far from a frontier's target (m) what going there reveals is taken, where an
+    /// explorer scores that (`oracle-map`); `glam slice --query-radius` for a model's targets.
+    pub query_radius: f32,
 }
 
 impl Default for AgentConfig {
@@ -83,6 +86,7 @@ impl Default for AgentConfig {
             revisit_distance: 2.0,
             waypoint_weight: 0.25,
             path_weight: 0.0,
+            query_radius: crate::data::QUERY_RADIUS,
         }
     }
 }
@@ -704,6 +708,7 @@ impl NavAgent {
                 excluded: &self.excluded,
                 rejected: &rejected,
                 score_weights: [self.config.waypoint_weight, self.config.path_weight],
+                query_radius: self.config.query_radius,
                 reach: Default::default(),
             };
             let explored = self.explorer.subgoal(&ctx)?;

@@ -33,6 +33,8 @@ pub struct ExploreContext<'a> {
     /// A learned explorer's weights per metre: from its predicted waypoint, and of path
     /// (`AgentConfig::waypoint_weight`, `path_weight`).
     pub score_weights: [f32; 2],
+    /// `AgentConfig::query_radius`.
+    pub query_radius: f32,
     /// [`ExploreContext::reachable`], planned once for the explorer and the agent's decision
     /// log alike.
     pub reach: std::cell::OnceCell<Vec<(&'a Frontier, f32)>>,

@@ -2,7 +2,7 @@
 //! map replaced by the truth and the waypoint term off. At each of the nearest Q reachable
 //! frontiers (where `GlamExplorer` asks), the truth is what going there reveals, as the
 //! slicer's frontier queries define it: the mean feature of the token voxels within the query
-//! radius of the frontier's target that the memory will hold once they are seen and does not
+//! radius (`AgentConfig::query_radius`, 1 m) of the frontier's target that the memory will hold once they are seen and does not
 //! hold yet. "Once seen" is the scene seen from every `spacing` metres of its free floor with
 //! all four views, fused by the recordings' perception (`data::MapConfig`), so the features
 //! are the memory's own, not the scene's labels. A frontier that reveals nothing scores the
@@ -11,7 +11,7 @@
 
 use rustc_hash::FxHashSet;
 
-use crate::data::{MapConfig, QUERY_RADIUS};
+use crate::data::MapConfig;
 use crate::robot::{Observation, Pose};
 use crate::sim::{Simulator, CELL};
 use crate::tokens::{map_tokens, StepTokens};
@@ -97,6 +97,7 @@ impl OracleMap {
     fn revealed<'a>(
         &'a self,
         target: [f32; 2],
+        radius: f32,
         held: &'a FxHashSet<[i32; 3]>,
         d: usize,
     ) -> impl Iterator<Item = &'a [f32]> + 'a {
@@ -105,20 +106,26 @@ impl OracleMap {
             .iter()
             .enumerate()
             .filter(move |(_, c)| {
-                (c[0] - target[0]).hypot(c[1] - target[1]) <= QUERY_RADIUS
+                (c[0] - target[0]).hypot(c[1] - target[1]) <= radius
                     && !held.contains(&key(**c, self.token_size))
             })
             .map(move |(i, _)| &self.full.features[i * d..(i + 1) * d])
     }
 
     /// A frontier target's score from what going there reveals; None where nothing is.
-    fn truth(&self, target: [f32; 2], held: &FxHashSet<[i32; 3]>, goal: &[f32]) -> Option<f32> {
+    fn truth(
+        &self,
+        target: [f32; 2],
+        radius: f32,
+        held: &FxHashSet<[i32; 3]>,
+        goal: &[f32],
+    ) -> Option<f32> {
         let d = goal.len();
         match self.revealed {
             Revealed::Mean => {
                 let mut sum = vec![0.0f64; d];
                 let mut n = 0usize;
-                for f in self.revealed(target, held, d) {
+                for f in self.revealed(target, radius, held, d) {
                     n += 1;
                     sum.iter_mut().zip(f).for_each(|(s, &v)| *s += f64::from(v));
                 }
@@ -126,7 +133,7 @@ impl OracleMap {
                 (n > 0).then(|| cosine(&mean, goal))
             }
             Revealed::Best => self
-                .revealed(target, held, d)
+                .revealed(target, radius, held, d)
                 .map(|f| cosine(f, goal))
                 .max_by(f32::total_cmp),
         }
@@ -152,7 +159,7 @@ impl Explorer for OracleMap {
         let per_path = ctx.score_weights[1];
         let score = |(f, path): &(&crate::planner::Frontier, f32)| {
             let cos = self
-                .truth(f.target, &held, ctx.goal_feature)
+                .truth(f.target, ctx.query_radius, &held, ctx.goal_feature)
                 .unwrap_or(-1.0);
             cos - per_path * path
         };
@@ -195,16 +202,16 @@ mod tests {
         let cos = |x: f32| (x + 1.0) / (2.0f32.sqrt() * (x * x + 1.0).sqrt());
         let xs: Vec<f32> = (25..30).map(|i| 0.1 * i as f32 + 0.05).collect();
         let mean = xs.iter().sum::<f32>() / 5.0;
-        let got = oracle.truth([2.0, 0.0], &held, &goal).unwrap();
+        let got = oracle.truth([2.0, 0.0], 1.0, &held, &goal).unwrap();
         assert!((got - cos(mean)).abs() < 1e-5, "{got} vs {}", cos(mean));
         let best = OracleMap {
             revealed: Revealed::Best,
             ..oracle
         };
         // The cosine with [1, 1] falls as x grows past 1: the nearest revealed voxel is best.
-        let got = best.truth([2.0, 0.0], &held, &goal).unwrap();
+        let got = best.truth([2.0, 0.0], 1.0, &held, &goal).unwrap();
         assert!((got - cos(xs[0])).abs() < 1e-5, "{got} vs {}", cos(xs[0]));
         // Near x = 0.5 everything is held: nothing to reveal.
-        assert!(best.truth([0.5, 0.0], &held, &goal).is_none());
+        assert!(best.truth([0.5, 0.0], 1.0, &held, &goal).is_none());
     }
 }
