@@ -54,6 +54,7 @@ key, a value of the wrong type or out of its domain raises ValueError naming the
 | revisit_distance | float >= 0 | 2.0 | with no frontier left, places this far (m) from everywhere stood on are gone to |
 | waypoint_weight | float >= 0 | 0.25 | glam's frontier score: less this per metre from the last predicted waypoint ... |
 | path_weight | float >= 0 | 0.0 | ... and this per metre of path to the frontier |
+| query_radius | float > 0 | 1.0 | how far (m) from a frontier's target what going there reveals is taken (oracle-map) |
 
 `agent.state()` (after a step): `mode` (start, explore, approach, revisit, look or stop),
 `subgoal` ([x, y] or None), `verified` (None, or the goal landmark: id, category, centroid,

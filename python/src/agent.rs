@@ -20,7 +20,7 @@ use crate::observation::{action_name, parse};
 const KEYS: [&str; 4] = ["agent", "backend", "precision", "max_range"];
 
 /// The config keys of `glam_engine::nav::AgentConfig`'s fields, in its order.
-const SETTINGS: [&str; 18] = [
+const SETTINGS: [&str; 19] = [
     "replan_every",
     "history_every",
     "stop_radius",
@@ -39,6 +39,7 @@ const SETTINGS: [&str; 18] = [
     "revisit_distance",
     "waypoint_weight",
     "path_weight",
+    "query_radius",
 ];
 
 #[pyclass(module = "glam._glam", unsendable)]
@@ -144,6 +145,7 @@ fn set(c: &mut AgentConfig, key: &str, v: &Bound<'_, PyAny>) -> PyResult<()> {
         "revisit_distance" => c.revisit_distance = real(key, v, non_negative, ">= 0 metres")?,
         "waypoint_weight" => c.waypoint_weight = real(key, v, non_negative, ">= 0 per metre")?,
         "path_weight" => c.path_weight = real(key, v, non_negative, ">= 0 per metre")?,
+        "query_radius" => c.query_radius = real(key, v, positive, "> 0 metres")?,
         _ => unreachable!("set() is called with SETTINGS only"),
     }
     Ok(())
@@ -175,6 +177,7 @@ fn settings<'py>(d: &Bound<'py, PyDict>, c: &AgentConfig) -> PyResult<()> {
     d.set_item("revisit_distance", short(c.revisit_distance))?;
     d.set_item("waypoint_weight", short(c.waypoint_weight))?;
     d.set_item("path_weight", short(c.path_weight))?;
+    d.set_item("query_radius", short(c.query_radius))?;
     Ok(())
 }
 
