@@ -14,6 +14,7 @@ use rustc_hash::FxHashSet;
 use crate::data::MapConfig;
 use crate::robot::{Observation, Pose};
 use crate::sim::{Simulator, CELL};
+use crate::tokens::lod::key0 as key;
 use crate::tokens::{map_tokens, StepTokens};
 
 use super::check::cosine;
@@ -40,11 +41,6 @@ pub struct OracleMap {
     pub token_size: f32,
     /// Frontiers asked about per decision (GLaM's Q).
     pub queries: usize,
-}
-
-/// A token voxel's key.
-fn key(c: [f32; 3], token_size: f32) -> [i32; 3] {
-    c.map(|v| (v / token_size).floor() as i32)
 }
 
 impl OracleMap {

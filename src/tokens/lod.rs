@@ -133,8 +133,8 @@ fn distance_to_cell(p: [f32; 2], key: [i32; 3], s: f32) -> f32 {
     gap(0).hypot(gap(1))
 }
 
-/// The level-0 key of a point.
-fn key0(p: [f32; 3], token_size: f32) -> [i32; 3] {
+/// The level-0 key of a point: its token voxel's index.
+pub(crate) fn key0(p: [f32; 3], token_size: f32) -> [i32; 3] {
     p.map(|v| (v / token_size).floor() as i32)
 }
 
