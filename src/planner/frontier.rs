@@ -75,7 +75,8 @@ pub fn frontiers(g: &PlanGrid, min_cells: usize) -> Vec<Frontier> {
 }
 
 /// The frontier of a memory as an agent's grid has it (without the blocks its collisions
-/// leave, which change what is passable, not what is known).
+/// leave: they mark cells occupied from the robot's bumps, which a recording's reader cannot
+/// know, so training and use would see different frontiers).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct MapFrontier {
     /// The clusters' cells' centres (world x, y).
