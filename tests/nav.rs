@@ -7,8 +7,8 @@ mod common;
 use glam_engine::eval::{run, EpisodeResult, MakeAgent};
 use glam_engine::memory::{Memory, MemoryConfig};
 use glam_engine::nav::{
-    build_agent, AgentConfig, AgentKind, AgentState, Explorer, Mode, NavAgent, NearestFrontier,
-    OracleExplorer, OracleGoals, Rejection,
+    build_agent, AgentConfig, AgentKind, AgentState, ExploreContext, Explorer, Mode, NavAgent,
+    NavError, NearestFrontier, OracleExplorer, OracleGoals, Prediction, Predictor, Rejection,
 };
 
 use glam_engine::perception::Perception;
@@ -580,16 +580,39 @@ fn with_no_frontier_left_the_agent_goes_closer_to_what_it_saw_only_from_afar() {
     assert!(modes(&states).contains(&Mode::Revisit), "{states:?}");
 }
 
-/// `RetrievalExplorer::then`: the remembered candidates first, then the explorer it is given.
-/// With the oracle after the candidates, more of the choices lead nearer the goal than with the
-/// baseline's nearest frontier, and every episode succeeds.
+/// A predictor that knows the goal: the map score of a frontier falls with its geodesic
+/// distance to the goal (the simulator's), from 0 at the goal; no waypoint.
+struct GoalDistance(OracleGoals);
+
+impl Predictor for GoalDistance {
+    fn queries(&self) -> usize {
+        16
+    }
+
+    fn predict(
+        &mut self,
+        _ctx: &ExploreContext,
+        asked: &[&glam_engine::planner::Frontier],
+    ) -> Result<Prediction, NavError> {
+        let (goal, grid) = (self.0.goal(), &self.0.grid);
+        Ok(Prediction {
+            map: asked
+                .iter()
+                .map(|f| Some(-goal.distance_near(grid, f.target) / 100.0))
+                .collect(),
+            waypoint: None,
+        })
+    }
+}
+
+/// The planning expert's one choice: retrieved candidates score their cosine (>= 0.5) and this
+/// predictor's frontiers at most 0, so the candidates come first, then the frontier nearest
+/// the goal. More of the choices lead nearer the goal than with retrieval's nearest frontier,
+/// and every episode succeeds.
 #[test]
-fn retrieval_hands_over_to_the_explorer_it_is_given_when_no_candidate_is_left() {
-    use glam_engine::nav::RetrievalExplorer;
+fn the_expert_takes_the_candidates_and_the_predicted_frontiers_in_one_choice() {
+    use glam_engine::nav::{Outputs, PlanningExpert, RetrievalExplorer};
     let episodes = generate(Split::Val, Homes::Easy, 6, 13, 0.88);
-    let oracle = |sim: &Simulator| OracleExplorer {
-        goals: OracleGoals::of(sim).unwrap(),
-    };
     let nearer = |results: &[EpisodeResult]| -> u32 {
         results
             .iter()
@@ -605,21 +628,21 @@ fn retrieval_hands_over_to_the_explorer_it_is_given_when_no_candidate_is_left() 
         &|sim: &Simulator| Ok(agent(sim, Box::<RetrievalExplorer>::default())),
         &episodes,
     );
-    let with_oracle = run_small(
+    let with_truth = run_small(
         &|sim: &Simulator| {
-            let then = RetrievalExplorer::then(Box::new(oracle(sim)));
-            assert_eq!(then.name(), "oracle-retrieval");
-            Ok(agent(sim, Box::new(then)))
+            let predictor = Box::new(GoalDistance(OracleGoals::of(sim).unwrap()));
+            let expert = PlanningExpert::new("goal-distance", predictor, Outputs::Map);
+            Ok(agent(sim, Box::new(expert)))
         },
         &episodes,
     );
-    for r in &with_oracle {
+    for r in &with_truth {
         assert!(r.metrics.success, "{:?}", r.metrics);
     }
-    let (a, b) = (nearer(&baseline), nearer(&with_oracle));
+    let (a, b) = (nearer(&baseline), nearer(&with_truth));
     assert!(
         b > a,
-        "choices nearer the goal: {a} with the nearest frontier, {b} with the oracle"
+        "choices nearer the goal: {a} with the nearest frontier, {b} with the goal's distance"
     );
 }
 

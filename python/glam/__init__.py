@@ -32,7 +32,7 @@ key, a value of the wrong type or out of its domain raises ValueError naming the
 
 | key | type, domain | default | meaning |
 |---|---|---|---|
-| agent | str | glam | glam, glam-waypoints, glam-map, glam-retrieval (these need model_dir), frontier, vlfm, retrieval |
+| agent | str | glam | glam, glam-waypoints, glam-map (these need model_dir), frontier, vlfm, retrieval |
 | backend | str | auto | cpu, gpu or auto: where the model runs |
 | precision | str | f32 | f32 or bf16: how the CPU path's linear layers multiply (bf16 is a CPU path: auto then picks the CPU) |
 | max_range | float > 0 | 10.0 | metres of depth fused into the memory |
@@ -52,8 +52,9 @@ key, a value of the wrong type or out of its domain raises ValueError naming the
 | blocked_steps | int >= 0 | 40 | what a forward step collided with stays blocked this many steps (0: never), twice as long when it comes back |
 | turn_limit | int >= 1 | 12 | turns in a row without moving after which the spot is given up |
 | revisit_distance | float >= 0 | 2.0 | with no frontier left, places this far (m) from everywhere stood on are gone to |
-| waypoint_weight | float >= 0 | 0.25 | glam's frontier score: less this per metre from the last predicted waypoint ... |
-| path_weight | float >= 0 | 0.0 | ... and this per metre of path to the frontier |
+| candidate_margin | float | 0.0 | glam's one choice: a retrieved candidate scores its retrieval score plus this ... |
+| waypoint_weight | float >= 0 | 0.25 | ... a frontier the predicted map's cosine with the goal, less this per metre from the last predicted waypoint ... |
+| path_weight | float >= 0 | 0.0 | ... and both this per metre of path |
 | query_radius | float > 0 | 1.0 | how far (m) from a frontier's target what going there reveals is taken (oracle-map) |
 
 `agent.state()` (after a step): `mode` (start, explore, approach, revisit, look or stop),

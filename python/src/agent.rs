@@ -37,6 +37,7 @@ const SETTINGS: [&str; 19] = [
     "blocked_steps",
     "turn_limit",
     "revisit_distance",
+    "candidate_margin",
     "waypoint_weight",
     "path_weight",
     "query_radius",
@@ -143,6 +144,7 @@ fn set(c: &mut AgentConfig, key: &str, v: &Bound<'_, PyAny>) -> PyResult<()> {
         "blocked_steps" => c.blocked_steps = count(key, v, 0)?,
         "turn_limit" => c.turn_limit = count(key, v, 1)?,
         "revisit_distance" => c.revisit_distance = real(key, v, non_negative, ">= 0 metres")?,
+        "candidate_margin" => c.candidate_margin = real(key, v, |_| true, "a finite number")?,
         "waypoint_weight" => c.waypoint_weight = real(key, v, non_negative, ">= 0 per metre")?,
         "path_weight" => c.path_weight = real(key, v, non_negative, ">= 0 per metre")?,
         "query_radius" => c.query_radius = real(key, v, positive, "> 0 metres")?,
@@ -175,6 +177,7 @@ fn settings<'py>(d: &Bound<'py, PyDict>, c: &AgentConfig) -> PyResult<()> {
     d.set_item("blocked_steps", c.blocked_steps)?;
     d.set_item("turn_limit", c.turn_limit)?;
     d.set_item("revisit_distance", short(c.revisit_distance))?;
+    d.set_item("candidate_margin", short(c.candidate_margin))?;
     d.set_item("waypoint_weight", short(c.waypoint_weight))?;
     d.set_item("path_weight", short(c.path_weight))?;
     d.set_item("query_radius", short(c.query_radius))?;

@@ -17,11 +17,11 @@ use crate::sim::{
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Agents, comma-separated: glam (both outputs), glam-waypoints and glam-map (one output
-    /// each), frontier (nearest frontier), vlfm (frontiers by a value map, VLFM-style),
-    /// retrieval (remembered candidates best-first, BSC-Nav-style), glam-retrieval (those
-    /// candidates, then GLaM's frontier score), oracle (the geodesic way to the goal),
-    /// oracle-frontier (the reachable frontier geodesically nearest the goal).
+    /// Agents, comma-separated: glam (GLaM Nav: retrieved candidates and GLaM's predictions in
+    /// one choice), glam-waypoints and glam-map (one output each), frontier (nearest frontier), vlfm (frontiers by a value map, VLFM-style),
+    /// retrieval (remembered candidates best-first, BSC-Nav-style), oracle (the geodesic way to
+    /// the goal), oracle-frontier (the reachable frontier geodesically nearest the goal),
+    /// oracle-map and oracle-map-best (GLaM Nav's choice with the truth for the predicted map).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "glam")]
     agent: Vec<AgentKind>,
     #[arg(long, default_value = "models/glam-tiny")]
@@ -66,10 +66,15 @@ pub struct Tuning {
     /// Map tokens into GLaM's history every this many steps.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     history_every: Option<u32>,
-    /// GLaM's frontier score: less this per metre from the last predicted waypoint.
+    /// GLaM Nav's choice (docs/nav.md): a retrieved candidate scores its retrieval score plus
+    /// this.
+    #[arg(long, value_parser = finite, allow_hyphen_values = true)]
+    candidate_margin: Option<f32>,
+    /// GLaM Nav's choice: a frontier's score less this per metre from the last predicted
+    /// waypoint.
     #[arg(long, value_parser = per_metre)]
     waypoint_weight: Option<f32>,
-    /// GLaM's frontier score: less this per metre of path to the frontier.
+    /// GLaM Nav's choice: every score less this per metre of path.
     #[arg(long, value_parser = per_metre)]
     path_weight: Option<f32>,
     /// How far from a frontier's target (m) what going there reveals is taken (`oracle-map`).
@@ -85,6 +90,14 @@ fn per_metre(s: &str) -> Result<f32, String> {
     }
 }
 
+/// A finite number.
+fn finite(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        _ => Err(format!("{s:?}: expected a finite number")),
+    }
+}
+
 /// A distance: finite and positive.
 fn metres(s: &str) -> Result<f32, String> {
     match s.parse::<f32>() {
@@ -97,6 +110,9 @@ impl Tuning {
     fn apply(&self, c: &mut AgentConfig) {
         if let Some(v) = self.history_every {
             c.history_every = v;
+        }
+        if let Some(v) = self.candidate_margin {
+            c.candidate_margin = v;
         }
         if let Some(v) = self.waypoint_weight {
             c.waypoint_weight = v;

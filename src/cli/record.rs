@@ -20,7 +20,7 @@ pub struct RecordArgs {
     #[arg(long)]
     episodes: PathBuf,
     /// Who acts: the simulator's shortest-path expert, or an agent as `glam eval --agent` names
-    /// them (glam, glam-waypoints, glam-map, glam-retrieval, frontier, vlfm, retrieval, oracle).
+    /// them (glam, glam-waypoints, glam-map, frontier, vlfm, retrieval, oracle).
     #[arg(long, default_value = "expert")]
     agent: Actor,
     #[arg(long, value_enum, env = "GLAM_BACKEND", default_value = "auto")]

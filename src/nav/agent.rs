@@ -57,10 +57,13 @@ pub struct AgentConfig {
     /// With no frontier left, places at least this far (m) from everywhere the robot stood on
     /// are gone to, least recently observed first.
     pub revisit_distance: f32,
-    /// GLaM's frontier score (`nav/explore.rs`, docs/nav.md): the predicted map's best cosine
-    /// to the goal, less this much per metre from the last predicted waypoint...
+    /// The planning expert's one choice (`nav/expert.rs`, docs/nav.md): a retrieved
+    /// candidate scores its retrieval score plus this...
+    pub candidate_margin: f32,
+    /// ... a frontier the predicted map's cosine with the goal there, less this much per metre
+    /// from the last predicted waypoint...
     pub waypoint_weight: f32,
-    /// ... and this much per metre of path to the frontier.
+    /// ... and both this much per metre of path.
     pub path_weight: f32,
     /// How far from a frontier's target (m) what going there reveals is taken, where an
     /// explorer scores that (`oracle-map`); `glam slice --query-radius` for a model's targets.
@@ -84,6 +87,7 @@ impl Default for AgentConfig {
             blocked_steps: 40,
             turn_limit: 12,
             revisit_distance: 2.0,
+            candidate_margin: 0.0,
             waypoint_weight: 0.25,
             path_weight: 0.0,
             query_radius: crate::data::QUERY_RADIUS,
@@ -707,8 +711,7 @@ impl NavAgent {
                 planner: &self.planner,
                 excluded: &self.excluded,
                 rejected: &rejected,
-                score_weights: [self.config.waypoint_weight, self.config.path_weight],
-                query_radius: self.config.query_radius,
+                config: &self.config,
                 reach: Default::default(),
             };
             let explored = self.explorer.subgoal(&ctx)?;

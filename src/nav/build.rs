@@ -12,33 +12,34 @@ use crate::sim::Simulator;
 use crate::tokens::TokenHistory;
 
 use super::{
-    explore, oracle_map::Revealed, AgentConfig, Explorer, GlamExplorer, GlamOutputs, NavAgent,
-    NavError, NearestFrontier, OracleExplorer, OracleFrontier, OracleGoals, OracleMap,
-    RetrievalExplorer, ValueFrontier,
+    explore, AgentConfig, Explorer, GlamPredictor, NavAgent, NavError, NearestFrontier,
+    OracleExplorer, OracleFrontier, OracleGoals, OracleMap, Outputs, PlanningExpert, Predictor,
+    RetrievalExplorer, Revealed, ValueFrontier,
 };
 
-/// The agents [`build_agent`] assembles: GLaM and its two one-output ablations, the baselines,
-/// and the two oracles. Each is named on the command line, in run folders and in results as
+/// The agents [`build_agent`] assembles: GLaM Nav and its ablations, the baselines, and the
+/// oracles. Each is named on the command line, in run folders and in results as
 /// [`AgentKind::name`] gives it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum)]
 pub enum AgentKind {
-    /// GLaM's frontier score with both outputs: predicted map and waypoints.
+    /// GLaM Nav: the planning expert's one choice among the retrieved candidates and the
+    /// frontiers, with both of GLaM's outputs, predicted map and waypoints.
     Glam,
+    /// The same with the predicted map off.
     GlamWaypoints,
+    /// The same with the waypoints off.
     GlamMap,
     /// The nearest frontier.
     Frontier,
     /// Frontiers by a value map, VLFM-style.
     Vlfm,
-    /// Remembered candidates best-first, BSC-Nav-style.
+    /// Remembered candidates best-first, BSC-Nav-style (GLaM Nav without prediction).
     Retrieval,
-    /// Remembered candidates best-first, then GLaM's frontier score with both outputs.
-    GlamRetrieval,
     /// The geodesic way to the goal (the built-in simulator's).
     Oracle,
     /// The reachable frontier geodesically nearest the goal (the built-in simulator's).
     OracleFrontier,
-    /// GLaM Nav's map score with the truth for the predicted map, the waypoint term off (the
+    /// GLaM Nav's choice with the truth for the predicted map, the waypoint term off (the
     /// built-in simulator's scene, seen whole).
     OracleMap,
     /// The same with the best cosine of any revealed voxel in place of the mean's.
@@ -54,7 +55,6 @@ impl AgentKind {
             Self::Frontier => "frontier",
             Self::Vlfm => "vlfm",
             Self::Retrieval => "retrieval",
-            Self::GlamRetrieval => "glam-retrieval",
             Self::Oracle => "oracle",
             Self::OracleFrontier => "oracle-frontier",
             Self::OracleMap => "oracle-map",
@@ -63,10 +63,7 @@ impl AgentKind {
     }
 
     pub fn needs_model(self) -> bool {
-        matches!(
-            self,
-            Self::Glam | Self::GlamWaypoints | Self::GlamMap | Self::GlamRetrieval
-        )
+        matches!(self, Self::Glam | Self::GlamWaypoints | Self::GlamMap)
     }
 }
 
@@ -104,21 +101,27 @@ fn explorer(
     glam: &Option<Arc<Glam>>,
     sim: Option<&Simulator>,
 ) -> Result<Box<dyn Explorer>, NavError> {
+    let expert = |predictor: Box<dyn Predictor>, outputs| {
+        Ok(Box::new(PlanningExpert::new(kind.name(), predictor, outputs)) as Box<dyn Explorer>)
+    };
     let model = |outputs| {
-        glam.clone()
-            .map(|g| Box::new(GlamExplorer::new(g, outputs)) as Box<dyn Explorer>)
-            .ok_or_else(|| NavError::Agent(format!("agent {kind} needs a model")))
+        let glam = glam
+            .clone()
+            .ok_or_else(|| NavError::Agent(format!("agent {kind} needs a model")))?;
+        expert(Box::new(GlamPredictor::new(glam)), outputs)
+    };
+    let needs_sim = || {
+        NavError::Agent(format!(
+            "agent {kind} needs the built-in simulator, started on an episode"
+        ))
     };
     match kind {
-        AgentKind::Glam => model(GlamOutputs::Both),
-        AgentKind::GlamWaypoints => model(GlamOutputs::Waypoints),
-        AgentKind::GlamMap => model(GlamOutputs::Map),
+        AgentKind::Glam => model(Outputs::Both),
+        AgentKind::GlamWaypoints => model(Outputs::Waypoints),
+        AgentKind::GlamMap => model(Outputs::Map),
         AgentKind::Frontier => Ok(Box::new(NearestFrontier)),
         AgentKind::Vlfm => Ok(Box::<ValueFrontier>::default()),
         AgentKind::Retrieval => Ok(Box::<RetrievalExplorer>::default()),
-        AgentKind::GlamRetrieval => {
-            Ok(Box::new(RetrievalExplorer::then(model(GlamOutputs::Both)?)))
-        }
         AgentKind::OracleMap | AgentKind::OracleMapBest => {
             let (d_f, _, _, token_size) = memory_sizes(glam.as_deref());
             let q = glam.as_ref().map_or(explore::QUERIES, |g| g.config.q);
@@ -127,20 +130,13 @@ fn explorer(
             } else {
                 Revealed::Best
             };
-            sim.and_then(|s| OracleMap::of(s, d_f, token_size, q, revealed))
-                .map(|o| Box::new(o) as Box<dyn Explorer>)
-                .ok_or_else(|| {
-                    NavError::Agent(format!(
-                        "agent {kind} needs the built-in simulator, started on an episode"
-                    ))
-                })
+            let truth = sim
+                .and_then(|s| OracleMap::of(s, d_f, token_size, q, revealed))
+                .ok_or_else(needs_sim)?;
+            expert(Box::new(truth), Outputs::Map)
         }
         AgentKind::Oracle | AgentKind::OracleFrontier => {
-            let Some(goals) = sim.and_then(OracleGoals::of) else {
-                return Err(NavError::Agent(format!(
-                    "agent {kind} needs the built-in simulator, started on an episode"
-                )));
-            };
+            let goals = sim.and_then(OracleGoals::of).ok_or_else(needs_sim)?;
             Ok(if kind == AgentKind::Oracle {
                 Box::new(OracleExplorer { goals })
             } else {

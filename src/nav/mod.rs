@@ -6,9 +6,11 @@
 mod agent;
 mod build;
 mod check;
+mod expert;
 mod explore;
 mod oracle;
 mod oracle_map;
+mod predict;
 mod retrieval;
 mod revisit;
 mod value_map;
@@ -17,10 +19,12 @@ mod votes;
 pub use agent::{AgentConfig, AgentState, Decision, Mode, NavAgent, Rejected, Rejection};
 pub use build::{build_agent, memory_sizes, AgentKind};
 pub use check::Check;
-pub use explore::{ExploreContext, Explorer, GlamExplorer, GlamOutputs, NearestFrontier};
+pub use expert::{choose, Asked, Outputs, PlanningExpert, Weights};
+pub use explore::{path_length, ExploreContext, Explorer, NearestFrontier};
 pub use oracle::{OracleExplorer, OracleFrontier, OracleGoals};
-pub use oracle_map::OracleMap;
-pub use retrieval::RetrievalExplorer;
+pub use oracle_map::{OracleMap, Revealed};
+pub use predict::{GlamPredictor, Prediction, Predictor};
+pub use retrieval::{Candidates, Reached, RetrievalExplorer};
 pub use value_map::{ValueFrontier, ValueMap};
 pub use votes::Tally;
 

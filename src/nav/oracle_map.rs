@@ -1,13 +1,13 @@
-//! The ceiling of GLaM Nav's map scoring (`oracle-map`): its frontier score with the predicted
-//! map replaced by the truth and the waypoint term off. At each of the nearest Q reachable
-//! frontiers (where `GlamExplorer` asks), the truth is what going there reveals, as the
-//! slicer's frontier queries define it: the mean feature of the token voxels within the query
-//! radius (`AgentConfig::query_radius`, 1 m) of the frontier's target that the memory will hold once they are seen and does not
-//! hold yet. "Once seen" is the scene seen from every `spacing` metres of its free floor with
-//! all four views, fused by the recordings' perception (`data::MapConfig`), so the features
-//! are the memory's own, not the scene's labels. A frontier that reveals nothing scores the
-//! lowest cosine. A perfect predictor can do no better than this with the same score; a
-//! better score can.
+//! The ceiling of GLaM Nav's choice (`oracle-map`): the planning expert (`nav/expert.rs`)
+//! with the truth in the predicted map's place and the waypoint term off. At each of the
+//! nearest Q reachable frontiers (where GLaM is asked), the truth is what going there
+//! reveals, as the slicer's frontier queries define it: the mean feature of the token voxels
+//! within the query radius (`AgentConfig::query_radius`, 1 m) of the frontier's target that
+//! the memory will hold once they are seen and does not hold yet. "Once seen" is the scene
+//! seen from every [`FULL_MAP_SPACING`] metres of its free floor with all four views, fused by
+//! the recordings' perception (`data::MapConfig`), so the features are the memory's own, not
+//! the scene's labels. A perfect predictor can do no better than
+//! this with the same choice; a better choice can.
 
 use rustc_hash::FxHashSet;
 
@@ -17,8 +17,11 @@ use crate::sim::{Simulator, CELL};
 use crate::tokens::lod::key0 as key;
 use crate::tokens::{map_tokens, StepTokens};
 
+use crate::planner::Frontier;
+
 use super::check::cosine;
-use super::{ExploreContext, Explorer, NavError};
+use super::predict::{Prediction, Predictor};
+use super::{ExploreContext, NavError};
 
 /// Metres between the places the full map is seen from.
 pub const FULL_MAP_SPACING: f32 = 1.0;
@@ -136,35 +139,29 @@ impl OracleMap {
     }
 }
 
-impl Explorer for OracleMap {
-    fn name(&self) -> String {
-        match self.revealed {
-            Revealed::Mean => "oracle-map",
-            Revealed::Best => "oracle-map-best",
-        }
-        .into()
+impl Predictor for OracleMap {
+    fn queries(&self) -> usize {
+        self.queries
     }
 
-    fn subgoal(&mut self, ctx: &ExploreContext) -> Result<Option<[f32; 2]>, NavError> {
-        let reach = ctx.reachable();
+    fn predict(
+        &mut self,
+        ctx: &ExploreContext,
+        asked: &[&Frontier],
+    ) -> Result<Prediction, NavError> {
         let held: FxHashSet<[i32; 3]> = map_tokens(&ctx.memory.voxels, self.token_size)
             .centers
             .iter()
             .map(|&c| key(c, self.token_size))
             .collect();
-        let per_path = ctx.score_weights[1];
-        let score = |(f, path): &(&crate::planner::Frontier, f32)| {
-            let cos = self
-                .truth(f.target, ctx.query_radius, &held, ctx.goal_feature)
-                .unwrap_or(-1.0);
-            cos - per_path * path
-        };
-        Ok(reach
-            .iter()
-            .take(self.queries)
-            .map(|r| (r.0.target, score(r)))
-            .max_by(|a, b| a.1.total_cmp(&b.1))
-            .map(|(t, _)| t))
+        let radius = ctx.config.query_radius;
+        Ok(Prediction {
+            map: asked
+                .iter()
+                .map(|f| self.truth(f.target, radius, &held, ctx.goal_feature))
+                .collect(),
+            waypoint: None,
+        })
     }
 }
 

@@ -1,8 +1,8 @@
 //! The BSC-Nav-style baseline (Ruan et al., 2025): candidate places for the goal retrieved from
 //! the memory (its landmarks of the goal's category, then landmarks and voxels whose features
-//! are like the goal's text feature, clustered), visited best-first; then another explorer
-//! once every candidate has been visited: the nearest frontier for the baseline, GLaM's
-//! frontier score for `glam-retrieval` (GLaM Nav with goal retrieval).
+//! are like the goal's text feature, clustered), visited best-first; then the nearest frontier
+//! once every candidate has been visited. The same candidates, with the same visiting rule,
+//! are one side of GLaM Nav's choice (`nav/expert.rs`).
 //!
 //! Kept from the paper: retrieval from a landmark memory and a voxel memory of features, and
 //! visiting the retrieved places in order of score. Left out: its multimodal LLM verification
@@ -10,102 +10,76 @@
 //! explorer), and place recognition over a long-term memory (the memory here is the episode's
 //! own, unless one is resumed).
 
-use crate::memory::Retrieval;
+use crate::memory::{Candidate, Retrieval};
 use crate::planner::GlobalPlanner;
 
-use super::explore::{ExploreContext, Explorer, NearestFrontier};
+use super::explore::{path_length, ExploreContext, Explorer, NearestFrontier};
 use super::NavError;
 
 /// A candidate counts as visited once the robot came this near it (m).
 const VISITED: f32 = 1.0;
 
-pub struct RetrievalExplorer {
+/// A candidate the planner reaches now.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Reached {
+    /// Where it is (world x, y).
+    pub at: [f32; 2],
+    /// The passable cell nearest it that the planner reaches: the subgoal.
+    pub cell: [f32; 2],
+    pub score: f32,
+    /// The planned path's length to the cell (m).
+    pub path: f32,
+}
+
+/// The goal's retrieved candidates and which of them were gone to.
+#[derive(Default)]
+pub struct Candidates {
     pub retrieval: Retrieval,
-    /// Where to explore when no candidate is left.
-    then: Box<dyn Explorer>,
-    name: String,
     /// Candidates gone to, and the one being gone to.
     visited: Vec<[f32; 2]>,
     current: Option<[f32; 2]>,
 }
 
-impl RetrievalExplorer {
-    /// Candidates first, then `then`.
-    pub fn then(then: Box<dyn Explorer>) -> Self {
-        Self {
-            retrieval: Retrieval::default(),
-            name: format!("{}-retrieval", then.name()),
-            then,
-            visited: Vec::new(),
-            current: None,
-        }
-    }
-}
-
-/// The baseline: candidates, then the nearest frontier.
-impl Default for RetrievalExplorer {
-    fn default() -> Self {
-        Self {
-            name: "retrieval".into(),
-            ..Self::then(Box::new(NearestFrontier))
-        }
-    }
-}
-
-impl Explorer for RetrievalExplorer {
-    fn name(&self) -> String {
-        self.name.clone()
-    }
-
-    fn reset(&mut self) {
+impl Candidates {
+    pub fn reset(&mut self) {
         self.visited.clear();
         self.current = None;
-        self.then.reset();
     }
 
-    fn observe(
-        &mut self,
-        views: &[crate::memory::DepthView],
-        robot_to_world: &nalgebra::Isometry3<f32>,
-        goal_feature: &[f32],
-        max_range: f32,
-    ) {
-        self.then
-            .observe(views, robot_to_world, goal_feature, max_range);
-    }
-
-    fn needs_history(&self) -> bool {
-        self.then.needs_history()
-    }
-
-    fn predictor_ms(&self) -> f64 {
-        self.then.predictor_ms()
-    }
-
-    fn subgoal(&mut self, ctx: &ExploreContext) -> Result<Option<[f32; 2]>, NavError> {
+    /// The memory's candidates for the goal now, best first; the one gone to counts as
+    /// visited if the robot came near it.
+    pub fn retrieve(&mut self, ctx: &ExploreContext) -> Vec<Candidate> {
         let here = [ctx.pose.x, ctx.pose.y];
-        let near = |a: [f32; 2], b: [f32; 2], r: f32| (a[0] - b[0]).hypot(a[1] - b[1]) < r;
         if let Some(c) = self.current.take() {
-            if near(c, here, VISITED) {
+            if near(c, here) {
                 self.visited.push(c);
             }
         }
-        let candidates = ctx
-            .memory
-            .candidates(ctx.goal, Some(ctx.goal_feature), self.retrieval);
-        for c in candidates {
+        ctx.memory
+            .candidates(ctx.goal, Some(ctx.goal_feature), self.retrieval)
+    }
+
+    /// The first of `candidates` from `from` on that is not visited, given up on or here, and
+    /// that the planner reaches, with its index; one the robot stands at counts as visited.
+    pub fn next_reached(
+        &mut self,
+        ctx: &ExploreContext,
+        candidates: &[Candidate],
+        from: usize,
+    ) -> Option<(usize, Reached)> {
+        let here = [ctx.pose.x, ctx.pose.y];
+        for (i, c) in candidates.iter().enumerate().skip(from) {
             let at = [c.position[0], c.position[1]];
-            if self.visited.iter().any(|v| near(*v, at, VISITED))
-                || ctx.excluded.iter().any(|e| near(*e, at, VISITED))
-                || ctx.rejected.iter().any(|r| near(*r, at, VISITED))
+            if self.visited.iter().any(|v| near(*v, at))
+                || ctx.excluded.iter().any(|e| near(*e, at))
+                || ctx.rejected.iter().any(|r| near(*r, at))
             {
                 continue;
             }
-            if near(at, here, VISITED) {
+            if near(at, here) {
                 self.visited.push(at);
                 continue;
             }
-            // The passable cell nearest the candidate that the planner reaches.
             let mut cells: Vec<([f32; 2], f32)> = (0..ctx.grid.w * ctx.grid.h)
                 .filter(|&i| ctx.grid.passable(i))
                 .map(|i| ctx.grid.centre(i))
@@ -114,15 +88,66 @@ impl Explorer for RetrievalExplorer {
                 .collect();
             cells.sort_by(|a, b| a.1.total_cmp(&b.1));
             // Unreachable now (from what is known) is skipped, not given up: it may open up.
-            if let Some(&(p, _)) = cells
-                .iter()
-                .take(5)
-                .find(|(p, _)| ctx.planner.plan(ctx.grid, here, *p).is_some())
-            {
-                self.current = Some(at);
-                return Ok(Some(p));
+            let found = cells.iter().take(5).find_map(|&(p, _)| {
+                let path = ctx.planner.plan(ctx.grid, here, p)?;
+                Some((p, path_length(&path)))
+            });
+            if let Some((cell, path)) = found {
+                let reached = Reached {
+                    at,
+                    cell,
+                    score: c.score,
+                    path,
+                };
+                return Some((i, reached));
             }
         }
-        self.then.subgoal(ctx)
+        None
+    }
+
+    /// Every candidate [`Candidates::next_reached`] gives, in order.
+    pub fn all_reached(&mut self, ctx: &ExploreContext) -> Vec<Reached> {
+        let candidates = self.retrieve(ctx);
+        let mut out = vec![];
+        let mut from = 0;
+        while let Some((i, r)) = self.next_reached(ctx, &candidates, from) {
+            out.push(r);
+            from = i + 1;
+        }
+        out
+    }
+
+    /// The robot goes to the candidate at `at`.
+    pub fn going_to(&mut self, at: [f32; 2]) {
+        self.current = Some(at);
+    }
+}
+
+fn near(a: [f32; 2], b: [f32; 2]) -> bool {
+    (a[0] - b[0]).hypot(a[1] - b[1]) < VISITED
+}
+
+/// The baseline: candidates best-first, then the nearest frontier.
+#[derive(Default)]
+pub struct RetrievalExplorer {
+    pub candidates: Candidates,
+}
+
+impl Explorer for RetrievalExplorer {
+    fn name(&self) -> String {
+        "retrieval".into()
+    }
+
+    fn reset(&mut self) {
+        self.candidates.reset();
+    }
+
+    fn subgoal(&mut self, ctx: &ExploreContext) -> Result<Option<[f32; 2]>, NavError> {
+        let candidates = self.candidates.retrieve(ctx);
+        if let Some((_, r)) = self.candidates.next_reached(ctx, &candidates, 0) {
+            self.candidates.going_to(r.at);
+            return Ok(Some(r.cell));
+        }
+        NearestFrontier.subgoal(ctx)
     }
 }

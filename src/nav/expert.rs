@@ -1,0 +1,241 @@
+//! GLaM Nav's planning expert (the paper's): the subgoal chosen from the retrieved memory
+//! context and the predictions together, in one choice. The options are the goal's retrieved
+//! candidates the planner reaches (`nav/retrieval.rs`, the same candidates and visiting rule
+//! as the baseline) and the nearest Q reachable frontiers, which the predictor is asked about:
+//!
+//! - a candidate scores its retrieval score (the cosine of its feature with the goal's text,
+//!   or 1 + confidence for a landmark of the goal's category) plus `candidate_margin`;
+//! - a frontier scores the predicted map's cosine with the goal's text there (-1 where
+//!   nothing is predicted), less `waypoint_weight` per metre from the last predicted waypoint;
+//! - both less `path_weight` per metre of path.
+//!
+//! The best option wins. With one output off (the ablations) its term is left out; with no
+//! candidate left and no frontier the expert has nothing to offer.
+
+use super::explore::{ExploreContext, Explorer};
+use super::predict::{Prediction, Predictor};
+use super::retrieval::{Candidates, Reached};
+use super::NavError;
+
+/// Which of the predictor's outputs the expert uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outputs {
+    Both,
+    /// The waypoint only (predicted map switched off).
+    Waypoints,
+    /// The predicted map only (waypoint switched off).
+    Map,
+}
+
+/// The weights of the one choice (`AgentConfig`'s fields of the same names).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Weights {
+    pub candidate_margin: f32,
+    pub waypoint_weight: f32,
+    pub path_weight: f32,
+}
+
+/// A frontier asked about: its target and path length.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Asked {
+    pub target: [f32; 2],
+    pub path: f32,
+}
+
+/// The option the expert takes: the subgoal, and the candidate's place where it is one.
+pub fn choose(
+    candidates: &[Reached],
+    asked: &[Asked],
+    prediction: &Prediction,
+    outputs: Outputs,
+    w: Weights,
+) -> Option<([f32; 2], Option<[f32; 2]>)> {
+    let candidate = candidates.iter().map(|c| {
+        let s = c.score + w.candidate_margin - w.path_weight * c.path;
+        (s, c.cell, Some(c.at))
+    });
+    let frontier = asked.iter().enumerate().map(|(j, f)| {
+        let map = || prediction.map.get(j).copied().flatten().unwrap_or(-1.0);
+        let from_wp = || {
+            prediction
+                .waypoint
+                .map_or(0.0, |p| (f.target[0] - p[0]).hypot(f.target[1] - p[1]))
+        };
+        let s = match outputs {
+            Outputs::Both => map() - w.waypoint_weight * from_wp(),
+            Outputs::Map => map(),
+            Outputs::Waypoints => -w.waypoint_weight * from_wp(),
+        } - w.path_weight * f.path;
+        (s, f.target, None)
+    });
+    // The first of equals wins: candidates before frontiers, each nearest-first.
+    candidate
+        .chain(frontier)
+        .fold(None, |best: Option<(f32, [f32; 2], Option<[f32; 2]>)>, o| {
+            match best {
+                Some(b) if b.0 >= o.0 => Some(b),
+                _ => Some(o),
+            }
+        })
+        .map(|(_, at, candidate)| (at, candidate))
+}
+
+pub struct PlanningExpert {
+    name: String,
+    pub predictor: Box<dyn Predictor>,
+    pub outputs: Outputs,
+    pub candidates: Candidates,
+}
+
+impl PlanningExpert {
+    pub fn new(name: &str, predictor: Box<dyn Predictor>, outputs: Outputs) -> Self {
+        Self {
+            name: name.into(),
+            predictor,
+            outputs,
+            candidates: Candidates::default(),
+        }
+    }
+}
+
+impl Explorer for PlanningExpert {
+    fn name(&self) -> String {
+        self.name.clone()
+    }
+
+    fn reset(&mut self) {
+        self.candidates.reset();
+    }
+
+    fn needs_history(&self) -> bool {
+        self.predictor.needs_history()
+    }
+
+    fn predictor_ms(&self) -> f64 {
+        self.predictor.predictor_ms()
+    }
+
+    fn subgoal(&mut self, ctx: &ExploreContext) -> Result<Option<[f32; 2]>, NavError> {
+        let candidates = self.candidates.all_reached(ctx);
+        let reach = ctx.reachable();
+        let shown: Vec<_> = reach.iter().take(self.predictor.queries()).collect();
+        let frontiers: Vec<_> = shown.iter().map(|(f, _)| *f).collect();
+        let prediction = self.predictor.predict(ctx, &frontiers)?;
+        let asked: Vec<Asked> = shown
+            .iter()
+            .map(|(f, path)| Asked {
+                target: f.target,
+                path: *path,
+            })
+            .collect();
+        let c = ctx.config;
+        let w = Weights {
+            candidate_margin: c.candidate_margin,
+            waypoint_weight: c.waypoint_weight,
+            path_weight: c.path_weight,
+        };
+        let chosen = choose(&candidates, &asked, &prediction, self.outputs, w);
+        if let Some((_, Some(at))) = chosen {
+            self.candidates.going_to(at);
+        }
+        Ok(chosen.map(|(subgoal, _)| subgoal))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn weights() -> Weights {
+        Weights {
+            candidate_margin: 0.0,
+            waypoint_weight: 0.25,
+            path_weight: 0.0,
+        }
+    }
+
+    fn candidate(score: f32, at: [f32; 2], path: f32) -> Reached {
+        Reached {
+            at,
+            cell: [at[0] + 0.1, at[1]],
+            score,
+            path,
+        }
+    }
+
+    fn asked(x: f32, path: f32) -> Asked {
+        Asked {
+            target: [x, 0.0],
+            path,
+        }
+    }
+
+    #[test]
+    fn a_frontier_predicted_more_like_the_goal_than_a_candidate_wins_over_it() {
+        let cands = [candidate(0.55, [5.0, 5.0], 8.0)];
+        let fronts = [asked(1.0, 1.0), asked(4.0, 4.0)];
+        let p = Prediction {
+            map: vec![Some(0.2), Some(0.7)],
+            waypoint: Some([4.0, 0.0]),
+        };
+        // Both: the frontier at 4 m scores 0.7 - 0 > 0.55.
+        let got = choose(&cands, &fronts, &p, Outputs::Both, weights());
+        assert_eq!(got, Some(([4.0, 0.0], None)));
+        // A margin of 0.2 makes the candidate's 0.75 the best: its cell, and its place.
+        let w = Weights {
+            candidate_margin: 0.2,
+            ..weights()
+        };
+        let got = choose(&cands, &fronts, &p, Outputs::Both, w);
+        assert_eq!(got, Some(([5.1, 5.0], Some([5.0, 5.0]))));
+        // Per metre of path 0.1: candidate 0.55 - 0.8, frontiers 0.2 - 0.1 - 0.75 (Both) and
+        // 0.7 - 0.4: the second frontier.
+        let w = Weights {
+            path_weight: 0.1,
+            ..weights()
+        };
+        let got = choose(&cands, &fronts, &p, Outputs::Both, w);
+        assert_eq!(got, Some(([4.0, 0.0], None)));
+    }
+
+    #[test]
+    fn with_one_output_off_its_term_is_left_out() {
+        let fronts = [asked(1.0, 1.0), asked(4.0, 4.0)];
+        // The map says the first, the waypoint the second (0.25 per metre: 0.9 - 0.75 against
+        // 0.3 with both).
+        let p = Prediction {
+            map: vec![Some(0.9), Some(0.3)],
+            waypoint: Some([4.0, 0.0]),
+        };
+        let both = choose(&[], &fronts, &p, Outputs::Both, weights());
+        assert_eq!(both, Some(([4.0, 0.0], None)));
+        let map = choose(&[], &fronts, &p, Outputs::Map, weights());
+        assert_eq!(map, Some(([1.0, 0.0], None)));
+        let wp = choose(&[], &fronts, &p, Outputs::Waypoints, weights());
+        assert_eq!(wp, Some(([4.0, 0.0], None)));
+        // With the map off, a candidate's cosine (>= 0 always beats a frontier's distance
+        // term, <= 0): the candidates come first, as retrieval has them.
+        let cands = [candidate(0.5, [9.0, 9.0], 20.0)];
+        let wp = choose(&cands, &fronts, &p, Outputs::Waypoints, weights());
+        assert_eq!(wp, Some(([9.1, 9.0], Some([9.0, 9.0]))));
+    }
+
+    #[test]
+    fn nothing_predicted_scores_the_lowest_cosine_and_no_option_is_none() {
+        let fronts = [asked(1.0, 1.0), asked(4.0, 4.0)];
+        let p = Prediction {
+            map: vec![None, Some(-0.5)],
+            waypoint: None,
+        };
+        let got = choose(&[], &fronts, &p, Outputs::Map, weights());
+        assert_eq!(got, Some(([4.0, 0.0], None)));
+        // Equal scores: the nearer frontier.
+        let p = Prediction {
+            map: vec![None, None],
+            waypoint: None,
+        };
+        let got = choose(&[], &fronts, &p, Outputs::Map, weights());
+        assert_eq!(got, Some(([1.0, 0.0], None)));
+        assert_eq!(choose(&[], &[], &p, Outputs::Both, weights()), None);
+    }
+}
