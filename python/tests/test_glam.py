@@ -291,7 +291,7 @@ def test_nav_agent_takes_every_agent_setting_and_checks_it():
     changed = {"replan_every": 3, "history_every": 2, "stop_radius": 1.25, "verify_confidence": 0.75,
                "verify_observations": 4, "confirm_range": 1.5, "check_similarity": 0.5, "keep_confidence": 0.5, "cell": 0.2, "body": [0.2, 1.25], "radius": 0.25,
                "min_frontier_cells": 8, "eye_height": 1.0, "blocked_steps": 0, "turn_limit": 6,
-               "revisit_distance": 3.5, "waypoint_weight": 0.5, "path_weight": 0.125, "query_radius": 2.5,
+               "revisit_distance": 3.5, "candidate_margin": -0.25, "waypoint_weight": 0.5, "path_weight": 0.125, "query_radius": 2.5,
                "max_range": 5.0}
     defaults = glam.NavAgent(None, {"agent": "frontier"}).config()
     assert all(defaults[k] != v for k, v in changed.items())  # each one is a change
@@ -303,7 +303,7 @@ def test_nav_agent_takes_every_agent_setting_and_checks_it():
            ("replan_every", True), ("history_every", -1), ("verify_observations", 0), ("turn_limit", 0),
            ("min_frontier_cells", 0), ("blocked_steps", -1), ("body", [1.5, 0.1]), ("body", [0.1]),
            ("body", "tall"), ("eye_height", 0), ("revisit_distance", -2.0), ("waypoint_weight", -1.0),
-           ("path_weight", float("nan")), ("max_range", 0.0), ("cell", 0.0), ("confirm_range", 0.0),
+           ("path_weight", float("nan")), ("candidate_margin", float("inf")), ("max_range", 0.0), ("cell", 0.0), ("confirm_range", 0.0),
            ("check_similarity", 1.5),
            ("agent", 3), ("backend", "tpu"), ("turn_limit", 2**40)]
     for key, value in bad:
