@@ -71,12 +71,13 @@ pub fn choose(
     // The first of equals wins: candidates before frontiers, each nearest-first.
     candidate
         .chain(frontier)
-        .fold(None, |best: Option<(f32, [f32; 2], Option<[f32; 2]>)>, o| {
-            match best {
+        .fold(
+            None,
+            |best: Option<(f32, [f32; 2], Option<[f32; 2]>)>, o| match best {
                 Some(b) if b.0 >= o.0 => Some(b),
                 _ => Some(o),
-            }
-        })
+            },
+        )
         .map(|(_, at, candidate)| (at, candidate))
 }
 

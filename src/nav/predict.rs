@@ -113,7 +113,14 @@ impl Predictor for GlamPredictor {
         let to_robot = to_world.inverse();
         // Fewer frontiers than Q repeat: the model always takes Q queries.
         let coords: Vec<[i32; 3]> = (0..cfg.q)
-            .map(|j| query_coord(asked[j % asked.len()].target, &to_robot, cfg.token_size, lim))
+            .map(|j| {
+                query_coord(
+                    asked[j % asked.len()].target,
+                    &to_robot,
+                    cfg.token_size,
+                    lim,
+                )
+            })
             .collect();
         let queries: Vec<[i32; 3]> = (0..cfg.f).flat_map(|_| coords.clone()).collect();
         let pred = self.glam.predict(&sample, &queries)?;
