@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use glam_engine::data::{samples, QuerySampling, Recording, SliceConfig, QUERY_RADIUS};
+use glam_engine::data::{samples, QuerySampling, Recording, Revealed, SliceConfig, QUERY_RADIUS};
 use glam_engine::memory::Memory;
 use glam_engine::model::{Glam, GlamBatch, GlamConfig};
 use glam_engine::sim::EpisodeSet;
@@ -95,6 +95,7 @@ fn recording(file: &Path) -> Result<(), String> {
             layout: HistoryLayout::NowPlusLocal,
         },
         query_radius: QUERY_RADIUS,
+        query_target: Revealed::Mean,
     };
     samples(&rec, &cfg, 1, &[1, 2])
         .map(|_| ())

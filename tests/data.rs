@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use glam_engine::data::{
     record_expert, samples, Encoding, MapConfig, QuerySampling, RecordedStep, Recorder, Recording,
-    SliceConfig, QUERY_RADIUS,
+    Revealed, SliceConfig, QUERY_RADIUS,
 };
 use glam_engine::memory::{Memory, MemoryConfig};
 use glam_engine::nav::AgentConfig;
@@ -187,6 +187,7 @@ fn a_truncated_recording_is_an_error_that_names_the_file_and_slicing_goes_on() {
         queries: QuerySampling::Nearest,
         policy: TokenPolicy::Nearest,
         query_radius: QUERY_RADIUS,
+        query_target: Revealed::Mean,
     };
     let out = tmp("sliced");
     let _ = std::fs::remove_dir_all(&out);
@@ -241,6 +242,7 @@ fn scripted() -> Recording {
         steps,
         d_f: 1,
         token_size: 0.2,
+        goal_feature: vec![1.0],
     }
 }
 
@@ -259,6 +261,7 @@ fn slicing_gives_closed_form_counts_and_robot_frame_waypoints_within_the_episode
         queries: QuerySampling::Nearest,
         policy: TokenPolicy::Nearest,
         query_radius: QUERY_RADIUS,
+        query_target: Revealed::Mean,
     };
     for d in [1usize, 3] {
         let s = samples(&rec, &cfg, d, &[7, 8]).unwrap();
@@ -342,6 +345,7 @@ fn frontier_queries_ask_at_the_frontier_for_what_the_horizon_reveals_around_it()
         queries: QuerySampling::Frontier,
         policy: TokenPolicy::Nearest,
         query_radius: 0.6,
+        query_target: Revealed::Mean,
     };
     let s = samples(&rec, &cfg, d, &[7]).unwrap();
     assert!(!s.is_empty());
@@ -372,6 +376,50 @@ fn frontier_queries_ask_at_the_frontier_for_what_the_horizon_reveals_around_it()
     }
 }
 
+/// `--query-target best`: of the voxels a frontier reveals within the radius, the feature of
+/// the one most like the goal's text. Token i has the feature [i, 1], the goal [1, 0]: the
+/// cosine i / sqrt(i^2 + 1) grows with i, so the target is the newest revealed token's.
+#[test]
+fn a_best_frontier_target_is_the_revealed_voxel_most_like_the_goal() {
+    let mut rec = growing();
+    rec.d_f = 2;
+    rec.goal_feature = vec![1.0, 0.0];
+    for (t, step) in rec.steps.iter_mut().enumerate() {
+        step.tokens.features = (0..=t).flat_map(|i| [i as f32, 1.0]).collect();
+        step.frontier_targets = vec![[0.5 * (t + 3) as f32 + 0.25, 1.0]];
+    }
+    let (q, d) = (2usize, 2usize);
+    let cfg = SliceConfig {
+        h: 2,
+        n: 4,
+        f: 2,
+        q,
+        d_f: 2,
+        intervals: vec![d],
+        max_abs_coord: 128,
+        shard_size: 8,
+        queries: QuerySampling::Frontier,
+        policy: TokenPolicy::Nearest,
+        query_radius: 0.6,
+        query_target: Revealed::Best,
+    };
+    let s = samples(&rec, &cfg, d, &[7]).unwrap();
+    assert!(!s.is_empty());
+    for (i, (_, _, targets)) in s.iter().enumerate() {
+        let t = d + i;
+        for k in 0..2 {
+            let u = t + (k + 1) * d;
+            // As in the mean's test: tokens t+2..=t+4 lie within 0.6 m, new by u if <= u.
+            let best = (t + 1..=u).filter(|&j| (t + 2..=t + 4).contains(&j)).max();
+            let at = k * q;
+            assert_eq!(targets.target_mask[at], best.is_some(), "t {t} k {k}");
+            if let Some(j) = best {
+                assert_eq!(targets.target_map[at * 2..at * 2 + 2], [j as f32, 1.0]);
+            }
+        }
+    }
+}
+
 #[test]
 fn unseen_queries_take_the_future_tokens_the_present_map_lacks_first_then_the_nearest() {
     let rec = growing();
@@ -388,6 +436,7 @@ fn unseen_queries_take_the_future_tokens_the_present_map_lacks_first_then_the_ne
         queries: QuerySampling::Unseen,
         policy: TokenPolicy::Nearest,
         query_radius: QUERY_RADIUS,
+        query_target: Revealed::Mean,
     };
     let s = samples(&rec, &cfg, d, &[7]).unwrap();
     assert_eq!(s.len(), 20 - d - 2 * d);
@@ -715,6 +764,7 @@ fn an_agents_states_relabelled_with_the_experts_walk_slice_to_the_experts_waypoi
         queries: QuerySampling::Nearest,
         policy: TokenPolicy::Nearest,
         query_radius: QUERY_RADIUS,
+        query_target: Revealed::Mean,
     };
     let ep = generate(Split::Val, Homes::Easy, 1, 23, 0.88).remove(0);
     let mut sim = Simulator::new(small());

@@ -8,7 +8,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
 use crate::data::{
-    record_episode, record_expert, slice, DataError, MapConfig, QuerySampling, SliceConfig,
+    record_episode, record_expert, slice, DataError, MapConfig, QuerySampling, Revealed,
+    SliceConfig,
     QUERY_RADIUS,
 };
 use crate::model::{GlamConfig, GoalTokenizer};
@@ -64,6 +65,10 @@ pub struct SliceArgs {
     /// voxels make its target.
     #[arg(long, default_value_t = QUERY_RADIUS)]
     query_radius: f32,
+    /// With `--queries frontier`: how the voxels a frontier reveals become its target: their
+    /// mean, or the one most like the goal's text.
+    #[arg(long, value_enum, default_value_t = Revealed::default())]
+    query_target: Revealed,
     /// Write the waypoint scales s_x, s_y estimated on the training split into this model
     /// directory's glam.json.
     #[arg(long)]
@@ -210,6 +215,7 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
     cfg.shard_size = args.shard_size.max(1);
     cfg.queries = args.queries;
     cfg.query_radius = args.query_radius;
+    cfg.query_target = args.query_target;
     let files = recordings_in(&args.recordings)?;
     let progress = bar(files.len(), "slice");
     let tokenize = |text: &str| tokenizer.encode(text).map_err(DataError::from);

@@ -18,7 +18,7 @@ pub use read::{RecordedStep, Recording};
 pub use record::{record_episode, record_expert, Encoding, Recorded, Recorder};
 pub use score::{part, score_shards, shard_files, ScoreRow, ScoreSummary};
 pub use slice::{
-    samples, slice, QuerySampling, SliceConfig, SliceOutcome, SliceStats, SlicedSample,
+    samples, slice, QuerySampling, Revealed, SliceConfig, SliceOutcome, SliceStats, SlicedSample,
     QUERY_RADIUS,
 };
 

@@ -40,6 +40,9 @@ pub struct Recording {
     pub steps: Vec<RecordedStep>,
     pub d_f: usize,
     pub token_size: f32,
+    /// The goal's text feature from the recording's perception (what an agent's memory is
+    /// compared with).
+    pub goal_feature: Vec<f32>,
 }
 
 /// The largest camera side read (a corrupt size would otherwise ask for that much memory).
@@ -195,6 +198,10 @@ impl Recording {
         }
         let scene = Scene::generate(episode.scene_seed, episode.homes);
         let mut perception = map.perception(&scene);
+        let goal_feature = perception
+            .service
+            .text_feature(&episode.goal)
+            .map_err(|e| topic_err(topics::EPISODE, format!("the goal's text feature: {e}")))?;
         let mut memory = map.memory();
         let mut steps = Vec::with_capacity(n);
         let mut visited = Vec::with_capacity(n);
@@ -263,6 +270,7 @@ impl Recording {
             steps,
             d_f: map.d_f,
             token_size: map.token_size,
+            goal_feature,
         })
     }
 }

@@ -40,6 +40,50 @@ pub struct SliceConfig {
     /// [`QuerySampling::Frontier`]: how far from a frontier target (m, in the floor plane) the
     /// newly seen token voxels make its target.
     pub query_radius: f32,
+    /// [`QuerySampling::Frontier`]: how those voxels become the target.
+    pub query_target: Revealed,
+}
+
+/// How the token voxels that going to a frontier reveals become one feature, the target of a
+/// frontier query (and the truth of `oracle-map`, `nav/oracle_map.rs`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Revealed {
+    /// Their mean feature.
+    #[default]
+    Mean,
+    /// The feature of the one most like the goal's text (the best cosine; the first of equals):
+    /// whether something that looks like the goal is there, which a mean over the floor and
+    /// walls around it dilutes.
+    Best,
+}
+
+impl Revealed {
+    /// The feature of `revealed` (each D_f = `goal.len()` floats), None for none.
+    pub fn feature<'a>(
+        self,
+        revealed: impl Iterator<Item = &'a [f32]>,
+        goal: &[f32],
+    ) -> Option<Vec<f32>> {
+        match self {
+            Self::Mean => {
+                let mut sum = vec![0.0f64; goal.len()];
+                let mut n = 0usize;
+                for f in revealed {
+                    n += 1;
+                    sum.iter_mut().zip(f).for_each(|(s, &v)| *s += f64::from(v));
+                }
+                (n > 0).then(|| sum.iter().map(|s| (s / n as f64) as f32).collect())
+            }
+            Self::Best => revealed
+                .map(|f| (crate::nav::cosine(f, goal), f))
+                .fold(None, |best: Option<(f32, &[f32])>, o| match best {
+                    Some(b) if b.0 >= o.0 => Some(b),
+                    _ => Some(o),
+                })
+                .map(|(_, f)| f.to_vec()),
+        }
+    }
 }
 
 /// Which of a future step's tokens become a sample's Q queries. The explorer asks about
@@ -55,9 +99,9 @@ pub enum QuerySampling {
     /// the slots left, the nearest of those it holds.
     Unseen,
     /// Step t's frontier targets, nearest first, where an explorer sends the robot and asks
-    /// GLaM (at [`query_coord`]); each one's target the mean feature of the token voxels that
-    /// step t + k d holds and step t does not within `query_radius` of it, masked where there
-    /// are none.
+    /// GLaM (at [`query_coord`]); each one's target the feature ([`SliceConfig::query_target`])
+    /// of the token voxels that step t + k d holds and step t does not within `query_radius`
+    /// of it, masked where there are none.
     Frontier,
 }
 
@@ -75,6 +119,7 @@ impl SliceConfig {
             queries: QuerySampling::default(),
             policy: cfg.token_policy(),
             query_radius: QUERY_RADIUS,
+            query_target: Revealed::default(),
         }
     }
 }
@@ -218,28 +263,17 @@ pub fn samples(
                             let at = k * q + slot;
                             queries[at] =
                                 query_coord(p, &to_robot, rec.token_size, cfg.max_abs_coord);
-                            let near = (0..centers.len()).filter(|&i| {
-                                new[i]
-                                    && (centers[i][0] - p[0]).hypot(centers[i][1] - p[1])
-                                        <= cfg.query_radius
-                            });
-                            let mut sum = vec![0.0f64; d];
-                            let mut count = 0usize;
-                            for i in near {
-                                count += 1;
-                                for (s, &v) in sum
-                                    .iter_mut()
-                                    .zip(&future.tokens.features[i * d..(i + 1) * d])
-                                {
-                                    *s += f64::from(v);
-                                }
-                            }
-                            if count > 0 {
+                            let near = (0..centers.len())
+                                .filter(|&i| {
+                                    new[i]
+                                        && (centers[i][0] - p[0]).hypot(centers[i][1] - p[1])
+                                            <= cfg.query_radius
+                                })
+                                .map(|i| &future.tokens.features[i * d..(i + 1) * d]);
+                            let revealed = cfg.query_target.feature(near, &rec.goal_feature);
+                            if let Some(feature) = revealed {
                                 target_mask[at] = true;
-                                for (o, s) in target_map[at * d..(at + 1) * d].iter_mut().zip(&sum)
-                                {
-                                    *o = (s / count as f64) as f32;
-                                }
+                                target_map[at * d..(at + 1) * d].copy_from_slice(&feature);
                             }
                         }
                         vec![]
@@ -488,6 +522,7 @@ pub fn slice(
         "intervals": cfg.intervals, "splits": stats, "waypoint_scales": scales,
         "waypoints": kind_name(relabelled.is_some_and(|(k, _)| k)),
         "queries_at": cfg.queries,
+        "query_radius": cfg.query_radius, "query_target": cfg.query_target,
         "failed_recordings": failed_json,
     });
     let path = out.join("manifest.json");

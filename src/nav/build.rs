@@ -14,8 +14,9 @@ use crate::tokens::TokenHistory;
 use super::{
     explore, AgentConfig, Explorer, GlamPredictor, NavAgent, NavError, NearestFrontier,
     OracleExplorer, OracleFrontier, OracleGoals, OracleMap, Outputs, PlanningExpert, Predictor,
-    RetrievalExplorer, Revealed, ValueFrontier,
+    RetrievalExplorer, ValueFrontier,
 };
+use crate::data::Revealed;
 
 /// The agents [`build_agent`] assembles: GLaM Nav and its ablations, the baselines, and the
 /// oracles. Each is named on the command line, in run folders and in results as

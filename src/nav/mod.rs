@@ -18,11 +18,12 @@ mod votes;
 
 pub use agent::{AgentConfig, AgentState, Decision, Mode, NavAgent, Rejected, Rejection};
 pub use build::{build_agent, memory_sizes, AgentKind};
+pub(crate) use check::cosine;
 pub use check::Check;
 pub use expert::{choose, Asked, Outputs, PlanningExpert, Weights};
 pub use explore::{path_length, ExploreContext, Explorer, NearestFrontier};
 pub use oracle::{OracleExplorer, OracleFrontier, OracleGoals};
-pub use oracle_map::{OracleMap, Revealed};
+pub use oracle_map::OracleMap;
 pub use predict::{GlamPredictor, Prediction, Predictor};
 pub use retrieval::{Candidates, Reached, RetrievalExplorer};
 pub use value_map::{ValueFrontier, ValueMap};

@@ -11,7 +11,7 @@
 
 use rustc_hash::FxHashSet;
 
-use crate::data::MapConfig;
+use crate::data::{MapConfig, Revealed};
 use crate::robot::{Observation, Pose};
 use crate::sim::{Simulator, CELL};
 use crate::tokens::lod::key0 as key;
@@ -26,21 +26,10 @@ use super::{ExploreContext, NavError};
 /// Metres between the places the full map is seen from.
 pub const FULL_MAP_SPACING: f32 = 1.0;
 
-/// How the revealed voxels near a frontier become its score.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Revealed {
-    /// The cosine of their mean feature with the goal's text: what a perfect predictor of the
-    /// slicer's frontier targets gives GLaM Nav's score.
-    Mean,
-    /// The best cosine of any one of them with the goal's text: whether something that looks
-    /// like the goal is there, which a mean over a metre of floor and walls dilutes.
-    Best,
-}
-
 pub struct OracleMap {
     /// The scene's token voxels as the memory holds them once everything is seen.
     pub full: StepTokens,
-    pub revealed: Revealed,
+    pub revealed_as: Revealed,
     pub token_size: f32,
     /// Frontiers asked about per decision (GLaM's Q).
     pub queries: usize,
@@ -53,7 +42,7 @@ impl OracleMap {
         d_f: usize,
         token_size: f32,
         queries: usize,
-        revealed: Revealed,
+        revealed_as: Revealed,
     ) -> Option<Self> {
         let (scene, grid) = (sim.scene()?, sim.grid()?);
         let map = MapConfig::new(d_f, token_size, sim.config.rig.max_depth);
@@ -85,7 +74,7 @@ impl OracleMap {
         }
         Some(Self {
             full: map_tokens(&memory.voxels, token_size),
-            revealed,
+            revealed_as,
             token_size,
             queries,
         })
@@ -120,22 +109,10 @@ impl OracleMap {
         goal: &[f32],
     ) -> Option<f32> {
         let d = goal.len();
-        match self.revealed {
-            Revealed::Mean => {
-                let mut sum = vec![0.0f64; d];
-                let mut n = 0usize;
-                for f in self.revealed(target, radius, held, d) {
-                    n += 1;
-                    sum.iter_mut().zip(f).for_each(|(s, &v)| *s += f64::from(v));
-                }
-                let mean: Vec<f32> = sum.iter().map(|s| (s / n.max(1) as f64) as f32).collect();
-                (n > 0).then(|| cosine(&mean, goal))
-            }
-            Revealed::Best => self
-                .revealed(target, radius, held, d)
-                .map(|f| cosine(f, goal))
-                .max_by(f32::total_cmp),
-        }
+        let revealed = self.revealed(target, radius, held, d);
+        self.revealed_as
+            .feature(revealed, goal)
+            .map(|f| cosine(&f, goal))
     }
 }
 
@@ -183,7 +160,7 @@ mod tests {
                 features,
                 frontier: vec![],
             },
-            revealed: Revealed::Mean,
+            revealed_as: Revealed::Mean,
             token_size: ts,
             queries: 4,
         };
@@ -198,7 +175,7 @@ mod tests {
         let got = oracle.truth([2.0, 0.0], 1.0, &held, &goal).unwrap();
         assert!((got - cos(mean)).abs() < 1e-5, "{got} vs {}", cos(mean));
         let best = OracleMap {
-            revealed: Revealed::Best,
+            revealed_as: Revealed::Best,
             ..oracle
         };
         // The cosine with [1, 1] falls as x grows past 1: the nearest revealed voxel is best.
