@@ -9,8 +9,7 @@ use rayon::prelude::*;
 
 use crate::data::{
     record_episode, record_expert, slice, DataError, MapConfig, QuerySampling, Revealed,
-    SliceConfig,
-    QUERY_RADIUS,
+    SliceConfig, QUERY_RADIUS,
 };
 use crate::model::{GlamConfig, GoalTokenizer};
 use crate::nav::AgentKind;
