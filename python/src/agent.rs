@@ -20,7 +20,7 @@ use crate::observation::{action_name, parse};
 const KEYS: [&str; 4] = ["agent", "backend", "precision", "max_range"];
 
 /// The config keys of `glam_engine::nav::AgentConfig`'s fields, in its order.
-const SETTINGS: [&str; 19] = [
+const SETTINGS: [&str; 20] = [
     "replan_every",
     "history_every",
     "stop_radius",
