@@ -325,6 +325,24 @@ fn growing() -> Recording {
     rec
 }
 
+/// Frontier queries within 0.6 m, H = F = 2, at one interval.
+fn frontier_config(q: usize, d: usize, d_f: usize, target: Revealed) -> SliceConfig {
+    SliceConfig {
+        h: 2,
+        n: 4,
+        f: 2,
+        q,
+        d_f,
+        intervals: vec![d],
+        max_abs_coord: 128,
+        shard_size: 8,
+        queries: QuerySampling::Frontier,
+        policy: TokenPolicy::Nearest,
+        query_radius: 0.6,
+        query_target: target,
+    }
+}
+
 #[test]
 fn frontier_queries_ask_at_the_frontier_for_what_the_horizon_reveals_around_it() {
     let mut rec = growing();
@@ -333,20 +351,7 @@ fn frontier_queries_ask_at_the_frontier_for_what_the_horizon_reveals_around_it()
         step.frontier_targets = vec![[0.5 * (t + 3) as f32 + 0.25, 1.0]];
     }
     let (q, d) = (2usize, 2usize);
-    let cfg = SliceConfig {
-        h: 2,
-        n: 4,
-        f: 2,
-        q,
-        d_f: 1,
-        intervals: vec![d],
-        max_abs_coord: 128,
-        shard_size: 8,
-        queries: QuerySampling::Frontier,
-        policy: TokenPolicy::Nearest,
-        query_radius: 0.6,
-        query_target: Revealed::Mean,
-    };
+    let cfg = frontier_config(q, d, 1, Revealed::Mean);
     let s = samples(&rec, &cfg, d, &[7]).unwrap();
     assert!(!s.is_empty());
     for (i, (sample, queries, targets)) in s.iter().enumerate() {
@@ -389,20 +394,7 @@ fn a_best_frontier_target_is_the_revealed_voxel_most_like_the_goal() {
         step.frontier_targets = vec![[0.5 * (t + 3) as f32 + 0.25, 1.0]];
     }
     let (q, d) = (2usize, 2usize);
-    let cfg = SliceConfig {
-        h: 2,
-        n: 4,
-        f: 2,
-        q,
-        d_f: 2,
-        intervals: vec![d],
-        max_abs_coord: 128,
-        shard_size: 8,
-        queries: QuerySampling::Frontier,
-        policy: TokenPolicy::Nearest,
-        query_radius: 0.6,
-        query_target: Revealed::Best,
-    };
+    let cfg = frontier_config(q, d, 2, Revealed::Best);
     let s = samples(&rec, &cfg, d, &[7]).unwrap();
     assert!(!s.is_empty());
     for (i, (_, _, targets)) in s.iter().enumerate() {
