@@ -96,6 +96,7 @@ fn recording(file: &Path) -> Result<(), String> {
         },
         query_radius: QUERY_RADIUS,
         query_target: Revealed::Mean,
+        query_decay: 0.0,
     };
     samples(&rec, &cfg, 1, &[1, 2])
         .map(|_| ())

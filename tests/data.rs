@@ -188,6 +188,7 @@ fn a_truncated_recording_is_an_error_that_names_the_file_and_slicing_goes_on() {
         policy: TokenPolicy::Nearest,
         query_radius: QUERY_RADIUS,
         query_target: Revealed::Mean,
+        query_decay: 0.0,
     };
     let out = tmp("sliced");
     let _ = std::fs::remove_dir_all(&out);
@@ -262,6 +263,7 @@ fn slicing_gives_closed_form_counts_and_robot_frame_waypoints_within_the_episode
         policy: TokenPolicy::Nearest,
         query_radius: QUERY_RADIUS,
         query_target: Revealed::Mean,
+        query_decay: 0.0,
     };
     for d in [1usize, 3] {
         let s = samples(&rec, &cfg, d, &[7, 8]).unwrap();
@@ -340,6 +342,7 @@ fn frontier_config(q: usize, d: usize, d_f: usize, target: Revealed) -> SliceCon
         policy: TokenPolicy::Nearest,
         query_radius: 0.6,
         query_target: target,
+        query_decay: 0.0,
     }
 }
 
@@ -429,6 +432,7 @@ fn unseen_queries_take_the_future_tokens_the_present_map_lacks_first_then_the_ne
         policy: TokenPolicy::Nearest,
         query_radius: QUERY_RADIUS,
         query_target: Revealed::Mean,
+        query_decay: 0.0,
     };
     let s = samples(&rec, &cfg, d, &[7]).unwrap();
     assert_eq!(s.len(), 20 - d - 2 * d);
@@ -757,6 +761,7 @@ fn an_agents_states_relabelled_with_the_experts_walk_slice_to_the_experts_waypoi
         policy: TokenPolicy::Nearest,
         query_radius: QUERY_RADIUS,
         query_target: Revealed::Mean,
+        query_decay: 0.0,
     };
     let ep = generate(Split::Val, Homes::Easy, 1, 23, 0.88).remove(0);
     let mut sim = Simulator::new(small());

@@ -55,7 +55,9 @@ key, a value of the wrong type or out of its domain raises ValueError naming the
 | candidate_margin | float | 0.0 | glam's one choice: a retrieved candidate scores its retrieval score plus this ... |
 | waypoint_weight | float >= 0 | 0.25 | ... a frontier the predicted map's cosine with the goal, less this per metre from the last predicted waypoint ... |
 | path_weight | float >= 0 | 0.0 | ... and both this per metre of path |
+| switch_margin | float >= 0 | 0.0 | ... and another option must beat the subgoal chosen last by this to replace it |
 | query_radius | float > 0 | 1.0 | how far (m) from a frontier's target what going there reveals is taken (oracle-map) |
+| query_decay | float >= 0 | 0.0 | what a revealed voxel's match to the goal loses per metre from the target (oracle-map-best) |
 
 `agent.state()` (after a step): `mode` (start, explore, approach, revisit, look or stop),
 `subgoal` ([x, y] or None), `verified` (None, or the goal landmark: id, category, centroid,

@@ -20,7 +20,7 @@ use crate::observation::{action_name, parse};
 const KEYS: [&str; 4] = ["agent", "backend", "precision", "max_range"];
 
 /// The config keys of `glam_engine::nav::AgentConfig`'s fields, in its order.
-const SETTINGS: [&str; 20] = [
+const SETTINGS: [&str; 22] = [
     "replan_every",
     "history_every",
     "stop_radius",
@@ -40,7 +40,9 @@ const SETTINGS: [&str; 20] = [
     "candidate_margin",
     "waypoint_weight",
     "path_weight",
+    "switch_margin",
     "query_radius",
+    "query_decay",
 ];
 
 #[pyclass(module = "glam._glam", unsendable)]
@@ -147,7 +149,9 @@ fn set(c: &mut AgentConfig, key: &str, v: &Bound<'_, PyAny>) -> PyResult<()> {
         "candidate_margin" => c.candidate_margin = real(key, v, |_| true, "a finite number")?,
         "waypoint_weight" => c.waypoint_weight = real(key, v, non_negative, ">= 0 per metre")?,
         "path_weight" => c.path_weight = real(key, v, non_negative, ">= 0 per metre")?,
+        "switch_margin" => c.switch_margin = real(key, v, non_negative, ">= 0")?,
         "query_radius" => c.query_radius = real(key, v, positive, "> 0 metres")?,
+        "query_decay" => c.query_decay = real(key, v, non_negative, ">= 0 per metre")?,
         _ => unreachable!("set() is called with SETTINGS only"),
     }
     Ok(())
@@ -180,7 +184,9 @@ fn settings<'py>(d: &Bound<'py, PyDict>, c: &AgentConfig) -> PyResult<()> {
     d.set_item("candidate_margin", short(c.candidate_margin))?;
     d.set_item("waypoint_weight", short(c.waypoint_weight))?;
     d.set_item("path_weight", short(c.path_weight))?;
+    d.set_item("switch_margin", short(c.switch_margin))?;
     d.set_item("query_radius", short(c.query_radius))?;
+    d.set_item("query_decay", short(c.query_decay))?;
     Ok(())
 }
 

@@ -77,16 +77,32 @@ pub struct Tuning {
     /// GLaM Nav's choice: every score less this per metre of path.
     #[arg(long, value_parser = per_metre)]
     path_weight: Option<f32>,
+    /// GLaM Nav's choice: another option must beat the subgoal chosen last by this to replace
+    /// it.
+    #[arg(long, value_parser = non_negative)]
+    switch_margin: Option<f32>,
     /// How far from a frontier's target (m) what going there reveals is taken (`oracle-map`).
     #[arg(long, value_parser = metres)]
     query_radius: Option<f32>,
+    /// What a revealed voxel's match to the goal loses per metre from the frontier's target
+    /// (`oracle-map`).
+    #[arg(long, value_parser = per_metre)]
+    query_decay: Option<f32>,
 }
 
 /// A weight per metre: finite and not negative.
-fn per_metre(s: &str) -> Result<f32, String> {
+pub(super) fn per_metre(s: &str) -> Result<f32, String> {
     match s.parse::<f32>() {
         Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
         _ => Err(format!("{s:?}: expected a finite weight >= 0 per metre")),
+    }
+}
+
+/// A margin: finite and not negative.
+fn non_negative(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!("{s:?}: expected a finite number >= 0")),
     }
 }
 
@@ -120,8 +136,14 @@ impl Tuning {
         if let Some(v) = self.path_weight {
             c.path_weight = v;
         }
+        if let Some(v) = self.switch_margin {
+            c.switch_margin = v;
+        }
         if let Some(v) = self.query_radius {
             c.query_radius = v;
+        }
+        if let Some(v) = self.query_decay {
+            c.query_decay = v;
         }
     }
 }

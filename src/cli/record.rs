@@ -68,6 +68,10 @@ pub struct SliceArgs {
     /// mean, or the one most like the goal's text.
     #[arg(long, value_enum, default_value_t = Revealed::default())]
     query_target: Revealed,
+    /// With `--queries frontier`: what a revealed voxel's match to the goal loses per metre
+    /// from the frontier target, in choosing the one most like the goal.
+    #[arg(long, default_value_t = 0.0, value_parser = super::eval::per_metre)]
+    query_decay: f32,
     /// Write the waypoint scales s_x, s_y estimated on the training split into this model
     /// directory's glam.json.
     #[arg(long)]
@@ -215,6 +219,7 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
     cfg.queries = args.queries;
     cfg.query_radius = args.query_radius;
     cfg.query_target = args.query_target;
+    cfg.query_decay = args.query_decay;
     let files = recordings_in(&args.recordings)?;
     let progress = bar(files.len(), "slice");
     let tokenize = |text: &str| tokenizer.encode(text).map_err(DataError::from);

@@ -42,6 +42,9 @@ pub struct SliceConfig {
     pub query_radius: f32,
     /// [`QuerySampling::Frontier`]: how those voxels become the target.
     pub query_target: Revealed,
+    /// [`QuerySampling::Frontier`]: the cosine a voxel's match to the goal loses per metre from
+    /// the frontier's target ([`Revealed::feature`]).
+    pub query_decay: f32,
 }
 
 /// How the token voxels that going to a frontier reveals become one feature, the target of a
@@ -58,30 +61,52 @@ pub enum Revealed {
     Best,
 }
 
+/// What going to a frontier reveals, as one feature, and how well it matches the goal.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Found {
+    pub feature: Vec<f32>,
+    /// Its cosine with the goal's text, less the decay per metre of its distance from the
+    /// frontier's target (for the mean, their mean distance).
+    pub score: f32,
+}
+
 impl Revealed {
-    /// The feature of `revealed` (each D_f = `goal.len()` floats), None for none.
+    /// The feature of `revealed` (each voxel's distance in metres from the frontier's target,
+    /// and its D_f = `goal.len()` floats), None for none. `decay` is what a voxel's match
+    /// loses per metre of that distance: how far behind the frontier the goal-like thing lies,
+    /// which a radius alone does not tell.
     pub fn feature<'a>(
         self,
-        revealed: impl Iterator<Item = &'a [f32]>,
+        revealed: impl Iterator<Item = (f32, &'a [f32])>,
         goal: &[f32],
-    ) -> Option<Vec<f32>> {
+        decay: f32,
+    ) -> Option<Found> {
         match self {
             Self::Mean => {
                 let mut sum = vec![0.0f64; goal.len()];
-                let mut n = 0usize;
-                for f in revealed {
+                let (mut n, mut dist) = (0usize, 0.0f64);
+                for (d, f) in revealed {
                     n += 1;
+                    dist += f64::from(d);
                     sum.iter_mut().zip(f).for_each(|(s, &v)| *s += f64::from(v));
                 }
-                (n > 0).then(|| sum.iter().map(|s| (s / n as f64) as f32).collect())
+                (n > 0).then(|| {
+                    let feature: Vec<f32> = sum.iter().map(|s| (s / n as f64) as f32).collect();
+                    let score =
+                        crate::nav::cosine(&feature, goal) - decay * (dist / n as f64) as f32;
+                    Found { feature, score }
+                })
             }
             Self::Best => revealed
-                .map(|f| (crate::nav::cosine(f, goal), f))
+                .map(|(d, f)| (crate::nav::cosine(f, goal) - decay * d, f))
                 .fold(None, |best: Option<(f32, &[f32])>, o| match best {
                     Some(b) if b.0 >= o.0 => Some(b),
                     _ => Some(o),
                 })
-                .map(|(_, f)| f.to_vec()),
+                .map(|(score, f)| Found {
+                    feature: f.to_vec(),
+                    score,
+                }),
         }
     }
 }
@@ -120,6 +145,7 @@ impl SliceConfig {
             policy: cfg.token_policy(),
             query_radius: QUERY_RADIUS,
             query_target: Revealed::default(),
+            query_decay: 0.0,
         }
     }
 }
@@ -264,16 +290,18 @@ pub fn samples(
                             queries[at] =
                                 query_coord(p, &to_robot, rec.token_size, cfg.max_abs_coord);
                             let near = (0..centers.len())
-                                .filter(|&i| {
-                                    new[i]
-                                        && (centers[i][0] - p[0]).hypot(centers[i][1] - p[1])
-                                            <= cfg.query_radius
+                                .filter(|&i| new[i])
+                                .map(|i| {
+                                    let dist = (centers[i][0] - p[0]).hypot(centers[i][1] - p[1]);
+                                    (dist, &future.tokens.features[i * d..(i + 1) * d])
                                 })
-                                .map(|i| &future.tokens.features[i * d..(i + 1) * d]);
-                            let revealed = cfg.query_target.feature(near, &rec.goal_feature);
-                            if let Some(feature) = revealed {
+                                .filter(|&(dist, _)| dist <= cfg.query_radius);
+                            let revealed =
+                                cfg.query_target
+                                    .feature(near, &rec.goal_feature, cfg.query_decay);
+                            if let Some(found) = revealed {
                                 target_mask[at] = true;
-                                target_map[at * d..(at + 1) * d].copy_from_slice(&feature);
+                                target_map[at * d..(at + 1) * d].copy_from_slice(&found.feature);
                             }
                         }
                         vec![]
@@ -523,6 +551,7 @@ pub fn slice(
         "waypoints": kind_name(relabelled.is_some_and(|(k, _)| k)),
         "queries_at": cfg.queries,
         "query_radius": cfg.query_radius, "query_target": cfg.query_target,
+        "query_decay": cfg.query_decay,
         "failed_recordings": failed_json,
     });
     let path = out.join("manifest.json");
@@ -536,4 +565,32 @@ pub fn slice(
         splits: stats,
         failed,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_decay_per_metre_trades_a_better_match_against_its_distance() {
+        let goal = [1.0, 0.0];
+        // cos 0.9 at 3 m, cos 0.7 at 0.5 m (unit features).
+        let far = [0.9, (1.0f32 - 0.81).sqrt()];
+        let near = [0.7, (1.0f32 - 0.49).sqrt()];
+        let voxels = || [(3.0, &far[..]), (0.5, &near[..])].into_iter();
+        let best = |decay| Revealed::Best.feature(voxels(), &goal, decay).unwrap();
+        // No decay: the better match. 0.1 per metre: 0.9 - 0.3 < 0.7 - 0.05.
+        let got = best(0.0);
+        assert_eq!(got.feature, far.to_vec());
+        assert!((got.score - 0.9).abs() < 1e-6);
+        let got = best(0.1);
+        assert_eq!(got.feature, near.to_vec());
+        assert!((got.score - 0.65).abs() < 1e-6);
+        // The mean: (0.8, ...) at a mean distance of 1.75 m.
+        let mean = Revealed::Mean.feature(voxels(), &goal, 0.1).unwrap();
+        let m = [0.8, (far[1] + near[1]) / 2.0];
+        let cos = m[0] / m[0].hypot(m[1]);
+        assert!((mean.score - (cos - 0.175)).abs() < 1e-6);
+        assert!(Revealed::Best.feature([].into_iter(), &goal, 0.1).is_none());
+    }
 }

@@ -63,11 +63,15 @@ pub struct AgentConfig {
     /// ... a frontier the predicted map's cosine with the goal there, less this much per metre
     /// from the last predicted waypoint...
     pub waypoint_weight: f32,
-    /// ... and both this much per metre of path.
+    /// ... and both this much per metre of path...
     pub path_weight: f32,
+    /// ... and another option must beat the subgoal chosen last by this much to replace it.
+    pub switch_margin: f32,
     /// How far from a frontier's target (m) what going there reveals is taken, where an
     /// explorer scores that (`oracle-map`); `glam slice --query-radius` for a model's targets.
     pub query_radius: f32,
+    /// ... and what a revealed voxel's match to the goal loses per metre from the target.
+    pub query_decay: f32,
 }
 
 impl Default for AgentConfig {
@@ -90,7 +94,9 @@ impl Default for AgentConfig {
             candidate_margin: 0.0,
             waypoint_weight: 0.25,
             path_weight: 0.0,
+            switch_margin: 0.0,
             query_radius: crate::data::QUERY_RADIUS,
+            query_decay: 0.0,
         }
     }
 }

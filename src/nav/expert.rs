@@ -7,7 +7,11 @@
 //!   or 1 + confidence for a landmark of the goal's category) plus `candidate_margin`;
 //! - a frontier scores the predicted map's cosine with the goal's text there (-1 where
 //!   nothing is predicted), less `waypoint_weight` per metre from the last predicted waypoint;
-//! - both less `path_weight` per metre of path.
+//! - both less `path_weight` per metre of path;
+//! - an option within [`KEEP_RADIUS`] of the subgoal chosen last plus `switch_margin`: another
+//!   must beat it by that much to replace it, so that the small changes of each replanning
+//!   (the truth of a frontier being gone to shrinks as the robot sees it) do not turn the
+//!   robot back and forth.
 //!
 //! The best option wins. With one output off (the ablations) its term is left out; with no
 //! candidate left and no frontier the expert has nothing to offer.
@@ -33,7 +37,11 @@ pub struct Weights {
     pub candidate_margin: f32,
     pub waypoint_weight: f32,
     pub path_weight: f32,
+    pub switch_margin: f32,
 }
+
+/// How near (m) the subgoal chosen last an option must lie to count as keeping it.
+pub const KEEP_RADIUS: f32 = 1.0;
 
 /// A frontier asked about: its target and path length.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -43,15 +51,21 @@ pub struct Asked {
 }
 
 /// The option the expert takes: the subgoal, and the candidate's place where it is one.
+/// `last` is the subgoal it chose the time before.
 pub fn choose(
     candidates: &[Reached],
     asked: &[Asked],
     prediction: &Prediction,
     outputs: Outputs,
     w: Weights,
+    last: Option<[f32; 2]>,
 ) -> Option<([f32; 2], Option<[f32; 2]>)> {
+    let kept = |at: [f32; 2]| {
+        last.filter(|l| (l[0] - at[0]).hypot(l[1] - at[1]) <= KEEP_RADIUS)
+            .map_or(0.0, |_| w.switch_margin)
+    };
     let candidate = candidates.iter().map(|c| {
-        let s = c.score + w.candidate_margin - w.path_weight * c.path;
+        let s = c.score + w.candidate_margin - w.path_weight * c.path + kept(c.cell);
         (s, c.cell, Some(c.at))
     });
     let frontier = asked.iter().enumerate().map(|(j, f)| {
@@ -65,7 +79,8 @@ pub fn choose(
             Outputs::Both => map() - w.waypoint_weight * from_wp(),
             Outputs::Map => map(),
             Outputs::Waypoints => -w.waypoint_weight * from_wp(),
-        } - w.path_weight * f.path;
+        } - w.path_weight * f.path
+            + kept(f.target);
         (s, f.target, None)
     });
     // The first of equals wins: candidates before frontiers, each nearest-first.
@@ -86,6 +101,7 @@ pub struct PlanningExpert {
     pub predictor: Box<dyn Predictor>,
     pub outputs: Outputs,
     pub candidates: Candidates,
+    last: Option<[f32; 2]>,
 }
 
 impl PlanningExpert {
@@ -95,6 +111,7 @@ impl PlanningExpert {
             predictor,
             outputs,
             candidates: Candidates::default(),
+            last: None,
         }
     }
 }
@@ -106,6 +123,7 @@ impl Explorer for PlanningExpert {
 
     fn reset(&mut self) {
         self.candidates.reset();
+        self.last = None;
     }
 
     fn needs_history(&self) -> bool {
@@ -134,11 +152,13 @@ impl Explorer for PlanningExpert {
             candidate_margin: c.candidate_margin,
             waypoint_weight: c.waypoint_weight,
             path_weight: c.path_weight,
+            switch_margin: c.switch_margin,
         };
-        let chosen = choose(&candidates, &asked, &prediction, self.outputs, w);
+        let chosen = choose(&candidates, &asked, &prediction, self.outputs, w, self.last);
         if let Some((_, Some(at))) = chosen {
             self.candidates.going_to(at);
         }
+        self.last = chosen.map(|(subgoal, _)| subgoal);
         Ok(chosen.map(|(subgoal, _)| subgoal))
     }
 }
@@ -152,6 +172,7 @@ mod tests {
             candidate_margin: 0.0,
             waypoint_weight: 0.25,
             path_weight: 0.0,
+            switch_margin: 0.0,
         }
     }
 
@@ -180,14 +201,14 @@ mod tests {
             waypoint: Some([4.0, 0.0]),
         };
         // Both: the frontier at 4 m scores 0.7 - 0 > 0.55.
-        let got = choose(&cands, &fronts, &p, Outputs::Both, weights());
+        let got = choose(&cands, &fronts, &p, Outputs::Both, weights(), None);
         assert_eq!(got, Some(([4.0, 0.0], None)));
         // A margin of 0.2 makes the candidate's 0.75 the best: its cell, and its place.
         let w = Weights {
             candidate_margin: 0.2,
             ..weights()
         };
-        let got = choose(&cands, &fronts, &p, Outputs::Both, w);
+        let got = choose(&cands, &fronts, &p, Outputs::Both, w, None);
         assert_eq!(got, Some(([5.1, 5.0], Some([5.0, 5.0]))));
         // Per metre of path 0.1: candidate 0.55 - 0.8, frontiers 0.2 - 0.1 - 0.75 (Both) and
         // 0.7 - 0.4: the second frontier.
@@ -195,7 +216,7 @@ mod tests {
             path_weight: 0.1,
             ..weights()
         };
-        let got = choose(&cands, &fronts, &p, Outputs::Both, w);
+        let got = choose(&cands, &fronts, &p, Outputs::Both, w, None);
         assert_eq!(got, Some(([4.0, 0.0], None)));
     }
 
@@ -208,16 +229,16 @@ mod tests {
             map: vec![Some(0.9), Some(0.3)],
             waypoint: Some([4.0, 0.0]),
         };
-        let both = choose(&[], &fronts, &p, Outputs::Both, weights());
+        let both = choose(&[], &fronts, &p, Outputs::Both, weights(), None);
         assert_eq!(both, Some(([4.0, 0.0], None)));
-        let map = choose(&[], &fronts, &p, Outputs::Map, weights());
+        let map = choose(&[], &fronts, &p, Outputs::Map, weights(), None);
         assert_eq!(map, Some(([1.0, 0.0], None)));
-        let wp = choose(&[], &fronts, &p, Outputs::Waypoints, weights());
+        let wp = choose(&[], &fronts, &p, Outputs::Waypoints, weights(), None);
         assert_eq!(wp, Some(([4.0, 0.0], None)));
         // With the map off, a candidate's cosine (>= 0 always beats a frontier's distance
         // term, <= 0): the candidates come first, as retrieval has them.
         let cands = [candidate(0.5, [9.0, 9.0], 20.0)];
-        let wp = choose(&cands, &fronts, &p, Outputs::Waypoints, weights());
+        let wp = choose(&cands, &fronts, &p, Outputs::Waypoints, weights(), None);
         assert_eq!(wp, Some(([9.1, 9.0], Some([9.0, 9.0]))));
     }
 
@@ -228,15 +249,40 @@ mod tests {
             map: vec![None, Some(-0.5)],
             waypoint: None,
         };
-        let got = choose(&[], &fronts, &p, Outputs::Map, weights());
+        let got = choose(&[], &fronts, &p, Outputs::Map, weights(), None);
         assert_eq!(got, Some(([4.0, 0.0], None)));
         // Equal scores: the nearer frontier.
         let p = Prediction {
             map: vec![None, None],
             waypoint: None,
         };
-        let got = choose(&[], &fronts, &p, Outputs::Map, weights());
+        let got = choose(&[], &fronts, &p, Outputs::Map, weights(), None);
         assert_eq!(got, Some(([1.0, 0.0], None)));
-        assert_eq!(choose(&[], &[], &p, Outputs::Both, weights()), None);
+        assert_eq!(choose(&[], &[], &p, Outputs::Both, weights(), None), None);
+    }
+
+    #[test]
+    fn the_subgoal_chosen_last_is_kept_unless_another_beats_it_by_the_margin() {
+        let fronts = [asked(1.0, 1.0), asked(4.0, 4.0)];
+        let p = Prediction {
+            map: vec![Some(0.5), Some(0.4)],
+            waypoint: None,
+        };
+        let w = Weights {
+            switch_margin: 0.15,
+            ..weights()
+        };
+        // Chosen last near the second (within 1 m): 0.4 + 0.15 beats 0.5.
+        let got = choose(&[], &fronts, &p, Outputs::Map, w, Some([4.5, 0.5]));
+        assert_eq!(got, Some(([4.0, 0.0], None)));
+        // Farther than 1 m from it, or with no margin, the better score wins.
+        let got = choose(&[], &fronts, &p, Outputs::Map, w, Some([5.0, 1.0]));
+        assert_eq!(got, Some(([1.0, 0.0], None)));
+        let got = choose(&[], &fronts, &p, Outputs::Map, weights(), Some([4.0, 0.0]));
+        assert_eq!(got, Some(([1.0, 0.0], None)));
+        // A candidate kept (its cell is what was chosen): 0.4 + 0.15 beats 0.5.
+        let cands = [candidate(0.4, [9.0, 9.0], 20.0)];
+        let got = choose(&cands, &fronts, &p, Outputs::Map, w, Some([9.1, 9.0]));
+        assert_eq!(got, Some(([9.1, 9.0], Some([9.0, 9.0]))));
     }
 }

@@ -3,7 +3,8 @@
 //! nearest Q reachable frontiers (where GLaM is asked), the truth is what going there
 //! reveals, as the slicer's frontier queries define it: the mean feature of the token voxels
 //! within the query radius (`AgentConfig::query_radius`, 1 m) of the frontier's target that
-//! the memory will hold once they are seen and does not hold yet. "Once seen" is the scene
+//! the memory will hold once they are seen and does not hold yet (`oracle-map-best`: the best
+//! match among them, less `AgentConfig::query_decay` per metre from the target). "Once seen" is the scene
 //! seen from every [`FULL_MAP_SPACING`] metres of its free floor with all four views, fused by
 //! the recordings' perception (`data::MapConfig`), so the features are the memory's own, not
 //! the scene's labels. A perfect predictor can do no better than
@@ -19,7 +20,6 @@ use crate::tokens::{map_tokens, StepTokens};
 
 use crate::planner::Frontier;
 
-use super::check::cosine;
 use super::predict::{Prediction, Predictor};
 use super::{ExploreContext, NavError};
 
@@ -81,38 +81,40 @@ impl OracleMap {
     }
 
     /// The full map's token voxels within the query radius of a frontier target that `held`
-    /// (the memory's token voxels now) lacks: what going there reveals.
+    /// (the memory's token voxels now) lacks, each with its distance from the target: what
+    /// going there reveals.
     fn revealed<'a>(
         &'a self,
         target: [f32; 2],
         radius: f32,
         held: &'a FxHashSet<[i32; 3]>,
         d: usize,
-    ) -> impl Iterator<Item = &'a [f32]> + 'a {
+    ) -> impl Iterator<Item = (f32, &'a [f32])> + 'a {
         self.full
             .centers
             .iter()
             .enumerate()
-            .filter(move |(_, c)| {
-                (c[0] - target[0]).hypot(c[1] - target[1]) <= radius
-                    && !held.contains(&key(**c, self.token_size))
+            .map(move |(i, c)| (i, c, (c[0] - target[0]).hypot(c[1] - target[1])))
+            .filter(move |&(_, c, dist)| {
+                dist <= radius && !held.contains(&key(*c, self.token_size))
             })
-            .map(move |(i, _)| &self.full.features[i * d..(i + 1) * d])
+            .map(move |(i, _, dist)| (dist, &self.full.features[i * d..(i + 1) * d]))
     }
 
-    /// A frontier target's score from what going there reveals; None where nothing is.
+    /// A frontier target's score from what going there reveals (`Found::score`, less `decay`
+    /// per metre); None where nothing is.
     fn truth(
         &self,
         target: [f32; 2],
-        radius: f32,
+        (radius, decay): (f32, f32),
         held: &FxHashSet<[i32; 3]>,
         goal: &[f32],
     ) -> Option<f32> {
         let d = goal.len();
         let revealed = self.revealed(target, radius, held, d);
         self.revealed_as
-            .feature(revealed, goal)
-            .map(|f| cosine(&f, goal))
+            .feature(revealed, goal, decay)
+            .map(|f| f.score)
     }
 }
 
@@ -131,11 +133,11 @@ impl Predictor for OracleMap {
             .iter()
             .map(|&c| key(c, self.token_size))
             .collect();
-        let radius = ctx.config.query_radius;
+        let reach = (ctx.config.query_radius, ctx.config.query_decay);
         Ok(Prediction {
             map: asked
                 .iter()
-                .map(|f| self.truth(f.target, radius, &held, ctx.goal_feature))
+                .map(|f| self.truth(f.target, reach, &held, ctx.goal_feature))
                 .collect(),
             waypoint: None,
         })
@@ -172,16 +174,16 @@ mod tests {
         let cos = |x: f32| (x + 1.0) / (2.0f32.sqrt() * (x * x + 1.0).sqrt());
         let xs: Vec<f32> = (25..30).map(|i| 0.1 * i as f32 + 0.05).collect();
         let mean = xs.iter().sum::<f32>() / 5.0;
-        let got = oracle.truth([2.0, 0.0], 1.0, &held, &goal).unwrap();
+        let got = oracle.truth([2.0, 0.0], (1.0, 0.0), &held, &goal).unwrap();
         assert!((got - cos(mean)).abs() < 1e-5, "{got} vs {}", cos(mean));
         let best = OracleMap {
             revealed_as: Revealed::Best,
             ..oracle
         };
         // The cosine with [1, 1] falls as x grows past 1: the nearest revealed voxel is best.
-        let got = best.truth([2.0, 0.0], 1.0, &held, &goal).unwrap();
+        let got = best.truth([2.0, 0.0], (1.0, 0.0), &held, &goal).unwrap();
         assert!((got - cos(xs[0])).abs() < 1e-5, "{got} vs {}", cos(xs[0]));
         // Near x = 0.5 everything is held: nothing to reveal.
-        assert!(best.truth([0.5, 0.0], 1.0, &held, &goal).is_none());
+        assert!(best.truth([0.5, 0.0], (1.0, 0.0), &held, &goal).is_none());
     }
 }
