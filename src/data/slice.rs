@@ -61,41 +61,26 @@ pub enum Revealed {
     Best,
 }
 
-/// What going to a frontier reveals, as one feature, and how well it matches the goal.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Found {
-    pub feature: Vec<f32>,
-    /// Its cosine with the goal's text, less the decay per metre of its distance from the
-    /// frontier's target (for the mean, their mean distance).
-    pub score: f32,
-}
-
 impl Revealed {
     /// The feature of `revealed` (each voxel's distance in metres from the frontier's target,
     /// and its D_f = `goal.len()` floats), None for none. `decay` is what a voxel's match
-    /// loses per metre of that distance: how far behind the frontier the goal-like thing lies,
-    /// which a radius alone does not tell.
+    /// loses per metre of that distance in choosing [`Revealed::Best`]'s voxel: how far behind
+    /// the frontier the goal-like thing lies, which a radius alone does not tell.
     pub fn feature<'a>(
         self,
         revealed: impl Iterator<Item = (f32, &'a [f32])>,
         goal: &[f32],
         decay: f32,
-    ) -> Option<Found> {
+    ) -> Option<Vec<f32>> {
         match self {
             Self::Mean => {
                 let mut sum = vec![0.0f64; goal.len()];
-                let (mut n, mut dist) = (0usize, 0.0f64);
-                for (d, f) in revealed {
+                let mut n = 0usize;
+                for (_, f) in revealed {
                     n += 1;
-                    dist += f64::from(d);
                     sum.iter_mut().zip(f).for_each(|(s, &v)| *s += f64::from(v));
                 }
-                (n > 0).then(|| {
-                    let feature: Vec<f32> = sum.iter().map(|s| (s / n as f64) as f32).collect();
-                    let score =
-                        crate::nav::cosine(&feature, goal) - decay * (dist / n as f64) as f32;
-                    Found { feature, score }
-                })
+                (n > 0).then(|| sum.iter().map(|s| (s / n as f64) as f32).collect())
             }
             Self::Best => revealed
                 .map(|(d, f)| (crate::nav::cosine(f, goal) - decay * d, f))
@@ -103,10 +88,7 @@ impl Revealed {
                     Some(b) if b.0 >= o.0 => Some(b),
                     _ => Some(o),
                 })
-                .map(|(score, f)| Found {
-                    feature: f.to_vec(),
-                    score,
-                }),
+                .map(|(_, f)| f.to_vec()),
         }
     }
 }
@@ -299,9 +281,9 @@ pub fn samples(
                             let revealed =
                                 cfg.query_target
                                     .feature(near, &rec.goal_feature, cfg.query_decay);
-                            if let Some(found) = revealed {
+                            if let Some(feature) = revealed {
                                 target_mask[at] = true;
-                                target_map[at * d..(at + 1) * d].copy_from_slice(&found.feature);
+                                target_map[at * d..(at + 1) * d].copy_from_slice(&feature);
                             }
                         }
                         vec![]
@@ -580,17 +562,15 @@ mod tests {
         let voxels = || [(3.0, &far[..]), (0.5, &near[..])].into_iter();
         let best = |decay| Revealed::Best.feature(voxels(), &goal, decay).unwrap();
         // No decay: the better match. 0.1 per metre: 0.9 - 0.3 < 0.7 - 0.05.
-        let got = best(0.0);
-        assert_eq!(got.feature, far.to_vec());
-        assert!((got.score - 0.9).abs() < 1e-6);
-        let got = best(0.1);
-        assert_eq!(got.feature, near.to_vec());
-        assert!((got.score - 0.65).abs() < 1e-6);
-        // The mean: (0.8, ...) at a mean distance of 1.75 m.
+        assert_eq!(best(0.0), far.to_vec());
+        assert_eq!(best(0.1), near.to_vec());
+        // The mean takes every voxel, whatever the decay.
         let mean = Revealed::Mean.feature(voxels(), &goal, 0.1).unwrap();
-        let m = [0.8, (far[1] + near[1]) / 2.0];
-        let cos = m[0] / m[0].hypot(m[1]);
-        assert!((mean.score - (cos - 0.175)).abs() < 1e-6);
+        let want = [0.8, (far[1] + near[1]) / 2.0];
+        assert!(
+            mean.iter().zip(want).all(|(m, w)| (m - w).abs() < 1e-6),
+            "{mean:?}"
+        );
         assert!(Revealed::Best.feature([].into_iter(), &goal, 0.1).is_none());
     }
 }

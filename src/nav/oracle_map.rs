@@ -4,7 +4,8 @@
 //! reveals, as the slicer's frontier queries define it: the mean feature of the token voxels
 //! within the query radius (`AgentConfig::query_radius`, 1 m) of the frontier's target that
 //! the memory will hold once they are seen and does not hold yet (`oracle-map-best`: the best
-//! match among them, less `AgentConfig::query_decay` per metre from the target). "Once seen" is the scene
+//! match among them, each match less `AgentConfig::query_decay` per metre from the target in
+//! choosing it). "Once seen" is the scene
 //! seen from every [`FULL_MAP_SPACING`] metres of its free floor with all four views, fused by
 //! the recordings' perception (`data::MapConfig`), so the features are the memory's own, not
 //! the scene's labels. A perfect predictor can do no better than
@@ -20,6 +21,7 @@ use crate::tokens::{map_tokens, StepTokens};
 
 use crate::planner::Frontier;
 
+use super::check::cosine;
 use super::predict::{Prediction, Predictor};
 use super::{ExploreContext, NavError};
 
@@ -101,8 +103,9 @@ impl OracleMap {
             .map(move |(i, _, dist)| (dist, &self.full.features[i * d..(i + 1) * d]))
     }
 
-    /// A frontier target's score from what going there reveals (`Found::score`, less `decay`
-    /// per metre); None where nothing is.
+    /// A frontier target's score from what going there reveals: GLaM Nav's score of a
+    /// predicted feature (its cosine with the goal's text) given the truth's; None where
+    /// nothing is.
     fn truth(
         &self,
         target: [f32; 2],
@@ -114,7 +117,7 @@ impl OracleMap {
         let revealed = self.revealed(target, radius, held, d);
         self.revealed_as
             .feature(revealed, goal, decay)
-            .map(|f| f.score)
+            .map(|f| cosine(&f, goal))
     }
 }
 
