@@ -84,26 +84,28 @@ pub struct Tuning {
     /// How far from a frontier's target (m) what going there reveals is taken (`oracle-map`).
     #[arg(long, value_parser = metres)]
     query_radius: Option<f32>,
-    /// What a revealed voxel's match to the goal loses per metre from the frontier's target
-    /// (`oracle-map`).
+    /// In choosing the revealed voxel most like the goal (`oracle-map-best`): what a voxel's
+    /// match loses per metre from the frontier's target.
     #[arg(long, value_parser = per_metre)]
     query_decay: Option<f32>,
 }
 
-/// A weight per metre: finite and not negative.
-pub(super) fn per_metre(s: &str) -> Result<f32, String> {
+/// `s` as a finite number >= 0, or an error saying it should be `what`.
+fn at_least_zero(s: &str, what: &str) -> Result<f32, String> {
     match s.parse::<f32>() {
         Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
-        _ => Err(format!("{s:?}: expected a finite weight >= 0 per metre")),
+        _ => Err(format!("{s:?}: expected {what}")),
     }
+}
+
+/// A weight per metre: finite and not negative.
+pub(super) fn per_metre(s: &str) -> Result<f32, String> {
+    at_least_zero(s, "a finite weight >= 0 per metre")
 }
 
 /// A margin: finite and not negative.
 fn non_negative(s: &str) -> Result<f32, String> {
-    match s.parse::<f32>() {
-        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
-        _ => Err(format!("{s:?}: expected a finite number >= 0")),
-    }
+    at_least_zero(s, "a finite number >= 0")
 }
 
 /// A finite number.

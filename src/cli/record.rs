@@ -219,6 +219,13 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
     cfg.queries = args.queries;
     cfg.query_radius = args.query_radius;
     cfg.query_target = args.query_target;
+    if args.query_decay > 0.0 && args.query_target == Revealed::Mean {
+        return Err(format!(
+            "--query-decay {}: chooses the voxel of --query-target best; the mean takes them all",
+            args.query_decay
+        )
+        .into());
+    }
     cfg.query_decay = args.query_decay;
     let files = recordings_in(&args.recordings)?;
     let progress = bar(files.len(), "slice");
@@ -241,7 +248,7 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
         .map(|k| format!(" interval {k} |"))
         .collect();
     println!(
-        "| split | scenes | episodes | steps | samples |{columns} shards | farthest token m (p10/50/90) | query m (p10/50/90) |\n|---|---|---|---|---|{}---|---|---|",
+        "| split | scenes | episodes | steps | samples |{columns} shards | farthest token m (p10/50/90) | query m (p10/50/90) | queries with a target |\n|---|---|---|---|---|{}---|---|---|---|",
         "---|".repeat(intervals.len())
     );
     for (split, s) in stats {
@@ -251,14 +258,15 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
             .collect();
         let q = |v: [f32; 3]| format!("{:.2} / {:.2} / {:.2}", v[0], v[1], v[2]);
         println!(
-            "| {split} | {} | {} | {} | {} |{cells} {} | {} | {} |",
+            "| {split} | {} | {} | {} | {} |{cells} {} | {} | {} | {:.3} |",
             s.scenes,
             s.episodes,
             s.steps,
             s.samples,
             s.shards.len(),
             q(s.farthest_token_m),
-            q(s.query_m)
+            q(s.query_m),
+            s.queries_with_target
         );
     }
     let manifest_path = args.out.join("manifest.json");

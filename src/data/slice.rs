@@ -147,6 +147,8 @@ pub struct SliceStats {
     /// query (one with a target).
     pub farthest_token_m: [f32; 3],
     pub query_m: [f32; 3],
+    /// The share of query slots with a target.
+    pub queries_with_target: f32,
 }
 
 /// The 10th, 50th and 90th percentiles (0 for none).
@@ -373,8 +375,9 @@ pub fn slice(
     let mut scenes: BTreeMap<String, std::collections::BTreeSet<u64>> = BTreeMap::new();
     let mut pending: BTreeMap<(String, usize), (GlamBatch, usize)> = BTreeMap::new();
     let (mut dx, mut dy) = (vec![], vec![]);
-    // Per split, each sample's farthest token and every valid query's distance (m).
-    let mut reach: BTreeMap<String, (Vec<f32>, Vec<f32>)> = BTreeMap::new();
+    // Per split, each sample's farthest token, every valid query's distance (m), and the
+    // query slots.
+    let mut reach: BTreeMap<String, (Vec<f32>, Vec<f32>, usize)> = BTreeMap::new();
     // Learner-visited states relabelled by the expert are a data set of their own: one run
     // slices recordings of one kind, so they never merge into an expert manifest.
     let mut relabelled: Option<(bool, PathBuf)> = None;
@@ -453,7 +456,7 @@ pub fn slice(
                 let s = samples(&rec, cfg, interval, &goal)?;
                 *st.per_interval.entry(interval).or_default() += s.len();
                 st.samples += s.len();
-                let (far, asked) = reach.entry(split.into()).or_default();
+                let (far, asked, slots) = reach.entry(split.into()).or_default();
                 for (sample, queries, targets) in s {
                     let ts = rec.token_size;
                     let metres = |c: &[i32; 3]| (c[0] as f32).hypot(c[1] as f32) * ts;
@@ -466,6 +469,7 @@ pub fn slice(
                             .map(|(c, _)| metres(c))
                             .fold(0.0, f32::max),
                     );
+                    *slots += targets.target_mask.len();
                     asked.extend(
                         queries
                             .iter()
@@ -506,8 +510,9 @@ pub fn slice(
             st.scenes = set.len();
         }
     }
-    for (split, (far, asked)) in reach {
+    for (split, (far, asked, slots)) in reach {
         if let Some(st) = stats.get_mut(&split) {
+            st.queries_with_target = asked.len() as f32 / slots.max(1) as f32;
             st.farthest_token_m = deciles(far);
             st.query_m = deciles(asked);
         }

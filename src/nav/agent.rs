@@ -70,7 +70,8 @@ pub struct AgentConfig {
     /// How far from a frontier's target (m) what going there reveals is taken, where an
     /// explorer scores that (`oracle-map`); `glam slice --query-radius` for a model's targets.
     pub query_radius: f32,
-    /// ... and what a revealed voxel's match to the goal loses per metre from the target.
+    /// In choosing the revealed voxel most like the goal (`oracle-map-best`; the mean of
+    /// `oracle-map` takes them all): what a voxel's match loses per metre from the target.
     pub query_decay: f32,
 }
 

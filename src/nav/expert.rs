@@ -159,7 +159,7 @@ impl Explorer for PlanningExpert {
             self.candidates.going_to(at);
         }
         self.last = chosen.map(|(subgoal, _)| subgoal);
-        Ok(chosen.map(|(subgoal, _)| subgoal))
+        Ok(self.last)
     }
 }
 
