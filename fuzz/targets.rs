@@ -97,6 +97,8 @@ fn recording(file: &Path) -> Result<(), String> {
         query_radius: QUERY_RADIUS,
         query_target: Revealed::Mean,
         query_decay: 0.0,
+        query_depths: 1,
+        depth_step: 2.0,
     };
     samples(&rec, &cfg, 1, &[1, 2])
         .map(|_| ())

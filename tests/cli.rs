@@ -101,6 +101,39 @@ fn bad_model_dir_fails_with_a_message() {
 }
 
 #[test]
+fn slice_refuses_query_settings_it_would_ignore_or_cannot_fit() {
+    let refused = |extra: &[&str], says: &str| {
+        let out = glam()
+            .args(["slice", "--recordings", "no/such/recordings", "--out"])
+            .arg(temp("refused-slice"))
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{extra:?}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains(says), "{extra:?}: {stderr}");
+    };
+    // The mean takes every revealed voxel; the decay only chooses Best's.
+    refused(
+        &["--queries", "frontier", "--query-decay", "0.05"],
+        "--query-decay 0.05",
+    );
+    // Places behind a frontier need frontier queries, and at least one frontier's places fit Q.
+    refused(
+        &["--query-depths", "2"],
+        "--query-depths 2: places behind frontiers",
+    );
+    refused(
+        &["--queries", "frontier", "--query-depths", "17"],
+        "--query-depths 17: the model takes Q = 16",
+    );
+    refused(
+        &["--queries", "frontier", "--depth-step", "0"],
+        "--depth-step",
+    );
+}
+
+#[test]
 fn predict_default_run_and_goal_text() {
     let out_file = temp("predict.safetensors");
     let stdout = run_ok(

@@ -189,6 +189,8 @@ fn a_truncated_recording_is_an_error_that_names_the_file_and_slicing_goes_on() {
         query_radius: QUERY_RADIUS,
         query_target: Revealed::Mean,
         query_decay: 0.0,
+        query_depths: 1,
+        depth_step: 2.0,
     };
     let out = tmp("sliced");
     let _ = std::fs::remove_dir_all(&out);
@@ -276,6 +278,8 @@ fn slicing_gives_closed_form_counts_and_robot_frame_waypoints_within_the_episode
         query_radius: QUERY_RADIUS,
         query_target: Revealed::Mean,
         query_decay: 0.0,
+        query_depths: 1,
+        depth_step: 2.0,
     };
     for d in [1usize, 3] {
         let s = samples(&rec, &cfg, d, &[7, 8]).unwrap();
@@ -355,6 +359,8 @@ fn frontier_config(q: usize, d: usize, d_f: usize, target: Revealed) -> SliceCon
         query_radius: 0.6,
         query_target: target,
         query_decay: 0.0,
+        query_depths: 1,
+        depth_step: 2.0,
     }
 }
 
@@ -394,6 +400,67 @@ fn frontier_queries_ask_at_the_frontier_for_what_the_horizon_reveals_around_it()
             assert!(!targets.target_mask[at + 1]);
         }
     }
+}
+
+/// `--query-depths 2 --depth-step 1`: a frontier target takes two slots, itself and 1 m
+/// behind it on the line from the robot, each with what the horizon reveals around it.
+#[test]
+fn depth_queries_ask_at_the_frontier_and_behind_it_on_the_line_from_the_robot() {
+    let mut rec = growing();
+    // One frontier target a step, on the robot's line (y = 0) 1.5 m ahead of the newest
+    // token's x; the tokens lie 1 m to the side (y = 1).
+    for (t, step) in rec.steps.iter_mut().enumerate() {
+        step.frontier_targets = vec![[0.5 * (t + 3) as f32 + 0.25, 0.0]];
+    }
+    let (q, d) = (4usize, 2usize);
+    let cfg = SliceConfig {
+        query_radius: 1.2,
+        query_depths: 2,
+        depth_step: 1.0,
+        ..frontier_config(q, d, 1, Revealed::Mean)
+    };
+    let s = samples(&rec, &cfg, d, &[7]).unwrap();
+    assert!(!s.is_empty());
+    let mut with_target = 0;
+    for (i, (sample, queries, targets)) in s.iter().enumerate() {
+        let t = d + i;
+        let x = sample.pose[0];
+        let target_x = 0.5 * (t + 3) as f32 + 0.25;
+        for k in 0..2 {
+            let u = t + (k + 1) * d;
+            for j in 0..2 {
+                let px = target_x + j as f32;
+                let at = k * q + j;
+                assert_eq!(
+                    queries[at],
+                    [((px - x) / 0.2).floor() as i32, 0, 2],
+                    "t {t} k {k}: place {j} is {j} m behind the target"
+                );
+                // Token m at (0.5 m + 0.25, 1): within 1.2 m of (px, 0) where its x is within
+                // sqrt(1.2^2 - 1) of px; new at u when t < m <= u.
+                let reach = (1.2f32 * 1.2 - 1.0).sqrt();
+                let revealed: Vec<usize> = (t + 1..=u)
+                    .filter(|&m| (0.5 * m as f32 + 0.25 - px).abs() <= reach)
+                    .collect();
+                assert_eq!(
+                    targets.target_mask[at],
+                    !revealed.is_empty(),
+                    "t {t} k {k} j {j}"
+                );
+                if !revealed.is_empty() {
+                    with_target += 1;
+                    let mean = revealed.iter().sum::<usize>() as f32 / revealed.len() as f32;
+                    assert!(
+                        (targets.target_map[at] - mean).abs() < 1e-6,
+                        "t {t} k {k} j {j}"
+                    );
+                }
+            }
+            // One frontier: its two places, then padding.
+            assert!(!targets.target_mask[k * q + 2] && !targets.target_mask[k * q + 3]);
+        }
+    }
+    assert!(with_target > 0, "some place has a target");
 }
 
 /// `--query-target best`: of the voxels a frontier reveals within the radius, the feature of
@@ -445,6 +512,8 @@ fn unseen_queries_take_the_future_tokens_the_present_map_lacks_first_then_the_ne
         query_radius: QUERY_RADIUS,
         query_target: Revealed::Mean,
         query_decay: 0.0,
+        query_depths: 1,
+        depth_step: 2.0,
     };
     let s = samples(&rec, &cfg, d, &[7]).unwrap();
     assert_eq!(s.len(), 20 - d - 2 * d);
@@ -774,6 +843,8 @@ fn an_agents_states_relabelled_with_the_experts_walk_slice_to_the_experts_waypoi
         query_radius: QUERY_RADIUS,
         query_target: Revealed::Mean,
         query_decay: 0.0,
+        query_depths: 1,
+        depth_step: 2.0,
     };
     let ep = generate(Split::Val, Homes::Easy, 1, 23, 0.88).remove(0);
     let mut sim = Simulator::new(small());

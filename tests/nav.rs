@@ -580,25 +580,25 @@ fn with_no_frontier_left_the_agent_goes_closer_to_what_it_saw_only_from_afar() {
     assert!(modes(&states).contains(&Mode::Revisit), "{states:?}");
 }
 
-/// A predictor that knows the goal: the map score of a frontier falls with its geodesic
+/// A predictor that knows the goal: the map score of a place asked about falls with its geodesic
 /// distance to the goal (the simulator's), from 0 at the goal; no waypoint.
 struct GoalDistance(OracleGoals);
 
 impl Predictor for GoalDistance {
-    fn queries(&self) -> usize {
+    fn queries(&self, _depths: usize) -> usize {
         16
     }
 
     fn predict(
         &mut self,
         _ctx: &ExploreContext,
-        asked: &[&glam_engine::planner::Frontier],
+        asked: &[[f32; 2]],
     ) -> Result<Prediction, NavError> {
         let (goal, grid) = (self.0.goal(), &self.0.grid);
         Ok(Prediction {
             map: asked
                 .iter()
-                .map(|f| Some(-goal.distance_near(grid, f.target) / 100.0))
+                .map(|&p| Some(-goal.distance_near(grid, p) / 100.0))
                 .collect(),
             waypoint: None,
         })

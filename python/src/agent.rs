@@ -20,7 +20,7 @@ use crate::observation::{action_name, parse};
 const KEYS: [&str; 4] = ["agent", "backend", "precision", "max_range"];
 
 /// The config keys of `glam_engine::nav::AgentConfig`'s fields, in its order.
-const SETTINGS: [&str; 22] = [
+const SETTINGS: [&str; 25] = [
     "replan_every",
     "history_every",
     "stop_radius",
@@ -43,6 +43,9 @@ const SETTINGS: [&str; 22] = [
     "switch_margin",
     "query_radius",
     "query_decay",
+    "query_depths",
+    "depth_step",
+    "depth_weight",
 ];
 
 #[pyclass(module = "glam._glam", unsendable)]
@@ -152,6 +155,9 @@ fn set(c: &mut AgentConfig, key: &str, v: &Bound<'_, PyAny>) -> PyResult<()> {
         "switch_margin" => c.switch_margin = real(key, v, non_negative, ">= 0")?,
         "query_radius" => c.query_radius = real(key, v, positive, "> 0 metres")?,
         "query_decay" => c.query_decay = real(key, v, non_negative, ">= 0 per metre")?,
+        "query_depths" => c.query_depths = count(key, v, 1)?,
+        "depth_step" => c.depth_step = real(key, v, positive, "> 0 metres")?,
+        "depth_weight" => c.depth_weight = real(key, v, non_negative, ">= 0 per metre")?,
         _ => unreachable!("set() is called with SETTINGS only"),
     }
     Ok(())
@@ -187,6 +193,9 @@ fn settings<'py>(d: &Bound<'py, PyDict>, c: &AgentConfig) -> PyResult<()> {
     d.set_item("switch_margin", short(c.switch_margin))?;
     d.set_item("query_radius", short(c.query_radius))?;
     d.set_item("query_decay", short(c.query_decay))?;
+    d.set_item("query_depths", c.query_depths)?;
+    d.set_item("depth_step", short(c.depth_step))?;
+    d.set_item("depth_weight", short(c.depth_weight))?;
     Ok(())
 }
 

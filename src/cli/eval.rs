@@ -88,6 +88,16 @@ pub struct Tuning {
     /// match loses per metre from the frontier's target.
     #[arg(long, value_parser = per_metre)]
     query_decay: Option<f32>,
+    /// GLaM Nav's choice: each frontier asked about at this many places, its target and each
+    /// --depth-step metres behind it on the line from the robot; the best place's score wins.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    query_depths: Option<u32>,
+    /// Metres between those places.
+    #[arg(long, value_parser = metres)]
+    depth_step: Option<f32>,
+    /// GLaM Nav's choice: a place's score less this per metre behind the frontier's target.
+    #[arg(long, value_parser = per_metre)]
+    depth_weight: Option<f32>,
 }
 
 /// `s` as a finite number >= 0, or an error saying it should be `what`.
@@ -117,7 +127,7 @@ fn finite(s: &str) -> Result<f32, String> {
 }
 
 /// A distance: finite and positive.
-fn metres(s: &str) -> Result<f32, String> {
+pub(super) fn metres(s: &str) -> Result<f32, String> {
     match s.parse::<f32>() {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
         _ => Err(format!("{s:?}: expected a finite distance > 0 in metres")),
@@ -146,6 +156,15 @@ impl Tuning {
         }
         if let Some(v) = self.query_decay {
             c.query_decay = v;
+        }
+        if let Some(v) = self.query_depths {
+            c.query_depths = v;
+        }
+        if let Some(v) = self.depth_step {
+            c.depth_step = v;
+        }
+        if let Some(v) = self.depth_weight {
+            c.depth_weight = v;
         }
     }
 }

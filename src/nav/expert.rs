@@ -7,6 +7,10 @@
 //!   or 1 + confidence for a landmark of the goal's category) plus `candidate_margin`;
 //! - a frontier scores the predicted map's cosine with the goal's text there (-1 where
 //!   nothing is predicted), less `waypoint_weight` per metre from the last predicted waypoint;
+//!   asked at `query_depths` places (its target and each `depth_step` metres behind it, on the
+//!   line from the robot: `tokens::behind`), the best of theirs, each less `depth_weight` per
+//!   metre behind, so that a goal-like thing far behind a frontier counts for less than one
+//!   at it;
 //! - both less `path_weight` per metre of path;
 //! - an option within [`KEEP_RADIUS`] of the subgoal chosen last plus `switch_margin`: another
 //!   must beat it by that much to replace it, so that the small changes of each replanning
@@ -15,6 +19,8 @@
 //!
 //! The best option wins. With one output off (the ablations) its term is left out; with no
 //! candidate left and no frontier the expert has nothing to offer.
+
+use crate::tokens::behind;
 
 use super::explore::{ExploreContext, Explorer};
 use super::predict::{Prediction, Predictor};
@@ -38,6 +44,31 @@ pub struct Weights {
     pub waypoint_weight: f32,
     pub path_weight: f32,
     pub switch_margin: f32,
+}
+
+/// Where behind each frontier the expert asks, and what a place loses per metre behind
+/// (`AgentConfig`'s `query_depths`, `depth_step` and `depth_weight`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Depths {
+    pub count: usize,
+    pub step: f32,
+    pub weight: f32,
+}
+
+impl Depths {
+    /// Each frontier's score from its `count` places' (`map`, frontier after frontier): the best
+    /// place's less `weight` per metre behind the target; None where none has a prediction.
+    pub fn per_frontier(&self, map: &[Option<f32>]) -> Vec<Option<f32>> {
+        map.chunks(self.count.max(1))
+            .map(|places| {
+                places
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(j, s)| s.map(|s| s - self.weight * self.step * j as f32))
+                    .reduce(f32::max)
+            })
+            .collect()
+    }
 }
 
 /// How near (m) the subgoal chosen last an option must lie to count as keeping it.
@@ -135,11 +166,25 @@ impl Explorer for PlanningExpert {
     }
 
     fn subgoal(&mut self, ctx: &ExploreContext) -> Result<Option<[f32; 2]>, NavError> {
+        let c = ctx.config;
+        let depths = Depths {
+            count: c.query_depths.max(1) as usize,
+            step: c.depth_step,
+            weight: c.depth_weight,
+        };
         let candidates = self.candidates.all_reached(ctx);
         let reach = ctx.reachable();
-        let shown: Vec<_> = reach.iter().take(self.predictor.queries()).collect();
-        let frontiers: Vec<_> = shown.iter().map(|(f, _)| *f).collect();
-        let prediction = self.predictor.predict(ctx, &frontiers)?;
+        let shown: Vec<_> = reach
+            .iter()
+            .take(self.predictor.queries(depths.count))
+            .collect();
+        let from = [ctx.pose.x, ctx.pose.y];
+        let places: Vec<[f32; 2]> = shown
+            .iter()
+            .flat_map(|(f, _)| behind(from, f.target, depths.count, depths.step))
+            .collect();
+        let mut prediction = self.predictor.predict(ctx, &places)?;
+        prediction.map = depths.per_frontier(&prediction.map);
         let asked: Vec<Asked> = shown
             .iter()
             .map(|(f, path)| Asked {
@@ -147,7 +192,6 @@ impl Explorer for PlanningExpert {
                 path: *path,
             })
             .collect();
-        let c = ctx.config;
         let w = Weights {
             candidate_margin: c.candidate_margin,
             waypoint_weight: c.waypoint_weight,
@@ -259,6 +303,47 @@ mod tests {
         let got = choose(&[], &fronts, &p, Outputs::Map, weights(), None);
         assert_eq!(got, Some(([1.0, 0.0], None)));
         assert_eq!(choose(&[], &[], &p, Outputs::Both, weights(), None), None);
+    }
+
+    #[test]
+    fn a_frontier_scores_its_best_place_less_the_weight_per_metre_behind() {
+        let d = Depths {
+            count: 3,
+            step: 2.0,
+            weight: 0.05,
+        };
+        // Frontier 1: 0.3 at it, 0.5 at 2 m (0.4), nothing at 4 m: 0.4. Frontier 2: nothing
+        // anywhere. Frontier 3: 0.2 at it, 0.25 at 2 m (0.15), 0.5 at 4 m (0.3): 0.3.
+        let map = [
+            Some(0.3),
+            Some(0.5),
+            None,
+            None,
+            None,
+            None,
+            Some(0.2),
+            Some(0.25),
+            Some(0.5),
+        ];
+        let got = d.per_frontier(&map);
+        assert_eq!(got.len(), 3);
+        assert!((got[0].unwrap() - 0.4).abs() < 1e-6, "{got:?}");
+        assert_eq!(got[1], None);
+        assert!((got[2].unwrap() - 0.3).abs() < 1e-6, "{got:?}");
+        // One place per frontier: the map as it is.
+        let one = Depths { count: 1, ..d };
+        assert_eq!(one.per_frontier(&map[..2]), vec![Some(0.3), Some(0.5)]);
+        // The places: the target, then 2 and 4 m on along the line from the robot through it.
+        let places = behind([0.0, 0.0], [3.0, 4.0], 3, 2.0);
+        let want = [[3.0, 4.0], [4.2, 5.6], [5.4, 7.2]];
+        for (p, w) in places.iter().zip(want) {
+            assert!(
+                (p[0] - w[0]).abs() < 1e-5 && (p[1] - w[1]).abs() < 1e-5,
+                "{places:?}"
+            );
+        }
+        assert_eq!(places.len(), 3);
+        assert_eq!(behind([1.0, 1.0], [1.0, 1.0], 2, 2.0), vec![[1.0, 1.0]; 2]);
     }
 
     #[test]

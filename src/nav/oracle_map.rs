@@ -1,8 +1,9 @@
 //! The ceiling of GLaM Nav's choice (`oracle-map`): the planning expert (`nav/expert.rs`)
-//! with the truth in the predicted map's place and the waypoint term off. At each of the
-//! nearest Q reachable frontiers (where GLaM is asked), the truth is what going there
+//! with the truth in the predicted map's place and the waypoint term off. At each place asked
+//! about (the nearest Q reachable frontiers' targets, where GLaM is asked, and the places
+//! behind them: `AgentConfig::query_depths`), the truth is what going there
 //! reveals, as the slicer's frontier queries define it: the mean feature of the token voxels
-//! within the query radius (`AgentConfig::query_radius`, 1 m) of the frontier's target that
+//! within the query radius (`AgentConfig::query_radius`, 1 m) of the place that
 //! the memory will hold once they are seen and does not hold yet (`oracle-map-best`: the best
 //! match among them, each match less `AgentConfig::query_decay` per metre from the target in
 //! choosing it). "Once seen" is the scene
@@ -19,8 +20,6 @@ use crate::sim::{Simulator, CELL};
 use crate::tokens::lod::key0 as key;
 use crate::tokens::{map_tokens, StepTokens};
 
-use crate::planner::Frontier;
-
 use super::check::cosine;
 use super::predict::{Prediction, Predictor};
 use super::{ExploreContext, NavError};
@@ -33,7 +32,7 @@ pub struct OracleMap {
     pub full: StepTokens,
     pub revealed_as: Revealed,
     pub token_size: f32,
-    /// Frontiers asked about per decision (GLaM's Q).
+    /// Frontiers asked about per decision (GLaM's Q), whatever the places per frontier.
     pub queries: usize,
 }
 
@@ -122,14 +121,14 @@ impl OracleMap {
 }
 
 impl Predictor for OracleMap {
-    fn queries(&self) -> usize {
+    fn queries(&self, _depths: usize) -> usize {
         self.queries
     }
 
     fn predict(
         &mut self,
         ctx: &ExploreContext,
-        asked: &[&Frontier],
+        asked: &[[f32; 2]],
     ) -> Result<Prediction, NavError> {
         let held: FxHashSet<[i32; 3]> = map_tokens(&ctx.memory.voxels, self.token_size)
             .centers
@@ -140,7 +139,7 @@ impl Predictor for OracleMap {
         Ok(Prediction {
             map: asked
                 .iter()
-                .map(|f| self.truth(f.target, reach, &held, ctx.goal_feature))
+                .map(|&p| self.truth(p, reach, &held, ctx.goal_feature))
                 .collect(),
             waypoint: None,
         })

@@ -5,31 +5,30 @@
 use std::sync::Arc;
 
 use crate::model::{Glam, Sample};
-use crate::planner::Frontier;
 use crate::tokens::query_coord;
 
 use super::check::cosine;
 use super::{ExploreContext, NavError};
 
-/// A prediction at the frontiers asked about.
+/// A prediction at the places asked about.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Prediction {
-    /// Per frontier asked about, in order: the cosine of what it will reveal with the goal's
-    /// text feature (for GLaM the best over the horizon); None where nothing is revealed.
+    /// Per place asked about, in order: the cosine of what going there will reveal with the
+    /// goal's text feature (for GLaM the best over the horizon); None where nothing is
+    /// revealed.
     pub map: Vec<Option<f32>>,
     /// The last predicted waypoint (world x, y), where the predictor gives one.
     pub waypoint: Option<[f32; 2]>,
 }
 
-/// Predicts what the frontiers the expert asks about will reveal.
+/// Predicts what the places the expert asks about (each frontier's target and the places
+/// behind it, `tokens::behind`) will reveal.
 pub trait Predictor: Send {
-    /// How many frontiers it is asked about per decision (the nearest reachable, by path).
-    fn queries(&self) -> usize;
-    fn predict(
-        &mut self,
-        ctx: &ExploreContext,
-        asked: &[&Frontier],
-    ) -> Result<Prediction, NavError>;
+    /// How many frontiers it is asked about per decision (the nearest reachable, by path),
+    /// each at `depths` places.
+    fn queries(&self, depths: usize) -> usize;
+    fn predict(&mut self, ctx: &ExploreContext, asked: &[[f32; 2]])
+        -> Result<Prediction, NavError>;
     /// Whether it reads the map-token history (so the agent keeps one).
     fn needs_history(&self) -> bool {
         false
@@ -41,7 +40,7 @@ pub trait Predictor: Send {
 }
 
 /// GLaM: the sample is the memory's token history, the goal and the pose; the queries are the
-/// frontiers asked about, each at every horizon step.
+/// places asked about, each at every horizon step.
 pub struct GlamPredictor {
     pub glam: Arc<Glam>,
     goal_ids: Option<(String, Vec<i64>)>,
@@ -59,8 +58,8 @@ impl GlamPredictor {
 }
 
 impl Predictor for GlamPredictor {
-    fn queries(&self) -> usize {
-        self.glam.config.q
+    fn queries(&self, depths: usize) -> usize {
+        (self.glam.config.q / depths.max(1)).max(1)
     }
 
     fn needs_history(&self) -> bool {
@@ -74,7 +73,7 @@ impl Predictor for GlamPredictor {
     fn predict(
         &mut self,
         ctx: &ExploreContext,
-        asked: &[&Frontier],
+        asked: &[[f32; 2]],
     ) -> Result<Prediction, NavError> {
         if asked.is_empty() {
             return Ok(Prediction {
@@ -111,16 +110,9 @@ impl Predictor for GlamPredictor {
             ],
         };
         let to_robot = to_world.inverse();
-        // Fewer frontiers than Q repeat: the model always takes Q queries.
+        // Fewer places than Q repeat: the model always takes Q queries.
         let coords: Vec<[i32; 3]> = (0..cfg.q)
-            .map(|j| {
-                query_coord(
-                    asked[j % asked.len()].target,
-                    &to_robot,
-                    cfg.token_size,
-                    lim,
-                )
-            })
+            .map(|j| query_coord(asked[j % asked.len()], &to_robot, cfg.token_size, lim))
             .collect();
         let queries: Vec<[i32; 3]> = (0..cfg.f).flat_map(|_| coords.clone()).collect();
         let pred = self.glam.predict(&sample, &queries)?;
