@@ -99,6 +99,8 @@ fn recording(file: &Path) -> Result<(), String> {
         query_decay: 0.0,
         query_depths: 1,
         depth_step: 2.0,
+        place_spacing: 0.0,
+        place_reach: 8.0,
     };
     samples(&rec, &cfg, 1, &[1, 2])
         .map(|_| ())

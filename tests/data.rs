@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use glam_engine::data::{
     record_expert, samples, Encoding, MapConfig, QuerySampling, RecordedStep, Recorder, Recording,
-    Revealed, SliceConfig, QUERY_RADIUS,
+    Revealed, SliceConfig, SlicedSample, QUERY_RADIUS,
 };
 use glam_engine::memory::{Memory, MemoryConfig};
 use glam_engine::nav::AgentConfig;
@@ -191,6 +191,8 @@ fn a_truncated_recording_is_an_error_that_names_the_file_and_slicing_goes_on() {
         query_decay: 0.0,
         query_depths: 1,
         depth_step: 2.0,
+        place_spacing: 0.0,
+        place_reach: 8.0,
     };
     let out = tmp("sliced");
     let _ = std::fs::remove_dir_all(&out);
@@ -280,6 +282,8 @@ fn slicing_gives_closed_form_counts_and_robot_frame_waypoints_within_the_episode
         query_decay: 0.0,
         query_depths: 1,
         depth_step: 2.0,
+        place_spacing: 0.0,
+        place_reach: 8.0,
     };
     for d in [1usize, 3] {
         let s = samples(&rec, &cfg, d, &[7, 8]).unwrap();
@@ -361,6 +365,8 @@ fn frontier_config(q: usize, d: usize, d_f: usize, target: Revealed) -> SliceCon
         query_decay: 0.0,
         query_depths: 1,
         depth_step: 2.0,
+        place_spacing: 0.0,
+        place_reach: 8.0,
     }
 }
 
@@ -402,45 +408,33 @@ fn frontier_queries_ask_at_the_frontier_for_what_the_horizon_reveals_around_it()
     }
 }
 
-/// `--query-depths 2 --depth-step 1`: a frontier target takes two slots, itself and 1 m
-/// behind it on the line from the robot, each with what the horizon reveals around it.
-#[test]
-fn depth_queries_ask_at_the_frontier_and_behind_it_on_the_line_from_the_robot() {
-    let mut rec = growing();
-    // One frontier target a step, on the robot's line (y = 0) 1.5 m ahead of the newest
-    // token's x; the tokens lie 1 m to the side (y = 1).
-    for (t, step) in rec.steps.iter_mut().enumerate() {
-        step.frontier_targets = vec![[0.5 * (t + 3) as f32 + 0.25, 0.0]];
-    }
-    let (q, d) = (4usize, 2usize);
-    let cfg = SliceConfig {
-        query_radius: 1.2,
-        query_depths: 2,
-        depth_step: 1.0,
-        ..frontier_config(q, d, 1, Revealed::Mean)
-    };
-    let s = samples(&rec, &cfg, d, &[7]).unwrap();
+/// Checks `growing()`'s frontier samples `s` (Q = `q`, at one interval `d`, F = 2, the mean
+/// target): at each step t the query slots are `places(t, robot x)` in order, then padding,
+/// each asked 0.5 m up with the mean of the tokens new by the horizon step within `radius` of
+/// it as its target (token m at (0.5 m + 0.25, 1), feature m, new at u when t < m <= u).
+fn check_places(
+    s: &[SlicedSample],
+    (q, d, radius): (usize, usize, f32),
+    places: &dyn Fn(usize, f32) -> Vec<[f32; 2]>,
+) {
     assert!(!s.is_empty());
     let mut with_target = 0;
     for (i, (sample, queries, targets)) in s.iter().enumerate() {
-        let t = d + i;
-        let x = sample.pose[0];
-        let target_x = 0.5 * (t + 3) as f32 + 0.25;
+        let (t, x) = (d + i, sample.pose[0]);
+        let at_t = places(t, x);
+        assert!(at_t.len() <= q);
         for k in 0..2 {
             let u = t + (k + 1) * d;
-            for j in 0..2 {
-                let px = target_x + j as f32;
+            for (j, p) in at_t.iter().enumerate() {
                 let at = k * q + j;
-                assert_eq!(
-                    queries[at],
-                    [((px - x) / 0.2).floor() as i32, 0, 2],
-                    "t {t} k {k}: place {j} is {j} m behind the target"
-                );
-                // Token m at (0.5 m + 0.25, 1): within 1.2 m of (px, 0) where its x is within
-                // sqrt(1.2^2 - 1) of px; new at u when t < m <= u.
-                let reach = (1.2f32 * 1.2 - 1.0).sqrt();
+                let want = [
+                    ((p[0] - x) / 0.2).floor() as i32,
+                    (p[1] / 0.2).floor() as i32,
+                    2,
+                ];
+                assert_eq!(queries[at], want, "t {t} k {k}: place {j} at {p:?}");
                 let revealed: Vec<usize> = (t + 1..=u)
-                    .filter(|&m| (0.5 * m as f32 + 0.25 - px).abs() <= reach)
+                    .filter(|&m| (0.5 * m as f32 + 0.25 - p[0]).hypot(1.0 - p[1]) <= radius)
                     .collect();
                 assert_eq!(
                     targets.target_mask[at],
@@ -456,11 +450,66 @@ fn depth_queries_ask_at_the_frontier_and_behind_it_on_the_line_from_the_robot() 
                     );
                 }
             }
-            // One frontier: its two places, then padding.
-            assert!(!targets.target_mask[k * q + 2] && !targets.target_mask[k * q + 3]);
+            for j in at_t.len()..q {
+                assert!(
+                    !targets.target_mask[k * q + j],
+                    "t {t} k {k}: slot {j} is padding"
+                );
+            }
         }
     }
     assert!(with_target > 0, "some place has a target");
+}
+
+/// One frontier target a step, at y = `y`, 1.5 m ahead of the newest token's x.
+fn one_frontier_a_step(y: f32) -> Recording {
+    let mut rec = growing();
+    for (t, step) in rec.steps.iter_mut().enumerate() {
+        step.frontier_targets = vec![[0.5 * (t + 3) as f32 + 0.25, y]];
+    }
+    rec
+}
+
+/// `--query-depths 2 --depth-step 1`: a frontier target takes two slots, itself and 1 m
+/// behind it on the line from the robot (here y = 0, the tokens 1 m to the side).
+#[test]
+fn depth_queries_ask_at_the_frontier_and_behind_it_on_the_line_from_the_robot() {
+    let (q, d) = (4usize, 2usize);
+    let cfg = SliceConfig {
+        query_radius: 1.2,
+        query_depths: 2,
+        depth_step: 1.0,
+        ..frontier_config(q, d, 1, Revealed::Mean)
+    };
+    let s = samples(&one_frontier_a_step(0.0), &cfg, d, &[7]).unwrap();
+    check_places(&s, (q, d, 1.2), &|t, _| {
+        let target_x = 0.5 * (t + 3) as f32 + 0.25;
+        vec![[target_x, 0.0], [target_x + 1.0, 0.0]]
+    });
+}
+
+/// `--place-spacing 1 --place-reach 1`: the slots are the points (i + 0.5, j + 0.5) within
+/// 1 m of the frontier target, nearest the robot first.
+#[test]
+fn lattice_queries_ask_at_the_places_around_the_frontiers_nearest_the_robot_first() {
+    let (q, d) = (8usize, 2usize);
+    let cfg = SliceConfig {
+        query_radius: 0.6,
+        place_spacing: 1.0,
+        place_reach: 1.0,
+        ..frontier_config(q, d, 1, Revealed::Mean)
+    };
+    let s = samples(&one_frontier_a_step(1.0), &cfg, d, &[7]).unwrap();
+    check_places(&s, (q, d, 0.6), &|t, x| {
+        let target = [0.5 * (t + 3) as f32 + 0.25, 1.0];
+        let mut near: Vec<[f32; 2]> = (-4..40)
+            .flat_map(|i| (-4..6).map(move |j| [i as f32 + 0.5, j as f32 + 0.5]))
+            .filter(|p| (p[0] - target[0]).hypot(p[1] - target[1]) <= 1.0)
+            .collect();
+        near.sort_by(|a, b| (a[0] - x).hypot(a[1]).total_cmp(&(b[0] - x).hypot(b[1])));
+        assert_eq!(near.len(), 4, "t {t}: four lattice points within 1 m");
+        near
+    });
 }
 
 /// `--query-target best`: of the voxels a frontier reveals within the radius, the feature of
@@ -514,6 +563,8 @@ fn unseen_queries_take_the_future_tokens_the_present_map_lacks_first_then_the_ne
         query_decay: 0.0,
         query_depths: 1,
         depth_step: 2.0,
+        place_spacing: 0.0,
+        place_reach: 8.0,
     };
     let s = samples(&rec, &cfg, d, &[7]).unwrap();
     assert_eq!(s.len(), 20 - d - 2 * d);
@@ -845,6 +896,8 @@ fn an_agents_states_relabelled_with_the_experts_walk_slice_to_the_experts_waypoi
         query_decay: 0.0,
         query_depths: 1,
         depth_step: 2.0,
+        place_spacing: 0.0,
+        place_reach: 8.0,
     };
     let ep = generate(Split::Val, Homes::Easy, 1, 23, 0.88).remove(0);
     let mut sim = Simulator::new(small());

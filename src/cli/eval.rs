@@ -95,7 +95,14 @@ pub struct Tuning {
     /// Metres between those places.
     #[arg(long, value_parser = metres)]
     depth_step: Option<f32>,
-    /// GLaM Nav's choice: a place's score less this per metre behind the frontier's target.
+    /// GLaM Nav's choice: the places instead a lattice of this many metres within
+    /// --place-reach of the frontiers' targets, each frontier owning those within reach.
+    #[arg(long, value_parser = metres)]
+    place_spacing: Option<f32>,
+    /// Metres from a frontier's target within which the lattice's places are its (8).
+    #[arg(long, value_parser = metres)]
+    place_reach: Option<f32>,
+    /// GLaM Nav's choice: a place's score less this per metre from the frontier's target.
     #[arg(long, value_parser = per_metre)]
     depth_weight: Option<f32>,
 }
@@ -162,6 +169,12 @@ impl Tuning {
         }
         if let Some(v) = self.depth_step {
             c.depth_step = v;
+        }
+        if let Some(v) = self.place_spacing {
+            c.place_spacing = v;
+        }
+        if let Some(v) = self.place_reach {
+            c.place_reach = v;
         }
         if let Some(v) = self.depth_weight {
             c.depth_weight = v;

@@ -80,6 +80,14 @@ pub struct SliceArgs {
     /// Metres between those slots' places.
     #[arg(long, default_value_t = 2.0, value_parser = super::eval::metres)]
     depth_step: f32,
+    /// With `--queries frontier`: the query slots instead the places of a lattice of this
+    /// many metres within --place-reach of the frontier targets, nearest the robot first (as
+    /// `glam eval --place-spacing` asks).
+    #[arg(long, value_parser = super::eval::metres)]
+    place_spacing: Option<f32>,
+    /// Metres from a frontier target within which the lattice's places lie.
+    #[arg(long, default_value_t = 8.0, value_parser = super::eval::metres)]
+    place_reach: f32,
     /// Write the waypoint scales s_x, s_y estimated on the training split into this model
     /// directory's glam.json.
     #[arg(long)]
@@ -241,6 +249,17 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
             args.query_depths
         )
         .into());
+    }
+    if let Some(spacing) = args.place_spacing {
+        if args.queries != QuerySampling::Frontier || args.query_depths > 1 {
+            return Err(format!(
+                "--place-spacing {spacing}: a lattice around frontiers is --queries frontier's, \
+                 in place of --query-depths"
+            )
+            .into());
+        }
+        cfg.place_spacing = spacing;
+        cfg.place_reach = args.place_reach;
     }
     if args.query_depths as usize > cfg.q {
         return Err(format!(

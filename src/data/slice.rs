@@ -11,7 +11,7 @@ use nalgebra::Point3;
 use rayon::prelude::*;
 
 use crate::model::{GlamBatch, GlamConfig, Sample, Targets};
-use crate::tokens::{behind, nearest_in_frame, query_coord, StepTokens, TokenPolicy};
+use crate::tokens::{behind, lattice, nearest_in_frame, query_coord, StepTokens, TokenPolicy};
 
 use super::{DataError, Recording};
 
@@ -50,6 +50,11 @@ pub struct SliceConfig {
     /// as the planning expert asks (`nav/expert.rs`); Q / `query_depths` frontiers per step.
     pub query_depths: usize,
     pub depth_step: f32,
+    /// [`QuerySampling::Frontier`], above 0: the query slots are instead the places of a
+    /// lattice of this spacing (m) within `place_reach` of the frontier targets
+    /// (`tokens::lattice`), nearest the robot first, as `glam eval --place-spacing` asks.
+    pub place_spacing: f32,
+    pub place_reach: f32,
 }
 
 /// How the token voxels that going to a frontier reveals become one feature, the target of a
@@ -135,6 +140,8 @@ impl SliceConfig {
             query_decay: 0.0,
             query_depths: 1,
             depth_step: 2.0,
+            place_spacing: 0.0,
+            place_reach: 8.0,
         }
     }
 }
@@ -247,9 +254,14 @@ pub fn samples(
                         .then(a.map(f32::to_bits).cmp(&b.map(f32::to_bits)))
                 });
                 v.truncate(q / depths);
-                v.iter()
-                    .flat_map(|&p| behind([now.x, now.y], p, depths, cfg.depth_step))
-                    .collect()
+                let from = [now.x, now.y];
+                if cfg.place_spacing > 0.0 {
+                    lattice(&v, from, cfg.place_spacing, cfg.place_reach, q)
+                } else {
+                    v.iter()
+                        .flat_map(|&p| behind(from, p, depths, cfg.depth_step))
+                        .collect()
+                }
             };
             let mut inputs = cfg
                 .policy
@@ -551,6 +563,7 @@ pub fn slice(
         "query_radius": cfg.query_radius, "query_target": cfg.query_target,
         "query_decay": cfg.query_decay,
         "query_depths": cfg.query_depths, "depth_step": cfg.depth_step,
+        "place_spacing": cfg.place_spacing, "place_reach": cfg.place_reach,
         "failed_recordings": failed_json,
     });
     let path = out.join("manifest.json");

@@ -77,7 +77,11 @@ pub struct AgentConfig {
     /// `depth_step` metres behind it on the line from the robot (`tokens::behind`)...
     pub query_depths: u32,
     pub depth_step: f32,
-    /// ... and a place's score loses this per metre behind the target.
+    /// Above 0, the places are instead a lattice of this spacing (m) within `place_reach` of
+    /// the frontiers' targets (`tokens::lattice`), each frontier owning those within reach...
+    pub place_spacing: f32,
+    pub place_reach: f32,
+    /// ... and a place's score loses this per metre from the frontier's target.
     pub depth_weight: f32,
 }
 
@@ -106,6 +110,8 @@ impl Default for AgentConfig {
             query_decay: 0.0,
             query_depths: 1,
             depth_step: 2.0,
+            place_spacing: 0.0,
+            place_reach: 8.0,
             depth_weight: 0.0,
         }
     }

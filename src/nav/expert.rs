@@ -20,7 +20,7 @@
 //! The best option wins. With one output off (the ablations) its term is left out; with no
 //! candidate left and no frontier the expert has nothing to offer.
 
-use crate::tokens::behind;
+use crate::tokens::{behind, lattice};
 
 use super::explore::{ExploreContext, Explorer};
 use super::predict::{Prediction, Predictor};
@@ -46,25 +46,89 @@ pub struct Weights {
     pub switch_margin: f32,
 }
 
-/// Where behind each frontier the expert asks, and what a place loses per metre behind
-/// (`AgentConfig`'s `query_depths`, `depth_step` and `depth_weight`).
+/// Where the expert asks about each frontier, and what a place's score loses per metre from
+/// the frontier's target (`AgentConfig`'s `query_depths`, `depth_step`, `place_spacing`,
+/// `place_reach` and `depth_weight`).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Depths {
-    pub count: usize,
-    pub step: f32,
+pub struct Places {
+    pub at: PlacesAt,
     pub weight: f32,
 }
 
-impl Depths {
-    /// Each frontier's score from its `count` places' (`map`, frontier after frontier): the best
-    /// place's less `weight` per metre behind the target; None where none has a prediction.
-    pub fn per_frontier(&self, map: &[Option<f32>]) -> Vec<Option<f32>> {
-        map.chunks(self.count.max(1))
-            .map(|places| {
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PlacesAt {
+    /// `count` places per frontier: its target and each `step` metres behind it on the line
+    /// from the robot (`tokens::behind`).
+    Behind { count: usize, step: f32 },
+    /// The lattice of `spacing` metres within `reach` of the frontiers' targets
+    /// (`tokens::lattice`), shared: a frontier owns the places within `reach` of its target.
+    Lattice { spacing: f32, reach: f32 },
+}
+
+impl Places {
+    pub fn of(c: &super::AgentConfig) -> Self {
+        let at = if c.place_spacing > 0.0 {
+            PlacesAt::Lattice {
+                spacing: c.place_spacing,
+                reach: c.place_reach,
+            }
+        } else {
+            PlacesAt::Behind {
+                count: c.query_depths.max(1) as usize,
+                step: c.depth_step,
+            }
+        };
+        Self {
+            at,
+            weight: c.depth_weight,
+        }
+    }
+
+    /// The places per frontier (the lattice's depend on where the frontiers are: 1).
+    pub fn per_frontier(&self) -> usize {
+        match self.at {
+            PlacesAt::Behind { count, .. } => count,
+            PlacesAt::Lattice { .. } => 1,
+        }
+    }
+
+    /// The places asked about for `targets`, seen from `from`, at most `limit` (the lattice's;
+    /// the ones behind are as many as the predictor takes frontiers for).
+    pub fn asked(&self, from: [f32; 2], targets: &[[f32; 2]], limit: usize) -> Vec<[f32; 2]> {
+        match self.at {
+            PlacesAt::Behind { count, step } => targets
+                .iter()
+                .flat_map(|&t| behind(from, t, count, step))
+                .collect(),
+            PlacesAt::Lattice { spacing, reach } => lattice(targets, from, spacing, reach, limit),
+        }
+    }
+
+    /// Each frontier's score from the places it owns (`places`, predicted `map`): the best
+    /// place's less `weight` per metre from its target; None where none has a prediction.
+    pub fn scores(
+        &self,
+        targets: &[[f32; 2]],
+        places: &[[f32; 2]],
+        map: &[Option<f32>],
+    ) -> Vec<Option<f32>> {
+        let owns = |f: usize, j: usize, dist: f32| match self.at {
+            PlacesAt::Behind { count, .. } => j / count.max(1) == f,
+            PlacesAt::Lattice { reach, .. } => dist <= reach,
+        };
+        targets
+            .iter()
+            .enumerate()
+            .map(|(f, t)| {
                 places
                     .iter()
+                    .zip(map)
                     .enumerate()
-                    .filter_map(|(j, s)| s.map(|s| s - self.weight * self.step * j as f32))
+                    .filter_map(|(j, (p, s))| {
+                        let dist = (p[0] - t[0]).hypot(p[1] - t[1]);
+                        let s = (*s)?;
+                        owns(f, j, dist).then_some(s - self.weight * dist)
+                    })
                     .reduce(f32::max)
             })
             .collect()
@@ -167,24 +231,17 @@ impl Explorer for PlanningExpert {
 
     fn subgoal(&mut self, ctx: &ExploreContext) -> Result<Option<[f32; 2]>, NavError> {
         let c = ctx.config;
-        let depths = Depths {
-            count: c.query_depths.max(1) as usize,
-            step: c.depth_step,
-            weight: c.depth_weight,
-        };
+        let at = Places::of(c);
         let candidates = self.candidates.all_reached(ctx);
         let reach = ctx.reachable();
         let shown: Vec<_> = reach
             .iter()
-            .take(self.predictor.queries(depths.count))
+            .take(self.predictor.queries(at.per_frontier()))
             .collect();
-        let from = [ctx.pose.x, ctx.pose.y];
-        let places: Vec<[f32; 2]> = shown
-            .iter()
-            .flat_map(|(f, _)| behind(from, f.target, depths.count, depths.step))
-            .collect();
+        let targets: Vec<[f32; 2]> = shown.iter().map(|(f, _)| f.target).collect();
+        let places = at.asked([ctx.pose.x, ctx.pose.y], &targets, self.predictor.places());
         let mut prediction = self.predictor.predict(ctx, &places)?;
-        prediction.map = depths.per_frontier(&prediction.map);
+        prediction.map = at.scores(&targets, &places, &prediction.map);
         let asked: Vec<Asked> = shown
             .iter()
             .map(|(f, path)| Asked {
@@ -306,12 +363,25 @@ mod tests {
     }
 
     #[test]
-    fn a_frontier_scores_its_best_place_less_the_weight_per_metre_behind() {
-        let d = Depths {
-            count: 3,
-            step: 2.0,
+    fn a_frontier_scores_its_best_place_less_the_weight_per_metre_from_its_target() {
+        let behind = Places {
+            at: PlacesAt::Behind {
+                count: 3,
+                step: 2.0,
+            },
             weight: 0.05,
         };
+        // From the origin, three frontiers on the x axis: places at 0, 2 and 4 m behind each.
+        let targets = [[1.0, 0.0], [10.0, 0.0], [20.0, 0.0]];
+        let places = behind.asked([0.0, 0.0], &targets, usize::MAX);
+        assert_eq!(places.len(), 9);
+        for (j, p) in places.iter().enumerate() {
+            let want = targets[j / 3][0] + 2.0 * (j % 3) as f32;
+            assert!(
+                (p[0] - want).abs() < 1e-5 && p[1].abs() < 1e-6,
+                "{places:?}"
+            );
+        }
         // Frontier 1: 0.3 at it, 0.5 at 2 m (0.4), nothing at 4 m: 0.4. Frontier 2: nothing
         // anywhere. Frontier 3: 0.2 at it, 0.25 at 2 m (0.15), 0.5 at 4 m (0.3): 0.3.
         let map = [
@@ -325,25 +395,55 @@ mod tests {
             Some(0.25),
             Some(0.5),
         ];
-        let got = d.per_frontier(&map);
+        let got = behind.scores(&targets, &places, &map);
         assert_eq!(got.len(), 3);
         assert!((got[0].unwrap() - 0.4).abs() < 1e-6, "{got:?}");
         assert_eq!(got[1], None);
         assert!((got[2].unwrap() - 0.3).abs() < 1e-6, "{got:?}");
-        // One place per frontier: the map as it is.
-        let one = Depths { count: 1, ..d };
-        assert_eq!(one.per_frontier(&map[..2]), vec![Some(0.3), Some(0.5)]);
-        // The places: the target, then 2 and 4 m on along the line from the robot through it.
-        let places = behind([0.0, 0.0], [3.0, 4.0], 3, 2.0);
-        let want = [[3.0, 4.0], [4.2, 5.6], [5.4, 7.2]];
-        for (p, w) in places.iter().zip(want) {
-            assert!(
-                (p[0] - w[0]).abs() < 1e-5 && (p[1] - w[1]).abs() < 1e-5,
-                "{places:?}"
-            );
+        // The lattice of 2 m within 3 m of (1, 1) and of (5, 1): the points (2i + 1, 2j + 1)
+        // within 3 m of either, shared; nearest the robot at (0, 0) first.
+        let grid = Places {
+            at: PlacesAt::Lattice {
+                spacing: 2.0,
+                reach: 3.0,
+            },
+            weight: 0.1,
+        };
+        let targets = [[1.0, 1.0], [5.0, 1.0]];
+        let places = grid.asked([0.0, 0.0], &targets, usize::MAX);
+        let mut want = vec![];
+        for iy in -3..=3 {
+            for ix in -3..=5 {
+                let p = [(2 * ix + 1) as f32, (2 * iy + 1) as f32];
+                let near = |t: [f32; 2]| (p[0] - t[0]).hypot(p[1] - t[1]) <= 3.0;
+                if near(targets[0]) || near(targets[1]) {
+                    want.push(p);
+                }
+            }
         }
-        assert_eq!(places.len(), 3);
-        assert_eq!(behind([1.0, 1.0], [1.0, 1.0], 2, 2.0), vec![[1.0, 1.0]; 2]);
+        let norm = |p: &[f32; 2]| p[0].hypot(p[1]);
+        assert_eq!(places.len(), want.len(), "{places:?}");
+        assert!(want.iter().all(|w| places.contains(w)), "{places:?}");
+        assert!(places.windows(2).all(|w| norm(&w[0]) <= norm(&w[1])));
+        assert_eq!(grid.asked([0.0, 0.0], &targets, 3).len(), 3);
+        // 0.6 at (3, 1), 2 m from both; 0.9 at (7, 1), 2 m from the second only: the first
+        // scores 0.6 - 0.2, the second 0.9 - 0.2.
+        let map: Vec<Option<f32>> = places
+            .iter()
+            .map(|p| match p {
+                [3.0, 1.0] => Some(0.6),
+                [7.0, 1.0] => Some(0.9),
+                _ => None,
+            })
+            .collect();
+        let got = grid.scores(&targets, &places, &map);
+        assert!((got[0].unwrap() - 0.4).abs() < 1e-6, "{got:?}");
+        assert!((got[1].unwrap() - 0.7).abs() < 1e-6, "{got:?}");
+        // The places of one frontier at the robot's own spot: every one the target.
+        assert_eq!(
+            crate::tokens::behind([1.0, 1.0], [1.0, 1.0], 2, 2.0),
+            vec![[1.0, 1.0]; 2]
+        );
     }
 
     #[test]

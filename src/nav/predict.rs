@@ -27,6 +27,10 @@ pub trait Predictor: Send {
     /// How many frontiers it is asked about per decision (the nearest reachable, by path),
     /// each at `depths` places.
     fn queries(&self, depths: usize) -> usize;
+    /// The most places it answers per decision.
+    fn places(&self) -> usize {
+        usize::MAX
+    }
     fn predict(&mut self, ctx: &ExploreContext, asked: &[[f32; 2]])
         -> Result<Prediction, NavError>;
     /// Whether it reads the map-token history (so the agent keeps one).
@@ -60,6 +64,10 @@ impl GlamPredictor {
 impl Predictor for GlamPredictor {
     fn queries(&self, depths: usize) -> usize {
         (self.glam.config.q / depths.max(1)).max(1)
+    }
+
+    fn places(&self) -> usize {
+        self.glam.config.q
     }
 
     fn needs_history(&self) -> bool {

@@ -78,6 +78,42 @@ pub fn behind(from: [f32; 2], target: [f32; 2], depths: usize, step: f32) -> Vec
         .collect()
 }
 
+/// The places an explorer asks about around frontier targets (world x, y): the points of a
+/// world-aligned lattice of `spacing` metres (at odd multiples of half of it, so that a place
+/// stays put as the robot moves) within `reach` metres of some target, nearest `from` (the
+/// robot) first, at most `limit`. What lies metres behind and beside a frontier is what going
+/// there reveals; the place a feature is predicted at says how far from the frontier it is.
+pub fn lattice(
+    targets: &[[f32; 2]],
+    from: [f32; 2],
+    spacing: f32,
+    reach: f32,
+    limit: usize,
+) -> Vec<[f32; 2]> {
+    let index = |v: f32| (v / spacing - 0.5).round() as i64;
+    let at = |i: i64| (i as f32 + 0.5) * spacing;
+    let mut seen = rustc_hash::FxHashSet::default();
+    let mut places: Vec<[f32; 2]> = vec![];
+    for t in targets {
+        for iy in index(t[1] - reach)..=index(t[1] + reach) {
+            for ix in index(t[0] - reach)..=index(t[0] + reach) {
+                let p = [at(ix), at(iy)];
+                if (p[0] - t[0]).hypot(p[1] - t[1]) <= reach && seen.insert((ix, iy)) {
+                    places.push(p);
+                }
+            }
+        }
+    }
+    let d2 = |p: &[f32; 2]| (p[0] - from[0]).powi(2) + (p[1] - from[1]).powi(2);
+    places.sort_by(|a, b| {
+        d2(a)
+            .total_cmp(&d2(b))
+            .then(a.map(f32::to_bits).cmp(&b.map(f32::to_bits)))
+    });
+    places.truncate(limit);
+    places
+}
+
 /// The coords GLaM is asked about for a place on the floor (world x, y), as an explorer asks
 /// at a frontier: 0.5 m up, in token voxels of the robot frame, clamped to `max_abs_coord`.
 pub fn query_coord(
