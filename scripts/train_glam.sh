@@ -7,10 +7,12 @@
 #     LAMBDA_V=1 HIDDEN=128 LAYERS=4 MAX_MINUTES=150 PYTHON=python3 scripts/train_glam.sh
 #
 # HOMES: the episodes' homes, easy or hard (`glam sim episodes --homes`).
-# QUERIES: which future tokens a sample asks about (`glam slice --queries`).
+# QUERIES: which future tokens a sample asks about (`glam slice --queries`); SLICE_ARGS: more
+#   `glam slice` flags (for example "--query-target best --query-radius 1.5 --place-spacing 2").
 # TOKENS: v1 (the N nearest token voxels) or v2 (the multi-resolution cut of the whole map, with
 #   N, H, LEVELS and LAYOUT: defaults 256, 2, 6, full; docs/glam-model.md).
 # MAP_LOSS, LAMBDA_V: how the map term is measured and weighed (python/glam_ref/train.py).
+# Q: queries per horizon step (default: models/glam-tiny's 16).
 # HIDDEN, LAYERS: the backbone's width and depth (default: models/glam-tiny's).
 # LEARNER_MODEL=DIR: also run GLaM Nav with that model on the first LEARNER_EPISODES training
 #   episodes, label its states with the expert's walks (`glam record --relabel`), slice them as
@@ -41,6 +43,11 @@ cfg.update(token_order_version=2, levels=levels, n=n, h=h, history_layout=layout
 open(path, "w").write(json.dumps(cfg, indent=2) + "\n")
 EOF
 fi
+if [ -n "${Q:-}" ]; then
+  # Queries per horizon step (a lattice of places around the frontiers takes more than 16).
+  "$PYTHON" -c "import json,sys; p=sys.argv[1]; c=json.load(open(p)); c['q']=int(sys.argv[2]); open(p,'w').write(json.dumps(c, indent=2)+'\n')" \
+    "$WORK/base/glam.json" "$Q"
+fi
 "$GLAM" sim episodes --split train --homes "${HOMES:-hard}" --count "${TRAIN_EPISODES:-940}" --seed 0 --out "$WORK/episodes-train.json" > /dev/null
 "$GLAM" sim episodes --split val --homes "${HOMES:-hard}" --count "${VAL_EPISODES:-100}" --seed 1 --out "$WORK/episodes-val.json" > /dev/null
 for split in train val; do
@@ -54,7 +61,7 @@ slice() {
     echo "kept $out (its manifest is there)"
   else
     rm -rf "$out"
-    "$GLAM" slice --recordings "$rec" --model "$WORK/base" --queries "${QUERIES:-unseen}" --out "$out"
+    "$GLAM" slice --recordings "$rec" --model "$WORK/base" --queries "${QUERIES:-unseen}" ${SLICE_ARGS:-} --out "$out"
   fi
 }
 slice "$WORK/recordings" "$WORK/samples"
