@@ -97,8 +97,6 @@ fn recording(file: &Path) -> Result<(), String> {
         query_radius: QUERY_RADIUS,
         query_target: Revealed::Mean,
         query_decay: 0.0,
-        query_depths: 1,
-        depth_step: 2.0,
         place_spacing: 0.0,
         place_reach: 8.0,
     };

@@ -118,18 +118,14 @@ fn slice_refuses_query_settings_it_would_ignore_or_cannot_fit() {
         &["--queries", "frontier", "--query-decay", "0.05"],
         "--query-decay 0.05",
     );
-    // Places behind a frontier need frontier queries, and at least one frontier's places fit Q.
+    // A lattice around frontiers needs frontier queries, and a spacing.
     refused(
-        &["--query-depths", "2"],
-        "--query-depths 2: places behind frontiers",
+        &["--place-spacing", "2"],
+        "--place-spacing 2: a lattice around frontiers",
     );
     refused(
-        &["--queries", "frontier", "--query-depths", "17"],
-        "--query-depths 17: the model takes Q = 16",
-    );
-    refused(
-        &["--queries", "frontier", "--depth-step", "0"],
-        "--depth-step",
+        &["--queries", "frontier", "--place-spacing", "0"],
+        "--place-spacing",
     );
 }
 

@@ -189,8 +189,6 @@ fn a_truncated_recording_is_an_error_that_names_the_file_and_slicing_goes_on() {
         query_radius: QUERY_RADIUS,
         query_target: Revealed::Mean,
         query_decay: 0.0,
-        query_depths: 1,
-        depth_step: 2.0,
         place_spacing: 0.0,
         place_reach: 8.0,
     };
@@ -280,8 +278,6 @@ fn slicing_gives_closed_form_counts_and_robot_frame_waypoints_within_the_episode
         query_radius: QUERY_RADIUS,
         query_target: Revealed::Mean,
         query_decay: 0.0,
-        query_depths: 1,
-        depth_step: 2.0,
         place_spacing: 0.0,
         place_reach: 8.0,
     };
@@ -363,8 +359,6 @@ fn frontier_config(q: usize, d: usize, d_f: usize, target: Revealed) -> SliceCon
         query_radius: 0.6,
         query_target: target,
         query_decay: 0.0,
-        query_depths: 1,
-        depth_step: 2.0,
         place_spacing: 0.0,
         place_reach: 8.0,
     }
@@ -470,24 +464,6 @@ fn one_frontier_a_step(y: f32) -> Recording {
     rec
 }
 
-/// `--query-depths 2 --depth-step 1`: a frontier target takes two slots, itself and 1 m
-/// behind it on the line from the robot (here y = 0, the tokens 1 m to the side).
-#[test]
-fn depth_queries_ask_at_the_frontier_and_behind_it_on_the_line_from_the_robot() {
-    let (q, d) = (4usize, 2usize);
-    let cfg = SliceConfig {
-        query_radius: 1.2,
-        query_depths: 2,
-        depth_step: 1.0,
-        ..frontier_config(q, d, 1, Revealed::Mean)
-    };
-    let s = samples(&one_frontier_a_step(0.0), &cfg, d, &[7]).unwrap();
-    check_places(&s, (q, d, 1.2), &|t, _| {
-        let target_x = 0.5 * (t + 3) as f32 + 0.25;
-        vec![[target_x, 0.0], [target_x + 1.0, 0.0]]
-    });
-}
-
 /// `--place-spacing 1 --place-reach 1`: the slots are the points (i + 0.5, j + 0.5) within
 /// 1 m of the frontier target, nearest the robot first.
 #[test]
@@ -561,8 +537,6 @@ fn unseen_queries_take_the_future_tokens_the_present_map_lacks_first_then_the_ne
         query_radius: QUERY_RADIUS,
         query_target: Revealed::Mean,
         query_decay: 0.0,
-        query_depths: 1,
-        depth_step: 2.0,
         place_spacing: 0.0,
         place_reach: 8.0,
     };
@@ -894,8 +868,6 @@ fn an_agents_states_relabelled_with_the_experts_walk_slice_to_the_experts_waypoi
         query_radius: QUERY_RADIUS,
         query_target: Revealed::Mean,
         query_decay: 0.0,
-        query_depths: 1,
-        depth_step: 2.0,
         place_spacing: 0.0,
         place_reach: 8.0,
     };

@@ -585,7 +585,7 @@ fn with_no_frontier_left_the_agent_goes_closer_to_what_it_saw_only_from_afar() {
 struct GoalDistance(OracleGoals);
 
 impl Predictor for GoalDistance {
-    fn queries(&self, _depths: usize) -> usize {
+    fn queries(&self) -> usize {
         16
     }
 

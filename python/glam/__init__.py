@@ -58,11 +58,9 @@ key, a value of the wrong type or out of its domain raises ValueError naming the
 | switch_margin | float >= 0 | 0.0 | ... and another option must beat the subgoal chosen last by this to replace it |
 | query_radius | float > 0 | 1.0 | how far (m) from a frontier's target what going there reveals is taken (oracle-map) |
 | query_decay | float >= 0 | 0.0 | what a revealed voxel's match to the goal loses per metre from the target (oracle-map-best) |
-| query_depths | int >= 1 | 1 | glam's one choice: each frontier asked about at this many places, its target and each depth_step behind it ... |
-| depth_step | float > 0 | 2.0 | ... metres apart on the line from the robot ... |
-| place_spacing | float >= 0 | 0.0 | ... or, above 0, a lattice of places this far apart (m) around the frontiers ... |
+| place_spacing | float >= 0 | 0.0 | glam's one choice: above 0, asked at a lattice of places this far apart (m) around the frontiers instead of their targets ... |
 | place_reach | float > 0 | 8.0 | ... a frontier owning the lattice's places within this (m) of its target ... |
-| depth_weight | float >= 0 | 0.0 | ... each place's score less this per metre from the frontier's target; the best place's counts |
+| place_weight | float >= 0 | 0.0 | ... each place's score less this per metre from the frontier's target; the best place's counts |
 
 `agent.state()` (after a step): `mode` (start, explore, approach, revisit, look or stop),
 `subgoal` ([x, y] or None), `verified` (None, or the goal landmark: id, category, centroid,

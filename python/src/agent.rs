@@ -20,7 +20,7 @@ use crate::observation::{action_name, parse};
 const KEYS: [&str; 4] = ["agent", "backend", "precision", "max_range"];
 
 /// The config keys of `glam_engine::nav::AgentConfig`'s fields, in its order.
-const SETTINGS: [&str; 27] = [
+const SETTINGS: [&str; 25] = [
     "replan_every",
     "history_every",
     "stop_radius",
@@ -43,11 +43,9 @@ const SETTINGS: [&str; 27] = [
     "switch_margin",
     "query_radius",
     "query_decay",
-    "query_depths",
-    "depth_step",
     "place_spacing",
     "place_reach",
-    "depth_weight",
+    "place_weight",
 ];
 
 #[pyclass(module = "glam._glam", unsendable)]
@@ -157,11 +155,9 @@ fn set(c: &mut AgentConfig, key: &str, v: &Bound<'_, PyAny>) -> PyResult<()> {
         "switch_margin" => c.switch_margin = real(key, v, non_negative, ">= 0")?,
         "query_radius" => c.query_radius = real(key, v, positive, "> 0 metres")?,
         "query_decay" => c.query_decay = real(key, v, non_negative, ">= 0 per metre")?,
-        "query_depths" => c.query_depths = count(key, v, 1)?,
-        "depth_step" => c.depth_step = real(key, v, positive, "> 0 metres")?,
         "place_spacing" => c.place_spacing = real(key, v, non_negative, ">= 0 metres (0: off)")?,
         "place_reach" => c.place_reach = real(key, v, positive, "> 0 metres")?,
-        "depth_weight" => c.depth_weight = real(key, v, non_negative, ">= 0 per metre")?,
+        "place_weight" => c.place_weight = real(key, v, non_negative, ">= 0 per metre")?,
         _ => unreachable!("set() is called with SETTINGS only"),
     }
     Ok(())
@@ -197,11 +193,9 @@ fn settings<'py>(d: &Bound<'py, PyDict>, c: &AgentConfig) -> PyResult<()> {
     d.set_item("switch_margin", short(c.switch_margin))?;
     d.set_item("query_radius", short(c.query_radius))?;
     d.set_item("query_decay", short(c.query_decay))?;
-    d.set_item("query_depths", c.query_depths)?;
-    d.set_item("depth_step", short(c.depth_step))?;
     d.set_item("place_spacing", short(c.place_spacing))?;
     d.set_item("place_reach", short(c.place_reach))?;
-    d.set_item("depth_weight", short(c.depth_weight))?;
+    d.set_item("place_weight", short(c.place_weight))?;
     Ok(())
 }
 

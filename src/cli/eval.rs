@@ -88,14 +88,7 @@ pub struct Tuning {
     /// match loses per metre from the frontier's target.
     #[arg(long, value_parser = per_metre)]
     query_decay: Option<f32>,
-    /// GLaM Nav's choice: each frontier asked about at this many places, its target and each
-    /// --depth-step metres behind it on the line from the robot; the best place's score wins.
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
-    query_depths: Option<u32>,
-    /// Metres between those places.
-    #[arg(long, value_parser = metres)]
-    depth_step: Option<f32>,
-    /// GLaM Nav's choice: the places instead a lattice of this many metres within
+    /// GLaM Nav's choice: asked at the places of a lattice of this many metres within
     /// --place-reach of the frontiers' targets, each frontier owning those within reach.
     #[arg(long, value_parser = metres)]
     place_spacing: Option<f32>,
@@ -104,7 +97,7 @@ pub struct Tuning {
     place_reach: Option<f32>,
     /// GLaM Nav's choice: a place's score less this per metre from the frontier's target.
     #[arg(long, value_parser = per_metre)]
-    depth_weight: Option<f32>,
+    place_weight: Option<f32>,
 }
 
 /// `s` as a finite number >= 0, or an error saying it should be `what`.
@@ -164,20 +157,14 @@ impl Tuning {
         if let Some(v) = self.query_decay {
             c.query_decay = v;
         }
-        if let Some(v) = self.query_depths {
-            c.query_depths = v;
-        }
-        if let Some(v) = self.depth_step {
-            c.depth_step = v;
-        }
         if let Some(v) = self.place_spacing {
             c.place_spacing = v;
         }
         if let Some(v) = self.place_reach {
             c.place_reach = v;
         }
-        if let Some(v) = self.depth_weight {
-            c.depth_weight = v;
+        if let Some(v) = self.place_weight {
+            c.place_weight = v;
         }
     }
 }

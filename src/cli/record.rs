@@ -72,17 +72,9 @@ pub struct SliceArgs {
     /// from the frontier target, in choosing the one most like the goal.
     #[arg(long, default_value_t = 0.0, value_parser = super::eval::per_metre)]
     query_decay: f32,
-    /// With `--queries frontier`: the query slots each frontier target takes, itself and each
-    /// --depth-step metres behind it on the line from the robot (as `glam eval
-    /// --query-depths` asks); Q / this many frontiers per step.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
-    query_depths: u32,
-    /// Metres between those slots' places.
-    #[arg(long, default_value_t = 2.0, value_parser = super::eval::metres)]
-    depth_step: f32,
-    /// With `--queries frontier`: the query slots instead the places of a lattice of this
-    /// many metres within --place-reach of the frontier targets, nearest the robot first (as
-    /// `glam eval --place-spacing` asks).
+    /// With `--queries frontier`: the query slots are the places of a lattice of this many
+    /// metres within --place-reach of the frontier targets, nearest the robot first (as `glam
+    /// eval --place-spacing` asks), instead of the targets.
     #[arg(long, value_parser = super::eval::metres)]
     place_spacing: Option<f32>,
     /// Metres from a frontier target within which the lattice's places lie.
@@ -243,33 +235,16 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
         .into());
     }
     cfg.query_decay = args.query_decay;
-    if args.query_depths > 1 && args.queries != QuerySampling::Frontier {
-        return Err(format!(
-            "--query-depths {}: places behind frontiers are --queries frontier's",
-            args.query_depths
-        )
-        .into());
-    }
     if let Some(spacing) = args.place_spacing {
-        if args.queries != QuerySampling::Frontier || args.query_depths > 1 {
+        if args.queries != QuerySampling::Frontier {
             return Err(format!(
-                "--place-spacing {spacing}: a lattice around frontiers is --queries frontier's, \
-                 in place of --query-depths"
+                "--place-spacing {spacing}: a lattice around frontiers is --queries frontier's"
             )
             .into());
         }
         cfg.place_spacing = spacing;
         cfg.place_reach = args.place_reach;
     }
-    if args.query_depths as usize > cfg.q {
-        return Err(format!(
-            "--query-depths {}: the model takes Q = {} queries, at least one frontier's places",
-            args.query_depths, cfg.q
-        )
-        .into());
-    }
-    cfg.query_depths = args.query_depths as usize;
-    cfg.depth_step = args.depth_step;
     let files = recordings_in(&args.recordings)?;
     let progress = bar(files.len(), "slice");
     let tokenize = |text: &str| tokenizer.encode(text).map_err(DataError::from);

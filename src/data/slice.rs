@@ -11,7 +11,7 @@ use nalgebra::Point3;
 use rayon::prelude::*;
 
 use crate::model::{GlamBatch, GlamConfig, Sample, Targets};
-use crate::tokens::{behind, lattice, nearest_in_frame, query_coord, StepTokens, TokenPolicy};
+use crate::tokens::{lattice, nearest_in_frame, query_coord, StepTokens, TokenPolicy};
 
 use super::{DataError, Recording};
 
@@ -45,11 +45,6 @@ pub struct SliceConfig {
     /// [`QuerySampling::Frontier`]: the cosine a voxel's match to the goal loses per metre from
     /// the frontier's target ([`Revealed::feature`]).
     pub query_decay: f32,
-    /// [`QuerySampling::Frontier`]: each frontier target takes this many query slots, itself
-    /// and each `depth_step` metres behind it on the line from the robot (`tokens::behind`),
-    /// as the planning expert asks (`nav/expert.rs`); Q / `query_depths` frontiers per step.
-    pub query_depths: usize,
-    pub depth_step: f32,
     /// [`QuerySampling::Frontier`], above 0: the query slots are instead the places of a
     /// lattice of this spacing (m) within `place_reach` of the frontier targets
     /// (`tokens::lattice`), nearest the robot first, as `glam eval --place-spacing` asks.
@@ -138,8 +133,6 @@ impl SliceConfig {
             query_radius: QUERY_RADIUS,
             query_target: Revealed::default(),
             query_decay: 0.0,
-            query_depths: 1,
-            depth_step: 2.0,
             place_spacing: 0.0,
             place_reach: 8.0,
         }
@@ -242,9 +235,7 @@ pub fn samples(
                 .rev()
                 .map(|k| &rec.steps[t - k * interval].tokens)
                 .collect();
-            // Step t's frontier targets, nearest first, at most Q / query_depths, each at its
-            // places behind.
-            let depths = cfg.query_depths.max(1);
+            // Step t's frontier targets, nearest first, at most Q, or the lattice around them.
             let targets_now: Vec<[f32; 2]> = {
                 let mut v = rec.steps[t].frontier_targets.clone();
                 let d2 = |p: &[f32; 2]| (p[0] - now.x).powi(2) + (p[1] - now.y).powi(2);
@@ -253,15 +244,12 @@ pub fn samples(
                         .total_cmp(&d2(b))
                         .then(a.map(f32::to_bits).cmp(&b.map(f32::to_bits)))
                 });
-                v.truncate(q / depths);
-                let from = [now.x, now.y];
+                v.truncate(q);
                 if cfg.place_spacing > 0.0 {
-                    lattice(&v, from, cfg.place_spacing, cfg.place_reach, q)
-                } else {
-                    v.iter()
-                        .flat_map(|&p| behind(from, p, depths, cfg.depth_step))
-                        .collect()
+                    let from = [now.x, now.y];
+                    v = lattice(&v, from, cfg.place_spacing, cfg.place_reach, q);
                 }
+                v
             };
             let mut inputs = cfg
                 .policy
@@ -562,7 +550,6 @@ pub fn slice(
         "queries_at": cfg.queries,
         "query_radius": cfg.query_radius, "query_target": cfg.query_target,
         "query_decay": cfg.query_decay,
-        "query_depths": cfg.query_depths, "depth_step": cfg.depth_step,
         "place_spacing": cfg.place_spacing, "place_reach": cfg.place_reach,
         "failed_recordings": failed_json,
     });

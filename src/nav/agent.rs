@@ -73,16 +73,13 @@ pub struct AgentConfig {
     /// In choosing the revealed voxel most like the goal (`oracle-map-best`; the mean of
     /// `oracle-map` takes them all): what a voxel's match loses per metre from the target.
     pub query_decay: f32,
-    /// The planning expert asks about each frontier at this many places: its target and each
-    /// `depth_step` metres behind it on the line from the robot (`tokens::behind`)...
-    pub query_depths: u32,
-    pub depth_step: f32,
-    /// Above 0, the places are instead a lattice of this spacing (m) within `place_reach` of
-    /// the frontiers' targets (`tokens::lattice`), each frontier owning those within reach...
+    /// Above 0, the planning expert asks about the places of a lattice of this spacing (m)
+    /// within `place_reach` of the frontiers' targets (`tokens::lattice`) instead of the
+    /// targets, each frontier owning those within reach...
     pub place_spacing: f32,
     pub place_reach: f32,
     /// ... and a place's score loses this per metre from the frontier's target.
-    pub depth_weight: f32,
+    pub place_weight: f32,
 }
 
 impl Default for AgentConfig {
@@ -108,11 +105,9 @@ impl Default for AgentConfig {
             switch_margin: 0.0,
             query_radius: crate::data::QUERY_RADIUS,
             query_decay: 0.0,
-            query_depths: 1,
-            depth_step: 2.0,
             place_spacing: 0.0,
             place_reach: 8.0,
-            depth_weight: 0.0,
+            place_weight: 0.0,
         }
     }
 }

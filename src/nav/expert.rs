@@ -7,10 +7,10 @@
 //!   or 1 + confidence for a landmark of the goal's category) plus `candidate_margin`;
 //! - a frontier scores the predicted map's cosine with the goal's text there (-1 where
 //!   nothing is predicted), less `waypoint_weight` per metre from the last predicted waypoint;
-//!   asked at `query_depths` places (its target and each `depth_step` metres behind it, on the
-//!   line from the robot: `tokens::behind`), the best of theirs, each less `depth_weight` per
-//!   metre behind, so that a goal-like thing far behind a frontier counts for less than one
-//!   at it;
+//!   with `place_spacing` the predictor is asked at the places of a lattice around the
+//!   frontiers instead (`tokens::lattice`), and a frontier scores the best of the places within
+//!   `place_reach` of its target, each less `place_weight` per metre from it: a predicted
+//!   feature does not say how far behind the frontier a goal-like thing lies, the place does;
 //! - both less `path_weight` per metre of path;
 //! - an option within [`KEEP_RADIUS`] of the subgoal chosen last plus `switch_margin`: another
 //!   must beat it by that much to replace it, so that the small changes of each replanning
@@ -20,7 +20,7 @@
 //! The best option wins. With one output off (the ablations) its term is left out; with no
 //! candidate left and no frontier the expert has nothing to offer.
 
-use crate::tokens::{behind, lattice};
+use crate::tokens::lattice;
 
 use super::explore::{ExploreContext, Explorer};
 use super::predict::{Prediction, Predictor};
@@ -46,75 +46,44 @@ pub struct Weights {
     pub switch_margin: f32,
 }
 
-/// Where the expert asks about each frontier, and what a place's score loses per metre from
-/// the frontier's target (`AgentConfig`'s `query_depths`, `depth_step`, `place_spacing`,
-/// `place_reach` and `depth_weight`).
+/// Where the expert asks about the frontiers, and what a place's score loses per metre from a
+/// frontier's target (`AgentConfig`'s `place_spacing`, `place_reach` and `place_weight`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Places {
-    pub at: PlacesAt,
+    /// The lattice's spacing and reach (m); None: at the frontiers' targets.
+    pub lattice: Option<(f32, f32)>,
     pub weight: f32,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum PlacesAt {
-    /// `count` places per frontier: its target and each `step` metres behind it on the line
-    /// from the robot (`tokens::behind`).
-    Behind { count: usize, step: f32 },
-    /// The lattice of `spacing` metres within `reach` of the frontiers' targets
-    /// (`tokens::lattice`), shared: a frontier owns the places within `reach` of its target.
-    Lattice { spacing: f32, reach: f32 },
 }
 
 impl Places {
     pub fn of(c: &super::AgentConfig) -> Self {
-        let at = if c.place_spacing > 0.0 {
-            PlacesAt::Lattice {
-                spacing: c.place_spacing,
-                reach: c.place_reach,
-            }
-        } else {
-            PlacesAt::Behind {
-                count: c.query_depths.max(1) as usize,
-                step: c.depth_step,
-            }
-        };
         Self {
-            at,
-            weight: c.depth_weight,
+            lattice: (c.place_spacing > 0.0).then_some((c.place_spacing, c.place_reach)),
+            weight: c.place_weight,
         }
     }
 
-    /// The places per frontier (the lattice's depend on where the frontiers are: 1).
-    pub fn per_frontier(&self) -> usize {
-        match self.at {
-            PlacesAt::Behind { count, .. } => count,
-            PlacesAt::Lattice { .. } => 1,
-        }
-    }
-
-    /// The places asked about for `targets`, seen from `from`, at most `limit` (the lattice's;
-    /// the ones behind are as many as the predictor takes frontiers for).
+    /// The places asked about for `targets`, seen from `from`: the targets, or the lattice's
+    /// nearest `from`, at most `limit`.
     pub fn asked(&self, from: [f32; 2], targets: &[[f32; 2]], limit: usize) -> Vec<[f32; 2]> {
-        match self.at {
-            PlacesAt::Behind { count, step } => targets
-                .iter()
-                .flat_map(|&t| behind(from, t, count, step))
-                .collect(),
-            PlacesAt::Lattice { spacing, reach } => lattice(targets, from, spacing, reach, limit),
+        match self.lattice {
+            None => targets.to_vec(),
+            Some((spacing, reach)) => lattice(targets, from, spacing, reach, limit),
         }
     }
 
-    /// Each frontier's score from the places it owns (`places`, predicted `map`): the best
-    /// place's less `weight` per metre from its target; None where none has a prediction.
+    /// Each frontier's score from the places it owns (`places`, predicted `map`): its target,
+    /// or the lattice's within reach; the best place's less `weight` per metre from the
+    /// target; None where none has a prediction.
     pub fn scores(
         &self,
         targets: &[[f32; 2]],
         places: &[[f32; 2]],
         map: &[Option<f32>],
     ) -> Vec<Option<f32>> {
-        let owns = |f: usize, j: usize, dist: f32| match self.at {
-            PlacesAt::Behind { count, .. } => j / count.max(1) == f,
-            PlacesAt::Lattice { reach, .. } => dist <= reach,
+        let owns = |f: usize, j: usize, dist: f32| match self.lattice {
+            None => j == f,
+            Some((_, reach)) => dist <= reach,
         };
         targets
             .iter()
@@ -234,10 +203,7 @@ impl Explorer for PlanningExpert {
         let at = Places::of(c);
         let candidates = self.candidates.all_reached(ctx);
         let reach = ctx.reachable();
-        let shown: Vec<_> = reach
-            .iter()
-            .take(self.predictor.queries(at.per_frontier()))
-            .collect();
+        let shown: Vec<_> = reach.iter().take(self.predictor.queries()).collect();
         let targets: Vec<[f32; 2]> = shown.iter().map(|(f, _)| f.target).collect();
         let places = at.asked([ctx.pose.x, ctx.pose.y], &targets, self.predictor.places());
         let mut prediction = self.predictor.predict(ctx, &places)?;
@@ -364,52 +330,22 @@ mod tests {
 
     #[test]
     fn a_frontier_scores_its_best_place_less_the_weight_per_metre_from_its_target() {
-        let behind = Places {
-            at: PlacesAt::Behind {
-                count: 3,
-                step: 2.0,
-            },
-            weight: 0.05,
+        let targets = [[1.0, 1.0], [5.0, 1.0]];
+        // At the targets: the places are the targets, each frontier's score its own.
+        let at_targets = Places {
+            lattice: None,
+            weight: 0.1,
         };
-        // From the origin, three frontiers on the x axis: places at 0, 2 and 4 m behind each.
-        let targets = [[1.0, 0.0], [10.0, 0.0], [20.0, 0.0]];
-        let places = behind.asked([0.0, 0.0], &targets, usize::MAX);
-        assert_eq!(places.len(), 9);
-        for (j, p) in places.iter().enumerate() {
-            let want = targets[j / 3][0] + 2.0 * (j % 3) as f32;
-            assert!(
-                (p[0] - want).abs() < 1e-5 && p[1].abs() < 1e-6,
-                "{places:?}"
-            );
-        }
-        // Frontier 1: 0.3 at it, 0.5 at 2 m (0.4), nothing at 4 m: 0.4. Frontier 2: nothing
-        // anywhere. Frontier 3: 0.2 at it, 0.25 at 2 m (0.15), 0.5 at 4 m (0.3): 0.3.
-        let map = [
-            Some(0.3),
-            Some(0.5),
-            None,
-            None,
-            None,
-            None,
-            Some(0.2),
-            Some(0.25),
-            Some(0.5),
-        ];
-        let got = behind.scores(&targets, &places, &map);
-        assert_eq!(got.len(), 3);
-        assert!((got[0].unwrap() - 0.4).abs() < 1e-6, "{got:?}");
-        assert_eq!(got[1], None);
-        assert!((got[2].unwrap() - 0.3).abs() < 1e-6, "{got:?}");
+        let places = at_targets.asked([0.0, 0.0], &targets, 1);
+        assert_eq!(places, targets.to_vec());
+        let got = at_targets.scores(&targets, &places, &[Some(0.3), None]);
+        assert_eq!(got, vec![Some(0.3), None]);
         // The lattice of 2 m within 3 m of (1, 1) and of (5, 1): the points (2i + 1, 2j + 1)
         // within 3 m of either, shared; nearest the robot at (0, 0) first.
         let grid = Places {
-            at: PlacesAt::Lattice {
-                spacing: 2.0,
-                reach: 3.0,
-            },
+            lattice: Some((2.0, 3.0)),
             weight: 0.1,
         };
-        let targets = [[1.0, 1.0], [5.0, 1.0]];
         let places = grid.asked([0.0, 0.0], &targets, usize::MAX);
         let mut want = vec![];
         for iy in -3..=3 {
@@ -427,7 +363,7 @@ mod tests {
         assert!(places.windows(2).all(|w| norm(&w[0]) <= norm(&w[1])));
         assert_eq!(grid.asked([0.0, 0.0], &targets, 3).len(), 3);
         // 0.6 at (3, 1), 2 m from both; 0.9 at (7, 1), 2 m from the second only: the first
-        // scores 0.6 - 0.2, the second 0.9 - 0.2.
+        // scores 0.6 - 0.2, the second 0.9 - 0.2; nothing predicted anywhere: None.
         let map: Vec<Option<f32>> = places
             .iter()
             .map(|p| match p {
@@ -439,11 +375,8 @@ mod tests {
         let got = grid.scores(&targets, &places, &map);
         assert!((got[0].unwrap() - 0.4).abs() < 1e-6, "{got:?}");
         assert!((got[1].unwrap() - 0.7).abs() < 1e-6, "{got:?}");
-        // The places of one frontier at the robot's own spot: every one the target.
-        assert_eq!(
-            crate::tokens::behind([1.0, 1.0], [1.0, 1.0], 2, 2.0),
-            vec![[1.0, 1.0]; 2]
-        );
+        let none = grid.scores(&targets, &places, &vec![None; places.len()]);
+        assert_eq!(none, vec![None, None]);
     }
 
     #[test]

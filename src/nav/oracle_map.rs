@@ -1,7 +1,7 @@
 //! The ceiling of GLaM Nav's choice (`oracle-map`): the planning expert (`nav/expert.rs`)
 //! with the truth in the predicted map's place and the waypoint term off. At each place asked
-//! about (the nearest Q reachable frontiers' targets, where GLaM is asked, and the places
-//! behind them: `AgentConfig::query_depths`), the truth is what going there
+//! about (the nearest Q reachable frontiers' targets, where GLaM is asked, or the lattice
+//! around them: `AgentConfig::place_spacing`), the truth is what going there
 //! reveals, as the slicer's frontier queries define it: the mean feature of the token voxels
 //! within the query radius (`AgentConfig::query_radius`, 1 m) of the place that
 //! the memory will hold once they are seen and does not hold yet (`oracle-map-best`: the best
@@ -32,7 +32,7 @@ pub struct OracleMap {
     pub full: StepTokens,
     pub revealed_as: Revealed,
     pub token_size: f32,
-    /// Frontiers asked about per decision (GLaM's Q), whatever the places per frontier.
+    /// Frontiers asked about per decision (GLaM's Q).
     pub queries: usize,
 }
 
@@ -121,7 +121,7 @@ impl OracleMap {
 }
 
 impl Predictor for OracleMap {
-    fn queries(&self, _depths: usize) -> usize {
+    fn queries(&self) -> usize {
         self.queries
     }
 

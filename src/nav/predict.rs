@@ -21,12 +21,11 @@ pub struct Prediction {
     pub waypoint: Option<[f32; 2]>,
 }
 
-/// Predicts what the places the expert asks about (each frontier's target and the places
-/// behind it, `tokens::behind`) will reveal.
+/// Predicts what the places the expert asks about (the frontiers' targets, or a lattice
+/// around them: `tokens::lattice`) will reveal.
 pub trait Predictor: Send {
-    /// How many frontiers it is asked about per decision (the nearest reachable, by path),
-    /// each at `depths` places.
-    fn queries(&self, depths: usize) -> usize;
+    /// How many frontiers it is asked about per decision (the nearest reachable, by path).
+    fn queries(&self) -> usize;
     /// The most places it answers per decision.
     fn places(&self) -> usize {
         usize::MAX
@@ -62,8 +61,8 @@ impl GlamPredictor {
 }
 
 impl Predictor for GlamPredictor {
-    fn queries(&self, depths: usize) -> usize {
-        (self.glam.config.q / depths.max(1)).max(1)
+    fn queries(&self) -> usize {
+        self.glam.config.q
     }
 
     fn places(&self) -> usize {

@@ -57,27 +57,6 @@ pub fn map_tokens(map: &VoxelMap, token_size: f32) -> StepTokens {
     out
 }
 
-/// The places an explorer asks about for one frontier (world x, y): its target and, `step`
-/// metres apart, `depths - 1` more behind it on the line from `from` (the robot) through it,
-/// nearest first. What lies several metres behind a frontier is what going there reveals and
-/// what tells how far the goal is; each place's distance behind is `j * step`. With `from` at
-/// the target there is no line: every place is the target.
-pub fn behind(from: [f32; 2], target: [f32; 2], depths: usize, step: f32) -> Vec<[f32; 2]> {
-    let (dx, dy) = (target[0] - from[0], target[1] - from[1]);
-    let len = dx.hypot(dy);
-    let u = if len > 1e-3 {
-        [dx / len, dy / len]
-    } else {
-        [0.0, 0.0]
-    };
-    (0..depths)
-        .map(|j| {
-            let at = j as f32 * step;
-            [target[0] + u[0] * at, target[1] + u[1] * at]
-        })
-        .collect()
-}
-
 /// The places an explorer asks about around frontier targets (world x, y): the points of a
 /// world-aligned lattice of `spacing` metres (at odd multiples of half of it, so that a place
 /// stays put as the robot moves) within `reach` metres of some target, nearest `from` (the
