@@ -646,6 +646,39 @@ fn the_expert_takes_the_candidates_and_the_predicted_frontiers_in_one_choice() {
     );
 }
 
+/// With `place_spacing`, the expert asks its predictor at a lattice of places around the
+/// frontiers, and the decision log counts those places (`asked_m`): more a decision than the
+/// at most 16 frontiers' targets it asks at by default (a disc of 8 m holds 50 places of 2 m).
+#[test]
+fn the_decision_log_counts_the_places_the_predictor_is_asked_about() {
+    use glam_engine::nav::{Outputs, PlanningExpert};
+    let episodes = generate(Split::Val, Homes::Easy, 1, 13, 0.88);
+    let asked = |spacing: f32| -> (u32, u32) {
+        let results = run_small(
+            &|sim: &Simulator| {
+                let predictor = Box::new(GoalDistance(OracleGoals::of(sim).unwrap()));
+                let expert = PlanningExpert::new("goal-distance", predictor, Outputs::Map);
+                let mut a = agent(sim, Box::new(expert));
+                a.config.place_spacing = spacing;
+                Ok(a)
+            },
+            &episodes,
+        );
+        let d = results[0].decisions.as_ref().expect("the simulator judges");
+        assert!(d.made > 0);
+        (d.asked_m_histogram.iter().sum(), d.made)
+    };
+    let ((targets, made), (places, made_lattice)) = (asked(0.0), asked(2.0));
+    assert!(
+        targets > 0 && targets <= 16 * made,
+        "{targets} targets, {made} decisions"
+    );
+    assert!(
+        places > 16 * made_lattice,
+        "{places} places, {made_lattice} decisions"
+    );
+}
+
 #[test]
 fn a_look_alike_whose_features_are_not_the_goals_is_given_up_on_for_good() {
     // A sofa between the start and the chair: the hard detector takes it for a chair from some

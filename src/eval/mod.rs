@@ -70,7 +70,7 @@ pub struct Decisions {
     /// Their mean of the chosen subgoal's geodesic distance to the goal minus the nearest
     /// frontier's (m); negative when the choices lead towards the goal.
     pub mean_extra_to_goal_m: Option<f32>,
-    /// How far from the robot the frontiers an asking explorer asks about lie
+    /// How far from the robot the places an asking explorer asks about lie
     /// ([`crate::nav::Decision::asked_m`]): counts in bins of [`ASKED_BIN_M`], the last one
     /// open. Results written before it have none.
     #[serde(default)]

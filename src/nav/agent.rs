@@ -117,8 +117,9 @@ impl Default for AgentConfig {
 pub struct Decision {
     pub chosen: [f32; 2],
     pub nearest: [f32; 2],
-    /// The floor-plane distances from the robot (m) of the reachable frontiers an explorer that
-    /// asks GLaM asks about: the nearest [`super::explore::QUERIES`] (by path).
+    /// The floor-plane distances from the robot (m) of the places the explorer's predictor was
+    /// asked about; for an explorer that asks none, of those one that asks GLaM would ask
+    /// about: the nearest [`super::explore::QUERIES`] reachable frontiers (by path).
     pub asked_m: Vec<f32>,
 }
 
@@ -733,12 +734,16 @@ impl NavAgent {
             };
             let explored = self.explorer.subgoal(&ctx)?;
             if let (Some(chosen), Some((nearest, _))) = (explored, ctx.reachable().first()) {
-                let asked_m = ctx
-                    .reachable()
-                    .iter()
-                    .take(super::explore::QUERIES)
-                    .map(|(f, _)| (f.target[0] - pose.x).hypot(f.target[1] - pose.y))
-                    .collect();
+                let from_robot = |p: &[f32; 2]| (p[0] - pose.x).hypot(p[1] - pose.y);
+                let asked_m = match self.explorer.asked() {
+                    [] => ctx
+                        .reachable()
+                        .iter()
+                        .take(super::explore::QUERIES)
+                        .map(|(f, _)| from_robot(&f.target))
+                        .collect(),
+                    places => places.iter().map(from_robot).collect(),
+                };
                 self.decisions.push(Decision {
                     chosen,
                     nearest: nearest.target,

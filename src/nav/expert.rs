@@ -166,6 +166,7 @@ pub struct PlanningExpert {
     pub outputs: Outputs,
     pub candidates: Candidates,
     last: Option<[f32; 2]>,
+    asked: Vec<[f32; 2]>,
 }
 
 impl PlanningExpert {
@@ -176,6 +177,7 @@ impl PlanningExpert {
             outputs,
             candidates: Candidates::default(),
             last: None,
+            asked: vec![],
         }
     }
 }
@@ -188,6 +190,7 @@ impl Explorer for PlanningExpert {
     fn reset(&mut self) {
         self.candidates.reset();
         self.last = None;
+        self.asked.clear();
     }
 
     fn needs_history(&self) -> bool {
@@ -196,6 +199,10 @@ impl Explorer for PlanningExpert {
 
     fn predictor_ms(&self) -> f64 {
         self.predictor.predictor_ms()
+    }
+
+    fn asked(&self) -> &[[f32; 2]] {
+        &self.asked
     }
 
     fn subgoal(&mut self, ctx: &ExploreContext) -> Result<Option<[f32; 2]>, NavError> {
@@ -208,6 +215,7 @@ impl Explorer for PlanningExpert {
         let places = at.asked([ctx.pose.x, ctx.pose.y], &targets, self.predictor.places());
         let mut prediction = self.predictor.predict(ctx, &places)?;
         prediction.map = at.scores(&targets, &places, &prediction.map);
+        self.asked = places;
         let asked: Vec<Asked> = shown
             .iter()
             .map(|(f, path)| Asked {

@@ -90,6 +90,11 @@ pub trait Explorer: Send {
     fn predictor_ms(&self) -> f64 {
         0.0
     }
+    /// The places (world x, y) its predictor was asked about at its latest choice; none where
+    /// it asks nothing.
+    fn asked(&self) -> &[[f32; 2]] {
+        &[]
+    }
 }
 
 /// The frontiers an explorer asks GLaM about per decision where no model gives its Q: the
