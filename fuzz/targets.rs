@@ -99,6 +99,7 @@ fn recording(file: &Path) -> Result<(), String> {
         query_decay: 0.0,
         place_spacing: 0.0,
         place_reach: 8.0,
+        reveal_to_end: false,
     };
     samples(&rec, &cfg, 1, &[1, 2])
         .map(|_| ())

@@ -127,6 +127,10 @@ fn slice_refuses_query_settings_it_would_ignore_or_cannot_fit() {
         &["--queries", "frontier", "--place-spacing", "0"],
         "--place-spacing",
     );
+    refused(
+        &["--reveal-to-end"],
+        "--reveal-to-end: targets of what the episode reveals",
+    );
 }
 
 #[test]

@@ -191,6 +191,7 @@ fn a_truncated_recording_is_an_error_that_names_the_file_and_slicing_goes_on() {
         query_decay: 0.0,
         place_spacing: 0.0,
         place_reach: 8.0,
+        reveal_to_end: false,
     };
     let out = tmp("sliced");
     let _ = std::fs::remove_dir_all(&out);
@@ -280,6 +281,7 @@ fn slicing_gives_closed_form_counts_and_robot_frame_waypoints_within_the_episode
         query_decay: 0.0,
         place_spacing: 0.0,
         place_reach: 8.0,
+        reveal_to_end: false,
     };
     for d in [1usize, 3] {
         let s = samples(&rec, &cfg, d, &[7, 8]).unwrap();
@@ -361,6 +363,7 @@ fn frontier_config(q: usize, d: usize, d_f: usize, target: Revealed) -> SliceCon
         query_decay: 0.0,
         place_spacing: 0.0,
         place_reach: 8.0,
+        reveal_to_end: false,
     }
 }
 
@@ -488,6 +491,38 @@ fn lattice_queries_ask_at_the_places_around_the_frontiers_nearest_the_robot_firs
     });
 }
 
+/// `--reveal-to-end`: the last horizon step's frontier targets are what the recording's last
+/// step holds and step t does not; the steps before it keep the horizon's.
+#[test]
+fn revealed_to_the_end_the_last_horizon_steps_targets_are_what_the_episode_sees() {
+    let (q, d) = (2usize, 2usize);
+    let cfg = SliceConfig {
+        query_radius: 2.0,
+        reveal_to_end: true,
+        ..frontier_config(q, d, 1, Revealed::Mean)
+    };
+    let rec = one_frontier_a_step(1.0);
+    let last = rec.steps.len() - 1;
+    let s = samples(&rec, &cfg, d, &[7]).unwrap();
+    assert!(!s.is_empty());
+    for (i, (_, _, targets)) in s.iter().enumerate() {
+        let t = d + i;
+        // Token m lies within 2 m of the target where |m - t - 3| <= 4.
+        let mean_new_by = |u: usize| {
+            let m: Vec<usize> = (t + 1..=u).filter(|&m| m + 1 >= t && m <= t + 7).collect();
+            m.iter().sum::<usize>() as f32 / m.len() as f32
+        };
+        for (k, u) in [(0, t + d), (1, last)] {
+            assert!(targets.target_mask[k * q], "t {t} k {k}");
+            let want = mean_new_by(u);
+            assert!(
+                (targets.target_map[k * q] - want).abs() < 1e-5,
+                "t {t} k {k}: {want}"
+            );
+        }
+    }
+}
+
 /// `--query-target best`: of the voxels a frontier reveals within the radius, the feature of
 /// the one most like the goal's text. Token i has the feature [i, 1], the goal [1, 0]: the
 /// cosine i / sqrt(i^2 + 1) grows with i, so the target is the newest revealed token's.
@@ -539,6 +574,7 @@ fn unseen_queries_take_the_future_tokens_the_present_map_lacks_first_then_the_ne
         query_decay: 0.0,
         place_spacing: 0.0,
         place_reach: 8.0,
+        reveal_to_end: false,
     };
     let s = samples(&rec, &cfg, d, &[7]).unwrap();
     assert_eq!(s.len(), 20 - d - 2 * d);
@@ -870,6 +906,7 @@ fn an_agents_states_relabelled_with_the_experts_walk_slice_to_the_experts_waypoi
         query_decay: 0.0,
         place_spacing: 0.0,
         place_reach: 8.0,
+        reveal_to_end: false,
     };
     let ep = generate(Split::Val, Homes::Easy, 1, 23, 0.88).remove(0);
     let mut sim = Simulator::new(small());

@@ -50,6 +50,10 @@ pub struct SliceConfig {
     /// (`tokens::lattice`), nearest the robot first, as `glam eval --place-spacing` asks.
     pub place_spacing: f32,
     pub place_reach: f32,
+    /// [`QuerySampling::Frontier`]: the last horizon step's targets are what the recording's
+    /// last step holds and step t does not (what the episode will have seen), not what step
+    /// t + F d holds: the places an explorer asks about lie farther than a horizon reveals.
+    pub reveal_to_end: bool,
 }
 
 /// How the token voxels that going to a frontier reveals become one feature, the target of a
@@ -135,6 +139,7 @@ impl SliceConfig {
             query_decay: 0.0,
             place_spacing: 0.0,
             place_reach: 8.0,
+            reveal_to_end: false,
         }
     }
 }
@@ -279,7 +284,14 @@ pub fn samples(
                         chosen
                     }
                     QuerySampling::Frontier => {
-                        let new = unseen(t, t + (k + 1) * interval);
+                        // What the episode will have seen, for the last horizon step.
+                        let u = if cfg.reveal_to_end && k + 1 == f {
+                            len - 1
+                        } else {
+                            t + (k + 1) * interval
+                        };
+                        let (new, future) = (unseen(t, u), &rec.steps[u]);
+                        let centers = &future.tokens.centers;
                         for (slot, &p) in targets_now.iter().enumerate() {
                             let at = k * q + slot;
                             queries[at] =
@@ -551,6 +563,7 @@ pub fn slice(
         "query_radius": cfg.query_radius, "query_target": cfg.query_target,
         "query_decay": cfg.query_decay,
         "place_spacing": cfg.place_spacing, "place_reach": cfg.place_reach,
+        "reveal_to_end": cfg.reveal_to_end,
         "failed_recordings": failed_json,
     });
     let path = out.join("manifest.json");
