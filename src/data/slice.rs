@@ -292,13 +292,16 @@ pub fn samples(
                         };
                         let (new, future) = (unseen(t, u), &rec.steps[u]);
                         let centers = &future.tokens.centers;
+                        // The new voxels once, not every voxel per query: a lattice asks
+                        // about a hundred places of a map of thousands.
+                        let fresh: Vec<usize> = (0..centers.len()).filter(|&i| new[i]).collect();
                         for (slot, &p) in targets_now.iter().enumerate() {
                             let at = k * q + slot;
                             queries[at] =
                                 query_coord(p, &to_robot, rec.token_size, cfg.max_abs_coord);
-                            let near = (0..centers.len())
-                                .filter(|&i| new[i])
-                                .map(|i| {
+                            let near = fresh
+                                .iter()
+                                .map(|&i| {
                                     let dist = (centers[i][0] - p[0]).hypot(centers[i][1] - p[1]);
                                     (dist, &future.tokens.features[i * d..(i + 1) * d])
                                 })
