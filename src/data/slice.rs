@@ -11,7 +11,7 @@ use nalgebra::Point3;
 use rayon::prelude::*;
 
 use crate::model::{GlamBatch, GlamConfig, Sample, Targets};
-use crate::tokens::{lattice, nearest_in_frame, query_coord, StepTokens, TokenPolicy};
+use crate::tokens::{lattice, nearest_in_frame, query_coord, FreshVoxels, StepTokens, TokenPolicy};
 
 use super::{DataError, Recording};
 
@@ -291,21 +291,13 @@ pub fn samples(
                             t + (k + 1) * interval
                         };
                         let (new, future) = (unseen(t, u), &rec.steps[u]);
-                        let centers = &future.tokens.centers;
-                        // The new voxels once, not every voxel per query: a lattice asks
-                        // about a hundred places of a map of thousands.
-                        let fresh: Vec<usize> = (0..centers.len()).filter(|&i| new[i]).collect();
+                        let fresh =
+                            FreshVoxels::new(&future.tokens, d, cfg.query_radius, |i| new[i]);
                         for (slot, &p) in targets_now.iter().enumerate() {
                             let at = k * q + slot;
                             queries[at] =
                                 query_coord(p, &to_robot, rec.token_size, cfg.max_abs_coord);
-                            let near = fresh
-                                .iter()
-                                .map(|&i| {
-                                    let dist = (centers[i][0] - p[0]).hypot(centers[i][1] - p[1]);
-                                    (dist, &future.tokens.features[i * d..(i + 1) * d])
-                                })
-                                .filter(|&(dist, _)| dist <= cfg.query_radius);
+                            let near = fresh.within(p, cfg.query_radius);
                             let revealed =
                                 cfg.query_target
                                     .feature(near, &rec.goal_feature, cfg.query_decay);

@@ -18,7 +18,7 @@ use crate::data::{MapConfig, Revealed};
 use crate::robot::{Observation, Pose};
 use crate::sim::{Simulator, CELL};
 use crate::tokens::lod::key0 as key;
-use crate::tokens::{map_tokens, StepTokens};
+use crate::tokens::{map_tokens, FreshVoxels, StepTokens};
 
 use super::check::cosine;
 use super::predict::{Prediction, Predictor};
@@ -81,42 +81,26 @@ impl OracleMap {
         })
     }
 
-    /// The full map's token voxels within the query radius of a frontier target that `held`
-    /// (the memory's token voxels now) lacks, each with its distance from the target: what
-    /// going there reveals.
-    fn revealed<'a>(
-        &'a self,
-        target: [f32; 2],
-        radius: f32,
-        held: &'a FxHashSet<[i32; 3]>,
-        d: usize,
-    ) -> impl Iterator<Item = (f32, &'a [f32])> + 'a {
-        self.full
-            .centers
-            .iter()
-            .enumerate()
-            .map(move |(i, c)| (i, c, (c[0] - target[0]).hypot(c[1] - target[1])))
-            .filter(move |&(_, c, dist)| {
-                dist <= radius && !held.contains(&key(*c, self.token_size))
-            })
-            .map(move |(i, _, dist)| (dist, &self.full.features[i * d..(i + 1) * d]))
-    }
-
-    /// A frontier target's score from what going there reveals: GLaM Nav's score of a
-    /// predicted feature (its cosine with the goal's text) given the truth's; None where
-    /// nothing is.
+    /// A place's score from what going there reveals (the full map's token voxels within
+    /// the query radius that the memory lacks, `fresh`): GLaM Nav's score of a predicted
+    /// feature (its cosine with the goal's text) given the truth's; None where nothing is.
     fn truth(
         &self,
-        target: [f32; 2],
+        place: [f32; 2],
         (radius, decay): (f32, f32),
-        held: &FxHashSet<[i32; 3]>,
+        fresh: &FreshVoxels,
         goal: &[f32],
     ) -> Option<f32> {
-        let d = goal.len();
-        let revealed = self.revealed(target, radius, held, d);
         self.revealed_as
-            .feature(revealed, goal, decay)
+            .feature(fresh.within(place, radius), goal, decay)
             .map(|f| cosine(&f, goal))
+    }
+
+    /// The full map's token voxels that `held` (the memory's token voxels now) lacks.
+    fn fresh<'a>(&'a self, held: &FxHashSet<[i32; 3]>, d: usize, radius: f32) -> FreshVoxels<'a> {
+        FreshVoxels::new(&self.full, d, radius, |i| {
+            !held.contains(&key(self.full.centers[i], self.token_size))
+        })
     }
 }
 
@@ -136,10 +120,11 @@ impl Predictor for OracleMap {
             .map(|&c| key(c, self.token_size))
             .collect();
         let reach = (ctx.config.query_radius, ctx.config.query_decay);
+        let fresh = self.fresh(&held, ctx.goal_feature.len(), reach.0);
         Ok(Prediction {
             map: asked
                 .iter()
-                .map(|&p| self.truth(p, reach, &held, ctx.goal_feature))
+                .map(|&p| self.truth(p, reach, &fresh, ctx.goal_feature))
                 .collect(),
             waypoint: None,
         })
@@ -176,16 +161,18 @@ mod tests {
         let cos = |x: f32| (x + 1.0) / (2.0f32.sqrt() * (x * x + 1.0).sqrt());
         let xs: Vec<f32> = (25..30).map(|i| 0.1 * i as f32 + 0.05).collect();
         let mean = xs.iter().sum::<f32>() / 5.0;
-        let got = oracle.truth([2.0, 0.0], (1.0, 0.0), &held, &goal).unwrap();
+        let fresh = oracle.fresh(&held, 2, 1.0);
+        let got = oracle.truth([2.0, 0.0], (1.0, 0.0), &fresh, &goal).unwrap();
         assert!((got - cos(mean)).abs() < 1e-5, "{got} vs {}", cos(mean));
         let best = OracleMap {
             revealed_as: Revealed::Best,
             ..oracle
         };
         // The cosine with [1, 1] falls as x grows past 1: the nearest revealed voxel is best.
-        let got = best.truth([2.0, 0.0], (1.0, 0.0), &held, &goal).unwrap();
+        let fresh = best.fresh(&held, 2, 1.0);
+        let got = best.truth([2.0, 0.0], (1.0, 0.0), &fresh, &goal).unwrap();
         assert!((got - cos(xs[0])).abs() < 1e-5, "{got} vs {}", cos(xs[0]));
         // Near x = 0.5 everything is held: nothing to reveal.
-        assert!(best.truth([0.5, 0.0], (1.0, 0.0), &held, &goal).is_none());
+        assert!(best.truth([0.5, 0.0], (1.0, 0.0), &fresh, &goal).is_none());
     }
 }

@@ -3,6 +3,7 @@
 //! in the current robot frame when a sample is assembled, ordered and truncated to N by
 //! `model::select_tokens` (docs/design.md section 2), padded with a validity mask.
 
+mod fresh;
 pub mod lod;
 pub mod reach;
 
@@ -13,6 +14,8 @@ use nalgebra::{Isometry3, Point3};
 use crate::model::select_tokens;
 
 use crate::memory::{Occupancy, Voxel, VoxelMap};
+
+pub use fresh::FreshVoxels;
 
 /// One history step's tokens: token-voxel centres in the world frame and their features.
 #[derive(Clone, Debug, Default, PartialEq)]
