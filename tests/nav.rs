@@ -777,3 +777,105 @@ fn a_version_2_model_explores_from_the_whole_map() {
     // N = 30 and cells up to 1.6 m: the coarsest cells nearly fill the budget.
     assert!(levels.len() >= 2, "cells of levels {levels:?}");
 }
+
+/// GLaM's predictor as the loop uses it, each answer checked against the same place asked
+/// alone, and the most places a decision asked.
+struct AskedAlone {
+    inner: glam_engine::nav::GlamPredictor,
+    checked: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+    most: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+}
+
+impl Predictor for AskedAlone {
+    fn queries(&self) -> usize {
+        self.inner.queries()
+    }
+
+    fn needs_history(&self) -> bool {
+        true
+    }
+
+    fn predict(
+        &mut self,
+        ctx: &ExploreContext,
+        asked: &[[f32; 2]],
+    ) -> Result<Prediction, NavError> {
+        use std::sync::atomic::Ordering;
+        let all = self.inner.predict(ctx, asked)?;
+        assert_eq!(all.map.len(), asked.len(), "a score for every place");
+        for j in [0, asked.len() / 2, asked.len().saturating_sub(1)] {
+            if let Some(p) = asked.get(j) {
+                let alone = self.inner.predict(ctx, std::slice::from_ref(p))?;
+                let (a, b) = (all.map[j].unwrap(), alone.map[0].unwrap());
+                assert!(
+                    (a - b).abs() < 1e-5,
+                    "place {j} of {}: {a} vs {b} alone",
+                    asked.len()
+                );
+                self.checked.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+        self.most.fetch_max(asked.len(), Ordering::Relaxed);
+        Ok(all)
+    }
+}
+
+/// With a lattice of places (`place_spacing`) GLaM is asked at every place, more than its Q
+/// = 16 queries, and each place's score is the one it gets asked alone: a place's answer reads
+/// the cached context by itself (`Glam::read`), so the lattice the ceiling scores
+/// (docs/results/hard-ceiling-map) is what the model answers, not its nearest Q places.
+#[test]
+fn glam_answers_every_place_of_the_lattice_each_as_if_asked_alone() {
+    use glam_engine::nav::{GlamPredictor, Outputs, PlanningExpert};
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let glam = std::sync::Arc::new(
+        glam_engine::model::Glam::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/models/glam-tiny"
+        )))
+        .unwrap(),
+    );
+    let c = glam.config.clone();
+    let (checked, most) = (
+        std::sync::Arc::new(AtomicUsize::new(0)),
+        std::sync::Arc::new(AtomicUsize::new(0)),
+    );
+    let episodes = generate(Split::Val, Homes::Easy, 1, 13, 0.88);
+    run_small(
+        &|sim: &Simulator| {
+            let predictor = Box::new(AskedAlone {
+                inner: GlamPredictor::new(glam.clone()),
+                checked: checked.clone(),
+                most: most.clone(),
+            });
+            let expert = PlanningExpert::new("glam", predictor, Outputs::Map);
+            let mut service = SyntheticFeatures::new(c.d_f, 1);
+            service.set_scene(sim.scene().unwrap());
+            let (d_f, h, n, ts) = (c.d_f, c.h, c.n, c.token_size);
+            let mut a = NavAgent::new(
+                AgentConfig::default(),
+                Perception {
+                    service: Box::new(service),
+                    max_range: sim.config.rig.max_depth,
+                    mask_stride: 4,
+                },
+                Box::new(expert),
+                Box::new(move || {
+                    (
+                        Memory::new(&MemoryConfig::default(), d_f),
+                        TokenHistory::new(h, n, ts, d_f, TokenPolicy::Nearest),
+                    )
+                }),
+            );
+            a.config.place_spacing = 2.0;
+            Ok(a)
+        },
+        &episodes,
+    );
+    let (checked, most) = (
+        checked.load(Ordering::Relaxed),
+        most.load(Ordering::Relaxed),
+    );
+    assert!(checked > 0, "no decision asked GLaM");
+    assert!(most > c.q, "at most {most} places a decision, Q = {}", c.q);
+}

@@ -64,11 +64,11 @@ impl Places {
     }
 
     /// The places asked about for `targets`, seen from `from`: the targets, or the lattice's
-    /// nearest `from`, at most `limit`.
-    pub fn asked(&self, from: [f32; 2], targets: &[[f32; 2]], limit: usize) -> Vec<[f32; 2]> {
+    /// places, nearest `from` first.
+    pub fn asked(&self, from: [f32; 2], targets: &[[f32; 2]]) -> Vec<[f32; 2]> {
         match self.lattice {
             None => targets.to_vec(),
-            Some((spacing, reach)) => lattice(targets, from, spacing, reach, limit),
+            Some((spacing, reach)) => lattice(targets, from, spacing, reach, usize::MAX),
         }
     }
 
@@ -212,7 +212,7 @@ impl Explorer for PlanningExpert {
         let reach = ctx.reachable();
         let shown: Vec<_> = reach.iter().take(self.predictor.queries()).collect();
         let targets: Vec<[f32; 2]> = shown.iter().map(|(f, _)| f.target).collect();
-        let places = at.asked([ctx.pose.x, ctx.pose.y], &targets, self.predictor.places());
+        let places = at.asked([ctx.pose.x, ctx.pose.y], &targets);
         let mut prediction = self.predictor.predict(ctx, &places)?;
         prediction.map = at.scores(&targets, &places, &prediction.map);
         self.asked = places;
@@ -344,7 +344,7 @@ mod tests {
             lattice: None,
             weight: 0.1,
         };
-        let places = at_targets.asked([0.0, 0.0], &targets, 1);
+        let places = at_targets.asked([0.0, 0.0], &targets);
         assert_eq!(places, targets.to_vec());
         let got = at_targets.scores(&targets, &places, &[Some(0.3), None]);
         assert_eq!(got, vec![Some(0.3), None]);
@@ -354,7 +354,7 @@ mod tests {
             lattice: Some((2.0, 3.0)),
             weight: 0.1,
         };
-        let places = grid.asked([0.0, 0.0], &targets, usize::MAX);
+        let places = grid.asked([0.0, 0.0], &targets);
         let mut want = vec![];
         for iy in -3..=3 {
             for ix in -3..=5 {
@@ -369,7 +369,8 @@ mod tests {
         assert_eq!(places.len(), want.len(), "{places:?}");
         assert!(want.iter().all(|w| places.contains(w)), "{places:?}");
         assert!(places.windows(2).all(|w| norm(&w[0]) <= norm(&w[1])));
-        assert_eq!(grid.asked([0.0, 0.0], &targets, 3).len(), 3);
+        // The slicer's Q slots: the nearest of them.
+        assert_eq!(lattice(&targets, [0.0, 0.0], 2.0, 3.0, 3), places[..3]);
         // 0.6 at (3, 1), 2 m from both; 0.9 at (7, 1), 2 m from the second only: the first
         // scores 0.6 - 0.2, the second 0.9 - 0.2; nothing predicted anywhere: None.
         let map: Vec<Option<f32>> = places

@@ -26,10 +26,6 @@ pub struct Prediction {
 pub trait Predictor: Send {
     /// How many frontiers it is asked about per decision (the nearest reachable, by path).
     fn queries(&self) -> usize;
-    /// The most places it answers per decision.
-    fn places(&self) -> usize {
-        usize::MAX
-    }
     fn predict(&mut self, ctx: &ExploreContext, asked: &[[f32; 2]])
         -> Result<Prediction, NavError>;
     /// Whether it reads the map-token history (so the agent keeps one).
@@ -62,10 +58,6 @@ impl GlamPredictor {
 
 impl Predictor for GlamPredictor {
     fn queries(&self) -> usize {
-        self.glam.config.q
-    }
-
-    fn places(&self) -> usize {
         self.glam.config.q
     }
 
@@ -117,19 +109,21 @@ impl Predictor for GlamPredictor {
             ],
         };
         let to_robot = to_world.inverse();
-        // Fewer places than Q repeat: the model always takes Q queries.
-        let coords: Vec<[i32; 3]> = (0..cfg.q)
-            .map(|j| query_coord(asked[j % asked.len()], &to_robot, cfg.token_size, lim))
+        // Every place, whatever the model's Q: each query reads the context prefilled once
+        // alone (`Glam::read`), so places past Q cost reads, not prefills.
+        let coords: Vec<[i32; 3]> = asked
+            .iter()
+            .map(|&p| query_coord(p, &to_robot, cfg.token_size, lim))
             .collect();
         let queries: Vec<[i32; 3]> = (0..cfg.f).flat_map(|_| coords.clone()).collect();
         let pred = self.glam.predict(&sample, &queries)?;
         self.predictor_ms += t.elapsed().as_secs_f64() * 1e3;
-        let d = cfg.d_f;
-        let map = (0..asked.len().min(cfg.q))
+        let (d, n) = (cfg.d_f, asked.len());
+        let map = (0..n)
             .map(|j| {
                 let best = (0..cfg.f)
                     .map(|f| {
-                        let at = (f * cfg.q + j) * d;
+                        let at = (f * n + j) * d;
                         cosine(&pred.future_map[at..at + d], ctx.goal_feature)
                     })
                     .fold(f32::NEG_INFINITY, f32::max);
