@@ -470,7 +470,7 @@ fn one_frontier_a_step(y: f32) -> Recording {
 /// `--place-spacing 1 --place-reach 1`: the slots are the points (i + 0.5, j + 0.5) within
 /// 1 m of the frontier target, nearest the robot first.
 #[test]
-fn lattice_queries_ask_at_the_places_around_the_frontiers_nearest_the_robot_first() {
+fn lattice_queries_ask_at_the_places_around_the_frontiers_spread_from_the_nearest() {
     let (q, d) = (8usize, 2usize);
     let cfg = SliceConfig {
         query_radius: 0.6,
@@ -488,6 +488,30 @@ fn lattice_queries_ask_at_the_places_around_the_frontiers_nearest_the_robot_firs
         near.sort_by(|a, b| (a[0] - x).hypot(a[1]).total_cmp(&(b[0] - x).hypot(b[1])));
         assert_eq!(near.len(), 4, "t {t}: four lattice points within 1 m");
         near
+    });
+    // Within 3 m the lattice holds more places than Q: the slots spread over all of them,
+    // nearest first, the i-th of Q the (i len / Q)-th, so they reach as far as the places
+    // asked about at inference.
+    let cfg = SliceConfig {
+        place_reach: 3.0,
+        ..cfg
+    };
+    let s = samples(&one_frontier_a_step(1.0), &cfg, d, &[7]).unwrap();
+    check_places(&s, (q, d, 0.6), &|t, x| {
+        let target = [0.5 * (t + 3) as f32 + 0.25, 1.0];
+        let mut near: Vec<[f32; 2]> = (-8..44)
+            .flat_map(|i| (-8..10).map(move |j| [i as f32 + 0.5, j as f32 + 0.5]))
+            .filter(|p| (p[0] - target[0]).hypot(p[1] - target[1]) <= 3.0)
+            .collect();
+        let d2 = |p: &[f32; 2]| (p[0] - x).powi(2) + p[1].powi(2);
+        near.sort_by(|a, b| {
+            d2(a)
+                .total_cmp(&d2(b))
+                .then(a.map(f32::to_bits).cmp(&b.map(f32::to_bits)))
+        });
+        let len = near.len();
+        assert!(len > 3 * q, "t {t}: {len} lattice points within 3 m");
+        (0..q).map(|i| near[i * len / q]).collect()
     });
 }
 

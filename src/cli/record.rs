@@ -73,8 +73,9 @@ pub struct SliceArgs {
     #[arg(long, default_value_t = 0.0, value_parser = super::eval::per_metre)]
     query_decay: f32,
     /// With `--queries frontier`: the query slots are the places of a lattice of this many
-    /// metres within --place-reach of the frontier targets, nearest the robot first (as `glam
-    /// eval --place-spacing` asks), instead of the targets.
+    /// metres within --place-reach of the frontier targets, Q of them spread evenly from the
+    /// nearest the robot to the farthest (`glam eval --place-spacing` asks about all), instead
+    /// of the targets.
     #[arg(long, value_parser = super::eval::metres)]
     place_spacing: Option<f32>,
     /// Metres from a frontier target within which the lattice's places lie.

@@ -47,7 +47,8 @@ pub struct SliceConfig {
     pub query_decay: f32,
     /// [`QuerySampling::Frontier`], above 0: the query slots are instead the places of a
     /// lattice of this spacing (m) within `place_reach` of the frontier targets
-    /// (`tokens::lattice`), nearest the robot first, as `glam eval --place-spacing` asks.
+    /// (`tokens::lattice`), Q of them spread evenly from the nearest the robot to the
+    /// farthest: the places `glam eval --place-spacing` asks about, all of them.
     pub place_spacing: f32,
     pub place_reach: f32,
     /// [`QuerySampling::Frontier`]: the last horizon step's targets are what the recording's

@@ -369,8 +369,10 @@ mod tests {
         assert_eq!(places.len(), want.len(), "{places:?}");
         assert!(want.iter().all(|w| places.contains(w)), "{places:?}");
         assert!(places.windows(2).all(|w| norm(&w[0]) <= norm(&w[1])));
-        // The slicer's Q slots: the nearest of them.
-        assert_eq!(lattice(&targets, [0.0, 0.0], 2.0, 3.0, 3), places[..3]);
+        // The slicer's Q slots: spread evenly over them, nearest first.
+        let len = places.len();
+        let spread = [0, len / 3, 2 * len / 3].map(|i| places[i]);
+        assert_eq!(lattice(&targets, [0.0, 0.0], 2.0, 3.0, 3), spread);
         // 0.6 at (3, 1), 2 m from both; 0.9 at (7, 1), 2 m from the second only: the first
         // scores 0.6 - 0.2, the second 0.9 - 0.2; nothing predicted anywhere: None.
         let map: Vec<Option<f32>> = places

@@ -63,8 +63,11 @@ pub fn map_tokens(map: &VoxelMap, token_size: f32) -> StepTokens {
 /// The places an explorer asks about around frontier targets (world x, y): the points of a
 /// world-aligned lattice of `spacing` metres (at odd multiples of half of it, so that a place
 /// stays put as the robot moves) within `reach` metres of some target, nearest `from` (the
-/// robot) first, at most `limit`. What lies metres behind and beside a frontier is what going
-/// there reveals; the place a feature is predicted at says how far from the frontier it is.
+/// robot) first; at most `limit` of them, spread evenly over that order (the i-th of `limit`
+/// is the (i len / limit)-th), so that a training sample's Q slots lie as far from the robot
+/// as the places an explorer asks about, all of them. What lies metres behind and beside a
+/// frontier is what going there reveals; the place a feature is predicted at says how far
+/// from the frontier it is.
 pub fn lattice(
     targets: &[[f32; 2]],
     from: [f32; 2],
@@ -92,8 +95,11 @@ pub fn lattice(
             .total_cmp(&d2(b))
             .then(a.map(f32::to_bits).cmp(&b.map(f32::to_bits)))
     });
-    places.truncate(limit);
-    places
+    if places.len() <= limit {
+        return places;
+    }
+    let len = places.len();
+    (0..limit).map(|i| places[i * len / limit]).collect()
 }
 
 /// The coords GLaM is asked about for a place on the floor (world x, y), as an explorer asks
