@@ -4,7 +4,9 @@
 
 use std::path::{Path, PathBuf};
 
-use glam_engine::data::{samples, QuerySampling, Recording, Revealed, SliceConfig, QUERY_RADIUS};
+use glam_engine::data::{
+    samples, QuerySampling, Recording, Reveal, Revealed, SliceConfig, QUERY_RADIUS,
+};
 use glam_engine::memory::Memory;
 use glam_engine::model::{Glam, GlamBatch, GlamConfig};
 use glam_engine::sim::EpisodeSet;
@@ -99,7 +101,7 @@ fn recording(file: &Path) -> Result<(), String> {
         query_decay: 0.0,
         place_spacing: 0.0,
         place_reach: 8.0,
-        reveal_to_end: false,
+        reveal: Reveal::Horizon,
     };
     samples(&rec, &cfg, 1, &[1, 2])
         .map(|_| ())

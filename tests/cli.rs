@@ -128,8 +128,8 @@ fn slice_refuses_query_settings_it_would_ignore_or_cannot_fit() {
         "--place-spacing",
     );
     refused(
-        &["--reveal-to-end"],
-        "--reveal-to-end: targets of what the episode reveals",
+        &["--reveal", "end"],
+        "--reveal: targets of what the episode reveals",
     );
 }
 

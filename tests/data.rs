@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use glam_engine::data::{
     record_expert, samples, Encoding, MapConfig, QuerySampling, RecordedStep, Recorder, Recording,
-    Revealed, SliceConfig, SlicedSample, QUERY_RADIUS,
+    Reveal, Revealed, SliceConfig, SlicedSample, QUERY_RADIUS,
 };
 use glam_engine::memory::{Memory, MemoryConfig};
 use glam_engine::nav::AgentConfig;
@@ -191,7 +191,7 @@ fn a_truncated_recording_is_an_error_that_names_the_file_and_slicing_goes_on() {
         query_decay: 0.0,
         place_spacing: 0.0,
         place_reach: 8.0,
-        reveal_to_end: false,
+        reveal: Reveal::Horizon,
     };
     let out = tmp("sliced");
     let _ = std::fs::remove_dir_all(&out);
@@ -281,7 +281,7 @@ fn slicing_gives_closed_form_counts_and_robot_frame_waypoints_within_the_episode
         query_decay: 0.0,
         place_spacing: 0.0,
         place_reach: 8.0,
-        reveal_to_end: false,
+        reveal: Reveal::Horizon,
     };
     for d in [1usize, 3] {
         let s = samples(&rec, &cfg, d, &[7, 8]).unwrap();
@@ -363,7 +363,7 @@ fn frontier_config(q: usize, d: usize, d_f: usize, target: Revealed) -> SliceCon
         query_decay: 0.0,
         place_spacing: 0.0,
         place_reach: 8.0,
-        reveal_to_end: false,
+        reveal: Reveal::Horizon,
     }
 }
 
@@ -515,14 +515,14 @@ fn lattice_queries_ask_at_the_places_around_the_frontiers_spread_from_the_neares
     });
 }
 
-/// `--reveal-to-end`: the last horizon step's frontier targets are what the recording's last
+/// `--reveal end`: the last horizon step's frontier targets are what the recording's last
 /// step holds and step t does not; the steps before it keep the horizon's.
 #[test]
 fn revealed_to_the_end_the_last_horizon_steps_targets_are_what_the_episode_sees() {
     let (q, d) = (2usize, 2usize);
     let cfg = SliceConfig {
         query_radius: 2.0,
-        reveal_to_end: true,
+        reveal: Reveal::End,
         ..frontier_config(q, d, 1, Revealed::Mean)
     };
     let rec = one_frontier_a_step(1.0);
@@ -598,7 +598,7 @@ fn unseen_queries_take_the_future_tokens_the_present_map_lacks_first_then_the_ne
         query_decay: 0.0,
         place_spacing: 0.0,
         place_reach: 8.0,
-        reveal_to_end: false,
+        reveal: Reveal::Horizon,
     };
     let s = samples(&rec, &cfg, d, &[7]).unwrap();
     assert_eq!(s.len(), 20 - d - 2 * d);
@@ -930,7 +930,7 @@ fn an_agents_states_relabelled_with_the_experts_walk_slice_to_the_experts_waypoi
         query_decay: 0.0,
         place_spacing: 0.0,
         place_reach: 8.0,
-        reveal_to_end: false,
+        reveal: Reveal::Horizon,
     };
     let ep = generate(Split::Val, Homes::Easy, 1, 23, 0.88).remove(0);
     let mut sim = Simulator::new(small());
@@ -1020,5 +1020,92 @@ fn an_agents_states_relabelled_with_the_experts_walk_slice_to_the_experts_waypoi
     assert!(
         err.contains("frontier-relabelled.mcap") && err.contains("--relabel"),
         "{err}"
+    );
+}
+
+/// `--reveal scene`: the last horizon step's frontier targets are what the episode's whole
+/// scene holds (`MapConfig::full_map`, seen with the simulator's default cameras) and step t
+/// does not, here found by a scan of every scene voxel; the steps before keep the horizon's,
+/// and the scene reveals some targets the horizon does not.
+#[test]
+fn revealed_from_the_scene_the_last_horizon_steps_targets_are_what_going_anywhere_reveals() {
+    let (path, _, ep) = recording("scene.mcap");
+    let rec = Recording::read(&path).unwrap();
+    let (q, d, d_f, radius) = (4usize, 2usize, 8usize, 1.0f32);
+    let horizon = SliceConfig {
+        query_radius: radius,
+        ..frontier_config(q, d, d_f, Revealed::Mean)
+    };
+    let scene = SliceConfig {
+        reveal: Reveal::Scene,
+        ..horizon.clone()
+    };
+    let (s, h) = (
+        samples(&rec, &scene, d, &[7]).unwrap(),
+        samples(&rec, &horizon, d, &[7]).unwrap(),
+    );
+    assert_eq!(s.len(), h.len());
+    let mut sim = Simulator::new(SimConfig::default());
+    sim.reset(&ep).unwrap();
+    let full = MapConfig::new(d_f, rec.token_size, sim.config.rig.max_depth)
+        .full_map(&sim)
+        .unwrap();
+    let key = |c: [f32; 3]| c.map(|v| (v / rec.token_size).floor() as i32);
+    let (mut with_target, mut beyond_horizon) = (0, 0);
+    for (i, ((_, qs, st), (_, hq, ht))) in s.iter().zip(&h).enumerate() {
+        let t = d + i;
+        assert_eq!(qs, hq, "t {t}: the same places");
+        assert_eq!(
+            st.target_mask[..q],
+            ht.target_mask[..q],
+            "t {t}: step 1 as the horizon's"
+        );
+        assert_eq!(st.target_map[..q * d_f], ht.target_map[..q * d_f]);
+        let now = rec.steps[t].pose;
+        let mut places = rec.steps[t].frontier_targets.clone();
+        let d2 = |p: &[f32; 2]| (p[0] - now.x).powi(2) + (p[1] - now.y).powi(2);
+        places.sort_by(|a, b| {
+            d2(a)
+                .total_cmp(&d2(b))
+                .then(a.map(f32::to_bits).cmp(&b.map(f32::to_bits)))
+        });
+        places.truncate(q);
+        let held: std::collections::HashSet<[i32; 3]> = rec.steps[t]
+            .tokens
+            .centers
+            .iter()
+            .map(|&c| key(c))
+            .collect();
+        for (j, p) in places.iter().enumerate() {
+            let near: Vec<usize> = (0..full.centers.len())
+                .filter(|&v| {
+                    let c = full.centers[v];
+                    (c[0] - p[0]).hypot(c[1] - p[1]) <= radius && !held.contains(&key(c))
+                })
+                .collect();
+            let at = q + j;
+            assert_eq!(st.target_mask[at], !near.is_empty(), "t {t} place {j}");
+            if near.is_empty() {
+                continue;
+            }
+            with_target += 1;
+            beyond_horizon += usize::from(!ht.target_mask[at]);
+            for k in 0..d_f {
+                let mean = near
+                    .iter()
+                    .map(|&v| f64::from(full.features[v * d_f + k]))
+                    .sum::<f64>()
+                    / near.len() as f64;
+                let got = st.target_map[at * d_f + k];
+                assert!(
+                    (f64::from(got) - mean).abs() < 1e-5,
+                    "t {t} place {j}: {got} vs {mean}"
+                );
+            }
+        }
+    }
+    assert!(
+        with_target > 0 && beyond_horizon > 0,
+        "{with_target} targets, {beyond_horizon} beyond the horizon"
     );
 }

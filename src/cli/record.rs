@@ -8,7 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
 use crate::data::{
-    record_episode, record_expert, slice, DataError, MapConfig, QuerySampling, Revealed,
+    record_episode, record_expert, slice, DataError, MapConfig, QuerySampling, Reveal, Revealed,
     SliceConfig, QUERY_RADIUS,
 };
 use crate::model::{GlamConfig, GoalTokenizer};
@@ -81,11 +81,12 @@ pub struct SliceArgs {
     /// Metres from a frontier target within which the lattice's places lie.
     #[arg(long, default_value_t = 8.0, value_parser = super::eval::metres)]
     place_reach: f32,
-    /// With `--queries frontier`: the last horizon step's targets are what the recording holds
-    /// at its end and step t does not (what the episode will have seen), not what step
-    /// t + F d holds.
-    #[arg(long)]
-    reveal_to_end: bool,
+    /// With `--queries frontier`: what the last horizon step's targets are taken from: what
+    /// step t + F d holds and step t does not (horizon), what the recording holds at its end
+    /// (end: what the episode will have seen), or what the episode's whole scene holds (scene:
+    /// what going anywhere reveals, `oracle-map`'s truth).
+    #[arg(long, value_enum, default_value_t = Reveal::Horizon)]
+    reveal: Reveal,
     /// Write the waypoint scales s_x, s_y estimated on the training split into this model
     /// directory's glam.json.
     #[arg(long)]
@@ -251,12 +252,12 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
         cfg.place_spacing = spacing;
         cfg.place_reach = args.place_reach;
     }
-    if args.reveal_to_end && args.queries != QuerySampling::Frontier {
+    if args.reveal != Reveal::Horizon && args.queries != QuerySampling::Frontier {
         return Err(
-            "--reveal-to-end: targets of what the episode reveals are --queries frontier's".into(),
+            "--reveal: targets of what the episode reveals are --queries frontier's".into(),
         );
     }
-    cfg.reveal_to_end = args.reveal_to_end;
+    cfg.reveal = args.reveal;
     let files = recordings_in(&args.recordings)?;
     let progress = bar(files.len(), "slice");
     let tokenize = |text: &str| tokenizer.encode(text).map_err(DataError::from);

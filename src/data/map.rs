@@ -9,8 +9,12 @@ use crate::memory::{Memory, MemoryConfig};
 use crate::nav::AgentConfig;
 use crate::perception::Perception;
 use crate::planner::{map_frontier, MapFrontier};
-use crate::sim::{Scene, SyntheticFeatures};
+use crate::robot::{Observation, Pose};
+use crate::sim::{Scene, Simulator, SyntheticFeatures, CELL};
 use crate::tokens::{map_tokens, StepTokens};
+
+/// Metres between the places [`MapConfig::full_map`] sees the scene from.
+pub const FULL_MAP_SPACING: f32 = 1.0;
 
 /// The perception that made a recording's map: the simulator's synthetic features of the
 /// episode's scene, fused into a fresh memory.
@@ -63,6 +67,41 @@ impl MapConfig {
 
     pub fn tokens(&self, memory: &Memory) -> StepTokens {
         map_tokens(&memory.voxels, self.token_size)
+    }
+
+    /// The token voxels of everything in the scene `sim` was reset on, as this perception
+    /// fuses it: the scene seen from every [`FULL_MAP_SPACING`] metres of its free floor with
+    /// all four views. What a memory holds once everything is seen: the truth of
+    /// `oracle-map` and of the slicer's `--reveal scene`. None where `sim` holds no episode.
+    pub fn full_map(&self, sim: &Simulator) -> Option<StepTokens> {
+        let (scene, grid) = (sim.scene()?, sim.grid()?);
+        let mut perception = self.perception(scene);
+        let mut memory = self.memory();
+        let step = (FULL_MAP_SPACING / CELL).round().max(1.0) as usize;
+        let mut seen = 0u32;
+        for cy in (0..grid.h).step_by(step) {
+            for cx in (0..grid.w).step_by(step) {
+                let [x, y] = grid.centre(cy * grid.w + cx);
+                if !grid.is_free(x, y) {
+                    continue;
+                }
+                let pose = Pose { x, y, yaw: 0.0 };
+                let obs = Observation {
+                    step: seen,
+                    pose,
+                    robot_to_world: pose.robot_to_world(),
+                    frames: sim.config.rig.render(scene, &pose),
+                    detections: vec![],
+                    collided: false,
+                    done: false,
+                };
+                perception
+                    .update(&mut memory, &obs, u64::from(seen), &mut Default::default())
+                    .ok()?;
+                seen += 1;
+            }
+        }
+        Some(self.tokens(&memory))
     }
 
     /// The frontier of an agent's planning grid over `memory`, the robot having stood on

@@ -13,7 +13,8 @@ use rayon::prelude::*;
 use crate::model::{GlamBatch, GlamConfig, Sample, Targets};
 use crate::tokens::{lattice, nearest_in_frame, query_coord, FreshVoxels, StepTokens, TokenPolicy};
 
-use super::{DataError, Recording};
+use super::{DataError, MapConfig, Recording};
+use crate::sim::{SimConfig, Simulator};
 
 /// [`SliceConfig::query_radius`]'s default (m): about what the robot's cameras reveal beyond a
 /// frontier on reaching it.
@@ -51,10 +52,24 @@ pub struct SliceConfig {
     /// farthest: the places `glam eval --place-spacing` asks about, all of them.
     pub place_spacing: f32,
     pub place_reach: f32,
-    /// [`QuerySampling::Frontier`]: the last horizon step's targets are what the recording's
-    /// last step holds and step t does not (what the episode will have seen), not what step
-    /// t + F d holds: the places an explorer asks about lie farther than a horizon reveals.
-    pub reveal_to_end: bool,
+    /// [`QuerySampling::Frontier`]: what the last horizon step's targets are taken from.
+    pub reveal: Reveal,
+}
+
+/// What a sample's last horizon step reveals, for frontier targets: the places an explorer
+/// asks about lie farther than a horizon of F d steps reveals.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Reveal {
+    /// What step t + F d holds and step t does not.
+    #[default]
+    Horizon,
+    /// What the recording's last step holds and step t does not: what the episode will have
+    /// seen.
+    End,
+    /// What the episode's whole scene holds ([`MapConfig::full_map`]) and step t does not:
+    /// what going anywhere reveals, `oracle-map`'s truth.
+    Scene,
 }
 
 /// How the token voxels that going to a frontier reveals become one feature, the target of a
@@ -140,7 +155,7 @@ impl SliceConfig {
             query_decay: 0.0,
             place_spacing: 0.0,
             place_reach: 8.0,
-            reveal_to_end: false,
+            reveal: Reveal::Horizon,
         }
     }
 }
@@ -176,6 +191,18 @@ fn deciles(mut v: Vec<f32>) -> [f32; 3] {
 
 /// A sample with its query coords `[F*Q]` and targets.
 pub type SlicedSample = (Sample, Vec<[i32; 3]>, Targets);
+
+/// Everything in a recording's scene as its perception fuses it ([`MapConfig::full_map`],
+/// with the simulator's default cameras, as `oracle-map` sees it).
+fn scene_map(rec: &Recording) -> Result<StepTokens, DataError> {
+    use crate::robot::Environment;
+    let mut sim = Simulator::new(SimConfig::default());
+    sim.reset(&rec.episode)
+        .map_err(|e| DataError::file(&rec.path, format!("its episode {}: {e}", rec.episode.id)))?;
+    MapConfig::new(rec.d_f, rec.token_size, sim.config.rig.max_depth)
+        .full_map(&sim)
+        .ok_or_else(|| DataError::file(&rec.path, "its episode's scene could not be seen"))
+}
 
 /// The samples of one recording at `interval`: one per step t with t - (H-1) d >= 0 and
 /// t + F d within the recording.
@@ -228,6 +255,10 @@ pub fn samples(
             new[i] = now.get(j).is_none_or(|n| n.0 != key);
         }
         new
+    };
+    let scene = match (cfg.queries, cfg.reveal) {
+        (QuerySampling::Frontier, Reveal::Scene) => Some(scene_map(rec)?),
+        _ => None,
     };
     // The steps cut in parallel (a step's sample reads the recording only), kept in order.
     let last = len.saturating_sub(f * interval);
@@ -285,15 +316,29 @@ pub fn samples(
                         chosen
                     }
                     QuerySampling::Frontier => {
-                        // What the episode will have seen, for the last horizon step.
-                        let u = if cfg.reveal_to_end && k + 1 == f {
-                            len - 1
-                        } else {
-                            t + (k + 1) * interval
+                        let last = k + 1 == f;
+                        let fresh = match (&scene, last) {
+                            (Some(full), true) => {
+                                let held = &rec.steps[t].tokens;
+                                FreshVoxels::unheld(
+                                    full,
+                                    held,
+                                    (d, rec.token_size),
+                                    cfg.query_radius,
+                                )
+                            }
+                            _ => {
+                                let u = if last && cfg.reveal == Reveal::End {
+                                    len - 1
+                                } else {
+                                    t + (k + 1) * interval
+                                };
+                                let new = unseen(t, u);
+                                FreshVoxels::new(&rec.steps[u].tokens, d, cfg.query_radius, |i| {
+                                    new[i]
+                                })
+                            }
                         };
-                        let (new, future) = (unseen(t, u), &rec.steps[u]);
-                        let fresh =
-                            FreshVoxels::new(&future.tokens, d, cfg.query_radius, |i| new[i]);
                         for (slot, &p) in targets_now.iter().enumerate() {
                             let at = k * q + slot;
                             queries[at] =
@@ -559,7 +604,7 @@ pub fn slice(
         "query_radius": cfg.query_radius, "query_target": cfg.query_target,
         "query_decay": cfg.query_decay,
         "place_spacing": cfg.place_spacing, "place_reach": cfg.place_reach,
-        "reveal_to_end": cfg.reveal_to_end,
+        "reveal": cfg.reveal,
         "failed_recordings": failed_json,
     });
     let path = out.join("manifest.json");

@@ -3,8 +3,9 @@
 //! about, and a lattice asks about a hundred places of a map of thousands, so a place reads
 //! the buckets around it instead of scanning the map.
 
-use rustc_hash::FxHashMap;
+use rustc_hash::{FxHashMap, FxHashSet};
 
+use super::lod::key0 as key;
 use super::StepTokens;
 
 pub struct FreshVoxels<'a> {
@@ -37,6 +38,21 @@ impl<'a> FreshVoxels<'a> {
             cell,
             buckets,
         }
+    }
+
+    /// The token voxels of `full` (everything there is to see: `data::MapConfig::full_map`)
+    /// that `held` (a memory's token voxels now) lacks, matched by their token voxel, of D_f
+    /// and side `(d, token_size)`: what is left to reveal.
+    pub fn unheld(
+        full: &'a StepTokens,
+        held: &StepTokens,
+        (d, token_size): (usize, f32),
+        radius: f32,
+    ) -> Self {
+        let held: FxHashSet<[i32; 3]> = held.centers.iter().map(|&c| key(c, token_size)).collect();
+        Self::new(full, d, radius, |i| {
+            !held.contains(&key(full.centers[i], token_size))
+        })
     }
 
     /// The fresh voxels within `radius` (at most the one given to [`FreshVoxels::new`]) of
