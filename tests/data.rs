@@ -211,18 +211,27 @@ fn a_truncated_recording_is_an_error_that_names_the_file_and_slicing_goes_on() {
     assert_eq!(val.per_interval[&1], steps - 3);
     assert_eq!(val.per_interval[&2], steps - 6);
     assert!(out.join("val/interval-2/shard-00000.safetensors").exists());
-    // The share of query slots with a target, counted from the shards' masks as written.
-    let (mut valid, mut slots) = (0usize, 0usize);
+    // The share of query slots with a target, counted from the shards' masks as written
+    // (`[B, F = 2, Q = 4]`), and of the last horizon step's alone.
+    let (mut valid, mut slots, mut last_valid) = (0usize, 0usize, 0usize);
     for shard in &val.shards {
         let bytes = std::fs::read(shard).unwrap();
         let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
         let mask = st.tensor("target_mask").unwrap();
         slots += mask.data().len();
         valid += mask.data().iter().filter(|&&m| m != 0).count();
+        for sample in mask.data().chunks_exact(8) {
+            last_valid += sample[4..].iter().filter(|&&m| m != 0).count();
+        }
     }
     assert!(valid > 0 && slots > 0);
     let share = valid as f32 / slots as f32;
     assert!((val.queries_with_target - share).abs() < 1e-6, "{share}");
+    let last_share = last_valid as f32 / (slots / 2) as f32;
+    assert!(
+        (val.last_step_with_target - last_share).abs() < 1e-6,
+        "{last_share}"
+    );
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(

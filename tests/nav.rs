@@ -646,17 +646,43 @@ fn the_expert_takes_the_candidates_and_the_predicted_frontiers_in_one_choice() {
     );
 }
 
+/// [`GoalDistance`] with no answer at every second place asked.
+struct EverySecond(GoalDistance);
+
+impl Predictor for EverySecond {
+    fn queries(&self) -> usize {
+        self.0.queries()
+    }
+
+    fn predict(
+        &mut self,
+        ctx: &ExploreContext,
+        asked: &[[f32; 2]],
+    ) -> Result<Prediction, NavError> {
+        let mut p = self.0.predict(ctx, asked)?;
+        p.map.iter_mut().skip(1).step_by(2).for_each(|m| *m = None);
+        Ok(p)
+    }
+}
+
 /// With `place_spacing`, the expert asks its predictor at a lattice of places around the
 /// frontiers, and the decision log counts those places (`asked_m`): more a decision than the
-/// at most 16 frontiers' targets it asks at by default (a disc of 8 m holds 50 places of 2 m).
+/// at most 16 frontiers' targets it asks at by default (a disc of 8 m holds 50 places of 2 m);
+/// and, apart, those it answered (`answered_m`): all of them, or, with no answer at every
+/// second place, the first, third and so on of each decision's.
 #[test]
 fn the_decision_log_counts_the_places_the_predictor_is_asked_about() {
     use glam_engine::nav::{Outputs, PlanningExpert};
     let episodes = generate(Split::Val, Homes::Easy, 1, 13, 0.88);
-    let asked = |spacing: f32| -> (u32, u32) {
+    let answered = |spacing: f32, every_second: bool| -> (u32, u32, u32) {
         let results = run_small(
             &|sim: &Simulator| {
-                let predictor = Box::new(GoalDistance(OracleGoals::of(sim).unwrap()));
+                let goal = GoalDistance(OracleGoals::of(sim).unwrap());
+                let predictor: Box<dyn Predictor> = if every_second {
+                    Box::new(EverySecond(goal))
+                } else {
+                    Box::new(goal)
+                };
                 let expert = PlanningExpert::new("goal-distance", predictor, Outputs::Map);
                 let mut a = agent(sim, Box::new(expert));
                 a.config.place_spacing = spacing;
@@ -666,9 +692,21 @@ fn the_decision_log_counts_the_places_the_predictor_is_asked_about() {
         );
         let d = results[0].decisions.as_ref().expect("the simulator judges");
         assert!(d.made > 0);
-        (d.asked_m_histogram.iter().sum(), d.made)
+        let sum = |h: &[u32]| h.iter().sum();
+        (
+            sum(&d.asked_m_histogram),
+            sum(&d.answered_m_histogram),
+            d.made,
+        )
     };
-    let ((targets, made), (places, made_lattice)) = (asked(0.0), asked(2.0));
+    let ((targets, all, made), (places, _, made_lattice)) =
+        (answered(0.0, false), answered(2.0, false));
+    assert_eq!(all, targets, "every place answered");
+    let (asked, half, made_half) = answered(2.0, true);
+    assert!(
+        2 * half >= asked && 2 * half <= asked + made_half && half < asked,
+        "{half} of {asked} places answered over {made_half} decisions"
+    );
     assert!(
         targets > 0 && targets <= 16 * made,
         "{targets} targets, {made} decisions"

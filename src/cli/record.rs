@@ -279,7 +279,7 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
         .map(|k| format!(" interval {k} |"))
         .collect();
     println!(
-        "| split | scenes | episodes | steps | samples |{columns} shards | farthest token m (p10/50/90) | query m (p10/50/90) | queries with a target |\n|---|---|---|---|---|{}---|---|---|---|",
+        "| split | scenes | episodes | steps | samples |{columns} shards | farthest token m (p10/50/90) | query m (p10/50/90) | queries with a target | last step: query m | with a target |\n|---|---|---|---|---|{}---|---|---|---|---|---|",
         "---|".repeat(intervals.len())
     );
     for (split, s) in stats {
@@ -289,7 +289,7 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
             .collect();
         let q = |v: [f32; 3]| format!("{:.2} / {:.2} / {:.2}", v[0], v[1], v[2]);
         println!(
-            "| {split} | {} | {} | {} | {} |{cells} {} | {} | {} | {:.3} |",
+            "| {split} | {} | {} | {} | {} |{cells} {} | {} | {} | {:.3} | {} | {:.3} |",
             s.scenes,
             s.episodes,
             s.steps,
@@ -297,7 +297,9 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
             s.shards.len(),
             q(s.farthest_token_m),
             q(s.query_m),
-            s.queries_with_target
+            s.queries_with_target,
+            q(s.last_step_query_m),
+            s.last_step_with_target
         );
     }
     let manifest_path = args.out.join("manifest.json");

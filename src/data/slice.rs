@@ -177,6 +177,31 @@ pub struct SliceStats {
     pub query_m: [f32; 3],
     /// The share of query slots with a target.
     pub queries_with_target: f32,
+    /// The same two of the last horizon step's slots alone: the ones `--reveal` fills, which
+    /// stand for what going there reveals (`oracle-map`'s truth, with `--reveal scene`).
+    pub last_step_query_m: [f32; 3],
+    pub last_step_with_target: f32,
+}
+
+/// The distances (m) of the query slots with a target, and the slots counted.
+#[derive(Default)]
+struct QueryReach {
+    with_target: Vec<f32>,
+    slots: usize,
+}
+
+impl QueryReach {
+    fn add(&mut self, queries: &[[i32; 3]], mask: &[bool], metres: impl Fn(&[i32; 3]) -> f32) {
+        self.slots += mask.len();
+        let valid = queries.iter().zip(mask).filter(|(_, &m)| m);
+        self.with_target.extend(valid.map(|(c, _)| metres(c)));
+    }
+
+    /// The 10th, 50th and 90th percentiles of the distances, and the share with a target.
+    fn summary(self) -> ([f32; 3], f32) {
+        let share = self.with_target.len() as f32 / self.slots.max(1) as f32;
+        (deciles(self.with_target), share)
+    }
 }
 
 /// The 10th, 50th and 90th percentiles (0 for none).
@@ -441,7 +466,8 @@ pub fn slice(
     let (mut dx, mut dy) = (vec![], vec![]);
     // Per split, each sample's farthest token, every valid query's distance (m), and the
     // query slots.
-    let mut reach: BTreeMap<String, (Vec<f32>, Vec<f32>, usize)> = BTreeMap::new();
+    type Reach = (Vec<f32>, QueryReach, QueryReach);
+    let mut reach: BTreeMap<String, Reach> = BTreeMap::new();
     // Learner-visited states relabelled by the expert are a data set of their own: one run
     // slices recordings of one kind, so they never merge into an expert manifest.
     let mut relabelled: Option<(bool, PathBuf)> = None;
@@ -520,7 +546,7 @@ pub fn slice(
                 let s = samples(&rec, cfg, interval, &goal)?;
                 *st.per_interval.entry(interval).or_default() += s.len();
                 st.samples += s.len();
-                let (far, asked, slots) = reach.entry(split.into()).or_default();
+                let (far, all, last) = reach.entry(split.into()).or_default();
                 for (sample, queries, targets) in s {
                     let ts = rec.token_size;
                     let metres = |c: &[i32; 3]| (c[0] as f32).hypot(c[1] as f32) * ts;
@@ -533,14 +559,9 @@ pub fn slice(
                             .map(|(c, _)| metres(c))
                             .fold(0.0, f32::max),
                     );
-                    *slots += targets.target_mask.len();
-                    asked.extend(
-                        queries
-                            .iter()
-                            .zip(&targets.target_mask)
-                            .filter(|(_, &m)| m)
-                            .map(|(c, _)| metres(c)),
-                    );
+                    all.add(&queries, &targets.target_mask, metres);
+                    let tail = (cfg.f - 1) * cfg.q;
+                    last.add(&queries[tail..], &targets.target_mask[tail..], metres);
                     if split == "train" {
                         for (w, _) in targets
                             .target_waypoints
@@ -574,11 +595,11 @@ pub fn slice(
             st.scenes = set.len();
         }
     }
-    for (split, (far, asked, slots)) in reach {
+    for (split, (far, all, last)) in reach {
         if let Some(st) = stats.get_mut(&split) {
-            st.queries_with_target = asked.len() as f32 / slots.max(1) as f32;
             st.farthest_token_m = deciles(far);
-            st.query_m = deciles(asked);
+            (st.query_m, st.queries_with_target) = all.summary();
+            (st.last_step_query_m, st.last_step_with_target) = last.summary();
         }
     }
     let p99 = |mut v: Vec<f32>| {

@@ -75,6 +75,10 @@ pub struct Decisions {
     /// open. Results written before it have none.
     #[serde(default)]
     pub asked_m_histogram: Vec<u32>,
+    /// The same of the places its predictor gave a score
+    /// ([`crate::nav::Decision::answered_m`]).
+    #[serde(default)]
+    pub answered_m_histogram: Vec<u32>,
 }
 
 /// The width (m) of [`Decisions::asked_m_histogram`]'s bins, of which there are
@@ -90,10 +94,15 @@ impl Decisions {
             ..Self::default()
         };
         let mut extra = vec![];
-        out.asked_m_histogram = vec![0; ASKED_BINS];
-        for m in decisions.iter().flat_map(|d| &d.asked_m) {
-            out.asked_m_histogram[((m / ASKED_BIN_M) as usize).min(ASKED_BINS - 1)] += 1;
-        }
+        let histogram = |of: &dyn Fn(&crate::nav::Decision) -> &[f32]| {
+            let mut h = vec![0; ASKED_BINS];
+            for m in decisions.iter().flat_map(of) {
+                h[((m / ASKED_BIN_M) as usize).min(ASKED_BINS - 1)] += 1;
+            }
+            h
+        };
+        out.asked_m_histogram = histogram(&|d| &d.asked_m);
+        out.answered_m_histogram = histogram(&|d| &d.answered_m);
         for d in decisions.iter().filter(|d| d.chosen != d.nearest) {
             out.not_nearest += 1;
             let at = |p| goal.distance_near(grid, p);
@@ -300,28 +309,36 @@ pub fn summary_json(agent: &str, results: &[EpisodeResult]) -> (Summary, serde_j
         json[k] = e.mean.into();
         json[format!("{k}_ci95")] = serde_json::json!(e.ci95);
     }
-    // Where an asking explorer asks, pooled over the episodes: the 10th, 50th and 90th
-    // percentiles, at their bins' centres.
-    let mut pooled = vec![0u64; ASKED_BINS];
-    for d in results.iter().filter_map(|r| r.decisions.as_ref()) {
-        for (p, &c) in pooled.iter_mut().zip(&d.asked_m_histogram) {
-            *p += u64::from(c);
+    // Where an asking explorer asks, and where its predictor answers, pooled over the
+    // episodes: the 10th, 50th and 90th percentiles, at their bins' centres.
+    let of = |h: fn(&Decisions) -> &[u32]| {
+        let mut pooled = vec![0u64; ASKED_BINS];
+        for d in results.iter().filter_map(|r| r.decisions.as_ref()) {
+            for (p, &c) in pooled.iter_mut().zip(h(d)) {
+                *p += u64::from(c);
+            }
         }
+        let total: u64 = pooled.iter().sum();
+        (total > 0).then(|| {
+            let at = |q: f64| {
+                let mut seen = 0;
+                let bin = pooled
+                    .iter()
+                    .position(|&c| {
+                        seen += c;
+                        seen as f64 >= q * total as f64
+                    })
+                    .unwrap_or(ASKED_BINS - 1);
+                (bin as f32 + 0.5) * ASKED_BIN_M
+            };
+            serde_json::json!([at(0.1), at(0.5), at(0.9)])
+        })
+    };
+    if let Some(m) = of(|d| &d.asked_m_histogram) {
+        json["asked_m"] = m;
     }
-    let total: u64 = pooled.iter().sum();
-    if total > 0 {
-        let at = |q: f64| {
-            let mut seen = 0;
-            let bin = pooled
-                .iter()
-                .position(|&c| {
-                    seen += c;
-                    seen as f64 >= q * total as f64
-                })
-                .unwrap_or(ASKED_BINS - 1);
-            (bin as f32 + 0.5) * ASKED_BIN_M
-        };
-        json["asked_m"] = serde_json::json!([at(0.1), at(0.5), at(0.9)]);
+    if let Some(m) = of(|d| &d.answered_m_histogram) {
+        json["answered_m"] = m;
     }
     (s, json)
 }

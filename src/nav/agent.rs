@@ -121,6 +121,8 @@ pub struct Decision {
     /// asked about; for an explorer that asks none, of those one that asks GLaM would ask
     /// about: the nearest [`super::explore::QUERIES`] reachable frontiers (by path).
     pub asked_m: Vec<f32>,
+    /// Of those, the ones its predictor gave a score ([`super::Explorer::answered`]).
+    pub answered_m: Vec<f32>,
 }
 
 /// What the agent is doing at a step.
@@ -744,10 +746,12 @@ impl NavAgent {
                         .collect(),
                     places => places.iter().map(from_robot).collect(),
                 };
+                let answered_m = self.explorer.answered().iter().map(from_robot).collect();
                 self.decisions.push(Decision {
                     chosen,
                     nearest: nearest.target,
                     asked_m,
+                    answered_m,
                 });
             }
             let revisiting = self.revisiting && self.subgoal.is_some();

@@ -167,6 +167,7 @@ pub struct PlanningExpert {
     pub candidates: Candidates,
     last: Option<[f32; 2]>,
     asked: Vec<[f32; 2]>,
+    answered: Vec<[f32; 2]>,
 }
 
 impl PlanningExpert {
@@ -178,6 +179,7 @@ impl PlanningExpert {
             candidates: Candidates::default(),
             last: None,
             asked: vec![],
+            answered: vec![],
         }
     }
 }
@@ -205,6 +207,10 @@ impl Explorer for PlanningExpert {
         &self.asked
     }
 
+    fn answered(&self) -> &[[f32; 2]] {
+        &self.answered
+    }
+
     fn subgoal(&mut self, ctx: &ExploreContext) -> Result<Option<[f32; 2]>, NavError> {
         let c = ctx.config;
         let at = Places::of(c);
@@ -214,6 +220,9 @@ impl Explorer for PlanningExpert {
         let targets: Vec<[f32; 2]> = shown.iter().map(|(f, _)| f.target).collect();
         let places = at.asked([ctx.pose.x, ctx.pose.y], &targets);
         let mut prediction = self.predictor.predict(ctx, &places)?;
+        self.answered = (places.iter().zip(&prediction.map))
+            .filter_map(|(&p, m)| m.map(|_| p))
+            .collect();
         prediction.map = at.scores(&targets, &places, &prediction.map);
         self.asked = places;
         let asked: Vec<Asked> = shown

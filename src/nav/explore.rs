@@ -95,6 +95,11 @@ pub trait Explorer: Send {
     fn asked(&self) -> &[[f32; 2]] {
         &[]
     }
+    /// Of those, the ones its predictor gave a score: all of them for a model; for
+    /// `oracle-map`, the places with something left to reveal.
+    fn answered(&self) -> &[[f32; 2]] {
+        &[]
+    }
 }
 
 /// The frontiers an explorer asks GLaM about per decision where no model gives its Q: the
