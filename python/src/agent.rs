@@ -6,7 +6,8 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use glam_engine::nav::{
-    build_agent, memory_sizes, Agent, AgentConfig, AgentKind, NavAgent as Engine, Timings,
+    build_agent, memory_sizes, Agent, AgentConfig, AgentKind, NavAgent as Engine, PlaceScore,
+    Timings,
 };
 use glam_engine::robot::ProvidedFeatures;
 use pyo3::exceptions::PyValueError;
@@ -20,7 +21,7 @@ use crate::observation::{action_name, parse};
 const KEYS: [&str; 4] = ["agent", "backend", "precision", "max_range"];
 
 /// The config keys of `glam_engine::nav::AgentConfig`'s fields, in its order.
-const SETTINGS: [&str; 25] = [
+const SETTINGS: [&str; 26] = [
     "replan_every",
     "history_every",
     "stop_radius",
@@ -46,6 +47,7 @@ const SETTINGS: [&str; 25] = [
     "place_spacing",
     "place_reach",
     "place_weight",
+    "place_score",
 ];
 
 #[pyclass(module = "glam._glam", unsendable)]
@@ -129,6 +131,17 @@ fn band(v: &Bound<'_, PyAny>) -> PyResult<[f32; 2]> {
     }
 }
 
+/// How a place scores: "cosine" or "dot".
+fn place_score(v: &Bound<'_, PyAny>) -> PyResult<PlaceScore> {
+    match v.extract::<String>().ok().as_deref() {
+        Some("cosine") => Ok(PlaceScore::Cosine),
+        Some("dot") => Ok(PlaceScore::Dot),
+        _ => Err(PyValueError::new_err(format!(
+            "config: place_score: expected \"cosine\" or \"dot\", found {v:?}"
+        ))),
+    }
+}
+
 /// Sets the agent setting `key` (one of SETTINGS) from `v`, checked for its domain.
 fn set(c: &mut AgentConfig, key: &str, v: &Bound<'_, PyAny>) -> PyResult<()> {
     match key {
@@ -158,6 +171,7 @@ fn set(c: &mut AgentConfig, key: &str, v: &Bound<'_, PyAny>) -> PyResult<()> {
         "place_spacing" => c.place_spacing = real(key, v, non_negative, ">= 0 metres (0: off)")?,
         "place_reach" => c.place_reach = real(key, v, positive, "> 0 metres")?,
         "place_weight" => c.place_weight = real(key, v, non_negative, ">= 0 per metre")?,
+        "place_score" => c.place_score = place_score(v)?,
         _ => unreachable!("set() is called with SETTINGS only"),
     }
     Ok(())
@@ -196,6 +210,11 @@ fn settings<'py>(d: &Bound<'py, PyDict>, c: &AgentConfig) -> PyResult<()> {
     d.set_item("place_spacing", short(c.place_spacing))?;
     d.set_item("place_reach", short(c.place_reach))?;
     d.set_item("place_weight", short(c.place_weight))?;
+    let score = match c.place_score {
+        PlaceScore::Cosine => "cosine",
+        PlaceScore::Dot => "dot",
+    };
+    d.set_item("place_score", score)?;
     Ok(())
 }
 

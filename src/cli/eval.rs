@@ -10,7 +10,9 @@ use std::sync::Arc;
 use super::BackendChoice;
 use crate::eval::{paired, run, write, Paired, ProgressLog};
 use crate::model::Glam;
-use crate::nav::{build_agent, memory_sizes, AgentConfig, AgentKind, NavAgent, NavError};
+use crate::nav::{
+    build_agent, memory_sizes, AgentConfig, AgentKind, NavAgent, NavError, PlaceScore,
+};
 use crate::sim::{
     episode_png, generate, EpisodeSet, Homes, SimConfig, Simulator, Split, SyntheticFeatures,
 };
@@ -98,6 +100,10 @@ pub struct Tuning {
     /// GLaM Nav's choice: a place's score less this per metre from the frontier's target.
     #[arg(long, value_parser = per_metre)]
     place_weight: Option<f32>,
+    /// GLaM Nav's choice: a place's feature scores its cosine with the goal's text, or its dot
+    /// product with the goal's unit text feature, 0 where there is nothing to reveal.
+    #[arg(long, value_enum)]
+    place_score: Option<PlaceScore>,
 }
 
 /// `s` as a finite number >= 0, or an error saying it should be `what`.
@@ -165,6 +171,9 @@ impl Tuning {
         }
         if let Some(v) = self.place_weight {
             c.place_weight = v;
+        }
+        if let Some(v) = self.place_score {
+            c.place_score = v;
         }
     }
 }

@@ -80,6 +80,47 @@ pub struct AgentConfig {
     pub place_reach: f32,
     /// ... and a place's score loses this per metre from the frontier's target.
     pub place_weight: f32,
+    /// How a place's feature, predicted or true, becomes its score.
+    pub place_score: PlaceScore,
+}
+
+/// How a place's feature (predicted, or `oracle-map`'s truth) becomes its score.
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    clap::ValueEnum,
+    serde::Serialize,
+    serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum PlaceScore {
+    /// Its cosine with the goal's text feature; a place with nothing to reveal is no option.
+    #[default]
+    Cosine,
+    /// Its dot product with the goal's unit text feature, and 0 where there is nothing to
+    /// reveal (a zero feature): a model trained to predict zero there predicts, under a
+    /// squared loss, the mean of what a place may reveal, whose dot with the goal is the
+    /// expected match, which shrinks where nothing is likely.
+    Dot,
+}
+
+impl PlaceScore {
+    /// The score of `feature` (None: nothing to reveal) for `goal`'s text feature.
+    pub fn of(self, feature: Option<&[f32]>, goal: &[f32]) -> Option<f32> {
+        match (self, feature) {
+            (Self::Cosine, f) => f.map(|f| super::cosine(f, goal)),
+            (Self::Dot, None) => Some(0.0),
+            (Self::Dot, Some(f)) => {
+                let norm = goal.iter().map(|g| g * g).sum::<f32>().sqrt();
+                let dot: f32 = f.iter().zip(goal).map(|(a, b)| a * b).sum();
+                Some(if norm > 0.0 { dot / norm } else { 0.0 })
+            }
+        }
+    }
 }
 
 impl Default for AgentConfig {
@@ -108,6 +149,7 @@ impl Default for AgentConfig {
             place_spacing: 0.0,
             place_reach: 8.0,
             place_weight: 0.0,
+            place_score: PlaceScore::Cosine,
         }
     }
 }

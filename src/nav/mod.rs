@@ -16,7 +16,9 @@ mod revisit;
 mod value_map;
 mod votes;
 
-pub use agent::{AgentConfig, AgentState, Decision, Mode, NavAgent, Rejected, Rejection};
+pub use agent::{
+    AgentConfig, AgentState, Decision, Mode, NavAgent, PlaceScore, Rejected, Rejection,
+};
 pub use build::{build_agent, memory_sizes, AgentKind};
 pub(crate) use check::cosine;
 pub use check::Check;

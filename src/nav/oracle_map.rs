@@ -15,8 +15,8 @@ use crate::data::{MapConfig, Revealed};
 use crate::sim::Simulator;
 use crate::tokens::{map_tokens, FreshVoxels, StepTokens};
 
-use super::check::cosine;
 use super::predict::{Prediction, Predictor};
+use super::PlaceScore;
 use super::{ExploreContext, NavError};
 
 pub struct OracleMap {
@@ -48,17 +48,19 @@ impl OracleMap {
 
     /// A place's score from what going there reveals (the full map's token voxels within
     /// the query radius that the memory lacks, `fresh`): GLaM Nav's score of a predicted
-    /// feature (its cosine with the goal's text) given the truth's; None where nothing is.
+    /// feature (`AgentConfig::place_score`) given the truth's; with the cosine, None where
+    /// nothing is.
     fn truth(
         &self,
         place: [f32; 2],
-        (radius, decay): (f32, f32),
+        (radius, decay, score): (f32, f32, PlaceScore),
         fresh: &FreshVoxels,
         goal: &[f32],
     ) -> Option<f32> {
-        self.revealed_as
-            .feature(fresh.within(place, radius), goal, decay)
-            .map(|f| cosine(&f, goal))
+        let revealed = self
+            .revealed_as
+            .feature(fresh.within(place, radius), goal, decay);
+        score.of(revealed.as_deref(), goal)
     }
 }
 
@@ -73,7 +75,8 @@ impl Predictor for OracleMap {
         asked: &[[f32; 2]],
     ) -> Result<Prediction, NavError> {
         let held = map_tokens(&ctx.memory.voxels, self.token_size);
-        let reach = (ctx.config.query_radius, ctx.config.query_decay);
+        let c = ctx.config;
+        let reach = (c.query_radius, c.query_decay, c.place_score);
         let fresh = FreshVoxels::unheld(
             &self.full,
             &held,
@@ -125,7 +128,9 @@ mod tests {
         let xs: Vec<f32> = (25..30).map(|i| 0.1 * i as f32 + 0.05).collect();
         let mean = xs.iter().sum::<f32>() / 5.0;
         let fresh = FreshVoxels::unheld(&oracle.full, &held, (2, ts), 1.0);
-        let got = oracle.truth([2.0, 0.0], (1.0, 0.0), &fresh, &goal).unwrap();
+        let got = oracle
+            .truth([2.0, 0.0], (1.0, 0.0, PlaceScore::Cosine), &fresh, &goal)
+            .unwrap();
         assert!((got - cos(mean)).abs() < 1e-5, "{got} vs {}", cos(mean));
         let best = OracleMap {
             revealed_as: Revealed::Best,
@@ -133,9 +138,20 @@ mod tests {
         };
         // The cosine with [1, 1] falls as x grows past 1: the nearest revealed voxel is best.
         let fresh = FreshVoxels::unheld(&best.full, &held, (2, ts), 1.0);
-        let got = best.truth([2.0, 0.0], (1.0, 0.0), &fresh, &goal).unwrap();
+        let got = best
+            .truth([2.0, 0.0], (1.0, 0.0, PlaceScore::Cosine), &fresh, &goal)
+            .unwrap();
         assert!((got - cos(xs[0])).abs() < 1e-5, "{got} vs {}", cos(xs[0]));
         // Near x = 0.5 everything is held: nothing to reveal.
-        assert!(best.truth([0.5, 0.0], (1.0, 0.0), &fresh, &goal).is_none());
+        assert!(best
+            .truth([0.5, 0.0], (1.0, 0.0, PlaceScore::Cosine), &fresh, &goal)
+            .is_none());
+        // Scored by the dot product with the goal's unit feature: (x + 1) / sqrt(2), and 0
+        // where nothing is to reveal.
+        let dot = (1.0, 0.0, PlaceScore::Dot);
+        let got = best.truth([2.0, 0.0], dot, &fresh, &goal).unwrap();
+        let want = (xs[0] + 1.0) / 2.0f32.sqrt();
+        assert!((got - want).abs() < 1e-5, "{got} vs {want}");
+        assert_eq!(best.truth([0.5, 0.0], dot, &fresh, &goal), Some(0.0));
     }
 }

@@ -7,15 +7,14 @@ use std::sync::Arc;
 use crate::model::{Glam, Sample};
 use crate::tokens::query_coord;
 
-use super::check::cosine;
 use super::{ExploreContext, NavError};
 
 /// A prediction at the places asked about.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Prediction {
-    /// Per place asked about, in order: the cosine of what going there will reveal with the
-    /// goal's text feature (for GLaM the best over the horizon); None where nothing is
-    /// revealed.
+    /// Per place asked about, in order: the score of what going there will reveal for the
+    /// goal's text feature (`AgentConfig::place_score`; for GLaM the best over the horizon);
+    /// None where nothing is revealed and the score is the cosine.
     pub map: Vec<Option<f32>>,
     /// The last predicted waypoint (world x, y), where the predictor gives one.
     pub waypoint: Option<[f32; 2]>,
@@ -121,13 +120,13 @@ impl Predictor for GlamPredictor {
         let (d, n) = (cfg.d_f, asked.len());
         let map = (0..n)
             .map(|j| {
-                let best = (0..cfg.f)
-                    .map(|f| {
+                (0..cfg.f)
+                    .filter_map(|f| {
                         let at = (f * n + j) * d;
-                        cosine(&pred.future_map[at..at + d], ctx.goal_feature)
+                        let feature = &pred.future_map[at..at + d];
+                        ctx.config.place_score.of(Some(feature), ctx.goal_feature)
                     })
-                    .fold(f32::NEG_INFINITY, f32::max);
-                Some(best)
+                    .reduce(f32::max)
             })
             .collect();
         let last = (cfg.f - 1) * 3;
