@@ -102,6 +102,7 @@ fn recording(file: &Path) -> Result<(), String> {
         place_spacing: 0.0,
         place_reach: 8.0,
         reveal: Reveal::Horizon,
+        zero_where_nothing: false,
     };
     samples(&rec, &cfg, 1, &[1, 2])
         .map(|_| ())

@@ -131,6 +131,16 @@ fn slice_refuses_query_settings_it_would_ignore_or_cannot_fit() {
         &["--reveal", "end"],
         "--reveal: targets of what the episode reveals",
     );
+    refused(
+        &[
+            "--queries",
+            "frontier",
+            "--reveal",
+            "end",
+            "--zero-where-nothing",
+        ],
+        "--zero-where-nothing: only the scene says",
+    );
 }
 
 #[test]

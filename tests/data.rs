@@ -192,6 +192,7 @@ fn a_truncated_recording_is_an_error_that_names_the_file_and_slicing_goes_on() {
         place_spacing: 0.0,
         place_reach: 8.0,
         reveal: Reveal::Horizon,
+        zero_where_nothing: false,
     };
     let out = tmp("sliced");
     let _ = std::fs::remove_dir_all(&out);
@@ -291,6 +292,7 @@ fn slicing_gives_closed_form_counts_and_robot_frame_waypoints_within_the_episode
         place_spacing: 0.0,
         place_reach: 8.0,
         reveal: Reveal::Horizon,
+        zero_where_nothing: false,
     };
     for d in [1usize, 3] {
         let s = samples(&rec, &cfg, d, &[7, 8]).unwrap();
@@ -373,6 +375,7 @@ fn frontier_config(q: usize, d: usize, d_f: usize, target: Revealed) -> SliceCon
         place_spacing: 0.0,
         place_reach: 8.0,
         reveal: Reveal::Horizon,
+        zero_where_nothing: false,
     }
 }
 
@@ -608,6 +611,7 @@ fn unseen_queries_take_the_future_tokens_the_present_map_lacks_first_then_the_ne
         place_spacing: 0.0,
         place_reach: 8.0,
         reveal: Reveal::Horizon,
+        zero_where_nothing: false,
     };
     let s = samples(&rec, &cfg, d, &[7]).unwrap();
     assert_eq!(s.len(), 20 - d - 2 * d);
@@ -940,6 +944,7 @@ fn an_agents_states_relabelled_with_the_experts_walk_slice_to_the_experts_waypoi
         place_spacing: 0.0,
         place_reach: 8.0,
         reveal: Reveal::Horizon,
+        zero_where_nothing: false,
     };
     let ep = generate(Split::Val, Homes::Easy, 1, 23, 0.88).remove(0);
     let mut sim = Simulator::new(small());
@@ -1032,28 +1037,39 @@ fn an_agents_states_relabelled_with_the_experts_walk_slice_to_the_experts_waypoi
     );
 }
 
-/// `--reveal scene`: the last horizon step's frontier targets are what the episode's whole
+/// `--reveal scene`: the last horizon step's lattice targets are what the episode's whole
 /// scene holds (`MapConfig::full_map`, seen with the simulator's default cameras) and step t
 /// does not, here found by a scan of every scene voxel; the steps before keep the horizon's,
-/// and the scene reveals some targets the horizon does not.
+/// and the scene reveals some targets the horizon does not; with `--zero-where-nothing` a
+/// place with nothing left to reveal has a zero target.
 #[test]
 fn revealed_from_the_scene_the_last_horizon_steps_targets_are_what_going_anywhere_reveals() {
     let (path, _, ep) = recording("scene.mcap");
     let rec = Recording::read(&path).unwrap();
     let (q, d, d_f, radius) = (4usize, 2usize, 8usize, 1.0f32);
+    // A lattice of 2 m within 6 m of the targets: places beyond the home's walls have nothing
+    // to reveal.
     let horizon = SliceConfig {
         query_radius: radius,
+        place_spacing: 2.0,
+        place_reach: 6.0,
         ..frontier_config(q, d, d_f, Revealed::Mean)
     };
     let scene = SliceConfig {
         reveal: Reveal::Scene,
         ..horizon.clone()
     };
-    let (s, h) = (
+    let zero = SliceConfig {
+        zero_where_nothing: true,
+        ..scene.clone()
+    };
+    let (s, h, z) = (
         samples(&rec, &scene, d, &[7]).unwrap(),
         samples(&rec, &horizon, d, &[7]).unwrap(),
+        samples(&rec, &zero, d, &[7]).unwrap(),
     );
     assert_eq!(s.len(), h.len());
+    let mut zeroed = 0;
     let mut sim = Simulator::new(SimConfig::default());
     sim.reset(&ep).unwrap();
     let full = MapConfig::new(d_f, rec.token_size, sim.config.rig.max_depth)
@@ -1079,6 +1095,7 @@ fn revealed_from_the_scene_the_last_horizon_steps_targets_are_what_going_anywher
                 .then(a.map(f32::to_bits).cmp(&b.map(f32::to_bits)))
         });
         places.truncate(q);
+        let places = glam_engine::tokens::lattice(&places, [now.x, now.y], 2.0, 6.0, q);
         let held: std::collections::HashSet<[i32; 3]> = rec.steps[t]
             .tokens
             .centers
@@ -1094,9 +1111,20 @@ fn revealed_from_the_scene_the_last_horizon_steps_targets_are_what_going_anywher
                 .collect();
             let at = q + j;
             assert_eq!(st.target_mask[at], !near.is_empty(), "t {t} place {j}");
+            // --zero-where-nothing: every place has a target, zero where nothing is left.
+            let zt = &z[i].2;
+            assert!(zt.target_mask[at], "t {t} place {j}");
             if near.is_empty() {
+                assert!(zt.target_map[at * d_f..(at + 1) * d_f]
+                    .iter()
+                    .all(|&v| v == 0.0));
+                zeroed += 1;
                 continue;
             }
+            assert_eq!(
+                zt.target_map[at * d_f..(at + 1) * d_f],
+                st.target_map[at * d_f..(at + 1) * d_f]
+            );
             with_target += 1;
             beyond_horizon += usize::from(!ht.target_mask[at]);
             for k in 0..d_f {
@@ -1114,7 +1142,7 @@ fn revealed_from_the_scene_the_last_horizon_steps_targets_are_what_going_anywher
         }
     }
     assert!(
-        with_target > 0 && beyond_horizon > 0,
-        "{with_target} targets, {beyond_horizon} beyond the horizon"
+        with_target > 0 && beyond_horizon > 0 && zeroed > 0,
+        "{with_target} targets, {beyond_horizon} beyond the horizon, {zeroed} zeroed"
     );
 }

@@ -87,6 +87,10 @@ pub struct SliceArgs {
     /// what going anywhere reveals, `oracle-map`'s truth).
     #[arg(long, value_enum, default_value_t = Reveal::Horizon)]
     reveal: Reveal,
+    /// With `--reveal scene`: a last-step place with nothing left to reveal gets a zero target
+    /// instead of none (what `glam eval --place-score dot` scores 0).
+    #[arg(long)]
+    zero_where_nothing: bool,
     /// Write the waypoint scales s_x, s_y estimated on the training split into this model
     /// directory's glam.json.
     #[arg(long)]
@@ -258,6 +262,13 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
         );
     }
     cfg.reveal = args.reveal;
+    if args.zero_where_nothing && args.reveal != Reveal::Scene {
+        return Err(
+            "--zero-where-nothing: only the scene says where nothing is left, --reveal scene's"
+                .into(),
+        );
+    }
+    cfg.zero_where_nothing = args.zero_where_nothing;
     let files = recordings_in(&args.recordings)?;
     let progress = bar(files.len(), "slice");
     let tokenize = |text: &str| tokenizer.encode(text).map_err(DataError::from);

@@ -54,6 +54,9 @@ pub struct SliceConfig {
     pub place_reach: f32,
     /// [`QuerySampling::Frontier`]: what the last horizon step's targets are taken from.
     pub reveal: Reveal,
+    /// With [`Reveal::Scene`]: a last-step place with nothing left to reveal gets a zero
+    /// target instead of none, what `--place-score dot` scores 0 (docs/nav.md).
+    pub zero_where_nothing: bool,
 }
 
 /// What a sample's last horizon step reveals, for frontier targets: the places an explorer
@@ -156,6 +159,7 @@ impl SliceConfig {
             place_spacing: 0.0,
             place_reach: 8.0,
             reveal: Reveal::Horizon,
+            zero_where_nothing: false,
         }
     }
 }
@@ -375,6 +379,9 @@ pub fn samples(
                             if let Some(feature) = revealed {
                                 target_mask[at] = true;
                                 target_map[at * d..(at + 1) * d].copy_from_slice(&feature);
+                            } else if last && scene.is_some() && cfg.zero_where_nothing {
+                                // The slot's target is already zero.
+                                target_mask[at] = true;
                             }
                         }
                         vec![]
@@ -625,7 +632,7 @@ pub fn slice(
         "query_radius": cfg.query_radius, "query_target": cfg.query_target,
         "query_decay": cfg.query_decay,
         "place_spacing": cfg.place_spacing, "place_reach": cfg.place_reach,
-        "reveal": cfg.reveal,
+        "reveal": cfg.reveal, "zero_where_nothing": cfg.zero_where_nothing,
         "failed_recordings": failed_json,
     });
     let path = out.join("manifest.json");
