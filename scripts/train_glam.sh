@@ -16,7 +16,9 @@
 # HIDDEN, LAYERS: the backbone's width and depth (default: models/glam-tiny's).
 # LEARNER_MODEL=DIR: also run GLaM Nav with that model on the first LEARNER_EPISODES training
 #   episodes, label its states with the expert's walks (`glam record --relabel`), slice them as
-#   a data set of their own (WORK/learner-samples) and train on both.
+#   a data set of their own (WORK/learner-samples) and train on both. LEARNER_AGENT=retrieval
+#   (or another `glam eval --agent` that needs no model) runs that agent instead: a search's
+#   states, where GLaM Nav asks (docs/results/lattice-queries).
 #
 # Every stage resumes: episodes are regenerated (deterministic), recordings already made are
 # kept (`glam record --resume`), a finished slicing (its manifest) is kept, and training
@@ -75,11 +77,13 @@ cfg["s_x"], cfg["s_y"] = scales["s_x"], scales["s_y"]
 open(sys.argv[2], "w").write(json.dumps(cfg, indent=2) + "\n")
 EOF
 extra=()
-if [ -n "${LEARNER_MODEL:-}" ]; then
+learner=${LEARNER_AGENT:-${LEARNER_MODEL:+glam}}
+if [ -n "$learner" ]; then
   "$PYTHON" -c "import json,sys; s=json.load(open(sys.argv[1])); s['episodes']=s['episodes'][:int(sys.argv[3])]; json.dump(s, open(sys.argv[2],'w'))" \
     "$WORK/episodes-train.json" "$WORK/episodes-learner.json" "${LEARNER_EPISODES:-200}"
-  "$GLAM" record --episodes "$WORK/episodes-learner.json" --agent glam --model "$LEARNER_MODEL" --relabel \
-    --out "$WORK/learner-recordings" --resume
+  # The agent's own model, or (for an agent without one) the architecture for the sizes.
+  "$GLAM" record --episodes "$WORK/episodes-learner.json" --agent "$learner" --model "${LEARNER_MODEL:-$WORK/base}" \
+    --relabel --out "$WORK/learner-recordings" --resume
   slice "$WORK/learner-recordings" "$WORK/learner-samples"
   extra=(--extra-samples "$WORK/learner-samples")
 fi
@@ -95,5 +99,5 @@ cp -r "$WORK/model" "$OUT"
 mkdir -p "$OUT/training"
 cp "$WORK/training.log" "$WORK/curves.png" "$WORK/history.json" "$WORK/predictor_eval.json" \
   "$WORK/samples/manifest.json" "$OUT/training/"
-[ -n "${LEARNER_MODEL:-}" ] && cp "$WORK/learner-samples/manifest.json" "$OUT/training/learner-manifest.json"
+[ -n "$learner" ] && cp "$WORK/learner-samples/manifest.json" "$OUT/training/learner-manifest.json"
 echo "trained model in $OUT; log, curves and held-out losses in $WORK"
