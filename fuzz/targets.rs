@@ -103,6 +103,7 @@ fn recording(file: &Path) -> Result<(), String> {
         place_reach: 8.0,
         reveal: Reveal::Horizon,
         zero_where_nothing: false,
+        unit_targets: false,
     };
     samples(&rec, &cfg, 1, &[1, 2])
         .map(|_| ())

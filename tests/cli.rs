@@ -141,6 +141,7 @@ fn slice_refuses_query_settings_it_would_ignore_or_cannot_fit() {
         ],
         "--zero-where-nothing: only the scene says",
     );
+    refused(&["--unit-targets"], "--unit-targets: frontier targets");
 }
 
 #[test]

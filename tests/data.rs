@@ -193,6 +193,7 @@ fn a_truncated_recording_is_an_error_that_names_the_file_and_slicing_goes_on() {
         place_reach: 8.0,
         reveal: Reveal::Horizon,
         zero_where_nothing: false,
+        unit_targets: false,
     };
     let out = tmp("sliced");
     let _ = std::fs::remove_dir_all(&out);
@@ -293,6 +294,7 @@ fn slicing_gives_closed_form_counts_and_robot_frame_waypoints_within_the_episode
         place_reach: 8.0,
         reveal: Reveal::Horizon,
         zero_where_nothing: false,
+        unit_targets: false,
     };
     for d in [1usize, 3] {
         let s = samples(&rec, &cfg, d, &[7, 8]).unwrap();
@@ -376,6 +378,7 @@ fn frontier_config(q: usize, d: usize, d_f: usize, target: Revealed) -> SliceCon
         place_reach: 8.0,
         reveal: Reveal::Horizon,
         zero_where_nothing: false,
+        unit_targets: false,
     }
 }
 
@@ -612,6 +615,7 @@ fn unseen_queries_take_the_future_tokens_the_present_map_lacks_first_then_the_ne
         place_reach: 8.0,
         reveal: Reveal::Horizon,
         zero_where_nothing: false,
+        unit_targets: false,
     };
     let s = samples(&rec, &cfg, d, &[7]).unwrap();
     assert_eq!(s.len(), 20 - d - 2 * d);
@@ -945,6 +949,7 @@ fn an_agents_states_relabelled_with_the_experts_walk_slice_to_the_experts_waypoi
         place_reach: 8.0,
         reveal: Reveal::Horizon,
         zero_where_nothing: false,
+        unit_targets: false,
     };
     let ep = generate(Split::Val, Homes::Easy, 1, 23, 0.88).remove(0);
     let mut sim = Simulator::new(small());
@@ -1041,7 +1046,8 @@ fn an_agents_states_relabelled_with_the_experts_walk_slice_to_the_experts_waypoi
 /// scene holds (`MapConfig::full_map`, seen with the simulator's default cameras) and step t
 /// does not, here found by a scan of every scene voxel; the steps before keep the horizon's,
 /// and the scene reveals some targets the horizon does not; with `--zero-where-nothing` a
-/// place with nothing left to reveal has a zero target.
+/// place with nothing left to reveal has a zero target, and with `--unit-targets` the others
+/// are scaled to unit length.
 #[test]
 fn revealed_from_the_scene_the_last_horizon_steps_targets_are_what_going_anywhere_reveals() {
     let (path, _, ep) = recording("scene.mcap");
@@ -1063,11 +1069,16 @@ fn revealed_from_the_scene_the_last_horizon_steps_targets_are_what_going_anywher
         zero_where_nothing: true,
         ..scene.clone()
     };
+    let unit = SliceConfig {
+        unit_targets: true,
+        ..zero.clone()
+    };
     let (s, h, z) = (
         samples(&rec, &scene, d, &[7]).unwrap(),
         samples(&rec, &horizon, d, &[7]).unwrap(),
         samples(&rec, &zero, d, &[7]).unwrap(),
     );
+    let u = samples(&rec, &unit, d, &[7]).unwrap();
     assert_eq!(s.len(), h.len());
     let mut zeroed = 0;
     let mut sim = Simulator::new(SimConfig::default());
@@ -1121,10 +1132,20 @@ fn revealed_from_the_scene_the_last_horizon_steps_targets_are_what_going_anywher
                 zeroed += 1;
                 continue;
             }
-            assert_eq!(
-                zt.target_map[at * d_f..(at + 1) * d_f],
-                st.target_map[at * d_f..(at + 1) * d_f]
-            );
+            let target = &st.target_map[at * d_f..(at + 1) * d_f];
+            assert_eq!(zt.target_map[at * d_f..(at + 1) * d_f], *target);
+            // --unit-targets: the same target scaled to unit length.
+            let norm = target.iter().map(|v| v * v).sum::<f32>().sqrt();
+            for (got, v) in u[i].2.target_map[at * d_f..(at + 1) * d_f]
+                .iter()
+                .zip(target)
+            {
+                assert!(
+                    (got - v / norm).abs() < 1e-5,
+                    "t {t} place {j}: {got} vs {}",
+                    v / norm
+                );
+            }
             with_target += 1;
             beyond_horizon += usize::from(!ht.target_mask[at]);
             for k in 0..d_f {

@@ -61,7 +61,7 @@ key, a value of the wrong type or out of its domain raises ValueError naming the
 | place_spacing | float >= 0 | 0.0 | glam's one choice: above 0, asked at a lattice of places this far apart (m) around the frontiers instead of their targets ... |
 | place_reach | float > 0 | 8.0 | ... a frontier owning the lattice's places within this (m) of its target ... |
 | place_weight | float >= 0 | 0.0 | ... each place's score less this per metre from the frontier's target; the best place's counts |
-| place_score | "cosine" or "dot" | cosine | ... a place's feature scoring its cosine with the goal's text, or its dot product with the goal's unit text feature (0 where nothing is to reveal) |
+| place_score | "cosine", "dot" or "expected" | cosine | ... a place's feature scoring its cosine with the goal's text, its dot product with the goal's unit text feature (0 where nothing is to reveal), or that less (1 - its norm) (-1 where nothing is) |
 
 `agent.state()` (after a step): `mode` (start, explore, approach, revisit, look or stop),
 `subgoal` ([x, y] or None), `verified` (None, or the goal landmark: id, category, centroid,

@@ -131,13 +131,14 @@ fn band(v: &Bound<'_, PyAny>) -> PyResult<[f32; 2]> {
     }
 }
 
-/// How a place scores: "cosine" or "dot".
+/// How a place scores: "cosine", "dot" or "expected".
 fn place_score(v: &Bound<'_, PyAny>) -> PyResult<PlaceScore> {
     match v.extract::<String>().ok().as_deref() {
         Some("cosine") => Ok(PlaceScore::Cosine),
         Some("dot") => Ok(PlaceScore::Dot),
+        Some("expected") => Ok(PlaceScore::Expected),
         _ => Err(PyValueError::new_err(format!(
-            "config: place_score: expected \"cosine\" or \"dot\", found {v:?}"
+            "config: place_score: expected \"cosine\", \"dot\" or \"expected\", found {v:?}"
         ))),
     }
 }
@@ -213,6 +214,7 @@ fn settings<'py>(d: &Bound<'py, PyDict>, c: &AgentConfig) -> PyResult<()> {
     let score = match c.place_score {
         PlaceScore::Cosine => "cosine",
         PlaceScore::Dot => "dot",
+        PlaceScore::Expected => "expected",
     };
     d.set_item("place_score", score)?;
     Ok(())

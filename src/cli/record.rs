@@ -91,6 +91,10 @@ pub struct SliceArgs {
     /// instead of none (what `glam eval --place-score dot` scores 0).
     #[arg(long)]
     zero_where_nothing: bool,
+    /// With `--queries frontier`: each frontier target scaled to unit length (what `glam eval
+    /// --place-score expected` reads as something to reveal).
+    #[arg(long)]
+    unit_targets: bool,
     /// Write the waypoint scales s_x, s_y estimated on the training split into this model
     /// directory's glam.json.
     #[arg(long)]
@@ -269,6 +273,10 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
         );
     }
     cfg.zero_where_nothing = args.zero_where_nothing;
+    if args.unit_targets && args.queries != QuerySampling::Frontier {
+        return Err("--unit-targets: frontier targets are --queries frontier's".into());
+    }
+    cfg.unit_targets = args.unit_targets;
     let files = recordings_in(&args.recordings)?;
     let progress = bar(files.len(), "slice");
     let tokenize = |text: &str| tokenizer.encode(text).map_err(DataError::from);

@@ -57,6 +57,9 @@ pub struct SliceConfig {
     /// With [`Reveal::Scene`]: a last-step place with nothing left to reveal gets a zero
     /// target instead of none, what `--place-score dot` scores 0 (docs/nav.md).
     pub zero_where_nothing: bool,
+    /// [`QuerySampling::Frontier`]: each frontier target scaled to unit length, what
+    /// `--place-score expected` reads as something to reveal.
+    pub unit_targets: bool,
 }
 
 /// What a sample's last horizon step reveals, for frontier targets: the places an explorer
@@ -160,6 +163,7 @@ impl SliceConfig {
             place_reach: 8.0,
             reveal: Reveal::Horizon,
             zero_where_nothing: false,
+            unit_targets: false,
         }
     }
 }
@@ -376,7 +380,10 @@ pub fn samples(
                             let revealed =
                                 cfg.query_target
                                     .feature(near, &rec.goal_feature, cfg.query_decay);
-                            if let Some(feature) = revealed {
+                            if let Some(mut feature) = revealed {
+                                if cfg.unit_targets {
+                                    crate::nav::unit(&mut feature);
+                                }
                                 target_mask[at] = true;
                                 target_map[at * d..(at + 1) * d].copy_from_slice(&feature);
                             } else if last && scene.is_some() && cfg.zero_where_nothing {
@@ -633,6 +640,7 @@ pub fn slice(
         "query_decay": cfg.query_decay,
         "place_spacing": cfg.place_spacing, "place_reach": cfg.place_reach,
         "reveal": cfg.reveal, "zero_where_nothing": cfg.zero_where_nothing,
+        "unit_targets": cfg.unit_targets,
         "failed_recordings": failed_json,
     });
     let path = out.join("manifest.json");

@@ -106,20 +106,45 @@ pub enum PlaceScore {
     /// squared loss, the mean of what a place may reveal, whose dot with the goal is the
     /// expected match, which shrinks where nothing is likely.
     Dot,
+    /// Its dot product with the goal's unit text feature less (1 - its norm), and -1 (the
+    /// cosine's floor) where there is nothing to reveal: a unit feature scores its cosine, a
+    /// zero one -1. Trained on unit targets where something is to reveal and zero ones where
+    /// nothing is (`glam slice --unit-targets --zero-where-nothing`), a model predicts under a
+    /// squared loss p E[u], whose score is at most the expected score with nothing at -1, and
+    /// equal to it where what a place reveals is certain. The truth is scored as a unit
+    /// feature ([`unit`]).
+    Expected,
 }
 
 impl PlaceScore {
     /// The score of `feature` (None: nothing to reveal) for `goal`'s text feature.
     pub fn of(self, feature: Option<&[f32]>, goal: &[f32]) -> Option<f32> {
+        let norm = |v: &[f32]| v.iter().map(|x| x * x).sum::<f32>().sqrt();
+        let along = |f: &[f32]| {
+            let g = norm(goal);
+            let dot: f32 = f.iter().zip(goal).map(|(a, b)| a * b).sum();
+            if g > 0.0 {
+                dot / g
+            } else {
+                0.0
+            }
+        };
         match (self, feature) {
             (Self::Cosine, f) => f.map(|f| super::cosine(f, goal)),
             (Self::Dot, None) => Some(0.0),
-            (Self::Dot, Some(f)) => {
-                let norm = goal.iter().map(|g| g * g).sum::<f32>().sqrt();
-                let dot: f32 = f.iter().zip(goal).map(|(a, b)| a * b).sum();
-                Some(if norm > 0.0 { dot / norm } else { 0.0 })
-            }
+            (Self::Dot, Some(f)) => Some(along(f)),
+            (Self::Expected, None) => Some(-1.0),
+            (Self::Expected, Some(f)) => Some(along(f) - (1.0 - norm(f))),
         }
+    }
+}
+
+/// `f` scaled to unit length (a zero feature stays zero): the targets of `glam slice
+/// --unit-targets`, and `oracle-map`'s truth under [`PlaceScore::Expected`].
+pub fn unit(f: &mut [f32]) {
+    let n = f.iter().map(|x| x * x).sum::<f32>().sqrt();
+    if n > 0.0 {
+        f.iter_mut().for_each(|x| *x /= n);
     }
 }
 

@@ -17,7 +17,7 @@ mod value_map;
 mod votes;
 
 pub use agent::{
-    AgentConfig, AgentState, Decision, Mode, NavAgent, PlaceScore, Rejected, Rejection,
+    unit, AgentConfig, AgentState, Decision, Mode, NavAgent, PlaceScore, Rejected, Rejection,
 };
 pub use build::{build_agent, memory_sizes, AgentKind};
 pub(crate) use check::cosine;

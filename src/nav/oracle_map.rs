@@ -57,9 +57,12 @@ impl OracleMap {
         fresh: &FreshVoxels,
         goal: &[f32],
     ) -> Option<f32> {
-        let revealed = self
+        let mut revealed = self
             .revealed_as
             .feature(fresh.within(place, radius), goal, decay);
+        if let (PlaceScore::Expected, Some(f)) = (score, revealed.as_mut()) {
+            super::unit(f);
+        }
         score.of(revealed.as_deref(), goal)
     }
 }
@@ -153,5 +156,17 @@ mod tests {
         let want = (xs[0] + 1.0) / 2.0f32.sqrt();
         assert!((got - want).abs() < 1e-5, "{got} vs {want}");
         assert_eq!(best.truth([0.5, 0.0], dot, &fresh, &goal), Some(0.0));
+        // Expected: the truth as a unit feature scores its cosine, nothing -1.
+        let expected = (1.0, 0.0, PlaceScore::Expected);
+        let got = best.truth([2.0, 0.0], expected, &fresh, &goal).unwrap();
+        assert!((got - cos(xs[0])).abs() < 1e-5, "{got} vs {}", cos(xs[0]));
+        assert_eq!(best.truth([0.5, 0.0], expected, &fresh, &goal), Some(-1.0));
+        // A predicted half-length feature along the goal (what to reveal certain, whether
+        // anything is even odds) scores 0.5 - (1 - 0.5) = 0.5 * 1 + 0.5 * -1; a zero one -1.
+        let g = [1.0f32, 1.0];
+        let half = [0.5 / 2.0f32.sqrt(), 0.5 / 2.0f32.sqrt()];
+        let got = PlaceScore::Expected.of(Some(&half), &g).unwrap();
+        assert!(got.abs() < 1e-6, "{got}");
+        assert_eq!(PlaceScore::Expected.of(Some(&[0.0, 0.0]), &g), Some(-1.0));
     }
 }
