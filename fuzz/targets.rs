@@ -105,7 +105,7 @@ fn recording(file: &Path) -> Result<(), String> {
         zero_where_nothing: false,
         unit_targets: false,
     };
-    samples(&rec, &cfg, 1, &[1, 2])
+    samples(&rec, &cfg, 1, &[1, 2], None)
         .map(|_| ())
         .map_err(|e| e.to_string())
 }

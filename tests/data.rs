@@ -297,7 +297,7 @@ fn slicing_gives_closed_form_counts_and_robot_frame_waypoints_within_the_episode
         unit_targets: false,
     };
     for d in [1usize, 3] {
-        let s = samples(&rec, &cfg, d, &[7, 8]).unwrap();
+        let s = samples(&rec, &cfg, d, &[7, 8], None).unwrap();
         // t runs from (H - 1) d to 19 - F d.
         assert_eq!(s.len(), 20 - d - 2 * d, "interval {d}");
         for (i, (sample, queries, targets)) in s.iter().enumerate() {
@@ -391,7 +391,7 @@ fn frontier_queries_ask_at_the_frontier_for_what_the_horizon_reveals_around_it()
     }
     let (q, d) = (2usize, 2usize);
     let cfg = frontier_config(q, d, 1, Revealed::Mean);
-    let s = samples(&rec, &cfg, d, &[7]).unwrap();
+    let s = samples(&rec, &cfg, d, &[7], None).unwrap();
     assert!(!s.is_empty());
     for (i, (sample, queries, targets)) in s.iter().enumerate() {
         let t = d + i;
@@ -493,7 +493,7 @@ fn lattice_queries_ask_at_the_places_around_the_frontiers_spread_from_the_neares
         place_reach: 1.0,
         ..frontier_config(q, d, 1, Revealed::Mean)
     };
-    let s = samples(&one_frontier_a_step(1.0), &cfg, d, &[7]).unwrap();
+    let s = samples(&one_frontier_a_step(1.0), &cfg, d, &[7], None).unwrap();
     check_places(&s, (q, d, 0.6), &|t, x| {
         let target = [0.5 * (t + 3) as f32 + 0.25, 1.0];
         let mut near: Vec<[f32; 2]> = (-4..40)
@@ -511,7 +511,7 @@ fn lattice_queries_ask_at_the_places_around_the_frontiers_spread_from_the_neares
         place_reach: 3.0,
         ..cfg
     };
-    let s = samples(&one_frontier_a_step(1.0), &cfg, d, &[7]).unwrap();
+    let s = samples(&one_frontier_a_step(1.0), &cfg, d, &[7], None).unwrap();
     check_places(&s, (q, d, 0.6), &|t, x| {
         let target = [0.5 * (t + 3) as f32 + 0.25, 1.0];
         let mut near: Vec<[f32; 2]> = (-8..44)
@@ -542,7 +542,7 @@ fn revealed_to_the_end_the_last_horizon_steps_targets_are_what_the_episode_sees(
     };
     let rec = one_frontier_a_step(1.0);
     let last = rec.steps.len() - 1;
-    let s = samples(&rec, &cfg, d, &[7]).unwrap();
+    let s = samples(&rec, &cfg, d, &[7], None).unwrap();
     assert!(!s.is_empty());
     for (i, (_, _, targets)) in s.iter().enumerate() {
         let t = d + i;
@@ -576,7 +576,7 @@ fn a_best_frontier_target_is_the_revealed_voxel_most_like_the_goal() {
     }
     let (q, d) = (2usize, 2usize);
     let cfg = frontier_config(q, d, 2, Revealed::Best);
-    let s = samples(&rec, &cfg, d, &[7]).unwrap();
+    let s = samples(&rec, &cfg, d, &[7], None).unwrap();
     assert!(!s.is_empty());
     for (i, (_, _, targets)) in s.iter().enumerate() {
         let t = d + i;
@@ -617,7 +617,7 @@ fn unseen_queries_take_the_future_tokens_the_present_map_lacks_first_then_the_ne
         zero_where_nothing: false,
         unit_targets: false,
     };
-    let s = samples(&rec, &cfg, d, &[7]).unwrap();
+    let s = samples(&rec, &cfg, d, &[7], None).unwrap();
     assert_eq!(s.len(), 20 - d - 2 * d);
     for (i, (_, queries, targets)) in s.iter().enumerate() {
         let t = d + i;
@@ -973,7 +973,7 @@ fn an_agents_states_relabelled_with_the_experts_walk_slice_to_the_experts_waypoi
     let mut plain = rec.clone();
     plain.steps.iter_mut().for_each(|s| s.expert = None);
     let waypoints = |r: &Recording, d: usize| -> Vec<Vec<[f32; 3]>> {
-        samples(r, &cfg, d, &[3])
+        samples(r, &cfg, d, &[3], None)
             .unwrap()
             .into_iter()
             .map(|(_, _, t)| t.target_waypoints)
@@ -1073,12 +1073,21 @@ fn revealed_from_the_scene_the_last_horizon_steps_targets_are_what_going_anywher
         unit_targets: true,
         ..zero.clone()
     };
+    // The scene's map from the recording's episode, made once for every slicing of it.
+    let map = glam_engine::data::scene_map(&rec).unwrap();
     let (s, h, z) = (
-        samples(&rec, &scene, d, &[7]).unwrap(),
-        samples(&rec, &horizon, d, &[7]).unwrap(),
-        samples(&rec, &zero, d, &[7]).unwrap(),
+        samples(&rec, &scene, d, &[7], Some(&map)).unwrap(),
+        samples(&rec, &horizon, d, &[7], None).unwrap(),
+        samples(&rec, &zero, d, &[7], Some(&map)).unwrap(),
     );
-    let u = samples(&rec, &unit, d, &[7]).unwrap();
+    let u = samples(&rec, &unit, d, &[7], Some(&map)).unwrap();
+    let missing = samples(&rec, &scene, d, &[7], None)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        missing.contains("scene.mcap") && missing.contains("--reveal scene"),
+        "{missing}"
+    );
     assert_eq!(s.len(), h.len());
     let mut zeroed = 0;
     let mut sim = Simulator::new(SimConfig::default());

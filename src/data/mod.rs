@@ -18,8 +18,8 @@ pub use read::{RecordedStep, Recording};
 pub use record::{record_episode, record_expert, Encoding, Recorded, Recorder};
 pub use score::{part, score_shards, shard_files, ScoreRow, ScoreSummary};
 pub use slice::{
-    samples, slice, QuerySampling, Reveal, Revealed, SliceConfig, SliceOutcome, SliceStats,
-    SlicedSample, QUERY_RADIUS,
+    samples, scene_map, slice, QuerySampling, Reveal, Revealed, SliceConfig, SliceOutcome,
+    SliceStats, SlicedSample, QUERY_RADIUS,
 };
 
 #[derive(Debug, thiserror::Error)]

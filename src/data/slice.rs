@@ -144,6 +144,11 @@ pub enum QuerySampling {
 }
 
 impl SliceConfig {
+    /// Whether [`samples`] reads the recording's [`scene_map`].
+    pub fn needs_scene(&self) -> bool {
+        self.queries == QuerySampling::Frontier && self.reveal == Reveal::Scene
+    }
+
     pub fn from_model(cfg: &GlamConfig, intervals: Vec<usize>) -> Self {
         Self {
             h: cfg.h,
@@ -226,8 +231,10 @@ fn deciles(mut v: Vec<f32>) -> [f32; 3] {
 pub type SlicedSample = (Sample, Vec<[i32; 3]>, Targets);
 
 /// Everything in a recording's scene as its perception fuses it ([`MapConfig::full_map`],
-/// with the simulator's default cameras, as `oracle-map` sees it).
-fn scene_map(rec: &Recording) -> Result<StepTokens, DataError> {
+/// with the simulator's default cameras, as `oracle-map` sees it): what [`samples`] takes
+/// with [`Reveal::Scene`], made once per recording (it renders the scene from every metre of
+/// its free floor).
+pub fn scene_map(rec: &Recording) -> Result<StepTokens, DataError> {
     use crate::robot::Environment;
     let mut sim = Simulator::new(SimConfig::default());
     sim.reset(&rec.episode)
@@ -238,12 +245,14 @@ fn scene_map(rec: &Recording) -> Result<StepTokens, DataError> {
 }
 
 /// The samples of one recording at `interval`: one per step t with t - (H-1) d >= 0 and
-/// t + F d within the recording.
+/// t + F d within the recording. `scene` is the recording's [`scene_map`], which frontier
+/// queries with [`Reveal::Scene`] need and nothing else reads.
 pub fn samples(
     rec: &Recording,
     cfg: &SliceConfig,
     interval: usize,
     goal_ids: &[i64],
+    scene: Option<&StepTokens>,
 ) -> Result<Vec<SlicedSample>, DataError> {
     if rec.d_f != cfg.d_f {
         return Err(DataError::file(
@@ -289,9 +298,15 @@ pub fn samples(
         }
         new
     };
-    let scene = match (cfg.queries, cfg.reveal) {
-        (QuerySampling::Frontier, Reveal::Scene) => Some(scene_map(rec)?),
-        _ => None,
+    let scene = match (cfg.needs_scene(), scene) {
+        (true, None) => {
+            return Err(DataError::file(
+                &rec.path,
+                "--reveal scene: its scene's map (data::scene_map) was not given",
+            ))
+        }
+        (true, scene) => scene,
+        (false, _) => None,
     };
     // The steps cut in parallel (a step's sample reads the recording only), kept in order.
     let last = len.saturating_sub(f * interval);
@@ -546,6 +561,7 @@ pub fn slice(
                 .insert(rec.episode.scene_seed);
             st.episodes += 1;
             st.steps += rec.steps.len();
+            let scene = cfg.needs_scene().then(|| scene_map(&rec)).transpose()?;
             for &interval in &cfg.intervals {
                 let key = (split.to_string(), interval);
                 let (batch, count) = pending.entry(key.clone()).or_insert_with(|| {
@@ -557,7 +573,7 @@ pub fn slice(
                     };
                     (b, 0)
                 });
-                let s = samples(&rec, cfg, interval, &goal)?;
+                let s = samples(&rec, cfg, interval, &goal, scene.as_ref())?;
                 *st.per_interval.entry(interval).or_default() += s.len();
                 st.samples += s.len();
                 let (far, all, last) = reach.entry(split.into()).or_default();

@@ -119,7 +119,6 @@ pub enum PlaceScore {
 impl PlaceScore {
     /// The score of `feature` (None: nothing to reveal) for `goal`'s text feature.
     pub fn of(self, feature: Option<&[f32]>, goal: &[f32]) -> Option<f32> {
-        let norm = |v: &[f32]| v.iter().map(|x| x * x).sum::<f32>().sqrt();
         let along = |f: &[f32]| {
             let g = norm(goal);
             let dot: f32 = f.iter().zip(goal).map(|(a, b)| a * b).sum();
@@ -142,10 +141,14 @@ impl PlaceScore {
 /// `f` scaled to unit length (a zero feature stays zero): the targets of `glam slice
 /// --unit-targets`, and `oracle-map`'s truth under [`PlaceScore::Expected`].
 pub fn unit(f: &mut [f32]) {
-    let n = f.iter().map(|x| x * x).sum::<f32>().sqrt();
+    let n = norm(f);
     if n > 0.0 {
         f.iter_mut().for_each(|x| *x /= n);
     }
+}
+
+fn norm(v: &[f32]) -> f32 {
+    v.iter().map(|x| x * x).sum::<f32>().sqrt()
 }
 
 impl Default for AgentConfig {
