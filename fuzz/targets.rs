@@ -89,6 +89,7 @@ fn recording(file: &Path) -> Result<(), String> {
         intervals: vec![1],
         max_abs_coord: 128,
         shard_size: 4,
+        stride: 1,
         // The selection with the more paths: it takes both the unseen and the nearest tokens.
         queries: QuerySampling::Unseen,
         // Both kinds of history step: the cut now, the nearest voxels before.

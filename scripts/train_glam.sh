@@ -12,7 +12,8 @@
 # TOKENS: v1 (the N nearest token voxels) or v2 (the multi-resolution cut of the whole map, with
 #   N, H, LEVELS and LAYOUT: defaults 256, 2, 6, full; docs/glam-model.md).
 # MAP_LOSS, LAMBDA_V: how the map term is measured and weighed (python/glam_ref/train.py).
-# Q: queries per horizon step (default: models/glam-tiny's 16).
+# Q: queries per horizon step (default: models/glam-tiny's 16); QUERY_SUBSET: how many of them
+#   a training step reads per horizon step (train_glam.py --query-subset, default 4).
 # HIDDEN, LAYERS: the backbone's width and depth (default: models/glam-tiny's).
 # LEARNER_MODEL=DIR: also run GLaM Nav with that model on the first LEARNER_EPISODES training
 #   episodes, label its states with the expert's walks (`glam record --relabel`), slice them as
@@ -92,7 +93,7 @@ size=()
 [ -n "${LAYERS:-}" ] && size+=(--layers "$LAYERS")
 "$PYTHON" scripts/train_glam.py --base "$WORK/base" --samples "$WORK/samples" "${extra[@]}" --work "$WORK" \
   --out "$WORK/model" "${size[@]}" --steps "${STEPS:-4000}" --max-minutes "${MAX_MINUTES:-150}" \
-  --map-loss "${MAP_LOSS:-standardised}" --lambda-v "${LAMBDA_V:-1}"
+  --map-loss "${MAP_LOSS:-standardised}" --lambda-v "${LAMBDA_V:-1}" --query-subset "${QUERY_SUBSET:-4}"
 rm -rf "$OUT"
 cp -r "$WORK/model" "$OUT"
 # The model travels with how it was made.

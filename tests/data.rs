@@ -184,6 +184,7 @@ fn a_truncated_recording_is_an_error_that_names_the_file_and_slicing_goes_on() {
         intervals: vec![1, 2],
         max_abs_coord: 128,
         shard_size: 5,
+        stride: 1,
         queries: QuerySampling::Nearest,
         policy: TokenPolicy::Nearest,
         query_radius: QUERY_RADIUS,
@@ -285,6 +286,7 @@ fn slicing_gives_closed_form_counts_and_robot_frame_waypoints_within_the_episode
         intervals: vec![1, 3],
         max_abs_coord: 128,
         shard_size: 8,
+        stride: 1,
         queries: QuerySampling::Nearest,
         policy: TokenPolicy::Nearest,
         query_radius: QUERY_RADIUS,
@@ -336,6 +338,28 @@ fn slicing_gives_closed_form_counts_and_robot_frame_waypoints_within_the_episode
             }
             assert_eq!(sample.goal_ids, vec![7, 8]);
         }
+        // With a stride of 4, the samples at the steps that are multiples of 4, as they were.
+        let strided = SliceConfig {
+            stride: 4,
+            ..cfg.clone()
+        };
+        let key = |(sample, queries, targets): &SlicedSample| {
+            format!("{sample:?} {queries:?} {targets:?}")
+        };
+        let every4: Vec<_> = s
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| (d + i) % 4 == 0)
+            .map(|(_, x)| key(x))
+            .collect();
+        let want = (d..20 - 2 * d).filter(|t| t % 4 == 0).count();
+        assert_eq!(every4.len(), want);
+        let got: Vec<_> = samples(&rec, &strided, d, &[7, 8], None).unwrap();
+        assert_eq!(
+            got.iter().map(key).collect::<Vec<_>>(),
+            every4,
+            "interval {d}"
+        );
     }
 }
 
@@ -369,6 +393,7 @@ fn frontier_config(q: usize, d: usize, d_f: usize, target: Revealed) -> SliceCon
         intervals: vec![d],
         max_abs_coord: 128,
         shard_size: 8,
+        stride: 1,
         queries: QuerySampling::Frontier,
         policy: TokenPolicy::Nearest,
         query_radius: 0.6,
@@ -606,6 +631,7 @@ fn unseen_queries_take_the_future_tokens_the_present_map_lacks_first_then_the_ne
         intervals: vec![d],
         max_abs_coord: 128,
         shard_size: 8,
+        stride: 1,
         queries: QuerySampling::Unseen,
         policy: TokenPolicy::Nearest,
         query_radius: QUERY_RADIUS,
@@ -940,6 +966,7 @@ fn an_agents_states_relabelled_with_the_experts_walk_slice_to_the_experts_waypoi
         intervals: vec![1, 2, 4, 8],
         max_abs_coord: 128,
         shard_size: 64,
+        stride: 1,
         queries: QuerySampling::Nearest,
         policy: TokenPolicy::Nearest,
         query_radius: QUERY_RADIUS,

@@ -56,6 +56,10 @@ pub struct SliceArgs {
     history: Option<usize>,
     #[arg(long, default_value_t = 256)]
     shard_size: usize,
+    /// One sample every this many steps (the steps that are multiples of it): neighbouring
+    /// steps' samples nearly repeat, and a search's every step outgrows a training run's memory.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    stride: u64,
     /// Which future tokens become the queries: the nearest, or first those the history's last
     /// step has not seen (where the explorer asks).
     #[arg(long, value_enum, default_value_t = QuerySampling::default())]
@@ -239,6 +243,7 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
         }
     }
     cfg.shard_size = args.shard_size.max(1);
+    cfg.stride = args.stride as usize;
     cfg.queries = args.queries;
     cfg.query_radius = args.query_radius;
     cfg.query_target = args.query_target;

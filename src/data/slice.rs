@@ -35,6 +35,10 @@ pub struct SliceConfig {
     pub max_abs_coord: i32,
     /// Samples per shard.
     pub shard_size: usize,
+    /// One sample every `stride` steps (the steps t that are multiples of it): a step's
+    /// sample nearly repeats its neighbour's, and a long search's every step would not fit
+    /// a training run's memory.
+    pub stride: usize,
     pub queries: QuerySampling,
     /// The model's map tokens.
     pub policy: TokenPolicy,
@@ -159,6 +163,7 @@ impl SliceConfig {
             intervals,
             max_abs_coord: cfg.max_abs_coord,
             shard_size: 256,
+            stride: 1,
             queries: QuerySampling::default(),
             policy: cfg.token_policy(),
             query_radius: QUERY_RADIUS,
@@ -245,7 +250,7 @@ pub fn scene_map(rec: &Recording) -> Result<StepTokens, DataError> {
 }
 
 /// The samples of one recording at `interval`: one per step t with t - (H-1) d >= 0 and
-/// t + F d within the recording. `scene` is the recording's [`scene_map`], which frontier
+/// t + F d within the recording, t a multiple of [`SliceConfig::stride`]. `scene` is the recording's [`scene_map`], which frontier
 /// queries with [`Reveal::Scene`] need and nothing else reads.
 pub fn samples(
     rec: &Recording,
@@ -310,7 +315,10 @@ pub fn samples(
     };
     // The steps cut in parallel (a step's sample reads the recording only), kept in order.
     let last = len.saturating_sub(f * interval);
-    (first..last.max(first))
+    let stride = cfg.stride.max(1);
+    (first.div_ceil(stride) * stride..last.max(first))
+        .step_by(stride)
+        .collect::<Vec<_>>()
         .into_par_iter()
         .map(|t| {
             let now = rec.steps[t].pose;
@@ -649,7 +657,7 @@ pub fn slice(
         .collect();
     let manifest = serde_json::json!({
         "history": cfg.h, "horizon": cfg.f, "queries": cfg.q, "tokens": cfg.n, "d_f": cfg.d_f,
-        "intervals": cfg.intervals, "splits": stats, "waypoint_scales": scales,
+        "intervals": cfg.intervals, "stride": cfg.stride, "splits": stats, "waypoint_scales": scales,
         "waypoints": kind_name(relabelled.is_some_and(|(k, _)| k)),
         "queries_at": cfg.queries,
         "query_radius": cfg.query_radius, "query_target": cfg.query_target,

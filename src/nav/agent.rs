@@ -136,6 +136,24 @@ impl PlaceScore {
             (Self::Expected, Some(f)) => Some(along(f) - (1.0 - norm(f))),
         }
     }
+
+    /// The score of a place from a prediction at every horizon step (oldest first): the best
+    /// of them under the cosine; the last step's alone under the scores with a value for
+    /// nothing, since only the last step is trained to say nothing where nothing is left to
+    /// reveal (`glam slice --reveal scene --zero-where-nothing`); the earlier steps' targets
+    /// are what the horizon reveals, never nothing, and would outbid it.
+    pub fn over_horizon<'a>(
+        self,
+        steps: impl DoubleEndedIterator<Item = &'a [f32]>,
+        goal: &[f32],
+    ) -> Option<f32> {
+        match self {
+            Self::Cosine => steps
+                .filter_map(|f| self.of(Some(f), goal))
+                .reduce(f32::max),
+            Self::Dot | Self::Expected => steps.last().and_then(|f| self.of(Some(f), goal)),
+        }
+    }
 }
 
 /// `f` scaled to unit length (a zero feature stays zero): the targets of `glam slice

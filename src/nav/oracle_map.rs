@@ -168,5 +168,13 @@ mod tests {
         let got = PlaceScore::Expected.of(Some(&half), &g).unwrap();
         assert!(got.abs() < 1e-6, "{got}");
         assert_eq!(PlaceScore::Expected.of(Some(&[0.0, 0.0]), &g), Some(-1.0));
+        // Over a horizon whose early step predicts the goal itself and whose last step
+        // predicts nothing: the cosine takes the best step (1), the expected score the last
+        // (-1), and the dot the last's 0.
+        let steps = [&g[..], &[0.0, 0.0]];
+        let over = |s: PlaceScore| s.over_horizon(steps.into_iter(), &g);
+        assert!((over(PlaceScore::Cosine).unwrap() - 1.0).abs() < 1e-6);
+        assert_eq!(over(PlaceScore::Expected), Some(-1.0));
+        assert_eq!(over(PlaceScore::Dot), Some(0.0));
     }
 }

@@ -13,7 +13,8 @@ use super::{ExploreContext, NavError};
 #[derive(Clone, Debug, PartialEq)]
 pub struct Prediction {
     /// Per place asked about, in order: the score of what going there will reveal for the
-    /// goal's text feature (`AgentConfig::place_score`; for GLaM the best over the horizon);
+    /// goal's text feature (`AgentConfig::place_score`; for GLaM over the horizon, as
+    /// `PlaceScore::over_horizon` reads it);
     /// None where nothing is revealed and the score is the cosine.
     pub map: Vec<Option<f32>>,
     /// The last predicted waypoint (world x, y), where the predictor gives one.
@@ -120,13 +121,8 @@ impl Predictor for GlamPredictor {
         let (d, n) = (cfg.d_f, asked.len());
         let map = (0..n)
             .map(|j| {
-                (0..cfg.f)
-                    .filter_map(|f| {
-                        let at = (f * n + j) * d;
-                        let feature = &pred.future_map[at..at + d];
-                        ctx.config.place_score.of(Some(feature), ctx.goal_feature)
-                    })
-                    .reduce(f32::max)
+                let steps = (0..cfg.f).map(|f| &pred.future_map[(f * n + j) * d..][..d]);
+                ctx.config.place_score.over_horizon(steps, ctx.goal_feature)
             })
             .collect();
         let last = (cfg.f - 1) * 3;
