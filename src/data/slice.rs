@@ -317,9 +317,8 @@ pub fn samples(
     let last = len.saturating_sub(f * interval);
     let stride = cfg.stride.max(1);
     (first.div_ceil(stride) * stride..last.max(first))
-        .step_by(stride)
-        .collect::<Vec<_>>()
         .into_par_iter()
+        .step_by(stride)
         .map(|t| {
             let now = rec.steps[t].pose;
             let to_world = now.robot_to_world();

@@ -144,7 +144,7 @@ impl PlaceScore {
     /// are what the horizon reveals, never nothing, and would outbid it.
     pub fn over_horizon<'a>(
         self,
-        steps: impl DoubleEndedIterator<Item = &'a [f32]>,
+        steps: impl Iterator<Item = &'a [f32]>,
         goal: &[f32],
     ) -> Option<f32> {
         match self {
