@@ -43,12 +43,18 @@ cp "$loader" "$out/lib/libvulkan.so.1"
 # What the test binaries read, found through GLAM_ROOT (tests/common/mod.rs).
 cp -r tests/fixtures "$out/tests/"
 # The trained models (glam_parity checks every one present) and the configs the benchmarks
-# build. Not glam-hard-256: its 19 MB would break the limit, and it has glam-hard's shapes of
-# kernel at other widths; CI's software adapter checks it against PyTorch on every commit.
+# build, without their training records. Not glam-hard-256 (19 MB) nor glam-hard: the limit
+# cannot hold them, glam-hard has glam-tiny's config.json (the same kernels at the same shapes)
+# and glam-hard-256 the same kernels at other widths; CI's software adapter checks both against
+# PyTorch on every commit.
 mkdir -p "$out/models"
 for m in models/glam-* models/qwen3_5-0.8b models/qwen3-0.6b; do
-  [ "$m" = models/glam-hard-256 ] || cp -r "$m" "$out/models/"
+  case $m in models/glam-hard | models/glam-hard-256) continue ;; esac
+  mkdir -p "$out/$m"
+  find "$m" -maxdepth 1 -type f -exec cp {} "$out/$m/" \;
 done
+cmp -s models/glam-hard/config.json models/glam-tiny/config.json ||
+  { echo "gpu_bundle: glam-hard's config.json is no longer glam-tiny's; bundle it" >&2; exit 1; }
 cp scripts/bench_transformers.py scripts/gemm_ceiling.py scripts/gpu_summary.py "$out/scripts/"
 cp scripts/gpu_check.sh "$out/"
 {
