@@ -260,13 +260,24 @@ fn bench_and_devices_run() {
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let (p50, p99) = (j["p50_ms"].as_f64().unwrap(), j["p99_ms"].as_f64().unwrap());
     assert!(p50 > 0.0 && p99 >= p50, "{j}");
-    let devices = glam().arg("devices").output().unwrap();
+    // As on a server or cluster node: no display and no runtime directory. Looking for a GPU
+    // must print nothing but its answer (Mesa's device-select layer complained here twice).
+    let devices = glam()
+        .arg("devices")
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .env_remove("XDG_RUNTIME_DIR")
+        .env_remove("NODEVICE_SELECT")
+        .output()
+        .unwrap();
     assert!(devices.status.success());
     let text = String::from_utf8_lossy(&devices.stdout);
     assert!(
         text.contains("| adapter |") || text.contains("no GPU adapter"),
         "{text}"
     );
+    let stderr = String::from_utf8_lossy(&devices.stderr);
+    assert!(!stderr.contains("XDG_RUNTIME_DIR"), "{stderr}");
 }
 
 #[test]

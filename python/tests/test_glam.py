@@ -488,3 +488,12 @@ def test_features_of_any_numpy_layout_are_read_alike(tmp_path):
         agent.save_memory(str(tmp_path / f"m{k}.bin"))
         files.append((tmp_path / f"m{k}.bin").read_bytes())
     assert files[0] == files[1] == files[2]
+
+
+def test_the_distribution_is_named_after_the_crate():
+    # `glam` on the package index is another project; the import name stays `glam`.
+    from importlib import metadata
+
+    assert metadata.version("glam-engine") == glam.__version__
+    files = metadata.distribution("glam-engine").files or []
+    assert any(str(f).startswith("glam/") for f in files), files

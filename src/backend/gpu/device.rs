@@ -42,7 +42,23 @@ pub struct AdapterSummary {
 }
 
 fn instance() -> wgpu::Instance {
+    quiet_without_display();
     wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
+}
+
+/// Mesa's device-select Vulkan layer orders the adapters by the display's, and on a machine
+/// with no display (a server, a cluster node) its probe for one prints `error: XDG_RUNTIME_DIR
+/// is invalid or not set in the environment.` twice. The engine ranks adapters itself
+/// (`Gpu::open`), so without a display the layer is turned off through its own switch
+/// (`NODEVICE_SELECT=1`), once, before the first instance; a value the user set is kept.
+fn quiet_without_display() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let unset = |k: &str| std::env::var_os(k).is_none();
+        if unset("WAYLAND_DISPLAY") && unset("DISPLAY") && unset("NODEVICE_SELECT") {
+            std::env::set_var("NODEVICE_SELECT", "1");
+        }
+    });
 }
 
 fn summary(a: &wgpu::Adapter) -> AdapterSummary {
