@@ -123,13 +123,13 @@ glam` works without it.
   when the step budget (`sim.max_steps`) is spent; reward 1.0 on a successful STOP, else 0.0;
   info["metrics"] is `sim.metrics()`.
 """
-from ._glam import Context, Memory, NavAgent, Predictor, Sim, __version__
+from ._glam import Context, Memory, NavAgent, Predictor, Sim, __version__, cli
 
 #: The actions, in the order of `SimEnv`'s action indices.
 ACTIONS = ("move_forward", "turn_left", "turn_right", "stop")
 
 # Not SimEnv: `from glam import *` would then need gymnasium.
-__all__ = ["Predictor", "Context", "Memory", "NavAgent", "Sim", "ACTIONS", "__version__"]
+__all__ = ["Predictor", "Context", "Memory", "NavAgent", "Sim", "ACTIONS", "cli", "__version__"]
 
 
 def __getattr__(name: str):

@@ -17,6 +17,15 @@ use pyo3::prelude::*;
 #[global_allocator]
 static ALLOC: glam_engine::alloc::MiMalloc = glam_engine::alloc::MiMalloc;
 
+/// Runs the `glam` command with `args` (without the program's name) in this process, as the
+/// binary would: `glam.cli(["eval", "--agent", "frontier", "--out", "runs/x"])`. Its failure
+/// raises ValueError with the command's message. The GIL is released while it runs.
+#[pyfunction]
+fn cli(py: Python<'_>, args: Vec<String>) -> PyResult<()> {
+    py.detach(|| glam_engine::cli::run(&args).map_err(|e| e.to_string()))
+        .map_err(arrays::value_error)
+}
+
 #[pymodule]
 fn _glam(m: &Bound<'_, PyModule>) -> PyResult<()> {
     glam_engine::alloc::keep_freed_pages();
@@ -25,6 +34,7 @@ fn _glam(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<memory::Memory>()?;
     m.add_class::<agent::NavAgent>()?;
     m.add_class::<sim::Sim>()?;
+    m.add_function(wrap_pyfunction!(cli, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

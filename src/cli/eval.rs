@@ -45,7 +45,8 @@ pub struct Args {
     workers: Option<usize>,
     #[arg(long, default_value = "runs/eval")]
     out: PathBuf,
-    /// Pictures (path and memory) of the first this many episodes of each agent.
+    /// Pictures (path and memory) of the first this many episodes of each agent (of the whole
+    /// run's episodes, under --shard too).
     #[arg(long, default_value_t = 2)]
     pictures: usize,
     #[arg(long, value_enum, env = "GLAM_BACKEND", default_value = "auto")]
@@ -54,6 +55,15 @@ pub struct Args {
     /// are not run again (same episodes, agents and model as the first run).
     #[arg(long)]
     resume: bool,
+    /// This machine's part of the episodes, "i/n" (0-based): the i-th of n contiguous runs, as
+    /// a Slurm array task runs it (scripts/slurm_eval.sh); `--merge` joins the parts.
+    #[arg(long, value_parser = super::parse_part, conflicts_with = "merge")]
+    shard: Option<(usize, usize)>,
+    /// Join finished runs of parts of these episodes (the --out folders of `--shard` runs, or
+    /// of a cluster's chunks) into --out, as one run on one machine writes it; nothing is run
+    /// again, and an episode in none of the parts is an error.
+    #[arg(long, num_args = 1..)]
+    merge: Vec<PathBuf>,
     /// Write each episode's steps (pose, action, mode, target, and what the simulator knows:
     /// distance to the goal, success place, goal in sight) to OUT/AGENT/trace/EPISODE.jsonl.
     #[arg(long)]
@@ -275,6 +285,16 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
             SimConfig::default().rig.camera_height,
         ),
     };
+    // Pictures of the first episodes of the whole run, whichever part runs them.
+    let first: Vec<String> = episodes
+        .iter()
+        .take(args.pictures)
+        .map(|e| e.id.clone())
+        .collect();
+    let episodes = match args.shard {
+        Some((i, n)) => crate::data::part(&episodes, i, n).to_vec(),
+        None => episodes,
+    };
     let workers = args
         .workers
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
@@ -288,28 +308,35 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
         args.tuning.apply(&mut settings);
         let text = serde_json::to_string_pretty(&settings)? + "\n";
         let settings_path = dir.join("settings.json");
-        if args.resume {
-            if let Ok(before) = std::fs::read_to_string(&settings_path) {
-                // Compared as values: a setting added since the run was made reads as its
-                // default, which is what the run had.
-                let theirs: AgentConfig = serde_json::from_str(&before)
-                    .map_err(|e| format!("{}: {e}", settings_path.display()))?;
-                if theirs != settings {
-                    return Err(format!(
-                        "{}: --resume with other settings than the run's (theirs:\n{before}ours:\n{text})",
-                        settings_path.display()
-                    )
-                    .into());
-                }
+        if args.resume && settings_path.exists() {
+            same_settings(&settings_path, &settings, "--resume")?;
+        }
+        let merging = !args.merge.is_empty();
+        if merging {
+            let parts: Vec<PathBuf> = args.merge.iter().map(|p| p.join(kind.name())).collect();
+            for part in &parts {
+                same_settings(&part.join("settings.json"), &settings, "--merge")?;
             }
+            ProgressLog::merge(&dir, &parts, &episodes)?;
+            copy_pictures(&parts, &dir)?;
         }
         std::fs::write(&settings_path, text)?;
-        let (log, done) = ProgressLog::open(&dir, &episodes, args.resume)?;
+        let (log, done) = ProgressLog::open(&dir, &episodes, args.resume || merging)?;
         let todo: Vec<_> = episodes
             .iter()
             .filter(|e| !done.contains_key(&e.id))
             .cloned()
             .collect();
+        if merging && !todo.is_empty() {
+            return Err(format!(
+                "--merge: {} of the {} episodes are in none of the parts' {} folders (the first: {})",
+                todo.len(),
+                episodes.len(),
+                kind.name(),
+                todo[0].id
+            )
+            .into());
+        }
         let make = |sim: &Simulator| make_agent(kind, &loaded, &config, sim, &args.tuning);
         let bar = super::record::bar(todo.len(), kind.name());
         let successes = AtomicUsize::new(done.values().filter(|r| r.metrics.success).count());
@@ -326,17 +353,12 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
             ));
             Ok(())
         };
-        let first: Vec<&str> = episodes
-            .iter()
-            .take(args.pictures)
-            .map(|e| e.id.as_str())
-            .collect();
         let keep = |ep: &crate::sim::Episode, agent: &NavAgent, sim: &Simulator| {
             let (Some(scene), Some(grid), Some(goal)) = (sim.scene(), sim.grid(), sim.goal())
             else {
                 return;
             };
-            if !first.contains(&ep.id.as_str()) {
+            if !first.contains(&ep.id) {
                 return;
             }
             let top = dir.join(format!("{}.png", ep.id));
@@ -412,6 +434,44 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
     }
     println!("results and pictures in {}", args.out.display());
     loaded.report();
+    Ok(())
+}
+
+/// Checks that the run whose settings are in `path` had `ours` (`why`: the option that needs
+/// it). Compared as values: a setting added since the run was made reads as its default, which
+/// is what the run had.
+fn same_settings(
+    path: &std::path::Path,
+    ours: &AgentConfig,
+    why: &str,
+) -> Result<(), Box<dyn Error>> {
+    let before = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let theirs: AgentConfig =
+        serde_json::from_str(&before).map_err(|e| format!("{}: {e}", path.display()))?;
+    if &theirs != ours {
+        let ours = serde_json::to_string_pretty(ours)?;
+        return Err(format!(
+            "{}: {why} with other settings than the run's (theirs:\n{before}ours:\n{ours}\n)",
+            path.display()
+        )
+        .into());
+    }
+    Ok(())
+}
+
+/// The parts' pictures (the first episodes', where a part ran them), into `dir`.
+fn copy_pictures(parts: &[PathBuf], dir: &std::path::Path) -> Result<(), Box<dyn Error>> {
+    for part in parts {
+        for entry in std::fs::read_dir(part).map_err(|e| format!("{}: {e}", part.display()))? {
+            let path = entry?.path();
+            if path.extension().is_some_and(|e| e == "png") {
+                if let Some(name) = path.file_name() {
+                    std::fs::copy(&path, dir.join(name))
+                        .map_err(|e| format!("{}: {e}", path.display()))?;
+                }
+            }
+        }
+    }
     Ok(())
 }
 

@@ -154,6 +154,21 @@ impl Selected {
     }
 }
 
+/// `--shard i/n`: this machine's part of a command's work, 0 <= i < n.
+pub(crate) fn parse_part(s: &str) -> Result<(usize, usize), String> {
+    let (i, n) = s
+        .split_once('/')
+        .ok_or_else(|| format!("{s:?}: expected i/n"))?;
+    let (i, n): (usize, usize) = (
+        i.trim().parse().map_err(|e| format!("{s:?}: {e}"))?,
+        n.trim().parse().map_err(|e| format!("{s:?}: {e}"))?,
+    );
+    if n == 0 || i >= n {
+        return Err(format!("{s:?}: expected 0 <= i < n"));
+    }
+    Ok((i, n))
+}
+
 /// `cpu`; `gpu` (any adapter, software ones included); or `auto`: a hardware adapter if there is
 /// one, else the CPU. Says which in one line on stderr.
 fn select_backend(choice: BackendChoice) -> Result<Selected, Box<dyn std::error::Error>> {
@@ -197,19 +212,50 @@ fn select_backend(choice: BackendChoice) -> Result<Selected, Box<dyn std::error:
 }
 
 pub fn main() -> ExitCode {
-    let cli = Cli::parse();
-    PROFILE.store(cli.profile, std::sync::atomic::Ordering::Relaxed);
-    PRECISION.get_or_init(|| cli.precision);
-    if let Some(n) = cli.threads {
-        if let Err(e) = rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build_global()
-        {
-            eprintln!("error: --threads {n}: {e}");
-            return ExitCode::FAILURE;
+    match execute(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
         }
     }
-    let result = match cli.command {
+}
+
+/// The `glam` command with these arguments (without the program's name), in this process: what
+/// the Python bindings' `glam.cli` and so a cluster's tasks run. Help and usage errors come back
+/// as errors, with clap's text.
+pub fn run(args: &[String]) -> Result<(), Box<dyn std::error::Error>> {
+    let cli = Cli::try_parse_from(std::iter::once("glam").chain(args.iter().map(String::as_str)))?;
+    execute(cli)
+}
+
+fn execute(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
+    PROFILE.store(cli.profile, std::sync::atomic::Ordering::Relaxed);
+    // Once per process: a process that runs commands again (a cluster's worker) keeps the first
+    // command's precision and threads, and a later command asking for others is refused.
+    if *PRECISION.get_or_init(|| cli.precision) != cli.precision {
+        return Err(format!(
+            "--precision {:?}: this process runs at {:?} (set by its first command)",
+            cli.precision,
+            precision()
+        )
+        .into());
+    }
+    if let Some(n) = cli.threads {
+        if rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .is_err()
+            && rayon::current_num_threads() != n
+        {
+            return Err(format!(
+                "--threads {n}: this process's thread pool has {} (set by its first command)",
+                rayon::current_num_threads()
+            )
+            .into());
+        }
+    }
+    match cli.command {
         Command::Backbone(args) => backbone::run(args),
         Command::Predict(args) => predict::run(args),
         Command::Devices => devices::run(),
@@ -224,12 +270,5 @@ pub fn main() -> ExitCode {
         Command::Slice(args) => record::slice_cmd(args),
         Command::Score(args) => score::run(args),
         Command::Tokens(args) => tokens::run(args),
-    };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::FAILURE
-        }
     }
 }

@@ -35,6 +35,10 @@ pub struct RecordArgs {
     /// Keep the recordings already in OUT and record only the episodes that have none.
     #[arg(long)]
     resume: bool,
+    /// This machine's part of the episodes, "i/n" (0-based): the i-th of n contiguous runs (a
+    /// Slurm array task's). Parts may share OUT: each writes only its own episodes' files.
+    #[arg(long, value_parser = super::parse_part)]
+    shard: Option<(usize, usize)>,
     #[command(flatten)]
     tuning: super::eval::Tuning,
     #[arg(long)]
@@ -155,8 +159,8 @@ pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
     let sim_config = SimConfig::default();
     let map = MapConfig::new(cfg.d_f, cfg.token_size, sim_config.rig.max_depth);
     let final_path = |id: &str| args.out.join(format!("{id}.mcap"));
-    let todo: Vec<_> = set
-        .episodes
+    let (i, n) = args.shard.unwrap_or((0, 1));
+    let todo: Vec<_> = crate::data::part(&set.episodes, i, n)
         .iter()
         .filter(|ep| !(args.resume && final_path(&ep.id).exists()))
         .collect();

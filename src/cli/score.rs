@@ -22,25 +22,11 @@ pub struct Args {
     #[arg(long, default_value_t = 64)]
     batch: usize,
     /// This machine's part of the work, "i/n" (0-based): the i-th of n contiguous runs of shards.
-    #[arg(long, default_value = "0/1", value_parser = parse_part)]
+    #[arg(long, default_value = "0/1", value_parser = super::parse_part)]
     shard: (usize, usize),
     /// Per-sample results: `.csv`, or JSON lines otherwise.
     #[arg(long)]
     out: PathBuf,
-}
-
-fn parse_part(s: &str) -> Result<(usize, usize), String> {
-    let (i, n) = s
-        .split_once('/')
-        .ok_or_else(|| format!("{s:?}: expected i/n"))?;
-    let (i, n): (usize, usize) = (
-        i.trim().parse().map_err(|e| format!("{s:?}: {e}"))?,
-        n.trim().parse().map_err(|e| format!("{s:?}: {e}"))?,
-    );
-    if n == 0 || i >= n {
-        return Err(format!("{s:?}: expected 0 <= i < n"));
-    }
-    Ok((i, n))
 }
 
 pub fn run(args: Args) -> Result<(), Box<dyn Error>> {

@@ -85,10 +85,11 @@ fn split_and_interval(path: &Path) -> (String, Option<usize>) {
     }
 }
 
-/// Part `i` of `n` of `shards`: the i-th contiguous run.
-pub fn part(shards: &[PathBuf], i: usize, n: usize) -> &[PathBuf] {
-    let len = shards.len();
-    &shards[i * len / n..(i + 1) * len / n]
+/// Part `i` of `n` of `items` (shards, episodes): the i-th contiguous run, the n runs together
+/// every item once, in order.
+pub fn part<T>(items: &[T], i: usize, n: usize) -> &[T] {
+    let len = items.len();
+    &items[i * len / n..(i + 1) * len / n]
 }
 
 /// Scores `shards` in batches of `batch`; `emit` gets each row in order, `failed` each shard that

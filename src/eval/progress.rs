@@ -58,6 +58,43 @@ impl ProgressLog {
         ))
     }
 
+    /// Joins the results of runs of parts of `episodes` (`glam eval --shard`, a cluster's
+    /// chunks), each an agent's folder as [`read_results`] reads it, into the log in `dir`, in
+    /// the order of `episodes`; a later [`ProgressLog::open`] with `resume` finds them all done.
+    /// An episode in two parts, or in none of `episodes`, is an error naming the folder.
+    pub fn merge(dir: &Path, parts: &[PathBuf], episodes: &[Episode]) -> Result<(), EvalError> {
+        let mut found: HashMap<String, (EpisodeResult, &Path)> = HashMap::new();
+        for part in parts {
+            for r in read_results(part)? {
+                let id = r.metrics.episode.clone();
+                if !episodes.iter().any(|e| e.id == id) {
+                    return Err(EvalError::Progress(format!(
+                        "{}: episode {id} is not in this run's episodes",
+                        part.display()
+                    )));
+                }
+                if let Some((_, other)) = found.insert(id.clone(), (r, part)) {
+                    return Err(EvalError::Progress(format!(
+                        "episode {id} is in both {} and {}: parts of one run hold disjoint episodes",
+                        other.display(),
+                        part.display()
+                    )));
+                }
+            }
+        }
+        let path = dir.join("progress.jsonl");
+        let err =
+            |e: &dyn std::fmt::Display| EvalError::Progress(format!("{}: {e}", path.display()));
+        let mut text = String::new();
+        for e in episodes {
+            if let Some((r, _)) = found.get(&e.id) {
+                text += &(serde_json::to_string(r).map_err(|e| err(&e))? + "\n");
+            }
+        }
+        std::fs::create_dir_all(dir).map_err(|e| err(&e))?;
+        std::fs::write(&path, text).map_err(|e| err(&e))
+    }
+
     /// Adds one finished episode, written through at once.
     pub fn append(&self, r: &EpisodeResult) -> Result<(), EvalError> {
         let err = |e: &dyn std::fmt::Display| {
