@@ -17,7 +17,8 @@ def untimed(value):
 
 def eval_files(out: Path, agents: list[str]) -> dict:
     """Every agent's episodes, summary, settings and pictures' names, and the paired table."""
-    files = {"paired.json": untimed(json.loads((out / "paired.json").read_text()))}
+    paired = out / "paired.json"  # written where a run has two agents or more
+    files = {"paired.json": untimed(json.loads(paired.read_text())) if paired.exists() else None}
     for a in agents:
         d = out / a
         files[f"{a}/episodes.jsonl"] = [untimed(json.loads(l)) for l in (d / "episodes.jsonl").read_text().splitlines()]
