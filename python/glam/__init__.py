@@ -18,6 +18,9 @@
     env = glam.SimEnv(split="val", count=4)       # a gymnasium.Env (needs gymnasium)
     obs, info = env.reset(seed=0); obs, reward, terminated, truncated, info = env.step(0)
 
+    glam.cli(["eval", "--agent", "frontier", "--out", "runs/x"])   # any glam command, in this process
+    import glam.cluster                # glam eval / record / score over Ray (docs/cluster.md)
+
     m = glam.Memory(voxel_size=0.1, d_f=32); m.observe(observations, step=0)
     m.save("memory.bin"); glam.Memory.load("memory.bin"); m.render("memory.png")
 

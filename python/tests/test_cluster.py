@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import struct
 import subprocess
 import sys
 import threading
@@ -63,8 +64,8 @@ def test_a_ray_run_writes_what_one_machine_writes(local_ray, episodes, one_machi
                                progress=False)
     assert (report.chunks, report.ran) == (4, 4)
     assert results(tmp_path) == one_machine
-    assert sum(n.episodes for n in report.nodes.values()) == 4 * len(AGENTS)
-    assert "| node | episodes |" in report.table()
+    assert sum(n.units for n in report.nodes.values()) == 4
+    assert "| node | tasks | episodes |" in report.table()
     # Resumed after a chunk's results were lost: only that chunk runs again, and nothing changes.
     import shutil
 
@@ -129,3 +130,65 @@ def test_a_killed_worker_is_retried_and_the_result_is_the_same(episodes, one_mac
     assert done.returncode == 0, done.stderr[-3000:]
     assert killed, "no chunk's worker was seen to kill"
     assert results(tmp_path) == one_machine
+
+
+def mcap_parts(path: Path) -> tuple[bytes, list[bytes]]:
+    """A recording's data section, and its summary's records but the footer in sorted order (the
+    summary's order of schemas and channels is a hash map's, different from one process to the
+    next)."""
+    raw = path.read_bytes()
+    pos, end = 8, None
+    summary = []
+    while pos + 9 <= len(raw):
+        op = raw[pos]
+        (length,) = struct.unpack("<Q", raw[pos + 1:pos + 9])
+        record = raw[pos:pos + 9 + length]
+        if end is not None and op != 0x02:
+            summary.append(record)
+        if op == 0x0F:  # DataEnd
+            end = pos + 9 + length
+        pos += 9 + length
+    assert end is not None, path
+    return raw[:end], sorted(summary)
+
+
+def test_recordings_and_scores_over_ray_are_one_machines(local_ray, tmp_path):
+    eps = tmp_path / "train.json"
+    subprocess.run([BIN, "sim", "episodes", "--split", "train", "--count", "3", "--seed", "5", "--out", eps], check=True,
+                   capture_output=True)
+    one = tmp_path / "one"
+    subprocess.run([BIN, "record", "--episodes", eps, "--backend", "cpu", "--model", MODEL, "--out", one], check=True,
+                   capture_output=True)
+    ray_out = tmp_path / "ray"
+    report = glam.cluster.record(["--episodes", str(eps), "--backend", "cpu", "--model", str(MODEL), "--out",
+                                  str(ray_out)], chunk_size=1, cpus_per_task=1, progress=False)
+    assert report.ran == 3
+    names = sorted(p.name for p in one.glob("*.mcap"))
+    assert len(names) == 3 and names == sorted(p.name for p in ray_out.glob("*.mcap"))
+    for name in names:
+        assert mcap_parts(ray_out / name) == mcap_parts(one / name), name
+
+    samples = tmp_path / "samples"
+    subprocess.run([BIN, "slice", "--recordings", one, "--model", MODEL, "--shard-size", "16", "--out", samples],
+                   check=True, capture_output=True)
+    shards = sorted(samples.rglob("*.safetensors"))
+    assert len(shards) >= 3, shards
+    scores = tmp_path / "one.csv"
+    subprocess.run([BIN, "score", "--model", MODEL, "--samples", samples, "--backend", "cpu", "--out", scores],
+                   check=True, capture_output=True)
+    joined = tmp_path / "ray.csv"
+    glam.cluster.score(["--model", str(MODEL), "--samples", str(samples), "--backend", "cpu", "--out", str(joined)],
+                       chunk_size=2, cpus_per_task=1, progress=False)
+    assert joined.read_text() == scores.read_text()
+
+    # A shard cut short: its chunk fails by name, the others are kept, no file is joined.
+    cut = shards[-1]
+    cut.write_bytes(cut.read_bytes()[:100])
+    bad = tmp_path / "bad.csv"
+    with pytest.raises(glam.cluster.ClusterError) as err:
+        glam.cluster.score(["--model", str(MODEL), "--samples", str(samples), "--backend", "cpu", "--out", str(bad)],
+                           chunk_size=1, cpus_per_task=1, progress=False)
+    last = len(shards) - 1
+    assert list(err.value.failed) == [f"chunk {last} (shards {last}..{last})"]
+    assert "1 of 1 shards could not be scored" in err.value.failed[f"chunk {last} (shards {last}..{last})"]
+    assert not bad.exists() and len(list((tmp_path / "bad.csv.chunks").glob("0*"))) == last

@@ -86,5 +86,16 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
         failures.len(),
         args.out.display()
     );
-    Ok(())
+    match failures.first() {
+        // Every other shard's rows are written; the exit status says that some are missing.
+        Some(first) => Err(format!(
+            "{} of {} shards could not be scored and have no rows in {} (the first: {})",
+            failures.len(),
+            shards.len(),
+            args.out.display(),
+            first.display()
+        )
+        .into()),
+        None => Ok(()),
+    }
 }
