@@ -26,7 +26,12 @@ t0, t1, t2 = map(float, sys.argv[1:])
 one, ray = t1 - t0, t2 - t1
 same = eval_files(__import__("pathlib").Path("runs/throughput/one"), ["glam-map"]) == eval_files(
     __import__("pathlib").Path("runs/throughput/ray"), ["glam-map"])
-print(json.dumps({"episodes": 40, "one_machine_s": round(one, 1), "ray_s": round(ray, 1),
+def median_ms(run):
+    import statistics
+    rows = [json.loads(l) for l in open(f"runs/throughput/{run}/glam-map/episodes.jsonl")]
+    return round(statistics.median(r["ms_per_step"] for r in rows), 1)
+print(json.dumps({"episodes": 40, "one_machine_median_ms_per_step": median_ms("one"),
+                  "ray_median_ms_per_step": median_ms("ray"), "one_machine_s": round(one, 1), "ray_s": round(ray, 1),
                   "ray_over_one": round(ray / one, 3), "overhead_ms_per_episode": round(1000 * (ray - one) / 40),
                   "same_results_but_timings": same}, indent=2))
 PY
