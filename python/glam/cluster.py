@@ -123,9 +123,8 @@ def _options(args: list[str], *names: str, **typed) -> argparse.Namespace:
     return p.parse_known_args(args)[0]
 
 
-def _needed(values: dict, key: str, what: str) -> str:
-    """`values[key]` (an option's value, by its flag or its attribute name), or a ValueError."""
-    value = values.get(key, values.get(key.lstrip("-").replace("-", "_")))
+def _needed(value, key: str, what: str) -> str:
+    """An option's value, or a ValueError naming the option."""
     if value is None:
         raise ValueError(f"{key}: expected {what}")
     return str(value)
@@ -293,8 +292,8 @@ def record(args: list[str], *, address: str | None = None, chunk_size: int = 4, 
     """`glam record args` over Ray: one recording per episode in args' `--out`, as one machine
     writes them. `--resume` in `args` means `resume=True`."""
     rest, own = _split_args(args)
-    out = Path(_needed(own, "--out", "the recordings' folder"))
-    episodes = _needed(vars(_options(rest, "--episodes")), "--episodes", "an episode file")
+    out = Path(_needed(own.get("--out"), "--out", "the recordings' folder"))
+    episodes = _needed(_options(rest, "--episodes").episodes, "--episodes", "an episode file")
     total = len(json.loads(Path(episodes).read_text())["episodes"])
     job = _Job("record", rest, total, "episodes", _positive(chunk_size), out, out / "chunks")
     report, folders = _run(job, address=address, cpus_per_task=cpus_per_task, resume=resume or bool(own.get("--resume")),
@@ -310,8 +309,8 @@ def score(args: list[str], *, address: str | None = None, chunk_size: int = 4, c
     """`glam score args` over Ray: the per-sample rows of args' `--out` (`.csv` or JSON lines)
     as one machine writes them, in shard order; `chunk_size` shards per task."""
     rest, own = _split_args(args)
-    out = Path(_needed(own, "--out", "the scores' file"))
-    samples = _needed(vars(_options(rest, "--samples")), "--samples", "a folder of shards")
+    out = Path(_needed(own.get("--out"), "--out", "the scores' file"))
+    samples = _needed(_options(rest, "--samples").samples, "--samples", "a folder of shards")
     total = len(list(Path(samples).rglob("*.safetensors")))
     name = "scores" + out.suffix
     job = _Job("score", rest, total, "shards", _positive(chunk_size), out, out.with_name(out.name + ".chunks"), name)
