@@ -1,5 +1,5 @@
-"""`glam eval`, `glam record` and `glam score` over a Ray cluster: the work cut into chunks
-(episodes, or sample shards), each chunk a Ray task that runs the engine's command on its part
+"""`glam eval`, `glam record`, `glam slice` and `glam score` over a Ray cluster: the work cut into
+chunks (episodes, recordings, or sample shards), each chunk a Ray task that runs the engine's command on its part
 (`--shard k/n`) on its node through the bindings (`glam.cli`), and the chunks' results joined
 into exactly the files the one-machine command writes, so `glam compare`, `glam slice`, training
 and every reader work unchanged.
@@ -7,6 +7,7 @@ and every reader work unchanged.
     python -m glam.cluster eval --address auto --chunk-size 8 --cpus-per-task 4 -- \\
         --agent glam,retrieval --episodes episodes.json --out runs/eval
     python -m glam.cluster record -- --episodes train.json --out recordings/
+    python -m glam.cluster slice -- --recordings recordings/ --model models/glam-hard --out samples/
     python -m glam.cluster score -- --samples samples/ --out scores.csv
 
     import glam.cluster
@@ -16,8 +17,8 @@ and every reader work unchanged.
 episode file and the samples are read on each worker's node at their absolute paths (the driver
 resolves relative ones): a shared file system, the same files at the same paths on every node,
 or a one-node cluster. Only the driver writes the output: the chunks' files come back through
-Ray's object store and are kept under `OUT/chunks/` (`OUT.chunks/` for score's file) until they
-are joined, so a run stopped and started again with `resume=True` runs only the chunks not yet
+Ray's object store and are kept under `OUT/chunks/` (`OUT.chunks/` for score's file and slice's
+samples, which are deleted once packed into shards) until they are joined, so a run stopped and started again with `resume=True` runs only the chunks not yet
 written.
 
 A chunk is the unit of retry: a worker that dies mid-chunk (its process killed, its node lost)
@@ -41,7 +42,7 @@ from pathlib import Path
 # The options the driver decides for every chunk, with the number of values each takes.
 _DRIVER_OPTIONS = {"--out": 1, "--workers": 1, "--resume": 0, "--shard": 1, "--merge": 1}
 # Options naming inputs that workers read: made absolute, a worker not running where the driver is.
-_INPUTS = ("--model", "--episodes", "--samples")
+_INPUTS = ("--model", "--episodes", "--samples", "--recordings")
 
 
 class ClusterError(RuntimeError):
@@ -184,7 +185,10 @@ def _write_chunk(folder: Path, result: dict) -> None:
 
 
 def _steps(folder: Path) -> int:
-    """Simulator steps an eval chunk holds (over its agents)."""
+    """Simulator steps a chunk holds: an eval's over its agents, a slice part's recordings'."""
+    part = folder / "part.json"
+    if part.exists():
+        return sum(e.get("steps", 0) for e in json.loads(part.read_text())["entries"])
     return sum(json.loads(line)["steps"] for p in folder.glob("*/progress.jsonl") for line in p.read_text().splitlines())
 
 
@@ -304,6 +308,25 @@ def record(args: list[str], *, address: str | None = None, chunk_size: int = 4, 
     return report
 
 
+def slice(args: list[str], *, address: str | None = None, chunk_size: int = 4, cpus_per_task: int = 2,
+          resume: bool = False, retries: int = 3, progress: bool = True) -> Report:
+    """`glam slice args` over Ray: each chunk of `chunk_size` recordings sliced into a part
+    (`--shard`), the parts packed by `glam slice --merge` into args' `--out`: the shards and
+    manifest one machine writes. The parts are deleted once packed."""
+    import glam
+
+    rest, own = _split_args(args)
+    out = Path(_needed(own.get("--out"), "--out", "the samples' folder"))
+    recordings = Path(_needed(_options(rest, "--recordings").recordings, "--recordings", "a folder of recordings"))
+    total = sum(1 for p in recordings.iterdir() if p.suffix == ".mcap") if recordings.is_dir() else 0
+    job = _Job("slice", rest, total, "recordings", _positive(chunk_size), out, out.with_name(out.name + ".chunks"))
+    report, folders = _run(job, address=address, cpus_per_task=cpus_per_task, resume=resume, retries=retries,
+                           progress=progress)
+    glam.cli(["slice", *rest, "--merge", *map(str, folders), "--out", str(out)])
+    shutil.rmtree(job.kept)
+    return report
+
+
 def score(args: list[str], *, address: str | None = None, chunk_size: int = 4, cpus_per_task: int = 2,
           resume: bool = False, retries: int = 3, progress: bool = True) -> Report:
     """`glam score args` over Ray: the per-sample rows of args' `--out` (`.csv` or JSON lines)
@@ -336,7 +359,7 @@ def main(argv: list[str] | None = None) -> int:
         description="glam commands over a Ray cluster; the arguments after -- are the command's own.",
     )
     sub = p.add_subparsers(dest="command", required=True)
-    for name, unit in (("eval", "episodes"), ("record", "episodes"), ("score", "shards")):
+    for name, unit in (("eval", "episodes"), ("record", "episodes"), ("slice", "recordings"), ("score", "shards")):
         c = sub.add_parser(name, help=f"glam {name}, its {unit} in chunks over the cluster")
         c.add_argument("--address", default=None, help="a running cluster's address ('auto'); none: a local Ray")
         c.add_argument("--chunk-size", type=int, default=4, help=f"{unit} per task")
@@ -346,7 +369,7 @@ def main(argv: list[str] | None = None) -> int:
         c.add_argument("glam_args", nargs=argparse.REMAINDER, help=f"glam {name}'s options (after --)")
     a = p.parse_args(argv)
     args = a.glam_args[1:] if a.glam_args[:1] == ["--"] else a.glam_args
-    run = {"eval": eval, "record": record, "score": score}[a.command]
+    run = {"eval": eval, "record": record, "slice": slice, "score": score}[a.command]
     try:
         report = run(args, address=a.address, chunk_size=a.chunk_size, cpus_per_task=a.cpus_per_task,
                      resume=a.resume, retries=a.retries)

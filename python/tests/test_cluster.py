@@ -19,7 +19,7 @@ ray = pytest.importorskip("ray")
 
 import glam  # noqa: E402
 import glam.cluster  # noqa: E402
-from eval_files import eval_files  # noqa: E402
+from run_files import eval_files, slice_files  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 BIN = Path(os.environ.get("GLAM_BIN", ROOT / "target" / "release" / "glam"))
@@ -152,7 +152,7 @@ def mcap_parts(path: Path) -> tuple[bytes, list[bytes]]:
     return raw[:end], sorted(summary)
 
 
-def test_recordings_and_scores_over_ray_are_one_machines(local_ray, tmp_path):
+def test_recordings_slices_and_scores_over_ray_are_one_machines(local_ray, tmp_path):
     eps = tmp_path / "train.json"
     subprocess.run([BIN, "sim", "episodes", "--split", "train", "--count", "3", "--seed", "5", "--out", eps], check=True,
                    capture_output=True)
@@ -173,6 +173,12 @@ def test_recordings_and_scores_over_ray_are_one_machines(local_ray, tmp_path):
                    check=True, capture_output=True)
     shards = sorted(samples.rglob("*.safetensors"))
     assert len(shards) >= 3, shards
+    sliced = tmp_path / "ray-samples"
+    report = glam.cluster.slice(["--recordings", str(one), "--model", str(MODEL), "--shard-size", "16", "--out",
+                                 str(sliced)], chunk_size=1, cpus_per_task=1, progress=False)
+    assert report.ran == 3 and sum(n.steps for n in report.nodes.values()) > 0
+    assert slice_files(sliced) == slice_files(samples)
+    assert not (tmp_path / "ray-samples.chunks").exists()
     scores = tmp_path / "one.csv"
     subprocess.run([BIN, "score", "--model", MODEL, "--samples", samples, "--backend", "cpu", "--out", scores],
                    check=True, capture_output=True)

@@ -56,7 +56,7 @@ pub struct Args {
     #[arg(long)]
     resume: bool,
     /// This machine's part of the episodes, "i/n" (0-based): the i-th of n contiguous runs, as
-    /// a Slurm array task runs it (scripts/slurm_eval.sh); `--merge` joins the parts.
+    /// a Slurm array task runs it (scripts/slurm_array.sh); `--merge` joins the parts.
     #[arg(long, value_parser = super::parse_part, conflicts_with = "merge")]
     shard: Option<(usize, usize)>,
     /// Join finished runs of parts of these episodes (the --out folders of `--shard` runs, or

@@ -8,8 +8,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
 use crate::data::{
-    record_episode, record_expert, slice, DataError, MapConfig, QuerySampling, Reveal, Revealed,
-    SliceConfig, QUERY_RADIUS,
+    merge_parts, record_episode, record_expert, slice, slice_part, DataError, MapConfig,
+    QuerySampling, Reveal, Revealed, SliceConfig, QUERY_RADIUS,
 };
 use crate::model::{GlamConfig, GoalTokenizer};
 use crate::nav::AgentKind;
@@ -104,9 +104,17 @@ pub struct SliceArgs {
     #[arg(long)]
     unit_targets: bool,
     /// Write the waypoint scales s_x, s_y estimated on the training split into this model
-    /// directory's glam.json.
+    /// directory's glam.json (with --shard, the merge does).
     #[arg(long)]
     write_scales: Option<PathBuf>,
+    /// This machine's part of the recordings, "i/n" (0-based; a Slurm array task's): its
+    /// samples unpacked into the part folder OUT, for `--merge` to pack into shards.
+    #[arg(long, value_parser = super::parse_part, conflicts_with = "merge")]
+    shard: Option<(usize, usize)>,
+    /// Pack the part folders of a `--shard` run (the same recordings and options) into OUT's
+    /// shards and manifest, as one machine's slice writes them.
+    #[arg(long, num_args = 1..)]
+    merge: Vec<PathBuf>,
     #[arg(long)]
     out: PathBuf,
 }
@@ -289,9 +297,30 @@ pub fn slice_cmd(args: SliceArgs) -> Result<(), Box<dyn Error>> {
     let files = recordings_in(&args.recordings)?;
     let progress = bar(files.len(), "slice");
     let tokenize = |text: &str| tokenizer.encode(text).map_err(DataError::from);
-    let outcome = slice(&files, &cfg, &tokenize, &args.out, &|i, _| {
-        progress.set_position(i as u64)
-    })?;
+    let at = |i, _| progress.set_position(i as u64);
+    if let Some(part) = args.shard {
+        let done = slice_part(&files, part, &cfg, &tokenize, &args.out, &at)?;
+        progress.finish_and_clear();
+        for (p, e) in &done.failed {
+            eprintln!("skipped {}: {e}", p.display());
+        }
+        println!(
+            "part {}/{}: {} samples of {} recordings ({} could not be read) in {}; \
+             `glam slice --merge` packs the parts into shards",
+            part.0,
+            part.1,
+            done.samples,
+            done.recordings,
+            done.failed.len(),
+            args.out.display()
+        );
+        return Ok(());
+    }
+    let outcome = if args.merge.is_empty() {
+        slice(&files, &cfg, &tokenize, &args.out, &at)?
+    } else {
+        merge_parts(&args.merge, &files, &cfg, &config, &args.out, &at)?
+    };
     progress.finish_and_clear();
     for (p, e) in &outcome.failed {
         eprintln!("skipped {}: {e}", p.display());

@@ -5,6 +5,8 @@
 pub mod foxglove;
 mod framing;
 mod map;
+mod pack;
+mod parts;
 mod read;
 mod record;
 mod score;
@@ -14,12 +16,14 @@ pub mod topics;
 use std::path::{Path, PathBuf};
 
 pub use map::MapConfig;
+pub use pack::{RecordingInfo, SliceOutcome, SliceStats};
+pub use parts::{merge_parts, slice_part, PartOutcome};
 pub use read::{RecordedStep, Recording};
 pub use record::{record_episode, record_expert, Encoding, Recorded, Recorder};
 pub use score::{part, score_shards, shard_files, ScoreRow, ScoreSummary};
 pub use slice::{
-    samples, scene_map, slice, QuerySampling, Reveal, Revealed, SliceConfig, SliceOutcome,
-    SliceStats, SlicedSample, QUERY_RADIUS,
+    samples, scene_map, slice, QuerySampling, Reveal, Revealed, SliceConfig, SlicedSample,
+    QUERY_RADIUS,
 };
 
 #[derive(Debug, thiserror::Error)]

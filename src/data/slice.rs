@@ -4,15 +4,15 @@
 //! that frame (Q of them, as queries, with a mask: see [`QuerySampling`]) and the robot's pose
 //! at t + k d as `(dx, dy, dtheta)` in that frame. A sample never crosses its recording's ends.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use nalgebra::Point3;
 use rayon::prelude::*;
 
-use crate::model::{GlamBatch, GlamConfig, Sample, Targets};
+use crate::model::{GlamConfig, Sample, Targets};
 use crate::tokens::{lattice, nearest_in_frame, query_coord, FreshVoxels, StepTokens, TokenPolicy};
 
+use super::pack::{Packer, RecordingInfo, SliceOutcome};
 use super::{DataError, MapConfig, Recording};
 use crate::sim::{SimConfig, Simulator};
 
@@ -176,60 +176,6 @@ impl SliceConfig {
             unit_targets: false,
         }
     }
-}
-
-/// Counts per split, as the paper reports them.
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
-pub struct SliceStats {
-    pub scenes: usize,
-    pub episodes: usize,
-    pub steps: usize,
-    pub samples: usize,
-    /// Samples per prediction interval.
-    pub per_interval: BTreeMap<usize, usize>,
-    pub shards: Vec<PathBuf>,
-    /// What the samples reach, in the floor plane from the robot (m, 10th, 50th and 90th
-    /// percentiles over samples): each sample's farthest valid map token, and every valid
-    /// query (one with a target).
-    pub farthest_token_m: [f32; 3],
-    pub query_m: [f32; 3],
-    /// The share of query slots with a target.
-    pub queries_with_target: f32,
-    /// The same two of the last horizon step's slots alone: the ones `--reveal` fills, which
-    /// stand for what going there reveals (`oracle-map`'s truth, with `--reveal scene`).
-    pub last_step_query_m: [f32; 3],
-    pub last_step_with_target: f32,
-}
-
-/// The distances (m) of the query slots with a target, and the slots counted.
-#[derive(Default)]
-struct QueryReach {
-    with_target: Vec<f32>,
-    slots: usize,
-}
-
-impl QueryReach {
-    fn add(&mut self, queries: &[[i32; 3]], mask: &[bool], metres: impl Fn(&[i32; 3]) -> f32) {
-        self.slots += mask.len();
-        let valid = queries.iter().zip(mask).filter(|(_, &m)| m);
-        self.with_target.extend(valid.map(|(c, _)| metres(c)));
-    }
-
-    /// The 10th, 50th and 90th percentiles of the distances, and the share with a target.
-    fn summary(self) -> ([f32; 3], f32) {
-        let share = self.with_target.len() as f32 / self.slots.max(1) as f32;
-        (deciles(self.with_target), share)
-    }
-}
-
-/// The 10th, 50th and 90th percentiles (0 for none).
-fn deciles(mut v: Vec<f32>) -> [f32; 3] {
-    v.sort_by(f32::total_cmp);
-    [0.1, 0.5, 0.9].map(|p| {
-        v.get(((v.len().saturating_sub(1)) as f32 * p).round() as usize)
-            .copied()
-            .unwrap_or(0.0)
-    })
 }
 
 /// A sample with its query coords `[F*Q]` and targets.
@@ -468,26 +414,46 @@ pub fn samples(
         .collect()
 }
 
-/// What slicing did: the counts per split, and the recordings that could not be read.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct SliceOutcome {
-    pub splits: BTreeMap<String, SliceStats>,
-    pub failed: Vec<(PathBuf, String)>,
-}
-
-fn kind_name(relabelled: bool) -> &'static str {
-    if relabelled {
-        "relabelled by the expert"
-    } else {
-        "recorded"
+/// What the manifest counts of `rec` ([`Packer::begin`]).
+pub fn recording_info(rec: &Recording) -> RecordingInfo {
+    RecordingInfo {
+        recording: rec.path.clone(),
+        split: rec.episode.split.name().into(),
+        scene_seed: rec.episode.scene_seed,
+        steps: rec.steps.len(),
+        relabelled: rec.steps.iter().any(|s| s.expert.is_some()),
+        token_size: rec.token_size,
     }
 }
 
-/// Slices every recording into shards under `out/<split>/interval-<d>/`, and writes
-/// `out/manifest.json` with the counts per split and the waypoint scales `s_x`, `s_y` from the
-/// training split (the 99th percentile of |dx| and |dy|). A recording that cannot be read is
-/// skipped and listed as failed; the rest is sliced. The recordings of one run are all
-/// expert-made or all relabelled (`glam record --relabel`), and the manifest says which.
+/// A recording read, or why it could not be.
+pub(crate) type ReadRecording = Result<Recording, DataError>;
+
+/// Reads `recordings` and hands each to `each` in order, a recording's error as its `Err`.
+/// Reading rebuilds each step's map from the frames, the costly part: a window of recordings is
+/// read in parallel, then handed on in order. A recording read holds every step's map (a long
+/// one, gigabytes), so the window stays small however many cores.
+pub(crate) fn each_recording(
+    recordings: &[PathBuf],
+    progress: &dyn Fn(usize, usize),
+    each: &mut dyn FnMut(&Path, ReadRecording) -> Result<(), DataError>,
+) -> Result<(), DataError> {
+    let window = rayon::current_num_threads().clamp(1, MAX_READ_WINDOW);
+    for (w, paths) in recordings.chunks(window).enumerate() {
+        progress(w * window, recordings.len());
+        let read: Vec<_> = paths.par_iter().map(|p| Recording::read(p)).collect();
+        for (path, rec) in paths.iter().zip(read) {
+            each(path, rec)?;
+        }
+    }
+    progress(recordings.len(), recordings.len());
+    Ok(())
+}
+
+/// Slices every recording into shards under `out/<split>/interval-<d>/` and writes
+/// `out/manifest.json` ([`Packer`]). A recording that cannot be read is skipped and listed as
+/// failed; the rest is sliced. The recordings of one run are all expert-made or all relabelled
+/// (`glam record --relabel`), and the manifest says which.
 pub fn slice(
     recordings: &[PathBuf],
     cfg: &SliceConfig,
@@ -495,188 +461,40 @@ pub fn slice(
     out: &Path,
     progress: &dyn Fn(usize, usize),
 ) -> Result<SliceOutcome, DataError> {
-    let mut stats: BTreeMap<String, SliceStats> = BTreeMap::new();
-    let mut failed = vec![];
-    let mut scenes: BTreeMap<String, std::collections::BTreeSet<u64>> = BTreeMap::new();
-    let mut pending: BTreeMap<(String, usize), (GlamBatch, usize)> = BTreeMap::new();
-    let (mut dx, mut dy) = (vec![], vec![]);
-    // Per split, each sample's farthest token, every valid query's distance (m), and the
-    // query slots.
-    type Reach = (Vec<f32>, QueryReach, QueryReach);
-    let mut reach: BTreeMap<String, Reach> = BTreeMap::new();
-    // Learner-visited states relabelled by the expert are a data set of their own: one run
-    // slices recordings of one kind, so they never merge into an expert manifest.
-    let mut relabelled: Option<(bool, PathBuf)> = None;
-    let flush = |key: &(String, usize),
-                 batch: &mut GlamBatch,
-                 count: &mut usize,
-                 st: &mut SliceStats|
-     -> Result<(), DataError> {
-        if batch.samples.is_empty() {
-            return Ok(());
-        }
-        let dir = out.join(&key.0).join(format!("interval-{}", key.1));
-        std::fs::create_dir_all(&dir).map_err(|e| DataError::file(&dir, e))?;
-        let path = dir.join(format!("shard-{:05}.safetensors", *count));
-        batch.write(&path)?;
-        *count += 1;
-        st.shards.push(path);
-        batch.samples.clear();
-        batch.query_coords.clear();
-        batch.targets = Some(vec![]);
-        Ok(())
-    };
-    // Reading rebuilds each step's map from the frames, the costly part: a window of
-    // recordings is read in parallel, then sliced in order. A recording read holds every
-    // step's map (a long one, gigabytes), so the window stays small however many cores.
-    let window = rayon::current_num_threads().clamp(1, MAX_READ_WINDOW);
-    for (w, paths) in recordings.chunks(window).enumerate() {
-        progress(w * window, recordings.len());
-        let read: Vec<_> = paths.par_iter().map(|p| Recording::read(p)).collect();
-        for (path, rec) in paths.iter().zip(read) {
-            let rec = match rec {
-                Ok(r) => r,
-                Err(e) => {
-                    failed.push((path.clone(), e.to_string()));
-                    continue;
-                }
-            };
-            let kind = rec.steps.iter().any(|s| s.expert.is_some());
-            match &relabelled {
-                Some((k, first)) if *k != kind => {
-                    return Err(DataError::file(
-                        path,
-                        format!(
-                            "its waypoints are {} but those of {} are {}: slice expert \
-                             recordings and relabelled agent recordings (`glam record \
-                             --relabel`) apart",
-                            kind_name(kind),
-                            first.display(),
-                            kind_name(*k)
-                        ),
-                    ));
-                }
-                Some(_) => {}
-                None => relabelled = Some((kind, path.clone())),
+    let mut packer = Packer::new(cfg, out);
+    each_recording(recordings, progress, &mut |path, rec| {
+        let rec = match rec {
+            Ok(r) => r,
+            Err(e) => {
+                packer.fail(path.to_path_buf(), e.to_string());
+                return Ok(());
             }
-            let split = rec.episode.split.name();
-            let goal = tokenize(&rec.episode.goal)?;
-            let st = stats.entry(split.into()).or_default();
-            scenes
-                .entry(split.into())
-                .or_default()
-                .insert(rec.episode.scene_seed);
-            st.episodes += 1;
-            st.steps += rec.steps.len();
-            let scene = cfg.needs_scene().then(|| scene_map(&rec)).transpose()?;
-            for &interval in &cfg.intervals {
-                let key = (split.to_string(), interval);
-                let (batch, count) = pending.entry(key.clone()).or_insert_with(|| {
-                    let b = GlamBatch {
-                        samples: vec![],
-                        query_coords: vec![],
-                        targets: Some(vec![]),
-                        queries: cfg.q,
-                    };
-                    (b, 0)
-                });
-                let s = samples(&rec, cfg, interval, &goal, scene.as_ref())?;
-                *st.per_interval.entry(interval).or_default() += s.len();
-                st.samples += s.len();
-                let (far, all, last) = reach.entry(split.into()).or_default();
-                for (sample, queries, targets) in s {
-                    let ts = rec.token_size;
-                    let metres = |c: &[i32; 3]| (c[0] as f32).hypot(c[1] as f32) * ts;
-                    far.push(
-                        sample
-                            .map_coords
-                            .iter()
-                            .zip(&sample.map_mask)
-                            .filter(|(_, &m)| m)
-                            .map(|(c, _)| metres(c))
-                            .fold(0.0, f32::max),
-                    );
-                    all.add(&queries, &targets.target_mask, metres);
-                    let tail = (cfg.f - 1) * cfg.q;
-                    last.add(&queries[tail..], &targets.target_mask[tail..], metres);
-                    if split == "train" {
-                        for (w, _) in targets
-                            .target_waypoints
-                            .iter()
-                            .zip(&targets.waypoint_mask)
-                            .filter(|(_, &m)| m)
-                        {
-                            dx.push(w[0].abs());
-                            dy.push(w[1].abs());
-                        }
-                    }
-                    batch.samples.push(sample);
-                    batch.query_coords.push(queries);
-                    batch.targets.get_or_insert_with(Vec::new).push(targets);
-                    if batch.samples.len() == cfg.shard_size {
-                        flush(&key, batch, count, st)?;
-                    }
-                }
-            }
-        }
+        };
+        let info = recording_info(&rec);
+        packer.begin(&info)?;
+        for_each_interval(&rec, cfg, tokenize, &mut |interval, s| {
+            packer.add(&info, interval, s)
+        })
+    })?;
+    packer.finish()
+}
+
+/// The samples of `rec` at each of the run's intervals in turn.
+pub(crate) fn for_each_interval(
+    rec: &Recording,
+    cfg: &SliceConfig,
+    tokenize: &dyn Fn(&str) -> Result<Vec<i64>, DataError>,
+    each: &mut dyn FnMut(usize, Vec<SlicedSample>) -> Result<(), DataError>,
+) -> Result<(), DataError> {
+    let goal = tokenize(&rec.episode.goal)?;
+    let scene = cfg.needs_scene().then(|| scene_map(rec)).transpose()?;
+    for &interval in &cfg.intervals {
+        each(
+            interval,
+            samples(rec, cfg, interval, &goal, scene.as_ref())?,
+        )?;
     }
-    progress(recordings.len(), recordings.len());
-    for (key, (batch, count)) in pending.iter_mut() {
-        let st = stats
-            .get_mut(&key.0)
-            .expect("a split with a batch has stats");
-        flush(key, batch, count, st)?;
-    }
-    for (split, set) in scenes {
-        if let Some(st) = stats.get_mut(&split) {
-            st.scenes = set.len();
-        }
-    }
-    for (split, (far, all, last)) in reach {
-        if let Some(st) = stats.get_mut(&split) {
-            st.farthest_token_m = deciles(far);
-            (st.query_m, st.queries_with_target) = all.summary();
-            (st.last_step_query_m, st.last_step_with_target) = last.summary();
-        }
-    }
-    let p99 = |mut v: Vec<f32>| {
-        v.sort_by(f32::total_cmp);
-        v.get(((v.len() as f32 * 0.99) as usize).min(v.len().saturating_sub(1)))
-            .copied()
-    };
-    let scales = match (p99(dx), p99(dy)) {
-        (Some(sx), Some(sy)) => {
-            serde_json::json!({ "s_x": sx.max(1e-3), "s_y": sy.max(1e-3), "from": "train" })
-        }
-        _ => serde_json::Value::Null,
-    };
-    let failed_json: Vec<_> = failed
-        .iter()
-        .map(|(p, e)| serde_json::json!({ "recording": p, "error": e }))
-        .collect();
-    let manifest = serde_json::json!({
-        "history": cfg.h, "horizon": cfg.f, "queries": cfg.q, "tokens": cfg.n, "d_f": cfg.d_f,
-        "intervals": cfg.intervals, "stride": cfg.stride, "splits": stats, "waypoint_scales": scales,
-        "waypoints": kind_name(relabelled.is_some_and(|(k, _)| k)),
-        "queries_at": cfg.queries,
-        "query_radius": cfg.query_radius, "query_target": cfg.query_target,
-        "query_decay": cfg.query_decay,
-        "place_spacing": cfg.place_spacing, "place_reach": cfg.place_reach,
-        "reveal": cfg.reveal, "zero_where_nothing": cfg.zero_where_nothing,
-        "unit_targets": cfg.unit_targets,
-        "failed_recordings": failed_json,
-    });
-    let path = out.join("manifest.json");
-    std::fs::create_dir_all(out).map_err(|e| DataError::file(out, e))?;
-    std::fs::write(
-        &path,
-        serde_json::to_string_pretty(&manifest).expect("plain data") + "\n",
-    )
-    .map_err(|e| DataError::file(&path, e))?;
-    Ok(SliceOutcome {
-        splits: stats,
-        failed,
-    })
+    Ok(())
 }
 
 #[cfg(test)]

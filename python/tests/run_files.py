@@ -1,5 +1,6 @@
-"""What a `glam eval` run wrote, without its timings: what two runs of the same episodes must
-share (the tests of glam.cluster and of the Slurm array against one machine's run)."""
+"""What a `glam eval` or `glam slice` run wrote, without what may differ: what two runs of the
+same work must share (the tests of glam.cluster and of the Slurm array against one machine's
+run)."""
 from __future__ import annotations
 
 import json
@@ -25,4 +26,14 @@ def eval_files(out: Path, agents: list[str]) -> dict:
         files[f"{a}/summary.json"] = untimed(json.loads((d / "summary.json").read_text()))
         files[f"{a}/settings.json"] = json.loads((d / "settings.json").read_text())
         files[f"{a}/pictures"] = sorted(p.name for p in d.glob("*.png"))
+    return files
+
+
+def slice_files(out: Path) -> dict:
+    """Every file under a slice's folder, bytes, but the manifest's shard paths relative to it."""
+    files = {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
+    manifest = json.loads(files.pop("manifest.json"))
+    for split in manifest["splits"].values():
+        split["shards"] = [str(Path(s).relative_to(out)) for s in split["shards"]]
+    files["manifest.json"] = manifest
     return files
