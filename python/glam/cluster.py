@@ -318,7 +318,9 @@ def slice(args: list[str], *, address: str | None = None, chunk_size: int = 4, c
     rest, own = _split_args(args)
     out = Path(_needed(own.get("--out"), "--out", "the samples' folder"))
     recordings = Path(_needed(_options(rest, "--recordings").recordings, "--recordings", "a folder of recordings"))
-    total = sum(1 for p in recordings.iterdir() if p.suffix == ".mcap") if recordings.is_dir() else 0
+    if not recordings.is_dir():
+        raise ValueError(f"--recordings {recordings}: not a folder")
+    total = sum(1 for p in recordings.iterdir() if p.suffix == ".mcap")
     job = _Job("slice", rest, total, "recordings", _positive(chunk_size), out, out.with_name(out.name + ".chunks"))
     report, folders = _run(job, address=address, cpus_per_task=cpus_per_task, resume=resume, retries=retries,
                            progress=progress)
