@@ -18,6 +18,7 @@ set -euo pipefail
 usage="usage: slurm_array.sh eval|record|slice OUT -- OPTIONS..."
 command=${1:?$usage}
 out=${2:?$usage}
+out=${out%/}  # OUT.parts beside OUT, never inside it
 shift 2
 [ "${1:-}" = -- ] && shift
 i=${SLURM_ARRAY_TASK_ID:?not an array task: submit with sbatch --array}

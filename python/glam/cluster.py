@@ -312,7 +312,8 @@ def slice(args: list[str], *, address: str | None = None, chunk_size: int = 4, c
           resume: bool = False, retries: int = 3, progress: bool = True) -> Report:
     """`glam slice args` over Ray: each chunk of `chunk_size` recordings sliced into a part
     (`--shard`), the parts packed by `glam slice --merge` into args' `--out`: the shards and
-    manifest one machine writes. The parts are deleted once packed."""
+    manifest one machine writes. The parts are deleted once packed. `--resume` in `args` means
+    `resume=True`."""
     import glam
 
     rest, own = _split_args(args)
@@ -322,8 +323,8 @@ def slice(args: list[str], *, address: str | None = None, chunk_size: int = 4, c
         raise ValueError(f"--recordings {recordings}: not a folder")
     total = sum(1 for p in recordings.iterdir() if p.suffix == ".mcap")
     job = _Job("slice", rest, total, "recordings", _positive(chunk_size), out, out.with_name(out.name + ".chunks"))
-    report, folders = _run(job, address=address, cpus_per_task=cpus_per_task, resume=resume, retries=retries,
-                           progress=progress)
+    report, folders = _run(job, address=address, cpus_per_task=cpus_per_task, resume=resume or bool(own.get("--resume")),
+                           retries=retries, progress=progress)
     glam.cli(["slice", *rest, "--merge", *map(str, folders), "--out", str(out)])
     shutil.rmtree(job.kept)
     return report

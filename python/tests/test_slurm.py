@@ -70,12 +70,27 @@ def test_a_sliced_job_array_and_its_merge_make_the_one_machine_shards(tmp_path):
 
     def refused(*argv) -> str:
         r = subprocess.run([*argv, "--out", tmp_path / "m"], capture_output=True, text=True)
-        assert r.returncode != 0 and not (tmp_path / "m" / "manifest.json").exists(), r.stdout
+        assert r.returncode != 0 and not (tmp_path / "m").exists(), r.stdout
         return r.stderr
 
     assert f"{parts[1]}: is part 1/2, but part 0/2 is missing" in refused(*merge, parts[1])
     assert f"{parts[0]}: is part 0/2 again" in refused(*merge, parts[0], parts[0], parts[1])
     assert "sliced with other settings than the merge's" in refused(BIN, "slice", *args, "--stride", "2", "--merge",
                                                                    *parts)
-    (parts[1] / "part.json").unlink()
+    # Other recordings: a folder without the last one, and the same files at other paths.
+    fewer = tmp_path / "fewer"
+    fewer.mkdir()
+    names = sorted(p.name for p in rec.glob("*.mcap"))
+    for name in names[:-1]:
+        (fewer / name).symlink_to(rec / name)
+    assert "a part of a run of 3 recordings, the merge's has 2" in refused(BIN, "slice", "--recordings", fewer,
+                                                                           "--shard-size", "16", "--merge", *parts)
+    (fewer / "zz.mcap").symlink_to(rec / names[-1])
+    assert f"holds {rec / names[0]} where the merge's recordings have {fewer / names[0]}" in refused(
+        BIN, "slice", "--recordings", fewer, "--shard-size", "16", "--merge", *parts)
+    index = parts[1] / "part.json"
+    whole = index.read_text()
+    index.write_text(whole.replace('"part": [\n    1,\n    2\n  ]', '"part": [\n    2,\n    2\n  ]'))
+    assert "is part 2/2: expected 0 <= i < n" in refused(*merge, *parts)
+    index.unlink()
     assert "not a finished `glam slice --shard` part" in refused(*merge, *parts)

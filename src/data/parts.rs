@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use crate::model::{GlamBatch, GlamConfig};
 
 use super::pack::{settings, Packer, RecordingInfo, SliceOutcome};
-use super::slice::{each_recording, for_each_interval, recording_info, SliceConfig};
+use super::slice::{each_recording, for_each_interval, recording_info, SliceConfig, SlicedSample};
 use super::{part, DataError};
 
 /// A part folder's index, written last: a folder without it is not a finished part.
@@ -59,6 +59,12 @@ pub fn slice_part(
     out: &Path,
     progress: &dyn Fn(usize, usize),
 ) -> Result<PartOutcome, DataError> {
+    if n == 0 || i >= n {
+        return Err(DataError::file(
+            out,
+            format!("part {i}/{n}: expected 0 <= i < n"),
+        ));
+    }
     let mine = part(recordings, i, n);
     let first = i * recordings.len() / n;
     std::fs::create_dir_all(out).map_err(|e| DataError::file(out, e))?;
@@ -114,14 +120,11 @@ pub fn slice_part(
     let p = Part {
         part: [i, n],
         recordings: recordings.len(),
-        settings: settings(cfg),
+        settings: part_settings(cfg),
         entries,
     };
-    std::fs::write(
-        &index,
-        serde_json::to_string_pretty(&p).expect("plain data") + "\n",
-    )
-    .map_err(|e| DataError::file(&index, e))?;
+    let text = serde_json::to_string_pretty(&p).map_err(|e| DataError::file(&index, e))?;
+    std::fs::write(&index, text + "\n").map_err(|e| DataError::file(&index, e))?;
     Ok(PartOutcome {
         recordings: mine.len(),
         samples,
@@ -140,7 +143,77 @@ pub fn merge_parts(
     out: &Path,
     progress: &dyn Fn(usize, usize),
 ) -> Result<SliceOutcome, DataError> {
-    let ours = settings(cfg);
+    let read = read_parts(parts, recordings.len(), &part_settings(cfg))?;
+    // Every part's recordings in the merge's order before a shard is written.
+    let mut want = recordings.iter();
+    for (dir, p) in &read {
+        for entry in &p.entries {
+            let recording = match entry {
+                Entry::Sliced { info, .. } => &info.recording,
+                Entry::Failed { recording, .. } => recording,
+            };
+            match want.next() {
+                Some(r) if r == recording => {}
+                r => {
+                    return Err(DataError::file(
+                        &dir.join(PART_FILE),
+                        format!(
+                            "holds {} where the merge's recordings have {}",
+                            recording.display(),
+                            r.map_or("none".into(), |r| r.display().to_string())
+                        ),
+                    ))
+                }
+            }
+        }
+    }
+    if let Some(missing) = want.next() {
+        return Err(DataError::file(
+            missing,
+            "in the merge's recordings but in none of its parts",
+        ));
+    }
+    let mut packer = Packer::new(cfg, out);
+    let mut done = 0;
+    for (dir, p) in read {
+        for entry in p.entries {
+            progress(done, recordings.len());
+            done += 1;
+            match entry {
+                Entry::Failed { recording, error } => packer.fail(recording, error),
+                Entry::Sliced { info, files } => {
+                    packer.begin(&info)?;
+                    for &interval in &cfg.intervals {
+                        let samples = match files.get(&interval.to_string()) {
+                            Some(name) => part_samples(&dir.join(name), model)?,
+                            None => vec![],
+                        };
+                        packer.add(&info, interval, samples)?;
+                    }
+                }
+            }
+        }
+    }
+    progress(done, recordings.len());
+    packer.finish()
+}
+
+/// What a part's samples are made with: the manifest's settings and the model's token policy.
+/// Read back through JSON, as a part's are, so that floats compare as equals.
+fn part_settings(cfg: &SliceConfig) -> serde_json::Value {
+    let mut s = settings(cfg);
+    s["max_abs_coord"] = cfg.max_abs_coord.into();
+    s["token_policy"] = format!("{:?}", cfg.policy).into();
+    serde_json::from_str(&s.to_string()).expect("JSON of plain data")
+}
+
+/// The part folders' indexes, checked against the run (`recordings` of it, sliced with
+/// `ours`) and sorted: one part each of 0..n.
+fn read_parts(
+    parts: &[PathBuf],
+    recordings: usize,
+    ours: &serde_json::Value,
+) -> Result<Vec<(PathBuf, Part)>, DataError> {
     let mut read: Vec<(PathBuf, Part)> = vec![];
     for dir in parts {
         let index = dir.join(PART_FILE);
@@ -151,26 +224,23 @@ pub fn merge_parts(
             )
         })?;
         let p: Part = serde_json::from_str(&text).map_err(|e| DataError::file(&index, e))?;
-        if p.settings != ours {
-            return Err(DataError::file(
-                &index,
-                format!(
-                    "sliced with other settings than the merge's (theirs {}, ours {ours})",
-                    p.settings
-                ),
-            ));
-        }
-        if p.recordings != recordings.len() {
-            return Err(DataError::file(
-                &index,
-                format!(
-                    "a part of a run of {} recordings, the merge's has {}",
-                    p.recordings,
-                    recordings.len()
-                ),
-            ));
-        }
-        read.push((dir.clone(), p));
+        let why = if p.part[1] == 0 || p.part[0] >= p.part[1] {
+            format!("is part {}/{}: expected 0 <= i < n", p.part[0], p.part[1])
+        } else if &p.settings != ours {
+            format!(
+                "sliced with other settings than the merge's (theirs {}, ours {ours})",
+                p.settings
+            )
+        } else if p.recordings != recordings {
+            format!(
+                "a part of a run of {} recordings, the merge's has {recordings}",
+                p.recordings
+            )
+        } else {
+            read.push((dir.clone(), p));
+            continue;
+        };
+        return Err(DataError::file(&index, why));
     }
     read.sort_by_key(|(_, p)| p.part[0]);
     let n = read.first().map_or(1, |(_, p)| p.part[1]);
@@ -188,65 +258,27 @@ pub fn merge_parts(
         };
         return Err(DataError::file(dir, why));
     }
-    if read.len() != n {
+    // Each of 0..len(read) once, all below n.
+    if read.len() < n {
+        let dir = parts.first().map_or(Path::new("."), PathBuf::as_path);
         return Err(DataError::file(
-            out,
+            dir,
             format!("parts {}..{} of {n} are missing", read.len(), n - 1),
         ));
     }
-    let mut packer = Packer::new(cfg, out);
-    let mut done = 0;
-    let mut want = recordings.iter();
-    for (dir, p) in read {
-        for entry in p.entries {
-            progress(done, recordings.len());
-            done += 1;
-            let recording = match &entry {
-                Entry::Sliced { info, .. } => &info.recording,
-                Entry::Failed { recording, .. } => recording,
-            };
-            if want.next() != Some(recording) {
-                return Err(DataError::file(
-                    &dir.join(PART_FILE),
-                    format!(
-                        "holds {} where the merge's recordings have {}",
-                        recording.display(),
-                        recordings
-                            .get(done - 1)
-                            .map_or("none".into(), |r| r.display().to_string())
-                    ),
-                ));
-            }
-            match entry {
-                Entry::Failed { recording, error } => packer.fail(recording, error),
-                Entry::Sliced { info, files } => {
-                    packer.begin(&info)?;
-                    for &interval in &cfg.intervals {
-                        let samples = match files.get(&interval.to_string()) {
-                            Some(name) => {
-                                let b = GlamBatch::from_file(&dir.join(name), model, None)?;
-                                let targets = b.targets.unwrap_or_default();
-                                b.samples
-                                    .into_iter()
-                                    .zip(b.query_coords)
-                                    .zip(targets)
-                                    .map(|((s, q), t)| (s, q, t))
-                                    .collect()
-                            }
-                            None => vec![],
-                        };
-                        packer.add(&info, interval, samples)?;
-                    }
-                }
-            }
-        }
-    }
-    if let Some(missing) = want.next() {
-        return Err(DataError::file(
-            missing,
-            "in the merge's recordings but in none of its parts",
-        ));
-    }
-    progress(done, recordings.len());
-    packer.finish()
+    Ok(read)
+}
+
+/// A part's file of one recording's samples at one interval.
+fn part_samples(path: &Path, model: &GlamConfig) -> Result<Vec<SlicedSample>, DataError> {
+    let b = GlamBatch::from_file(path, model, None)?;
+    let targets = b.targets.ok_or_else(|| {
+        DataError::file(path, "has no targets (target_map ...): not a part's file")
+    })?;
+    Ok(b.samples
+        .into_iter()
+        .zip(b.query_coords)
+        .zip(targets)
+        .map(|((s, q), t)| (s, q, t))
+        .collect())
 }
