@@ -16,7 +16,7 @@ pub mod topics;
 use std::path::{Path, PathBuf};
 
 pub use map::MapConfig;
-pub use pack::{RecordingInfo, SliceOutcome, SliceStats};
+pub use pack::{SliceOutcome, SliceStats};
 pub use parts::{merge_parts, slice_part, PartOutcome};
 pub use read::{RecordedStep, Recording};
 pub use record::{record_episode, record_expert, Encoding, Recorded, Recorder};

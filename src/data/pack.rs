@@ -185,15 +185,10 @@ impl<'a> Packer<'a> {
         *st.per_interval.entry(interval).or_default() += samples.len();
         st.samples += samples.len();
         let key = (split.to_string(), interval);
-        let (batch, count) = self.pending.entry(key.clone()).or_insert_with(|| {
-            let b = GlamBatch {
-                samples: vec![],
-                query_coords: vec![],
-                targets: Some(vec![]),
-                queries: cfg.q,
-            };
-            (b, 0)
-        });
+        let (batch, count) = self
+            .pending
+            .entry(key.clone())
+            .or_insert_with(|| (empty_batch(cfg.q), 0));
         let reach = self.reach.entry(split.into()).or_default();
         let metres = |c: &[i32; 3]| (c[0] as f32).hypot(c[1] as f32) * info.token_size;
         let tail = (cfg.f - 1) * cfg.q;
@@ -222,9 +217,7 @@ impl<'a> Packer<'a> {
                     self.dy.push(w[1].abs());
                 }
             }
-            batch.samples.push(sample);
-            batch.query_coords.push(queries);
-            batch.targets.get_or_insert_with(Vec::new).push(targets);
+            push(batch, (sample, queries, targets));
             if batch.samples.len() == cfg.shard_size {
                 flush(out, &key, batch, count, st)?;
             }
@@ -313,6 +306,22 @@ pub fn settings(cfg: &SliceConfig) -> serde_json::Value {
         "reveal": cfg.reveal, "zero_where_nothing": cfg.zero_where_nothing,
         "unit_targets": cfg.unit_targets,
     })
+}
+
+/// A batch of sliced samples, with targets, to fill with [`push`].
+pub(super) fn empty_batch(queries: usize) -> GlamBatch {
+    GlamBatch {
+        samples: vec![],
+        query_coords: vec![],
+        targets: Some(vec![]),
+        queries,
+    }
+}
+
+pub(super) fn push(batch: &mut GlamBatch, (sample, queries, targets): SlicedSample) {
+    batch.samples.push(sample);
+    batch.query_coords.push(queries);
+    batch.targets.get_or_insert_with(Vec::new).push(targets);
 }
 
 /// Writes `batch` as the next shard of `key` and empties it.

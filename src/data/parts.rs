@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use crate::model::{GlamBatch, GlamConfig};
 
-use super::pack::{settings, Packer, RecordingInfo, SliceOutcome};
+use super::pack::{empty_batch, push, settings, Packer, RecordingInfo, SliceOutcome};
 use super::slice::{each_recording, for_each_interval, recording_info, SliceConfig, SlicedSample};
 use super::{part, DataError};
 
@@ -66,45 +66,36 @@ pub fn slice_part(
         ));
     }
     let mine = part(recordings, i, n);
-    let first = i * recordings.len() / n;
     std::fs::create_dir_all(out).map_err(|e| DataError::file(out, e))?;
     let index = out.join(PART_FILE);
     // A part slicing again is not finished until it says so.
     if index.exists() {
         std::fs::remove_file(&index).map_err(|e| DataError::file(&index, e))?;
     }
-    let (mut entries, mut samples, mut failed) = (vec![], 0, vec![]);
-    let mut k = first;
+    let (mut entries, mut samples) = (vec![], 0);
     each_recording(mine, progress, &mut |path, rec| {
         let rec = match rec {
             Ok(r) => r,
             Err(e) => {
-                failed.push((path.to_path_buf(), e.to_string()));
                 entries.push(Entry::Failed {
                     recording: path.to_path_buf(),
                     error: e.to_string(),
                 });
-                k += 1;
                 return Ok(());
             }
         };
+        // Named after the recording: the recordings of one run are the files of one folder.
+        let stem = path.file_stem().unwrap_or_default().to_string_lossy();
         let mut files = BTreeMap::new();
         for_each_interval(&rec, cfg, tokenize, &mut |interval, s| {
             if s.is_empty() {
                 return Ok(());
             }
             samples += s.len();
-            let name = format!("{k:05}-interval-{interval}.safetensors");
-            let mut batch = GlamBatch {
-                samples: Vec::with_capacity(s.len()),
-                query_coords: Vec::with_capacity(s.len()),
-                targets: Some(Vec::with_capacity(s.len())),
-                queries: cfg.q,
-            };
-            for (sample, queries, targets) in s {
-                batch.samples.push(sample);
-                batch.query_coords.push(queries);
-                batch.targets.get_or_insert_with(Vec::new).push(targets);
+            let name = format!("{stem}-interval-{interval}.safetensors");
+            let mut batch = empty_batch(cfg.q);
+            for x in s {
+                push(&mut batch, x);
             }
             batch.write(&out.join(&name))?;
             files.insert(interval.to_string(), name);
@@ -114,9 +105,15 @@ pub fn slice_part(
             info: recording_info(&rec),
             files,
         });
-        k += 1;
         Ok(())
     })?;
+    let failed = entries
+        .iter()
+        .filter_map(|e| match e {
+            Entry::Failed { recording, error } => Some((recording.clone(), error.clone())),
+            Entry::Sliced { .. } => None,
+        })
+        .collect();
     let p = Part {
         part: [i, n],
         recordings: recordings.len(),

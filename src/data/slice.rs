@@ -415,7 +415,7 @@ pub fn samples(
 }
 
 /// What the manifest counts of `rec` ([`Packer::begin`]).
-pub fn recording_info(rec: &Recording) -> RecordingInfo {
+pub(crate) fn recording_info(rec: &Recording) -> RecordingInfo {
     RecordingInfo {
         recording: rec.path.clone(),
         split: rec.episode.split.name().into(),
