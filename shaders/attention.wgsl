@@ -1,9 +1,9 @@
-// Causal grouped-query attention with a key mask, in one pass over the keys with an online
-// softmax and no score matrix in memory. A workgroup of 64 threads takes a block of BQ
+// Grouped-query attention with a key mask, causal or over all keys, in one pass over the keys
+// with an online softmax and no score matrix in memory. A workgroup of 64 threads takes a block of BQ
 // consecutive query tokens of one sequence and one head, so that each key and value it loads
 // serves BQ queries (attention_read.wgsl, one query per workgroup, loads them once per query).
-// q, out: [B*T, heads, D]; k, v: [B*T, kv_heads, D]; key_valid: [B*T] (1 = valid). A query sees
-// keys s <= t of its own sequence. D <= 256.
+// q, out: [B*T, heads, D]; k, v: [B*S, kv_heads, D]; key_valid: [B*S] (1 = valid). A query sees
+// the keys of its own sequence: s <= t when causal (then S = T), all S otherwise. D <= 256.
 //
 // Per block of BK keys: the scores Q Kᵀ (K staged in slices of DC features), masked; each query
 // row's running max and sum updated by one thread per row; then P V into each thread's outputs
@@ -16,8 +16,8 @@ struct Params {
     head_dim: u32,
     scale: f32,
     tokens: u32,
-    _pad0: u32,
-    _pad1: u32,
+    keys: u32,
+    causal: u32,
 }
 
 @group(0) @binding(0) var<uniform> p: Params;
@@ -54,9 +54,13 @@ fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) l
     let hk = h / (p.heads / p.kv_heads);
     let d = p.head_dim;
     let first = blk / per_seq * p.seq;
+    let first_key = blk / per_seq * p.keys;
     let t0 = blk % per_seq * BQ;
     let rows = min(BQ, p.seq - t0);
-    let last = t0 + rows - 1u;
+    var last = p.keys - 1u;
+    if (p.causal != 0u) {
+        last = t0 + rows - 1u;
+    }
     for (var i = lid; i < BQ * d; i += 64u) {
         let r = i / d;
         let f = i % d;
@@ -87,7 +91,7 @@ fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) l
                 let f = dc + i % DC;
                 var x = 0.0;
                 if (k0 + j <= last && f < d) {
-                    x = k[((first + k0 + j) * p.kv_heads + hk) * d + f];
+                    x = k[((first_key + k0 + j) * p.kv_heads + hk) * d + f];
                 }
                 ks[j * KS_ROW + i % DC] = x;
             }
@@ -110,7 +114,8 @@ fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) l
             let r = e / BK;
             let key = k0 + e % BK;
             var score = NEG_INF;
-            if (r < rows && key <= t0 + r && key_valid[first + key] != 0u) {
+            let seen = key <= last && (p.causal == 0u || key <= t0 + r);
+            if (r < rows && seen && key_valid[first_key + key] != 0u) {
                 score = sc[s] * p.scale;
             }
             ps[e] = score;
@@ -150,7 +155,7 @@ fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) l
                     a[r] = acc[r * 4u + e] * row_corr[r];
                 }
                 for (var j = 0u; j < keys; j++) {
-                    let x = v[((first + k0 + j) * p.kv_heads + hk) * d + f];
+                    let x = v[((first_key + k0 + j) * p.kv_heads + hk) * d + f];
                     for (var r = 0u; r < BQ; r++) {
                         a[r] = fma(ps[r * BK + j], x, a[r]);
                     }

@@ -57,7 +57,7 @@ fn check(model: &str, name: &str, tol: f64, backend: Backend) {
                 }))
                 .forward(&input, true, true)
                 .unwrap(),
-            Err(e) => return skip_gpu(e),
+            Err(e) => return common::skip_gpu(e),
         },
     };
     let reference = read_tensors(&case(model, name, "ref")).unwrap();
@@ -246,13 +246,4 @@ fn qwen3_5_text_bf16_checkpoint_bf16_products() {
         BF16_PATH_FACTOR,
         Backend::CpuBf16,
     );
-}
-
-/// No adapter: the GPU half is skipped, unless GLAM_REQUIRE_GPU says there must be one (CI).
-fn skip_gpu(e: impl std::fmt::Display) {
-    assert!(
-        std::env::var_os("GLAM_REQUIRE_GPU").is_none(),
-        "GLAM_REQUIRE_GPU is set but there is no GPU adapter: {e}"
-    );
-    eprintln!("skipped: {e}");
 }

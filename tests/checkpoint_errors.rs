@@ -17,11 +17,7 @@ fn load_err(dir: &std::path::Path) -> String {
 }
 
 fn edit_config(dir: &std::path::Path, edit: impl FnOnce(&mut serde_json::Value)) {
-    let path = dir.join("config.json");
-    let mut json: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(&path).unwrap()).unwrap();
-    edit(&mut json);
-    fs::write(&path, serde_json::to_string_pretty(&json).unwrap()).unwrap();
+    common::edit_json(&dir.join("config.json"), edit);
 }
 
 #[test]

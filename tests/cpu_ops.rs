@@ -1,8 +1,8 @@
 //! CPU kernels against plain closed-form implementations in f64, on random shapes that are not
 //! multiples of the block sizes. Seeds are fixed; each failure prints the op and its shape.
 
-use glam_engine::backend::cpu::activation::exp;
-use glam_engine::backend::cpu::attention::{causal_attention, AttentionDims};
+use glam_engine::backend::cpu::activation::{exp, gelu_inplace, Gelu};
+use glam_engine::backend::cpu::attention::{attention, AttentionDims};
 use glam_engine::backend::cpu::conv::causal_conv1d_silu;
 use glam_engine::backend::cpu::delta_rule::{chunked, recurrent, step, HeadDims, HeadInputs};
 use glam_engine::backend::cpu::matmul::{linear, matmul, Mat};
@@ -30,6 +30,45 @@ fn assert_close(op: &str, out: &[f32], want: &[f64], tol: f64) {
 
 fn silu64(x: f64) -> f64 {
     x / (1.0 + (-x).exp())
+}
+
+/// `erf` in f64 by its Taylor series (exact to about 1e-9 up to |x| = 4, where 1 - erf is
+/// 1.5e-8).
+fn erf64(x: f64) -> f64 {
+    if x.abs() > 4.0 {
+        return x.signum();
+    }
+    let (mut term, mut sum) = (x, x);
+    for n in 1..200 {
+        term *= -x * x / n as f64;
+        sum += term / (2 * n + 1) as f64;
+    }
+    sum * 2.0 / std::f64::consts::PI.sqrt()
+}
+
+#[test]
+fn gelus_match_their_closed_forms() {
+    let x: Vec<f32> = (0..20_001).map(|i| -10.0 + i as f32 * 1e-3).collect();
+    type Form = (Gelu, fn(f64) -> f64);
+    let forms: [Form; 3] = [
+        (Gelu::Tanh, |x| {
+            0.5 * x
+                * (1.0 + ((2.0 / std::f64::consts::PI).sqrt() * (x + 0.044715 * x.powi(3))).tanh())
+        }),
+        (Gelu::Erf, |x| 0.5 * x * (1.0 + erf64(x / 2f64.sqrt()))),
+        (Gelu::Quick, |x| x / (1.0 + (-1.702 * x).exp())),
+    ];
+    for (kind, f) in forms {
+        let mut out = x.clone();
+        gelu_inplace(&mut out, kind);
+        let want: Vec<f64> = x.iter().map(|&v| f(f64::from(v))).collect();
+        let worst = out
+            .iter()
+            .zip(&want)
+            .map(|(&o, &w)| (f64::from(o) - w).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 2e-6, "{kind:?}: max abs err {worst:.2e}");
+    }
 }
 
 #[test]
@@ -287,40 +326,47 @@ fn conv_matches_naive() {
 
 #[test]
 fn attention_matches_naive_softmax() {
-    for &(batch, seq, heads, kv, d) in &[(1, 1, 2, 1, 8), (2, 65, 4, 2, 16), (1, 130, 3, 3, 24)] {
+    // (batch, queries, keys, heads, kv_heads, d, causal): decoders' causal self-attention, an
+    // encoder's over all keys, and a few queries reading more keys (a pooling probe).
+    for &(batch, seq, keys, heads, kv, d, causal) in &[
+        (1, 1, 1, 2, 1, 8, true),
+        (2, 65, 65, 4, 2, 16, true),
+        (1, 130, 130, 3, 3, 24, true),
+        (2, 70, 70, 4, 4, 16, false),
+        (3, 1, 97, 2, 2, 8, false),
+    ] {
         let q = uniform(13, "q", batch * seq * heads * d, 1.0);
-        let k = uniform(14, "k", batch * seq * kv * d, 1.0);
-        let v = uniform(15, "v", batch * seq * kv * d, 1.0);
+        let k = uniform(14, "k", batch * keys * kv * d, 1.0);
+        let v = uniform(15, "v", batch * keys * kv * d, 1.0);
         // Left padding on the first sequence, right padding on the last.
-        let valid: Vec<bool> = (0..batch * seq)
+        let valid: Vec<bool> = (0..batch * keys)
             .map(|i| {
-                let (b, t) = (i / seq, i % seq);
-                let left_pad = b == 0 && t < seq / 5;
-                let right_pad = b == batch - 1 && batch > 1 && t + 3 >= seq;
+                let (b, t) = (i / keys, i % keys);
+                let left_pad = b == 0 && t < keys / 5;
+                let right_pad = b == batch - 1 && batch > 1 && t + 3 >= keys;
                 !(left_pad || right_pad)
             })
             .collect();
-        let dims = AttentionDims {
-            batch,
-            seq,
-            heads,
-            kv_heads: kv,
-            head_dim: d,
+        let dims = if causal {
+            AttentionDims::causal(batch, seq, heads, kv, d)
+        } else {
+            AttentionDims::full(batch, seq, keys, heads, kv, d)
         };
         let scale = (d as f32).powf(-0.5);
         let mut out = vec![0.0f32; q.len()];
-        causal_attention(&q, &k, &v, Some(&valid), dims, scale, &mut out);
+        attention(&q, &k, &v, Some(&valid), dims, scale, &mut out);
         let mut want = vec![0.0f64; q.len()];
         for b in 0..batch {
             for h in 0..heads {
                 let hk = h / (heads / kv);
                 for t in 0..seq {
                     let qo = ((b * seq + t) * heads + h) * d;
-                    let keys: Vec<usize> = (0..=t).filter(|&s| valid[b * seq + s]).collect();
-                    let scores: Vec<f64> = keys
+                    let seen = if causal { t + 1 } else { keys };
+                    let ks: Vec<usize> = (0..seen).filter(|&s| valid[b * keys + s]).collect();
+                    let scores: Vec<f64> = ks
                         .iter()
                         .map(|&s| {
-                            let ko = ((b * seq + s) * kv + hk) * d;
+                            let ko = ((b * keys + s) * kv + hk) * d;
                             (0..d)
                                 .map(|i| f64::from(q[qo + i]) * f64::from(k[ko + i]))
                                 .sum::<f64>()
@@ -329,9 +375,9 @@ fn attention_matches_naive_softmax() {
                         .collect();
                     let max = scores.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
                     let z: f64 = scores.iter().map(|s| (s - max).exp()).sum();
-                    for (&s, sc) in keys.iter().zip(&scores) {
+                    for (&s, sc) in ks.iter().zip(&scores) {
                         let p = (sc - max).exp() / z;
-                        let vo = ((b * seq + s) * kv + hk) * d;
+                        let vo = ((b * keys + s) * kv + hk) * d;
                         for i in 0..d {
                             want[qo + i] += p * f64::from(v[vo + i]);
                         }
@@ -340,7 +386,7 @@ fn attention_matches_naive_softmax() {
             }
         }
         assert_close(
-            &format!("causal_attention(batch={batch}, seq={seq}, heads={heads}, kv={kv}, d={d})"),
+            &format!("attention(batch={batch}, seq={seq}, keys={keys}, heads={heads}, kv={kv}, d={d}, causal={causal})"),
             &out,
             &want,
             2e-6,

@@ -122,7 +122,7 @@ fn check_files(model: &str, dir: &Path, input: &Path, reference: &Path, tol: f64
                 }
                 glam.use_gpu(std::sync::Arc::new(g))
             }
-            Err(e) => return skip_gpu(e),
+            Err(e) => return common::skip_gpu(e),
         }
     }
     let got = outputs(&glam, model, input);
@@ -295,13 +295,4 @@ fn goal_text_tokenizes_as_the_reference() {
         n += 1;
     }
     assert!(n >= 3, "the fixture holds {n} phrases");
-}
-
-/// No adapter: the GPU half is skipped, unless GLAM_REQUIRE_GPU says there must be one (CI).
-fn skip_gpu(e: impl std::fmt::Display) {
-    assert!(
-        std::env::var_os("GLAM_REQUIRE_GPU").is_none(),
-        "GLAM_REQUIRE_GPU is set but there is no GPU adapter: {e}"
-    );
-    eprintln!("skipped: {e}");
 }

@@ -274,43 +274,57 @@ fn pointwise_ops_match_cpu() {
         let ga = gpu.upload_guarded(&a, GUARD);
         gpu::activation::add(&gpu, &ga, &gpu.upload(&b));
         check(&gpu, &format!("add(n={n})"), &ga, &want, 0.0);
+
+        for kind in [
+            cpu::activation::Gelu::Tanh,
+            cpu::activation::Gelu::Erf,
+            cpu::activation::Gelu::Quick,
+        ] {
+            let mut want = a.clone();
+            cpu::activation::gelu_inplace(&mut want, kind);
+            let ga = gpu.upload_guarded(&a, GUARD);
+            gpu::activation::gelu(&gpu, &ga, kind);
+            check(&gpu, &format!("gelu({kind:?}, n={n})"), &ga, &want, TOL);
+        }
     }
 }
 
 #[test]
 fn attention_matches_cpu() {
     for gpu in builds() {
-        for &(batch, seq, heads, kv, d) in &[
-            (1, 1, 2, 1, 8),
-            (2, 65, 4, 2, 16),
-            (1, 130, 3, 3, 24),
-            (1, 70, 4, 2, 256),
+        // (batch, queries, keys, heads, kv_heads, d, causal).
+        for &(batch, seq, keys, heads, kv, d, causal) in &[
+            (1, 1, 1, 2, 1, 8, true),
+            (2, 65, 65, 4, 2, 16, true),
+            (1, 130, 130, 3, 3, 24, true),
+            (1, 70, 70, 4, 2, 256, true),
             // Blocks of 8 queries cut short, K slices of 32 features cut short.
-            (2, 7, 2, 2, 40),
-            (3, 33, 8, 2, 100),
+            (2, 7, 7, 2, 2, 40, true),
+            (3, 33, 33, 8, 2, 100, true),
+            // An encoder's attention over all keys, and a probe of one query reading many.
+            (2, 50, 50, 4, 4, 32, false),
+            (3, 1, 97, 2, 2, 64, false),
         ] {
             let q = uniform(9, "q", batch * seq * heads * d, 1.0);
-            let k = uniform(10, "k", batch * seq * kv * d, 1.0);
-            let v = uniform(11, "v", batch * seq * kv * d, 1.0);
+            let k = uniform(10, "k", batch * keys * kv * d, 1.0);
+            let v = uniform(11, "v", batch * keys * kv * d, 1.0);
             // Left padding on the first sequence, right padding on the last.
             let padded = |i: usize| {
-                (i < seq && i % seq < seq / 5)
-                    || (batch > 1 && i / seq == batch - 1 && i % seq + 3 >= seq)
+                (i < keys && i % keys < keys / 5)
+                    || (batch > 1 && i / keys == batch - 1 && i % keys + 3 >= keys)
             };
-            let valid: Vec<bool> = (0..batch * seq).map(|i| !padded(i)).collect();
-            let dims = cpu::attention::AttentionDims {
-                batch,
-                seq,
-                heads,
-                kv_heads: kv,
-                head_dim: d,
+            let valid: Vec<bool> = (0..batch * keys).map(|i| !padded(i)).collect();
+            let dims = if causal {
+                cpu::attention::AttentionDims::causal(batch, seq, heads, kv, d)
+            } else {
+                cpu::attention::AttentionDims::full(batch, seq, keys, heads, kv, d)
             };
             let scale = (d as f32).powf(-0.5);
             let mut want = vec![0.0f32; q.len()];
-            cpu::attention::causal_attention(&q, &k, &v, Some(&valid), dims, scale, &mut want);
+            cpu::attention::attention(&q, &k, &v, Some(&valid), dims, scale, &mut want);
             let mask: Vec<u32> = valid.iter().map(|&b| u32::from(b)).collect();
             let out = gpu.upload_guarded(&vec![0.0; q.len()], GUARD);
-            gpu::attention::causal_attention(
+            gpu::attention::attention(
                 &gpu,
                 &gpu.upload(&q),
                 &gpu.upload(&k),
@@ -323,7 +337,7 @@ fn attention_matches_cpu() {
             .unwrap();
             check(
                 &gpu,
-                &format!("attention(batch={batch}, seq={seq}, heads={heads}, kv={kv}, d={d})"),
+                &format!("attention(batch={batch}, seq={seq}, keys={keys}, heads={heads}, kv={kv}, d={d}, causal={causal})"),
                 &out,
                 &want,
                 TOL,

@@ -10,6 +10,7 @@ pub mod gpu;
 
 pub use cpu::Cpu;
 
+use cpu::activation::Gelu;
 use cpu::attention::{AttentionDims, ReadDims};
 use cpu::delta_rule::DeltaLayout;
 use cpu::norm::L2Groups;
@@ -70,6 +71,7 @@ pub trait Backend: Send + Sync {
     /// `gate = silu(gate) * up`.
     fn swiglu(&self, gate: &mut Self::Tensor, up: &Self::Tensor);
     fn silu(&self, x: &mut Self::Tensor);
+    fn gelu(&self, x: &mut Self::Tensor, kind: Gelu);
     /// `x = x * sigmoid(gate)`.
     fn sigmoid_gate(&self, x: &mut Self::Tensor, gate: &Self::Tensor);
     fn rms_norm(&self, x: &mut Self::Tensor, weight: &Self::Tensor, eps: f32, offset: f32);
@@ -103,7 +105,8 @@ pub trait Backend: Send + Sync {
         sin: &Self::Tensor,
     );
     #[allow(clippy::too_many_arguments)]
-    fn causal_attention(
+    /// Attention as `cpu::attention::attention`: causal or over all keys, as `dims` says.
+    fn attention(
         &self,
         q: &Self::Tensor,
         k: &Self::Tensor,

@@ -8,8 +8,12 @@ use crate::tensor::TensorError;
 pub enum ModelError {
     #[error(transparent)]
     Tensor(#[from] TensorError),
-    #[error("{path}: unknown model_type '{found}' (expected qwen3, qwen3_5 or qwen3_5_text)")]
-    UnknownModelType { path: PathBuf, found: String },
+    #[error("{path}: unknown model_type '{found}' (expected {expected})")]
+    UnknownModelType {
+        path: PathBuf,
+        found: String,
+        expected: &'static str,
+    },
     #[error("{path}: field '{field}': {reason}")]
     Config {
         path: PathBuf,

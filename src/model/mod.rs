@@ -2,12 +2,18 @@
 //! over `backend::Backend` (the CPU by default, a GPU with `Backbone::on`); `linear.rs` is the
 //! layer both use, `weights.rs` how checkpoint tensors are found.
 
+mod encoder;
 mod error;
+mod fields;
 mod glam;
 mod linear;
 mod qwen;
 mod weights;
 
+pub use encoder::{
+    Encoder, EncoderConfig, EncoderFamily, ImageOutput, Normalisation, TextConfig, TextOutput,
+    TowerConfig, VisionConfig,
+};
 pub use error::ModelError;
 pub use glam::{
     masked_mse, select_tokens, Glam, GlamBatch, GlamConfig, GlamContext, GlamOutput, GoalTokenizer,

@@ -82,3 +82,21 @@ pub fn erfc(x: f64) -> f64 {
             + t * (-0.284496736 + t * (1.421413741 + t * (-1.453152027 + t * 1.061405429))));
     poly * (-x * x).exp()
 }
+
+/// Where there is no GPU adapter: an error where CI requires one (GLAM_REQUIRE_GPU), else a
+/// skipped test that says so.
+pub fn skip_gpu(e: impl std::fmt::Display) {
+    assert!(
+        std::env::var_os("GLAM_REQUIRE_GPU").is_none(),
+        "GLAM_REQUIRE_GPU is set but there is no GPU adapter: {e}"
+    );
+    eprintln!("skipped: {e}");
+}
+
+/// Rewrites the JSON file at `path` through `edit`.
+pub fn edit_json(path: &std::path::Path, edit: impl FnOnce(&mut serde_json::Value)) {
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    edit(&mut json);
+    std::fs::write(path, serde_json::to_string_pretty(&json).unwrap()).unwrap();
+}

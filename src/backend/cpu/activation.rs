@@ -92,3 +92,54 @@ fn sigmoid_gate_block(x: &mut [f32], gate: &[f32]) {
 pub fn silu_inplace(x: &mut [f32]) {
     x.iter_mut().for_each(|v| *v = silu(*v));
 }
+
+/// The GELU forms of the encoders' MLPs, by their `hidden_act` names in `config.json`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Gelu {
+    /// `gelu_pytorch_tanh` (SigLIP): `x/2 (1 + tanh(sqrt(2/pi) (x + 0.044715 x^3)))`.
+    Tanh,
+    /// `gelu` (some CLIPs): `x/2 (1 + erf(x / sqrt 2))`.
+    Erf,
+    /// `quick_gelu` (OpenAI's CLIP): `x sigmoid(1.702 x)`.
+    Quick,
+}
+
+/// `tanh` through [`exp`] (vectorises; exact at the saturated ends, where `exp` overflows).
+#[inline]
+fn tanh(y: f32) -> f32 {
+    1.0 - 2.0 / (exp(2.0 * y) + 1.0)
+}
+
+/// `erf` by Abramowitz and Stegun 7.1.26: absolute error under 1.5e-7.
+#[inline]
+fn erf(x: f32) -> f32 {
+    let a = x.abs();
+    let t = 1.0 / (1.0 + 0.327_591_1 * a);
+    let poly = ((((1.061_405_4 * t - 1.453_152_1) * t + 1.421_413_8) * t - 0.284_496_74) * t
+        + 0.254_829_6)
+        * t;
+    (1.0 - poly * exp(-a * a)).copysign(x)
+}
+
+#[inline]
+pub fn gelu(x: f32, kind: Gelu) -> f32 {
+    match kind {
+        Gelu::Tanh => {
+            const C: f32 = 0.797_884_6; // sqrt(2 / pi)
+            0.5 * x * (1.0 + tanh(C * (x + 0.044_715 * x * x * x)))
+        }
+        Gelu::Erf => 0.5 * x * (1.0 + erf(x * std::f32::consts::FRAC_1_SQRT_2)),
+        Gelu::Quick => x * sigmoid(1.702 * x),
+    }
+}
+
+/// `x = gelu(x)` in place.
+pub fn gelu_inplace(x: &mut [f32], kind: Gelu) {
+    x.par_chunks_mut(PAR_CHUNK)
+        .for_each(|x| gelu_block(x, kind));
+}
+
+#[multiversion(targets = "simd")]
+fn gelu_block(x: &mut [f32], kind: Gelu) {
+    x.iter_mut().for_each(|v| *v = gelu(*v, kind));
+}

@@ -1,5 +1,6 @@
-//! Causal grouped-query attention with a key padding mask, blocked over queries so that each
-//! block's scores and weighted values are two GEMMs (not one query row at a time).
+//! Grouped-query attention with a key padding mask, causal (the decoders) or over every key (the
+//! encoders, and a probe reading patches), blocked over queries so that each block's scores and
+//! weighted values are two GEMMs (not one query row at a time).
 
 use multiversion::multiversion;
 use rayon::prelude::*;
@@ -7,23 +8,69 @@ use rayon::prelude::*;
 use super::activation::exp;
 use super::matmul::{matmul, Mat};
 
-/// Sizes of one attention call over a batch of sequences.
+/// Sizes of one attention call over a batch of sequences: `seq` queries and `keys` keys per
+/// sequence.
 #[derive(Clone, Copy, Debug)]
 pub struct AttentionDims {
     pub batch: usize,
     pub seq: usize,
+    pub keys: usize,
     pub heads: usize,
     pub kv_heads: usize,
     pub head_dim: usize,
+    /// Query `t` sees keys `s <= t` only (then `keys == seq`).
+    pub causal: bool,
+}
+
+impl AttentionDims {
+    /// Self-attention of a decoder: each token sees itself and the tokens before it.
+    pub fn causal(
+        batch: usize,
+        seq: usize,
+        heads: usize,
+        kv_heads: usize,
+        head_dim: usize,
+    ) -> Self {
+        Self {
+            batch,
+            seq,
+            keys: seq,
+            heads,
+            kv_heads,
+            head_dim,
+            causal: true,
+        }
+    }
+
+    /// `seq` queries per sequence over all `keys` keys of that sequence.
+    pub fn full(
+        batch: usize,
+        seq: usize,
+        keys: usize,
+        heads: usize,
+        kv_heads: usize,
+        head_dim: usize,
+    ) -> Self {
+        Self {
+            batch,
+            seq,
+            keys,
+            heads,
+            kv_heads,
+            head_dim,
+            causal: false,
+        }
+    }
 }
 
 /// Queries per block: scores of one block are `QUERY_BLOCK x seq` floats.
 const QUERY_BLOCK: usize = 64;
 
-/// `out[b, t, h] = softmax(scale * q[b, t, h] · k[b, s, h']ᵀ) v[b, s, h']` over keys `s <= t`
-/// with `key_valid[b, s]`, where `h' = h / (heads / kv_heads)`. Layouts are token-major:
-/// `q, out: [B*T, heads, D]`, `k, v: [B*T, kv_heads, D]`. A query with no valid key gets zeros.
-pub fn causal_attention(
+/// `out[b, t, h] = softmax(scale * q[b, t, h] · k[b, s, h']ᵀ) v[b, s, h']` over keys with
+/// `key_valid[b, s]` (and `s <= t` when causal), where `h' = h / (heads / kv_heads)`. Layouts
+/// are token-major: `q, out: [B*T, heads, D]`, `k, v: [B*S, kv_heads, D]` (`S = keys`),
+/// `key_valid: [B*S]`. A query with no valid key gets zeros.
+pub fn attention(
     q: &[f32],
     k: &[f32],
     v: &[f32],
@@ -35,9 +82,11 @@ pub fn causal_attention(
     let AttentionDims {
         batch,
         seq,
+        keys: key_len,
         heads,
         kv_heads,
         head_dim: d,
+        causal,
     } = dims;
     let group = heads / kv_heads;
     let blocks = seq.div_ceil(QUERY_BLOCK);
@@ -50,9 +99,10 @@ pub fn causal_attention(
         .map(|&(b, h, blk)| {
             let t0 = blk * QUERY_BLOCK;
             let rows = QUERY_BLOCK.min(seq - t0);
-            let keys = t0 + rows; // causal: no query of the block sees past its last row
+            // Causal: no query of the block sees past its last row.
+            let keys = if causal { t0 + rows } else { key_len };
             let qoff = (b * seq + t0) * q_rs + h * d;
-            let kvoff = b * seq * kv_rs + (h / group) * d;
+            let kvoff = b * key_len * kv_rs + (h / group) * d;
             let mut scores = vec![0.0f32; rows * keys];
             let kt = Mat {
                 data: &k[kvoff..],
@@ -74,9 +124,10 @@ pub fn causal_attention(
                 false,
                 false,
             );
-            let valid = key_valid.map(|m| &m[b * seq..(b + 1) * seq]);
+            let valid = key_valid.map(|m| &m[b * key_len..(b + 1) * key_len]);
             for (i, row) in scores.chunks_exact_mut(keys).enumerate() {
-                softmax_row(row, t0 + i, valid, scale);
+                let last = if causal { t0 + i } else { keys - 1 };
+                softmax_row(row, last, valid, scale);
             }
             let mut o = vec![0.0f32; rows * d];
             let vm = Mat {

@@ -4,7 +4,7 @@
 
 use rayon::prelude::*;
 
-use super::attention::{attention_read, causal_attention, AttentionDims, ReadDims};
+use super::attention::{attention, attention_read, AttentionDims, ReadDims};
 use super::delta_rule::{chunked, read, DeltaLayout, HeadDims, HeadInputs};
 use super::matmul::Precision;
 use super::norm::L2Groups;
@@ -114,6 +114,10 @@ impl Backend for Cpu {
         activation::silu_inplace(x);
     }
 
+    fn gelu(&self, x: &mut Vec<f32>, kind: activation::Gelu) {
+        activation::gelu_inplace(x, kind);
+    }
+
     fn sigmoid_gate(&self, x: &mut Vec<f32>, gate: &Vec<f32>) {
         activation::sigmoid_gate(x, gate);
     }
@@ -156,7 +160,7 @@ impl Backend for Cpu {
         rope::apply_rope(x, heads, d, half, cos, sin);
     }
 
-    fn causal_attention(
+    fn attention(
         &self,
         q: &Vec<f32>,
         k: &Vec<f32>,
@@ -166,7 +170,7 @@ impl Backend for Cpu {
         scale: f32,
     ) -> Result<Vec<f32>, GpuError> {
         let mut out = vec![0.0f32; dims.batch * dims.seq * dims.heads * dims.head_dim];
-        causal_attention(q, k, v, key_valid.as_deref(), dims, scale, &mut out);
+        attention(q, k, v, key_valid.as_deref(), dims, scale, &mut out);
         Ok(out)
     }
 

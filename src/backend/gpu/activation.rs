@@ -1,4 +1,7 @@
-//! Pointwise ops on the GPU (shaders/activation.wgsl): SwiGLU, the output gate, the residual add.
+//! Pointwise ops on the GPU (shaders/activation.wgsl): SwiGLU, the output gate, the residual add;
+//! SiLU and the GELUs in place (shaders/silu.wgsl, shaders/gelu.wgsl).
+
+use crate::backend::cpu::activation::Gelu;
 
 use super::device::{groups_1d, GpuBuffer, Shader};
 use super::Gpu;
@@ -47,6 +50,31 @@ pub fn add(gpu: &Gpu, a: &GpuBuffer, b: &GpuBuffer) {
 /// `a = a * b`.
 pub fn mul(gpu: &Gpu, a: &GpuBuffer, b: &GpuBuffer) {
     pointwise(gpu, "mul", a, b);
+}
+
+const GELU: Shader = Shader {
+    name: "gelu",
+    source: include_str!("../../../shaders/gelu.wgsl"),
+};
+
+/// `x = gelu(x)` in place, in the form `kind`.
+pub fn gelu(gpu: &Gpu, x: &GpuBuffer, kind: Gelu) {
+    let params = Params {
+        n: x.len as u32,
+        pad: [0; 3],
+    };
+    let entry = match kind {
+        Gelu::Tanh => "gelu_tanh",
+        Gelu::Erf => "gelu_erf",
+        Gelu::Quick => "quick_gelu",
+    };
+    gpu.dispatch(
+        GELU,
+        entry,
+        bytemuck::bytes_of(&params),
+        &[x],
+        groups_1d(x.len, 256),
+    );
 }
 
 const SILU: Shader = Shader {

@@ -1,4 +1,4 @@
-//! Causal GQA attention with a key mask and an online softmax, over blocks of query tokens
+//! GQA attention (causal or over all keys) with a key mask and an online softmax, over blocks of query tokens
 //! (shaders/attention.wgsl), and query reads, one query per workgroup
 //! (shaders/attention_read.wgsl).
 
@@ -25,12 +25,13 @@ struct Params {
     head_dim: u32,
     scale: f32,
     tokens: u32,
-    pad: [u32; 2],
+    keys: u32,
+    causal: u32,
 }
 
-/// As `cpu::attention::causal_attention`; `key_valid` holds one u32 per token (1 = valid).
+/// As `cpu::attention::attention`; `key_valid` holds one u32 per key (1 = valid).
 #[allow(clippy::too_many_arguments)]
-pub fn causal_attention(
+pub fn attention(
     gpu: &Gpu,
     q: &GpuBuffer,
     k: &GpuBuffer,
@@ -46,6 +47,15 @@ pub fn causal_attention(
             reason: format!("head_dim {} > {MAX_HEAD_DIM}", dims.head_dim),
         });
     }
+    if dims.keys == 0 || (dims.causal && dims.keys != dims.seq) {
+        return Err(GpuError::Unsupported {
+            op: "attention",
+            reason: format!(
+                "{} keys for {} queries (causal: {})",
+                dims.keys, dims.seq, dims.causal
+            ),
+        });
+    }
     let tokens = dims.batch * dims.seq;
     let params = Params {
         seq: dims.seq as u32,
@@ -54,7 +64,8 @@ pub fn causal_attention(
         head_dim: dims.head_dim as u32,
         scale,
         tokens: tokens as u32,
-        pad: [0; 2],
+        keys: dims.keys as u32,
+        causal: u32::from(dims.causal),
     };
     let blocks = dims.batch * dims.seq.div_ceil(QUERY_BLOCK);
     let groups = [

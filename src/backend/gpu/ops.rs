@@ -5,6 +5,7 @@
 use super::matmul::{GpuWeight, WeightStorage};
 use super::{activation, attention, conv, delta_rule, matmul, norm, rope};
 use super::{Gpu, GpuBuffer, GpuError};
+use crate::backend::cpu::activation::Gelu;
 use crate::backend::cpu::attention::{AttentionDims, ReadDims};
 use crate::backend::cpu::delta_rule::DeltaLayout;
 use crate::backend::cpu::norm::L2Groups;
@@ -103,6 +104,10 @@ impl Backend for Gpu {
         activation::silu(self, x);
     }
 
+    fn gelu(&self, x: &mut GpuBuffer, kind: Gelu) {
+        activation::gelu(self, x, kind);
+    }
+
     fn sigmoid_gate(&self, x: &mut GpuBuffer, gate: &GpuBuffer) {
         activation::sigmoid_gate(self, x, gate);
     }
@@ -141,7 +146,7 @@ impl Backend for Gpu {
         rope::apply_rope(self, x, heads, d, half, cos, sin);
     }
 
-    fn causal_attention(
+    fn attention(
         &self,
         q: &GpuBuffer,
         k: &GpuBuffer,
@@ -151,7 +156,7 @@ impl Backend for Gpu {
         scale: f32,
     ) -> Result<GpuBuffer, GpuError> {
         let out = self.output(dims.batch * dims.seq * dims.heads * dims.head_dim);
-        attention::causal_attention(self, q, k, v, key_valid, dims, scale, &out)?;
+        attention::attention(self, q, k, v, key_valid, dims, scale, &out)?;
         Ok(out)
     }
 

@@ -132,12 +132,12 @@ impl GlamConfig {
             ("d_w", cfg.d_w),
             ("d_a", cfg.d_a),
         ] {
-            if v == 0 || v > crate::model::qwen::MAX_SIZE {
+            if v == 0 || v > crate::model::fields::MAX_SIZE {
                 return Err(err(
                     field,
                     format!(
                         "must be a positive integer up to {}, found {v}",
-                        crate::model::qwen::MAX_SIZE
+                        crate::model::fields::MAX_SIZE
                     ),
                 ));
             }

@@ -36,9 +36,19 @@ impl GoalTokenizer {
 
     /// The ids of `text`, without special tokens.
     pub fn encode(&self, text: &str) -> Result<Vec<i64>, ModelError> {
+        self.encode_ids(text, false)
+    }
+
+    /// The ids of `text` with the special tokens the file's post-processor adds (an encoder's
+    /// start and end of text).
+    pub fn encode_special(&self, text: &str) -> Result<Vec<i64>, ModelError> {
+        self.encode_ids(text, true)
+    }
+
+    fn encode_ids(&self, text: &str, special: bool) -> Result<Vec<i64>, ModelError> {
         let enc = self
             .inner
-            .encode(text, false)
+            .encode(text, special)
             .map_err(|e| ModelError::Config {
                 path: self.path.clone(),
                 field: "tokenizer.json".into(),

@@ -112,14 +112,9 @@ impl<B: Backend> Attention<B> {
         // 1. Projections, norms and RoPE.
         let Projected { q, gate, k, v } = self.project(b, x, rows, &ctx.rope);
         // 2. Causal attention over valid keys.
-        let dims = AttentionDims {
-            batch: ctx.batch,
-            seq: ctx.seq,
-            heads: self.heads,
-            kv_heads: self.kv_heads,
-            head_dim: self.head_dim,
-        };
-        let out = b.causal_attention(&q, &k, &v, &ctx.key_valid, dims, self.scale())?;
+        let dims =
+            AttentionDims::causal(ctx.batch, ctx.seq, self.heads, self.kv_heads, self.head_dim);
+        let out = b.attention(&q, &k, &v, &ctx.key_valid, dims, self.scale())?;
         // 3. Gate and output projection.
         let cache = ctx.capture.then_some(LayerCache::Attention { k, v });
         Ok((self.finish(b, out, gate, rows), cache))

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde_json::Value;
 
+use crate::model::fields::{read_json, Fields};
 use crate::model::ModelError;
 
 /// The backbone families; they differ in norms, attention gating and mixers.
@@ -59,86 +60,10 @@ pub struct BackboneConfig {
     pub max_position_embeddings: Option<usize>,
 }
 
-/// Field access on one JSON object, with errors naming the file and the dotted field.
-#[derive(Clone, Copy)]
-struct Fields<'a> {
-    path: &'a Path,
-    prefix: &'a str,
-    obj: &'a Value,
-}
-
-impl Fields<'_> {
-    fn err(&self, field: &str, reason: impl Into<String>) -> ModelError {
-        ModelError::Config {
-            path: self.path.to_path_buf(),
-            field: format!("{}{field}", self.prefix),
-            reason: reason.into(),
-        }
-    }
-
-    fn get(&self, field: &str) -> Option<&Value> {
-        self.obj.get(field).filter(|v| !v.is_null())
-    }
-
-    fn usize(&self, field: &str) -> Result<usize, ModelError> {
-        match self.get(field) {
-            None => Err(self.err(field, "missing (expected a positive integer)")),
-            Some(v) => v
-                .as_u64()
-                .filter(|&n| n > 0 && n <= MAX_SIZE as u64)
-                .map(|n| n as usize)
-                .ok_or_else(|| {
-                    self.err(
-                        field,
-                        format!("expected a positive integer up to {MAX_SIZE}, found {v}"),
-                    )
-                }),
-        }
-    }
-
-    fn f64_or(&self, field: &str, default: Option<f64>) -> Result<f64, ModelError> {
-        match (self.get(field), default) {
-            (None, Some(d)) => Ok(d),
-            (None, None) => Err(self.err(field, "missing (expected a number)")),
-            (Some(v), _) => v
-                .as_f64()
-                .ok_or_else(|| self.err(field, format!("expected a number, found {v}"))),
-        }
-    }
-
-    fn bool_or(&self, field: &str, default: bool) -> Result<bool, ModelError> {
-        match self.get(field) {
-            None => Ok(default),
-            Some(v) => v
-                .as_bool()
-                .ok_or_else(|| self.err(field, format!("expected true or false, found {v}"))),
-        }
-    }
-
-    fn str_or<'b>(&'b self, field: &str, default: &'b str) -> Result<&'b str, ModelError> {
-        match self.get(field) {
-            None => Ok(default),
-            Some(v) => v
-                .as_str()
-                .ok_or_else(|| self.err(field, format!("expected a string, found {v}"))),
-        }
-    }
-}
-
 impl BackboneConfig {
     /// Reads `config.json` from a file.
     pub fn from_file(path: &Path) -> Result<Self, ModelError> {
-        let text =
-            std::fs::read_to_string(path).map_err(|source| crate::tensor::TensorError::Io {
-                path: path.to_path_buf(),
-                source,
-            })?;
-        let json: Value =
-            serde_json::from_str(&text).map_err(|e| crate::tensor::TensorError::Json {
-                path: path.to_path_buf(),
-                reason: e.to_string(),
-            })?;
-        Self::from_json(&json, path)
+        Self::from_json(&read_json(path)?, path)
     }
 
     /// Parses a `config.json` document; `path` is used in error messages.
@@ -170,6 +95,7 @@ impl BackboneConfig {
                 return Err(ModelError::UnknownModelType {
                     path: path.to_path_buf(),
                     found: other.to_string(),
+                    expected: "qwen3, qwen3_5 or qwen3_5_text",
                 })
             }
         };
@@ -318,10 +244,6 @@ impl BackboneConfig {
         }
     }
 }
-
-/// The largest size a config field may give (2^20): products of a few of them, the tensor
-/// shapes, cannot overflow.
-pub(crate) const MAX_SIZE: usize = 1 << 20;
 
 /// RoPE sections, each at most the `rot_dim / 2` frequencies they share out.
 pub(crate) fn check_sections(s: [usize; 3], rot_dim: usize) -> Result<[usize; 3], String> {

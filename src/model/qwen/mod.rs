@@ -12,6 +12,6 @@ mod mlp;
 mod norm;
 
 pub use backbone::{Backbone, BackboneOutput, ContextCache};
-pub(crate) use config::{check_sections, MAX_SIZE};
+pub(crate) use config::check_sections;
 pub use config::{BackboneConfig, Family, LayerKind, LinearAttentionConfig};
 pub use input::{BackboneInput, Tokens};
