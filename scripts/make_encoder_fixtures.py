@@ -13,6 +13,10 @@ vocabulary and the family's special-token template), and `cases.safetensors`:
   text_embeds_tokenized  the same for texts.json through the tokenizer, padded as the
                      processors pad (SigLIP to max_position_embeddings, CLIP to the longest)
   vision.hidden_states.K, text.hidden_states.K   transformers' output_hidden_states
+  rgb [2, 40, 40, 3] uint8 and rgb_wide [1, 30, 50, 3] uint8, with rgb_image_embeds,
+                     rgb_patch_features (rgb then rgb_wide): the same outputs from colour images,
+                     resized by PyTorch's bilinear interpolation (align_corners=False, no
+                     antialiasing) to the input size and normalised with the family's mean and std
 
 Run from the repository root with scripts/requirements.txt installed:
   python scripts/make_encoder_fixtures.py
@@ -79,6 +83,26 @@ def dense(model, family: str, pixels: torch.Tensor) -> torch.Tensor:
     return model.visual_projection(vm.post_layernorm(o))[:, 1:]
 
 
+MEAN_STD = {
+    "siglip": ([0.5, 0.5, 0.5], [0.5, 0.5, 0.5]),
+    "clip": ([0.48145466, 0.4578275, 0.40821073], [0.26862954, 0.26130258, 0.27577711]),
+}
+
+
+def pixels_of(rgb: torch.Tensor, family: str, size: int) -> torch.Tensor:
+    """uint8 [N, H, W, 3] as the engine's preprocessing makes them (docs/encoder.md)."""
+    x = rgb.permute(0, 3, 1, 2).double() / 255.0
+    x = torch.nn.functional.interpolate(x, size=(size, size), mode="bilinear", align_corners=False, antialias=False)
+    mean, std = (torch.tensor(v, dtype=torch.float64).view(1, 3, 1, 1) for v in MEAN_STD[family])
+    return ((x - mean) / std).float()
+
+
+def image_outputs(model, family: str, pixels: torch.Tensor):
+    vo = model.vision_model(pixel_values=pixels)
+    embeds = vo.pooler_output if family == "siglip" else model.visual_projection(vo.pooler_output)
+    return embeds, dense(model, family, pixels)
+
+
 def build(name: str, family: str, vision_act: str, text_act: str, seed: int) -> None:
     torch.manual_seed(seed)
     gen = torch.Generator().manual_seed(seed)
@@ -128,7 +152,14 @@ def build(name: str, family: str, vision_act: str, text_act: str, seed: int) -> 
             out = model.text_model(input_ids=enc["input_ids"], attention_mask=enc["attention_mask"])
             tokenized = model.text_projection(out.pooler_output)
         patches = dense(model, family, pixels)
+        rgb = torch.randint(0, 256, (2, 40, 40, 3), generator=gen, dtype=torch.uint8)
+        rgb_wide = torch.randint(0, 256, (1, 30, 50, 3), generator=gen, dtype=torch.uint8)
+        outs = [image_outputs(model, family, pixels_of(r, family, 40)) for r in (rgb, rgb_wide)]
     tensors = {
+        "rgb": rgb,
+        "rgb_wide": rgb_wide,
+        "rgb_image_embeds": torch.cat([o[0] for o in outs]),
+        "rgb_patch_features": torch.cat([o[1] for o in outs]),
         "pixel_values": pixels,
         "input_ids": ids,
         "image_embeds": image_embeds,

@@ -40,11 +40,7 @@ impl Perception {
         on_views: impl FnOnce(&[DepthView]),
     ) -> Result<Vec<Detection>, MemoryError> {
         let t = Instant::now();
-        let features = obs
-            .frames
-            .iter()
-            .map(|f| self.service.frame_features(f))
-            .collect::<Result<Vec<_>, _>>()?;
+        let features = self.service.frames_features(&obs.frames)?;
         timings.features_ms += t.elapsed().as_secs_f64() * 1e3;
         let t = Instant::now();
         let views: Vec<_> = obs

@@ -93,6 +93,32 @@ fn check_on<B: Backend>(name: &str, on: &str, enc: &Encoder<B>) {
     ));
     compare(&what, &pairs);
 
+    // Colour images through the engine's preprocessing (the same size, and a wider view that
+    // is resized), against PyTorch's interpolation and transformers' towers.
+    let (mut embeds, mut patches) = (Vec::new(), Vec::new());
+    for key in ["rgb", "rgb_wide"] {
+        let (shape, bytes) = (&t[key].shape, t[key].bytes());
+        let views: Vec<&[u8]> = bytes.chunks_exact(shape[1] * shape[2] * 3).collect();
+        let out = enc.encode_rgb(&views, shape[1], shape[2]).unwrap();
+        embeds.extend(out.embeds);
+        patches.extend(out.patches);
+    }
+    compare(
+        &what,
+        &[
+            (
+                "rgb_image_embeds".into(),
+                &embeds,
+                f32s(&t, "rgb_image_embeds"),
+            ),
+            (
+                "rgb_patch_features".into(),
+                &patches,
+                f32s(&t, "rgb_patch_features"),
+            ),
+        ],
+    );
+
     let ids = t["input_ids"].to_i64().unwrap();
     let text = enc.encode_ids(&ids.data, ids.shape[0], true).unwrap();
     let mut pairs: Vec<(String, &[f32], Vec<f32>)> = text
@@ -247,5 +273,30 @@ fn bad_inputs_are_errors() {
     assert!(
         msg.contains("text[0]") && msg.contains("22 tokens"),
         "{msg}"
+    );
+}
+
+/// A closed form of the dense recipe: where an image is one patch, the pooling head's softmax
+/// has one key, so SigLIP's patch feature is the image embedding itself.
+#[test]
+fn a_one_patch_siglip_image_has_its_embedding_as_its_patch_feature() {
+    let json = serde_json::json!({
+        "model_type": "siglip",
+        "vision_config": {"hidden_size": 32, "intermediate_size": 40, "num_hidden_layers": 2,
+                          "num_attention_heads": 4, "image_size": 8, "patch_size": 8},
+        "text_config": {"hidden_size": 32, "intermediate_size": 40, "num_hidden_layers": 1,
+                        "num_attention_heads": 4, "vocab_size": 10, "max_position_embeddings": 4},
+    });
+    let config =
+        glam_engine::model::EncoderConfig::from_json(&json, std::path::Path::new("inline"))
+            .unwrap();
+    let enc = Encoder::random(config, 3, glam_engine::tensor::WeightDtype::F32).unwrap();
+    let pixels = glam_engine::tensor::random::uniform(4, "px", 2 * 3 * 8 * 8, 1.0);
+    let out = enc.encode_pixels(&pixels, 2, false).unwrap();
+    let d = max_diff(&out.patches, &out.embeds);
+    assert!(d <= 1e-5, "patch feature vs embedding: max |diff| {d:.3e}");
+    assert!(
+        out.embeds.iter().any(|&x| x.abs() > 1e-3),
+        "a trivial embedding"
     );
 }

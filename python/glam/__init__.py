@@ -21,6 +21,11 @@
     glam.cli(["eval", "--agent", "frontier", "--out", "runs/x"])   # any glam command, in this process
     import glam.cluster                # glam eval / record / score over Ray (docs/cluster.md)
 
+    enc = glam.Encoder("siglip2-base-patch16-224", backend="auto")   # a SigLIP / SigLIP 2 / CLIP directory
+    out = enc.encode_images(rgb)     # uint8 [N, H, W, 3] -> {"embeds": [N, D], "patches": [N, G, G, D]}
+    text = enc.encode_text(["a chair"])   # [1, D], the same space
+    agent = glam.NavAgent(None, {"agent": "retrieval", "features": "siglip:siglip2-base-patch16-224"})
+
     m = glam.Memory(voxel_size=0.1, d_f=32); m.observe(observations, step=0)
     m.save("memory.bin"); glam.Memory.load("memory.bin"); m.render("memory.png")
 
@@ -39,6 +44,7 @@ key, a value of the wrong type or out of its domain raises ValueError naming the
 | backend | str | auto | cpu, gpu or auto: where the model runs |
 | precision | str | f32 | f32 or bf16: how the CPU path's linear layers multiply (bf16 is a CPU path: auto then picks the CPU) |
 | max_range | float > 0 | 10.0 | metres of depth fused into the memory |
+| features | str | provided | provided (each observation brings `features` and the first its `goal_feature`), or siglip:DIR / clip:DIR: the agent runs that encoder on the observations' `rgb` and on the goal text, on `backend` (D_f is the encoder's; a model must have been trained on it) |
 | replan_every | int >= 1 | 10 | ask the explorer for a new subgoal at least this often (steps) |
 | history_every | int >= 1 | 5 | record map tokens into the model's history every this many steps |
 | stop_radius | float > 0 | 0.95 | STOP within this distance (m) of the nearest point seen on the verified goal, with it in view |
@@ -82,14 +88,14 @@ V views (the built-in rig has four: front, left, back, right), each H x W pixels
 | depth | float32 [V, H, W] | metres along the camera's optical axis (z), 0 or NaN where nothing was measured |
 | intrinsics | float32 [V, 4] | fx, fy, cx, cy in pixels |
 | camera_to_robot | float32 [V, 4, 4] | each camera's pose in the robot frame (row-major homogeneous). Robot frame: x forward, y left, z up, origin on the floor under the robot. Camera frame: OpenCV, x right, y down, z forward |
-| features | float32 [V, ceil(H/s), ceil(W/s), D_f] | visual features per cell of s x s pixels (s = feature_stride), from the deployment's encoder; copied once per step into the engine (which keeps its own), a memcpy per view when the array is C-contiguous |
+| features | float32 [V, ceil(H/s), ceil(W/s), D_f] | visual features per cell of s x s pixels (s = feature_stride), from the deployment's encoder (not given to an agent that runs its own, config features siglip:DIR / clip:DIR); copied once per step into the engine (which keeps its own), a memcpy per view when the array is C-contiguous |
 | feature_stride | int (default 1) | s: 1 for per-pixel features, 14 or 16 for a ViT's patches |
 | detections | list of dicts (optional) | {"view": int, "category": str, "confidence": float, and "mask": bool [H, W] or "pixels": row-major pixel indices}; a category names the goal when it equals the goal ignoring case (equal, or equal after Unicode lowercasing: "Chair" is the goal "chair") |
 | goal | str | the goal category (NavAgent only), matched to detections ignoring case as above; the text itself is what the model's tokenizer reads |
-| goal_feature | float32 [D_f] | the goal text's feature from the same encoder (NavAgent only) |
+| goal_feature | float32 [D_f] | the goal text's feature from the same encoder (NavAgent only; not with an encoder of its own) |
 | collided | bool (optional) | the last forward step was blocked |
 | step | int >= 0 (optional, default 0) | the observation's index in the episode: 0 after a reset, one more per action, as `Sim` returns it; the agent counts its own steps and does not need it |
-| rgb | uint8 [V, H, W, 3] (optional) | colour images (the agent does not need them) |
+| rgb | uint8 [V, H, W, 3] (optional) | colour images: needed by an agent that runs its own encoder, not read otherwise |
 
 `Sim` also returns `done` and `instances` (uint32 [V, H, W], the simulator's instance ids; 0 is
 nothing, `sim.categories()` names the others). Its detections' categories are lowercase.
@@ -126,13 +132,13 @@ glam` works without it.
   when the step budget (`sim.max_steps`) is spent; reward 1.0 on a successful STOP, else 0.0;
   info["metrics"] is `sim.metrics()`.
 """
-from ._glam import Context, Memory, NavAgent, Predictor, Sim, __version__, cli
+from ._glam import Context, Encoder, Memory, NavAgent, Predictor, Sim, __version__, cli
 
 #: The actions, in the order of `SimEnv`'s action indices.
 ACTIONS = ("move_forward", "turn_left", "turn_right", "stop")
 
 # Not SimEnv: `from glam import *` would then need gymnasium.
-__all__ = ["Predictor", "Context", "Memory", "NavAgent", "Sim", "ACTIONS", "cli", "__version__"]
+__all__ = ["Predictor", "Context", "Encoder", "Memory", "NavAgent", "Sim", "ACTIONS", "cli", "__version__"]
 
 
 def __getattr__(name: str):

@@ -9,7 +9,8 @@ use glam_engine::nav::{
     build_agent, memory_sizes, Agent, AgentConfig, AgentKind, NavAgent as Engine, PlaceScore,
     Timings,
 };
-use glam_engine::robot::ProvidedFeatures;
+use glam_engine::model::FeatureSource;
+use glam_engine::robot::{FeatureService, ProvidedFeatures};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict};
@@ -18,7 +19,7 @@ use crate::arrays::value_error;
 use crate::observation::{action_name, parse};
 
 /// The config keys that choose the agent and its perception.
-const KEYS: [&str; 4] = ["agent", "backend", "precision", "max_range"];
+const KEYS: [&str; 5] = ["agent", "backend", "precision", "max_range", "features"];
 
 /// The config keys of `glam_engine::nav::AgentConfig`'s fields, in its order.
 const SETTINGS: [&str; 26] = [
@@ -53,7 +54,10 @@ const SETTINGS: [&str; 26] = [
 #[pyclass(module = "glam._glam", unsendable)]
 pub struct NavAgent {
     agent: Engine,
-    features: ProvidedFeatures,
+    /// The features handed in with each observation; None where the agent runs its encoder.
+    features: Option<ProvidedFeatures>,
+    /// `config['features']`: 'provided', or the encoder it runs ('siglip:DIR', 'clip:DIR').
+    source: String,
     d_f: usize,
     goal: Option<String>,
     kind: String,
@@ -251,6 +255,8 @@ fn text(config: Option<&Bound<'_, PyDict>>, key: &str, default: &str) -> PyResul
 impl NavAgent {
     /// `config`: `agent` (one of glam_engine::nav::AgentKind but the oracle; default 'glam'), `backend`
     /// ('cpu', 'gpu', 'auto'; default 'auto'), `max_range` (metres of depth used; default 10),
+    /// `features` ('provided', the default: handed in with each observation; or 'siglip:DIR' /
+    /// 'clip:DIR', an encoder the agent runs on the observation's `rgb`, on `backend`),
     /// and any setting of glam_engine::nav::AgentConfig by its name (see the package's docstring).
     /// `model_dir` may be None for the agents without a model (D_f = 32 then).
     #[new]
@@ -287,13 +293,39 @@ impl NavAgent {
             )),
             None => None,
         };
-        let (d_f, ..) = memory_sizes(glam.as_deref());
-        let features = ProvidedFeatures::new(d_f);
+        let source = text(config, "features", "provided")?;
+        let (features, service): (_, Box<dyn FeatureService + Send>) = match source.as_str() {
+            "provided" => {
+                let (d_f, ..) = memory_sizes(glam.as_deref());
+                let p = ProvidedFeatures::new(d_f);
+                (Some(p.clone()), Box::new(p))
+            }
+            s => match FeatureSource::parse(s) {
+                Ok(FeatureSource::Encoder { family, dir }) => {
+                    let enc = crate::encoder::load(&dir, Some(family), &backend)?;
+                    (None, enc.service())
+                }
+                _ => {
+                    return Err(PyValueError::new_err(format!(
+                        "config: features {s:?}: expected 'provided', 'siglip:DIR' or 'clip:DIR'"
+                    )))
+                }
+            },
+        };
+        let d_f = service.d_f();
+        if let Some(g) = &glam {
+            if g.config.d_f != d_f {
+                return Err(PyValueError::new_err(format!(
+                    "config: features {source:?} gives D_f = {d_f}, the model takes {}",
+                    g.config.d_f
+                )));
+            }
+        }
         let agent_kind: AgentKind = kind.parse().map_err(value_error)?;
         let mut agent = build_agent(
             agent_kind,
             &glam,
-            Box::new(features.clone()),
+            service,
             max_range,
             None,
             None,
@@ -309,6 +341,7 @@ impl NavAgent {
         Ok(Self {
             agent,
             features,
+            source,
             d_f,
             goal: None,
             kind,
@@ -327,7 +360,7 @@ impl NavAgent {
     /// One step: the observation dict in, the action out ('move_forward', 'turn_left',
     /// 'turn_right' or 'stop').
     fn act(&mut self, observations: &Bound<'_, PyDict>) -> PyResult<&'static str> {
-        let p = parse(observations, self.d_f)?;
+        let p = parse(observations, self.features.as_ref().map(|_| self.d_f))?;
         let goal = p.goal.ok_or_else(|| {
             PyValueError::new_err("observation has no 'goal' (the goal category as text)")
         })?;
@@ -339,30 +372,36 @@ impl NavAgent {
             )))
             }
             None => {
-                let feature = p.goal_feature.ok_or_else(|| {
-                    PyValueError::new_err(
-                        "observation has no 'goal_feature' (the goal text's feature, [D_f])",
-                    )
-                })?;
-                self.features.give_goal(feature).map_err(value_error)?;
+                if let Some(features) = &self.features {
+                    let feature = p.goal_feature.ok_or_else(|| {
+                        PyValueError::new_err(
+                            "observation has no 'goal_feature' (the goal text's feature, [D_f])",
+                        )
+                    })?;
+                    features.give_goal(feature).map_err(value_error)?;
+                }
                 self.agent.reset(&goal).map_err(value_error)?;
                 self.goal = Some(goal);
                 (self.steps, self.start) = (0, self.agent.timings());
             }
         }
-        self.features.give_frames(p.features).map_err(value_error)?;
+        if let Some(features) = &self.features {
+            features.give_frames(p.features).map_err(value_error)?;
+        }
         let action = self.agent.act(&p.obs).map_err(value_error)?;
         self.steps += 1;
         Ok(action_name(action))
     }
 
-    /// The effective settings: `agent`, `backend`, `precision`, `max_range` and every AgentConfig field.
+    /// The effective settings: `agent`, `backend`, `precision`, `max_range`, `features` and every
+    /// AgentConfig field.
     fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         d.set_item("agent", &self.kind)?;
         d.set_item("backend", &self.backend)?;
         d.set_item("precision", &self.precision)?;
         d.set_item("max_range", short(self.agent.perception.max_range))?;
+        d.set_item("features", &self.source)?;
         settings(&d, &self.agent.config)?;
         Ok(d)
     }

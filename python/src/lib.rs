@@ -5,6 +5,7 @@
 
 mod agent;
 mod arrays;
+mod encoder;
 mod memory;
 mod observation;
 mod predictor;
@@ -33,6 +34,7 @@ fn _glam(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<predictor::Context>()?;
     m.add_class::<memory::Memory>()?;
     m.add_class::<agent::NavAgent>()?;
+    m.add_class::<encoder::Encoder>()?;
     m.add_class::<sim::Sim>()?;
     m.add_function(wrap_pyfunction!(cli, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -76,7 +76,7 @@ impl Memory {
         observation: &Bound<'py, PyDict>,
         step: u64,
     ) -> PyResult<Bound<'py, PyList>> {
-        let p = parse(observation, self.memory.voxels.d_f)?;
+        let p = parse(observation, Some(self.memory.voxels.d_f))?;
         self.features.give_frames(p.features).map_err(value_error)?;
         let mut timings = Timings::default();
         let dets = self

@@ -66,8 +66,9 @@ fn optional<'py>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<Option<Bound<'py
     Ok(d.get_item(key)?.filter(|v| !v.is_none()))
 }
 
-/// Reads an observation dict for a model of `d_f` features.
-pub fn parse(d: &Bound<'_, PyDict>, d_f: usize) -> PyResult<Parsed> {
+/// Reads an observation dict whose features have `d_f` dims (None: it has none, the reader
+/// encodes its `rgb`).
+pub fn parse(d: &Bound<'_, PyDict>, d_f: Option<usize>) -> PyResult<Parsed> {
     let (_, pose) = f32s(
         "pose",
         &need(d, "pose", "x, y (m), yaw (rad) in the map frame")?,
@@ -101,25 +102,36 @@ pub fn parse(d: &Bound<'_, PyDict>, d_f: usize) -> PyResult<Parsed> {
         )?,
         &[Some(v), Some(4), Some(4)],
     )?;
-    let stride: usize = match optional(d, "feature_stride")? {
-        Some(s) => s.extract()?,
-        None => 1,
+    // The features of each frame, where they come with the observation (`d_f`: None where the
+    // agent computes them itself from `rgb`).
+    let (stride, feats) = match d_f {
+        Some(d_f) => {
+            let stride: usize = match optional(d, "feature_stride")? {
+                Some(s) => s.extract()?,
+                None => 1,
+            };
+            if stride == 0 {
+                return Err(PyValueError::new_err("feature_stride: must be >= 1"));
+            }
+            let (fh, fw) = (h.div_ceil(stride), w.div_ceil(stride));
+            // One copy of the features, straight into the maps the engine takes (it takes
+            // owned vectors: `ProvidedFeatures::give_frames`).
+            let (_, feats) = f32_views(
+                "features",
+                &need(
+                    d,
+                    "features",
+                    "[V, ceil(H/stride), ceil(W/stride), D_f] float32",
+                )?,
+                &[Some(v), Some(fh), Some(fw), Some(d_f)],
+            )?;
+            (stride, feats)
+        }
+        None => {
+            need(d, "rgb", "uint8 [V, H, W, 3]: the agent's encoder reads the colour images")?;
+            (1, vec![])
+        }
     };
-    if stride == 0 {
-        return Err(PyValueError::new_err("feature_stride: must be >= 1"));
-    }
-    let (fh, fw) = (h.div_ceil(stride), w.div_ceil(stride));
-    // One copy of the features, straight into the maps the engine takes (it takes owned
-    // vectors: `ProvidedFeatures::give_frames`).
-    let (_, feats) = f32_views(
-        "features",
-        &need(
-            d,
-            "features",
-            "[V, ceil(H/stride), ceil(W/stride), D_f] float32",
-        )?,
-        &[Some(v), Some(fh), Some(fw), Some(d_f)],
-    )?;
     let rgb: Option<Vec<u8>> = match optional(d, "rgb")? {
         Some(a) => {
             let a = a
@@ -159,7 +171,11 @@ pub fn parse(d: &Bound<'_, PyDict>, d_f: usize) -> PyResult<Parsed> {
     }
     let features = feats
         .into_iter()
-        .map(|data| FeatureMap { stride, d_f, data })
+        .map(|data| FeatureMap {
+            stride,
+            d_f: d_f.unwrap_or_default(),
+            data,
+        })
         .collect();
     let mut detections = vec![];
     if let Some(list) = optional(d, "detections")? {
@@ -221,7 +237,7 @@ pub fn parse(d: &Bound<'_, PyDict>, d_f: usize) -> PyResult<Parsed> {
         }
     }
     let goal_feature = match optional(d, "goal_feature")? {
-        Some(g) => Some(f32s("goal_feature", &g, &[Some(d_f)])?.1),
+        Some(g) => Some(f32s("goal_feature", &g, &[d_f])?.1),
         None => None,
     };
     Ok(Parsed {

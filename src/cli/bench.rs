@@ -20,6 +20,13 @@ pub struct Args {
     /// A backbone config.json, for a benchmark at real sizes with random weights.
     #[arg(long, requires = "random_weights")]
     config: Option<PathBuf>,
+    /// A vision-language encoder's config.json (SigLIP, SigLIP 2, CLIP): time its feature step,
+    /// --images views through the vision tower, with random weights.
+    #[arg(long, requires = "random_weights", conflicts_with_all = ["model", "config"])]
+    encoder: Option<PathBuf>,
+    /// Views per encoder step.
+    #[arg(long, default_value_t = 4, requires = "encoder")]
+    images: usize,
     #[arg(long)]
     random_weights: bool,
     /// Context tokens per prediction.
@@ -55,6 +62,19 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
         return super::bench_gemm::run(config, args.tokens, args.runs, args.json.as_deref());
     }
     let backend = super::select_backend(args.backend)?;
+    if let Some(config) = &args.encoder {
+        if args.images == 0 {
+            return Err("--images must be at least 1".into());
+        }
+        let settings = super::bench_encoder::Settings {
+            config,
+            images: args.images,
+            runs: args.runs,
+            warmup: args.warmup,
+            json: args.json.as_deref(),
+        };
+        return super::bench_encoder::run(settings, backend);
+    }
     let (backbone, source) = match (&args.model, &args.config) {
         (Some(dir), _) => (Backbone::load(dir)?, dir.display().to_string()),
         (None, Some(cfg)) => {

@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use super::eval::{load_model, make_agent};
 use super::BackendChoice;
 use crate::eval::return_demo;
+use crate::model::FeatureSource;
 use crate::nav::AgentKind;
 use crate::sim::{generate, EpisodeSet, Homes, SimConfig, Simulator, Split, Summary};
 
@@ -29,10 +30,13 @@ pub struct Args {
     out: PathBuf,
     #[arg(long, value_enum, env = "GLAM_BACKEND", default_value = "auto")]
     backend: BackendChoice,
+    /// The visual features, as `glam eval --features` takes them.
+    #[arg(long, value_parser = super::features::parse, default_value = "synthetic")]
+    features: FeatureSource,
 }
 
 pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
-    let loaded = load_model(&[args.agent], &args.model, args.backend)?;
+    let loaded = load_model(&[args.agent], &args.model, args.backend, &args.features)?;
     let episodes = match &args.episodes {
         Some(p) => EpisodeSet::load(p)?.episodes,
         None => generate(Split::Val, Homes::Easy, args.episode + 8, args.seed, 0.88),

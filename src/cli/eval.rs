@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use super::BackendChoice;
 use crate::eval::{paired, run, write, Paired, ProgressLog};
-use crate::model::Glam;
+use crate::model::{FeatureSource, Glam, SharedEncoder};
 use crate::nav::{
     build_agent, memory_sizes, AgentConfig, AgentKind, NavAgent, NavError, PlaceScore,
 };
@@ -51,6 +51,11 @@ pub struct Args {
     pictures: usize,
     #[arg(long, value_enum, env = "GLAM_BACKEND", default_value = "auto")]
     backend: BackendChoice,
+    /// The visual features: synthetic (the simulator's, of the episode's scene), or a
+    /// vision-language encoder run on the frames' RGB, siglip:DIR (SigLIP, SigLIP 2) or
+    /// clip:DIR, a Hugging Face model directory.
+    #[arg(long, value_parser = super::features::parse, default_value = "synthetic")]
+    features: FeatureSource,
     /// Continue an interrupted run in --out: the episodes each agent's `progress.jsonl` holds
     /// are not run again (same episodes, agents and model as the first run).
     #[arg(long)]
@@ -188,8 +193,8 @@ impl Tuning {
     }
 }
 
-/// The agent `kind` for the episode `sim` was just reset to, with the synthetic feature service
-/// of its scene and `tuning`'s settings.
+/// The agent `kind` for the episode `sim` was just reset to, with `tuning`'s settings and the
+/// command's feature service: its encoder, or the synthetic features of the episode's scene.
 pub(crate) fn make_agent(
     kind: AgentKind,
     loaded: &Loaded,
@@ -198,15 +203,21 @@ pub(crate) fn make_agent(
     tuning: &Tuning,
 ) -> Result<NavAgent, NavError> {
     let glam = &loaded.glam;
-    let (d_f, ..) = memory_sizes(glam.as_deref());
-    let mut service = SyntheticFeatures::new(d_f, 1);
-    if let Some(scene) = sim.scene() {
-        service.set_scene(scene);
-    }
+    let service = match &loaded.encoder {
+        Some(encoder) => encoder.service(),
+        None => {
+            let (d_f, ..) = memory_sizes(glam.as_deref());
+            let mut service = SyntheticFeatures::new(d_f, 1);
+            if let Some(scene) = sim.scene() {
+                service.set_scene(scene);
+            }
+            Box::new(service)
+        }
+    };
     let mut agent = build_agent(
         kind,
         glam,
-        Box::new(service),
+        service,
         config.rig.max_depth,
         Some(sim),
         loaded.fusion.clone(),
@@ -220,6 +231,8 @@ pub(crate) fn make_agent(
 pub(crate) struct Loaded {
     pub glam: Option<Arc<Glam>>,
     pub fusion: Option<Arc<crate::backend::gpu::Gpu>>,
+    /// The encoder of `--features`, where one is chosen.
+    pub encoder: Option<SharedEncoder>,
     backend: Option<super::Selected>,
 }
 
@@ -229,6 +242,7 @@ impl Loaded {
         Self {
             glam: None,
             fusion: None,
+            encoder: None,
             backend: None,
         }
     }
@@ -248,9 +262,10 @@ pub(crate) fn load_model(
     kinds: &[AgentKind],
     model: &std::path::Path,
     choice: BackendChoice,
+    features: &FeatureSource,
 ) -> Result<Loaded, Box<dyn Error>> {
     let needs = kinds.iter().any(|k| k.needs_model());
-    if !needs && !matches!(choice, BackendChoice::Gpu) {
+    if !needs && !matches!(choice, BackendChoice::Gpu) && *features == FeatureSource::Synthetic {
         return Ok(Loaded::nothing());
     }
     let backend = super::select_backend(choice)?;
@@ -265,16 +280,30 @@ pub(crate) fn load_model(
         (super::Selected::Gpu(g), BackendChoice::Gpu) => Some(g.clone()),
         _ => None,
     };
+    let encoder = super::features::load(features, &backend)?;
+    if let (Some(e), Some(g)) = (&encoder, &glam) {
+        if e.config().embed_dim != g.config.d_f {
+            return Err(format!(
+                "--features gives D_f = {}, but {} takes D_f = {} (a model trained on these \
+                 features is needed; the baselines take any D_f)",
+                e.config().embed_dim,
+                model.display(),
+                g.config.d_f
+            )
+            .into());
+        }
+    }
     Ok(Loaded {
         glam,
         fusion,
+        encoder,
         backend: Some(backend),
     })
 }
 
 pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
     let kinds = &args.agent;
-    let loaded = load_model(kinds, &args.model, args.backend)?;
+    let loaded = load_model(kinds, &args.model, args.backend, &args.features)?;
     let episodes = match &args.episodes {
         Some(path) => EpisodeSet::load(path)?.episodes,
         None => generate(

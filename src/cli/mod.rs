@@ -3,11 +3,13 @@
 mod ask;
 mod backbone;
 mod bench;
+mod bench_encoder;
 mod bench_gemm;
 mod compare;
 mod demo;
 mod devices;
 mod eval;
+mod features;
 mod memory;
 mod predict;
 mod record;
@@ -99,7 +101,7 @@ static PROFILE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::n
 /// `--precision`, set once before the command runs.
 static PRECISION: std::sync::OnceLock<Precision> = std::sync::OnceLock::new();
 
-fn precision() -> Precision {
+pub(crate) fn precision() -> Precision {
     PRECISION.get().copied().unwrap_or_default()
 }
 

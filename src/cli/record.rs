@@ -160,7 +160,12 @@ pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
     let relabel = args.relabel.then_some(cfg.f * 8);
     let loaded = match args.agent {
         Actor::Expert => super::eval::Loaded::nothing(),
-        Actor::Agent(kind) => super::eval::load_model(&[kind], &args.model, args.backend)?,
+        Actor::Agent(kind) => super::eval::load_model(
+            &[kind],
+            &args.model,
+            args.backend,
+            &crate::model::FeatureSource::Synthetic,
+        )?,
     };
     let set = EpisodeSet::load(&args.episodes)?;
     std::fs::create_dir_all(&args.out)?;

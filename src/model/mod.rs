@@ -11,8 +11,8 @@ mod qwen;
 mod weights;
 
 pub use encoder::{
-    Encoder, EncoderConfig, EncoderFamily, ImageOutput, Normalisation, TextConfig, TextOutput,
-    TowerConfig, VisionConfig,
+    Encoder, EncoderConfig, EncoderFamily, EncoderFeatures, FeatureSource, ImageOutput,
+    Normalisation, SharedEncoder, TextConfig, TextOutput, TowerConfig, VisionConfig,
 };
 pub use error::ModelError;
 pub use glam::{

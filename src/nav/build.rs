@@ -158,7 +158,13 @@ pub fn build_agent(
     sim: Option<&Simulator>,
     fusion: Option<Arc<Gpu>>,
 ) -> Result<NavAgent, NavError> {
-    let (d_f, h, n, token_size) = memory_sizes(glam.as_deref());
+    let (model_d_f, h, n, token_size) = memory_sizes(glam.as_deref());
+    // Without a model the memory takes the service's features, whatever their width.
+    let d_f = if glam.is_some() {
+        model_d_f
+    } else {
+        service.d_f()
+    };
     let policy = glam
         .as_ref()
         .map(|g| g.config.token_policy())

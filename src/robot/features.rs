@@ -27,6 +27,11 @@ pub trait FeatureService {
     fn d_f(&self) -> usize;
     /// Per-pixel features of one frame.
     fn frame_features(&mut self, frame: &CameraFrame) -> Result<FeatureMap, FeatureError>;
+    /// The features of one observation's frames, in their order: one call, so that a service
+    /// can run them as one batch (an encoder).
+    fn frames_features(&mut self, frames: &[CameraFrame]) -> Result<Vec<FeatureMap>, FeatureError> {
+        frames.iter().map(|f| self.frame_features(f)).collect()
+    }
     /// The feature of a goal description, comparable by cosine with frame features.
     fn text_feature(&mut self, text: &str) -> Result<Vec<f32>, FeatureError>;
 }

@@ -105,13 +105,13 @@ pub enum Gelu {
 }
 
 /// `tanh` through [`exp`] (vectorises; exact at the saturated ends, where `exp` overflows).
-#[inline]
+#[inline(always)]
 fn tanh(y: f32) -> f32 {
     1.0 - 2.0 / (exp(2.0 * y) + 1.0)
 }
 
 /// `erf` by Abramowitz and Stegun 7.1.26: absolute error under 1.5e-7.
-#[inline]
+#[inline(always)]
 fn erf(x: f32) -> f32 {
     let a = x.abs();
     let t = 1.0 / (1.0 + 0.327_591_1 * a);
@@ -121,7 +121,7 @@ fn erf(x: f32) -> f32 {
     (1.0 - poly * exp(-a * a)).copysign(x)
 }
 
-#[inline]
+#[inline(always)]
 pub fn gelu(x: f32, kind: Gelu) -> f32 {
     match kind {
         Gelu::Tanh => {
@@ -139,7 +139,12 @@ pub fn gelu_inplace(x: &mut [f32], kind: Gelu) {
         .for_each(|x| gelu_block(x, kind));
 }
 
+// One loop per form, so that each is vectorised with its form inlined.
 #[multiversion(targets = "simd")]
 fn gelu_block(x: &mut [f32], kind: Gelu) {
-    x.iter_mut().for_each(|v| *v = gelu(*v, kind));
+    match kind {
+        Gelu::Tanh => x.iter_mut().for_each(|v| *v = gelu(*v, Gelu::Tanh)),
+        Gelu::Erf => x.iter_mut().for_each(|v| *v = gelu(*v, Gelu::Erf)),
+        Gelu::Quick => x.iter_mut().for_each(|v| *v = gelu(*v, Gelu::Quick)),
+    }
 }

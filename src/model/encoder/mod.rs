@@ -6,6 +6,7 @@
 mod config;
 mod layers;
 mod pixels;
+mod service;
 mod text;
 mod vision;
 
@@ -14,6 +15,7 @@ use std::sync::Arc;
 
 pub use config::{EncoderConfig, EncoderFamily, TextConfig, TowerConfig, VisionConfig};
 pub use pixels::Normalisation;
+pub use service::{EncoderFeatures, FeatureSource, SharedEncoder};
 pub use text::TextOutput;
 pub use vision::ImageOutput;
 
