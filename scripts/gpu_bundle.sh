@@ -43,12 +43,12 @@ cp "$loader" "$out/lib/libvulkan.so.1"
 # What the test binaries read, found through GLAM_ROOT (tests/common/mod.rs).
 cp -r tests/fixtures "$out/tests/"
 # The trained models (glam_parity checks every one present) and the configs the benchmarks
-# build, without their training records. Not glam-hard-256 (19 MB) nor glam-hard: the limit
+# build (the backbones', the encoder's), without their training records. Not glam-hard-256 (19 MB) nor glam-hard: the limit
 # cannot hold them, glam-hard has glam-tiny's config.json (the same kernels at the same shapes)
 # and glam-hard-256 the same kernels at other widths; CI's software adapter checks both against
 # PyTorch on every commit.
 mkdir -p "$out/models"
-for m in models/glam-* models/qwen3_5-0.8b models/qwen3-0.6b; do
+for m in models/glam-* models/qwen3_5-0.8b models/qwen3-0.6b models/siglip2-base-patch16-224; do
   case $m in models/glam-hard | models/glam-hard-256) continue ;; esac
   mkdir -p "$out/$m"
   find "$m" -maxdepth 1 -type f -exec cp {} "$out/$m/" \;

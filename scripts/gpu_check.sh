@@ -90,6 +90,14 @@ if [ $has_torch = 1 ]; then
   torch 4096 float32
   torch 4096 bfloat16
 fi
+# The encoder's feature step (four 224 x 224 views), with its GPU op profile, and transformers'.
+enc=models/siglip2-base-patch16-224/config.json
+step glam-encoder 60 bin/glam --profile bench --encoder "$enc" --random-weights --runs 10 \
+  --backend gpu --json "$out/glam-encoder.json"
+if [ $has_torch = 1 ]; then
+  step torch-encoder 60 "$py" scripts/bench_transformers.py --config "$enc" --images 4 --runs 10 \
+    --device cuda --json "$out/torch-encoder.json"
+fi
 "$py" scripts/gpu_summary.py "$out" > "$out/summary.md" 2>&1 || echo "summary failed: see $out/summary.md"
 cat "$out/summary.md"
 exit $tests_rc

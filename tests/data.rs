@@ -9,6 +9,7 @@ use glam_engine::data::{
     Reveal, Revealed, SliceConfig, SlicedSample, QUERY_RADIUS,
 };
 use glam_engine::memory::{Memory, MemoryConfig};
+use glam_engine::model::{EncoderFamily, FeatureSource};
 use glam_engine::nav::AgentConfig;
 use glam_engine::perception::Perception;
 use glam_engine::planner::map_frontier;
@@ -42,6 +43,48 @@ fn recording(name: &str) -> (PathBuf, Simulator, glam_engine::sim::Episode) {
     let path = tmp(name);
     record_expert(&mut sim, &ep, &map_config(), &path).unwrap();
     (path, sim, ep)
+}
+
+/// A map of an encoder's features (the tiny SigLIP of tests/fixtures/encoder) is recorded with
+/// the encoder named, rebuilt by the reader from the recorded colour images to the recorder's
+/// digest at every step, and differs from the synthetic features' map.
+#[test]
+fn a_recording_of_encoder_features_rebuilds_from_its_colour_images() {
+    let dir = std::fs::canonicalize(common::fixtures().join("encoder/siglip")).unwrap();
+    let map = MapConfig {
+        features: FeatureSource::Encoder {
+            family: EncoderFamily::Siglip,
+            dir: dir.clone(),
+        },
+        ..MapConfig::new(64, 0.1, 10.0)
+    };
+    let ep = generate(Split::Val, Homes::Easy, 1, 21, 0.88).remove(0);
+    let path = tmp("encoder.mcap");
+    record_expert(&mut Simulator::new(small()), &ep, &map, &path).unwrap();
+    let rec = Recording::read(&path).unwrap();
+    assert_eq!(rec.d_f, 64);
+    assert_eq!(
+        rec.features.to_string(),
+        format!("siglip:{}", dir.display())
+    );
+    assert!(rec.steps.iter().all(|s| !s.tokens.centers.is_empty()));
+    // The goal's feature is the encoder's text embedding of the goal.
+    let enc = glam_engine::model::Encoder::load(&dir).unwrap();
+    assert_eq!(rec.goal_feature, enc.encode_text(&[&ep.goal]).unwrap());
+    // A D_f the encoder does not give is refused by name.
+    let wrong = MapConfig {
+        d_f: 8,
+        ..map.clone()
+    };
+    let err = record_expert(
+        &mut Simulator::new(small()),
+        &ep,
+        &wrong,
+        &tmp("wrong.mcap"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("D_f = 64"), "{err}");
 }
 
 #[test]
@@ -270,6 +313,7 @@ fn scripted() -> Recording {
         steps,
         d_f: 1,
         token_size: 0.2,
+        features: Default::default(),
         goal_feature: vec![1.0],
     }
 }

@@ -264,6 +264,16 @@ pub(crate) fn load_model(
     choice: BackendChoice,
     features: &FeatureSource,
 ) -> Result<Loaded, Box<dyn Error>> {
+    let oracle_map = [AgentKind::OracleMap, AgentKind::OracleMapBest];
+    if let Some(k) = kinds.iter().find(|k| oracle_map.contains(k)) {
+        if *features != FeatureSource::Synthetic {
+            return Err(format!(
+                "agent {k} takes the simulator's synthetic features (its truth is the scene's, \
+                 fused from them): not --features {features}"
+            )
+            .into());
+        }
+    }
     let needs = kinds.iter().any(|k| k.needs_model());
     if !needs && !matches!(choice, BackendChoice::Gpu) && *features == FeatureSource::Synthetic {
         return Ok(Loaded::nothing());

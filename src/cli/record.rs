@@ -11,7 +11,7 @@ use crate::data::{
     merge_parts, record_episode, record_expert, slice, slice_part, DataError, MapConfig,
     QuerySampling, Reveal, Revealed, SliceConfig, QUERY_RADIUS,
 };
-use crate::model::{GlamConfig, GoalTokenizer};
+use crate::model::{FeatureSource, GlamConfig, GoalTokenizer, SharedEncoder};
 use crate::nav::AgentKind;
 use crate::sim::{EpisodeSet, SimConfig, Simulator};
 
@@ -28,6 +28,11 @@ pub struct RecordArgs {
     /// The model whose sizes (D_f, token voxel) the derived map features take.
     #[arg(long, default_value = "models/glam-tiny")]
     model: PathBuf,
+    /// The visual features, as `glam eval --features` takes them. With an encoder the map's D_f
+    /// is the encoder's, and the recording names the encoder's directory (by its absolute path):
+    /// a reader rebuilds the map by running it on the CPU.
+    #[arg(long, value_parser = super::features::parse, default_value = "synthetic")]
+    features: crate::model::FeatureSource,
     /// Label an agent's own states with the expert's walk from each (DAgger): the slicer takes
     /// its waypoints from there. Such recordings are a data set of their own.
     #[arg(long)]
@@ -158,19 +163,32 @@ pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
     }
     // Long enough for the model's F waypoints at the slicer's largest default interval.
     let relabel = args.relabel.then_some(cfg.f * 8);
+    let features = match &args.features {
+        FeatureSource::Encoder { family, dir } => FeatureSource::Encoder {
+            family: *family,
+            dir: std::fs::canonicalize(dir).unwrap_or_else(|_| dir.clone()),
+        },
+        other => other.clone(),
+    };
+    let d_f = match &features {
+        FeatureSource::Synthetic => cfg.d_f,
+        FeatureSource::Encoder { family, dir } => {
+            SharedEncoder::cached_cpu(*family, dir)?.config().embed_dim
+        }
+    };
     let loaded = match args.agent {
         Actor::Expert => super::eval::Loaded::nothing(),
-        Actor::Agent(kind) => super::eval::load_model(
-            &[kind],
-            &args.model,
-            args.backend,
-            &crate::model::FeatureSource::Synthetic,
-        )?,
+        Actor::Agent(kind) => {
+            super::eval::load_model(&[kind], &args.model, args.backend, &features)?
+        }
     };
     let set = EpisodeSet::load(&args.episodes)?;
     std::fs::create_dir_all(&args.out)?;
     let sim_config = SimConfig::default();
-    let map = MapConfig::new(cfg.d_f, cfg.token_size, sim_config.rig.max_depth);
+    let map = MapConfig {
+        features,
+        ..MapConfig::new(d_f, cfg.token_size, sim_config.rig.max_depth)
+    };
     let final_path = |id: &str| args.out.join(format!("{id}.mcap"));
     let (i, n) = args.shard.unwrap_or((0, 1));
     let todo: Vec<_> = crate::data::part(&set.episodes, i, n)

@@ -6,10 +6,11 @@
 //! and the check says whether it is the one the recorder had, bit for bit.
 
 use crate::memory::{Memory, MemoryConfig};
+use crate::model::{FeatureSource, SharedEncoder};
 use crate::nav::AgentConfig;
 use crate::perception::Perception;
 use crate::planner::{map_frontier, MapFrontier};
-use crate::robot::{Observation, Pose};
+use crate::robot::{FeatureService, Observation, Pose};
 use crate::sim::{Scene, Simulator, SyntheticFeatures, CELL};
 use crate::tokens::{map_tokens, StepTokens};
 
@@ -17,9 +18,13 @@ use crate::tokens::{map_tokens, StepTokens};
 pub const FULL_MAP_SPACING: f32 = 1.0;
 
 /// The perception that made a recording's map: the simulator's synthetic features of the
-/// episode's scene, fused into a fresh memory.
+/// episode's scene, or an encoder's of the frames' colour images, fused into a fresh memory.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MapConfig {
+    /// Where the features come from (recordings from before encoders: synthetic). An
+    /// encoder's map is rebuilt by running it on the CPU, so the reader needs its directory.
+    #[serde(default)]
+    pub features: FeatureSource,
     pub d_f: usize,
     pub voxel_size: f32,
     /// The side of a map token's voxel.
@@ -37,6 +42,7 @@ impl MapConfig {
     /// from the recording's first observation.
     pub fn new(d_f: usize, token_size: f32, max_range: f32) -> Self {
         Self {
+            features: FeatureSource::Synthetic,
             d_f,
             voxel_size: MemoryConfig::default().voxel_size,
             token_size,
@@ -47,14 +53,32 @@ impl MapConfig {
     }
 
     /// The recorder's perception of `scene`, the same for the reader.
-    pub fn perception(&self, scene: &Scene) -> Perception {
-        let mut service = SyntheticFeatures::new(self.d_f, 1);
-        service.set_scene(scene);
-        Perception {
-            service: Box::new(service),
+    pub fn perception(&self, scene: &Scene) -> Result<Perception, String> {
+        let service: Box<dyn FeatureService + Send> = match &self.features {
+            FeatureSource::Synthetic => {
+                let mut service = SyntheticFeatures::new(self.d_f, 1);
+                service.set_scene(scene);
+                Box::new(service)
+            }
+            FeatureSource::Encoder { family, dir } => {
+                let e = SharedEncoder::cached_cpu(*family, dir)
+                    .map_err(|e| format!("the map's features {}: {e}", self.features))?;
+                if e.config().embed_dim != self.d_f {
+                    return Err(format!(
+                        "the map's features {} have D_f = {}, the map {}",
+                        self.features,
+                        e.config().embed_dim,
+                        self.d_f
+                    ));
+                }
+                e.service()
+            }
+        };
+        Ok(Perception {
+            service,
             max_range: self.max_range,
             mask_stride: self.mask_stride,
-        }
+        })
     }
 
     pub fn memory(&self) -> Memory {
@@ -75,7 +99,7 @@ impl MapConfig {
     /// `oracle-map` and of the slicer's `--reveal scene`. None where `sim` holds no episode.
     pub fn full_map(&self, sim: &Simulator) -> Option<StepTokens> {
         let (scene, grid) = (sim.scene()?, sim.grid()?);
-        let mut perception = self.perception(scene);
+        let mut perception = self.perception(scene).ok()?;
         let mut memory = self.memory();
         let step = (FULL_MAP_SPACING / CELL).round().max(1.0) as usize;
         let mut seen = 0u32;

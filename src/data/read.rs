@@ -17,6 +17,7 @@ use super::foxglove::{self as fg, Message};
 use super::map::{digest, MapConfig};
 use super::topics::{self, semantic_id, STEP_NS};
 use super::DataError;
+use crate::model::FeatureSource;
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct RecordedStep {
@@ -40,6 +41,8 @@ pub struct Recording {
     pub steps: Vec<RecordedStep>,
     pub d_f: usize,
     pub token_size: f32,
+    /// The features the recording's map was made with.
+    pub features: FeatureSource,
     /// The goal's text feature from the recording's perception (what an agent's memory is
     /// compared with).
     pub goal_feature: Vec<f32>,
@@ -53,6 +56,8 @@ const MAX_SIDE: u32 = 4096;
 struct FrameParts {
     calibration: Option<fg::CameraCalibration>,
     depth: Option<fg::RawImage>,
+    /// Kept only where the map's features are an encoder's, which reads the colour images.
+    rgb: Option<fg::RawImage>,
     semantics: Option<fg::RawImage>,
     camera_to_robot: Option<Isometry3<f32>>,
 }
@@ -173,11 +178,18 @@ impl Recording {
                         .collect::<Result<Vec<_>, DataError>>()?;
                     walks.insert(step, poses);
                 }
-                (_, Some((view, kind @ ("depth" | "semantics" | "calibration")))) => {
+                (_, Some((view, kind @ ("depth" | "semantics" | "calibration" | "rgb")))) => {
+                    let encoder = map
+                        .as_ref()
+                        .is_some_and(|m: &MapConfig| m.features != FeatureSource::Synthetic);
+                    if kind == "rgb" && !encoder {
+                        continue;
+                    }
                     let parts = frames.entry((step, view.to_string())).or_default();
                     let image = || fg::RawImage::decode(&*m.data).map_err(|e| err(e.to_string()));
                     match kind {
                         "depth" => parts.depth = Some(image()?),
+                        "rgb" => parts.rgb = Some(image()?),
                         "semantics" => parts.semantics = Some(image()?),
                         _ => {
                             parts.calibration = Some(
@@ -197,7 +209,9 @@ impl Recording {
             return Err(topic_err(topics::POSE, "no steps".into()));
         }
         let scene = Scene::generate(episode.scene_seed, episode.homes);
-        let mut perception = map.perception(&scene);
+        let mut perception = map
+            .perception(&scene)
+            .map_err(|e| topic_err(topics::MAP_CONFIG, e))?;
         let goal_feature = perception
             .service
             .text_feature(&episode.goal)
@@ -270,6 +284,7 @@ impl Recording {
             steps,
             d_f: map.d_f,
             token_size: map.token_size,
+            features: map.features.clone(),
             goal_feature,
         })
     }
@@ -403,6 +418,11 @@ fn frame(view: &str, p: FrameParts) -> Result<CameraFrame, (String, String)> {
         .chunks_exact(2)
         .map(|c| semantic_id(u16::from_le_bytes([c[0], c[1]])))
         .collect();
+    // Read where an encoder's map needs it (the message loop keeps it only then).
+    let rgb = match p.rgb {
+        Some(img) => image("rgb", Some(img), "rgb8", 3)?,
+        None => vec![],
+    };
     Ok(CameraFrame {
         name: view.to_string(),
         intrinsics,
@@ -413,7 +433,7 @@ fn frame(view: &str, p: FrameParts) -> Result<CameraFrame, (String, String)> {
             )
         })?,
         depth,
-        rgb: vec![],
+        rgb,
         instances: Some(instances),
     })
 }

@@ -405,7 +405,9 @@ pub fn record_episode(
         &serde_json::to_value(&map).map_err(|e| DataError::file(path, e))?,
     )?;
     let (lo, hi) = ([-1.0, -1.0], [scene.size[0] + 1.0, scene.size[1] + 1.0]);
-    let mut perception = map.perception(scene);
+    let mut perception = map
+        .perception(scene)
+        .map_err(|e| DataError::file(path, e))?;
     let mut memory = map.memory();
     let mut seen = BTreeSet::new();
     let mut visited = vec![];

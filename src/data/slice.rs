@@ -190,9 +190,12 @@ pub fn scene_map(rec: &Recording) -> Result<StepTokens, DataError> {
     let mut sim = Simulator::new(SimConfig::default());
     sim.reset(&rec.episode)
         .map_err(|e| DataError::file(&rec.path, format!("its episode {}: {e}", rec.episode.id)))?;
-    MapConfig::new(rec.d_f, rec.token_size, sim.config.rig.max_depth)
-        .full_map(&sim)
-        .ok_or_else(|| DataError::file(&rec.path, "its episode's scene could not be seen"))
+    MapConfig {
+        features: rec.features.clone(),
+        ..MapConfig::new(rec.d_f, rec.token_size, sim.config.rig.max_depth)
+    }
+    .full_map(&sim)
+    .ok_or_else(|| DataError::file(&rec.path, "its episode's scene could not be seen"))
 }
 
 /// The samples of one recording at `interval`: one per step t with t - (H-1) d >= 0 and

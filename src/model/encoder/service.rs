@@ -25,6 +25,35 @@ pub enum FeatureSource {
     },
 }
 
+impl std::fmt::Display for FeatureSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Synthetic => write!(f, "synthetic"),
+            Self::Encoder { family, dir } => {
+                let name = match family {
+                    EncoderFamily::Siglip => "siglip",
+                    EncoderFamily::Clip => "clip",
+                };
+                write!(f, "{name}:{}", dir.display())
+            }
+        }
+    }
+}
+
+// As its text: a recording's map config names the features its map was made with.
+impl serde::Serialize for FeatureSource {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&self.to_string())
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for FeatureSource {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(d)?;
+        Self::parse(&text).map_err(serde::de::Error::custom)
+    }
+}
+
 impl FeatureSource {
     /// `synthetic`, `siglip:DIR` or `clip:DIR`.
     pub fn parse(s: &str) -> Result<Self, String> {
@@ -78,6 +107,24 @@ impl SharedEncoder {
             Some(g) => Self::Gpu(Arc::new(encoder.on(g))),
             None => Self::Cpu(Arc::new(encoder.on(Arc::new(cpu)))),
         })
+    }
+
+    /// The checkpoint in `dir` on the CPU at f32, loaded once per process and shared: the
+    /// encoder of a recording's map, which its recorder and every reader rebuild alike.
+    pub fn cached_cpu(family: EncoderFamily, dir: &std::path::Path) -> Result<Self, ModelError> {
+        type Cache = std::sync::Mutex<std::collections::HashMap<(PathBuf, bool), SharedEncoder>>;
+        static CACHE: std::sync::OnceLock<Cache> = std::sync::OnceLock::new();
+        let key = (dir.to_path_buf(), family == EncoderFamily::Clip);
+        let cache = CACHE.get_or_init(Default::default);
+        if let Some(e) = cache.lock().unwrap_or_else(|p| p.into_inner()).get(&key) {
+            return Ok(e.clone());
+        }
+        let e = Self::load(family, dir, None, Cpu::default())?;
+        cache
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .insert(key, e.clone());
+        Ok(e)
     }
 
     pub fn config(&self) -> &super::EncoderConfig {
