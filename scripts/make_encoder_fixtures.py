@@ -109,8 +109,13 @@ def build(name: str, family: str, vision_act: str, text_act: str, seed: int) -> 
     text = dict(
         vocab_size=len(WORDS), hidden_size=48, intermediate_size=80, num_hidden_layers=2,
         num_attention_heads=4, max_position_embeddings=12, hidden_act=text_act,
-        pad_token_id=0, eos_token_id=3, bos_token_id=1,
+        eos_token_id=3, bos_token_id=1,
     )
+    # SigLIP's pad_token_id stays the config's default (1), which is not the tokenizer's pad
+    # token: the processor pads with the tokenizer's (<pad>, 0), as SigLIP 2's checkpoints do
+    # (their config names none, the default 1 is their <eos>).
+    if family == "clip":
+        text["pad_token_id"] = 0
     vision = dict(
         hidden_size=64, intermediate_size=96, num_hidden_layers=3, num_attention_heads=4,
         image_size=40, patch_size=8, hidden_act=vision_act,
@@ -127,7 +132,7 @@ def build(name: str, family: str, vision_act: str, text_act: str, seed: int) -> 
     d.mkdir(parents=True, exist_ok=True)
     model.save_pretrained(d)
     tok = tokenizer(family)
-    tok.backend_tokenizer.save(str(d / "tokenizer.json"))
+    tok.save_pretrained(d)  # tokenizer.json, and tokenizer_config.json naming the pad token
 
     pixels = torch.randn(3, 3, 40, 40, generator=gen)
     # Texts as the tokenizers end them; CLIP's pools at the end-of-text token, the second

@@ -32,7 +32,37 @@ pub struct Encoder<B: Backend = Cpu> {
     vision: VisionTower<B>,
     text: TextTower<B>,
     tokenizer: Option<Arc<GoalTokenizer>>,
+    /// What texts are padded with: the tokenizer's pad token, as the processors pad, else the
+    /// config's `pad_token_id`.
+    pad_id: i64,
     normalisation: Normalisation,
+}
+
+/// The tokenizer's pad token: `tokenizer_config.json`'s `pad_token` (a string or an added-token
+/// object), else the padding of `tokenizer.json`. SigLIP 2's configs name no `pad_token_id`, and
+/// `transformers`' default (1) is their end-of-text token, while the processor pads with
+/// `<pad>` (0).
+fn pad_token(dir: &Path, tok: &GoalTokenizer) -> Result<Option<i64>, ModelError> {
+    let path = dir.join("tokenizer_config.json");
+    if path.exists() {
+        let json = crate::model::fields::read_json(&path)?;
+        let token = match json.get("pad_token") {
+            Some(serde_json::Value::String(s)) => Some(s.as_str()),
+            Some(v) => v.get("content").and_then(|c| c.as_str()),
+            None => None,
+        };
+        if let Some(token) = token {
+            return tok
+                .token_id(token)
+                .map(Some)
+                .ok_or_else(|| ModelError::Config {
+                    path,
+                    field: "pad_token".into(),
+                    reason: format!("{token:?} is not in tokenizer.json's vocabulary"),
+                });
+        }
+    }
+    Ok(tok.pad_id())
 }
 
 impl Encoder {
@@ -45,7 +75,11 @@ impl Encoder {
         let mut enc = Self::new(config, &Weights::new(&ckpt))?;
         let tok = dir.join("tokenizer.json");
         if tok.exists() {
-            enc.tokenizer = Some(Arc::new(GoalTokenizer::from_file(&tok)?));
+            let tokenizer = GoalTokenizer::from_file(&tok)?;
+            if let Some(id) = pad_token(dir, &tokenizer)? {
+                enc.pad_id = id;
+            }
+            enc.tokenizer = Some(Arc::new(tokenizer));
         }
         enc.normalisation =
             Normalisation::from_dir(dir, enc.config.family, enc.config.vision.num_channels)?;
@@ -64,6 +98,7 @@ impl Encoder {
     fn new(config: EncoderConfig, w: &Weights) -> Result<Self, ModelError> {
         let normalisation = Normalisation::of(config.family, config.vision.num_channels);
         Ok(Self {
+            pad_id: config.text.pad_token_id as i64,
             vision: VisionTower::new(&config, w)?,
             text: TextTower::new(&config, w)?,
             config,
@@ -81,6 +116,7 @@ impl Encoder {
             text: self.text.on(&*backend),
             backend,
             tokenizer: self.tokenizer.clone(),
+            pad_id: self.pad_id,
             normalisation: self.normalisation.clone(),
         }
     }
@@ -131,8 +167,8 @@ impl<B: Backend> Encoder<B> {
         self.text.forward(&self.backend, ids, batch, states)
     }
 
-    /// Texts through `tokenizer.json` as the processors call it: SigLIP's padded (or cut) to
-    /// `max_position_embeddings` with the pad token, CLIP's to the longest of the batch (its
+    /// Texts through `tokenizer.json` as the processors call it: SigLIP's padded to
+    /// `max_position_embeddings` with the tokenizer's pad token, CLIP's to the longest of the batch (its
     /// causal tower never looks past the end-of-text token it pools at).
     pub fn encode_text(&self, texts: &[&str]) -> Result<Vec<f32>, ModelError> {
         let tok = self.tokenizer.as_ref().ok_or_else(|| {
@@ -162,7 +198,7 @@ impl<B: Backend> Encoder<B> {
             ));
         }
         for s in &mut seqs {
-            s.resize(len, t.pad_token_id as i64);
+            s.resize(len, self.pad_id);
         }
         Ok(self.encode_ids(&seqs.concat(), texts.len(), false)?.embeds)
     }

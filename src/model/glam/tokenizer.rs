@@ -7,6 +7,8 @@ use crate::model::ModelError;
 pub struct GoalTokenizer {
     path: PathBuf,
     inner: tokenizers::Tokenizer,
+    /// The pad token the file's own padding names, where it names one.
+    pad_id: Option<u32>,
 }
 
 impl GoalTokenizer {
@@ -24,6 +26,7 @@ impl GoalTokenizer {
         // transformers' fast tokenizer pads and truncates only when a call asks it to, whatever
         // the file says; so does this one. A file's fixed padding of 10^10 would otherwise be
         // allocated on every encode.
+        let pad_id = inner.get_padding().map(|p| p.pad_id);
         inner.with_padding(None);
         inner
             .with_truncation(None)
@@ -31,7 +34,18 @@ impl GoalTokenizer {
         Ok(Self {
             path: path.to_path_buf(),
             inner,
+            pad_id,
         })
+    }
+
+    /// The pad token of the file's padding settings, where it has them.
+    pub fn pad_id(&self) -> Option<i64> {
+        self.pad_id.map(i64::from)
+    }
+
+    /// The id of `token` in the vocabulary (added tokens included).
+    pub fn token_id(&self, token: &str) -> Option<i64> {
+        self.inner.token_to_id(token).map(i64::from)
     }
 
     /// The ids of `text`, without special tokens.
