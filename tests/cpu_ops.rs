@@ -125,7 +125,14 @@ fn matmul_strided_matches_naive() {
 
 #[test]
 fn linear_over_every_dtype_matches_naive() {
-    let (m, n, k) = (37, 600, 70); // n spans more than one widened block of 512 rows
+    // n spans more than one widened block of 512 rows; m both orders of the product.
+    for m in [37, 530] {
+        linear_over_every_dtype(m);
+    }
+}
+
+fn linear_over_every_dtype(m: usize) {
+    let (n, k) = (600, 70);
     let x = uniform(4, "x", m * k, 1.0);
     let w32 = uniform(5, "w", n * k, 0.2);
     let bias = uniform(6, "bias", n, 1.0);

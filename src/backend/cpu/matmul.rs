@@ -150,9 +150,8 @@ pub fn linear(x: &[f32], m: usize, w: &Weight, bias: Option<&[f32]>, y: &mut [f3
     } else {
         x
     };
-    let lhs = Mat::rows(x, k);
     if let Some(wf) = w.as_f32() {
-        matmul(m, n, k, lhs, Mat::transposed(wf, k), y, n, false, true);
+        weight_product(x, m, k, wf, n, y, 0);
     } else {
         let mut block = vec![0.0f32; WIDEN_ROWS.min(n) * k];
         for r0 in (0..n).step_by(WIDEN_ROWS) {
@@ -162,17 +161,7 @@ pub fn linear(x: &[f32], m: usize, w: &Weight, bias: Option<&[f32]>, y: &mut [f3
                 .par_chunks_mut(WIDEN_TASK)
                 .enumerate()
                 .for_each(|(i, part)| w.read_f32(r0 * k + i * WIDEN_TASK, part));
-            matmul(
-                m,
-                rows,
-                k,
-                lhs,
-                Mat::transposed(block, k),
-                &mut y[r0..],
-                n,
-                false,
-                true,
-            );
+            weight_product(x, m, k, block, n, y, r0);
         }
     }
     if let Some(b) = bias {
@@ -182,6 +171,47 @@ pub fn linear(x: &[f32], m: usize, w: &Weight, bias: Option<&[f32]>, y: &mut [f3
             }
         }
     }
+}
+
+/// Up to this many rows, a linear layer's product is taken as `w · xᵀ` and transposed into
+/// place: on this project's 2-core AVX-512 machine 1.05 to 1.9 times faster than `x · wᵀ` from
+/// 200 to 512 rows, 2.6 to 4.2 times at 4 to 64 (query reads), a wash from 784 rows on
+/// (`cargo bench --bench linear`, docs/performance.md). The two orders round differently;
+/// `tests/cpu_ops.rs` checks both against f64.
+const TRANSPOSED_MAX_ROWS: usize = 512;
+/// Output rows per task of the transposition.
+const TRANSPOSE_ROWS: usize = 16;
+
+/// `y[:, col0 .. col0 + rows] = x[m, k] · w[rows, k]ᵀ`, `y` row-major with `n` columns.
+fn weight_product(x: &[f32], m: usize, k: usize, w: &[f32], n: usize, y: &mut [f32], col0: usize) {
+    let rows = w.len() / k;
+    if m > TRANSPOSED_MAX_ROWS {
+        let (lhs, rhs) = (Mat::rows(x, k), Mat::transposed(w, k));
+        return matmul(m, rows, k, lhs, rhs, &mut y[col0..], n, false, true);
+    }
+    let mut t = vec![0.0f32; rows * m];
+    matmul(
+        rows,
+        m,
+        k,
+        Mat::rows(w, k),
+        Mat::transposed(x, k),
+        &mut t,
+        m,
+        false,
+        true,
+    );
+    y.par_chunks_mut(TRANSPOSE_ROWS * n)
+        .enumerate()
+        .for_each(|(b, out)| {
+            let j0 = b * TRANSPOSE_ROWS;
+            for (jj, row) in out.chunks_mut(n).enumerate() {
+                let j = j0 + jj;
+                for (i, v) in row[col0..col0 + rows].iter_mut().enumerate() {
+                    *v = t[i * m + j];
+                }
+            }
+        });
 }
 
 /// `x` rounded to bf16 (to nearest even), kept as f32 values.
