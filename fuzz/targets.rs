@@ -8,7 +8,7 @@ use glam_engine::data::{
     samples, QuerySampling, Recording, Reveal, Revealed, SliceConfig, QUERY_RADIUS,
 };
 use glam_engine::memory::Memory;
-use glam_engine::model::{Glam, GlamBatch, GlamConfig};
+use glam_engine::model::{Encoder, Glam, GlamBatch, GlamConfig};
 use glam_engine::sim::EpisodeSet;
 use glam_engine::tokens::lod::HistoryLayout;
 use glam_engine::tokens::{map_tokens, TokenHistory, TokenPolicy};
@@ -65,6 +65,17 @@ pub fn root() -> PathBuf {
 fn model_file(file: &Path) -> Result<(), String> {
     let dir = file.parent().expect("the scratch model folder");
     Glam::load(dir).map(|_| ()).map_err(|e| e.to_string())
+}
+
+/// A file of a scratch copy of the tiny SigLIP of tests/fixtures/encoder (with a
+/// preprocessor_config.json), loaded whole and run on a text and a small image.
+fn encoder_file(file: &Path) -> Result<(), String> {
+    let dir = file.parent().expect("the scratch encoder folder");
+    let enc = Encoder::load(dir).map_err(|e| e.to_string())?;
+    enc.encode_text(&["a chair"]).map_err(|e| e.to_string())?;
+    enc.encode_rgb(&[&[128u8; 6 * 5 * 3]], 6, 5)
+        .map(|_| ())
+        .map_err(|e| e.to_string())
 }
 
 /// tokenizer.json, loaded with the model and then used on a goal.
@@ -192,9 +203,49 @@ pub const TARGETS: &[Target] = &[
         run: memory,
         mend: Some(mend_crc),
     },
+    Target {
+        name: "encoder_config_json",
+        file: "encoder/config.json",
+        run: encoder_file,
+        mend: None,
+    },
+    Target {
+        name: "encoder_preprocessor_json",
+        file: "encoder/preprocessor_config.json",
+        run: encoder_file,
+        mend: None,
+    },
+    Target {
+        name: "encoder_tokenizer_config_json",
+        file: "encoder/tokenizer_config.json",
+        run: encoder_file,
+        mend: None,
+    },
 ];
 
-/// A scratch folder holding a copy of models/glam-tiny under `model/`, for the model targets.
+/// The files of the scratch encoder folder and where they are copied from.
+const ENCODER_FILES: [(&str, &str); 5] = [
+    ("config.json", "tests/fixtures/encoder/siglip/config.json"),
+    (
+        "model.safetensors",
+        "tests/fixtures/encoder/siglip/model.safetensors",
+    ),
+    (
+        "tokenizer.json",
+        "tests/fixtures/encoder/siglip/tokenizer.json",
+    ),
+    (
+        "tokenizer_config.json",
+        "tests/fixtures/encoder/siglip/tokenizer_config.json",
+    ),
+    (
+        "preprocessor_config.json",
+        "fuzz/seeds/preprocessor_config.json",
+    ),
+];
+
+/// A scratch folder holding a copy of models/glam-tiny under `model/`, for the model targets,
+/// and of the tiny SigLIP under `encoder/`, for the encoder targets.
 pub fn scratch(tag: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("glam-fuzz-{tag}-{}", std::process::id()));
     let model = dir.join("model");
@@ -209,16 +260,19 @@ pub fn scratch(tag: &str) -> PathBuf {
         std::fs::copy(root().join("models/glam-tiny").join(f), model.join(f))
             .expect("copy glam-tiny");
     }
+    let encoder = dir.join("encoder");
+    std::fs::create_dir_all(&encoder).expect("scratch folder");
+    for (f, from) in ENCODER_FILES {
+        std::fs::copy(root().join(from), encoder.join(f)).expect("copy the tiny SigLIP");
+    }
     dir
 }
 
 /// Runs `target` on `bytes` in `scratch` and puts the scratch file back as it was (the model
-/// targets share one model folder).
+/// targets share one model folder, the encoder targets another).
 pub fn run(target: &Target, scratch: &Path, bytes: &[u8]) -> Result<(), String> {
     let path = scratch.join(target.file);
-    let original = target
-        .file
-        .starts_with("model/")
+    let original = (target.file.starts_with("model/") || target.file.starts_with("encoder/"))
         .then(|| std::fs::read(&path).expect("scratch model file"));
     std::fs::write(&path, bytes).expect("write the input");
     let out = (target.run)(&path);
@@ -242,6 +296,9 @@ pub fn seed_file(target: &Target) -> &'static str {
         "episodes" => "fuzz/seeds/episodes.json",
         "recording" => "fuzz/seeds/episode.mcap",
         "memory" => "fuzz/seeds/memory.bin",
+        "encoder_config_json" => ENCODER_FILES[0].1,
+        "encoder_preprocessor_json" => ENCODER_FILES[4].1,
+        "encoder_tokenizer_config_json" => ENCODER_FILES[3].1,
         other => panic!("no seed for {other}"),
     }
 }
