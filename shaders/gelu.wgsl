@@ -17,7 +17,9 @@ fn index(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
 }
 
 fn tanh_exp(y: f32) -> f32 {
-    return 1.0 - 2.0 / (exp(2.0 * y) + 1.0);
+    // Clamped: WGSL lets an implementation assume exp never overflows; tanh is 1 in f32 there.
+    let c = clamp(y, -15.0, 15.0);
+    return 1.0 - 2.0 / (exp(2.0 * c) + 1.0);
 }
 
 fn erf_as(x: f32) -> f32 {

@@ -77,6 +77,12 @@ impl Encoder {
             .map_err(|_| PyTypeError::new_err("images: expected a numpy uint8 array [N, H, W, 3]"))?;
         check_shape("images", a.shape(), &[None, None, None, Some(3)])?;
         let (n, h, w) = (a.shape()[0], a.shape()[1], a.shape()[2]);
+        if n == 0 || h == 0 || w == 0 {
+            return Err(PyValueError::new_err(format!(
+                "images: shape {:?}, expected at least one image of at least one pixel",
+                a.shape()
+            )));
+        }
         let bytes: Vec<u8> = a.as_array().iter().copied().collect();
         let views: Vec<&[u8]> = bytes.chunks_exact(h * w * 3).collect();
         let out = py

@@ -34,6 +34,8 @@ def test_encoder_errors_name_the_problem(tmp_path):
     enc = glam.Encoder(str(FIXTURES / "clip"), backend="cpu")
     with pytest.raises(ValueError, match="images"):
         enc.encode_images(np.zeros((1, 8, 8, 4), np.uint8))
+    with pytest.raises(ValueError, match="at least one"):
+        enc.encode_images(np.zeros((1, 0, 8, 3), np.uint8))
     with pytest.raises(TypeError, match="uint8"):
         enc.encode_images(np.zeros((1, 8, 8, 3), np.float32))
 

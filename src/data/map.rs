@@ -96,10 +96,15 @@ impl MapConfig {
     /// The token voxels of everything in the scene `sim` was reset on, as this perception
     /// fuses it: the scene seen from every [`FULL_MAP_SPACING`] metres of its free floor with
     /// all four views. What a memory holds once everything is seen: the truth of
-    /// `oracle-map` and of the slicer's `--reveal scene`. None where `sim` holds no episode.
-    pub fn full_map(&self, sim: &Simulator) -> Option<StepTokens> {
-        let (scene, grid) = (sim.scene()?, sim.grid()?);
-        let mut perception = self.perception(scene).ok()?;
+    /// `oracle-map` and of the slicer's `--reveal scene`. An error where `sim` holds no
+    /// episode or the perception fails (an encoder's: it runs on the CPU over every place).
+    pub fn full_map(&self, sim: &Simulator) -> Result<StepTokens, String> {
+        let no_episode = || "the simulator holds no episode".to_string();
+        let (scene, grid) = (
+            sim.scene().ok_or_else(no_episode)?,
+            sim.grid().ok_or_else(no_episode)?,
+        );
+        let mut perception = self.perception(scene)?;
         let mut memory = self.memory();
         let step = (FULL_MAP_SPACING / CELL).round().max(1.0) as usize;
         let mut seen = 0u32;
@@ -121,11 +126,11 @@ impl MapConfig {
                 };
                 perception
                     .update(&mut memory, &obs, u64::from(seen), &mut Default::default())
-                    .ok()?;
+                    .map_err(|e| format!("seeing the scene from ({x:.1}, {y:.1}): {e}"))?;
                 seen += 1;
             }
         }
-        Some(self.tokens(&memory))
+        Ok(self.tokens(&memory))
     }
 
     /// The frontier of an agent's planning grid over `memory`, the robot having stood on

@@ -195,7 +195,7 @@ pub fn scene_map(rec: &Recording) -> Result<StepTokens, DataError> {
         ..MapConfig::new(rec.d_f, rec.token_size, sim.config.rig.max_depth)
     }
     .full_map(&sim)
-    .ok_or_else(|| DataError::file(&rec.path, "its episode's scene could not be seen"))
+    .map_err(|e| DataError::file(&rec.path, format!("its episode's whole scene: {e}")))
 }
 
 /// The samples of one recording at `interval`: one per step t with t - (H-1) d >= 0 and

@@ -39,7 +39,7 @@ impl OracleMap {
     ) -> Option<Self> {
         let map = MapConfig::new(d_f, token_size, sim.config.rig.max_depth);
         Some(Self {
-            full: map.full_map(sim)?,
+            full: map.full_map(sim).ok()?,
             revealed_as,
             token_size,
             queries,

@@ -88,6 +88,11 @@ pub fn attention(
         head_dim: d,
         causal,
     } = dims;
+    // The callers build the dims from shapes they checked; these would be a bug here.
+    assert!(
+        key_len > 0 && (!causal || key_len == seq),
+        "attention: {key_len} keys for {seq} queries (causal: {causal})"
+    );
     let group = heads / kv_heads;
     let blocks = seq.div_ceil(QUERY_BLOCK);
     let (q_rs, kv_rs) = (heads * d, kv_heads * d);

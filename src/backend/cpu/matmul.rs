@@ -151,7 +151,7 @@ pub fn linear(x: &[f32], m: usize, w: &Weight, bias: Option<&[f32]>, y: &mut [f3
         x
     };
     if let Some(wf) = w.as_f32() {
-        weight_product(x, m, k, wf, n, y, 0);
+        weight_product(x, m, k, wf, n, n, y, 0);
     } else {
         let mut block = vec![0.0f32; WIDEN_ROWS.min(n) * k];
         for r0 in (0..n).step_by(WIDEN_ROWS) {
@@ -161,7 +161,7 @@ pub fn linear(x: &[f32], m: usize, w: &Weight, bias: Option<&[f32]>, y: &mut [f3
                 .par_chunks_mut(WIDEN_TASK)
                 .enumerate()
                 .for_each(|(i, part)| w.read_f32(r0 * k + i * WIDEN_TASK, part));
-            weight_product(x, m, k, block, n, y, r0);
+            weight_product(x, m, k, block, rows, n, y, r0);
         }
     }
     if let Some(b) = bias {
@@ -183,8 +183,20 @@ const TRANSPOSED_MAX_ROWS: usize = 512;
 const TRANSPOSE_ROWS: usize = 16;
 
 /// `y[:, col0 .. col0 + rows] = x[m, k] · w[rows, k]ᵀ`, `y` row-major with `n` columns.
-fn weight_product(x: &[f32], m: usize, k: usize, w: &[f32], n: usize, y: &mut [f32], col0: usize) {
-    let rows = w.len() / k;
+#[allow(clippy::too_many_arguments)]
+fn weight_product(
+    x: &[f32],
+    m: usize,
+    k: usize,
+    w: &[f32],
+    rows: usize,
+    n: usize,
+    y: &mut [f32],
+    col0: usize,
+) {
+    if n == 0 || m == 0 {
+        return;
+    }
     if m > TRANSPOSED_MAX_ROWS {
         let (lhs, rhs) = (Mat::rows(x, k), Mat::transposed(w, k));
         return matmul(m, rows, k, lhs, rhs, &mut y[col0..], n, false, true);

@@ -115,15 +115,16 @@ impl SharedEncoder {
         type Cache = std::sync::Mutex<std::collections::HashMap<(PathBuf, bool), SharedEncoder>>;
         static CACHE: std::sync::OnceLock<Cache> = std::sync::OnceLock::new();
         let key = (dir.to_path_buf(), family == EncoderFamily::Clip);
-        let cache = CACHE.get_or_init(Default::default);
-        if let Some(e) = cache.lock().unwrap_or_else(|p| p.into_inner()).get(&key) {
+        // Loaded under the lock: recordings read in parallel share one copy.
+        let mut cache = CACHE
+            .get_or_init(Default::default)
+            .lock()
+            .unwrap_or_else(|p| p.into_inner());
+        if let Some(e) = cache.get(&key) {
             return Ok(e.clone());
         }
         let e = Self::load(family, dir, None, Cpu::default())?;
-        cache
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .insert(key, e.clone());
+        cache.insert(key, e.clone());
         Ok(e)
     }
 
