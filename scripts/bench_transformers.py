@@ -22,6 +22,39 @@ import transformers
 from transformers import AutoConfig, AutoModel
 
 
+def timed(step, args):
+    """The median of `args.runs` timed calls of `step` (which returns its outputs) after one
+    warm-up, each output checked finite."""
+    sync = torch.cuda.synchronize if args.device.startswith("cuda") else (lambda: None)
+    times = []
+    with torch.inference_mode():
+        for r in range(args.runs + 1):
+            sync()
+            t = time.perf_counter()
+            outs = step()
+            sync()
+            s = time.perf_counter() - t
+            assert all(torch.isfinite(o).all() for o in outs)
+            print(f"  run {r}{' (warm-up)' if r == 0 else ''}: {s * 1e3:.1f} ms", flush=True)
+            if r:
+                times.append(s)
+    return statistics.median(times)
+
+
+def report(args, model, result):
+    """Prints the figures with the versions and device, and writes them to --json."""
+    result.update({
+        "threads": args.threads, "dtype": args.dtype, "runs": args.runs,
+        "torch": torch.__version__, "transformers": transformers.__version__,
+        "attn_implementation": model.config._attn_implementation, "device": args.device,
+        "device_name": torch.cuda.get_device_name() if args.device.startswith("cuda") else "cpu",
+    })
+    print(json.dumps(result))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(result, f, indent=1)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--config", default="models/qwen3_5-0.8b/config.json")
@@ -36,50 +69,37 @@ def main():
 
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
-    cfg = AutoConfig.from_pretrained(args.config)
-    if cfg.model_type in ("siglip", "clip"):
-        return encoder_step(args, cfg)
-    text_cfg = getattr(cfg, "text_config", cfg)
-    dtype = getattr(torch, args.dtype)
     # fp32 means fp32: no TF32 tensor-core products on CUDA.
     torch.backends.cuda.matmul.allow_tf32 = False
     torch.backends.cudnn.allow_tf32 = False
+    dtype = getattr(torch, args.dtype)
+    cfg = AutoConfig.from_pretrained(args.config)
+    if cfg.model_type in ("siglip", "clip"):
+        model = AutoModel.from_config(cfg, dtype=dtype).eval().to(args.device)
+        v = cfg.vision_config
+        pixels = torch.randn(args.images, v.num_channels, v.image_size, v.image_size, device=args.device, dtype=dtype)
+        med = timed(lambda: dense_features(model, cfg.model_type, pixels), args)
+        return report(args, model, {
+            "config": args.config, "model_type": cfg.model_type, "images": args.images,
+            "image_size": v.image_size, "step_ms_median": med * 1e3, "images_per_s": args.images / med,
+        })
+    text_cfg = getattr(cfg, "text_config", cfg)
     model = AutoModel.from_config(text_cfg, dtype=dtype).eval().to(args.device)
     embeds = torch.randn(1, args.seq, text_cfg.hidden_size, device=args.device, dtype=dtype)
-    sync = torch.cuda.synchronize if args.device.startswith("cuda") else (lambda: None)
-    times = []
-    with torch.inference_mode():
-        for r in range(args.runs + 1):
-            sync()
-            t = time.perf_counter()
-            out = model(inputs_embeds=embeds, use_cache=False).last_hidden_state
-            sync()
-            s = time.perf_counter() - t
-            assert torch.isfinite(out).all()
-            print(f"  run {r}{' (warm-up)' if r == 0 else ''}: {s:.3f} s", flush=True)
-            if r:
-                times.append(s)
-    med = statistics.median(times)
-    result = {
-        "config": args.config, "model_type": text_cfg.model_type, "seq": args.seq, "threads": args.threads,
-        "dtype": args.dtype,
-        "runs": args.runs, "forward_s_median": med, "tokens_per_s": args.seq / med,
-        "torch": torch.__version__, "transformers": transformers.__version__,
-        "attn_implementation": model.config._attn_implementation, "device": args.device,
-        "device_name": torch.cuda.get_device_name() if args.device.startswith("cuda") else "cpu",
-    }
-    print(json.dumps(result))
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump(result, f, indent=1)
+    med = timed(lambda: (model(inputs_embeds=embeds, use_cache=False).last_hidden_state,), args)
+    report(args, model, {
+        "config": args.config, "model_type": text_cfg.model_type, "seq": args.seq,
+        "forward_s_median": med, "tokens_per_s": args.seq / med,
+    })
 
 
 def dense_features(model, family, pixels):
-    """The vision step: image embeddings and the dense patch features (docs/encoder.md)."""
+    """The vision step: image embeddings and the dense patch features (docs/encoder.md), from
+    the modules of a transformers SiglipModel or CLIPModel."""
     vm = model.vision_model
     out = vm(pixel_values=pixels, output_hidden_states=family == "clip")
     if family == "siglip":
-        x = out.last_hidden_state
+        x = out.last_hidden_state  # post-normed
         att = vm.head.attention
         h = x.shape[-1]
         o = att.out_proj(x @ att.in_proj_weight[2 * h :].T + att.in_proj_bias[2 * h :])
@@ -88,40 +108,6 @@ def dense_features(model, family, pixels):
     o = last.self_attn.out_proj(last.self_attn.v_proj(last.layer_norm1(out.hidden_states[-2])))
     embeds = model.visual_projection(out.pooler_output)
     return embeds, model.visual_projection(vm.post_layernorm(o))[:, 1:]
-
-
-def encoder_step(args, cfg):
-    dtype = getattr(torch, args.dtype)
-    torch.backends.cuda.matmul.allow_tf32 = False
-    model = AutoModel.from_config(cfg, dtype=dtype).eval().to(args.device)
-    v = cfg.vision_config
-    pixels = torch.randn(args.images, v.num_channels, v.image_size, v.image_size, device=args.device, dtype=dtype)
-    sync = torch.cuda.synchronize if args.device.startswith("cuda") else (lambda: None)
-    times = []
-    with torch.inference_mode():
-        for r in range(args.runs + 1):
-            sync()
-            t = time.perf_counter()
-            embeds, patches = dense_features(model, cfg.model_type, pixels)
-            sync()
-            s = time.perf_counter() - t
-            assert torch.isfinite(patches).all() and torch.isfinite(embeds).all()
-            print(f"  run {r}{' (warm-up)' if r == 0 else ''}: {s * 1e3:.1f} ms", flush=True)
-            if r:
-                times.append(s)
-    med = statistics.median(times)
-    result = {
-        "config": args.config, "model_type": cfg.model_type, "images": args.images,
-        "image_size": v.image_size, "threads": args.threads, "dtype": args.dtype, "runs": args.runs,
-        "step_ms_median": med * 1e3, "images_per_s": args.images / med,
-        "torch": torch.__version__, "transformers": transformers.__version__,
-        "attn_implementation": model.config._attn_implementation, "device": args.device,
-        "device_name": torch.cuda.get_device_name() if args.device.startswith("cuda") else "cpu",
-    }
-    print(json.dumps(result))
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump(result, f, indent=1)
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ vocabulary and the family's special-token template), and `cases.safetensors`:
 
   pixel_values [B, 3, S, S], input_ids [B, T], texts (the strings of `texts.json`)
   image_embeds       the vision tower's pooled output (SigLIP) or its projection (CLIP)
-  patch_features     the dense recipe of docs/encoder.md, computed here from the modules
+  patch_features     the dense recipe of docs/encoder.md, from the modules (bench_transformers.py)
   text_embeds        the text tower's output for input_ids
   text_embeds_tokenized  the same for texts.json through the tokenizer, padded as the
                      processors pad (SigLIP to max_position_embeddings, CLIP to the longest)
@@ -29,6 +29,8 @@ import torch
 from safetensors.torch import save_file
 from tokenizers import Tokenizer, models, pre_tokenizers, processors
 from transformers import CLIPConfig, CLIPModel, PreTrainedTokenizerFast, SiglipConfig, SiglipModel
+
+from bench_transformers import dense_features  # the dense recipe, also what the benchmark times
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "tests" / "fixtures" / "encoder"
@@ -67,22 +69,6 @@ def tokenizer(family: str) -> PreTrainedTokenizerFast:
     return PreTrainedTokenizerFast(tokenizer_object=tok, pad_token="<pad>", unk_token="<unk>")
 
 
-def dense(model, family: str, pixels: torch.Tensor) -> torch.Tensor:
-    """Per-patch features in the image-text space, from the modules themselves."""
-    vm = model.vision_model
-    out = vm(pixel_values=pixels, output_hidden_states=True)
-    if family == "siglip":
-        x = out.last_hidden_state  # post-normed
-        att = vm.head.attention
-        h = x.shape[-1]
-        v = x @ att.in_proj_weight[2 * h :].T + att.in_proj_bias[2 * h :]
-        o = att.out_proj(v)
-        return o + vm.head.mlp(vm.head.layernorm(o))
-    last = vm.encoder.layers[-1]
-    o = last.self_attn.out_proj(last.self_attn.v_proj(last.layer_norm1(out.hidden_states[-2])))
-    return model.visual_projection(vm.post_layernorm(o))[:, 1:]
-
-
 MEAN_STD = {
     "siglip": ([0.5, 0.5, 0.5], [0.5, 0.5, 0.5]),
     "clip": ([0.48145466, 0.4578275, 0.40821073], [0.26862954, 0.26130258, 0.27577711]),
@@ -95,12 +81,6 @@ def pixels_of(rgb: torch.Tensor, family: str, size: int) -> torch.Tensor:
     x = torch.nn.functional.interpolate(x, size=(size, size), mode="bilinear", align_corners=False, antialias=False)
     mean, std = (torch.tensor(v, dtype=torch.float64).view(1, 3, 1, 1) for v in MEAN_STD[family])
     return ((x - mean) / std).float()
-
-
-def image_outputs(model, family: str, pixels: torch.Tensor):
-    vo = model.vision_model(pixel_values=pixels)
-    embeds = vo.pooler_output if family == "siglip" else model.visual_projection(vo.pooler_output)
-    return embeds, dense(model, family, pixels)
 
 
 def build(name: str, family: str, vision_act: str, text_act: str, seed: int) -> None:
@@ -156,10 +136,10 @@ def build(name: str, family: str, vision_act: str, text_act: str, seed: int) -> 
             enc = tok(TEXTS, padding=True, return_tensors="pt")
             out = model.text_model(input_ids=enc["input_ids"], attention_mask=enc["attention_mask"])
             tokenized = model.text_projection(out.pooler_output)
-        patches = dense(model, family, pixels)
+        patches = dense_features(model, family, pixels)[1]
         rgb = torch.randint(0, 256, (2, 40, 40, 3), generator=gen, dtype=torch.uint8)
         rgb_wide = torch.randint(0, 256, (1, 30, 50, 3), generator=gen, dtype=torch.uint8)
-        outs = [image_outputs(model, family, pixels_of(r, family, 40)) for r in (rgb, rgb_wide)]
+        outs = [dense_features(model, family, pixels_of(r, family, 40)) for r in (rgb, rgb_wide)]
     tensors = {
         "rgb": rgb,
         "rgb_wide": rgb_wide,

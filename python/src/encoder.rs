@@ -5,9 +5,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use glam_engine::backend::gpu::Gpu;
 use glam_engine::backend::Cpu;
-use glam_engine::model::{EncoderConfig, EncoderFamily, SharedEncoder};
+use glam_engine::model::{EncoderFamily, SharedEncoder};
 use numpy::{PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -15,26 +14,10 @@ use pyo3::types::PyDict;
 
 use crate::arrays::{array, check_shape, value_error};
 
-/// The checkpoint in `dir` on `backend` ('cpu', 'gpu' or 'auto': a GPU where one opens).
+/// The checkpoint in `dir` (of `family` where one is asked for) on `backend` ('cpu', 'gpu' or
+/// 'auto': a GPU where one opens).
 pub fn load(dir: &Path, family: Option<EncoderFamily>, backend: &str) -> PyResult<SharedEncoder> {
-    let gpu = match backend {
-        "cpu" => None,
-        "gpu" => Some(Gpu::new(true).map_err(|e| value_error(format!("backend 'gpu': {e}")))?),
-        "auto" => Gpu::new(false).ok(),
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "backend {other:?}: expected 'cpu', 'gpu' or 'auto'"
-            )))
-        }
-    };
-    let family = match family {
-        Some(f) => f,
-        None => {
-            EncoderConfig::from_file(&dir.join("config.json"))
-                .map_err(value_error)?
-                .family
-        }
-    };
+    let gpu = crate::predictor::open_gpu(backend)?;
     SharedEncoder::load(family, dir, gpu.map(Arc::new), Cpu::default()).map_err(value_error)
 }
 

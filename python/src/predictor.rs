@@ -19,6 +19,21 @@ use crate::arrays::{array, check_shape, out_dict, tensors, value_error};
 /// (a hardware GPU if there is one, else the CPU, also when the GPU fails later), at the CPU
 /// precision "f32" or "bf16" (a CPU path: "auto" then picks the CPU). Returns the model and the
 /// backend's name.
+/// The GPU of `backend`: none for 'cpu', the adapter (or an error) for 'gpu', one where it
+/// opens for 'auto'.
+pub fn open_gpu(backend: &str) -> PyResult<Option<Gpu>> {
+    match backend {
+        "cpu" => Ok(None),
+        "gpu" => Gpu::new(true)
+            .map(Some)
+            .map_err(|e| value_error(format!("backend 'gpu': {e}"))),
+        "auto" => Ok(Gpu::new(false).ok()),
+        other => Err(PyValueError::new_err(format!(
+            "backend {other:?}: expected 'cpu', 'gpu' or 'auto'"
+        ))),
+    }
+}
+
 pub fn load(model_dir: &Path, backend: &str, precision: &str) -> PyResult<(Glam, String)> {
     let precision = match precision {
         "f32" => Precision::F32,
@@ -32,19 +47,13 @@ pub fn load(model_dir: &Path, backend: &str, precision: &str) -> PyResult<(Glam,
     let mut glam = Glam::load(model_dir).map_err(value_error)?;
     glam.set_precision(precision);
     let gpu = match (backend, precision) {
-        ("cpu", _) | ("auto", Precision::Bf16) => None,
+        ("auto", Precision::Bf16) => None,
         ("gpu", Precision::Bf16) => {
             return Err(PyValueError::new_err(
                 "precision 'bf16' is a CPU path: use backend 'cpu' (the GPU computes in f32)",
             ))
         }
-        ("gpu", _) => Some(Gpu::new(true).map_err(|e| value_error(format!("backend 'gpu': {e}")))?),
-        ("auto", _) => Gpu::new(false).ok(),
-        (other, _) => {
-            return Err(PyValueError::new_err(format!(
-                "backend {other:?}: expected 'cpu', 'gpu' or 'auto'"
-            )))
-        }
+        _ => open_gpu(backend)?,
     };
     let name = match gpu {
         Some(g) => {

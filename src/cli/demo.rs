@@ -31,7 +31,7 @@ pub struct Args {
     #[arg(long, value_enum, env = "GLAM_BACKEND", default_value = "auto")]
     backend: BackendChoice,
     /// The visual features, as `glam eval --features` takes them.
-    #[arg(long, value_parser = super::features::parse, default_value = "synthetic")]
+    #[arg(long, value_parser = FeatureSource::parse, default_value = "synthetic")]
     features: FeatureSource,
 }
 

@@ -54,7 +54,7 @@ pub struct Args {
     /// The visual features: synthetic (the simulator's, of the episode's scene), or a
     /// vision-language encoder run on the frames' RGB, siglip:DIR (SigLIP, SigLIP 2) or
     /// clip:DIR, a Hugging Face model directory.
-    #[arg(long, value_parser = super::features::parse, default_value = "synthetic")]
+    #[arg(long, value_parser = FeatureSource::parse, default_value = "synthetic")]
     features: FeatureSource,
     /// Continue an interrupted run in --out: the episodes each agent's `progress.jsonl` holds
     /// are not run again (same episodes, agents and model as the first run).

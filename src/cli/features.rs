@@ -8,11 +8,6 @@ use crate::model::{FeatureSource, SharedEncoder};
 
 use super::Selected;
 
-/// The clap parser of `--features`.
-pub fn parse(s: &str) -> Result<FeatureSource, String> {
-    FeatureSource::parse(s)
-}
-
 /// The encoder of `source` (None for the synthetic features) on `backend`.
 pub fn load(
     source: &FeatureSource,
@@ -25,7 +20,7 @@ pub fn load(
         Selected::Gpu(g) => Some(g.clone()),
         Selected::Cpu => None,
     };
-    let encoder = SharedEncoder::load(*family, dir, gpu, Cpu::new(super::precision()))?;
+    let encoder = SharedEncoder::load(Some(*family), dir, gpu, Cpu::new(super::precision()))?;
     let c = encoder.config();
     eprintln!(
         "features: {} ({family:?}, D_f = {}, {} x {} input)",

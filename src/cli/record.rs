@@ -31,8 +31,8 @@ pub struct RecordArgs {
     /// The visual features, as `glam eval --features` takes them. With an encoder the map's D_f
     /// is the encoder's, and the recording names the encoder's directory (by its absolute path):
     /// a reader rebuilds the map by running it on the CPU.
-    #[arg(long, value_parser = super::features::parse, default_value = "synthetic")]
-    features: crate::model::FeatureSource,
+    #[arg(long, value_parser = FeatureSource::parse, default_value = "synthetic")]
+    features: FeatureSource,
     /// Label an agent's own states with the expert's walk from each (DAgger): the slicer takes
     /// its waypoints from there. Such recordings are a data set of their own.
     #[arg(long)]

@@ -32,13 +32,8 @@ impl AttentionDims {
         head_dim: usize,
     ) -> Self {
         Self {
-            batch,
-            seq,
-            keys: seq,
-            heads,
-            kv_heads,
-            head_dim,
             causal: true,
+            ..Self::full(batch, seq, seq, heads, kv_heads, head_dim)
         }
     }
 

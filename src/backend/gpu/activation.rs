@@ -1,5 +1,5 @@
 //! Pointwise ops on the GPU (shaders/activation.wgsl): SwiGLU, the output gate, the residual add;
-//! SiLU and the GELUs in place (shaders/silu.wgsl, shaders/gelu.wgsl).
+//! SiLU and the GELUs in place (shaders/unary.wgsl).
 
 use crate::backend::cpu::activation::Gelu;
 
@@ -52,24 +52,19 @@ pub fn mul(gpu: &Gpu, a: &GpuBuffer, b: &GpuBuffer) {
     pointwise(gpu, "mul", a, b);
 }
 
-const GELU: Shader = Shader {
-    name: "gelu",
-    source: include_str!("../../../shaders/gelu.wgsl"),
+const UNARY: Shader = Shader {
+    name: "unary",
+    source: include_str!("../../../shaders/unary.wgsl"),
 };
 
-/// `x = gelu(x)` in place, in the form `kind`.
-pub fn gelu(gpu: &Gpu, x: &GpuBuffer, kind: Gelu) {
+/// `x = f(x)` in place, `f` the entry point of shaders/unary.wgsl.
+fn unary(gpu: &Gpu, entry: &'static str, x: &GpuBuffer) {
     let params = Params {
         n: x.len as u32,
         pad: [0; 3],
     };
-    let entry = match kind {
-        Gelu::Tanh => "gelu_tanh",
-        Gelu::Erf => "gelu_erf",
-        Gelu::Quick => "quick_gelu",
-    };
     gpu.dispatch(
-        GELU,
+        UNARY,
         entry,
         bytemuck::bytes_of(&params),
         &[x],
@@ -77,22 +72,17 @@ pub fn gelu(gpu: &Gpu, x: &GpuBuffer, kind: Gelu) {
     );
 }
 
-const SILU: Shader = Shader {
-    name: "silu",
-    source: include_str!("../../../shaders/silu.wgsl"),
-};
+/// `x = gelu(x)` in place, in the form `kind`.
+pub fn gelu(gpu: &Gpu, x: &GpuBuffer, kind: Gelu) {
+    let entry = match kind {
+        Gelu::Tanh => "gelu_tanh",
+        Gelu::Erf => "gelu_erf",
+        Gelu::Quick => "quick_gelu",
+    };
+    unary(gpu, entry, x);
+}
 
 /// `x = silu(x)` in place.
 pub fn silu(gpu: &Gpu, x: &GpuBuffer) {
-    let params = Params {
-        n: x.len as u32,
-        pad: [0; 3],
-    };
-    gpu.dispatch(
-        SILU,
-        "main",
-        bytemuck::bytes_of(&params),
-        &[x],
-        groups_1d(x.len, 256),
-    );
+    unary(gpu, "silu", x);
 }

@@ -144,13 +144,15 @@ impl SelfAttention {
 
 impl<B: Backend> SelfAttention<B> {
     /// `queries [batch * seq, h]` attending to `keys [batch * key_len, h]` of their own
-    /// sequence (`key_len == seq` when causal).
+    /// sequence (`key_len == seq` when causal), every key valid (`valid`, `batch * key_len`
+    /// flags).
     #[allow(clippy::too_many_arguments)]
     pub fn forward(
         &self,
         b: &B,
         queries: &B::Tensor,
         keys: &B::Tensor,
+        valid: &B::Flags,
         batch: usize,
         seq: usize,
         key_len: usize,
@@ -165,9 +167,8 @@ impl<B: Backend> SelfAttention<B> {
         } else {
             AttentionDims::full(batch, seq, key_len, heads, heads, d)
         };
-        let valid = b.flags(&vec![true; batch * key_len]);
         let scale = (d as f64).powf(-0.5) as f32;
-        let out = b.attention(&q, &k, &v, &valid, dims, scale)?;
+        let out = b.attention(&q, &k, &v, valid, dims, scale)?;
         Ok(self.out_proj.forward(b, &out, batch * seq))
     }
 
@@ -217,15 +218,16 @@ impl<B: Backend> EncoderLayer<B> {
         &self,
         b: &B,
         x: &mut B::Tensor,
+        valid: &B::Flags,
         batch: usize,
         seq: usize,
         causal: bool,
     ) -> Result<(), ModelError> {
         let h = self.attention_input(b, x);
-        b.add(
-            x,
-            &self.self_attn.forward(b, &h, &h, batch, seq, seq, causal)?,
-        );
+        let attended = self
+            .self_attn
+            .forward(b, &h, &h, valid, batch, seq, seq, causal)?;
+        b.add(x, &attended);
         let h = self.layer_norm2.normed(b, x);
         b.add(x, &self.mlp.forward(b, &h, batch * seq));
         Ok(())
@@ -256,28 +258,31 @@ impl Tower {
 }
 
 impl<B: Backend> Tower<B> {
-    /// Runs every layer over `x [batch * seq, h]` in place and returns the last layer's input
-    /// (CLIP's dense recipe reads it); with `states`, pushes each layer's input and the last
-    /// output (`transformers`' `hidden_states`).
+    /// Runs every layer over `x [batch * seq, h]` in place; with `keep_last_input`, returns a
+    /// copy of the last layer's input (CLIP's dense recipe reads it). With `states`, pushes each
+    /// layer's input and the last output (`transformers`' `hidden_states`).
     pub fn forward(
         &self,
         b: &B,
         x: &mut B::Tensor,
         batch: usize,
         seq: usize,
+        keep_last_input: bool,
         mut states: Option<&mut Vec<Vec<f32>>>,
-    ) -> Result<B::Tensor, ModelError> {
-        let (last, rest) = self.layers.split_last().expect("a tower has layers");
-        for layer in rest {
+    ) -> Result<Option<B::Tensor>, ModelError> {
+        let valid = b.flags(&vec![true; batch * seq]);
+        let last = self.layers.len() - 1;
+        let mut last_input = None;
+        for (i, layer) in self.layers.iter().enumerate() {
             if let Some(s) = states.as_deref_mut() {
                 s.push(b.download(x)?);
             }
-            layer.forward(b, x, batch, seq, self.causal)?;
+            if i == last && keep_last_input {
+                last_input = Some(b.duplicate(x));
+            }
+            layer.forward(b, x, &valid, batch, seq, self.causal)?;
         }
-        let last_input = b.duplicate(x);
-        last.forward(b, x, batch, seq, self.causal)?;
         if let Some(s) = states {
-            s.push(b.download(&last_input)?);
             s.push(b.download(x)?);
         }
         Ok(last_input)

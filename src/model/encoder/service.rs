@@ -85,15 +85,16 @@ pub enum SharedEncoder {
 }
 
 impl SharedEncoder {
-    /// The checkpoint in `dir`, which must be of `family`, on `gpu` where given, else on `cpu`.
+    /// The checkpoint in `dir`, which must be of `family` where one is asked for, on `gpu`
+    /// where given, else on `cpu`.
     pub fn load(
-        family: EncoderFamily,
+        family: Option<EncoderFamily>,
         dir: &std::path::Path,
         gpu: Option<Arc<Gpu>>,
         cpu: Cpu,
     ) -> Result<Self, ModelError> {
         let encoder = Encoder::load(dir)?;
-        if encoder.config.family != family {
+        if let Some(family) = family.filter(|&f| f != encoder.config.family) {
             return Err(ModelError::Config {
                 path: dir.join("config.json"),
                 field: "model_type".into(),
@@ -123,7 +124,7 @@ impl SharedEncoder {
         if let Some(e) = cache.get(&key) {
             return Ok(e.clone());
         }
-        let e = Self::load(family, dir, None, Cpu::default())?;
+        let e = Self::load(Some(family), dir, None, Cpu::default())?;
         cache.insert(key, e.clone());
         Ok(e)
     }
@@ -177,7 +178,7 @@ impl<B: Backend> EncoderFeatures<B> {
 
 /// The stride of the feature map of a `height x width` view over a `grid x grid` patch grid:
 /// cells about as large as the patches along the shorter side.
-pub fn stride(height: usize, width: usize, grid: usize) -> usize {
+fn stride(height: usize, width: usize, grid: usize) -> usize {
     (height.min(width) / grid).max(1)
 }
 

@@ -155,8 +155,14 @@ impl<B: Backend> TextTower<B> {
         }
         let mut x = b.input(&e);
         let mut hidden_states = Vec::new();
-        self.encoder
-            .forward(b, &mut x, batch, seq, states.then_some(&mut hidden_states))?;
+        self.encoder.forward(
+            b,
+            &mut x,
+            batch,
+            seq,
+            false,
+            states.then_some(&mut hidden_states),
+        )?;
         self.final_layer_norm.forward(b, &mut x);
         let mut pooled = b.zeros(batch * h);
         for (i, text) in ids.chunks_exact(seq).enumerate() {

@@ -196,11 +196,13 @@ impl<B: Backend> VisionTower<B> {
             norm.forward(b, &mut x);
         }
         let mut hidden_states = Vec::new();
+        let clip = self.family == EncoderFamily::Clip;
         let last_input = self.encoder.forward(
             b,
             &mut x,
             batch,
             tokens,
+            clip,
             states.then_some(&mut hidden_states),
         )?;
         let (embeds, dense) = match &self.head {
@@ -220,7 +222,8 @@ impl<B: Backend> VisionTower<B> {
                     b.add(&mut y, &m);
                     y
                 };
-                let pooled = attention.forward(b, &probes, &x, batch, 1, n, false)?;
+                let valid = b.flags(&vec![true; batch * n]);
+                let pooled = attention.forward(b, &probes, &x, &valid, batch, 1, n, false)?;
                 let dense = attention.values(b, &x, batch * n);
                 (pool(pooled, batch), pool(dense, batch * n))
             }
@@ -233,6 +236,7 @@ impl<B: Backend> VisionTower<B> {
                 let embeds = proj.forward(b, &class, batch);
                 // The last layer's value path from its normed input, patch tokens only.
                 let last = self.encoder.layers.last().expect("a tower has layers");
+                let last_input = last_input.expect("kept for CLIP");
                 let normed = last.attention_input(b, &last_input);
                 let mut values = last.self_attn.values(b, &normed, batch * tokens);
                 self.post_layernorm.forward(b, &mut values);

@@ -1,6 +1,6 @@
-// x = gelu(x) in place over n values, one entry point per form (cpu::activation::Gelu): the
-// hidden activation of the encoders' MLPs. tanh and erf as the CPU computes them (tanh through
-// exp, exact where exp overflows; erf by Abramowitz and Stegun 7.1.26).
+// x = f(x) in place over n values, one entry point per function: SiLU (the waypoint coder's MLPs)
+// and the GELUs of the encoders' MLPs (cpu::activation::Gelu), tanh and erf as the CPU computes
+// them (tanh through exp, erf by Abramowitz and Stegun 7.1.26).
 
 struct Params {
     n: u32,
@@ -28,6 +28,15 @@ fn erf_as(x: f32) -> f32 {
     let poly = ((((1.0614054 * t - 1.4531521) * t + 1.4214138) * t - 0.28449674) * t + 0.2548296) * t;
     let e = 1.0 - poly * exp(-a * a);
     return select(e, -e, x < 0.0);
+}
+
+@compute @workgroup_size(256)
+fn silu(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = index(gid, nwg);
+    if (i < p.n) {
+        let v = x[i];
+        x[i] = v / (1.0 + exp(-v));
+    }
 }
 
 @compute @workgroup_size(256)
