@@ -7,12 +7,13 @@ mod common;
 use glam_engine::eval::{run, EpisodeResult, MakeAgent};
 use glam_engine::memory::{Memory, MemoryConfig};
 use glam_engine::nav::{
-    build_agent, AgentConfig, AgentKind, AgentState, ExploreContext, Explorer, Mode, NavAgent,
-    NavError, NearestFrontier, OracleExplorer, OracleGoals, Prediction, Predictor, Rejection,
+    build_agent, AgentConfig, AgentKind, AgentState, Check, ExploreContext, Explorer, Mode,
+    NavAgent, NavError, NearestFrontier, OracleExplorer, OracleGoals, Prediction, Predictor,
+    Rejection,
 };
 
 use glam_engine::perception::Perception;
-use glam_engine::robot::Environment;
+use glam_engine::robot::{Environment, FeatureService};
 use glam_engine::sim::{
     generate, Box3, DetectorConfig, EpisodeMetrics, Homes, Object, Room, RoomType, Scene,
     SimConfig, Simulator, Split, SyntheticFeatures,
@@ -278,12 +279,25 @@ fn fixture_scene(episode: &str) -> Scene {
 /// metrics and the agent's state after each step.
 fn episode_in(
     kind: AgentKind,
-    mut sim: Simulator,
+    sim: Simulator,
     ep: &glam_engine::sim::Episode,
 ) -> (EpisodeMetrics, Vec<AgentState>) {
+    episode_with(kind, sim, ep, |sim| {
+        let mut service = SyntheticFeatures::new(32, 1);
+        service.set_scene(sim.scene().unwrap());
+        service
+    })
+}
+
+/// [`episode_in`] with the features `service` makes for the simulator once reset.
+fn episode_with(
+    kind: AgentKind,
+    mut sim: Simulator,
+    ep: &glam_engine::sim::Episode,
+    service: impl FnOnce(&Simulator) -> SyntheticFeatures,
+) -> (EpisodeMetrics, Vec<AgentState>) {
     let mut obs = Environment::reset(&mut sim, ep).unwrap();
-    let mut service = SyntheticFeatures::new(32, 1);
-    service.set_scene(sim.scene().unwrap());
+    let service = service(&sim);
     let max_range = sim.config.rig.max_depth;
     let mut agent =
         glam_engine::nav::build_agent(kind, &None, Box::new(service), max_range, Some(&sim), None)
@@ -473,6 +487,26 @@ fn scripted(
     start: [f32; 3],
     goal: &str,
 ) -> (EpisodeMetrics, Vec<AgentState>) {
+    let scene = scripted_scene(seed, homes, size, walls, objects);
+    let instances = scene
+        .objects
+        .iter()
+        .filter(|o| o.category == goal)
+        .map(|o| o.id)
+        .collect();
+    let ep = scripted_episode(&scene, start, goal, instances);
+    let sim = Simulator::with_scene(SimConfig::default(), scene);
+    episode_in(AgentKind::Frontier, sim, &ep)
+}
+
+/// The scene of [`scripted`].
+fn scripted_scene(
+    seed: u64,
+    homes: Homes,
+    size: [f32; 2],
+    walls: &[([f32; 3], [f32; 3])],
+    objects: &[(&'static str, [f32; 3], [f32; 3])],
+) -> Scene {
     let mut scene = Scene::empty_room(size);
     scene.homes = homes;
     let mut walls_all = scene.walls.clone();
@@ -487,26 +521,119 @@ fn scripted(
             room: 0,
         })
         .collect();
-    let instances = objects
-        .iter()
-        .filter(|o| o.category == goal)
-        .map(|o| o.id)
-        .collect();
-    let scene = Scene::from_parts(size, scene.rooms.clone(), walls_all, objects);
-    let mut scene = scene;
+    let mut scene = Scene::from_parts(size, scene.rooms.clone(), walls_all, objects);
     (scene.seed, scene.homes) = (seed, homes);
-    let sim = Simulator::with_scene(SimConfig::default(), scene);
-    let ep = glam_engine::sim::Episode {
+    scene
+}
+
+/// An episode in `scene` from `start` to `goal`, succeeding at `instances`.
+fn scripted_episode(
+    scene: &Scene,
+    start: [f32; 3],
+    goal: &str,
+    instances: Vec<u32>,
+) -> glam_engine::sim::Episode {
+    glam_engine::sim::Episode {
         id: "scripted".into(),
         split: Split::Val,
-        scene_seed: seed,
-        homes,
+        scene_seed: scene.seed,
+        homes: scene.homes,
         start,
         goal: goal.into(),
         goal_instances: instances,
         geodesic_distance: 1.0,
-    };
-    episode_in(AgentKind::Frontier, sim, &ep)
+    }
+}
+
+/// A look-alike pair in a scripted room, the detector and the features told apart: the
+/// simulator's scene is of easy homes, whose detector reports every object as what it is, and
+/// the features are of the hard homes' scene in which object 16 is `features_as` (its
+/// feature leaning as that scene's seed draws it). The first seed below 4000 for which
+/// `wanted` holds of the feature check of object 16 for `goal` against `look_alike` (nearest
+/// category, margin) is taken. Returns the episode's metrics and states, and that check.
+fn look_alike_run(
+    objects: &[(&'static str, [f32; 3], [f32; 3])],
+    features_as: &'static str,
+    [goal, look_alike]: [&str; 2],
+    instances: Vec<u32>,
+    wanted: impl Fn(&Check) -> bool,
+) -> (EpisodeMetrics, Vec<AgentState>, Check) {
+    let size = [9.0, 4.0];
+    let mut as_featured = objects.to_vec();
+    as_featured[0].0 = features_as;
+    let (seed, service, check) = (0..4000)
+        .find_map(|seed| {
+            let scene = scripted_scene(seed, Homes::Hard, size, &[], &as_featured);
+            let mut service = SyntheticFeatures::new(32, 1);
+            service.set_scene(&scene);
+            let feature = service.instance_feature(16).unwrap().to_vec();
+            let text = |s: &mut SyntheticFeatures, c: &str| s.text_feature(c).unwrap();
+            let (goal_text, other) = (text(&mut service, goal), text(&mut service, look_alike));
+            let check = Check::of(&feature, goal, &goal_text, [(look_alike, &other[..])]);
+            wanted(&check).then_some((seed, service, check))
+        })
+        .expect("a seed for the wanted check");
+    let scene = scripted_scene(seed, Homes::Easy, size, &[], objects);
+    let ep = scripted_episode(&scene, [1.0, 2.0, 0.0], goal, instances);
+    let sim = Simulator::with_scene(SimConfig::default(), scene);
+    let (m, states) = episode_with(AgentKind::Frontier, sim, &ep, |_| service);
+    (m, states, check)
+}
+
+#[test]
+fn a_sofa_whose_feature_is_nearest_the_chairs_text_is_stopped_at_once_seen_close_as_a_sofa() {
+    // The traced sofa of issue 60's oracle: 13 of its landmarks rejected for good by their
+    // features, 0.806 with the sofa's text and a hair nearer the chair's, while it was seen
+    // as a sofa from close again and again. Close views now outweigh so small a margin.
+    let rule = AgentConfig::default();
+    let (m, states, check) = look_alike_run(
+        &[("sofa", [5.0, 1.2, 0.0], [6.8, 2.1, 0.8])],
+        "sofa",
+        ["sofa", "chair"],
+        vec![16],
+        |c| c.nearest == "chair" && c.similarity >= 0.6 && c.margin < 0.5 * rule.look_alike_margin,
+    );
+    assert!(m.success && !m.false_stop, "{m:?} {check:?}");
+    // It was looked at and stopped at, never given up on.
+    assert!(
+        states.iter().all(|s| s.rejected.is_empty()),
+        "{:?}",
+        states.last()
+    );
+    assert_eq!(modes(&states).last(), Some(&Mode::Stop));
+}
+
+#[test]
+fn a_look_alike_the_detector_always_reports_as_the_goal_is_rejected_by_its_feature() {
+    // Issue 60's false stop: a monitor 0.88 m from the start reported as a tv in all nine of
+    // its detections, stopped at 15 m from the only tv. The detector never said "monitor", so
+    // the check, against the categories it had named, did not hold the monitor's text. Here
+    // the detector reports the monitor as a tv every time; the tv is across the room.
+    let (m, states, check) = look_alike_run(
+        &[
+            ("tv", [2.2, 2.6, 0.4], [2.6, 2.7, 0.8]),
+            ("tv", [8.4, 0.5, 0.4], [8.9, 0.7, 1.0]),
+        ],
+        "monitor",
+        ["tv", "monitor"],
+        vec![17],
+        |c| c.nearest == "monitor" && c.similarity >= 0.6 && c.margin > 0.15,
+    );
+    assert!(m.success && !m.false_stop, "{m:?} {check:?}");
+    let last = states.last().unwrap();
+    let decoy: Vec<_> = last.rejected.iter().filter(|r| r.at[0] < 4.0).collect();
+    assert!(
+        !decoy.is_empty(),
+        "the monitor was not rejected: {:?}",
+        last.rejected
+    );
+    for r in decoy {
+        assert_eq!(
+            (r.why, r.nearest.as_str()),
+            (Rejection::Features, "monitor"),
+            "{r:?}"
+        );
+    }
 }
 
 fn modes(states: &[AgentState]) -> Vec<Mode> {

@@ -22,7 +22,7 @@ use crate::observation::{action_name, parse};
 const KEYS: [&str; 5] = ["agent", "backend", "precision", "max_range", "features"];
 
 /// The config keys of `glam_engine::nav::AgentConfig`'s fields, in its order.
-const SETTINGS: [&str; 26] = [
+const SETTINGS: [&str; 29] = [
     "replan_every",
     "history_every",
     "stop_radius",
@@ -30,6 +30,9 @@ const SETTINGS: [&str; 26] = [
     "verify_observations",
     "confirm_range",
     "check_similarity",
+    "look_alike_margin",
+    "look_alike_votes",
+    "look_alike_per_vote",
     "keep_confidence",
     "cell",
     "body",
@@ -157,6 +160,13 @@ fn set(c: &mut AgentConfig, key: &str, v: &Bound<'_, PyAny>) -> PyResult<()> {
         "verify_observations" => c.verify_observations = count(key, v, 1)?,
         "confirm_range" => c.confirm_range = real(key, v, positive, "> 0 metres")?,
         "check_similarity" => c.check_similarity = real(key, v, cosine, "a cosine in [-1, 1]")?,
+        "look_alike_margin" => {
+            c.look_alike_margin = real(key, v, non_negative, "a cosine margin >= 0")?;
+        }
+        "look_alike_votes" => c.look_alike_votes = count(key, v, 1)?,
+        "look_alike_per_vote" => {
+            c.look_alike_per_vote = real(key, v, non_negative, "a cosine margin >= 0")?;
+        }
         "keep_confidence" => c.keep_confidence = real(key, v, unit, "a value in [0, 1]")?,
         "cell" => c.grid.cell = real(key, v, positive, "> 0 metres")?,
         "body" => c.grid.body = band(v)?,
@@ -197,6 +207,9 @@ fn settings<'py>(d: &Bound<'py, PyDict>, c: &AgentConfig) -> PyResult<()> {
     d.set_item("verify_observations", c.verify_observations)?;
     d.set_item("confirm_range", short(c.confirm_range))?;
     d.set_item("check_similarity", short(c.check_similarity))?;
+    d.set_item("look_alike_margin", short(c.look_alike_margin))?;
+    d.set_item("look_alike_votes", c.look_alike_votes)?;
+    d.set_item("look_alike_per_vote", short(c.look_alike_per_vote))?;
     d.set_item("keep_confidence", short(c.keep_confidence))?;
     d.set_item("cell", short(c.grid.cell))?;
     d.set_item("body", c.grid.body.map(short).to_vec())?;

@@ -45,11 +45,15 @@ enum SimCommand {
     },
     /// How the feature check (`nav::Check`) and the detector label the objects of generated
     /// homes: for each goal and each category it is confused with, the share of instances the
-    /// detector reports as the goal and the share whose features pass the check for it.
+    /// detector reports as the goal, the share whose features pass the check for it, and how
+    /// far a look-alike's text is nearer than the goal's where it is (the margins the
+    /// look-alike rule weighs; its constants are chosen on `--split train`).
     Check {
         #[arg(long, value_enum, default_value = "hard")]
         homes: Homes,
-        /// Scenes of the val split, from its first seed.
+        #[arg(long, value_enum, default_value = "val")]
+        split: Split,
+        /// Scenes of the split, from its first seed.
         #[arg(long, default_value_t = 200)]
         scenes: usize,
     },
@@ -121,7 +125,11 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
             write_results(&out, &results, &summary.to_json())?;
             println!("wrote {}/episodes.jsonl and summary.json", out.display());
         }
-        SimCommand::Check { homes, scenes } => println!("{}", check_table(homes, scenes)?),
+        SimCommand::Check {
+            homes,
+            split,
+            scenes,
+        } => println!("{}", check_table(homes, split, scenes)?),
         SimCommand::Show {
             episodes,
             episode,
@@ -175,9 +183,13 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
     Ok(())
 }
 
-/// The check's and the detector's rates on the objects of `scenes` val homes (the check with
-/// the agent's default least similarity, against the text of every category the detector names).
-fn check_table(homes: Homes, scenes: usize) -> Result<String, Box<dyn Error>> {
+/// The margins at which [`check_table`] counts instances.
+const MARGINS: [f32; 7] = [0.02, 0.04, 0.06, 0.08, 0.1, 0.15, 0.2];
+
+/// The check's and the detector's rates on the objects of `scenes` homes of `split` (the check
+/// with the agent's default least similarity, against the text of every category the detector
+/// names), and the margins of those nearest a look-alike's text.
+fn check_table(homes: Homes, split: Split, scenes: usize) -> Result<String, Box<dyn Error>> {
     use crate::robot::FeatureService;
     let min = crate::nav::AgentConfig::default().check_similarity;
     let mut vocabulary: Vec<&str> = GOAL_CATEGORIES.to_vec();
@@ -187,9 +199,10 @@ fn check_table(homes: Homes, scenes: usize) -> Result<String, Box<dyn Error>> {
         }
     }
     let mut features = SyntheticFeatures::new(32, 1);
-    // (goal, object category) -> (instances, passes)
-    let mut counts: std::collections::BTreeMap<(&str, &str), (usize, usize)> = Default::default();
-    for seed in Split::Val.scene_seeds().take(scenes) {
+    // (goal, object category) -> (instances, passes, margins of those nearest a look-alike)
+    type Counts = (usize, usize, Vec<f32>);
+    let mut counts: std::collections::BTreeMap<(&str, &str), Counts> = Default::default();
+    for seed in split.scene_seeds().take(scenes) {
         let scene = Scene::generate(seed, homes);
         features.set_scene(&scene);
         let texts: Vec<(&str, Vec<f32>)> = vocabulary
@@ -201,27 +214,33 @@ fn check_table(homes: Homes, scenes: usize) -> Result<String, Box<dyn Error>> {
                 continue;
             };
             for (goal, text) in texts.iter().filter(|(g, _)| GOAL_CATEGORIES.contains(g)) {
-                let related = o.category == *goal
-                    || CONFUSIONS.iter().any(|&(f, t, _)| {
-                        (f, t) == (o.category, goal) || (f, t) == (goal, o.category)
-                    });
-                if !related {
+                let alike = crate::nav::look_alikes(goal);
+                if o.category != *goal && !alike.contains(&o.category) {
                     continue;
                 }
                 let all = texts.iter().map(|(c, t)| (*c, t.as_slice()));
-                let pass = crate::nav::Check::of(feature, goal, text, all).passes(goal, min);
+                let check = crate::nav::Check::of(feature, goal, text, all);
                 let e = counts.entry((goal, o.category)).or_default();
-                *e = (e.0 + 1, e.1 + usize::from(pass));
+                e.0 += 1;
+                if check.passes(goal, min) {
+                    e.1 += 1;
+                } else if check.similarity >= min && alike.contains(&check.nearest.as_str()) {
+                    e.2.push(check.margin);
+                }
             }
         }
     }
+    let heads: String = MARGINS.iter().map(|m| format!(" <= {m} |")).collect();
     let mut out = format!(
-        "{scenes} {} val homes, every instance; the check at cosine {min} or more\n\n\
-         | goal | object | instances | detector reports the goal | check passes it |\n\
-         |---|---|---|---|---|\n",
-        homes.name()
+        "{scenes} {} {} homes, every instance; the check at cosine {min} or more; the last \
+         columns count those failing it with a look-alike's text nearest by at most the margin\n\n\
+         | goal | object | instances | detector reports the goal | check passes it | nearest a \
+         look-alike |{heads}\n|---|---|---|---|---|---|{}\n",
+        homes.name(),
+        split.name(),
+        "---|".repeat(MARGINS.len())
     );
-    for ((goal, category), (n, passes)) in counts {
+    for ((goal, category), (n, passes, margins)) in counts {
         let reported = if goal == category {
             1.0 - CONFUSIONS
                 .iter()
@@ -234,10 +253,15 @@ fn check_table(homes: Homes, scenes: usize) -> Result<String, Box<dyn Error>> {
                 .find(|c| (c.0, c.1) == (category, goal))
                 .map_or(0.0, |c| c.2)
         };
+        let within: String = MARGINS
+            .iter()
+            .map(|&m| format!(" {} |", margins.iter().filter(|&&x| x <= m).count()))
+            .collect();
         out += &format!(
-            "| {goal} | {category} | {n} | {:.3} | {:.3} |\n",
+            "| {goal} | {category} | {n} | {:.3} | {:.3} | {} |{within}\n",
             reported,
-            passes as f64 / n as f64
+            passes as f64 / n as f64,
+            margins.len()
         );
     }
     Ok(out)

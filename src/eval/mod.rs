@@ -48,6 +48,10 @@ pub struct EpisodeResult {
     /// before it was kept).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub decisions: Option<Decisions>,
+    /// What the memory made of the objects and what the loop did with the goal's (absent in
+    /// runs made before it was kept).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub verification: Option<Verification>,
     #[serde(skip)]
     pub path: Vec<[f32; 2]>,
     #[serde(skip)]
@@ -79,6 +83,77 @@ pub struct Decisions {
     /// ([`crate::nav::Decision::answered_m`]).
     #[serde(default)]
     pub answered_m_histogram: Vec<u32>,
+}
+
+/// An episode's landmarks judged by the simulator's objects at its end: how many landmarks
+/// each object seen became, and which goal instances the loop gave up on.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Verification {
+    /// Objects with a landmark of their own category on them, and those landmarks (a landmark
+    /// of a confused label is the votes' concern, `nav/votes.rs`). A landmark is on the
+    /// object whose footprint holds most of its surface points, if that is at least half.
+    pub instances: u32,
+    pub landmarks: u32,
+    /// The most landmarks on one object.
+    pub most_on_one: u32,
+    /// Whether the robot stood on a success place at some step.
+    pub reached: bool,
+    /// Landmarks on a goal instance given up on at the end, by their votes and by their
+    /// features.
+    pub goal_rejected_votes: u32,
+    pub goal_rejected_features: u32,
+}
+
+impl Verification {
+    fn judge(agent: &NavAgent, sim: &Simulator, reached: bool) -> Option<Self> {
+        let (scene, episode) = sim.scene().zip(sim.episode())?;
+        let margin = crate::memory::SURFACE_CELL;
+        let on = |l: &crate::memory::Landmark| {
+            let n = l.surface.len();
+            scene
+                .objects
+                .iter()
+                .map(|o| {
+                    let inside = l.surface.values().filter(|p| {
+                        let b = &o.bounds;
+                        (b.min[0] - margin..=b.max[0] + margin).contains(&p[0])
+                            && (b.min[1] - margin..=b.max[1] + margin).contains(&p[1])
+                    });
+                    (o.id, inside.count())
+                })
+                .max_by_key(|&(_, k)| k)
+                .filter(|&(o, k)| {
+                    k > 0
+                        && 2 * k >= n
+                        && scene
+                            .object(o)
+                            .is_some_and(|o| crate::memory::same_category(o.category, &l.category))
+                })
+                .map(|(id, _)| id)
+        };
+        let mut per: std::collections::BTreeMap<u32, u32> = Default::default();
+        let mut out = Self {
+            reached,
+            ..Self::default()
+        };
+        let rejected = &agent.state().rejected;
+        for l in &agent.memory.landmarks.landmarks {
+            let Some(id) = on(l) else { continue };
+            *per.entry(id).or_default() += 1;
+            if !episode.goal_instances.contains(&id) {
+                continue;
+            }
+            match rejected.iter().find(|r| r.id == l.id).map(|r| r.why) {
+                Some(crate::nav::Rejection::Votes) => out.goal_rejected_votes += 1,
+                Some(crate::nav::Rejection::Features) => out.goal_rejected_features += 1,
+                None => {}
+            }
+        }
+        out.instances = per.len() as u32;
+        out.landmarks = per.values().sum();
+        out.most_on_one = per.values().copied().max().unwrap_or(0);
+        Some(out)
+    }
 }
 
 /// The width (m) of [`Decisions::asked_m_histogram`]'s bins, of which there are
@@ -225,7 +300,9 @@ pub fn run_episode(
     let mut agent = make(&sim).map_err(err)?;
     agent.reset(&episode.goal).map_err(err)?;
     let mut trail = vec![];
+    let mut reached = false;
     while !obs.done {
+        reached |= sim.at_goal();
         let action = agent.act(&obs).map_err(err)?;
         if trace.is_some() {
             trail.push(trace_step(&sim, &agent, &obs, action, &episode.goal));
@@ -255,6 +332,7 @@ pub fn run_episode(
         planner_ms_per_step: (t.planner_ms / steps) as f32,
         simulator_ms_per_step: (sim_s * 1e3 / steps) as f32,
         decisions: Decisions::judge(&agent.decisions, &sim),
+        verification: Verification::judge(&agent, &sim, reached || sim.at_goal()),
         metrics,
         path: sim.path().to_vec(),
         subgoals: agent.subgoals.clone(),
@@ -339,6 +417,24 @@ pub fn summary_json(agent: &str, results: &[EpisodeResult]) -> (Summary, serde_j
     }
     if let Some(m) = of(|d| &d.answered_m_histogram) {
         json["answered_m"] = m;
+    }
+    // Landmarks per object seen, pooled; and the episodes lost with a goal instance given up on.
+    let judged: Vec<(&Verification, bool)> = results
+        .iter()
+        .filter_map(|r| r.verification.as_ref().map(|v| (v, r.metrics.success)))
+        .collect();
+    if !judged.is_empty() {
+        let sum = |f: fn(&Verification) -> u32| judged.iter().map(|(v, _)| f(v)).sum::<u32>();
+        let lost = |f: fn(&Verification) -> u32| {
+            let n = judged.iter().filter(|(v, ok)| !ok && f(v) > 0).count();
+            n as f64 / judged.len() as f64
+        };
+        json["landmarks_per_object"] =
+            (f64::from(sum(|v| v.landmarks)) / f64::from(sum(|v| v.instances).max(1))).into();
+        json["most_landmarks_on_one_object"] =
+            judged.iter().map(|(v, _)| v.most_on_one).max().into();
+        json["lost_to_votes"] = lost(|v| v.goal_rejected_votes).into();
+        json["lost_to_features"] = lost(|v| v.goal_rejected_features).into();
     }
     (s, json)
 }

@@ -1,5 +1,6 @@
 //! Object instances from detections: each detection is added as a new landmark or fused into a
-//! matching one (same category, centroid near enough); landmarks that should have been visible
+//! matching one (same category, and the detection's footprint touching the landmark's or its
+//! centroid near enough); landmarks that should have been visible
 //! but were not seen lose confidence and are dropped after repeated misses, so a moved object
 //! does not stay forever.
 
@@ -7,6 +8,11 @@ use std::collections::BTreeMap;
 
 /// The cell size (m) of a landmark's surface points.
 pub const SURFACE_CELL: f32 = 0.05;
+
+/// The gap (m) in the floor plane within which a detection's footprint touches a landmark's.
+/// One view of a sofa sees one side of it and the next another, with centroids a metre apart:
+/// by the centroids alone each made a landmark of its own, whose evidence started over.
+pub const TOUCH_GAP: f32 = 0.1;
 
 /// Whether a detection's or landmark's category names the goal: equal ignoring case, so that
 /// "Chair" from one detector matches the goal "chair".
@@ -142,6 +148,12 @@ impl Landmark {
     }
 }
 
+/// The floor-plane gap (m) between two boxes `[min, max]`: 0 where they overlap.
+fn footprint_gap(a: [[f32; 3]; 2], b: [[f32; 3]; 2]) -> f32 {
+    let gap = |i: usize| (a[0][i] - b[1][i]).max(b[0][i] - a[1][i]).max(0.0);
+    gap(0).hypot(gap(1))
+}
+
 fn distance(a: [f32; 3], b: [f32; 3]) -> f32 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
@@ -183,15 +195,19 @@ impl LandmarkMemory {
                     ext[1][i] = ext[1][i].max(p[i]);
                 }
             }
+            // The nearest footprint among those touching, then the nearest centroid.
+            let near =
+                |l: &Landmark| (footprint_gap(l.extent, ext), distance(l.centroid, centroid));
             let best = self
                 .landmarks
                 .iter_mut()
                 .filter(|l| {
-                    l.category == d.category
-                        && distance(l.centroid, centroid) <= self.merge_distance
+                    let (gap, apart) = near(l);
+                    l.category == d.category && (gap <= TOUCH_GAP || apart <= self.merge_distance)
                 })
                 .min_by(|a, b| {
-                    distance(a.centroid, centroid).total_cmp(&distance(b.centroid, centroid))
+                    let (a, b) = (near(a), near(b));
+                    a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1))
                 });
             match best {
                 Some(l) => {
@@ -277,6 +293,45 @@ mod tests {
         let half: Vec<[f32; 3]> = shifted(0.0).into_iter().chain(shifted(-1.0)).collect();
         assert_eq!(l.covers(&half), 0.5);
         assert_eq!(l.covers(&[]), 0.0);
+    }
+
+    #[test]
+    fn one_objects_detections_from_several_views_make_one_landmark() {
+        // A 2 m sofa: its front seen from the left end, then from the right end, then its
+        // side: centroids up to 1.4 m apart, each view's points over none of the others'.
+        let face = |x0: f32, x1: f32| -> Vec<[f32; 3]> {
+            (0..20)
+                .map(|i| [x0 + (x1 - x0) * i as f32 / 19.0, 1.0, 0.4])
+                .collect()
+        };
+        let side: Vec<[f32; 3]> = (0..20)
+            .map(|i| [3.0, 1.0 + 0.045 * i as f32, 0.4])
+            .collect();
+        let sofa = |points: Vec<[f32; 3]>| Detection {
+            category: "sofa".into(),
+            points,
+            feature: vec![1.0],
+            confidence: 0.6,
+        };
+        let mut m = LandmarkMemory::new(0.5, 0.8, 8);
+        m.observe(&[sofa(face(1.0, 1.9))], |_| false, 1);
+        m.observe(&[sofa(face(1.95, 3.0))], |_| false, 2);
+        let u = m.observe(&[sofa(side)], |_| false, 3);
+        assert_eq!(m.landmarks.len(), 1, "{:?}", m.landmarks);
+        assert_eq!((u.added.len(), u.fused.len()), (0, 1));
+        let l = &m.landmarks[0];
+        assert_eq!(l.observations, 3);
+        assert_eq!(l.extent[0][0], 1.0);
+        assert_eq!(l.extent[1], [3.0, 1.0 + 0.045 * 19.0, 0.4]);
+        // A sofa 0.3 m beyond it (past the touching gap) is an object of its own, and so is a
+        // chair against it.
+        m.observe(&[sofa(face(3.3, 4.0))], |_| false, 4);
+        let chair = Detection {
+            category: "chair".into(),
+            ..sofa(face(1.0, 1.5))
+        };
+        m.observe(&[chair], |_| false, 5);
+        assert_eq!(m.landmarks.len(), 3);
     }
 
     #[test]

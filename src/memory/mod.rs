@@ -18,7 +18,9 @@ pub use camera::{back_project, Cloud, DepthView, Features};
 pub use config::MemoryConfig;
 pub use error::MemoryError;
 pub use fusion::{Fusion, Segments};
-pub use landmarks::{same_category, Detection, Landmark, LandmarkMemory, LandmarkUpdate};
+pub use landmarks::{
+    same_category, Detection, Landmark, LandmarkMemory, LandmarkUpdate, SURFACE_CELL,
+};
 pub use places::{line_of_sight, Place, PlaceGraph};
 pub use retrieval::{retrieve, Candidate, Retrieval};
 pub use voxels::{Occupancy, Voxel, VoxelMap};

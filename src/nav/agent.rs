@@ -10,7 +10,7 @@ use crate::planner::{
 use crate::robot::{Action, Observation, Pose};
 use crate::tokens::{map_tokens, TokenHistory};
 
-use super::check::Check;
+use super::check::{look_alikes, Check, LookAlikeRule, Verdict};
 use super::explore::{ExploreContext, Explorer};
 use super::revisit::least_recently_observed;
 use super::votes::{self, LabelVotes, Tally};
@@ -38,8 +38,17 @@ pub struct AgentConfig {
     pub confirm_range: f32,
     /// The second opinion beside the labels: a goal landmark's fused feature must have at
     /// least this cosine with the goal's text feature, and be nearer it than the text of any
-    /// other category the detector has named (what a CLIP check of the crop gives).
+    /// other category the detector has named or the goal's look-alikes (what a CLIP check of
+    /// the crop against a fixed vocabulary gives; `nav/check.rs`)...
     pub check_similarity: f32,
+    /// ... except where a look-alike's text is nearer by at most this margin (cosine): then
+    /// the landmark is neither verified nor given up on until close viewpoints see it as the
+    /// goal...
+    pub look_alike_margin: f32,
+    /// ... from this many sides of it (`nav/votes.rs`)...
+    pub look_alike_votes: u32,
+    /// ... and one more per this much margin.
+    pub look_alike_per_vote: f32,
     /// A verified landmark stays the target while its confidence is at least this.
     pub keep_confidence: f32,
     /// The planning grid's cell and the robot's body in it.
@@ -179,6 +188,9 @@ impl Default for AgentConfig {
             verify_observations: 2,
             confirm_range: 2.0,
             check_similarity: 0.6,
+            look_alike_margin: 0.15,
+            look_alike_votes: 2,
+            look_alike_per_vote: 0.1,
             keep_confidence: 0.25,
             grid: GridConfig::default(),
             min_frontier_cells: 4,
@@ -259,7 +271,9 @@ pub enum Rejection {
 
 /// A goal landmark given up on, with its evidence: not verified, approached or gone back to
 /// again. One rejected by its votes is taken up again once two more viewpoints see it as the
-/// goal than as something else; the features of an object do not change.
+/// goal than as something else; one rejected by its features once the check's verdict is no
+/// longer against it (close views that outweigh a look-alike's nearer text, a fused feature
+/// that has moved).
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Rejected {
     pub id: u64,
@@ -312,6 +326,9 @@ pub struct NavAgent {
     /// approaching and exploring at every step.
     verified: Option<u64>,
     votes: LabelVotes,
+    /// Goal landmarks nearest a look-alike's text by a margin that close views have yet to
+    /// outweigh (`nav/check.rs`): neither verified nor given up on, and accepted once they do.
+    undecided: Vec<u64>,
     /// Text features of the categories the detector named, for the feature check.
     texts: std::collections::HashMap<String, Vec<f32>>,
     since_plan: u32,
@@ -360,6 +377,7 @@ impl NavAgent {
             subgoal: None,
             verified: None,
             votes: LabelVotes::default(),
+            undecided: vec![],
             texts: Default::default(),
             since_plan: 0,
             excluded: vec![],
@@ -396,9 +414,12 @@ impl NavAgent {
         let landmarks = &self.memory.landmarks.landmarks;
         let keep = self.config.keep_confidence;
         if let Some(l) = self.verified.and_then(|id| {
-            landmarks
-                .iter()
-                .find(|l| l.id == id && l.confidence >= keep && !self.is_rejected(id))
+            landmarks.iter().find(|l| {
+                l.id == id
+                    && l.confidence >= keep
+                    && !self.is_rejected(id)
+                    && !self.undecided.contains(&id)
+            })
         }) {
             return Some(l.clone());
         }
@@ -419,19 +440,26 @@ impl NavAgent {
             && l.confidence >= self.config.verify_confidence
             && l.observations >= self.config.verify_observations
             && !self.is_rejected(l.id)
+            && !self.undecided.contains(&l.id)
     }
 
     fn is_rejected(&self, id: u64) -> bool {
         self.state.rejected.iter().any(|r| r.id == id)
     }
 
-    /// The feature check of `l` (`nav/check.rs`), against the goal and the categories the
-    /// detector has named.
+    /// The feature check of `l` (`nav/check.rs`), against the goal, its look-alikes and the
+    /// categories the detector has named.
     fn check(&mut self, l: &Landmark) -> Result<Check, NavError> {
-        for other in &self.memory.landmarks.landmarks {
-            if !self.texts.contains_key(&other.category) {
-                let t = self.perception.service.text_feature(&other.category)?;
-                self.texts.insert(other.category.clone(), t);
+        let named = self.memory.landmarks.landmarks.iter().map(|o| &*o.category);
+        let vocabulary: Vec<String> = look_alikes(&self.goal)
+            .into_iter()
+            .chain(named)
+            .map(str::to_string)
+            .collect();
+        for c in vocabulary {
+            if !self.texts.contains_key(&c) {
+                let t = self.perception.service.text_feature(&c)?;
+                self.texts.insert(c, t);
             }
         }
         let vocabulary = self.texts.iter().map(|(c, t)| (c.as_str(), t.as_slice()));
@@ -443,8 +471,27 @@ impl NavAgent {
         ))
     }
 
+    /// The look-alike rule of the config.
+    fn rule(&self) -> LookAlikeRule {
+        let c = &self.config;
+        LookAlikeRule {
+            min: c.check_similarity,
+            margin: c.look_alike_margin,
+            votes: c.look_alike_votes,
+            per_vote: c.look_alike_per_vote,
+        }
+    }
+
+    /// The feature check's verdict on `l` with its close votes now.
+    fn verdict(&mut self, l: &Landmark) -> Result<(Check, Verdict), NavError> {
+        let check = self.check(l)?;
+        let v = check.verdict(&self.goal, self.votes.tally(l.id).close_sides, &self.rule());
+        Ok((check, v))
+    }
+
     /// Gives up on goal landmarks that the votes contradict or whose features are not the
-    /// goal's, and takes up again those rejected by votes that new viewpoints outvote.
+    /// goal's, and takes up again those rejected by votes that new viewpoints outvote, or by
+    /// their features that close views outweigh (`nav/check.rs`).
     fn reject(&mut self) -> Result<(), NavError> {
         let goal_landmarks: Vec<Landmark> = self
             .memory
@@ -454,22 +501,31 @@ impl NavAgent {
             .filter(|l| same_category(&l.category, &self.goal))
             .cloned()
             .collect();
+        self.undecided.clear();
         for l in goal_landmarks {
             let votes = self.votes.tally(l.id);
+            let (check, verdict) = self.verdict(&l)?;
+            if verdict == Verdict::Undecided && l.observations >= self.config.verify_observations {
+                self.undecided.push(l.id);
+            }
             if let Some(i) = self.state.rejected.iter().position(|r| r.id == l.id) {
                 let r = &mut self.state.rejected[i];
-                if r.why == Rejection::Votes && votes.goal >= votes.other + 2 {
+                let outvoted = match r.why {
+                    Rejection::Votes => votes.goal >= votes.other + 2,
+                    Rejection::Features => verdict != Verdict::NotGoal && !votes.contradicted(),
+                };
+                if outvoted {
                     self.state.rejected.remove(i);
                 } else {
                     r.votes = votes;
+                    (r.similarity, r.nearest) = (check.similarity, check.nearest);
                 }
                 continue;
             }
-            let check = self.check(&l)?;
             let why = if votes.contradicted() {
                 Rejection::Votes
             } else if l.observations >= self.config.verify_observations
-                && !check.passes(&self.goal, self.config.check_similarity)
+                && verdict == Verdict::NotGoal
             {
                 Rejection::Features
             } else {
@@ -652,6 +708,7 @@ impl Agent for NavAgent {
         self.subgoal = None;
         self.verified = None;
         self.votes.clear();
+        self.undecided.clear();
         self.texts.clear();
         self.since_plan = 0;
         self.excluded.clear();
@@ -782,7 +839,8 @@ impl NavAgent {
                 // turning on the spot shows the same): look from another.
                 let confirmed = seen
                     && l.confidence >= self.config.verify_confidence
-                    && self.votes.tally(l.id).close >= self.config.verify_observations as usize;
+                    && self.votes.tally(l.id).close >= self.config.verify_observations as usize
+                    && self.verdict(&l)?.1 == Verdict::Goal;
                 if confirmed {
                     return Ok((Mode::Stop, Action::Stop));
                 }

@@ -21,7 +21,7 @@ pub use agent::{
 };
 pub use build::{build_agent, memory_sizes, AgentKind};
 pub(crate) use check::cosine;
-pub use check::Check;
+pub use check::{look_alikes, Check, LookAlikeRule, Verdict};
 pub use expert::{choose, Asked, Outputs, PlanningExpert, Weights};
 pub use explore::{path_length, ExploreContext, Explorer, NearestFrontier};
 pub use oracle::{OracleExplorer, OracleFrontier, OracleGoals};

@@ -24,13 +24,24 @@ pub const SAME_PLACE: f32 = 0.75;
 /// object seen with another label.
 const SAME_OBJECT: f32 = 0.5;
 
-/// The looks at one landmark from one viewpoint: with the goal's label, with another, and
-/// whether the goal's label came from within the close range.
+/// The looks at one landmark from one viewpoint: with the goal's label, with another, whether
+/// the goal's label came from within the close range, and from which side of the landmark.
 #[derive(Clone, Copy, Debug, Default)]
 struct Looks {
     goal: u32,
     other: u32,
     close: bool,
+    side: Side,
+}
+
+/// The side of a landmark a viewpoint looks from: the bearing from its centroid in 45-degree
+/// sectors. Neighbouring viewpoints on one side see it alike, and a detector's confusion
+/// persists there as it does from one viewpoint; from another side it is a new look.
+type Side = i8;
+
+fn side(pose: &Pose, l: &Landmark) -> Side {
+    let bearing = (pose.y - l.centroid[1]).atan2(pose.x - l.centroid[0]);
+    (bearing / std::f32::consts::FRAC_PI_4).floor() as Side
 }
 
 impl Looks {
@@ -52,8 +63,10 @@ pub struct LabelVotes {
 pub struct Tally {
     pub goal: usize,
     pub other: usize,
-    /// Of the viewpoints that vote for the goal, those that saw it from close range.
+    /// Of the viewpoints that vote for the goal, those that saw it from close range...
     pub close: usize,
+    /// ... and the sides of the landmark they saw it from.
+    pub close_sides: usize,
 }
 
 impl Tally {
@@ -110,7 +123,9 @@ impl LabelVotes {
                 .or_default();
             if vote {
                 looks.goal += 1;
-                looks.close |= l.surface_distance(pose.x, pose.y) <= close;
+                if !looks.close && l.surface_distance(pose.x, pose.y) <= close {
+                    (looks.close, looks.side) = (true, side(pose, l));
+                }
             } else {
                 looks.other += 1;
             }
@@ -122,10 +137,19 @@ impl LabelVotes {
             return Tally::default();
         };
         let goal = v.values().filter(|l| l.goal()).count();
+        let close: Vec<Side> = v
+            .values()
+            .filter(|l| l.goal() && l.close)
+            .map(|l| l.side)
+            .collect();
+        let mut sides = close.clone();
+        sides.sort_unstable();
+        sides.dedup();
         Tally {
             goal,
             other: v.len() - goal,
-            close: v.values().filter(|l| l.goal() && l.close).count(),
+            close: close.len(),
+            close_sides: sides.len(),
         }
     }
 }
@@ -163,7 +187,12 @@ mod tests {
         let id = tv[0].id;
         let mut votes = LabelVotes::default();
         let from = |x: f32, y: f32| Pose { x, y, yaw: 0.0 };
-        let tally = |goal, other, close| Tally { goal, other, close };
+        let tally = |goal, other, close| Tally {
+            goal,
+            other,
+            close,
+            close_sides: close,
+        };
         // Three looks with the tv label from one place (2.9 m west, beyond the close range of
         // 2 m) are one vote.
         for _ in 0..3 {
@@ -210,5 +239,30 @@ mod tests {
             2.0,
         );
         assert_eq!(votes.tally(chair.id), Tally::default());
+    }
+
+    #[test]
+    fn close_viewpoints_on_one_side_of_a_landmark_are_one_side() {
+        // A sofa along x from 5 to 7 at y = 5, its centroid at (6, 5).
+        let points: Vec<[f32; 3]> = (0..21).map(|i| [5.0 + 0.1 * i as f32, 5.0, 0.5]).collect();
+        let sofa = [landmark("sofa", &points)];
+        let id = sofa[0].id;
+        let mut votes = LabelVotes::default();
+        let look = |votes: &mut LabelVotes, x: f32, y: f32| {
+            let pose = Pose { x, y, yaw: 0.0 };
+            votes.record(&pose, &sofa, &[detection("sofa", &points)], "sofa", 2.0);
+        };
+        // Three viewpoints south of it, 1.5 m off, bearings from -112 to -47 degrees: three
+        // close votes from two sectors (-135 to -90 and -90 to -45).
+        for x in [5.4, 6.4, 7.4] {
+            look(&mut votes, x, 3.5);
+        }
+        let t = votes.tally(id);
+        assert_eq!((t.goal, t.close, t.close_sides), (3, 3, 2), "{t:?}");
+        // One from the north (bearing 90 degrees) is a third side; one 3 m off is not close.
+        look(&mut votes, 6.1, 6.5);
+        look(&mut votes, 6.1, 8.2);
+        let t = votes.tally(id);
+        assert_eq!((t.goal, t.close, t.close_sides), (5, 4, 3), "{t:?}");
     }
 }
