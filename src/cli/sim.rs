@@ -224,7 +224,9 @@ fn check_table(homes: Homes, split: Split, scenes: usize) -> Result<String, Box<
                 e.0 += 1;
                 if check.passes(goal, min) {
                     e.1 += 1;
-                } else if check.similarity >= min && alike.contains(&check.nearest.as_str()) {
+                } else if check.similarity + check.margin >= min
+                    && alike.contains(&check.nearest.as_str())
+                {
                     e.2.push(check.margin);
                 }
             }

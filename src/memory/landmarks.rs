@@ -116,16 +116,23 @@ impl Landmark {
         dx.hypot(dy)
     }
 
-    /// The share of `points` within a surface cell of a point seen on it, in the floor plane.
-    /// Points are sampled, at most 64 of them, since this runs per detection and step.
+    /// The share of `points` within a surface cell of a point seen on it in the floor plane,
+    /// and within a cell of its height: a tv's stand under it, or the desk under a monitor,
+    /// lies over its floor-plane surface but is another object. Points are sampled, at most 64
+    /// of them, since this runs per detection and step.
     pub fn covers(&self, points: &[[f32; 3]]) -> f32 {
         let stride = points.len().div_ceil(64).max(1);
+        let [lo, hi] = [
+            self.extent[0][2] - SURFACE_CELL,
+            self.extent[1][2] + SURFACE_CELL,
+        ];
         let (mut near, mut n) = (0usize, 0usize);
         for p in points.iter().step_by(stride) {
             let [x, y] = [p[0], p[1]].map(|v| (v / SURFACE_CELL).floor() as i32);
             n += 1;
-            let hit =
-                (-1..=1).any(|dx| (-1..=1).any(|dy| self.surface.contains_key(&[x + dx, y + dy])));
+            let hit = (lo..=hi).contains(&p[2])
+                && (-1..=1)
+                    .any(|dx| (-1..=1).any(|dy| self.surface.contains_key(&[x + dx, y + dy])));
             near += usize::from(hit);
         }
         if n == 0 {
@@ -286,13 +293,19 @@ mod tests {
         };
         m.observe(&[d], |_| false, 1);
         let l = &m.landmarks[0];
-        let shifted =
-            |dy: f32| -> Vec<[f32; 3]> { line.iter().map(|p| [p[0], p[1] + dy, 1.2]).collect() };
-        assert_eq!(l.covers(&shifted(0.03)), 1.0);
-        assert_eq!(l.covers(&shifted(1.0)), 0.0);
-        let half: Vec<[f32; 3]> = shifted(0.0).into_iter().chain(shifted(-1.0)).collect();
+        let shifted = |dy: f32, z: f32| -> Vec<[f32; 3]> {
+            line.iter().map(|p| [p[0], p[1] + dy, z]).collect()
+        };
+        assert_eq!(l.covers(&shifted(0.03, 0.52)), 1.0);
+        assert_eq!(l.covers(&shifted(1.0, 0.5)), 0.0);
+        let half: Vec<[f32; 3]> = shifted(0.0, 0.5)
+            .into_iter()
+            .chain(shifted(-1.0, 0.5))
+            .collect();
         assert_eq!(l.covers(&half), 0.5);
         assert_eq!(l.covers(&[]), 0.0);
+        // Over it in the floor plane but 0.3 m below it: what it stands on.
+        assert_eq!(l.covers(&shifted(0.0, 0.2)), 0.0);
     }
 
     #[test]

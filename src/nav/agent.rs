@@ -190,7 +190,7 @@ impl Default for AgentConfig {
             check_similarity: 0.6,
             look_alike_margin: 0.15,
             look_alike_votes: 2,
-            look_alike_per_vote: 0.1,
+            look_alike_per_vote: 0.15,
             keep_confidence: 0.25,
             grid: GridConfig::default(),
             min_frontier_cells: 4,

@@ -117,7 +117,9 @@ impl Check {
         let look_alike = look_alikes(goal)
             .iter()
             .any(|c| same_category(c, &self.nearest));
-        if self.similarity < rule.min || !look_alike {
+        // Nearest a look-alike, the least cosine is the look-alike's: a sofa leaning far
+        // towards the chair's text can fall below it with its own, not with the pair's.
+        if self.similarity + self.margin < rule.min || !look_alike {
             Verdict::NotGoal
         } else if close >= rule.votes_for(self.margin) {
             Verdict::Goal
@@ -208,8 +210,23 @@ mod tests {
         assert_eq!(c.verdict("tv", 3, &rule), Verdict::NotGoal);
         assert_eq!(c.verdict("tv", 7, &rule), Verdict::NotGoal);
         assert_eq!(c.verdict("tv", 8, &rule), Verdict::Goal);
-        // Below the least cosine with the goal's text, nothing outweighs it.
-        let c = Check::of(&at(55.0), "tv", &tv, [("monitor", &monitor[..])]);
+        // Below the least cosine with its own text but above it with the look-alike's, at a
+        // margin within reach: 0.57 with the tv's, 0.65 with the monitor's text.
+        let f = [
+            0.57,
+            0.4215,
+            (1.0f32 - 0.57 * 0.57 - 0.4215 * 0.4215).sqrt(),
+        ];
+        let c = Check::of(&f, "tv", &tv, [("monitor", &monitor[..])]);
+        assert!(
+            (c.similarity - 0.57).abs() < 1e-4 && (c.margin - 0.08).abs() < 1e-3,
+            "{c:?}"
+        );
+        assert_eq!(c.verdict("tv", 3, &rule), Verdict::Undecided);
+        assert_eq!(c.verdict("tv", 4, &rule), Verdict::Goal);
+        // Below the least cosine with both texts (0.3 and 0.41), nothing outweighs it.
+        let f = [0.3, 0.3, (1.0f32 - 0.18).sqrt()];
+        let c = Check::of(&f, "tv", &tv, [("monitor", &monitor[..])]);
         assert_eq!(c.verdict("tv", 50, &rule), Verdict::NotGoal);
         // The goal's own text nearest: the goal, votes or none.
         let c = Check::of(&at(10.0), "tv", &tv, [("monitor", &monitor[..])]);
