@@ -319,7 +319,9 @@ fn a_sofa_seen_as_a_chair_from_some_headings_is_approached_and_stopped_at() {
     // votes, one per detection, went for and against as it turned, so it switched between
     // approaching it and exploring; then, turning on the spot at a success place, it missed the
     // sofa three times and the memory dropped it. Now a viewpoint casts one vote, its majority, and turning where the
-    // robot already looked counts no misses.
+    // robot already looked counts no misses. (A chair on the way, taken for a sofa and nearest
+    // the chair's text by a small margin, is now undecided and looked at from other sides
+    // when the robot passes close: one approach more, two switches.)
     let (m, states) = agent_on(
         AgentKind::Oracle,
         r#"{"id":"train-hard-99-8","split":"train","scene_seed":313481,"homes":"hard","start":[14.225,10.125,2.7251966],"goal":"sofa","goal_instances":[25],"geodesic_distance":35.951992}"#,
@@ -330,7 +332,7 @@ fn a_sofa_seen_as_a_chair_from_some_headings_is_approached_and_stopped_at() {
         .filter(|w| (w[0].mode == Mode::Approach) != (w[1].mode == Mode::Approach))
         .count();
     assert!(
-        switches <= 6,
+        switches <= 8,
         "{switches} switches between approaching and not"
     );
 }

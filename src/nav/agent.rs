@@ -410,22 +410,28 @@ impl NavAgent {
 
     /// The verified goal landmark: the one verified before while the memory keeps it with
     /// `keep_confidence` or more, else the nearest that passes verification now.
+    ///
+    /// An undecided one (`nav/check.rs`) is a target only within the close range, to be seen
+    /// from other sides of it: from one side a detector's label is one look however long the
+    /// robot stands there, and the oracle stood beside a tv for 370 steps so.
     fn target(&mut self, pose: &Pose) -> Option<Landmark> {
         let landmarks = &self.memory.landmarks.landmarks;
         let keep = self.config.keep_confidence;
+        let close = |l: &Landmark| l.surface_distance(pose.x, pose.y) <= self.config.confirm_range;
+        let undecided = |l: &Landmark| self.undecided.contains(&l.id);
         if let Some(l) = self.verified.and_then(|id| {
             landmarks.iter().find(|l| {
                 l.id == id
                     && l.confidence >= keep
                     && !self.is_rejected(id)
-                    && !self.undecided.contains(&id)
+                    && (!undecided(l) || close(l))
             })
         }) {
             return Some(l.clone());
         }
         let l = landmarks
             .iter()
-            .filter(|l| self.verifies(l))
+            .filter(|l| self.verifies(l) || (undecided(l) && close(l) && self.may_verify(l)))
             .min_by(|a, b| {
                 a.surface_distance(pose.x, pose.y)
                     .total_cmp(&b.surface_distance(pose.x, pose.y))
@@ -436,11 +442,15 @@ impl NavAgent {
     }
 
     fn verifies(&self, l: &Landmark) -> bool {
+        self.may_verify(l) && !self.undecided.contains(&l.id)
+    }
+
+    /// Verified but for the feature check's verdict.
+    fn may_verify(&self, l: &Landmark) -> bool {
         same_category(&l.category, &self.goal)
             && l.confidence >= self.config.verify_confidence
             && l.observations >= self.config.verify_observations
             && !self.is_rejected(l.id)
-            && !self.undecided.contains(&l.id)
     }
 
     fn is_rejected(&self, id: u64) -> bool {
