@@ -117,15 +117,15 @@ impl Landmark {
     }
 
     /// The share of `points` within a surface cell of a point seen on it in the floor plane,
-    /// and within a cell of its height: a tv's stand under it, or the desk under a monitor,
-    /// lies over its floor-plane surface but is another object. Points are sampled, at most 64
-    /// of them, since this runs per detection and step.
+    /// and inside its height less a surface cell at each end (a quarter of it, for a thin
+    /// one): a tv's stand under it lies over its floor-plane surface, its top at the tv's
+    /// bottom, but is another object. Points are sampled, at most 64 of them, since this runs
+    /// per detection and step.
     pub fn covers(&self, points: &[[f32; 3]]) -> f32 {
         let stride = points.len().div_ceil(64).max(1);
-        let [lo, hi] = [
-            self.extent[0][2] - SURFACE_CELL,
-            self.extent[1][2] + SURFACE_CELL,
-        ];
+        let [lo, hi] = [self.extent[0][2], self.extent[1][2]];
+        let inset = SURFACE_CELL.min(0.25 * (hi - lo));
+        let [lo, hi] = [lo + inset, hi - inset];
         let (mut near, mut n) = (0usize, 0usize);
         for p in points.iter().step_by(stride) {
             let [x, y] = [p[0], p[1]].map(|v| (v / SURFACE_CELL).floor() as i32);
@@ -283,7 +283,10 @@ mod tests {
 
     #[test]
     fn a_landmark_covers_points_within_a_surface_cell_of_its_own() {
-        let line: Vec<[f32; 3]> = (0..20).map(|i| [1.0 + 0.05 * i as f32, 2.0, 0.5]).collect();
+        // A screen along x, from 0.5 m to 1.1 m high.
+        let line: Vec<[f32; 3]> = (0..20)
+            .map(|i| [1.0 + 0.05 * i as f32, 2.0, 0.5 + 0.6 * (i % 2) as f32])
+            .collect();
         let mut m = LandmarkMemory::new(0.75, 0.8, 8);
         let d = Detection {
             category: "sofa".into(),
@@ -296,16 +299,18 @@ mod tests {
         let shifted = |dy: f32, z: f32| -> Vec<[f32; 3]> {
             line.iter().map(|p| [p[0], p[1] + dy, z]).collect()
         };
-        assert_eq!(l.covers(&shifted(0.03, 0.52)), 1.0);
-        assert_eq!(l.covers(&shifted(1.0, 0.5)), 0.0);
-        let half: Vec<[f32; 3]> = shifted(0.0, 0.5)
+        assert_eq!(l.covers(&shifted(0.03, 0.8)), 1.0);
+        assert_eq!(l.covers(&shifted(1.0, 0.8)), 0.0);
+        let half: Vec<[f32; 3]> = shifted(0.0, 0.8)
             .into_iter()
-            .chain(shifted(-1.0, 0.5))
+            .chain(shifted(-1.0, 0.8))
             .collect();
         assert_eq!(l.covers(&half), 0.5);
         assert_eq!(l.covers(&[]), 0.0);
-        // Over it in the floor plane but 0.3 m below it: what it stands on.
+        // Over it in the floor plane but below it, or at its bottom: its stand's top.
         assert_eq!(l.covers(&shifted(0.0, 0.2)), 0.0);
+        assert_eq!(l.covers(&shifted(0.0, 0.5)), 0.0);
+        assert_eq!(l.covers(&shifted(0.0, 0.56)), 1.0);
     }
 
     #[test]
