@@ -278,7 +278,7 @@ def documented_config() -> dict:
 
 def test_nav_agent_config_defaults_are_the_documented_ones():
     want = documented_config()
-    assert len(want) == 31 and "candidate_margin" in want and want["precision"] == "f32"
+    assert len(want) == 34 and "candidate_margin" in want and want["precision"] == "f32"
     got = glam.NavAgent(None, {"agent": "frontier"}).config()
     assert set(got) == set(want)
     assert got["agent"] == "frontier" and want["agent"] == "glam"
