@@ -1,5 +1,5 @@
 //! Object instances from detections: each detection is added as a new landmark or fused into a
-//! matching one (same category, and the detection's footprint touching the landmark's or its
+//! matching one (same category, and the detection's box touching the landmark's or its
 //! centroid near enough); landmarks that should have been visible
 //! but were not seen lose confidence and are dropped after repeated misses, so a moved object
 //! does not stay forever.
@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 /// The cell size (m) of a landmark's surface points.
 pub const SURFACE_CELL: f32 = 0.05;
 
-/// The gap (m) in the floor plane within which a detection's footprint touches a landmark's.
+/// The gap (m) within which a detection's box touches a landmark's.
 /// One view of a sofa sees one side of it and the next another, with centroids a metre apart:
 /// by the centroids alone each made a landmark of its own, whose evidence started over.
 pub const TOUCH_GAP: f32 = 0.1;
@@ -155,10 +155,12 @@ impl Landmark {
     }
 }
 
-/// The floor-plane gap (m) between two boxes `[min, max]`: 0 where they overlap.
-fn footprint_gap(a: [[f32; 3]; 2], b: [[f32; 3]; 2]) -> f32 {
+/// The gap (m) between two boxes `[min, max]`: 0 where they overlap. In height too: a
+/// detection beside a tv, touching its footprint but not its height, fused into it, and the
+/// agent stopped 0.9 m from it, outside the tv's success places (easy val-0-0).
+fn box_gap(a: [[f32; 3]; 2], b: [[f32; 3]; 2]) -> f32 {
     let gap = |i: usize| (a[0][i] - b[1][i]).max(b[0][i] - a[1][i]).max(0.0);
-    gap(0).hypot(gap(1))
+    gap(0).hypot(gap(1)).hypot(gap(2))
 }
 
 fn distance(a: [f32; 3], b: [f32; 3]) -> f32 {
@@ -202,9 +204,8 @@ impl LandmarkMemory {
                     ext[1][i] = ext[1][i].max(p[i]);
                 }
             }
-            // The nearest footprint among those touching, then the nearest centroid.
-            let near =
-                |l: &Landmark| (footprint_gap(l.extent, ext), distance(l.centroid, centroid));
+            // The nearest box among those touching, then the nearest centroid.
+            let near = |l: &Landmark| (box_gap(l.extent, ext), distance(l.centroid, centroid));
             let best = self
                 .landmarks
                 .iter_mut()
@@ -349,7 +350,11 @@ mod tests {
             ..sofa(face(1.0, 1.5))
         };
         m.observe(&[chair], |_| false, 5);
-        assert_eq!(m.landmarks.len(), 3);
+        // And a false detection on the floor in front of it: its footprint over the sofa's,
+        // 0.4 m below it.
+        let floor: Vec<[f32; 3]> = face(1.2, 1.6).iter().map(|p| [p[0], p[1], 0.0]).collect();
+        m.observe(&[sofa(floor)], |_| false, 6);
+        assert_eq!(m.landmarks.len(), 4);
     }
 
     #[test]
