@@ -409,6 +409,26 @@ fn the_oracle_reaches_every_goal_and_stops_only_there() {
     assert!(results.iter().filter(|r| r.metrics.success).count() >= 4);
 }
 
+#[test]
+fn oracle_rooms_reads_the_hard_homes_tables_only() {
+    // Its room-type rule is the hard homes' layout's: in an easy home it says so.
+    let ep = generate(Split::Val, Homes::Easy, 1, 3, 0.88).remove(0);
+    let mut sim = Simulator::new(SimConfig::default());
+    sim.reset(&ep).unwrap();
+    let service = Box::new(SyntheticFeatures::new(32, 1));
+    let err = build_agent(
+        AgentKind::OracleRooms,
+        &None,
+        service,
+        5.0,
+        Some(&sim),
+        None,
+    )
+    .err()
+    .expect("oracle-rooms in an easy home");
+    assert!(err.to_string().contains("hard homes"), "{err}");
+}
+
 /// One episode (a hard episode of earlier homes, `docs/results/hard200-calibration` unless it
 /// says otherwise, in its fixture scene), run by `kind`.
 fn agent_on(kind: AgentKind, episode: &str) -> (EpisodeMetrics, Vec<AgentState>) {

@@ -23,6 +23,7 @@ pub struct Args {
     /// one choice), glam-waypoints and glam-map (one output each), frontier (nearest frontier), vlfm (frontiers by a value map, VLFM-style),
     /// retrieval (remembered candidates best-first, BSC-Nav-style), oracle (the geodesic way to
     /// the goal), oracle-frontier (the reachable frontier geodesically nearest the goal),
+    /// oracle-rooms (the frontier most likely to lead to the goal by the room types seen),
     /// oracle-map and oracle-map-best (GLaM Nav's choice with the truth for the predicted map).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "glam")]
     agent: Vec<AgentKind>,

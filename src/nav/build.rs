@@ -8,13 +8,13 @@ use crate::memory::{Memory, MemoryConfig};
 use crate::model::Glam;
 use crate::perception::Perception;
 use crate::robot::FeatureService;
-use crate::sim::Simulator;
+use crate::sim::{Homes, Simulator};
 use crate::tokens::TokenHistory;
 
 use super::{
     explore, AgentConfig, Explorer, GlamPredictor, NavAgent, NavError, NearestFrontier,
-    OracleExplorer, OracleFrontier, OracleGoals, OracleMap, Outputs, PlanningExpert, Predictor,
-    RetrievalExplorer, ValueFrontier,
+    OracleExplorer, OracleFrontier, OracleGoals, OracleMap, OracleRooms, Outputs, PlanningExpert,
+    Predictor, RetrievalExplorer, ValueFrontier,
 };
 use crate::data::Revealed;
 
@@ -40,6 +40,10 @@ pub enum AgentKind {
     Oracle,
     /// The reachable frontier geodesically nearest the goal (the built-in simulator's).
     OracleFrontier,
+    /// The reachable frontier with the most probability that the goal lies behind it, from
+    /// the types of the rooms seen and the generator's tables (hard homes of the built-in
+    /// simulator).
+    OracleRooms,
     /// GLaM Nav's choice with the truth for the predicted map, the waypoint term off (the
     /// built-in simulator's scene, seen whole).
     OracleMap,
@@ -58,6 +62,7 @@ impl AgentKind {
             Self::Retrieval => "retrieval",
             Self::Oracle => "oracle",
             Self::OracleFrontier => "oracle-frontier",
+            Self::OracleRooms => "oracle-rooms",
             Self::OracleMap => "oracle-map",
             Self::OracleMapBest => "oracle-map-best",
         }
@@ -135,6 +140,18 @@ fn explorer(
                 .and_then(|s| OracleMap::of(s, d_f, token_size, q, revealed))
                 .ok_or_else(needs_sim)?;
             expert(Box::new(truth), Outputs::Map)
+        }
+        AgentKind::OracleRooms => {
+            let scene = sim.and_then(Simulator::scene).ok_or_else(needs_sim)?;
+            if scene.homes != Homes::Hard {
+                return Err(NavError::Agent(format!(
+                    "agent {kind} reads the hard homes' room-type tables; the episode is in {} homes",
+                    scene.homes.name()
+                )));
+            }
+            Ok(Box::new(
+                sim.and_then(OracleRooms::of).ok_or_else(needs_sim)?,
+            ))
         }
         AgentKind::Oracle | AgentKind::OracleFrontier => {
             let goals = sim.and_then(OracleGoals::of).ok_or_else(needs_sim)?;

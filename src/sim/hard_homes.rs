@@ -10,7 +10,7 @@ use crate::tensor::random::SplitMix;
 use super::scene::{
     cut_walls, furnish, outer_walls, partition, Cut, Homes, Item, Room, RoomType, Scene,
 };
-use super::semantics::goal_probability;
+use super::semantics::{bathrooms, goal_probability};
 
 const CORRIDOR_WIDTH: [f32; 2] = [1.3, 1.6];
 const ROOMS: std::ops::RangeInclusive<usize> = 10..=26;
@@ -106,7 +106,7 @@ fn room_types(leaves: &[([f32; 2], [f32; 2])], rng: &mut SplitMix) -> Vec<Room> 
     };
     let mut order: Vec<usize> = (0..leaves.len()).collect();
     order.sort_by(|&a, &b| area(b).total_cmp(&area(a)));
-    let bathrooms = if leaves.len() >= 9 { 2 } else { 1 };
+    let bathrooms = bathrooms(leaves.len());
     let mut kinds = vec![RoomType::Bedroom; leaves.len()];
     let mut bedrooms = 0;
     for (rank, &i) in order.iter().enumerate() {
@@ -220,5 +220,34 @@ fn items(kind: RoomType) -> Vec<Item> {
             tv,
         ],
         RoomType::Corridor => vec![plant, cabinet(0.3)],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::semantics::OTHER_ROOMS;
+
+    #[test]
+    fn the_other_rooms_shares_are_the_generators() {
+        // Of the rooms that are not the living room, the kitchen or a bathroom, over train
+        // homes: the shares `OTHER_ROOMS` states.
+        let mut counts = [0usize; 3];
+        for seed in 0..300 {
+            let scene = generate(seed);
+            for room in &scene.rooms[..scene.rooms.len() - 1] {
+                if let Some(i) = OTHER_ROOMS.iter().position(|(k, _)| *k == room.kind) {
+                    counts[i] += 1;
+                }
+            }
+        }
+        let total: usize = counts.iter().sum();
+        for ((kind, share), n) in OTHER_ROOMS.iter().zip(counts) {
+            let measured = n as f32 / total as f32;
+            assert!(
+                (measured - share).abs() < 0.03,
+                "{kind:?}: {measured} against {share}"
+            );
+        }
     }
 }

@@ -32,8 +32,8 @@ pub use scene::{
     Box3, Hit, Homes, Object, Room, RoomType, Scene, GOAL_CATEGORIES, ROOM_SURFACES, WALL_HEIGHT,
 };
 pub use semantics::{
-    affinity, goal_probability, CONFUSIONS, LOOK_ALIKES, LOOK_ALIKE_COSINE, LOOK_ALIKE_SPREAD,
-    ROOM_TYPES,
+    affinity, bathrooms, goal_probability, CONFUSIONS, LOOK_ALIKES, LOOK_ALIKE_COSINE,
+    LOOK_ALIKE_SPREAD, OTHER_ROOMS, ROOM_TYPES,
 };
 pub use views::{Rig, VIEW_NAMES};
 

@@ -29,6 +29,26 @@ pub fn goal_probability(kind: RoomType) -> [f32; 6] {
     }
 }
 
+/// The bathrooms of a hard home of `leaves` rooms besides the spine corridor: its smallest one
+/// or two.
+pub fn bathrooms(leaves: usize) -> usize {
+    if leaves >= 9 {
+        2
+    } else {
+        1
+    }
+}
+
+/// What a hard home's room is when it is not the living room (the largest), the kitchen (the
+/// next) or one of its [`bathrooms`] (the smallest): a hallway where it is long and narrow, else
+/// a bedroom (at least one) or an office, at these shares over 300 train homes
+/// (`hard_homes.rs`'s test measures them).
+pub const OTHER_ROOMS: [(RoomType, f32); 3] = [
+    (RoomType::Corridor, 0.03),
+    (RoomType::Bedroom, 0.62),
+    (RoomType::Office, 0.35),
+];
+
 /// How much a class's feature leans towards the text features of goal categories: the class's
 /// own direction plus these multiples of the goal directions, normalised. With unit, nearly
 /// orthogonal directions, a weight `a` alone gives a cosine of `a / sqrt(1 + a^2)` with that
