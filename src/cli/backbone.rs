@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use crate::model::{Backbone, BackboneInput, ModelError};
 
-use super::BackendChoice;
+use super::backend::BackendChoice;
 use crate::tensor::{write_tensors, IntTensor, OutTensor};
 
 #[derive(clap::Args)]
@@ -46,12 +46,12 @@ fn builtin_input(vocab: usize) -> BackboneInput {
 }
 
 pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
-    let backend = super::select_backend(args.backend)?;
+    let backend = super::backend::select_backend(args.backend)?;
     let t = Instant::now();
-    let model = std::sync::Arc::new(super::at_precision(Backbone::load(&args.model)?));
+    let model = std::sync::Arc::new(super::backend::at_precision(Backbone::load(&args.model)?));
     let on_gpu = match &backend {
-        super::Selected::Gpu(g) => Some(model.on(g.clone())),
-        super::Selected::Cpu => None,
+        super::backend::Selected::Gpu(g) => Some(model.on(g.clone())),
+        super::backend::Selected::Cpu => None,
     };
     let load_s = t.elapsed().as_secs_f64();
     let input = match &args.input {

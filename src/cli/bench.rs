@@ -10,7 +10,8 @@ use crate::model::{Backbone, BackboneConfig, Weights};
 use crate::tensor::random::uniform;
 use crate::tensor::WeightDtype;
 
-use super::{BackendChoice, Selected};
+use super::backend::{BackendChoice, Selected};
+use super::progress::percentile;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -49,11 +50,6 @@ pub struct Args {
     gemm: bool,
 }
 
-/// The `p` quantile of sorted values (0.5: the median).
-pub(super) fn percentile(sorted: &[f64], p: f64) -> f64 {
-    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
-}
-
 pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
     if args.runs == 0 || args.tokens == 0 || args.queries == 0 {
         return Err("--runs, --tokens and --queries must be at least 1".into());
@@ -61,7 +57,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
     if let (true, Some(config)) = (args.gemm, &args.config) {
         return super::bench_gemm::run(config, args.tokens, args.runs, args.json.as_deref());
     }
-    let backend = super::select_backend(args.backend)?;
+    let backend = super::backend::select_backend(args.backend)?;
     if let Some(config) = &args.encoder {
         if args.images == 0 {
             return Err("--images must be at least 1".into());
@@ -87,7 +83,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
         }
         (None, None) => return Err("give --model DIR, or --config FILE --random-weights".into()),
     };
-    let backbone = Arc::new(super::at_precision(backbone));
+    let backbone = Arc::new(super::backend::at_precision(backbone));
     let h = backbone.config.hidden_size;
     let (t, q) = (args.tokens, args.queries);
     let ctx_embeds = uniform(1, "context", t * h, 1.0);

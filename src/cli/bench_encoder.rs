@@ -12,8 +12,8 @@ use crate::model::{Encoder, EncoderConfig};
 use crate::tensor::random::uniform;
 use crate::tensor::WeightDtype;
 
-use super::bench::percentile;
-use super::Selected;
+use super::backend::Selected;
+use super::progress::percentile;
 
 /// What one benchmark run measures.
 pub struct Settings<'a> {
@@ -38,7 +38,7 @@ pub fn run(s: Settings, backend: Selected) -> Result<(), Box<dyn Error>> {
             format!("gpu: {}", g.adapter.name),
         )?,
         Selected::Cpu => {
-            let cpu = Cpu::new(super::precision());
+            let cpu = Cpu::new(super::backend::precision());
             let device = format!(
                 "cpu, {} threads, {}",
                 rayon::current_num_threads(),

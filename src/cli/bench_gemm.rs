@@ -11,7 +11,7 @@ use crate::backend::gpu::Gpu;
 use crate::model::BackboneConfig;
 use crate::tensor::random::uniform;
 
-use super::bench::percentile;
+use super::progress::percentile;
 
 /// One kernel at one shape.
 struct Figure {

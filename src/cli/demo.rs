@@ -4,8 +4,8 @@
 use std::error::Error;
 use std::path::PathBuf;
 
-use super::eval::{load_model, make_agent};
-use super::BackendChoice;
+use super::agents::{load_model, make_agent};
+use super::backend::BackendChoice;
 use crate::eval::return_demo;
 use crate::model::FeatureSource;
 use crate::nav::AgentKind;

@@ -6,7 +6,7 @@ use std::error::Error;
 use crate::backend::Cpu;
 use crate::model::{FeatureSource, SharedEncoder};
 
-use super::Selected;
+use super::backend::Selected;
 
 /// The encoder of `source` (None for the synthetic features) on `backend`.
 pub fn load(
@@ -20,7 +20,12 @@ pub fn load(
         Selected::Gpu(g) => Some(g.clone()),
         Selected::Cpu => None,
     };
-    let encoder = SharedEncoder::load(Some(*family), dir, gpu, Cpu::new(super::precision()))?;
+    let encoder = SharedEncoder::load(
+        Some(*family),
+        dir,
+        gpu,
+        Cpu::new(super::backend::precision()),
+    )?;
     let c = encoder.config();
     eprintln!(
         "features: {} ({family:?}, D_f = {}, {} x {} input)",

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use crate::model::{Glam, GlamBatch, ModelError};
 
-use super::BackendChoice;
+use super::backend::BackendChoice;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -32,7 +32,7 @@ fn fmt(v: Option<f32>) -> String {
 }
 
 pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
-    let backend = super::select_backend(args.backend)?;
+    let backend = super::backend::select_backend(args.backend)?;
     let t = Instant::now();
     let mut model = Glam::load(&args.model)?;
     backend.place(&mut model, args.backend);

@@ -4,7 +4,7 @@
 use std::error::Error;
 use std::path::PathBuf;
 
-use indicatif::{ProgressBar, ProgressStyle};
+use super::progress::bar;
 use rayon::prelude::*;
 
 use crate::data::{
@@ -24,7 +24,7 @@ pub struct RecordArgs {
     #[arg(long, default_value = "expert")]
     agent: Actor,
     #[arg(long, value_enum, env = "GLAM_BACKEND", default_value = "auto")]
-    backend: super::BackendChoice,
+    backend: super::backend::BackendChoice,
     /// The model whose sizes (D_f, token voxel) the derived map features take.
     #[arg(long, default_value = "models/glam-tiny")]
     model: PathBuf,
@@ -42,10 +42,10 @@ pub struct RecordArgs {
     resume: bool,
     /// This machine's part of the episodes, "i/n" (0-based): the i-th of n contiguous runs (a
     /// Slurm array task's). Parts may share OUT: each writes only its own episodes' files.
-    #[arg(long, value_parser = super::parse_part)]
+    #[arg(long, value_parser = super::parse::parse_part)]
     shard: Option<(usize, usize)>,
     #[command(flatten)]
-    tuning: super::eval::Tuning,
+    tuning: super::agents::Tuning,
     #[arg(long)]
     out: PathBuf,
 }
@@ -83,16 +83,16 @@ pub struct SliceArgs {
     query_target: Revealed,
     /// With `--queries frontier`: what a revealed voxel's match to the goal loses per metre
     /// from the frontier target, in choosing the one most like the goal.
-    #[arg(long, default_value_t = 0.0, value_parser = super::eval::per_metre)]
+    #[arg(long, default_value_t = 0.0, value_parser = super::parse::per_metre)]
     query_decay: f32,
     /// With `--queries frontier`: the query slots are the places of a lattice of this many
     /// metres within --place-reach of the frontier targets, Q of them spread evenly from the
     /// nearest the robot to the farthest (`glam eval --place-spacing` asks about all), instead
     /// of the targets.
-    #[arg(long, value_parser = super::eval::metres)]
+    #[arg(long, value_parser = super::parse::metres)]
     place_spacing: Option<f32>,
     /// Metres from a frontier target within which the lattice's places lie.
-    #[arg(long, default_value_t = 8.0, value_parser = super::eval::metres)]
+    #[arg(long, default_value_t = 8.0, value_parser = super::parse::metres)]
     place_reach: f32,
     /// With `--queries frontier`: what the last horizon step's targets are taken from: what
     /// step t + F d holds and step t does not (horizon), what the recording holds at its end
@@ -114,7 +114,7 @@ pub struct SliceArgs {
     write_scales: Option<PathBuf>,
     /// This machine's part of the recordings, "i/n" (0-based; a Slurm array task's): its
     /// samples unpacked into the part folder OUT, for `--merge` to pack into shards.
-    #[arg(long, value_parser = super::parse_part, conflicts_with = "merge")]
+    #[arg(long, value_parser = super::parse::parse_part, conflicts_with = "merge")]
     shard: Option<(usize, usize)>,
     /// Pack the part folders of a `--shard` run (the same recordings and options) into OUT's
     /// shards and manifest, as one machine's slice writes them.
@@ -122,17 +122,6 @@ pub struct SliceArgs {
     merge: Vec<PathBuf>,
     #[arg(long)]
     out: PathBuf,
-}
-
-pub(crate) fn bar(n: usize, what: &str) -> ProgressBar {
-    let b = ProgressBar::new(n as u64);
-    b.set_style(
-        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg} ({eta})")
-            .expect("a valid template")
-            .progress_chars("=> "),
-    );
-    b.set_prefix(what.to_string());
-    b
 }
 
 /// Who acts in a recording.
@@ -177,9 +166,9 @@ pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
         }
     };
     let loaded = match args.agent {
-        Actor::Expert => super::eval::Loaded::nothing(),
+        Actor::Expert => super::agents::Loaded::nothing(),
         Actor::Agent(kind) => {
-            super::eval::load_model(&[kind], &args.model, args.backend, &features)?
+            super::agents::load_model(&[kind], &args.model, args.backend, &features)?
         }
     };
     let set = EpisodeSet::load(&args.episodes)?;
@@ -215,7 +204,7 @@ pub fn record(args: RecordArgs) -> Result<(), Box<dyn Error>> {
                     let agent = match &mut agent {
                         Some(a) => a,
                         None => {
-                            let mut a = super::eval::make_agent(
+                            let mut a = super::agents::make_agent(
                                 kind,
                                 &loaded,
                                 &sim.config,

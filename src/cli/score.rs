@@ -4,8 +4,8 @@ use std::error::Error;
 use std::io::Write;
 use std::path::PathBuf;
 
-use super::record::bar;
-use super::BackendChoice;
+use super::backend::BackendChoice;
+use super::progress::bar;
 use crate::data::{part, score_shards, shard_files, ScoreRow, ScoreSummary};
 use crate::model::Glam;
 
@@ -22,7 +22,7 @@ pub struct Args {
     #[arg(long, default_value_t = 64)]
     batch: usize,
     /// This machine's part of the work, "i/n" (0-based): the i-th of n contiguous runs of shards.
-    #[arg(long, default_value = "0/1", value_parser = super::parse_part)]
+    #[arg(long, default_value = "0/1", value_parser = super::parse::parse_part)]
     shard: (usize, usize),
     /// Per-sample results: `.csv`, or JSON lines otherwise.
     #[arg(long)]
@@ -30,7 +30,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<(), Box<dyn Error>> {
-    let backend = super::select_backend(args.backend)?;
+    let backend = super::backend::select_backend(args.backend)?;
     let mut glam = Glam::load(&args.model)?;
     backend.place(&mut glam, args.backend);
     let all = shard_files(&args.samples).map_err(|e| format!("{}: {e}", args.samples.display()))?;

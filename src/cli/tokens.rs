@@ -10,8 +10,9 @@ use crate::data::Recording;
 use crate::tokens::lod::LodConfig;
 use crate::tokens::reach::{step_reach, Policy, StepReach, BANDS};
 
-use super::bench::percentile;
-use super::record::{bar, recordings_in};
+use super::progress::bar;
+use super::progress::percentile;
+use super::record::recordings_in;
 
 #[derive(clap::Args)]
 pub struct Args {
