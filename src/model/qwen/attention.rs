@@ -5,7 +5,7 @@ use crate::backend::cpu::attention::{AttentionDims, ReadDims};
 use crate::backend::gpu::GpuError;
 use crate::backend::{Backend, Cpu};
 
-use super::backbone::{Context, LayerCache, Rope};
+use super::context::{Context, LayerCache, Rope};
 use super::norm::RmsNorm;
 use crate::model::linear::Linear;
 use crate::model::{BackboneConfig, Family, ModelError, Weights};

@@ -7,7 +7,7 @@ use crate::backend::cpu::norm::L2Groups;
 use crate::backend::gpu::GpuError;
 use crate::backend::{Backend, Cpu};
 
-use super::backbone::{Context, LayerCache};
+use super::context::{Context, LayerCache};
 use crate::model::linear::Linear;
 use crate::model::{BackboneConfig, LinearAttentionConfig, ModelError, Weights};
 

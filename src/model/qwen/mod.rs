@@ -5,6 +5,7 @@
 mod attention;
 mod backbone;
 mod config;
+mod context;
 mod cost;
 mod gated_deltanet;
 mod input;
