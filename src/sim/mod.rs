@@ -11,6 +11,7 @@ mod expert;
 mod features;
 mod grid;
 mod hard_homes;
+mod homes;
 mod metrics;
 mod picture;
 mod scene;

@@ -221,15 +221,8 @@ impl Cut {
 }
 
 impl Scene {
-    /// The scene of `seed` among `homes`.
-    pub fn generate(seed: u64, homes: Homes) -> Self {
-        match homes {
-            Homes::Easy => Self::easy(seed),
-            Homes::Hard => super::hard_homes::generate(seed),
-        }
-    }
-
-    fn easy(seed: u64) -> Self {
+    /// The easy home of `seed`.
+    pub(super) fn easy(seed: u64) -> Self {
         let mut rng = SplitMix::named(seed, "scene");
         let office = rng.unit() < 0.25;
         let size = [rng.range(7.0, 12.0), rng.range(6.0, 9.0)];
@@ -310,9 +303,9 @@ impl Scene {
             WALL => "wall",
             _ if id >= ROOM_SURFACES => {
                 let s = (id - ROOM_SURFACES) as usize;
-                self.rooms.get(s / 2).map_or("nothing", |r| {
-                    super::semantics::surface_class(r.kind, s % 2 == 1)
-                })
+                self.rooms
+                    .get(s / 2)
+                    .map_or("nothing", |r| surface_class(r.kind, s % 2 == 1))
             }
             _ => self.object(id).map_or("nothing", |o| o.category),
         }
@@ -799,4 +792,22 @@ fn in_sight(scene: &Scene, at: [f32; 2], b: &Box3) -> bool {
         };
         scene.cast(eye, d, 1.5).is_none_or(|h| h.t > enter)
     })
+}
+
+/// The surface class of a room type's floor or wall, as the feature service names it.
+pub fn surface_class(kind: RoomType, wall: bool) -> &'static str {
+    match (kind, wall) {
+        (RoomType::LivingRoom, false) => "living_room floor",
+        (RoomType::LivingRoom, true) => "living_room wall",
+        (RoomType::Bedroom, false) => "bedroom floor",
+        (RoomType::Bedroom, true) => "bedroom wall",
+        (RoomType::Bathroom, false) => "bathroom floor",
+        (RoomType::Bathroom, true) => "bathroom wall",
+        (RoomType::Kitchen, false) => "kitchen floor",
+        (RoomType::Kitchen, true) => "kitchen wall",
+        (RoomType::Office, false) => "office floor",
+        (RoomType::Office, true) => "office wall",
+        (RoomType::Corridor, false) => "corridor floor",
+        (RoomType::Corridor, true) => "corridor wall",
+    }
 }

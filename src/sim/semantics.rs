@@ -127,21 +127,3 @@ pub fn confused_with(category: &str) -> Option<&'static str> {
         .find(|(from, _, _)| *from == category)
         .map(|&(_, to, _)| to)
 }
-
-/// The surface class of a room type's floor or wall, as the feature service names it.
-pub fn surface_class(kind: RoomType, wall: bool) -> &'static str {
-    match (kind, wall) {
-        (RoomType::LivingRoom, false) => "living_room floor",
-        (RoomType::LivingRoom, true) => "living_room wall",
-        (RoomType::Bedroom, false) => "bedroom floor",
-        (RoomType::Bedroom, true) => "bedroom wall",
-        (RoomType::Bathroom, false) => "bathroom floor",
-        (RoomType::Bathroom, true) => "bathroom wall",
-        (RoomType::Kitchen, false) => "kitchen floor",
-        (RoomType::Kitchen, true) => "kitchen wall",
-        (RoomType::Office, false) => "office floor",
-        (RoomType::Office, true) => "office wall",
-        (RoomType::Corridor, false) => "corridor floor",
-        (RoomType::Corridor, true) => "corridor wall",
-    }
-}

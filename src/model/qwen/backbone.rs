@@ -18,8 +18,8 @@ use crate::backend::{Backend, Cpu};
 use crate::tensor::{Checkpoint, Tensor, Weight};
 
 use super::attention::Attention;
-use super::context::{Context, LayerCache, Rope};
 use super::config::config_path;
+use super::context::{Context, LayerCache, Rope};
 use super::gated_deltanet::GatedDeltaNet;
 use super::input::Batch;
 use super::mlp::Mlp;
