@@ -453,6 +453,41 @@ fn eval_default_run_prints_the_metrics_table_and_writes_results() {
     );
 }
 
+#[test]
+fn eval_set_changes_a_setting_by_its_name_and_names_the_settings_on_a_wrong_one() {
+    let out = temp("eval-set");
+    let run = |set: &str| {
+        glam()
+            .args([
+                "eval",
+                "--agent",
+                "frontier",
+                "--count",
+                "1",
+                "--pictures",
+                "0",
+            ])
+            .args(["--backend", "cpu", "--set", set, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap()
+    };
+    assert!(run("look_alike_votes=5").status.success());
+    let settings: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("frontier/settings.json")).unwrap())
+            .unwrap();
+    assert_eq!(settings["look_alike_votes"], 5);
+    let unknown = run("look_alike=5");
+    let err = String::from_utf8_lossy(&unknown.stderr);
+    assert!(
+        !unknown.status.success() && err.contains("look_alike") && err.contains("look_alike_votes"),
+        "{err}"
+    );
+    let wrong = run("look_alike_votes=\"five\"");
+    let err = String::from_utf8_lossy(&wrong.stderr);
+    assert!(!wrong.status.success() && err.contains("u32"), "{err}");
+}
+
 /// The lines of an `episodes.jsonl` without their wall-time fields, which differ run to run.
 fn results_without_times(path: &std::path::Path) -> Vec<serde_json::Value> {
     std::fs::read_to_string(path)

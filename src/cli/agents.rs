@@ -13,7 +13,7 @@ use crate::nav::{
 use crate::sim::{SimConfig, Simulator, SyntheticFeatures};
 
 /// Settings of the agents that a run changes from their defaults (`nav::AgentConfig`).
-#[derive(clap::Args, Clone, Copy, Debug, Default)]
+#[derive(clap::Args, Clone, Debug, Default)]
 pub struct Tuning {
     /// Map tokens into GLaM's history every this many steps.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
@@ -54,10 +54,27 @@ pub struct Tuning {
     /// product with the goal's unit text feature, 0 where there is nothing to reveal.
     #[arg(long, value_enum)]
     place_score: Option<PlaceScore>,
+    /// Any agent setting by its name in the run's `settings.json`, KEY=VALUE with a JSON value
+    /// (a dotted KEY for a nested one), after the flags above; repeatable:
+    /// `--set look_alike_votes=3 --set stop_radius=0.9`.
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = setting)]
+    set: Vec<(String, serde_json::Value)>,
+}
+
+/// `--set KEY=VALUE`: the key, and the value as JSON.
+fn setting(s: &str) -> Result<(String, serde_json::Value), String> {
+    let (key, value) = s
+        .split_once('=')
+        .ok_or_else(|| format!("{s:?}: expected KEY=VALUE"))?;
+    let value = serde_json::from_str(value.trim())
+        .map_err(|e| format!("{s:?}: the value is not JSON ({e})"))?;
+    Ok((key.trim().to_string(), value))
 }
 
 impl Tuning {
-    pub(super) fn apply(&self, c: &mut AgentConfig) {
+    /// The settings with this run's changes; an error names a `--set` key that is not a
+    /// setting, or a value of the wrong kind.
+    pub(super) fn apply(&self, c: &mut AgentConfig) -> Result<(), NavError> {
         if let Some(v) = self.history_every {
             c.history_every = v;
         }
@@ -91,6 +108,28 @@ impl Tuning {
         if let Some(v) = self.place_score {
             c.place_score = v;
         }
+        if self.set.is_empty() {
+            return Ok(());
+        }
+        let bad = |m: String| NavError::Agent(m);
+        let mut all = serde_json::to_value(*c).map_err(|e| bad(e.to_string()))?;
+        for (key, value) in &self.set {
+            let mut at = &mut all;
+            for part in key.split('.') {
+                let names = at
+                    .as_object()
+                    .map(|o| o.keys().cloned().collect::<Vec<_>>().join(", "))
+                    .unwrap_or_default();
+                at = at.get_mut(part).ok_or_else(|| {
+                    bad(format!(
+                        "--set {key}: no setting {part:?}; there are {names}"
+                    ))
+                })?;
+            }
+            *at = value.clone();
+        }
+        *c = serde_json::from_value(all).map_err(|e| bad(format!("--set: {e}")))?;
+        Ok(())
     }
 }
 
@@ -123,7 +162,7 @@ pub(crate) fn make_agent(
         Some(sim),
         loaded.fusion.clone(),
     )?;
-    tuning.apply(&mut agent.config);
+    tuning.apply(&mut agent.config)?;
     Ok(agent)
 }
 

@@ -107,7 +107,7 @@ pub fn run_cmd(args: Args) -> Result<(), Box<dyn Error>> {
         std::fs::create_dir_all(&dir)?;
         // The settings the agent ran with, beside its results; a resumed run keeps them.
         let mut settings = AgentConfig::default();
-        args.tuning.apply(&mut settings);
+        args.tuning.apply(&mut settings)?;
         let text = serde_json::to_string_pretty(&settings)? + "\n";
         let settings_path = dir.join("settings.json");
         if args.resume && settings_path.exists() {

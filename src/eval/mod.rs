@@ -231,6 +231,10 @@ pub struct TraceTarget {
     pub observations: u32,
     pub distance: f32,
     pub votes: crate::nav::Tally,
+    /// What the simulator knows: the categories of the objects within 0.3 m of its centroid
+    /// in the floor plane, nearest first (a goal landmark on a monitor on a desk says
+    /// "monitor", "desk").
+    pub on: Vec<&'static str>,
 }
 
 /// Where each episode's trace goes, when one is kept: `dir/<episode>.jsonl`.
@@ -252,6 +256,15 @@ fn trace_step(
         observations: l.observations,
         distance: l.surface_distance(p.x, p.y),
         votes: agent.tally(l.id),
+        on: sim.scene().map_or(vec![], |scene| {
+            let [x, y] = [l.centroid[0], l.centroid[1]];
+            let mut near: Vec<(&'static str, f32)> = (scene.objects.iter())
+                .map(|o| (o.category, o.bounds.distance_2d(x, y)))
+                .filter(|&(_, d)| d <= 0.3)
+                .collect();
+            near.sort_by(|a, b| a.1.total_cmp(&b.1));
+            near.into_iter().map(|(c, _)| c).collect()
+        }),
     };
     TraceStep {
         step: obs.step,
