@@ -7,11 +7,13 @@ use crate::robot::{Action, Environment, Observation, Pose};
 use crate::tensor::random::SplitMix;
 
 use super::detector::{detect, DetectorConfig};
-use super::episode::{sees, Episode, GoalMap};
-use super::expert::Plan;
-use super::grid::{NavGrid, CELL};
+use super::episode::Episode;
+use super::goal::{sees, GoalMap};
+use super::grid::NavGrid;
 use super::metrics::EpisodeMetrics;
+use super::motion::{forward_on, wrap, FORWARD, TURN_DEGREES};
 use super::views::Rig;
+use super::walk::Plan;
 use super::{Homes, Scene, SimError};
 
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -31,8 +33,8 @@ impl Default for SimConfig {
             rig: Rig::default(),
             detector: DetectorConfig::default(),
             max_steps: 500,
-            forward: 0.25,
-            turn_degrees: 30.0,
+            forward: FORWARD,
+            turn_degrees: TURN_DEGREES,
             observe: true,
         }
     }
@@ -302,33 +304,5 @@ impl Environment for Simulator {
         }
         self.note_sight();
         Ok(self.observation(collided))
-    }
-}
-
-/// Where a forward step of `f` metres from `pose` ends on `grid`, or None if it is blocked: the
-/// agent's centre must stay on free cells at every 5 cm of the way.
-pub(super) fn forward_on(grid: &NavGrid, pose: &Pose, f: f32) -> Option<Pose> {
-    let n = (f / CELL).ceil() as usize;
-    let (c, s) = (pose.yaw.cos(), pose.yaw.sin());
-    (1..=n)
-        .all(|i| {
-            let t = f * i as f32 / n as f32;
-            grid.is_free(pose.x + t * c, pose.y + t * s)
-        })
-        .then_some(Pose {
-            x: pose.x + f * c,
-            y: pose.y + f * s,
-            yaw: pose.yaw,
-        })
-}
-
-/// An angle in (-pi, pi].
-pub(crate) fn wrap(a: f32) -> f32 {
-    let t = std::f32::consts::TAU;
-    let r = a.rem_euclid(t);
-    if r > std::f32::consts::PI {
-        r - t
-    } else {
-        r
     }
 }

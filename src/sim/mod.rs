@@ -9,25 +9,29 @@ mod env;
 mod episode;
 mod expert;
 mod features;
+mod goal;
 mod grid;
 mod hard_homes;
 mod homes;
 mod metrics;
+mod motion;
 mod picture;
 mod scene;
 mod semantics;
 mod views;
+mod walk;
 
 use std::path::{Path, PathBuf};
 
 pub use detector::{detect, DetectorConfig};
-pub(crate) use env::wrap;
 pub use env::{SimConfig, Simulator};
-pub use episode::{generate, sees, Episode, EpisodeSet, GoalMap, Split, SUCCESS_DISTANCE};
+pub use episode::{generate, Episode, EpisodeSet, Split};
 pub use expert::{expert_action, expert_walk};
 pub use features::SyntheticFeatures;
+pub use goal::{sees, GoalMap, SUCCESS_DISTANCE};
 pub use grid::{NavGrid, AGENT_RADIUS, CELL};
 pub use metrics::{write_results, EpisodeMetrics, Estimate, Summary};
+pub(crate) use motion::wrap;
 pub use picture::{episode_png, views_png};
 pub use scene::{
     Box3, Hit, Homes, Object, Room, RoomType, Scene, GOAL_CATEGORIES, ROOM_SURFACES, WALL_HEIGHT,
