@@ -7,8 +7,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use glam_engine::backend::cpu::Precision;
-use glam_engine::model::{select_tokens, Glam, GlamBatch, GlamOutput};
+use glam_engine::model::{Glam, GlamBatch, GlamOutput};
 use glam_engine::tensor::{read_tensors, FileTensor};
+use glam_engine::tokens::select_tokens;
 
 const TOL: f64 = 1e-5;
 /// The trained model: its weights are no longer small random draws, so outputs are larger and

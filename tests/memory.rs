@@ -851,8 +851,8 @@ fn non_finite_features_or_poses_are_reported_and_leave_the_memory_unchanged() {
 /// many points tie), frames, limits and predicates.
 #[test]
 fn the_nearest_tokens_in_a_frame_are_those_of_a_full_sort() {
-    use glam_engine::model::select_tokens;
     use glam_engine::tensor::random::uniform;
+    use glam_engine::tokens::select_tokens;
     use glam_engine::tokens::{frame_coords, nearest_in_frame};
     for seed in 0..60u64 {
         let n = 1 + (seed as usize * 37) % 400;

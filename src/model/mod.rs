@@ -16,8 +16,8 @@ pub use encoder::{
 };
 pub use error::ModelError;
 pub use glam::{
-    masked_mse, select_tokens, Glam, GlamBatch, GlamConfig, GlamContext, GlamOutput, GoalTokenizer,
-    Prediction, Sample, Scores, Targets, WaypointCoder, READ_QUERIES,
+    masked_mse, Glam, GlamBatch, GlamConfig, GlamContext, GlamOutput, GoalTokenizer, Prediction,
+    Sample, Scores, Targets, WaypointCoder, READ_QUERIES,
 };
 pub use qwen::{
     Backbone, BackboneConfig, BackboneInput, BackboneOutput, ContextCache, Family, LayerKind,

@@ -1,21 +1,21 @@
 //! Map tokens for GLaM: the occupied voxels coarsened to the token voxel size (feature: the mean
 //! of all points in the token voxel), kept for H history steps in the world frame and expressed
 //! in the current robot frame when a sample is assembled, ordered and truncated to N by
-//! `model::select_tokens` (docs/design.md section 2), padded with a validity mask.
+//! [`select_tokens`] (docs/design.md section 2), padded with a validity mask.
 
 mod fresh;
 pub mod lod;
+mod order;
 pub mod reach;
 
 use std::collections::VecDeque;
 
 use nalgebra::{Isometry3, Point3};
 
-use crate::model::select_tokens;
-
 use crate::memory::{Occupancy, Voxel, VoxelMap};
 
 pub use fresh::FreshVoxels;
+pub use order::select_tokens;
 
 /// One history step's tokens: token-voxel centres in the world frame and their features.
 #[derive(Clone, Debug, Default, PartialEq)]
