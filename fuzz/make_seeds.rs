@@ -66,7 +66,7 @@ fn made(kind: &str) -> Vec<u8> {
                 .expect("observe");
             memory.save(&path).expect("save");
         } else {
-            let map = glam_engine::data::MapConfig::new(32, 0.1, config.rig.max_depth);
+            let map = glam_engine::nav::MapConfig::new(32, 0.1, config.rig.max_depth);
             record_episode(&mut sim, &episodes[0], &map, &path, None, &mut |_, _| {
                 Ok(glam_engine::robot::Action::TurnLeft)
             })

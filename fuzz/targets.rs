@@ -4,11 +4,10 @@
 
 use std::path::{Path, PathBuf};
 
-use glam_engine::data::{
-    samples, QuerySampling, Recording, Reveal, Revealed, SliceConfig, QUERY_RADIUS,
-};
+use glam_engine::data::{samples, QuerySampling, Recording, Reveal, SliceConfig};
 use glam_engine::memory::Memory;
 use glam_engine::model::{Encoder, Glam, GlamBatch, GlamConfig};
+use glam_engine::nav::{Revealed, QUERY_RADIUS};
 use glam_engine::sim::EpisodeSet;
 use glam_engine::tokens::lod::HistoryLayout;
 use glam_engine::tokens::{map_tokens, TokenHistory, TokenPolicy};

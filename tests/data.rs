@@ -5,12 +5,12 @@
 use std::path::PathBuf;
 
 use glam_engine::data::{
-    record_expert, samples, Encoding, MapConfig, QuerySampling, RecordedStep, Recorder, Recording,
-    Reveal, Revealed, SliceConfig, SlicedSample, QUERY_RADIUS,
+    record_expert, samples, Encoding, QuerySampling, RecordedStep, Recorder, Recording, Reveal,
+    SliceConfig, SlicedSample,
 };
 use glam_engine::memory::{Memory, MemoryConfig};
 use glam_engine::model::{EncoderFamily, FeatureSource};
-use glam_engine::nav::AgentConfig;
+use glam_engine::nav::{AgentConfig, MapConfig, Revealed, QUERY_RADIUS};
 use glam_engine::perception::Perception;
 use glam_engine::planner::map_frontier;
 use glam_engine::robot::{Action, Environment, Pose};

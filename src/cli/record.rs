@@ -8,11 +8,11 @@ use super::progress::bar;
 use rayon::prelude::*;
 
 use crate::data::{
-    merge_parts, record_episode, record_expert, slice, slice_part, DataError, MapConfig,
-    QuerySampling, Reveal, Revealed, SliceConfig, QUERY_RADIUS,
+    merge_parts, record_episode, record_expert, slice, slice_part, DataError, QuerySampling,
+    Reveal, SliceConfig,
 };
 use crate::model::{FeatureSource, GlamConfig, GoalTokenizer, SharedEncoder};
-use crate::nav::AgentKind;
+use crate::nav::{AgentKind, MapConfig, Revealed, QUERY_RADIUS};
 use crate::sim::{EpisodeSet, SimConfig, Simulator};
 
 #[derive(clap::Args)]

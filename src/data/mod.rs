@@ -4,27 +4,24 @@
 
 pub mod foxglove;
 mod framing;
-mod map;
 mod pack;
 mod parts;
 mod read;
 mod record;
 mod score;
 mod slice;
+mod slicing;
 pub mod topics;
 
 use std::path::{Path, PathBuf};
 
-pub use map::MapConfig;
 pub use pack::{SliceOutcome, SliceStats};
 pub use parts::{merge_parts, slice_part, PartOutcome};
 pub use read::{RecordedStep, Recording};
 pub use record::{record_episode, record_expert, Encoding, Recorded, Recorder};
 pub use score::{part, score_shards, shard_files, ScoreRow, ScoreSummary};
-pub use slice::{
-    samples, scene_map, slice, QuerySampling, Reveal, Revealed, SliceConfig, SlicedSample,
-    QUERY_RADIUS,
-};
+pub use slice::{samples, scene_map, slice};
+pub use slicing::{QuerySampling, Reveal, SliceConfig, SlicedSample};
 
 #[derive(Debug, thiserror::Error)]
 pub enum DataError {

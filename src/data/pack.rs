@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use crate::model::GlamBatch;
 
-use super::slice::{SliceConfig, SlicedSample};
+use super::slicing::{SliceConfig, SlicedSample};
 use super::DataError;
 
 /// What the manifest counts of one recording, besides its samples.

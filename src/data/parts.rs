@@ -10,7 +10,8 @@ use std::path::{Path, PathBuf};
 use crate::model::{GlamBatch, GlamConfig};
 
 use super::pack::{empty_batch, push, settings, Packer, RecordingInfo, SliceOutcome};
-use super::slice::{each_recording, for_each_interval, recording_info, SliceConfig, SlicedSample};
+use super::slice::{each_recording, for_each_interval, recording_info};
+use super::slicing::{SliceConfig, SlicedSample};
 use super::{part, DataError};
 
 /// A part folder's index, written last: a folder without it is not a finished part.

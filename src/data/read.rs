@@ -1,5 +1,5 @@
 //! Reading a recording back: the episode, and per step the robot pose, the action and the map
-//! tokens, rebuilt from the recorded frames ([`super::map`]) and checked against the digest the
+//! tokens, rebuilt from the recorded frames ([`crate::nav::MapConfig`]) and checked against the digest the
 //! recorder wrote. A truncated or corrupt file, or a map that does not rebuild to the recorded
 //! one, is an error naming the file (and the topic and step).
 
@@ -14,10 +14,10 @@ use crate::sim::{Episode, Scene};
 use crate::tokens::StepTokens;
 
 use super::foxglove::{self as fg, Message};
-use super::map::{digest, MapConfig};
 use super::topics::{self, semantic_id, STEP_NS};
 use super::DataError;
 use crate::model::FeatureSource;
+use crate::nav::{digest, MapConfig};
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct RecordedStep {

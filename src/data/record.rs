@@ -15,9 +15,9 @@ use crate::sim::{expert_action, expert_walk, Episode, Simulator};
 use crate::tokens::StepTokens;
 
 use super::foxglove::{self as fg, Message};
-use super::map::{digest, MapConfig};
 use super::topics::{self, schema, semantic_code, STEP_NS};
 use super::DataError;
+use crate::nav::{digest, MapConfig};
 
 /// How a channel's messages are encoded.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -9,178 +9,17 @@ use std::path::{Path, PathBuf};
 use nalgebra::Point3;
 use rayon::prelude::*;
 
-use crate::model::{GlamConfig, Sample, Targets};
-use crate::tokens::{lattice, nearest_in_frame, query_coord, FreshVoxels, StepTokens, TokenPolicy};
+use crate::model::{Sample, Targets};
+use crate::tokens::{lattice, nearest_in_frame, query_coord, FreshVoxels, StepTokens};
 
 use super::pack::{Packer, RecordingInfo, SliceOutcome};
-use super::{DataError, MapConfig, Recording};
+use super::slicing::{QuerySampling, Reveal, SliceConfig, SlicedSample};
+use super::{DataError, Recording};
+use crate::nav::MapConfig;
 use crate::sim::{SimConfig, Simulator};
-
-/// [`SliceConfig::query_radius`]'s default (m): about what the robot's cameras reveal beyond a
-/// frontier on reaching it.
-pub const QUERY_RADIUS: f32 = 1.0;
 
 /// The most recordings read at once.
 const MAX_READ_WINDOW: usize = 4;
-
-#[derive(Clone, Debug, PartialEq)]
-pub struct SliceConfig {
-    pub h: usize,
-    pub n: usize,
-    pub f: usize,
-    pub q: usize,
-    pub d_f: usize,
-    /// Prediction intervals in steps.
-    pub intervals: Vec<usize>,
-    pub max_abs_coord: i32,
-    /// Samples per shard.
-    pub shard_size: usize,
-    /// One sample every `stride` steps (the steps t that are multiples of it): a step's
-    /// sample nearly repeats its neighbour's, and a long search's every step would not fit
-    /// a training run's memory.
-    pub stride: usize,
-    pub queries: QuerySampling,
-    /// The model's map tokens.
-    pub policy: TokenPolicy,
-    /// [`QuerySampling::Frontier`]: how far from a frontier target (m, in the floor plane) the
-    /// newly seen token voxels make its target.
-    pub query_radius: f32,
-    /// [`QuerySampling::Frontier`]: how those voxels become the target.
-    pub query_target: Revealed,
-    /// [`QuerySampling::Frontier`]: the cosine a voxel's match to the goal loses per metre from
-    /// the frontier's target ([`Revealed::feature`]).
-    pub query_decay: f32,
-    /// [`QuerySampling::Frontier`], above 0: the query slots are instead the places of a
-    /// lattice of this spacing (m) within `place_reach` of the frontier targets
-    /// (`tokens::lattice`), Q of them spread evenly from the nearest the robot to the
-    /// farthest: the places `glam eval --place-spacing` asks about, all of them.
-    pub place_spacing: f32,
-    pub place_reach: f32,
-    /// [`QuerySampling::Frontier`]: what the last horizon step's targets are taken from.
-    pub reveal: Reveal,
-    /// With [`Reveal::Scene`]: a last-step place with nothing left to reveal gets a zero
-    /// target instead of none, what `--place-score dot` scores 0 (docs/nav.md).
-    pub zero_where_nothing: bool,
-    /// [`QuerySampling::Frontier`]: each frontier target scaled to unit length, what
-    /// `--place-score expected` reads as something to reveal.
-    pub unit_targets: bool,
-}
-
-/// What a sample's last horizon step reveals, for frontier targets: the places an explorer
-/// asks about lie farther than a horizon of F d steps reveals.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Reveal {
-    /// What step t + F d holds and step t does not.
-    #[default]
-    Horizon,
-    /// What the recording's last step holds and step t does not: what the episode will have
-    /// seen.
-    End,
-    /// What the episode's whole scene holds ([`MapConfig::full_map`]) and step t does not:
-    /// what going anywhere reveals, `oracle-map`'s truth.
-    Scene,
-}
-
-/// How the token voxels that going to a frontier reveals become one feature, the target of a
-/// frontier query (and the truth of `oracle-map`, `nav/oracle_map.rs`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Revealed {
-    /// Their mean feature.
-    #[default]
-    Mean,
-    /// The feature of the one most like the goal's text (the best cosine; the first of equals):
-    /// whether something that looks like the goal is there, which a mean over the floor and
-    /// walls around it dilutes.
-    Best,
-}
-
-impl Revealed {
-    /// The feature of `revealed` (each voxel's distance in metres from the frontier's target,
-    /// and its D_f = `goal.len()` floats), None for none. `decay` is what a voxel's match
-    /// loses per metre of that distance in choosing [`Revealed::Best`]'s voxel: how far behind
-    /// the frontier the goal-like thing lies, which a radius alone does not tell.
-    pub fn feature<'a>(
-        self,
-        revealed: impl Iterator<Item = (f32, &'a [f32])>,
-        goal: &[f32],
-        decay: f32,
-    ) -> Option<Vec<f32>> {
-        match self {
-            Self::Mean => {
-                let mut sum = vec![0.0f64; goal.len()];
-                let mut n = 0usize;
-                for (_, f) in revealed {
-                    n += 1;
-                    sum.iter_mut().zip(f).for_each(|(s, &v)| *s += f64::from(v));
-                }
-                (n > 0).then(|| sum.iter().map(|s| (s / n as f64) as f32).collect())
-            }
-            Self::Best => revealed
-                .map(|(d, f)| (crate::nav::cosine(f, goal) - decay * d, f))
-                .fold(None, |best: Option<(f32, &[f32])>, o| match best {
-                    Some(b) if b.0 >= o.0 => Some(b),
-                    _ => Some(o),
-                })
-                .map(|(_, f)| f.to_vec()),
-        }
-    }
-}
-
-/// Which of a future step's tokens become a sample's Q queries. The explorer asks about
-/// space the robot has not seen, at the frontiers; the nearest tokens are mostly what the
-/// history already holds.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum QuerySampling {
-    /// The tokens of step t + k d nearest the robot at t.
-    #[default]
-    Nearest,
-    /// The tokens of step t + k d that step t's map does not hold, nearest first; then, for
-    /// the slots left, the nearest of those it holds.
-    Unseen,
-    /// Step t's frontier targets, nearest first, where an explorer sends the robot and asks
-    /// GLaM (at [`query_coord`]); each one's target the feature ([`SliceConfig::query_target`])
-    /// of the token voxels that step t + k d holds and step t does not within `query_radius`
-    /// of it, masked where there are none.
-    Frontier,
-}
-
-impl SliceConfig {
-    /// Whether [`samples`] reads the recording's [`scene_map`].
-    pub fn needs_scene(&self) -> bool {
-        self.queries == QuerySampling::Frontier && self.reveal == Reveal::Scene
-    }
-
-    pub fn from_model(cfg: &GlamConfig, intervals: Vec<usize>) -> Self {
-        Self {
-            h: cfg.h,
-            n: cfg.n,
-            f: cfg.f,
-            q: cfg.q,
-            d_f: cfg.d_f,
-            intervals,
-            max_abs_coord: cfg.max_abs_coord,
-            shard_size: 256,
-            stride: 1,
-            queries: QuerySampling::default(),
-            policy: cfg.token_policy(),
-            query_radius: QUERY_RADIUS,
-            query_target: Revealed::default(),
-            query_decay: 0.0,
-            place_spacing: 0.0,
-            place_reach: 8.0,
-            reveal: Reveal::Horizon,
-            zero_where_nothing: false,
-            unit_targets: false,
-        }
-    }
-}
-
-/// A sample with its query coords `[F*Q]` and targets.
-pub type SlicedSample = (Sample, Vec<[i32; 3]>, Targets);
-
 /// Everything in a recording's scene as its perception fuses it ([`MapConfig::full_map`],
 /// with the simulator's default cameras, as `oracle-map` sees it): what [`samples`] takes
 /// with [`Reveal::Scene`], made once per recording (it renders the scene from every metre of
@@ -498,30 +337,4 @@ pub(crate) fn for_each_interval(
         )?;
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_decay_per_metre_trades_a_better_match_against_its_distance() {
-        let goal = [1.0, 0.0];
-        // cos 0.9 at 3 m, cos 0.7 at 0.5 m (unit features).
-        let far = [0.9, (1.0f32 - 0.81).sqrt()];
-        let near = [0.7, (1.0f32 - 0.49).sqrt()];
-        let voxels = || [(3.0, &far[..]), (0.5, &near[..])].into_iter();
-        let best = |decay| Revealed::Best.feature(voxels(), &goal, decay).unwrap();
-        // No decay: the better match. 0.1 per metre: 0.9 - 0.3 < 0.7 - 0.05.
-        assert_eq!(best(0.0), far.to_vec());
-        assert_eq!(best(0.1), near.to_vec());
-        // The mean takes every voxel, whatever the decay.
-        let mean = Revealed::Mean.feature(voxels(), &goal, 0.1).unwrap();
-        let want = [0.8, (far[1] + near[1]) / 2.0];
-        assert!(
-            mean.iter().zip(want).all(|(m, w)| (m - w).abs() < 1e-6),
-            "{mean:?}"
-        );
-        assert!(Revealed::Best.feature([].into_iter(), &goal, 0.1).is_none());
-    }
 }

@@ -21,7 +21,7 @@
 //! | `/expert/walk` | `glam.ExpertWalk` | in an agent's recording made with `--relabel`: the poses the expert's shortest walk from this step's pose reaches after each of its next actions (DAgger's labels) |
 //!
 //! The map's features are not written: reading rebuilds them from the frames
-//! ([`super::map`]).
+//! ([`crate::nav::MapConfig`]).
 
 use crate::sim::ROOM_SURFACES;
 

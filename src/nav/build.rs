@@ -14,9 +14,8 @@ use crate::tokens::TokenHistory;
 use super::{
     explore, AgentConfig, Explorer, GlamPredictor, NavAgent, NavError, NearestFrontier,
     OracleExplorer, OracleFrontier, OracleGoals, OracleMap, OracleRooms, Outputs, PlanningExpert,
-    Predictor, RetrievalExplorer, ValueFrontier,
+    Predictor, RetrievalExplorer, Revealed, ValueFrontier,
 };
-use crate::data::Revealed;
 
 /// The agents [`build_agent`] assembles: GLaM Nav and its ablations, the baselines, and the
 /// oracles. Each is named on the command line, in run folders and in results as

@@ -6,29 +6,31 @@
 mod agent;
 mod build;
 mod check;
+mod config;
 mod expert;
 mod explore;
 mod oracle;
 mod oracle_map;
 mod oracle_rooms;
 mod predict;
+mod recorded_map;
 mod retrieval;
 mod revisit;
 mod value_map;
 mod votes;
 
-pub use agent::{
-    unit, AgentConfig, AgentState, Decision, Mode, NavAgent, PlaceScore, Rejected, Rejection,
-};
+pub use agent::{AgentState, Decision, Mode, NavAgent, Rejected, Rejection};
 pub use build::{build_agent, memory_sizes, AgentKind};
 pub(crate) use check::cosine;
 pub use check::{look_alikes, Check, LookAlikeRule, Verdict};
+pub use config::{unit, AgentConfig, PlaceScore, QUERY_RADIUS};
 pub use expert::{choose, Asked, Outputs, PlanningExpert, Weights};
 pub use explore::{path_length, ExploreContext, Explorer, NearestFrontier};
 pub use oracle::{OracleExplorer, OracleFrontier, OracleGoals};
-pub use oracle_map::OracleMap;
+pub use oracle_map::{OracleMap, Revealed};
 pub use oracle_rooms::OracleRooms;
 pub use predict::{GlamPredictor, Prediction, Predictor};
+pub use recorded_map::{digest, MapConfig, FULL_MAP_SPACING};
 pub use retrieval::{Candidates, Reached, RetrievalExplorer};
 pub use value_map::{ValueFrontier, ValueMap};
 pub use votes::Tally;

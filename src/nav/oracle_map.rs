@@ -6,18 +6,64 @@
 //! within the query radius (`AgentConfig::query_radius`, 1 m) of the place that
 //! the memory will hold once they are seen and does not hold yet (`oracle-map-best`: the best
 //! match among them, each match less `AgentConfig::query_decay` per metre from the target in
-//! choosing it). "Once seen" is `data::MapConfig::full_map`: the scene seen from all over its
+//! choosing it). "Once seen" is `nav::MapConfig::full_map`: the scene seen from all over its
 //! free floor by the recordings' perception, so the features are the memory's own, not the
 //! scene's labels. A perfect predictor can do no better than this with the same choice; a
 //! better choice can.
 
-use crate::data::{MapConfig, Revealed};
+use super::MapConfig;
 use crate::sim::Simulator;
 use crate::tokens::{map_tokens, FreshVoxels, StepTokens};
 
 use super::predict::{Prediction, Predictor};
 use super::PlaceScore;
 use super::{ExploreContext, NavError};
+
+/// How the token voxels that going to a frontier reveals become one feature, the target of a
+/// frontier query (and the truth of `oracle-map`, `nav/oracle_map.rs`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Revealed {
+    /// Their mean feature.
+    #[default]
+    Mean,
+    /// The feature of the one most like the goal's text (the best cosine; the first of equals):
+    /// whether something that looks like the goal is there, which a mean over the floor and
+    /// walls around it dilutes.
+    Best,
+}
+
+impl Revealed {
+    /// The feature of `revealed` (each voxel's distance in metres from the frontier's target,
+    /// and its D_f = `goal.len()` floats), None for none. `decay` is what a voxel's match
+    /// loses per metre of that distance in choosing [`Revealed::Best`]'s voxel: how far behind
+    /// the frontier the goal-like thing lies, which a radius alone does not tell.
+    pub fn feature<'a>(
+        self,
+        revealed: impl Iterator<Item = (f32, &'a [f32])>,
+        goal: &[f32],
+        decay: f32,
+    ) -> Option<Vec<f32>> {
+        match self {
+            Self::Mean => {
+                let mut sum = vec![0.0f64; goal.len()];
+                let mut n = 0usize;
+                for (_, f) in revealed {
+                    n += 1;
+                    sum.iter_mut().zip(f).for_each(|(s, &v)| *s += f64::from(v));
+                }
+                (n > 0).then(|| sum.iter().map(|s| (s / n as f64) as f32).collect())
+            }
+            Self::Best => revealed
+                .map(|(d, f)| (super::cosine(f, goal) - decay * d, f))
+                .fold(None, |best: Option<(f32, &[f32])>, o| match best {
+                    Some(b) if b.0 >= o.0 => Some(b),
+                    _ => Some(o),
+                })
+                .map(|(_, f)| f.to_vec()),
+        }
+    }
+}
 
 pub struct OracleMap {
     /// The scene's token voxels as the memory holds them once everything is seen.
@@ -99,6 +145,27 @@ impl Predictor for OracleMap {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_decay_per_metre_trades_a_better_match_against_its_distance() {
+        let goal = [1.0, 0.0];
+        // cos 0.9 at 3 m, cos 0.7 at 0.5 m (unit features).
+        let far = [0.9, (1.0f32 - 0.81).sqrt()];
+        let near = [0.7, (1.0f32 - 0.49).sqrt()];
+        let voxels = || [(3.0, &far[..]), (0.5, &near[..])].into_iter();
+        let best = |decay| Revealed::Best.feature(voxels(), &goal, decay).unwrap();
+        // No decay: the better match. 0.1 per metre: 0.9 - 0.3 < 0.7 - 0.05.
+        assert_eq!(best(0.0), far.to_vec());
+        assert_eq!(best(0.1), near.to_vec());
+        // The mean takes every voxel, whatever the decay.
+        let mean = Revealed::Mean.feature(voxels(), &goal, 0.1).unwrap();
+        let want = [0.8, (far[1] + near[1]) / 2.0];
+        assert!(
+            mean.iter().zip(want).all(|(m, w)| (m - w).abs() < 1e-6),
+            "{mean:?}"
+        );
+        assert!(Revealed::Best.feature([].into_iter(), &goal, 0.1).is_none());
+    }
 
     #[test]
     fn the_truth_at_a_frontier_is_the_mean_of_the_voxels_near_it_not_yet_held() {

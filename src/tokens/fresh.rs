@@ -40,7 +40,7 @@ impl<'a> FreshVoxels<'a> {
         }
     }
 
-    /// The token voxels of `full` (everything there is to see: `data::MapConfig::full_map`)
+    /// The token voxels of `full` (everything there is to see: `nav::MapConfig::full_map`)
     /// that `held` (a memory's token voxels now) lacks, matched by their token voxel, of D_f
     /// and side `(d, token_size)`: what is left to reveal.
     pub fn unheld(

@@ -1,13 +1,13 @@
-//! The map a recording derives: how its perception is set up (written once, at step 0), and a
+//! The map an agent's perception makes, as a recording derives it: how its perception is set up (written once, at step 0), and a
 //! per-step check of the map tokens. A recording stores the frames, not the map: the map's
 //! features change at every voxel a step sees (a running mean), about 8,000 tokens of D_f
 //! floats a step in hard homes, over a megabyte; the frames that made them compress to a
 //! tenth of that. Reading rebuilds each step's map from the frames with the same perception,
 //! and the check says whether it is the one the recorder had, bit for bit.
 
+use super::AgentConfig;
 use crate::memory::{Memory, MemoryConfig};
 use crate::model::{FeatureSource, SharedEncoder};
-use crate::nav::AgentConfig;
 use crate::perception::Perception;
 use crate::planner::{map_frontier, MapFrontier};
 use crate::robot::{FeatureService, Observation, Pose};
