@@ -12,7 +12,8 @@ use std::time::Instant;
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
-use glam_engine::memory::{back_project, Cloud, DepthView, Features, Fusion, VoxelMap};
+use glam_engine::memory::{Fusion, VoxelMap};
+use glam_engine::perception::{back_project, Cloud, DepthView, Features};
 use glam_engine::robot::Intrinsics;
 use glam_engine::tensor::random::uniform;
 use glam_engine::tokens::map_tokens;

@@ -282,7 +282,8 @@ fn bench_and_devices_run() {
 
 #[test]
 fn memory_files_render_answer_and_summarise() {
-    use glam_engine::memory::{Detection, Memory, MemoryConfig};
+    use glam_engine::memory::{Memory, MemoryConfig};
+    use glam_engine::perception::Detection;
     let mut memory = Memory::new(&MemoryConfig::default(), 1);
     let det = |c: &str, x: f32| Detection {
         category: c.into(),

@@ -707,7 +707,8 @@ fn silu_and_layer_norm_match_cpu() {
 
 #[test]
 fn voxel_fusion_matches_cpu() {
-    use glam_engine::memory::{Cloud, Fusion};
+    use glam_engine::memory::Fusion;
+    use glam_engine::perception::Cloud;
     let Some(gpu) = device() else { return };
     let (n, d_f) = (5000, 13);
     // Points in a 1 m cube at 0.1 m voxels: many points per voxel, some voxels with one.

@@ -4,9 +4,8 @@
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
-use glam_engine::memory::{
-    back_project, Cloud, DepthView, Features, MemoryConfig, Occupancy, VoxelMap,
-};
+use glam_engine::memory::{MemoryConfig, Occupancy, VoxelMap};
+use glam_engine::perception::{back_project, Cloud, DepthView, Features};
 use glam_engine::robot::Intrinsics;
 use glam_engine::tokens::{map_tokens, StepTokens, TokenHistory, TokenPolicy};
 
@@ -346,10 +345,10 @@ fn detection(
     at: [f32; 3],
     feature: f32,
     confidence: f32,
-) -> glam_engine::memory::Detection {
+) -> glam_engine::perception::Detection {
     // Two points symmetric about `at`, so the centroid is `at`.
     let points = vec![[at[0] - 0.1, at[1], at[2]], [at[0] + 0.1, at[1], at[2]]];
-    glam_engine::memory::Detection {
+    glam_engine::perception::Detection {
         category: category.into(),
         points,
         feature: vec![feature],

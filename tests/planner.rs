@@ -2,7 +2,8 @@
 //! scripted maps, and the controller in the simulator (reaching a goal, recovering from a
 //! collision the map did not predict).
 
-use glam_engine::memory::{Cloud, VoxelMap};
+use glam_engine::memory::VoxelMap;
+use glam_engine::perception::Cloud;
 use glam_engine::planner::{
     frontiers, AStar, Cell, Controller, GlobalPlanner, GridConfig, PathFollower, PlanGrid,
 };

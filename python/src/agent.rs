@@ -266,7 +266,7 @@ fn text(config: Option<&Bound<'_, PyDict>>, key: &str, default: &str) -> PyResul
 
 #[pymethods]
 impl NavAgent {
-    /// `config`: `agent` (one of glam_engine::nav::AgentKind but the oracle; default 'glam'), `backend`
+    /// `config`: `agent` (one of glam_engine::nav::AgentKind but the oracles; default 'glam'), `backend`
     /// ('cpu', 'gpu', 'auto'; default 'auto'), `max_range` (metres of depth used; default 10),
     /// `features` ('provided', the default: handed in with each observation; or 'siglip:DIR' /
     /// 'clip:DIR', an encoder the agent runs on the observation's `rgb`, on `backend`),

@@ -3,8 +3,8 @@ use std::path::PathBuf;
 /// Errors of the memory: bad observations and unreadable memory files.
 #[derive(Debug, thiserror::Error)]
 pub enum MemoryError {
-    #[error("view '{view}': {reason}")]
-    View { view: String, reason: String },
+    #[error(transparent)]
+    View(#[from] crate::perception::ViewError),
     #[error("{path}: {reason}")]
     File { path: PathBuf, reason: String },
     /// An input other than a view (a goal feature, a detection) that is not as expected.

@@ -17,8 +17,8 @@ use multiversion::multiversion;
 use nalgebra::Isometry3;
 use rustc_hash::FxHashMap;
 
-use super::camera::Row;
-use super::{Cloud, DepthView, MemoryError};
+use super::MemoryError;
+use crate::perception::{Cloud, DepthView, Row, ViewError};
 
 /// One update's points, grouped by voxel.
 #[derive(Clone, Debug)]
@@ -146,10 +146,10 @@ impl Fusion {
     ) -> Result<(), MemoryError> {
         let pose = robot_to_world * view.camera_to_robot;
         if !pose.to_homogeneous().iter().all(|v| v.is_finite()) {
-            return Err(MemoryError::View {
+            return Err(MemoryError::View(ViewError {
                 view: view.name.to_string(),
                 reason: "the robot or camera pose is not finite".into(),
-            });
+            }));
         }
         let origin = self.origin(view.origin(robot_to_world));
         let base = match &mut self.deferred {
@@ -176,7 +176,7 @@ impl Fusion {
             if let Some(i) = v.features.data.iter().position(|x| !x.is_finite()) {
                 let (cell, j) = (i / d, i % d);
                 let fw = v.intrinsics.width.div_ceil(v.features.stride);
-                return Err(MemoryError::View {
+                return Err(MemoryError::View(ViewError {
                     view: v.name.to_string(),
                     reason: format!(
                         "feature {j} of cell ({}, {}) is {}",
@@ -184,20 +184,22 @@ impl Fusion {
                         cell / fw,
                         v.features.data[i]
                     ),
-                });
+                }));
             }
         }
-        Err(MemoryError::View {
+        Err(MemoryError::View(ViewError {
             view: "update".into(),
             reason: "a feature sum overflowed to a non-finite value".into(),
-        })
+        }))
     }
 
     /// Adds a cloud's points; each must be finite and the features `[points, D_f]`.
     pub fn add_cloud(&mut self, cloud: &Cloud) -> Result<(), MemoryError> {
-        let err = |reason: String| MemoryError::View {
-            view: "cloud".into(),
-            reason,
+        let err = |reason: String| {
+            MemoryError::View(ViewError {
+                view: "cloud".into(),
+                reason,
+            })
         };
         let n = cloud.points.len();
         if cloud.features.len() != n * self.d_f || cloud.origins.len() != n {
@@ -384,9 +386,11 @@ fn fuse_view(
         starts: vec![0; w.div_ceil(64)],
         above: vec![None; w],
     };
-    view.for_each_row(robot_to_world, max_range, f.d_f, |v, row| {
-        fuse_row(f, &mut rows, row, v / s * fw, cell_base);
-    })
+    Ok(
+        view.for_each_row(robot_to_world, max_range, f.d_f, |v, row| {
+            fuse_row(f, &mut rows, row, v / s * fw, cell_base);
+        })?,
+    )
 }
 
 /// What the rows of one view share: its feature cells and origin, and buffers for a row.

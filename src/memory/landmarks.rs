@@ -6,6 +6,8 @@
 
 use std::collections::BTreeMap;
 
+use crate::perception::Detection;
+
 /// The cell size (m) of a landmark's surface points.
 pub const SURFACE_CELL: f32 = 0.05;
 
@@ -23,16 +25,6 @@ pub fn same_category(a: &str, b: &str) -> bool {
         || a.chars()
             .flat_map(char::to_lowercase)
             .eq(b.chars().flat_map(char::to_lowercase))
-}
-
-/// One detection of an observation, its mask's points already back-projected to the world.
-#[derive(Clone, Debug)]
-pub struct Detection {
-    pub category: String,
-    pub points: Vec<[f32; 3]>,
-    /// Mean visual feature of the detection, `[D_f]`.
-    pub feature: Vec<f32>,
-    pub confidence: f32,
 }
 
 /// An object instance in memory.
@@ -76,21 +68,6 @@ pub struct LandmarkMemory {
     /// Misses in a row after which a landmark is dropped.
     pub miss_limit: u32,
     pub(crate) next_id: u64,
-}
-
-impl Detection {
-    /// The mean of its points; None without points.
-    pub fn centroid(&self) -> Option<[f32; 3]> {
-        if self.points.is_empty() {
-            return None;
-        }
-        let n = self.points.len() as f64;
-        let mut s = [0.0f64; 3];
-        for p in &self.points {
-            (0..3).for_each(|i| s[i] += f64::from(p[i]));
-        }
-        Some(s.map(|v| (v / n) as f32))
-    }
 }
 
 fn add_surface(surface: &mut BTreeMap<[i32; 2], [f32; 2]>, points: &[[f32; 3]]) {

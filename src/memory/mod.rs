@@ -1,8 +1,7 @@
-//! The spatiotemporal memory (docs/design.md section 5, steps 2-4): depth back-projection, voxel
-//! fusion into a sparse voxel map with occupancy, landmarks, the place graph, spatial questions,
+//! The spatiotemporal memory (docs/design.md section 5, steps 2-4): voxel
+//! fusion of perception's back-projected views into a sparse voxel map with occupancy, landmarks, the place graph, spatial questions,
 //! map tokens for GLaM, and save/load.
 
-mod camera;
 mod config;
 mod error;
 mod fusion;
@@ -14,13 +13,12 @@ mod retrieval;
 mod store;
 mod voxels;
 
-pub use camera::{back_project, Cloud, DepthView, Features};
+use crate::perception::{DepthView, Detection, Fuse};
+
 pub use config::MemoryConfig;
 pub use error::MemoryError;
 pub use fusion::{Fusion, Segments};
-pub use landmarks::{
-    same_category, Detection, Landmark, LandmarkMemory, LandmarkUpdate, SURFACE_CELL,
-};
+pub use landmarks::{same_category, Landmark, LandmarkMemory, LandmarkUpdate, SURFACE_CELL};
 pub use places::{line_of_sight, Place, PlaceGraph};
 pub use retrieval::{retrieve, Candidate, Retrieval};
 pub use voxels::{Occupancy, Voxel, VoxelMap};
@@ -117,6 +115,22 @@ impl Memory {
         self.places
             .visit([t.x, t.y, t.z], &seen, step, &self.voxels);
         Ok(fusion.skipped)
+    }
+}
+
+impl Fuse for Memory {
+    type Error = MemoryError;
+
+    fn fuse(
+        &mut self,
+        views: &[DepthView],
+        detections: &[Detection],
+        robot_to_world: &nalgebra::Isometry3<f32>,
+        step: u64,
+        max_range: f32,
+    ) -> Result<(), MemoryError> {
+        self.observe(views, detections, robot_to_world, step, max_range)
+            .map(|_| ())
     }
 }
 

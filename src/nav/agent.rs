@@ -3,7 +3,8 @@
 
 use std::time::Instant;
 
-use crate::memory::{same_category, Detection, Landmark, Memory, Occupancy};
+use crate::memory::{same_category, Landmark, Memory, Occupancy};
+use crate::perception::Detection;
 use crate::planner::{
     frontiers, map_frontier, AStar, Controller, GlobalPlanner, PathFollower, PlanGrid,
 };

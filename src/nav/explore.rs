@@ -4,7 +4,8 @@
 
 use nalgebra::Isometry3;
 
-use crate::memory::{DepthView, Memory};
+use crate::memory::Memory;
+use crate::perception::DepthView;
 use crate::planner::{AStar, Frontier, GlobalPlanner, PlanGrid};
 use crate::robot::Pose;
 use crate::tokens::TokenHistory;

@@ -35,16 +35,8 @@ pub use retrieval::{Candidates, Reached, RetrievalExplorer};
 pub use value_map::{ValueFrontier, ValueMap};
 pub use votes::Tally;
 
+pub use crate::perception::Timings;
 use crate::robot::{Action, Observation};
-
-/// Wall time an agent spent, by part (ms, summed over the steps so far).
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Timings {
-    pub features_ms: f64,
-    pub memory_ms: f64,
-    pub predictor_ms: f64,
-    pub planner_ms: f64,
-}
 
 #[derive(Debug, thiserror::Error)]
 pub enum NavError {

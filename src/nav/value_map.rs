@@ -13,7 +13,7 @@ use std::collections::HashMap;
 
 use nalgebra::Isometry3;
 
-use crate::memory::DepthView;
+use crate::perception::DepthView;
 
 use super::check::cosine;
 use super::explore::{ExploreContext, Explorer};
@@ -152,7 +152,7 @@ mod tests {
     use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion};
 
     use super::*;
-    use crate::memory::Features;
+    use crate::perception::Features;
     use crate::robot::Intrinsics;
 
     /// A camera 1 m up looking along the robot's x axis, every pixel 2 m deep (so each column

@@ -6,7 +6,8 @@
 
 use std::collections::{BTreeMap, HashMap};
 
-use crate::memory::{same_category, Detection, Landmark};
+use crate::memory::{same_category, Landmark};
+use crate::perception::Detection;
 use crate::robot::Pose;
 
 /// A viewpoint: the robot's place in 1 m cells. Not the bearing and distance to the landmark,

@@ -7,7 +7,13 @@ use nalgebra::{Isometry3, Point3};
 
 use crate::robot::{CameraFrame, FeatureMap, Intrinsics};
 
-use super::MemoryError;
+/// A view that is not as its intrinsics say: the view's name and what is wrong.
+#[derive(Debug, thiserror::Error)]
+#[error("view '{view}': {reason}")]
+pub struct ViewError {
+    pub view: String,
+    pub reason: String,
+}
 
 /// Per-pixel features stored on a grid of `stride`-pixel cells: pixel (u, v) has the feature of
 /// cell (u / stride, v / stride), `[ceil(height / stride), ceil(width / stride), D_f]`. A patch
@@ -118,7 +124,7 @@ impl DepthView<'_> {
         max_range: f32,
         d_f: usize,
         mut visit: impl FnMut(usize, usize, [f32; 3]),
-    ) -> Result<usize, MemoryError> {
+    ) -> Result<usize, ViewError> {
         self.for_each_row(robot_to_world, max_range, d_f, |v, row| {
             for u in 0..row.valid.len() {
                 if row.valid[u] {
@@ -138,7 +144,7 @@ impl DepthView<'_> {
         max_range: f32,
         d_f: usize,
         mut visit: impl FnMut(usize, &Row),
-    ) -> Result<usize, MemoryError> {
+    ) -> Result<usize, ViewError> {
         self.check(d_f)?;
         let Intrinsics {
             fx,
@@ -177,7 +183,7 @@ impl DepthView<'_> {
         Ok(skipped)
     }
 
-    fn check(&self, d_f: usize) -> Result<(), MemoryError> {
+    fn check(&self, d_f: usize) -> Result<(), ViewError> {
         let Intrinsics {
             fx,
             fy,
@@ -185,7 +191,7 @@ impl DepthView<'_> {
             height,
             ..
         } = self.intrinsics;
-        let err = |reason: String| MemoryError::View {
+        let err = |reason: String| ViewError {
             view: self.name.to_string(),
             reason,
         };
@@ -223,7 +229,7 @@ pub fn back_project(
     max_range: f32,
     d_f: usize,
     out: &mut Cloud,
-) -> Result<(), MemoryError> {
+) -> Result<(), ViewError> {
     let origin = view.origin(robot_to_world);
     out.skipped += view.for_each_point(robot_to_world, max_range, d_f, |u, v, p| {
         out.points.push(p);

@@ -1,13 +1,42 @@
-//! Perception: each frame's features from the feature service, the frames fused into the
-//! memory, and the detector's masks back-projected into landmark detections (world points and
-//! the mean feature under the mask).
+//! Perception: each frame's features from the feature service, the depth views back-projected
+//! with them (`camera.rs`), and the detector's masks into landmark detections (world points and
+//! the mean feature under the mask), handed to what fuses them: the memory, the next stage,
+//! through [`Fuse`].
+
+mod camera;
+mod detection;
 
 use std::time::Instant;
 
-use crate::memory::{DepthView, Detection, Memory, MemoryError};
-use crate::robot::{FeatureService, Observation};
+use crate::robot::{FeatureError, FeatureService, Observation};
 
-use crate::nav::Timings;
+pub(crate) use camera::Row;
+pub use camera::{back_project, Cloud, DepthView, Features, ViewError};
+pub use detection::Detection;
+
+/// What takes an observation's views and detections once perceived (the memory).
+pub trait Fuse {
+    type Error: From<FeatureError>;
+
+    fn fuse(
+        &mut self,
+        views: &[DepthView],
+        detections: &[Detection],
+        robot_to_world: &nalgebra::Isometry3<f32>,
+        step: u64,
+        max_range: f32,
+    ) -> Result<(), Self::Error>;
+}
+
+/// Wall time an agent spent, by part (ms, summed over the steps so far): perception fills the
+/// first two.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Timings {
+    pub features_ms: f64,
+    pub memory_ms: f64,
+    pub predictor_ms: f64,
+    pub planner_ms: f64,
+}
 
 pub struct Perception {
     pub service: Box<dyn FeatureService + Send>,
@@ -19,26 +48,26 @@ pub struct Perception {
 impl Perception {
     /// Updates `memory` with `obs` at `step`; returns this observation's detections as the memory
     /// took them.
-    pub fn update(
+    pub fn update<M: Fuse>(
         &mut self,
-        memory: &mut Memory,
+        memory: &mut M,
         obs: &Observation,
         step: u64,
         timings: &mut Timings,
-    ) -> Result<Vec<Detection>, MemoryError> {
+    ) -> Result<Vec<Detection>, M::Error> {
         self.update_with(memory, obs, step, timings, |_| {})
     }
 
     /// [`Self::update`], showing `on_views` the observation's views (with their features) as
     /// they are fused.
-    pub fn update_with(
+    pub fn update_with<M: Fuse>(
         &mut self,
-        memory: &mut Memory,
+        memory: &mut M,
         obs: &Observation,
         step: u64,
         timings: &mut Timings,
         on_views: impl FnOnce(&[DepthView]),
-    ) -> Result<Vec<Detection>, MemoryError> {
+    ) -> Result<Vec<Detection>, M::Error> {
         let t = Instant::now();
         let features = self.service.frames_features(&obs.frames)?;
         timings.features_ms += t.elapsed().as_secs_f64() * 1e3;
@@ -81,7 +110,7 @@ impl Perception {
             });
         }
         on_views(&views);
-        memory.observe(
+        memory.fuse(
             &views,
             &detections,
             &obs.robot_to_world,
