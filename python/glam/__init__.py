@@ -53,7 +53,7 @@ key, a value of the wrong type or out of its domain raises ValueError naming the
 | confirm_range | float > 0 | 2.0 | the close range (m from the goal's nearest point seen) of the viewpoints that confirm it before STOP |
 | check_similarity | float in [-1, 1] | 0.6 | the feature check: a goal landmark's feature needs this cosine with the goal's text, and to be nearer it than any other category's (those the detector names and the goal's look-alikes) ... |
 | look_alike_margin | float >= 0 | 0.15 | ... except where a look-alike's text is nearer by at most this: then it is neither verified nor given up on until seen as the goal from close ... |
-| look_alike_votes | int >= 1 | 2 | ... from this many sides of it (45-degree sectors) ... |
+| look_alike_votes | int >= 1 | 3 | ... from this many sides of it (45-degree sectors) ... |
 | look_alike_per_vote | float >= 0 | 0.15 | ... and one more side per this much margin |
 | keep_confidence | float in [0, 1] | 0.25 | a verified landmark stays the target while its confidence is at least this |
 | cell | float > 0 | 0.1 | the planning grid's cell (m), onto which the memory's voxels are projected |

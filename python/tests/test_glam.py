@@ -289,7 +289,7 @@ def test_nav_agent_config_defaults_are_the_documented_ones():
 
 def test_nav_agent_takes_every_agent_setting_and_checks_it():
     changed = {"replan_every": 3, "history_every": 2, "stop_radius": 1.25, "verify_confidence": 0.75,
-               "verify_observations": 4, "confirm_range": 1.5, "check_similarity": 0.5, "look_alike_margin": 0.05, "look_alike_votes": 3, "look_alike_per_vote": 0.2, "keep_confidence": 0.5, "cell": 0.2, "body": [0.2, 1.25], "radius": 0.25,
+               "verify_observations": 4, "confirm_range": 1.5, "check_similarity": 0.5, "look_alike_margin": 0.05, "look_alike_votes": 4, "look_alike_per_vote": 0.2, "keep_confidence": 0.5, "cell": 0.2, "body": [0.2, 1.25], "radius": 0.25,
                "min_frontier_cells": 8, "eye_height": 1.0, "blocked_steps": 0, "turn_limit": 6,
                "revisit_distance": 3.5, "candidate_margin": -0.25, "waypoint_weight": 0.5, "path_weight": 0.125, "switch_margin": 0.25, "query_radius": 2.5, "query_decay": 0.05,
                "place_spacing": 2.0, "place_reach": 6.0, "place_weight": 0.05, "place_score": "dot", "max_range": 5.0}

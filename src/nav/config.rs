@@ -35,7 +35,8 @@ pub struct AgentConfig {
     /// the landmark is neither verified nor given up on until close viewpoints see it as the
     /// goal...
     pub look_alike_margin: f32,
-    /// ... from this many sides of it (`nav/votes.rs`)...
+    /// ... from this many sides of it (`nav/votes.rs`; 3: a detector calls a monitor a tv
+    /// from one side in 5, and a home holds ten monitors for each tv)...
     pub look_alike_votes: u32,
     /// ... and one more per this much margin.
     pub look_alike_per_vote: f32,
@@ -179,7 +180,7 @@ impl Default for AgentConfig {
             confirm_range: 2.0,
             check_similarity: 0.6,
             look_alike_margin: 0.15,
-            look_alike_votes: 2,
+            look_alike_votes: 3,
             look_alike_per_vote: 0.15,
             keep_confidence: 0.25,
             grid: GridConfig::default(),
